@@ -1,0 +1,31 @@
+# Two commands do all the set-up on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+OUT    ?= out/demo
+export MUJOCO_GL ?= egl
+
+.PHONY: demo test venv bench screenshot clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+## The main job end to end on the embedded defaults.
+demo: $(STAMP)
+	OUT=$(OUT) SENSORIMOTOR=$(BIN)/sensorimotor bash scripts/demo.sh
+
+## The whole test suite (2 workers).
+test: $(STAMP)
+	$(BIN)/pytest -n 2 -q -p no:cacheprovider $(PYTEST_ARGS)
+
+bench: $(STAMP)
+	$(BIN)/python bench/record.py
+
+clean:
+	rm -rf $(VENV) out

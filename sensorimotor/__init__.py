@@ -1,0 +1,10 @@
+"""sensorimotor: robot sensorimotor logs -> datasets -> internal models -> replays."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("sensorimotor")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"
+
+__all__ = ["__version__"]

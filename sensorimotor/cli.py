@@ -1,0 +1,72 @@
+"""The `sensorimotor` command: one CLI, subcommands registered by each package's `cli` module."""
+
+from __future__ import annotations
+
+import typer
+
+from sensorimotor import __version__
+
+HELP = """Record, convert, train and replay a robot's sensorimotor experience.
+
+Examples:
+
+  sensorimotor record babble --arm left --strategy rw --duration 2m --seed 0 -o a.mcap
+
+  sensorimotor inspect a.mcap
+
+  sensorimotor convert a.mcap b.mcap -o ds
+
+  sensorimotor train --dataset ds --state hand_xyz --motor arm_joints -o model
+
+  sensorimotor replay a.mcap --models model -o a.rrd
+"""
+
+app = typer.Typer(
+    name="sensorimotor",
+    help=HELP,
+    no_args_is_help=True,
+    add_completion=False,
+    rich_markup_mode="rich",
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"sensorimotor {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
+    """Record, convert, train and replay a robot's sensorimotor experience."""
+
+
+def _register() -> None:
+    # Explicit list (no registration by import side effect): each package adds its own commands.
+    from sensorimotor.recorder import cli as recorder_cli
+
+    recorder_cli.register(app)
+    for name in ("datasets", "training", "replay"):
+        try:
+            module = __import__(f"sensorimotor.{name}.cli", fromlist=["register"])
+        except ModuleNotFoundError as exc:
+            if exc.name != f"sensorimotor.{name}.cli":
+                raise
+            continue
+        module.register(app)
+
+
+_register()
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()
