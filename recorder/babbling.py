@@ -1,0 +1,109 @@
+"""Motor babbling strategies PR, RW and IRW (thesis 3.1, appendix A; DESIGN §3).
+
+Ranges are the thesis' (given for the right arm, mirrored for the left) clipped to the joint limits,
+so the thesis' 665° "max jump" of PR becomes 640.5° here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from sensorimotor.errors import UsageError
+
+STRATEGIES = ("pr", "rw", "irw")
+#: Babbling ranges (deg) of the right arm, ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll (thesis App. A).
+RIGHT_RANGES_DEG = ((-120.0, 120.0), (-95.0, 0.0), (-120.0, 120.0), (0.0, 90.0))
+DEFAULT_PERIOD_S = {"pr": 1.0, "rw": 0.1, "irw": 0.1}
+
+
+def check_strategy(strategy: str) -> str:
+    if strategy not in STRATEGIES:
+        raise UsageError(f"unknown strategy {strategy!r}: choose one of {', '.join(STRATEGIES)}")
+    return strategy
+
+
+def babbling_ranges(arm: str) -> tuple[tuple[float, float], ...]:
+    """The thesis ranges (deg) mirrored for `arm` (roll joints change sign on the left)."""
+    if arm == "right":
+        return RIGHT_RANGES_DEG
+    mirror = (False, True, False, True)
+    return tuple((-hi, -lo) if m else (lo, hi) for (lo, hi), m in zip(RIGHT_RANGES_DEG, mirror))
+
+
+@dataclass(frozen=True)
+class BabbleParams:
+    """Every parameter of a babbling behaviour (recorded in the session metadata).
+
+    Attributes:
+        strategy: "pr" (pure random), "rw" (random walk) or "irw" (inertial random walk).
+        period_s: time between new commands (s); None = the strategy's default (PR 1.0, RW/IRW 0.1).
+        step_deg: largest RW/IRW step per joint (deg).
+        inertia: IRW fraction of the previous step added to the new one.
+        max_speed: servo speed limit (rad/s) of the arm joints.
+        ranges_deg: babbling range per arm joint (deg) before clipping to the limits; None = thesis ranges.
+        start: initial arm configuration (rad); None = the middle of the clipped ranges.
+    """
+
+    strategy: str = "rw"
+    period_s: float | None = None
+    step_deg: float = 10.0
+    inertia: float = 0.5
+    max_speed: float = 4.0
+    ranges_deg: tuple[tuple[float, float], ...] | None = None
+    start: tuple[float, ...] | None = None
+
+    def resolved(self, arm: str, lower: np.ndarray, upper: np.ndarray) -> ResolvedBabble:
+        check_strategy(self.strategy)
+        ranges = np.radians(np.array(self.ranges_deg or babbling_ranges(arm), float))
+        lo, hi = np.maximum(ranges[:, 0], lower), np.minimum(ranges[:, 1], upper)
+        start = np.array(self.start, float) if self.start is not None else (lo + hi) / 2
+        return ResolvedBabble(self, self.period_s or DEFAULT_PERIOD_S[self.strategy], lo, hi, np.clip(start, lo, hi))
+
+
+@dataclass(frozen=True)
+class ResolvedBabble:
+    params: BabbleParams
+    period_s: float
+    lower: np.ndarray
+    upper: np.ndarray
+    start: np.ndarray = field(repr=False)
+
+    def to_dict(self) -> dict:
+        d = asdict(self.params)
+        d.update(period_s=self.period_s, lower=self.lower.tolist(), upper=self.upper.tolist(),
+                 start=self.start.tolist(), max_jump_deg=float(np.degrees(np.sum(self.upper - self.lower))))
+        return d
+
+
+class Babbler:
+    """Produces the arm's position targets (4,) rad; a new one every `period_s` of simulated time."""
+
+    def __init__(self, resolved: ResolvedBabble, rng: np.random.Generator):
+        self.r = resolved
+        self.rng = rng
+        self.target = resolved.start.copy()
+        self.prev_step = np.zeros(4)
+        self.next_change = 0.0
+        self.step = math.radians(resolved.params.step_deg)
+
+    def update(self, t: float) -> np.ndarray:
+        """The target in force at simulated time `t` (s)."""
+        # Compare on a grid of periods to avoid drift from adding floats.
+        while t + 1e-9 >= self.next_change:
+            self.next_change += self.r.period_s
+            self.target = self._next()
+        return self.target
+
+    def _next(self) -> np.ndarray:
+        r, strategy = self.r, self.r.params.strategy
+        if strategy == "pr":
+            return self.rng.uniform(r.lower, r.upper)
+        u = self.rng.uniform(-self.step, self.step, size=4)
+        if strategy == "irw":
+            u = np.clip(u + r.params.inertia * self.prev_step, -self.step, self.step)
+        new = np.clip(self.target + u, r.lower, r.upper)
+        self.prev_step = new - self.target
+        return new

@@ -1,0 +1,95 @@
+"""A URDF generated from the compiled MJCF, so Rerun and Foxglove draw the robot with no project code.
+
+Link names are the MuJoCo body names, which are also the `/tf` frame ids; the root link is `world`.
+URDF has no capsule, so a capsule becomes a cylinder and two spheres in the same link.
+"""
+
+from __future__ import annotations
+
+from xml.sax.saxutils import quoteattr
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from sensorimotor.recorder.schemas import FRAME_WORLD
+
+
+def body_names(model: mujoco.MjModel) -> list[str]:
+    """Frame id of every body (body 0 is `world`)."""
+    return [FRAME_WORLD] + [model.body(i).name for i in range(1, model.nbody)]
+
+
+def _origin(pos: np.ndarray, quat_wxyz: np.ndarray) -> str:
+    rpy = Rotation.from_quat(np.roll(quat_wxyz, -1)).as_euler("xyz")  # fixed-axis roll, pitch, yaw
+    return '<origin xyz="{:.6g} {:.6g} {:.6g}" rpy="{:.6g} {:.6g} {:.6g}"/>'.format(*pos, *rpy)
+
+
+def _visuals(model: mujoco.MjModel, body: int, name: str) -> list[str]:
+    out = []
+    for g in range(model.ngeom):
+        if model.geom_bodyid[g] != body:
+            continue
+        kind, size = model.geom_type[g], model.geom_size[g]
+        pos, quat = model.geom_pos[g], model.geom_quat[g]
+        rgba = " ".join(f"{c:.3g}" for c in model.geom_rgba[g])
+        material = f'<material name="{name}_{g}"><color rgba="{rgba}"/></material>'
+        shapes: list[tuple[str, np.ndarray]] = []
+        if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            shapes.append((f'<sphere radius="{size[0]:.6g}"/>', pos))
+        elif kind == mujoco.mjtGeom.mjGEOM_BOX:
+            shapes.append(('<box size="{:.6g} {:.6g} {:.6g}"/>'.format(*(2 * size)), pos))
+        elif kind in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
+            shapes.append((f'<cylinder radius="{size[0]:.6g}" length="{2 * size[1]:.6g}"/>', pos))
+            if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                axis = Rotation.from_quat(np.roll(quat, -1)).apply([0, 0, size[1]])
+                shapes += [(f'<sphere radius="{size[0]:.6g}"/>', pos + axis),
+                           (f'<sphere radius="{size[0]:.6g}"/>', pos - axis)]
+        for geometry, p in shapes:
+            out.append(f"    <visual>{_origin(p, quat)}<geometry>{geometry}</geometry>{material}</visual>")
+    return out
+
+
+def urdf_from_model(model: mujoco.MjModel, robot: str = "nao") -> str:
+    """URDF text with one link per body, a revolute joint per hinge, a fixed joint otherwise."""
+    names = body_names(model)
+    lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(robot)}>", f'  <link name="{FRAME_WORLD}"/>']
+    for b in range(1, model.nbody):
+        name = names[b]
+        lines.append(f"  <link name={quoteattr(name)}>")
+        lines += _visuals(model, b, name)
+        lines.append("  </link>")
+        parent = names[model.body_parentid[b]]
+        origin = _origin(model.body_pos[b], model.body_quat[b])
+        if model.body_jntnum[b] == 1 and model.jnt_type[model.body_jntadr[b]] == mujoco.mjtJoint.mjJNT_HINGE:
+            j = model.body_jntadr[b]
+            lo, hi = model.jnt_range[j]
+            lines.append(
+                f'  <joint name={quoteattr(model.joint(j).name)} type="revolute">{origin}'
+                f'<parent link={quoteattr(parent)}/><child link={quoteattr(name)}/>'
+                '<axis xyz="{:.6g} {:.6g} {:.6g}"/>'.format(*model.jnt_axis[j])
+                + f'<limit lower="{lo:.6g}" upper="{hi:.6g}" effort="10" velocity="4"/></joint>')
+        else:
+            lines.append(f'  <joint name={quoteattr(name + "_fixed")} type="fixed">{origin}'
+                         f'<parent link={quoteattr(parent)}/><child link={quoteattr(name)}/></joint>')
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def relative_transforms(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """Every body's pose in its parent's frame: translations (nbody-1, 3) m, quaternions (nbody-1, 4) wxyz."""
+    parent = model.body_parentid[1:]
+    xp, xq = data.xpos, data.xquat
+    rp = data.xmat[parent].reshape(-1, 3, 3)
+    trans = np.einsum("nji,nj->ni", rp, xp[1:] - xp[parent])
+    qp, qc = xq[parent], xq[1:]
+    # q_rel = conj(q_parent) * q_child
+    w1, x1, y1, z1 = qp[:, 0], -qp[:, 1], -qp[:, 2], -qp[:, 3]
+    w2, x2, y2, z2 = qc[:, 0], qc[:, 1], qc[:, 2], qc[:, 3]
+    quat = np.column_stack([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])
+    return trans, quat

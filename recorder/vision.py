@@ -1,0 +1,136 @@
+"""Geometric marker detection through the Nao's bottom camera (DESIGN §3).
+
+A marker is detected when it projects inside the image, faces the camera (angle between its normal
+and the ray to the camera below `max_facing_deg`), lies `min_range`..`max_range` from the camera and is
+not occluded (`mj_ray`). The observation is its pixel position (σ = `pixel_noise` px) and a position
+estimate in the torso frame (σ = `position_noise` × distance per axis). Ground truth is returned too,
+for evaluation only: nothing that drives behaviour may read it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import mujoco
+import numpy as np
+
+from sensorimotor.recorder.model import CAMERA_FOV_V_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, NaoWorld
+
+
+@dataclass(frozen=True)
+class VisionConfig:
+    """Parameters of the geometric detector (all recorded in the session metadata)."""
+
+    mode: str = "geometric"
+    width: int = CAMERA_WIDTH
+    height: int = CAMERA_HEIGHT
+    fov_v_deg: float = CAMERA_FOV_V_DEG
+    max_facing_deg: float = 75.0
+    min_range: float = 0.05
+    max_range: float = 1.5
+    pixel_noise: float = 0.5
+    position_noise: float = 0.005
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics in pixels (square pixels; principal point at the image centre)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def from_fov(cls, width: int, height: int, fov_v_deg: float) -> Intrinsics:
+        fy = (height / 2) / math.tan(math.radians(fov_v_deg) / 2)
+        return cls(width, height, fy, fy, width / 2, height / 2)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(3, 3) camera matrix K."""
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
+
+
+@dataclass
+class Observation:
+    """Markers seen in one frame; arrays have one row per marker of `NaoWorld.markers`.
+
+    Attributes:
+        detected: (n,) bool.
+        in_image: (n,) bool, projects inside the image in front of the camera (before other tests).
+        uv: (n, 2) px, observed pixel position with noise (NaN where not detected).
+        xyz: (n, 3) m, torso-frame estimate with noise (NaN where not detected).
+        xyz_true: (n, 3) m, ground truth (evaluation only).
+    """
+
+    detected: np.ndarray
+    in_image: np.ndarray
+    uv: np.ndarray
+    xyz: np.ndarray
+    xyz_true: np.ndarray
+
+
+class Camera:
+    """Projection and detection for the camera of a `NaoWorld`."""
+
+    def __init__(self, world: NaoWorld, config: VisionConfig | None = None):
+        self.world = world
+        self.config = config or VisionConfig()
+        c = self.config
+        self.intrinsics = Intrinsics.from_fov(c.width, c.height, c.fov_v_deg)
+        self._cos_facing = math.cos(math.radians(c.max_facing_deg))
+        self._sites = np.array([mk.site for mk in world.markers])
+        self._bodies = [mk.body for mk in world.markers]
+        self._geomid = np.zeros(1, dtype=np.int32)
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Camera position (3,) and rotation (3, 3) (columns: image right, image up, backward) in the world."""
+        d = self.world.data
+        return d.cam_xpos[self.world.camera], d.cam_xmat[self.world.camera].reshape(3, 3)
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel positions (n, 2) and depths (n,) m of world points (n, 3); depth <= 0 is behind the camera."""
+        pos, rot = self.pose()
+        pc = (np.asarray(points) - pos) @ rot  # camera coordinates: x right, y up, looking along -z
+        depth = -pc[:, 2]
+        safe = np.where(depth > 1e-9, depth, np.nan)
+        k = self.intrinsics
+        uv = np.column_stack([k.cx + k.fx * pc[:, 0] / safe, k.cy - k.fy * pc[:, 1] / safe])
+        return uv, depth
+
+    def inside(self, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """(n,) bool, in front of the camera and inside the image."""
+        k = self.intrinsics
+        with np.errstate(invalid="ignore"):
+            return (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < k.width) & (uv[:, 1] >= 0) & (uv[:, 1] < k.height)
+
+    def observe(self, rng: np.random.Generator) -> Observation:
+        """Detect every marker in the current state. Draws the same amount of noise every frame."""
+        c = self.config
+        d, m = self.world.data, self.world.model
+        true = d.site_xpos[self._sites].copy()
+        normals = d.site_xmat[self._sites].reshape(-1, 3, 3)[:, :, 2]
+        uv, depth = self.project(true)
+        in_image = self.inside(uv, depth)
+        cam_pos, _ = self.pose()
+        to_cam = cam_pos - true
+        dist = np.linalg.norm(to_cam, axis=1)
+        facing = np.einsum("ij,ij->i", normals, to_cam) > self._cos_facing * dist
+        detected = in_image & facing & (dist >= c.min_range) & (dist <= c.max_range)
+        for i in np.flatnonzero(detected):
+            # A ray from the camera to the marker; the marker's own body is excluded (the marker sits on it).
+            direction = (true[i] - cam_pos) / dist[i]
+            hit = mujoco.mj_ray(m, d, cam_pos, direction, None, 1, self._bodies[i], self._geomid)
+            if 0 <= hit < dist[i] - 1e-4:
+                detected[i] = False
+        noise = rng.standard_normal((len(self._sites), 5))
+        uv_obs = np.where(detected[:, None], uv + c.pixel_noise * noise[:, :2], np.nan)
+        xyz_obs = np.where(detected[:, None], true + (c.position_noise * dist)[:, None] * noise[:, 2:], np.nan)
+        return Observation(detected, in_image, uv_obs, xyz_obs, true)
