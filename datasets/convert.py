@@ -1,0 +1,245 @@
+"""`convert`: session logs (MCAP) -> the dataset, parallel, idempotent, atomic and locked (DESIGN §5).
+
+Each file is converted by a worker (`LocalEngine` processes or Ray tasks) into its own staging folder
+inside the dataset (``.staging/<uuid>/``, same file system so the final move is a rename). Nothing of the
+dataset changes until every worker is done; then, under the lock, the staged sessions that are still new
+are committed in one transaction (`store.apply`). A failure or an interruption before that leaves the
+dataset as it was; the staging folders are deleted.
+"""
+
+from __future__ import annotations
+
+import shutil
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pyarrow as pa
+
+from sensorimotor.datasets import format as fmt
+from sensorimotor.datasets import store
+from sensorimotor.datasets.ingest import StagedSession, ingest_file
+from sensorimotor.datasets.mcap_reading import file_sha256
+from sensorimotor.engine import get_engine
+from sensorimotor.errors import InputFileError, SensorimotorError, UsageError
+
+
+@dataclass(frozen=True)
+class ConvertConfig:
+    """What `convert` does.
+
+    Attributes:
+        inputs: MCAP files, or folders searched (recursively) for ``*.mcap``.
+        out: the dataset folder (created if missing).
+        jobs: parallel workers (0 = one per CPU).
+        engine: "local" or "ray".
+        recover: salvage the readable part of damaged files (the session is marked `recovered`).
+        fail_fast: stop at the first bad file and commit nothing.
+        batch_frames: frames per Parquet row group (bounds memory).
+    """
+
+    inputs: tuple[Path, ...]
+    out: Path
+    jobs: int = 1
+    engine: str = "local"
+    recover: bool = False
+    fail_fast: bool = False
+    batch_frames: int = 4096
+
+
+@dataclass
+class FileOutcome:
+    """What happened to one input file: status is "added", "skipped" or "failed"."""
+
+    path: Path
+    status: str
+    session: str | None = None
+    frames: int = 0
+    reason: str | None = None
+    recovered: bool = False
+
+
+@dataclass
+class ConvertReport:
+    """The outcome of a `convert` call, one entry per input file in input order."""
+
+    dataset: Path
+    files: list[FileOutcome] = field(default_factory=list)
+
+    @property
+    def added(self) -> list[FileOutcome]:
+        return [f for f in self.files if f.status == "added"]
+
+    @property
+    def skipped(self) -> list[FileOutcome]:
+        return [f for f in self.files if f.status == "skipped"]
+
+    @property
+    def failed(self) -> list[FileOutcome]:
+        return [f for f in self.files if f.status == "failed"]
+
+
+@dataclass(frozen=True)
+class _Job:
+    path: Path
+    staging: Path
+    known: frozenset[str]
+    recover: bool
+    batch_frames: int
+
+
+@dataclass
+class _Result:
+    path: Path
+    sha256: str | None = None
+    staged: StagedSession | None = None
+    error: str | None = None
+
+
+def _work(job: _Job) -> _Result:
+    """Worker: hash, skip if known, else stage the session. Returns failures instead of raising."""
+    try:
+        sha = file_sha256(job.path)
+    except OSError as exc:
+        return _Result(job.path, error=f"{job.path}: cannot be read ({exc.strerror or exc})")
+    if sha in job.known:
+        return _Result(job.path, sha)
+    job.staging.mkdir(parents=True)
+    try:
+        staged = ingest_file(job.path, sha, job.staging, recover=job.recover, batch_frames=job.batch_frames)
+    except SensorimotorError as exc:
+        shutil.rmtree(job.staging, ignore_errors=True)
+        return _Result(job.path, sha, error=str(exc))
+    except Exception as exc:  # an unexpected reader error still names the file, never a traceback
+        shutil.rmtree(job.staging, ignore_errors=True)
+        return _Result(job.path, sha, error=f"{job.path}: cannot be converted ({type(exc).__name__}: {exc})")
+    return _Result(job.path, sha, staged)
+
+
+def expand_inputs(inputs: Sequence[Path]) -> list[Path]:
+    """Files as given, folders replaced by their ``*.mcap`` files (sorted, recursive).
+
+    Raises:
+        UsageError: an input does not exist, or a folder holds no MCAP file.
+    """
+    files: list[Path] = []
+    for p in map(Path, inputs):
+        if p.is_dir():
+            found = sorted(q for q in p.rglob("*.mcap") if q.is_file())
+            if not found:
+                raise UsageError(f"input folder {str(p)!r} contains no .mcap file")
+            files += found
+        elif p.exists():
+            files.append(p)
+        else:
+            raise UsageError(f"input {str(p)!r} does not exist")
+    seen: set[Path] = set()
+    return [f for f in files if not (f.resolve() in seen or seen.add(f.resolve()))]
+
+
+def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | None = None) -> ConvertReport:
+    """Convert `config.inputs` into the dataset `config.out`.
+
+    Args:
+        config: the conversion settings.
+        on_file: called once per file as soon as its worker is done (for progress).
+
+    Returns:
+        per-file outcomes; failed files are reported, not raised (unless `fail_fast`).
+
+    Raises:
+        InputFileError: with `fail_fast`, the first bad file (nothing is committed).
+        DatasetError / FormatVersionError: the output is not a dataset of this format.
+    """
+    files = expand_inputs(config.inputs)
+    if not files:
+        raise UsageError("no input files given")
+    root = Path(config.out)
+    created = not root.exists()
+    store.ensure_dataset(root)
+    report = ConvertReport(root)
+    staging_root = root / fmt.STAGING_DIR / uuid.uuid4().hex
+    try:
+        known = frozenset(_known_hashes(root))
+        jobs = [_Job(f, staging_root / str(i), known, config.recover, config.batch_frames)
+                for i, f in enumerate(files)]
+        results: list[_Result] = []
+        for res in get_engine(config.engine, config.jobs).map(_work, jobs):
+            results.append(res)
+            outcome = _outcome(res)
+            report.files.append(outcome)
+            if on_file:
+                on_file(outcome)
+            if res.error and config.fail_fast:
+                raise InputFileError(res.error)
+        _commit(root, results, report)
+    finally:
+        shutil.rmtree(staging_root, ignore_errors=True)
+        _remove_if_empty(root / fmt.STAGING_DIR)
+        if created and not (root / fmt.INFO_FILE).exists():
+            # Nothing was committed into a dataset this call created: leave no trace.
+            shutil.rmtree(root, ignore_errors=True)
+    return report
+
+
+def _outcome(res: _Result) -> FileOutcome:
+    if res.error:
+        return FileOutcome(res.path, "failed", reason=res.error)
+    if res.staged is None:
+        return FileOutcome(res.path, "skipped", reason="already in the dataset (same sha256)")
+    s = res.staged
+    return FileOutcome(res.path, "added", s.session, s.frames, recovered=bool(s.row["recovered"]))
+
+
+def _known_hashes(root: Path) -> set[str]:
+    table = store.read_table(root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA)
+    return set(table.column("source_sha256").to_pylist())
+
+
+def _commit(root: Path, results: list[_Result], report: ConvertReport) -> None:
+    staged = [r.staged for r in results if r.staged is not None]
+    if not staged:
+        return
+    by_path = {o.path: o for o in report.files}
+    with store.locked(root):
+        # Another converter may have committed the same file since the workers started.
+        known = _known_hashes(root)
+        models = root / fmt.MODELS_DIR
+        change = store.Change(store.read_table(root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA),
+                              store.read_table(root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA))
+        rows, segs = [], []
+        new_models: set[str] = set()
+        for res in results:
+            s = res.staged
+            if s is None:
+                continue
+            if s.row["source_sha256"] in known:
+                o = by_path[res.path]
+                o.status, o.reason, o.session = "skipped", "already in the dataset (same sha256)", None
+                continue
+            known.add(s.row["source_sha256"])
+            for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
+                part = fmt.partition_dir(s.staging, table, s.session)
+                change.add.append((part, f"{table}/{part.name}"))
+            if s.mjcf_sha256 and not (models / f"{s.mjcf_sha256}.xml").exists() \
+                    and s.mjcf_sha256 not in new_models:
+                new_models.add(s.mjcf_sha256)
+                change.add.append((s.staging / fmt.MODELS_DIR / f"{s.mjcf_sha256}.xml",
+                                   f"{fmt.MODELS_DIR}/{s.mjcf_sha256}.xml"))
+            rows.append(s.row)
+            segs += s.segments
+        if not rows and (root / fmt.INFO_FILE).exists():
+            return
+        change.sessions = pa.concat_tables([change.sessions,
+                                            pa.Table.from_pylist(rows, schema=fmt.SESSIONS_SCHEMA)])
+        change.segments = pa.concat_tables([change.segments,
+                                            pa.Table.from_pylist(segs, schema=fmt.SEGMENTS_SCHEMA)])
+        store.apply(root, change)
+
+
+def _remove_if_empty(path: Path) -> None:
+    try:
+        path.rmdir()
+    except OSError:
+        pass

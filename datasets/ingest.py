@@ -1,0 +1,348 @@
+"""One session log -> staged Parquet (frames, markers, segments, session row), streaming.
+
+Messages are grouped into frames by `log_time` (every per-frame topic of a frame shares it) and written in
+row groups of `batch_frames` frames, so memory does not grow with session length. The staged folder has
+the dataset's layout and is moved into the dataset by `store.commit` under the lock.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from sensorimotor.datasets import format as fmt
+from sensorimotor.datasets.mcap_reading import LogStream, check_basic, check_complete, check_topics
+from sensorimotor.errors import InputFileError
+from sensorimotor.recorder import schemas as log
+
+PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3}
+
+
+@dataclass
+class StagedSession:
+    """What `ingest_file` leaves in its staging folder."""
+
+    session: str
+    staging: Path
+    row: dict[str, Any]
+    segments: list[dict[str, Any]]
+    mjcf_sha256: str | None
+    frames: int
+    marker_rows: int
+
+
+def mjcf_joint_names(xml: bytes) -> list[str]:
+    """Names of the MJCF's joints in document order (MuJoCo's qpos order for hinge/slide joints)."""
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError:
+        return []
+    body = root.find("worldbody")
+    if body is None:
+        return []
+    # Only joints inside bodies: those under <default> are classes, not joints.
+    return [el.get("name", "") for el in body.iter() if el.tag in ("joint", "freejoint") and el.get("name")]
+
+
+def _bool(text: str | None) -> bool | None:
+    if text is None or text == "":
+        return None
+    return text.strip().lower() in ("true", "1", "yes")
+
+
+def _num(text: str | None, cast: type) -> Any:
+    try:
+        return cast(text) if text not in (None, "") else None
+    except ValueError:
+        return None
+
+
+class _FrameWriter:
+    """Accumulates frame and marker rows and writes them in row groups."""
+
+    def __init__(self, folder: Path, batch_frames: int) -> None:
+        self.folder = folder
+        self.batch = batch_frames
+        self.frames = pq.ParquetWriter(folder / "frames.parquet", fmt.FRAMES_SCHEMA, **PARQUET_OPTIONS)
+        self.markers = pq.ParquetWriter(folder / "markers.parquet", fmt.MARKERS_SCHEMA, **PARQUET_OPTIONS)
+        self.n_frames = 0
+        self.n_markers = 0
+        self.sim_order: np.ndarray | None = None  # indices into the joint vector, MJCF order
+        self._reset()
+
+    def _reset(self) -> None:
+        self.f: dict[str, list[Any]] = {k: [] for k in ("t", "frame", "pos", "vel", "eff", "cmd", "segment",
+                                                          "action", "target", "episode")}
+        self.m: dict[str, list[Any]] = {k: [] for k in ("t", "frame", "marker", "detected", "in_image", "u", "v",
+                                                          "xyz", "xyz_true")}
+
+    def add(self, t: int, frame: int, js: tuple | None, cmd: list[float] | None, markers: list | None,
+            seg: tuple) -> None:
+        f = self.f
+        f["t"].append(t)
+        f["frame"].append(frame)
+        f["pos"].append(js[0] if js else None)
+        f["vel"].append(js[1] if js else None)
+        f["eff"].append(js[2] if js else None)
+        f["cmd"].append(cmd)
+        f["segment"].append(seg[0])
+        f["action"].append(seg[1])
+        f["target"].append(seg[2])
+        f["episode"].append(seg[3])
+        if markers:
+            m = self.m
+            for mk in markers:
+                m["t"].append(t)
+                m["frame"].append(frame)
+                m["marker"].append(mk.id)
+                m["detected"].append(mk.detected)
+                m["in_image"].append(mk.in_image)
+                m["u"].append(mk.u)
+                m["v"].append(mk.v)
+                m["xyz"].append((mk.x, mk.y, mk.z))
+                m["xyz_true"].append((mk.x_true, mk.y_true, mk.z_true))
+        if len(f["t"]) >= self.batch:
+            self.flush()
+
+    @staticmethod
+    def _vectors(rows: list[Any], n: int) -> pa.Array:
+        mask = np.fromiter((r is None for r in rows), bool, len(rows))
+        flat = np.zeros((len(rows), n), np.float64)
+        if not mask.all():
+            idx = np.flatnonzero(~mask)
+            flat[idx] = np.asarray([rows[i] for i in idx], np.float64).reshape(len(idx), n)
+        return pa.FixedSizeListArray.from_arrays(pa.array(flat.reshape(-1)), n,
+                                                 mask=pa.array(mask) if mask.any() else None)
+
+    def flush(self) -> None:
+        f = self.f
+        n = len(f["t"])
+        if n:
+            pos = self._vectors(f["pos"], fmt.N_JOINTS)
+            if self.sim_order is not None:
+                # sim_qpos: the measured joint positions permuted into MJCF joint order.
+                q = np.asarray(pos.flatten()).reshape(n, fmt.N_JOINTS)[:, self.sim_order]
+                offsets = pa.array(np.arange(n + 1, dtype=np.int32) * q.shape[1])
+                sim = pa.ListArray.from_arrays(offsets, pa.array(q.reshape(-1)),
+                                               mask=pos.is_null() if pos.null_count else None)
+            else:
+                sim = pa.nulls(n, pa.list_(pa.float64()))
+            null_list = pa.nulls(n, pa.list_(pa.float64()))
+            table = pa.Table.from_arrays([
+                pa.array(f["t"], pa.int64()), pa.array(f["frame"], pa.int64()), pos,
+                self._vectors(f["vel"], fmt.N_JOINTS), self._vectors(f["eff"], fmt.N_JOINTS),
+                self._vectors(f["cmd"], fmt.N_JOINTS), sim, null_list, null_list, null_list,
+                pa.array(f["segment"], pa.int64()), pa.array(f["action"], pa.string()),
+                pa.array(f["target"], pa.string()), pa.array(f["episode"], pa.int64()),
+            ], schema=fmt.FRAMES_SCHEMA)
+            self.frames.write_table(table)
+            self.n_frames += n
+        m = self.m
+        k = len(m["t"])
+        if k:
+            table = pa.Table.from_arrays([
+                pa.array(m["t"], pa.int64()), pa.array(m["frame"], pa.int64()), pa.array(m["marker"], pa.string()),
+                pa.array(m["detected"], pa.bool_()), pa.array(m["in_image"], pa.bool_()),
+                pa.array(m["u"], pa.float64()), pa.array(m["v"], pa.float64()),
+                self._vectors(m["xyz"], 3), self._vectors(m["xyz_true"], 3),
+            ], schema=fmt.MARKERS_SCHEMA)
+            self.markers.write_table(table)
+            self.n_markers += k
+        self._reset()
+
+    def close(self) -> None:
+        self.flush()
+        self.frames.close()
+        self.markers.close()
+
+
+def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False,
+                batch_frames: int = 4096) -> StagedSession:
+    """Convert one session log into `staging` (dataset layout), streaming.
+
+    Args:
+        path: the MCAP file.
+        sha256: its content hash (hex); gives the session id.
+        staging: an empty folder on the dataset's file system.
+        recover: salvage the readable part of a damaged file instead of failing.
+        batch_frames: frames per Parquet row group.
+
+    Raises:
+        InputFileError: the file cannot be converted (reason in the message).
+    """
+    path = Path(path)
+    check_basic(path)
+    if not recover:
+        check_complete(path)
+    stream = LogStream(path, recover=recover)
+    tmp = staging / "tmp"
+    tmp.mkdir(parents=True)
+    writer = _FrameWriter(tmp, batch_frames)
+    names_checked: tuple[str, ...] | None = None
+    perm: np.ndarray | None = None
+    cur_t: int | None = None
+    cur: dict[str, Any] = {}
+    frame_counter = 0
+    seg_state: tuple = (None, None, None, None)
+    seg_start = 0
+    segments: list[dict[str, Any]] = []
+    n_segments = 0
+    effector_hits = 0
+    effector: str | None = None
+    marker_ids: list[str] = []
+
+    def emit() -> None:
+        nonlocal frame_counter, effector_hits
+        if not cur:
+            return
+        markers = cur.get("markers")
+        frame = int(markers.frame) if markers is not None else frame_counter
+        obs = list(markers.markers) if markers is not None else None
+        if obs and effector is not None:
+            effector_hits += any(o.id == effector and o.detected for o in obs)
+        if obs and not marker_ids:
+            marker_ids.extend(o.id for o in obs)
+        writer.add(cur_t or 0, frame, cur.get("js"), cur.get("cmd"), obs, seg_state)
+        frame_counter = frame + 1
+        cur.clear()
+
+    def joint_vectors(msg: Any) -> tuple[list[float], ...] | None:
+        nonlocal names_checked, perm
+        joints = msg.joints
+        if not joints:
+            return None
+        names = tuple(j.name for j in joints)
+        if names != names_checked:
+            missing = [n for n in fmt.NAO_JOINTS if n not in names]
+            if missing:
+                raise InputFileError(f"{path}: joint message lacks joint(s) {', '.join(missing)}")
+            perm = None if names[:fmt.N_JOINTS] == fmt.NAO_JOINTS else np.array(
+                [names.index(n) for n in fmt.NAO_JOINTS])
+            names_checked = names
+        pos = [j.position for j in joints]
+        vel = [j.velocity for j in joints]
+        eff = [j.effort for j in joints]
+        if perm is not None:
+            pos, vel, eff = ([v[i] for i in perm] for v in (pos, vel, eff))
+        elif len(joints) != fmt.N_JOINTS:
+            pos, vel, eff = pos[:fmt.N_JOINTS], vel[:fmt.N_JOINTS], eff[:fmt.N_JOINTS]
+        return pos, vel, eff
+
+    try:
+        for m in stream.messages():
+            if effector is None and log.METADATA_SESSION in stream.metadata:
+                effector = stream.metadata[log.METADATA_SESSION].get("effector") or None
+            if writer.sim_order is None and log.ATTACHMENT_MJCF in stream.attachments:
+                writer.sim_order = _sim_order(stream.attachments[log.ATTACHMENT_MJCF])
+            if cur_t is not None and m.log_time != cur_t:
+                if m.log_time < cur_t:
+                    raise InputFileError(f"{path}: log times go backwards on {m.topic} "
+                                         f"({m.log_time} ns after {cur_t} ns)")
+                emit()
+            cur_t = m.log_time
+            if m.topic == log.TOPIC_JOINT_STATES:
+                cur["js"] = joint_vectors(m.msg)
+            elif m.topic == log.TOPIC_JOINT_COMMAND:
+                js = joint_vectors(m.msg)
+                cur["cmd"] = js[0] if js else None
+            elif m.topic == log.TOPIC_MARKERS:
+                cur["markers"] = m.msg
+            elif m.topic == log.TOPIC_EVENTS:
+                ev = m.msg
+                # Events are logged at their frame's time, before that frame is written.
+                if ev.event == "start":
+                    seg_state = (n_segments, ev.action or None, ev.target or None, ev.episode)
+                    seg_start = int(ev.frame)
+                    n_segments += 1
+                elif ev.event == "end" and seg_state[0] is not None:
+                    segments.append(_segment(seg_state, seg_start, int(ev.frame)))
+                    seg_state = (None, None, None, None)
+        emit()
+    finally:
+        writer.close()
+    if seg_state[0] is not None:
+        segments.append(_segment(seg_state, seg_start, frame_counter))
+
+    meta = stream.metadata.get(log.METADATA_SESSION)
+    if meta is None:
+        raise InputFileError(f"{path}: not a sensorimotor session log (no {log.METADATA_SESSION!r} metadata)")
+    if recover:
+        check_topics(path, stream.topics)
+    if writer.n_frames == 0:
+        reason = f" ({stream.damage})" if stream.damage else ""
+        raise InputFileError(f"{path}: no frames could be read{reason}")
+
+    kind = meta.get("kind", "session")
+    sid = fmt.session_id(kind, sha256)
+    for seg in segments:
+        seg["session"] = sid
+    frames_dir = fmt.partition_dir(staging, fmt.FRAMES_DIR, sid)
+    markers_dir = fmt.partition_dir(staging, fmt.MARKERS_DIR, sid)
+    frames_dir.mkdir(parents=True)
+    markers_dir.mkdir(parents=True)
+    (tmp / "frames.parquet").rename(frames_dir / fmt.PART_FILE)
+    (tmp / "markers.parquet").rename(markers_dir / fmt.PART_FILE)
+
+    mjcf = stream.attachments.get(log.ATTACHMENT_MJCF)
+    mjcf_sha = meta.get("mjcf_sha256") or None
+    if mjcf is not None:
+        import hashlib
+
+        mjcf_sha = mjcf_sha or hashlib.sha256(mjcf).hexdigest()
+        (staging / fmt.MODELS_DIR).mkdir()
+        (staging / fmt.MODELS_DIR / f"{mjcf_sha}.xml").write_bytes(mjcf)
+    tmp.rmdir()
+
+    end = stream.metadata.get(log.METADATA_SESSION_END, {})
+    fps = _num(meta.get("fps"), float) or 25.0
+    recovered = stream.damage is not None or (recover and not end)
+    sim_joints = ([fmt.NAO_JOINTS[i] for i in writer.sim_order] if writer.sim_order is not None
+                  else list(fmt.NAO_JOINTS))
+    behaviour = meta.get("behaviour") or None
+    row = {
+        "session": sid, "kind": kind, "behaviour": behaviour,
+        "strategy": behaviour if kind == "babble" else None,
+        "params": meta.get("params") or None, "arm": meta.get("arm") or None,
+        "robot": meta.get("robot") or None, "effector": meta.get("effector") or None,
+        "tool": _bool(meta.get("tool")), "seed": _num(meta.get("seed"), int), "fps": fps,
+        "timestep": _num(meta.get("timestep"), float), "duration": writer.n_frames / fps,
+        "duration_requested": _num(meta.get("duration_requested"), float), "frames": writer.n_frames,
+        "detections": effector_hits, "markers": _json_list(meta.get("markers")) or marker_ids,
+        "sim_joints": sim_joints, "mjcf_sha256": mjcf_sha,
+        "package_version": meta.get("package_version") or None,
+        "wall_clock_start": meta.get("wall_clock_start") or None, "vision": meta.get("vision") or None,
+        "source_file": path.name, "source_sha256": sha256, "source_bytes": path.stat().st_size,
+        "interrupted": _bool(end.get("interrupted")), "recovered": bool(recovered),
+        "frames_salvaged": writer.n_frames if recovered else None,
+    }
+    return StagedSession(sid, staging, row, segments, mjcf_sha, writer.n_frames, writer.n_markers)
+
+
+def _segment(state: tuple, start: int, end: int) -> dict[str, Any]:
+    return {"session": "", "segment": state[0], "start_frame": start, "end_frame": end,
+            "action": state[1], "target": state[2], "episode": state[3]}
+
+
+def _sim_order(xml: bytes) -> np.ndarray | None:
+    names = [n for n in mjcf_joint_names(xml) if n in fmt.NAO_JOINTS]
+    if len(names) != fmt.N_JOINTS:
+        return None
+    return np.array([fmt.NAO_JOINTS.index(n) for n in names])
+
+
+def _json_list(text: str | None) -> list[str] | None:
+    if not text:
+        return None
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return [s for s in re.split(r"[,\s]+", text) if s]
+    return [str(v) for v in value] if isinstance(value, list) else None
