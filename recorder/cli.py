@@ -2,8 +2,127 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, parse_duration
+from sensorimotor.errors import RecordingError, UsageError
+from sensorimotor.recorder.babbling import STRATEGIES
+from sensorimotor.recorder.inspect import inspect_file
+from sensorimotor.recorder.model import ARMS
+from sensorimotor.recorder.session import BabbleConfig, StopFlag, record_session, stop_on_signals
+
+record_app = typer.Typer(help="Record sessions of the simulated Nao to MCAP.", no_args_is_help=True)
+
+
+def _human_size(n: int) -> str:
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{n} B"
+        n /= 1024
+    return f"{n} B"
+
+
+@record_app.command("babble")
+@guarded
+def babble(
+    out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
+    arm: str = typer.Option("left", "--arm", help=f"Arm that babbles: {', '.join(ARMS)}."),
+    strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
+    duration: str = typer.Option("60s", "--duration", help="Simulated duration: 90, 90s, 10m, 1h."),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
+    tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand."),
+    fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Record a motor-babbling session: one arm babbles, the head tracks its hand marker.
+
+    Examples:
+
+      sensorimotor record babble --arm left --strategy rw --duration 2m --seed 3 -o a.mcap
+
+      sensorimotor record babble --arm left --strategy pr --duration 10m --tool -o tool.mcap
+
+    Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
+    """
+    if strategy not in STRATEGIES:
+        raise UsageError(f"unknown strategy {strategy!r}: choose one of {', '.join(STRATEGIES)}")
+    if arm not in ARMS:
+        raise UsageError(f"unknown arm {arm!r}: choose one of {', '.join(ARMS)}")
+    seconds = parse_duration(duration)
+    if out.is_dir():
+        raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
+    check_output(out, force)
+    cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
+    flag = StopFlag()
+    progress = make_progress(quiet)
+    with progress, stop_on_signals(flag):
+        task = progress.add_task(f"babble {strategy} {arm}", total=round(seconds * fps), info="")
+
+        def on_progress(p: object) -> None:
+            rate = p.sim_time / p.wall_time if p.wall_time else 0.0
+            progress.update(task, completed=p.frame,
+                            info=f"{p.sim_time:6.1f} s sim  {rate:5.1f}x real-time  {p.detections} detections")
+
+        try:
+            summary = record_session(cfg, out, progress=on_progress, stop=flag)
+        except OSError as exc:
+            raise RecordingError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from exc
+    out_console.print(
+        f"wrote {out}: {summary.frames} frames, {summary.duration:.1f} s simulated, "
+        f"{summary.detections_per_s:.2f} detections/s, {_human_size(summary.size)}, "
+        f"{summary.realtime_factor:.0f}x real-time" + (" (interrupted)" if summary.interrupted else ""))
+    if summary.interrupted:
+        raise typer.Exit(130)
+
+
+@guarded
+def inspect(
+    file: Path = typer.Argument(..., help="An MCAP session file."),
+    as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
+) -> None:
+    """Show what a session file holds: duration, topics, rates, session metadata, detection rate.
+
+    On a damaged or unfinished file it says so and how many messages can still be read.
+
+    Examples:
+
+      sensorimotor inspect a.mcap
+
+      sensorimotor inspect a.mcap --json | jq .detection_rate
+    """
+    r = inspect_file(file)
+    if as_json:
+        out_console.print_json(r.to_json())
+        return
+    from rich.table import Table
+
+    state = "complete" if r.complete else f"[bold yellow]{r.problem}[/]"
+    out_console.print(f"[bold]{r.path}[/]  {_human_size(r.size)}  {state}")
+    if not r.complete:
+        out_console.print(f"readable: {r.messages} messages, {r.frames} frames, {r.duration_s:.2f} s")
+    s = r.session
+    if s:
+        out_console.print(f"session: kind={s.get('kind')} behaviour={s.get('behaviour')} arm={s.get('arm')} "
+                          f"effector={s.get('effector')} tool={s.get('tool')} seed={s.get('seed')} "
+                          f"fps={s.get('fps')} timestep={s.get('timestep')} started={s.get('wall_clock_start')}")
+    if r.session_end:
+        e = r.session_end
+        out_console.print(f"session_end: interrupted={e.get('interrupted')} frames={e.get('frames')} "
+                          f"duration={e.get('duration_recorded')} s detections={e.get('detections')}")
+    out_console.print(f"duration {r.duration_s:.2f} s, {r.messages} messages, {r.frames} frames, "
+                      f"effector detection rate {r.detection_rate or 0:.2f} /s")
+    table = Table("topic", "schema", "encoding", "messages", "rate (Hz)")
+    for t in r.topics:
+        table.add_row(t.topic, t.schema, t.encoding, str(t.count), f"{t.rate_hz:.2f}")
+    out_console.print(table)
+    if not r.complete:
+        err_console.print("note: `sensorimotor convert --recover` converts the readable part")
 
 
 def register(app: typer.Typer) -> None:
     """Add the recorder's commands to the root CLI."""
+    app.add_typer(record_app, name="record")
+    app.command("inspect")(inspect)

@@ -12,6 +12,11 @@
     <geom contype="0" conaffinity="0" rgba="0.85 0.85 0.88 1"/>
     <position kp="30" kv="0.8" inheritrange="1"/>
     <site size="0.012" rgba="1 0.2 0.2 1"/>
+    <!-- Self-collision: the arms collide with the torso and head and with each other, not with themselves
+         (bits: 1 = torso/head, 2 = left arm, 4 = right arm). -->
+    <default class="body"><geom contype="1" conaffinity="6"/></default>
+    <default class="left_arm"><geom contype="2" conaffinity="5"/></default>
+    <default class="right_arm"><geom contype="4" conaffinity="3"/></default>
   </default>
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.3 0.32 0.35" rgb2="0.25 0.27 0.3" width="256" height="256"/>
@@ -22,15 +27,15 @@
     <geom name="floor" type="plane" pos="0 0 -0.35" size="2 2 0.01" material="grid"/>
     <body name="torso" pos="0 0 0">
       <inertial pos="0 0 0.04" mass="1.05" diaginertia="0.008 0.007 0.004"/>
-      <geom name="torso" type="box" pos="-0.01 0 0.03" size="0.045 0.07 0.08"/>
-      <geom name="neck" type="capsule" fromto="0 0 0.09 0 0 0.1265" size="0.015"/>
+      <geom name="torso" class="body" type="box" pos="-0.01 0 0.03" size="0.045 0.07 0.08"/>
+      <geom name="neck" class="body" type="capsule" fromto="0 0 0.09 0 0 0.1265" size="0.015"/>
       <body name="HeadYawLink" pos="0 0 0.1265">
         <joint name="HeadYaw" axis="0 0 1" range="-2.0857 2.0857"/>
         <inertial pos="0 0 0.01" mass="0.06" diaginertia="0.0001 0.0001 0.0001"/>
         <body name="Head" pos="0 0 0">
           <joint name="HeadPitch" axis="0 1 0" range="-0.6720 0.5149"/>
           <inertial pos="0 0 0.055" mass="0.6" diaginertia="0.0026 0.0027 0.0016"/>
-          <geom name="head" type="sphere" pos="0 0 0.055" size="0.055"/>
+          <geom name="head" class="body" type="sphere" pos="0 0 0.055" size="0.055"/>
           <!-- bottom camera: (50.71, 0, 17.74) mm in the head frame, pitched down 39.7 deg; MuJoCo cameras
                look along -z with +y up, hence xyaxes = (right = -y) and (up = (sin a, 0, cos a)). -->
           <camera name="bottom_camera" pos="0.05071 0 0.01774" xyaxes="0 -1 0 0.638767 0 0.769400" fovy="47.64"/>
@@ -42,17 +47,17 @@
         <body name="LBiceps" pos="0 0 0">
           <joint name="LShoulderRoll" axis="0 0 1" range="-0.3142 1.3265"/>
           <inertial pos="0.05 0.005 0" mass="0.16" diaginertia="0.00009 0.0003 0.0003"/>
-          <geom name="LBiceps" type="capsule" fromto="0 0 0 0.105 0 0" size="0.022"/>
+          <geom name="LBiceps" class="left_arm" type="capsule" fromto="0 0 0 0.105 0 0" size="0.022"/>
           <body name="LElbow" pos="0.105 0.015 0">
             <joint name="LElbowYaw" axis="1 0 0" range="-2.0857 2.0857"/>
             <inertial pos="0 0 0" mass="0.06" diaginertia="0.00002 0.00002 0.00002"/>
             <body name="LForeArm" pos="0 0 0">
               <joint name="LElbowRoll" axis="0 0 1" range="-1.5446 -0.0349"/>
               <inertial pos="0.03 0 0" mass="0.08" diaginertia="0.00003 0.0001 0.0001"/>
-              <geom name="LForeArm" type="capsule" fromto="0 0 0 0.05595 0 0" size="0.02"/>
+              <geom name="LForeArm" class="left_arm" type="capsule" fromto="0 0 0 0.05595 0 0" size="0.02"/>
               <body name="LHand" pos="0.05595 0 0">
                 <inertial pos="0.035 0 -0.005" mass="0.185" diaginertia="0.00007 0.0001 0.0001"/>
-                <geom name="LHand" type="box" pos="0.03 0 -0.004" size="0.03 0.018 0.008"/>
+                <geom name="LHand" class="left_arm" type="box" pos="0.03 0 -0.004" size="0.03 0.018 0.008"/>
                 <!-- marker on the hand point; its +z axis is the marker's normal -->
                 <site name="hand_left" pos="0.05775 0 -0.01231" type="box" size="0.012 0.012 0.001"/>
               </body>
@@ -66,17 +71,17 @@
         <body name="RBiceps" pos="0 0 0">
           <joint name="RShoulderRoll" axis="0 0 1" range="-1.3265 0.3142"/>
           <inertial pos="0.05 -0.005 0" mass="0.16" diaginertia="0.00009 0.0003 0.0003"/>
-          <geom name="RBiceps" type="capsule" fromto="0 0 0 0.105 0 0" size="0.022"/>
+          <geom name="RBiceps" class="right_arm" type="capsule" fromto="0 0 0 0.105 0 0" size="0.022"/>
           <body name="RElbow" pos="0.105 -0.015 0">
             <joint name="RElbowYaw" axis="1 0 0" range="-2.0857 2.0857"/>
             <inertial pos="0 0 0" mass="0.06" diaginertia="0.00002 0.00002 0.00002"/>
             <body name="RForeArm" pos="0 0 0">
               <joint name="RElbowRoll" axis="0 0 1" range="0.0349 1.5446"/>
               <inertial pos="0.03 0 0" mass="0.08" diaginertia="0.00003 0.0001 0.0001"/>
-              <geom name="RForeArm" type="capsule" fromto="0 0 0 0.05595 0 0" size="0.02"/>
+              <geom name="RForeArm" class="right_arm" type="capsule" fromto="0 0 0 0.05595 0 0" size="0.02"/>
               <body name="RHand" pos="0.05595 0 0">
                 <inertial pos="0.035 0 -0.005" mass="0.185" diaginertia="0.00007 0.0001 0.0001"/>
-                <geom name="RHand" type="box" pos="0.03 0 -0.004" size="0.03 0.018 0.008"/>
+                <geom name="RHand" class="right_arm" type="box" pos="0.03 0 -0.004" size="0.03 0.018 0.008"/>
                 <site name="hand_right" pos="0.05775 0 -0.01231" type="box" size="0.012 0.012 0.001"/>
               </body>
             </body>

@@ -1,0 +1,152 @@
+"""`sensorimotor inspect`: what a session file holds, and how much of a damaged one can still be read."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from sensorimotor.errors import InputFileError
+from sensorimotor.recorder import schemas as S
+
+
+@dataclass
+class TopicInfo:
+    topic: str
+    schema: str
+    encoding: str
+    count: int
+    rate_hz: float
+
+
+@dataclass
+class InspectReport:
+    """Everything `inspect` prints (also as JSON with `--json`)."""
+
+    path: str
+    size: int
+    complete: bool
+    problem: str | None
+    duration_s: float
+    messages: int
+    topics: list[TopicInfo] = field(default_factory=list)
+    session: dict[str, Any] = field(default_factory=dict)
+    session_end: dict[str, Any] | None = None
+    frames: int = 0
+    detections: int | None = None
+    detection_rate: float | None = None  # effector detections per simulated second
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2, sort_keys=True)
+
+
+def _meta(record: dict[str, str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in record.items():
+        try:
+            out[k] = json.loads(v) if v[:1] in "[{" or v in ("true", "false") else v
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
+def inspect_file(path: Path | str) -> InspectReport:
+    """Read `path` with its summary when it has one, else by a linear scan that stops at the damage."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"{str(path)!r}: no such file")
+    size = path.stat().st_size
+    if size == 0:
+        raise InputFileError(f"{str(path)!r}: the file is empty")
+    with open(path, "rb") as f:
+        if f.read(8) != b"\x89MCAP0\r\n":
+            raise InputFileError(f"{str(path)!r}: not an MCAP file (bad magic bytes)")
+    problem = None
+    try:
+        report = _from_summary(path, size)
+        if report is not None:
+            return report
+        problem = "unfinished: the file has no summary (the recorder was killed or did not finish)"
+    except (McapError, ValueError, OSError) as exc:
+        problem = f"damaged: {type(exc).__name__}: {exc}"
+    return _scan(path, size, problem)
+
+
+def _from_summary(path: Path, size: int) -> InspectReport | None:
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        if summary is None or summary.statistics is None:
+            return None
+        st = summary.statistics
+        duration = (st.message_end_time - st.message_start_time) / 1e9 if st.message_count else 0.0
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    topics = []
+    for cid, ch in sorted(summary.channels.items(), key=lambda kv: kv[1].topic):
+        sch = summary.schemas.get(ch.schema_id)
+        n = st.channel_message_counts.get(cid, 0)
+        topics.append(TopicInfo(ch.topic, sch.name if sch else "", ch.message_encoding, n,
+                                n / duration if duration else 0.0))
+    report = InspectReport(str(path), size, True, None, duration, st.message_count, topics,
+                           _meta(meta.get(S.METADATA_SESSION, {})),
+                           _meta(meta[S.METADATA_SESSION_END]) if S.METADATA_SESSION_END in meta else None)
+    report.frames = next((t.count for t in topics if t.topic == S.TOPIC_JOINT_STATES), 0)
+    if report.session_end is None:
+        report.complete, report.problem = False, "no session_end record: the session did not finish"
+    else:
+        report.detections = int(report.session_end.get("detections", 0))
+        recorded = float(report.session_end.get("duration_recorded", 0) or 0)
+        report.detection_rate = report.detections / recorded if recorded else 0.0
+    return report
+
+
+def _scan(path: Path, size: int, problem: str) -> InspectReport:
+    """Linear read up to the first damaged record: counts, metadata and effector detections."""
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    counts: Counter[int] = Counter()
+    meta: dict[str, dict[str, str]] = {}
+    first = last = None
+    detections = 0
+    effector = None
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, validate_crcs=True).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Metadata):
+                    meta[rec.name] = dict(rec.metadata)
+                    effector = meta.get(S.METADATA_SESSION, {}).get("effector", effector)
+                elif isinstance(rec, Message):
+                    counts[rec.channel_id] += 1
+                    first = rec.log_time if first is None else min(first, rec.log_time)
+                    last = rec.log_time if last is None else max(last, rec.log_time)
+                    ch = channels.get(rec.channel_id)
+                    if ch is not None and ch.topic == S.TOPIC_MARKERS and effector:
+                        msg = S.MarkerObservations.FromString(rec.data)
+                        detections += any(m.detected for m in msg.markers if m.id == effector)
+        except Exception:  # noqa: BLE001 - any decoding error marks where the readable part ends
+            pass
+    duration = (last - first) / 1e9 if counts else 0.0
+    topics = []
+    for cid, ch in sorted(channels.items(), key=lambda kv: kv[1].topic):
+        sch = schemas.get(ch.schema_id)
+        topics.append(TopicInfo(ch.topic, sch.name if sch else "", ch.message_encoding, counts[cid],
+                                counts[cid] / duration if duration else 0.0))
+    report = InspectReport(str(path), size, False, problem, duration, sum(counts.values()), topics,
+                           _meta(meta.get(S.METADATA_SESSION, {})),
+                           _meta(meta[S.METADATA_SESSION_END]) if S.METADATA_SESSION_END in meta else None)
+    report.frames = next((t.count for t in topics if t.topic == S.TOPIC_JOINT_STATES), 0)
+    report.detections = detections
+    report.detection_rate = detections / (report.frames / float(report.session.get("fps", 25))) \
+        if report.frames else 0.0
+    return report
