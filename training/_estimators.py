@@ -31,7 +31,7 @@ class _InternalModel(RegressorMixin, BaseEstimator):
     _role = "internal"
 
     def __init__(self, *, backend="knn", n_neighbors=5, weights="uniform", n_jobs=-1, hidden_layer_size=None,
-                 max_iter=500, tol=1e-4, early_stopping=False, batch_size=256, learning_rate_init=1e-3,
+                 max_iter=500, tol=1e-4, early_stopping=False, batch_size=128, learning_rate_init=3e-3,
                  alpha=1e-4, n_iter_no_change=10, random_state=None):
         self.backend = backend
         self.n_neighbors = n_neighbors

@@ -1,0 +1,215 @@
+"""Model-pair artifacts: a directory with `pair.json` and two skops files, never pickle (DESIGN §6).
+
+```
+<model>/
+  pair.json        format_version, name, spec (features, history, object, names, dims), backend,
+                   hyperparameters, error kind, covariance, dataset fingerprint + sessions used, split,
+                   metrics, package version, sha256 of each skops file
+  forward.skops    the ForwardModel
+  inverse.skops    the InverseModel
+```
+
+Loading checks the sha256 of each file, then asks skops which types the file would build and refuses any type
+not on `TRUSTED_TYPES` before anything is constructed; no code from the artifact runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import skops.io as sio
+
+import sensorimotor
+from sensorimotor.errors import ArtifactError, OutputExistsError
+from sensorimotor.training._pair import ModelPair, PairSpec
+
+FORMAT_VERSION = 1
+PAIR_JSON = "pair.json"
+FILES = {"forward": "forward.skops", "inverse": "inverse.skops"}
+
+# Types skops does not trust by default that our estimators contain. Anything else in a file is refused.
+TRUSTED_TYPES = (
+    "sensorimotor.training._estimators.ForwardModel",
+    "sensorimotor.training._estimators.InverseModel",
+    "sklearn.neural_network._stochastic_optimizers.AdamOptimizer",
+)
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def pair_metadata(pair: ModelPair) -> dict[str, Any]:
+    """The `pair.json` content of `pair`, without the file hashes."""
+    info = dict(pair.info)
+    return _jsonable({
+        "format_version": FORMAT_VERSION,
+        "name": pair.name,
+        "spec": pair.spec.to_dict(),
+        "backend": getattr(pair.forward, "backend", type(pair.forward).__name__),
+        "hyperparameters": {"forward": pair.forward.get_params(), "inverse": pair.inverse.get_params()},
+        "error": pair.error,
+        "covariance": None if pair.covariance is None else pair.covariance,
+        "dataset": info.pop("dataset", None),
+        "sessions": info.pop("sessions", []),
+        "metrics": info.pop("metrics", {}),
+        "info": info,
+        "package_version": sensorimotor.__version__,
+    })
+
+
+def save_pair(pair: ModelPair, directory: str | Path, *, overwrite: bool = False) -> Path:
+    """Write `pair` as an artifact directory and return its path.
+
+    The directory is written next to its final place and renamed into it, so a failed save leaves no
+    half-written artifact. An existing directory is replaced only with `overwrite`.
+    """
+    directory = Path(directory)
+    if directory.exists() and not overwrite:
+        raise OutputExistsError(f"model artifact {str(directory)!r} exists: pass --force to overwrite it")
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", dir=directory.parent))
+    try:
+        meta = pair_metadata(pair)
+        meta["files"] = {}
+        for role, fname in FILES.items():
+            sio.dump(getattr(pair, role), tmp / fname)
+            meta["files"][fname] = {"sha256": _sha256(tmp / fname)}
+        (tmp / PAIR_JSON).write_text(json.dumps(meta, indent=2, sort_keys=False) + "\n")
+        if directory.exists():
+            shutil.rmtree(directory)
+        tmp.rename(directory)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return directory
+
+
+def read_metadata(directory: str | Path) -> dict[str, Any]:
+    """The parsed `pair.json` of an artifact directory."""
+    path = Path(directory) / PAIR_JSON
+    if not path.is_file():
+        raise ArtifactError(f"{str(directory)!r} is not a model artifact: {PAIR_JSON} is missing")
+    try:
+        meta = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ArtifactError(f"{str(path)!r} is not valid JSON: {exc}") from None
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise ArtifactError(f"{str(path)!r} has format_version {meta.get('format_version')!r}, this version "
+                            f"reads {FORMAT_VERSION}")
+    return meta
+
+
+def _load_estimator(path: Path, expected_sha: str | None) -> Any:
+    if not path.is_file():
+        raise ArtifactError(f"model file {str(path)!r} is missing")
+    sha = _sha256(path)
+    if sha != expected_sha:
+        raise ArtifactError(f"model file {str(path)!r} was modified: its sha256 {sha[:12]}… does not match "
+                            f"{str(expected_sha)[:12]}… recorded in {PAIR_JSON}")
+    try:
+        untrusted = sio.get_untrusted_types(file=path)
+    except Exception as exc:  # skops raises assorted errors on a damaged zip
+        raise ArtifactError(f"model file {str(path)!r} cannot be read by skops: {exc}") from None
+    refused = sorted(set(untrusted) - set(TRUSTED_TYPES))
+    if refused:
+        raise ArtifactError(f"model file {str(path)!r} contains untrusted types {', '.join(refused)}: refusing to "
+                            f"load it (trusted: {', '.join(TRUSTED_TYPES)})")
+    try:
+        return sio.load(path, trusted=list(untrusted))
+    except Exception as exc:
+        raise ArtifactError(f"model file {str(path)!r} cannot be loaded: {exc}") from None
+
+
+def check_dataset(meta: dict[str, Any], dataset: Any, where: str = "artifact") -> None:
+    """Refuse when `dataset` cannot provide the feature sets of the artifact described by `meta`."""
+    feature_sets = _feature_registry()
+    available = getattr(dataset, "feature_sets", None)
+    names = set(available) if available is not None else set(feature_sets)
+    spec = meta["spec"]
+    for role in ("state", "motor"):
+        fs = spec[role]
+        if fs not in names:
+            raise ArtifactError(f"{where} needs {role} feature set {fs!r}, which the dataset cannot provide "
+                                f"(it provides: {', '.join(sorted(names))})")
+        dims = _dims(feature_sets.get(fs))
+        if dims is not None and dims != spec[f"{role}_dim"]:
+            raise ArtifactError(f"{where} has {spec[f'{role}_dim']} dims for {role} feature set {fs!r}, the "
+                                f"dataset's has {dims}")
+    if spec.get("object") is not None:
+        objects = getattr(dataset, "objects", None)
+        if objects is not None and spec["object"] not in set(objects):
+            raise ArtifactError(f"{where} needs object {spec['object']!r}, which the dataset does not have "
+                                f"(objects: {', '.join(map(str, objects))})")
+
+
+def _feature_registry() -> Any:
+    try:
+        from sensorimotor.datasets.features import FEATURE_SETS
+    except ImportError:  # datasets without its registry (tests with fake datasets)
+        return {}
+    return FEATURE_SETS
+
+
+def _dims(entry: Any) -> int | None:
+    if entry is None:
+        return None
+    if isinstance(entry, int):
+        return entry
+    for attr in ("dims", "dim", "size"):
+        value = getattr(entry, attr, None)
+        if isinstance(value, int):
+            return value
+    names = getattr(entry, "names", None)
+    return len(names) if names is not None else None
+
+
+def load_pair(directory: str | Path, dataset: Any = None) -> ModelPair:
+    """Load an artifact directory written by `save_pair`.
+
+    Args:
+        directory: the artifact directory.
+        dataset: optional `Dataset`; the artifact is refused when its feature sets cannot be provided by it.
+
+    Raises:
+        ArtifactError: missing or invalid files, a modified skops file, untrusted types, a dataset mismatch.
+    """
+    directory = Path(directory)
+    meta = read_metadata(directory)
+    if dataset is not None:
+        check_dataset(meta, dataset, where=f"model {str(directory)!r}")
+    files = meta.get("files", {})
+    models = {role: _load_estimator(directory / fname, files.get(fname, {}).get("sha256"))
+              for role, fname in FILES.items()}
+    try:
+        spec = PairSpec.from_dict(meta["spec"])
+        info = dict(meta.get("info", {}))
+        info.update(dataset=meta.get("dataset"), sessions=meta.get("sessions", []), metrics=meta.get("metrics", {}))
+        cov = meta.get("covariance")
+        return ModelPair(models["forward"], models["inverse"], spec, error=meta["error"],
+                         covariance=None if cov is None else np.asarray(cov, dtype=np.float64),
+                         name=meta.get("name", ""), info=info)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ArtifactError(f"{str(directory / PAIR_JSON)!r} is incomplete or invalid: {exc!r}") from None
