@@ -1,1 +1,23 @@
-"""sensorimotor.datasets."""
+"""sensorimotor.datasets: session logs (MCAP) -> Parquet datasets, feature sets, transitions, LeRobot export.
+
+Public API::
+
+    from sensorimotor.datasets import open_dataset, convert, ConvertConfig
+    ds = open_dataset("ds")
+    tr = ds.transitions(state="hand_xyz", motor="arm_joints", history=1, where="arm = 'left'")
+"""
+
+from sensorimotor.datasets.convert import ConvertConfig, ConvertReport, FileOutcome, convert
+from sensorimotor.datasets.dataset import Dataset, open_dataset
+from sensorimotor.datasets.features import FEATURE_SETS, FeatureSet, get_feature_set
+from sensorimotor.datasets.format import FORMAT_VERSION
+from sensorimotor.datasets.lerobot import export_lerobot
+from sensorimotor.datasets.surgery import merge_datasets, remove_sessions
+from sensorimotor.datasets.transitions import Transitions
+from sensorimotor.datasets.validate import validate_dataset
+
+__all__ = [
+    "FEATURE_SETS", "FORMAT_VERSION", "ConvertConfig", "ConvertReport", "Dataset", "FeatureSet", "FileOutcome",
+    "Transitions", "convert", "export_lerobot", "get_feature_set", "merge_datasets", "open_dataset",
+    "remove_sessions", "validate_dataset",
+]

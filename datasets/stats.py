@@ -59,8 +59,8 @@ def compute_stats(frame_files: list[Path], marker_files: list[Path]) -> dict[str
                 layout.append((name, n))
                 for i in range(1, n + 1):
                     exprs += _aggregates(f"{col}[{i}]")
-            paths = ", ".join(f"'{p}'" for p in files)
-            row = con.execute(f"SELECT {', '.join(exprs)} FROM read_parquet([{paths}]) WHERE {where}").fetchone()
+            row = con.execute(f"SELECT {', '.join(exprs)} FROM read_parquet(?) WHERE {where}",
+                              [[str(p) for p in files]]).fetchone()
             assert row is not None
             k = 0
             for name, n in layout:

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+from sensorimotor.errors import FeatureError, UsageError
 
 
 @dataclass(frozen=True)
@@ -58,3 +61,54 @@ class Transitions:
         return Transitions(self.state, self.motor, self.history, self.object, self.state_hist[mask],
                            self.motor_prev[mask], self.state_next[mask], self.session[mask], self.frame[mask],
                            self.state_names, self.motor_names)
+
+
+def build_transitions(dataset: Any, state: str, motor: str, history: int = 1, *, where: str | None = None,
+                      object: str | None = None, detected_only: bool = True) -> Transitions:
+    """Build `Transitions` from a `Dataset` (see `Dataset.transitions` for the arguments).
+
+    A transition ending at frame t uses S(t-k) .. S(t) and the motor value of row t (the convention of
+    `features`); it is kept only if frames t-k .. t are consecutive (no gap), all valid for both sets, and
+    all satisfy `where`. Transitions never cross a session boundary (each session is windowed alone).
+    """
+    from sensorimotor.datasets.features import get_feature_set, marker_ids_needed
+
+    s_set, m_set = get_feature_set(state), get_feature_set(motor)
+    if not isinstance(history, int) or history < 0:
+        raise UsageError(f"invalid history {history!r}: use an integer k >= 0")
+    if (s_set.needs_object or m_set.needs_object) and not object:
+        raise FeatureError(f"feature set {state if s_set.needs_object else motor!r} needs object=<marker id>")
+    k = history
+    selected = dataset.select(where)
+    parts: dict[str, list[np.ndarray]] = {"hist": [], "motor": [], "next": [], "session": [], "frame": []}
+    for sid, keep_frames in selected.items():
+        row = dataset.session_row(sid)
+        needed = marker_ids_needed([state, motor], row["effector"], object)
+        arr = dataset.session_arrays(sid, needed, detected_only=detected_only)
+        S, vs = s_set.compute(arr, object)
+        M, vm = m_set.compute(arr, object)
+        ok_state = vs & np.isin(arr.frame, keep_frames)
+        n = len(arr.frame)
+        if n <= k:
+            continue
+        bad = np.concatenate([[0], np.cumsum(~ok_state)])
+        idx = np.arange(k, n)
+        window_bad = bad[idx + 1] - bad[idx - k]  # invalid rows among t-k .. t
+        contiguous = arr.frame[idx] - arr.frame[idx - k] == k
+        keep = idx[(window_bad == 0) & contiguous & vm[idx]]
+        parts["hist"].append(np.stack([S[keep - k + j] for j in range(k)], axis=1) if k
+                             else np.empty((len(keep), 0, s_set.dims)))
+        parts["motor"].append(M[keep])
+        parts["next"].append(S[keep])
+        parts["session"].append(np.full(len(keep), sid, dtype=object))
+        parts["frame"].append(arr.frame[keep].astype(np.int64))
+
+    def cat(key: str, shape: tuple[int, ...], dtype: Any = np.float64) -> np.ndarray:
+        return np.concatenate(parts[key]) if parts[key] else np.empty(shape, dtype)
+
+    return Transitions(state, motor, k, object,
+                       cat("hist", (0, k, s_set.dims)).astype(np.float64),
+                       cat("motor", (0, m_set.dims)).astype(np.float64),
+                       cat("next", (0, s_set.dims)).astype(np.float64),
+                       cat("session", (0,), object), cat("frame", (0,), np.int64),
+                       s_set.names, m_set.names)

@@ -1,0 +1,184 @@
+"""`sensorimotor convert` and `sensorimotor dataset {info,validate,export-lerobot,remove,merge}`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
+from sensorimotor.datasets.convert import ConvertConfig, FileOutcome, convert, expand_inputs
+from sensorimotor.datasets.dataset import open_dataset
+from sensorimotor.datasets.lerobot import export_lerobot
+from sensorimotor.datasets.surgery import merge_datasets, remove_sessions
+from sensorimotor.datasets.validate import validate_dataset
+from sensorimotor.engine import ENGINE_NAMES
+from sensorimotor.errors import DatasetError, InputFileError
+
+dataset_app = typer.Typer(help="Inspect, check, export and edit datasets.", no_args_is_help=True)
+
+
+@guarded
+def convert_cmd(
+    inputs: list[Path] = typer.Argument(..., help="MCAP session files, or folders of them."),
+    out: Path = typer.Option(..., "-o", "--out", help="Dataset folder (created if missing; new sessions appended)."),
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel workers (0 = one per CPU)."),
+    engine: str = typer.Option("local", "--engine", help=f"Execution engine: {', '.join(ENGINE_NAMES)}."),
+    recover: bool = typer.Option(False, "--recover", help="Salvage the readable part of damaged/truncated files."),
+    fail_fast: bool = typer.Option(False, "--fail-fast", help="Stop at the first bad file and commit nothing."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar and no per-file lines."),
+) -> None:
+    """Convert session logs (MCAP) into a Parquet dataset.
+
+    Files already in the dataset (same content sha256) are skipped. The dataset changes only when
+    every file is done, in one atomic, locked commit. A bad file gets one line naming it and the
+    reason; the others still convert (unless --fail-fast) and the exit code is 1.
+
+    Examples:
+
+      sensorimotor convert left.mcap right.mcap -o ds
+
+      sensorimotor convert sessions/ -o ds --jobs 2
+
+      sensorimotor convert killed.mcap -o ds --recover
+    """
+    files = expand_inputs(inputs)
+    progress = make_progress(quiet)
+    with progress:
+        task = progress.add_task("convert", total=len(files), info="")
+
+        def on_file(o: FileOutcome) -> None:
+            progress.advance(task)
+            if o.status == "failed":
+                err_console.print(f"[bold red]error:[/] {o.reason}", markup=True)
+
+        report = convert(ConvertConfig(tuple(files), out, jobs=jobs, engine=engine, recover=recover,
+                                       fail_fast=fail_fast), on_file=on_file)
+    if not quiet:
+        for o in report.files:
+            if o.status == "added":
+                out_console.print(f"added {o.path} -> {o.session} ({o.frames} frames"
+                                  + (", recovered" if o.recovered else "") + ")")
+            elif o.status == "skipped":
+                out_console.print(f"skipped {o.path}: {o.reason}")
+    out_console.print(f"{out}: {len(report.added)} added, {len(report.skipped)} skipped, "
+                      f"{len(report.failed)} failed")
+    if report.failed:
+        raise InputFileError(f"{len(report.failed)} file(s) failed: " + ", ".join(str(o.path) for o in report.failed))
+
+
+@dataset_app.command("info")
+@guarded
+def info_cmd(
+    dataset: Path = typer.Argument(..., help="Dataset folder."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+) -> None:
+    """Print a dataset's format version, counts, fingerprint and sessions.
+
+    Examples:
+
+      sensorimotor dataset info ds
+
+      sensorimotor dataset info ds --json | jq .counts
+    """
+    ds = open_dataset(dataset)
+    cols = ["session", "kind", "behaviour", "arm", "effector", "frames", "duration", "detections", "recovered",
+            "frames_salvaged", "source_file"]
+    sessions = ds.sessions.select(cols).to_pylist()
+    data = {"path": str(dataset), "format_version": ds.info.format_version, "fingerprint": ds.fingerprint,
+            "fps": ds.info.fps, "counts": ds.info.counts, "sessions": sessions,
+            "features": {k: v.to_json() for k, v in ds.features.items()}}
+    if as_json:
+        typer.echo(json.dumps(data, indent=2))
+        return
+    c = ds.info.counts
+    out_console.print(f"{dataset}: {ds.info.format_version}, fingerprint {ds.fingerprint}, fps {ds.info.fps}")
+    out_console.print(f"{c.get('sessions', 0)} sessions, {c.get('frames', 0)} frames, {c.get('markers', 0)} marker "
+                      f"rows, {c.get('segments', 0)} segments")
+    for s in sessions:
+        extra = f", recovered ({s['frames_salvaged']} frames salvaged)" if s["recovered"] else ""
+        out_console.print(f"  {s['session']}  {s['behaviour'] or '-'} {s['arm'] or '-'}  {s['frames']} frames "
+                          f"({s['duration']:.1f} s), {s['detections']} detections  {s['source_file']}{extra}")
+
+
+@dataset_app.command("validate")
+@guarded
+def validate_cmd(dataset: Path = typer.Argument(..., help="Dataset folder.")) -> None:
+    """Check a dataset: schemas, partitions vs sessions, monotonic timestamps, NaN/Inf, stats.
+
+    Exit code 0 when valid, 1 with one line per problem otherwise.
+
+    Examples:
+
+      sensorimotor dataset validate ds
+    """
+    problems = validate_dataset(dataset)
+    for p in problems:
+        err_console.print(f"[bold red]problem:[/] {p}", markup=True)
+    if problems:
+        raise DatasetError(f"dataset {str(dataset)!r} is not valid: {len(problems)} problem(s)")
+    out_console.print(f"{dataset}: valid")
+
+
+@dataset_app.command("export-lerobot")
+@guarded
+def export_cmd(
+    dataset: Path = typer.Argument(..., help="Dataset folder."),
+    out: Path = typer.Option(..., "-o", "--out", help="Output LeRobot v3.0 folder."),
+    fps: int = typer.Option(25, "--fps", help="The dataset-wide fps LeRobot requires (sessions must match)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output folder."),
+) -> None:
+    """Export a dataset as LeRobot v3.0 (one episode per session).
+
+    Examples:
+
+      sensorimotor dataset export-lerobot ds -o ds-lerobot
+
+      rerun ds-lerobot   # Rerun's LeRobot loader opens it
+    """
+    check_output(out, force, kind="folder")
+    info = export_lerobot(dataset, out, fps=fps, force=force)
+    out_console.print(f"wrote {out}: LeRobot {info['codebase_version']}, {info['total_episodes']} episodes, "
+                      f"{info['total_frames']} frames")
+
+
+@dataset_app.command("remove")
+@guarded
+def remove_cmd(
+    dataset: Path = typer.Argument(..., help="Dataset folder."),
+    sessions: list[str] = typer.Argument(..., help="Session ids to remove (see `dataset info`)."),
+) -> None:
+    """Remove sessions from a dataset (atomic).
+
+    Examples:
+
+      sensorimotor dataset remove ds babble-3f2a9c01b7e4
+    """
+    removed = remove_sessions(dataset, sessions)
+    out_console.print(f"{dataset}: removed {', '.join(removed)}")
+
+
+@dataset_app.command("merge")
+@guarded
+def merge_cmd(
+    a: Path = typer.Argument(..., help="First dataset."),
+    b: Path = typer.Argument(..., help="Second dataset."),
+    out: Path = typer.Option(..., "-o", "--out", help="Output dataset folder (new)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output folder."),
+) -> None:
+    """Merge two datasets into a new one (features must agree; shared sessions taken once).
+
+    Examples:
+
+      sensorimotor dataset merge left-ds right-ds -o both-ds
+    """
+    check_output(out, force, kind="folder")
+    info = merge_datasets(a, b, out, force=force)
+    out_console.print(f"wrote {out}: {info.counts['sessions']} sessions, {info.counts['frames']} frames")
+
+
+def register(app: typer.Typer) -> None:
+    """Add `convert` and the `dataset` commands to the root CLI."""
+    app.command("convert")(convert_cmd)
+    app.add_typer(dataset_app, name="dataset")

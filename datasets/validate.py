@@ -1,0 +1,164 @@
+"""`validate_dataset`: check a dataset against its format; returns every problem found, one line each.
+
+Checks: format version; table schemas; frames/markers partitions listed in sessions and vice versa;
+row counts; strictly increasing `t` and `frame` per session; no NaN/Inf in the joint vectors (nor in a
+detected marker's xyz, nor in xyz_true); segments inside their session; counts in dataset.json;
+stats.json consistent with the data (count/min/max exact, mean/std to rounding, quantiles within 1%
+of the value range of a fresh computation).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from sensorimotor.datasets import format as fmt
+from sensorimotor.datasets.stats import compute_stats
+from sensorimotor.errors import SensorimotorError
+
+_FINITE_COLUMNS = ("joint_position", "joint_velocity", "joint_effort", "joint_command")
+
+
+def _schema_problem(path: Path, expected: pa.Schema) -> str | None:
+    found = pq.read_schema(path).remove_metadata()
+    if not found.equals(expected.remove_metadata()):
+        return f"{path}: schema differs from the format's ({found} != {expected})".replace("\n", "; ")
+    return None
+
+
+def _partitions(root: Path, table: str) -> set[str]:
+    folder = root / table
+    if not folder.is_dir():
+        return set()
+    return {p.name.split("=", 1)[1] for p in folder.iterdir() if p.is_dir() and p.name.startswith("session=")}
+
+
+def _check_file(path: Path, table: str, expected_rows: int | None) -> list[str]:
+    problems: list[str] = []
+    schema = fmt.FRAMES_SCHEMA if table == fmt.FRAMES_DIR else fmt.MARKERS_SCHEMA
+    if (p := _schema_problem(path, schema)) is not None:
+        return [p]
+    f = pq.ParquetFile(path)
+    if expected_rows is not None and table == fmt.FRAMES_DIR and f.metadata.num_rows != expected_rows:
+        problems.append(f"{path}: {f.metadata.num_rows} rows, sessions.parquet says {expected_rows} frames")
+    last_t = last_frame = None
+    for batch in f.iter_batches(batch_size=65536):
+        t = batch.column("t").to_numpy()
+        fr = batch.column("frame").to_numpy()
+        seq_t, seq_f = t, fr
+        if last_t is not None:
+            seq_t, seq_f = np.concatenate([[last_t], seq_t]), np.concatenate([[last_frame], seq_f])
+        # Frames: strictly increasing. Markers (several rows per frame): non-decreasing.
+        strict = table == fmt.FRAMES_DIR
+        dt, df = np.diff(seq_t), np.diff(seq_f)
+        if len(dt) and ((np.any(dt <= 0) or np.any(df <= 0)) if strict else (np.any(dt < 0) or np.any(df < 0))):
+            problems.append(f"{path}: timestamps or frame indices are not increasing")
+            break
+        if len(seq_t):
+            last_t, last_frame = seq_t[-1], seq_f[-1]
+        if table == fmt.FRAMES_DIR:
+            for col in _FINITE_COLUMNS:
+                arr = batch.column(col)
+                values = pc.list_flatten(arr)
+                if len(values) and not pc.all(pc.is_finite(values)).as_py():
+                    problems.append(f"{path}: NaN or Inf in {col}")
+        else:
+            det = batch.column("detected")
+            xyz = pc.list_flatten(batch.column("xyz").filter(det))
+            if len(xyz) and not pc.all(pc.is_finite(xyz)).as_py():
+                problems.append(f"{path}: NaN or Inf in xyz of a detected marker")
+            xt = pc.list_flatten(batch.column("xyz_true"))
+            if len(xt) and not pc.all(pc.is_finite(xt)).as_py():
+                problems.append(f"{path}: NaN or Inf in xyz_true")
+    return problems
+
+
+def _close(a: object, b: object, rel: float) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return math.isclose(float(a), float(b), rel_tol=rel, abs_tol=1e-9)  # type: ignore[arg-type]
+
+
+def _check_stats(root: Path, frame_files: list[Path], marker_files: list[Path]) -> list[str]:
+    path = root / fmt.STATS_FILE
+    try:
+        stored = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        return [f"{path}: cannot be read ({exc})"]
+    fresh = compute_stats(frame_files, marker_files)
+    problems = []
+    for feature, stats in fresh.items():
+        if feature not in stored:
+            problems.append(f"{path}: no stats for {feature}")
+            continue
+        s = stored[feature]
+        for i in range(len(stats["count"])):
+            name = f"{feature}[{i}]"
+            if s["count"][i] != stats["count"][i] or s["min"][i] != stats["min"][i] or s["max"][i] != stats["max"][i]:
+                problems.append(f"{path}: count/min/max of {name} do not match the data")
+                continue
+            if not (_close(s["mean"][i], stats["mean"][i], 1e-6) and _close(s["std"][i], stats["std"][i], 1e-6)):
+                problems.append(f"{path}: mean/std of {name} do not match the data")
+            span = (stats["max"][i] - stats["min"][i]) if stats["max"][i] is not None else 0.0
+            for q in fmt.QUANTILE_KEYS:
+                a, b = s[q][i], stats[q][i]
+                if (a is None) != (b is None) or (a is not None and abs(a - b) > 0.01 * span + 1e-12):
+                    problems.append(f"{path}: {q} of {name} does not match the data")
+    return problems
+
+
+def validate_dataset(path: str | Path) -> list[str]:
+    """Every problem of the dataset at `path`, one line each (an empty list when it is valid)."""
+    root = Path(path)
+    try:
+        info = fmt.read_info(root)
+    except SensorimotorError as exc:
+        return [str(exc)]
+    problems: list[str] = []
+    for name, schema in ((fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA), (fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA)):
+        if not (root / name).is_file():
+            problems.append(f"{root / name}: missing")
+        elif (p := _schema_problem(root / name, schema)) is not None:
+            problems.append(p)
+    if problems:
+        return problems
+    sessions = pq.read_table(root / fmt.SESSIONS_FILE)
+    segments = pq.read_table(root / fmt.SEGMENTS_FILE)
+    ids = sessions.column("session").to_pylist()
+    frames_of = dict(zip(ids, sessions.column("frames").to_pylist()))
+    if len(set(ids)) != len(ids):
+        problems.append(f"{root / fmt.SESSIONS_FILE}: duplicate session ids")
+    for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
+        parts = _partitions(root, table)
+        for sid in sorted(parts - set(ids)):
+            problems.append(f"{table}/session={sid}: partition not listed in {fmt.SESSIONS_FILE}")
+        for sid in sorted(set(ids) - parts):
+            problems.append(f"session {sid}: no {table} partition")
+        for sid in sorted(parts & set(ids)):
+            file = fmt.partition_dir(root, table, sid) / fmt.PART_FILE
+            if not file.is_file():
+                problems.append(f"{file}: missing")
+                continue
+            problems += _check_file(file, table, frames_of.get(sid))
+    for row in segments.to_pylist():
+        n = frames_of.get(row["session"])
+        if n is None:
+            problems.append(f"segment {row['segment']} of unknown session {row['session']}")
+        elif not 0 <= row["start_frame"] <= row["end_frame"]:
+            problems.append(f"segment {row['segment']} of {row['session']}: start_frame > end_frame")
+    for row in sessions.to_pylist():
+        if row["mjcf_sha256"] and not (root / fmt.MODELS_DIR / f"{row['mjcf_sha256']}.xml").is_file():
+            problems.append(f"session {row['session']}: model {row['mjcf_sha256']}.xml missing from models/")
+    if info.counts.get("sessions") != len(ids) or info.counts.get("frames") != sum(frames_of.values()):
+        problems.append(f"{root / fmt.INFO_FILE}: counts {info.counts} do not match sessions.parquet")
+    if not problems:
+        frame_files = [fmt.partition_dir(root, fmt.FRAMES_DIR, s) / fmt.PART_FILE for s in ids]
+        marker_files = [fmt.partition_dir(root, fmt.MARKERS_DIR, s) / fmt.PART_FILE for s in ids]
+        problems += _check_stats(root, frame_files, marker_files)
+    return problems
