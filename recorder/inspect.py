@@ -11,7 +11,7 @@ from typing import Any
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import CRCValidationError, StreamReader
 
 from sensorimotor.errors import InputFileError
 from sensorimotor.recorder import schemas as S
@@ -47,11 +47,15 @@ class InspectReport:
         return json.dumps(asdict(self), indent=2, sort_keys=True)
 
 
+_TEXT_KEYS = frozenset({"mjcf_sha256", "wall_clock_start", "package_version"})
+
+
 def _meta(record: dict[str, str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in record.items():
+        # Values are strings by MCAP's rules; numbers, booleans and JSON structures are given back typed.
         try:
-            out[k] = json.loads(v) if v[:1] in "[{" or v in ("true", "false") else v
+            out[k] = v if k in _TEXT_KEYS else json.loads(v)
         except json.JSONDecodeError:
             out[k] = v
     return out
@@ -73,10 +77,9 @@ def inspect_file(path: Path | str) -> InspectReport:
         report = _from_summary(path, size)
         if report is not None:
             return report
-        problem = "unfinished: the file has no summary (the recorder was killed or did not finish)"
-    except (McapError, ValueError, OSError) as exc:
-        problem = f"damaged: {type(exc).__name__}: {exc}"
-    return _scan(path, size, problem)
+    except (McapError, ValueError, OSError):
+        pass  # no readable summary: the linear scan below tells an unfinished file from a damaged one
+    return _scan(path, size)
 
 
 def _from_summary(path: Path, size: int) -> InspectReport | None:
@@ -107,7 +110,7 @@ def _from_summary(path: Path, size: int) -> InspectReport | None:
     return report
 
 
-def _scan(path: Path, size: int, problem: str) -> InspectReport:
+def _scan(path: Path, size: int) -> InspectReport:
     """Linear read up to the first damaged record: counts, metadata and effector detections."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
@@ -134,8 +137,15 @@ def _scan(path: Path, size: int, problem: str) -> InspectReport:
                     if ch is not None and ch.topic == S.TOPIC_MARKERS and effector:
                         msg = S.MarkerObservations.FromString(rec.data)
                         detections += any(m.detected for m in msg.markers if m.id == effector)
-        except Exception:  # noqa: BLE001 - any decoding error marks where the readable part ends
-            pass
+        except CRCValidationError as exc:
+            problem = f"damaged: a chunk fails its CRC check ({exc}); the data before it is readable"
+        except Exception as exc:  # noqa: BLE001 - any decoding error marks where the readable part ends
+            problem = f"damaged: {type(exc).__name__}: {exc}"
+        else:
+            problem = "damaged: the file ends without a footer"
+        if S.METADATA_SESSION_END not in meta and not problem.startswith("damaged: a chunk"):
+            problem = ("unfinished: no summary and no session_end (the recorder was killed or did not finish); "
+                       "the data up to the last flush is readable")
     duration = (last - first) / 1e9 if counts else 0.0
     topics = []
     for cid, ch in sorted(channels.items(), key=lambda kv: kv[1].topic):

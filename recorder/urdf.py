@@ -6,6 +6,7 @@ URDF has no capsule, so a capsule becomes a cylinder and two spheres in the same
 
 from __future__ import annotations
 
+import warnings
 from xml.sax.saxutils import quoteattr
 
 import mujoco
@@ -21,7 +22,10 @@ def body_names(model: mujoco.MjModel) -> list[str]:
 
 
 def _origin(pos: np.ndarray, quat_wxyz: np.ndarray) -> str:
-    rpy = Rotation.from_quat(np.roll(quat_wxyz, -1)).as_euler("xyz")  # fixed-axis roll, pitch, yaw
+    with warnings.catch_warnings():
+        # Capsules along x sit at pitch = 90 deg, a gimbal lock that the angles still describe exactly.
+        warnings.simplefilter("ignore", UserWarning)
+        rpy = Rotation.from_quat(np.roll(quat_wxyz, -1)).as_euler("xyz")  # fixed-axis roll, pitch, yaw
     return '<origin xyz="{:.6g} {:.6g} {:.6g}" rpy="{:.6g} {:.6g} {:.6g}"/>'.format(*pos, *rpy)
 
 
@@ -30,7 +34,7 @@ def _visuals(model: mujoco.MjModel, body: int, name: str) -> list[str]:
     for g in range(model.ngeom):
         if model.geom_bodyid[g] != body:
             continue
-        kind, size = model.geom_type[g], model.geom_size[g]
+        kind, size = int(model.geom_type[g]), model.geom_size[g]
         pos, quat = model.geom_pos[g], model.geom_quat[g]
         rgba = " ".join(f"{c:.3g}" for c in model.geom_rgba[g])
         material = f'<material name="{name}_{g}"><color rgba="{rgba}"/></material>'
