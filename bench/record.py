@@ -1,0 +1,63 @@
+"""Recording speed against bare physics of the same model, in one run.
+
+Prints simulated seconds per wall second of (a) `record babble` with vision, gaze and MCAP logging,
+(b) a bare physics loop of the same model at the same 2 ms timestep (mj_step, 20 steps per frame, the
+same call the recorder makes), their ratio as `ratio=X.XX` on the last line, and detections per second
+for PR, RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63).
+
+    .venv/bin/python bench/record.py [--seconds 120] [--minutes 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from sensorimotor.recorder.model import NaoWorld, build_mjcf
+from sensorimotor.recorder.session import BabbleConfig, record_session
+
+THESIS = {"pr": 1.04, "rw": 4.63, "irw": 2.63}
+
+
+def bare_physics(seconds: float) -> float:
+    """Simulated s per wall s of mj_step alone, with the servos tracking a moving target."""
+    world = NaoWorld(build_mjcf())
+    m, d = world.model, world.data
+    rng = np.random.default_rng(0)
+    frames = int(seconds * 25)
+    targets = rng.uniform(world.lower, world.upper, size=(frames // 25 + 1, len(world.lower)))
+    t0 = time.perf_counter()
+    for i in range(frames):
+        d.ctrl[world.actuator] = targets[i // 25]
+        mujoco.mj_step(m, d, nstep=20)
+    return seconds / (time.perf_counter() - t0)
+
+
+def recording(seconds: float, out: Path, strategy: str = "rw") -> tuple[float, float]:
+    s = record_session(BabbleConfig(arm="left", strategy=strategy, duration=seconds, seed=0), out)
+    return s.duration / s.wall_time, s.detections_per_s
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=120.0, help="simulated seconds for the speed ratio")
+    ap.add_argument("--minutes", type=float, default=8.0, help="simulated minutes per strategy for detections")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "bench.mcap"
+        for strategy in ("pr", "rw", "irw"):
+            _, rate = recording(args.minutes * 60, out, strategy)
+            print(f"detections/s {strategy}: {rate:.2f} (thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
+        rec = max(recording(args.seconds, out)[0] for _ in range(2))
+        bare = max(bare_physics(args.seconds) for _ in range(2))
+    print(f"record babble: {rec:.1f} sim-s/s; bare physics: {bare:.1f} sim-s/s")
+    print(f"ratio={rec / bare:.2f}")
+
+
+if __name__ == "__main__":
+    main()
