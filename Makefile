@@ -24,8 +24,13 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/pytest -n 2 -q -p no:cacheprovider $(PYTEST_ARGS)
 
+## Benchmarks: each prints ratios against a baseline measured in the same run.
 bench: $(STAMP)
-	$(BIN)/python bench/record.py
+	for b in record convert simulate replay; do [ -f bench/$$b.py ] && $(BIN)/python bench/$$b.py; done
+
+## A headless screenshot of the demo's replay (installs xvfb and Mesa's Vulkan with apt when missing).
+screenshot: demo
+	bash scripts/screenshot.sh $(OUT)/test.rrd docs/images/replay.png
 
 clean:
 	rm -rf $(VENV) out
