@@ -34,3 +34,20 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "tests/training" in str(item.fspath):
             item.add_marker(pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning"))
+
+
+@pytest.fixture(scope="session")
+def small_dataset(tmp_path_factory):
+    """A real dataset: three 6 s RW babbling sessions of the left arm and one of the right (do not modify)."""
+    from sensorimotor.datasets import ConvertConfig, convert
+    from sensorimotor.recorder.session import BabbleConfig, record_session
+
+    folder = tmp_path_factory.mktemp("training-recordings")
+    paths = []
+    for seed, arm in enumerate(("left", "left", "left", "right")):
+        path = folder / f"{arm}-{seed}.mcap"
+        record_session(BabbleConfig(arm=arm, strategy="rw", duration=6.0, seed=seed), path)
+        paths.append(path)
+    root = tmp_path_factory.mktemp("training-ds") / "ds"
+    convert(ConvertConfig(tuple(paths), root))
+    return root

@@ -1,0 +1,217 @@
+"""`sensorimotor train` and `sensorimotor evaluate`: thin commands over `training.jobs` and `training._evaluate`."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
+from sensorimotor.errors import SensorimotorError, UsageError
+from sensorimotor.training._artifacts import load_pair
+from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
+from sensorimotor.training.jobs import (JobConfig, JobResult, config_from_mapping, load_jobs, load_transitions,
+                                        run_jobs, split_transitions)
+
+TRAIN_HELP = """Train forward/inverse model pairs from a dataset: a TOML job file, or one job from flags.
+
+Each job writes a model artifact folder (pair.json + skops files) and prints its held-out errors.
+
+Examples:
+
+  sensorimotor train --dataset ds --state hand_xyz --motor arm_joints --history 1 --backend knn --k 5 -o model
+
+  sensorimotor train --dataset ds --state hand_xyz --motor arm_targets --where "arm = 'left'" --split time -o left
+
+  sensorimotor train jobs.toml -o models --jobs 2
+
+  sensorimotor train jobs.toml -o models --engine ray --force
+"""
+
+EVALUATE_HELP = """Evaluate a model artifact on a dataset: forward error, inverse→forward simulation error.
+
+On the dataset it was trained on (and without --where), the held-out part of its split is used.
+Position errors are in mm. --execute runs the simulated commands on the simulated robot.
+
+Examples:
+
+  sensorimotor evaluate model --dataset ds
+
+  sensorimotor evaluate model --dataset ds --where "arm = 'right'" --execute
+
+  sensorimotor evaluate model --dataset ds --learning-curve -o curve
+"""
+
+# Flags of the one-job form, as JobConfig keys (None = not given).
+_FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backend", "k", "weights", "hidden",
+              "max_iter", "split", "test_fraction", "seed", "error", "name")
+
+
+def _metrics_table(results: list[JobResult]) -> Table:
+    table = Table(title="held-out errors (mean / median / p95)")
+    for col in ("job", "train", "test", "forward", "simulation", "unit", "artifact"):
+        table.add_column(col, overflow="fold")
+    for r in results:
+        if r.error:
+            table.add_row(r.name, "", "", f"[red]failed: {r.error}[/]", "", "", "")
+            continue
+        m = r.metrics
+        table.add_row(r.name, str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
+                      m["unit"], r.path or "")
+    return table
+
+
+def _fmt(s: dict[str, float]) -> str:
+    return f"{s['mean']:.4g} / {s['median']:.4g} / {s['p95']:.4g}"
+
+
+def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, force: bool, quiet: bool,
+                  flags: dict[str, Any]) -> list[JobResult]:
+    """Run the `train` command (importable for tests); returns the job results."""
+    from sensorimotor.engine import get_engine
+
+    given = {k: v for k, v in flags.items() if v is not None}
+    if job_file is not None:
+        if given:
+            raise UsageError(f"give either a job file or job flags, not both (got {job_file} and "
+                             f"{', '.join('--' + k.replace('_', '-') for k in given)})")
+        configs = load_jobs(job_file)
+        single = False
+        check_output(out, force, kind="folder")
+    else:
+        missing = [k for k in ("dataset", "state", "motor") if k not in given]
+        if missing:
+            raise UsageError(f"missing {', '.join('--' + k for k in missing)}: give a job file or "
+                             "--dataset, --state and --motor (see --help)")
+        configs = [config_from_mapping(given, JobConfig(), "").validate()]
+        single = True
+        check_output(out, force, kind="model folder")
+    the_engine = get_engine(engine, jobs)
+    if not single:
+        out.mkdir(parents=True, exist_ok=True)
+    results: list[JobResult] = []
+    with make_progress(quiet) as progress:
+        task = progress.add_task("training", total=len(configs), info="")
+        for result in run_jobs(configs, out, engine=the_engine, overwrite=force, single=single):
+            results.append(result)
+            progress.update(task, advance=1, info=result.name)
+    if not single:
+        summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error} for r in results]
+        (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+    failed = [r for r in results if r.error]
+    if not quiet and (len(results) > 1 or not failed):
+        out_console.print(_metrics_table(results))
+    if failed:
+        if len(results) == 1:
+            err = SensorimotorError(failed[0].error)
+            err.exit_code = failed[0].exit_code
+            raise err
+        for r in failed:
+            err_console.print(f"job {r.name!r} failed: {r.error}")
+        raise SensorimotorError(f"{len(failed)} of {len(results)} jobs failed (see above)")
+    return results
+
+
+def evaluate_command(model: Path, dataset: Path, where: str | None, execute: bool, curve: bool,
+                     out: Path | None, force: bool, quiet: bool,
+                     executor_factory: Callable[[], Executor] | None) -> dict[str, Any]:
+    """Run the `evaluate` command (importable for tests); returns the metrics."""
+    from sensorimotor.datasets import open_dataset
+
+    if curve and out is None:
+        raise UsageError("--learning-curve needs -o DIR for learning_curve.csv and learning_curve.png")
+    if out is not None and not curve:
+        raise UsageError("-o is only used with --learning-curve")
+    if execute and executor_factory is None:
+        raise UsageError("--execute needs a robot executor, and none is registered (the recorder provides it)")
+    if out is not None:
+        check_output(out, force, kind="folder")
+    ds = open_dataset(dataset)
+    pair = load_pair(model, dataset=ds)
+    job = dict(pair.info.get("job", {}))
+    spec = pair.spec
+    cfg = JobConfig(dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history,
+                    where=where if where is not None else job.get("where"), object=spec.object,
+                    split=job.get("split", "session"), test_fraction=float(job.get("test_fraction", 0.2)),
+                    seed=int(job.get("seed", 0)), name=pair.name)
+    _, tr = load_transitions(cfg, ds)
+    same = pair.info.get("dataset") == ds.fingerprint and where is None
+    parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
+    data = parts.test if same and parts is not None else tr
+    executor = executor_factory() if execute and executor_factory is not None else None
+    metrics = evaluate_pair(pair, data, executor)
+    metrics["subset"] = "held-out" if same else "all selected"
+    if curve and parts is not None and out is not None:
+        with make_progress(quiet) as progress:
+            rows = learning_curve(pair, parts.train, parts.test, seed=cfg.seed, progress=progress)
+        csv_path, png_path = write_learning_curve(rows, out, title=pair.name)
+        metrics["learning_curve"] = {"csv": str(csv_path), "png": str(png_path), "rows": rows}
+    if not quiet:
+        table = Table(title=f"{pair.name} on {metrics['subset']} transitions of {dataset} (n = {metrics['n']})")
+        for col in ("error", "mean", "median", "p95", "unit"):
+            table.add_column(col)
+        for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
+            if key in metrics:
+                unit = {"inverse": spec.motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
+                s = metrics[key]
+                table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", unit)
+        out_console.print(table)
+        if "learning_curve" in metrics:
+            out_console.print(f"learning curve: {metrics['learning_curve']['csv']}, {metrics['learning_curve']['png']}")
+    return metrics
+
+
+def register(app: typer.Typer, executor_factory: Callable[[], Executor] | None = None) -> None:
+    """Add `train` and `evaluate` to `app`; `executor_factory()` gives the robot `Executor` for --execute."""
+
+    @app.command("train", help=TRAIN_HELP)
+    @guarded
+    def train(
+        job_file: Path = typer.Argument(None, metavar="[JOB.toml]", help="TOML job file ([grid], [[job]])."),
+        out: Path = typer.Option(..., "-o", "--out", help="Output: a folder of artifacts (job file) or one "
+                                 "artifact folder (flags)."),
+        jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel jobs (0 = one per CPU)."),
+        engine: str = typer.Option("local", "--engine", help="local or ray."),
+        force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
+        dataset: str = typer.Option(None, "--dataset", help="Dataset folder."),
+        state: str = typer.Option(None, "--state", help="State feature set, e.g. hand_xyz."),
+        motor: str = typer.Option(None, "--motor", help="Motor feature set, e.g. arm_joints."),
+        history: int = typer.Option(None, "--history", help="Past states k (default 1; 0 = body map)."),
+        where: str = typer.Option(None, "--where", help="DuckDB SQL filter, e.g. \"arm = 'left'\"."),
+        object: str = typer.Option(None, "--object", help="Object marker id for hand_object sets."),
+        backend: str = typer.Option(None, "--backend", help="knn (default) or mlp."),
+        k: int = typer.Option(None, "--k", help="k-NN neighbours (default 5)."),
+        weights: str = typer.Option(None, "--weights", help="k-NN weights: uniform or distance."),
+        hidden: int = typer.Option(None, "--hidden", help="MLP hidden units (default: thesis or 2x inputs)."),
+        max_iter: int = typer.Option(None, "--max-iter", help="MLP epochs (default 500)."),
+        split: str = typer.Option(None, "--split", help="session (default) or time."),
+        test_fraction: float = typer.Option(None, "--test-fraction", help="Held-out share (default 0.2)."),
+        seed: int = typer.Option(None, "--seed", help="Seed of the split and the MLP (default 0)."),
+        error: str = typer.Option(None, "--error", help="euclidean (default) or mahalanobis."),
+        name: str = typer.Option(None, "--name", help="Pair name (default derived from the settings)."),
+    ) -> None:
+        flags = dict(zip(_FLAG_KEYS, (dataset, state, motor, history, where, object, backend, k, weights, hidden,
+                                      max_iter, split, test_fraction, seed, error, name)))
+        train_command(job_file, out, jobs, engine, force, quiet, flags)
+
+    @app.command("evaluate", help=EVALUATE_HELP)
+    @guarded
+    def evaluate(
+        model: Path = typer.Argument(..., metavar="MODEL", help="Model artifact folder."),
+        dataset: Path = typer.Option(..., "--dataset", help="Dataset folder."),
+        where: str = typer.Option(None, "--where", help="DuckDB SQL filter (default: the job's)."),
+        execute: bool = typer.Option(False, "--execute", help="Run the simulated commands on the robot."),
+        curve: bool = typer.Option(False, "--learning-curve", help="Refit on log-spaced sample counts."),
+        out: Path = typer.Option(None, "-o", "--out", help="Folder for the learning curve CSV and PNG."),
+        force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
+    ) -> None:
+        evaluate_command(model, dataset, where, execute, curve, out, force, quiet, executor_factory)
+
+
+__all__ = ["evaluate_command", "register", "train_command"]
