@@ -13,7 +13,9 @@ from sensorimotor.recorder.model import NaoWorld, build_mjcf
 def test_reached_positions_match_kinematics_within_the_servo_sag():
     ex = SimExecutor("left", settle_s=0.5)
     rng = np.random.default_rng(0)
-    lo, hi = ex.world.lower[2:6], ex.world.upper[2:6]
+    # Inside the babbling ranges (roll outward); rolled inward the arm can meet the torso and stop there.
+    lo, hi = ex.world.lower[2:6].copy(), ex.world.upper[2:6]
+    lo[1] = 0.0
     q = rng.uniform(lo, hi, size=(8, 4))
     reached = ex.execute(q, motor_set="arm_targets")
     w = NaoWorld(build_mjcf())
