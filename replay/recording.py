@@ -1,0 +1,214 @@
+"""`replay(config)`: sessions (+ model overlays) -> Rerun recordings, one per session.
+
+Each session gets its own `RecordingStream` (application ``sensorimotor_replay``, recording_id = the
+session id). Output modes:
+
+- ``save`` (default): each recording is written into the system temp dir, then they are merged into the
+  one ``.rrd`` (``rerun rrd merge``, which keeps the recordings apart) and moved into place, so a failed
+  replay never leaves a partial output;
+- ``spawn``: a native viewer (never in tests or CI);
+- ``serve``: a gRPC server bound to 127.0.0.1 (`rr.GrpcServerSink(bind_ip="127.0.0.1")`); further sessions
+  connect to it as clients. The URL is returned for the CLI to print.
+
+For an MCAP input with models, the file is converted into a temporary dataset in the system temp dir
+(`sensorimotor.datasets.convert`) so that the overlays use exactly the transitions the dataset builds;
+the temporary dataset is deleted afterwards. Without models, an MCAP is read directly (poses from `/tf`).
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sensorimotor.errors import InputFileError, ReplayError, UsageError
+from sensorimotor.replay.sources import SessionData, check_mcap, load_dataset_session, load_mcap
+
+APP_ID = "sensorimotor_replay"
+MODES = ("save", "spawn", "serve")
+BIND_IP = "127.0.0.1"
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """What to replay and where.
+
+    Attributes:
+        input: an MCAP session log or a dataset folder.
+        sessions: dataset session ids (empty: every session; for an MCAP: empty or its own id).
+        models: model-pair artifact directories whose simulations are overlaid.
+        out: the ``.rrd`` (mode ``save``); default: next to the input (``a.mcap`` -> ``a.rrd``, ``ds/`` -> ``ds.rrd``).
+        mode: ``save``, ``spawn`` or ``serve``.
+        port: gRPC port of ``serve``.
+        force: overwrite an existing output.
+        trail: frames of the effector's fading trail (0 = none).
+    """
+
+    input: Path
+    sessions: tuple[str, ...] = ()
+    models: tuple[Path, ...] = ()
+    out: Path | None = None
+    mode: str = "save"
+    port: int = 9876
+    force: bool = False
+    trail: int = 25
+
+
+@dataclass
+class ReplayResult:
+    """What a replay produced: the output path (save), the server URL (serve), the sessions and streams."""
+
+    sessions: list[str]
+    out: Path | None = None
+    url: str | None = None
+    size: int = 0
+    streams: list[Any] = field(default_factory=list)
+
+
+def default_output(path: Path) -> Path:
+    """``a.mcap`` -> ``a.rrd``; a dataset folder ``ds`` -> ``ds.rrd`` beside it."""
+    path = Path(path)
+    return path.with_suffix(".rrd") if path.is_file() else path.parent / f"{path.name.rstrip('/')}.rrd"
+
+
+def rerun_executable() -> str:
+    """The `rerun` binary bundled with rerun-sdk (falls back to the one on PATH)."""
+    import rerun_cli
+
+    exe = Path(rerun_cli.__file__).parent / "rerun"
+    if exe.is_file():
+        return str(exe)
+    found = shutil.which("rerun")
+    if not found:
+        raise ReplayError("the rerun binary is not installed (pip install rerun-sdk==0.41.0)")
+    return found
+
+
+@contextmanager
+def _sources(cfg: ReplayConfig, tmp: Path) -> Iterator[tuple[list[Callable[[], SessionData]], Any, list[str]]]:
+    """Yield (session loaders, dataset or None, session ids)."""
+    path = Path(cfg.input)
+    if path.is_dir():
+        from sensorimotor.datasets import open_dataset
+
+        ds = open_dataset(path)
+        ids = list(cfg.sessions) or ds.session_ids
+        unknown = [s for s in ids if s not in ds.session_ids]
+        if unknown:
+            raise UsageError(f"unknown session {unknown[0]!r} in dataset {str(path)!r}: available sessions are "
+                             f"{', '.join(ds.session_ids) or 'none'}")
+        if not ids:
+            raise UsageError(f"dataset {str(path)!r} has no session to replay")
+        yield [lambda s=s: load_dataset_session(ds, s) for s in ids], ds, ids
+        return
+    check_mcap(path)
+    data = load_mcap(path)
+    if cfg.sessions and list(cfg.sessions) != [data.session]:
+        raise UsageError(f"unknown session {cfg.sessions[0]!r} in {str(path)!r}: the file holds session "
+                         f"{data.session}")
+    ds = None
+    if cfg.models:
+        from sensorimotor.datasets import ConvertConfig, convert, open_dataset
+
+        report = convert(ConvertConfig(inputs=(path,), out=tmp / "dataset"))
+        if report.failed:
+            raise InputFileError(report.failed[0].reason or f"{path}: cannot be converted")
+        ds = open_dataset(tmp / "dataset")
+        if data.session not in ds.session_ids:  # the id rule changed upstream: follow the dataset
+            data.session = ds.session_ids[0]
+    yield [lambda: data], ds, [data.session]
+
+
+def _load_pairs(models: Sequence[Path], ds: Any) -> list[Any]:
+    if not models:
+        return []
+    from sensorimotor.training import load_pair
+
+    return [load_pair(Path(m), dataset=ds) for m in models]
+
+
+def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None) -> ReplayResult:
+    """Replay `cfg.input` (see the module docstring).
+
+    Raises:
+        UsageError: bad mode, unknown session, output exists without `force`.
+        InputFileError: unreadable input. ArtifactError / FeatureError: a model that cannot be used.
+        ReplayError: the recording cannot be written.
+    """
+    import rerun as rr
+
+    from sensorimotor.console import check_output
+    from sensorimotor.replay.blueprint import build_blueprint
+    from sensorimotor.replay.overlays import compute_overlays, log_overlays
+    from sensorimotor.replay.scene import log_scene
+
+    if cfg.mode not in MODES:
+        raise UsageError(f"unknown replay mode {cfg.mode!r}: choose one of {', '.join(MODES)}")
+    out = None
+    if cfg.mode == "save":
+        if not Path(cfg.input).exists():
+            raise InputFileError(f"{cfg.input}: no such file or dataset folder")
+        out = check_output(Path(cfg.out) if cfg.out else default_output(Path(cfg.input)), cfg.force)
+    tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-replay-"))
+    result = ReplayResult([])
+    try:
+        with _sources(cfg, tmp) as (loaders, ds, ids):
+            pairs = _load_pairs(cfg.models, ds)
+            labels = [str(m) for m in cfg.models]
+            parts = []
+            for i, (load, sid) in enumerate(zip(loaders, ids)):
+                data = load()
+                ovs, comp = compute_overlays(ds, data.session, pairs, labels, (data.frame, data.t_ns)) \
+                    if pairs else ([], None)
+                rec = rr.RecordingStream(APP_ID, recording_id=data.session)
+                if cfg.mode == "save":
+                    parts.append(tmp / f"{i:04d}.rrd")
+                    rec.save(parts[-1])
+                elif cfg.mode == "spawn":
+                    rec.spawn(connect=True)
+                else:
+                    if i == 0:
+                        rec.set_sinks(rr.GrpcServerSink(bind_ip=BIND_IP, port=cfg.port))
+                        result.url = f"rerun+http://{BIND_IP}:{cfg.port}/proxy"
+                    else:
+                        rec.set_sinks(rr.GrpcSink(result.url))
+                info = log_scene(rec, data, trail=cfg.trail)
+                roots = log_overlays(rec, ovs, comp)
+                rec.send_blueprint(build_blueprint(info.camera_path, overlay_paths=roots,
+                                                   competition=comp is not None, joints=info.joints))
+                rec.flush()
+                if cfg.mode == "save":
+                    rec.disconnect()
+                else:
+                    result.streams.append(rec)
+                result.sessions.append(data.session)
+                if on_session:
+                    on_session(data.session)
+        if out is not None:
+            _write(parts, out, tmp)
+            result.out, result.size = out, out.stat().st_size
+        return result
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _write(parts: list[Path], out: Path, tmp: Path) -> None:
+    """Merge the per-session files into `out` (atomically, via a file in `tmp`)."""
+    if len(parts) == 1:
+        merged = parts[0]
+    else:
+        merged = tmp / "merged.rrd"
+        proc = subprocess.run([rerun_executable(), "rrd", "merge", *map(str, parts), "-o", str(merged)],
+                              capture_output=True, text=True)
+        if proc.returncode != 0 or not merged.is_file():
+            last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+            raise ReplayError(f"cannot merge the session recordings: rerun rrd merge failed ({last})")
+    try:
+        shutil.move(str(merged), str(out))
+    except OSError as exc:
+        raise ReplayError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from None
