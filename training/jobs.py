@@ -173,8 +173,11 @@ def _expand(defaults: JobConfig, grid: Any, context: str) -> list[JobConfig]:
     for combo in itertools.product(*(grid[key] for key in keys)):
         values = dict(zip(keys, combo))
         job = config_from_mapping(values, defaults, context)
-        suffix = "-".join(f"{key}{value}" for key, value in values.items())
-        jobs.append(replace(job, name=f"{defaults.name}-{suffix}" if defaults.name else ""))
+        # Name each grid point by the values it varies that its default name does not already show.
+        shown = set() if defaults.name else {"state", "motor", "history", "object", "backend", "k", "hidden"}
+        suffix = "-".join(f"{key}{value}" for key, value in values.items() if key not in shown)
+        name = defaults.name or job.default_name()
+        jobs.append(replace(job, name=f"{name}-{suffix}" if suffix else name))
     return jobs
 
 
