@@ -1,20 +1,42 @@
-"""sensorimotor.training: internal models (forward/inverse), pairs, internal simulation, competition, artifacts."""
+"""sensorimotor.training: internal models (forward/inverse), pairs, internal simulation, competition, artifacts,
+training jobs.
 
-from sensorimotor.training._artifacts import load_pair, read_metadata, save_pair
+Public API::
+
+    from sensorimotor.training import ModelPair, compete, save_pair, load_pair
+    pair = ModelPair.fit(ds.transitions(state="hand_xyz", motor="arm_targets", history=1), backend="knn")
+    result = pair.simulate(S_hist, S_next)      # M*, S*, error per frame
+"""
+
+from sensorimotor.training._artifacts import TRUSTED_TYPES, load_pair, read_metadata, save_pair
 from sensorimotor.training._compete import Competition, compete
 from sensorimotor.training._estimators import ForwardModel, InverseModel
+from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
 from sensorimotor.training._pair import ModelPair, PairSpec, SimulationResult, state_covariance
+from sensorimotor.training.jobs import JobConfig, JobResult, load_jobs, parse_jobs, run_job, run_jobs
 
+# Left out on purpose: the k-NN helpers in `_knn` and the thesis topology table in `_pair` (implementation).
 __all__ = [
+    "TRUSTED_TYPES",
     "Competition",
+    "Executor",
     "ForwardModel",
     "InverseModel",
+    "JobConfig",
+    "JobResult",
     "ModelPair",
     "PairSpec",
     "SimulationResult",
     "compete",
+    "evaluate_pair",
+    "learning_curve",
+    "load_jobs",
     "load_pair",
+    "parse_jobs",
     "read_metadata",
+    "run_job",
+    "run_jobs",
     "save_pair",
     "state_covariance",
+    "write_learning_curve",
 ]
