@@ -126,3 +126,16 @@ def test_evaluate_tampered_artifact_and_missing_executor(runner, small_dataset, 
     (model / "forward.skops").write_bytes(bytes(data))
     res = run(runner, app, "evaluate", model, "--dataset", small_dataset)
     assert res.exit_code == 1 and "was modified" in res.output and "Traceback" not in res.output
+
+
+def test_engine_ray_without_ray_is_a_clear_error(runner, app, tmp_path):
+    try:
+        import ray  # noqa: F401
+    except ModuleNotFoundError:
+        pass
+    else:
+        pytest.skip("ray is installed")
+    job = tmp_path / "j.toml"
+    job.write_text('dataset = "x"\nstate = "hand_xyz"\nmotor = "arm_targets"\n')
+    res = run(runner, app, "train", job, "--engine", "ray", "-o", tmp_path / "o")
+    assert res.exit_code == 2 and "needs the optional dependency ray" in res.output
