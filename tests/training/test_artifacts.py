@@ -98,3 +98,18 @@ def test_dataset_that_cannot_provide_the_features_is_refused(tmp_path, make_tran
     out = save_pair(pair, tmp_path / "m")
     with pytest.raises(ArtifactError, match="motor feature set 'hand_displacement', which the dataset cannot"):
         load_pair(out, dataset=FakeDataset())
+
+
+def test_dataset_registry_refuses_unknown_set_or_wrong_dims(tmp_path, make_transitions):
+    _, pair = _fit(make_transitions, "knn")
+    out = save_pair(pair, tmp_path / "m")
+    load_pair(out, dataset=object())  # hand_xyz (3) -> hand_displacement (3): the registry provides both
+    meta = json.loads((out / "pair.json").read_text())
+    meta["spec"]["motor_dim"] = 4
+    (out / "pair.json").write_text(json.dumps(meta))
+    with pytest.raises(ArtifactError, match="has 4 dims for motor feature set 'hand_displacement', the dataset's has 3"):
+        load_pair(out, dataset=object())
+    meta["spec"]["state"] = "hand_xyzw"
+    (out / "pair.json").write_text(json.dumps(meta))
+    with pytest.raises(ArtifactError, match="state feature set 'hand_xyzw', which the dataset cannot provide"):
+        load_pair(out, dataset=object())

@@ -103,3 +103,14 @@ def test_real_dataset_job(tmp_path, small_dataset):
     assert res.metrics["n_test"] > 0 and len(res.metrics) > 0
     # Forward errors of a 3-NN on a few seconds of babbling: centimetres, not metres.
     assert 0 < res.metrics["forward"]["median"] < 100
+
+
+def test_same_seed_same_artifact_predictions(tmp_path, make_transitions):
+    from sensorimotor.training import load_pair
+
+    tr = make_transitions(400, sessions=5)
+    cfg = JobConfig(dataset="ds", state="hand_xyz", motor="hand_displacement", backend="mlp", max_iter=20, seed=4)
+    a = load_pair(run_job(cfg, tmp_path / "a", dataset=FakeDataset(tr)).path)
+    b = load_pair(run_job(cfg, tmp_path / "b", dataset=FakeDataset(tr)).path)
+    assert a.info["test_sessions"] == b.info["test_sessions"]
+    np.testing.assert_array_equal(a.simulate_transitions(tr).predicted, b.simulate_transitions(tr).predicted)
