@@ -55,7 +55,7 @@ def test_unknown_session_lists_ids(app, replay_data, tmp_path):
 
 
 def test_model_with_features_the_session_lacks(app, replay_data, tmp_path):
-    """A pair trained on the left arm's hand marker, replayed on a right-arm session (no such marker)."""
+    """A pair on the hand-object set (object `box_1`), replayed on a session without that object."""
     import json
 
     from sensorimotor.datasets import ConvertConfig, convert
@@ -66,15 +66,19 @@ def test_model_with_features_the_session_lacks(app, replay_data, tmp_path):
     record_session(BabbleConfig(arm="right", duration=1.0, seed=2), right)
     ds = tmp_path / "ds"
     convert(ConvertConfig(inputs=(right,), out=ds))
+    import shutil
+
     bad = tmp_path / "bad_model"
-    bad.mkdir()
+    shutil.copytree(models[0], bad)
     meta = json.loads((models[0] / "pair.json").read_text())
     meta["spec"]["state"] = "hand_object"
     meta["spec"]["state_dim"] = 4
+    meta["spec"]["object"] = "box_1"
+    meta["covariance"], meta["error"] = None, "euclidean"
     (bad / "pair.json").write_text(json.dumps(meta))
     r = run(app, ds, "-m", bad, "-o", tmp_path / "o.rrd")
-    assert r.exit_code != 0 and len(r.output.strip().splitlines()) == 1, r.output
-    assert "bad_model" in r.output or "hand_object" in r.output
+    assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1, r.output
+    assert "bad_model" in r.output and "cannot be replayed" in r.output and "box_1" in r.output
     assert not (tmp_path / "o.rrd").exists()
 
 
