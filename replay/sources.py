@@ -298,9 +298,8 @@ def load_dataset_session(dataset: Any, session: str) -> SessionData:
     model = load_model(mjcf)
     import mujoco
 
-    sim_joints = list(row.get("sim_joints") or joints)
+    # joint_position is in NAO_JOINTS order; the qpos address of each joint is looked up by name.
     addr = np.array([model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in joints])
-    del sim_joints  # joint_position is in NAO_JOINTS order; addresses are looked up by name
     trans, quat = forward_kinematics(model, addr, q)
     from sensorimotor.replay.geometry import robot_geometry
 
