@@ -223,6 +223,9 @@ def record_session(cfg: BabbleConfig, path: Path | str, *, progress: Callable[[P
             setpoint += np.clip(command - setpoint, -max_step, max_step)
             d.ctrl[world.actuator] = setpoint
             mujoco.mj_step(m, d, nstep=steps)
+            # mj_step leaves body poses from before its last integration: recompute them for the new qpos,
+            # so that vision, /tf and the joint states of the next frame describe one and the same state.
+            mujoco.mj_kinematics(m, d)
             if progress is not None and (frame + 1) % progress_every == 0:
                 progress(Progress(frame + 1, n_frames, (frame + 1) / cfg.fps, detections,
                                   time.perf_counter() - wall0))

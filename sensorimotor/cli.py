@@ -47,18 +47,18 @@ def _root(
 
 
 def _register() -> None:
-    # Explicit list (no registration by import side effect): each package adds its own commands.
+    # An explicit list (no registration by import side effect): each package adds its own commands.
+    from sensorimotor.datasets import cli as datasets_cli
     from sensorimotor.recorder import cli as recorder_cli
+    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.replay import cli as replay_cli
+    from sensorimotor.training import cli as training_cli
 
     recorder_cli.register(app)
-    for name in ("datasets", "training", "replay"):
-        try:
-            module = __import__(f"sensorimotor.{name}.cli", fromlist=["register"])
-        except ModuleNotFoundError as exc:
-            if exc.name != f"sensorimotor.{name}.cli":
-                raise
-            continue
-        module.register(app)
+    datasets_cli.register(app)
+    # training never imports MuJoCo: the recorder's executor is handed to it here, for `evaluate --execute`.
+    training_cli.register(app, executor_factory=SimExecutor)
+    replay_cli.register(app)
 
 
 _register()

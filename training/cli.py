@@ -118,7 +118,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
 
 def evaluate_command(model: Path, dataset: Path, where: str | None, execute: bool, curve: bool,
                      out: Path | None, force: bool, quiet: bool,
-                     executor_factory: Callable[[], Executor] | None) -> dict[str, Any]:
+                     executor_factory: Callable[..., Executor] | None) -> dict[str, Any]:
     """Run the `evaluate` command (importable for tests); returns the metrics."""
     from sensorimotor.datasets import open_dataset
 
@@ -142,7 +142,7 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
     same = pair.info.get("dataset") == ds.fingerprint and where is None
     parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
     data = parts.test if same and parts is not None else tr
-    executor = executor_factory() if execute and executor_factory is not None else None
+    executor = _executor(ds, pair, executor_factory) if execute and executor_factory is not None else None
     metrics = evaluate_pair(pair, data, executor)
     metrics["subset"] = "held-out" if same else "all selected"
     if curve and parts is not None and out is not None:
@@ -165,8 +165,19 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
     return metrics
 
 
-def register(app: typer.Typer, executor_factory: Callable[[], Executor] | None = None) -> None:
-    """Add `train` and `evaluate` to `app`; `executor_factory()` gives the robot `Executor` for --execute."""
+def _executor(ds: Any, pair: Any, factory: Callable[..., Executor]) -> Executor:
+    """The robot the pair was trained on: the arm and tool of its training sessions."""
+    used = set(pair.info.get("sessions", []))
+    rows = [r for r in ds.sessions.select(["session", "arm", "tool"]).to_pylist() if r["session"] in used]
+    arms = sorted({r["arm"] for r in rows if r["arm"]})
+    if len(arms) != 1:
+        raise UsageError(f"--execute needs a pair trained on one arm; its sessions have arms {arms or 'unknown'}")
+    return factory(arm=arms[0], tool=any(bool(r["tool"]) for r in rows), state=pair.spec.state)
+
+
+def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None = None) -> None:
+    """Add `train` and `evaluate` to `app`; `executor_factory(arm=, tool=, state=)` gives the robot
+    `Executor` for --execute."""
 
     @app.command("train", help=TRAIN_HELP)
     @guarded
