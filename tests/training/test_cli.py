@@ -31,7 +31,11 @@ def executor():
 @pytest.fixture
 def app(executor):
     a = typer.Typer()
-    register(a, executor_factory=lambda: executor)
+    def factory(**robot):
+        executor.robot = robot  # the arm, tool and state of the pair's training sessions
+        return executor
+
+    register(a, executor_factory=factory)
     return a
 
 
@@ -65,6 +69,7 @@ def test_train_flags_then_evaluate_execute_and_learning_curve(runner, app, execu
     assert res.exit_code == 0, res.output
     assert "held-out" in res.output and "simulation" in res.output and "executed" in res.output
     assert executor.calls and executor.calls[0][1] == "arm_targets"
+    assert executor.robot == {"arm": "left", "tool": False, "state": "hand_xyz"}
     curve = tmp_path / "curve"
     res = run(runner, app, "evaluate", model, "--dataset", small_dataset, "--learning-curve", "-o", curve, "-q")
     assert res.exit_code == 0, res.output
