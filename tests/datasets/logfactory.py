@@ -123,7 +123,6 @@ def write_log(path: Path, *, n: int = 50, kind: str = "babble", arm: str = "left
         w.add_metadata(log.METADATA_SESSION_END, {"interrupted": "false", "frames": str(n),
                                                    "duration_recorded": str(n / 25), "detections": "0"})
         w.finish()
-    else:
-        w._writer.flush()  # like a killed recorder: data up to the last flush, no summary/footer
+    # else: like a kill -9: the open chunk dies with the process; the file ends after the last flush.
     f.close()
     return v
