@@ -100,7 +100,7 @@ def build_transitions(dataset: Any, state: str, motor: str, history: int = 1, *,
                              else np.empty((len(keep), 0, s_set.dims)))
         parts["motor"].append(M[keep])
         parts["next"].append(S[keep])
-        parts["session"].append(np.full(len(keep), sid, dtype=object))
+        parts["session"].append(np.full(len(keep), sid, dtype="O"))
         parts["frame"].append(arr.frame[keep].astype(np.int64))
 
     def cat(key: str, shape: tuple[int, ...], dtype: Any = np.float64) -> np.ndarray:
@@ -110,5 +110,5 @@ def build_transitions(dataset: Any, state: str, motor: str, history: int = 1, *,
                        cat("hist", (0, k, s_set.dims)).astype(np.float64),
                        cat("motor", (0, m_set.dims)).astype(np.float64),
                        cat("next", (0, s_set.dims)).astype(np.float64),
-                       cat("session", (0,), object), cat("frame", (0,), np.int64),
+                       cat("session", (0,), "O"), cat("frame", (0,), np.int64),
                        s_set.names, m_set.names)
