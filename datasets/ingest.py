@@ -219,7 +219,12 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         joints = msg.joints
         if not joints:
             return None
-        names = tuple(j.name for j in joints)
+        # Full name check on the first message and whenever the layout changes (cheap ends check otherwise).
+        if names_checked is None or len(joints) != len(names_checked) \
+                or joints[0].name != names_checked[0] or joints[-1].name != names_checked[-1]:
+            names = tuple(j.name for j in joints)
+        else:
+            names = names_checked
         if names != names_checked:
             missing = [n for n in fmt.NAO_JOINTS if n not in names]
             if missing:

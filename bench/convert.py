@@ -1,0 +1,133 @@
+"""Benchmark: our MCAP -> Parquet converter vs a naive baseline, and peak memory vs session length.
+
+Run: ``.venv/bin/python bench/convert.py [--minutes 30] [--short 10] [--long 60]``
+
+1. Records a 30-minute RW babbling session (simulated time), converts it with `sensorimotor convert` and
+   with a naive baseline (mcap `iter_decoded_messages` of every topic, one Python dict per message via
+   protobuf's `MessageToDict`, a pandas DataFrame per topic, Parquet), each in its own subprocess, and prints ``ratio=X.XX`` (baseline time / ours; target >= 5).
+2. Records a 10- and a 60-minute session and converts each in a fresh subprocess, printing the peak RSS
+   of each (``ru_maxrss``) and their ratio ``memory_ratio=X.XX`` (target < 1.5: streaming).
+
+Everything is written to a temp folder that is deleted at the end. pandas is needed by the baseline
+only: if it is missing, the bench installs it into this venv with pip and says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _child_ours(src: str, out: str) -> dict:
+    from sensorimotor.datasets import ConvertConfig, convert
+
+    t = time.perf_counter()
+    report = convert(ConvertConfig((Path(src),), Path(out)))
+    return {"seconds": time.perf_counter() - t, "frames": report.files[0].frames}
+
+
+def _to_dict(msg: object) -> dict:
+    """A protobuf message as nested dicts/lists (its set fields), the generic way."""
+    out = {}
+    for field, value in msg.ListFields():  # type: ignore[attr-defined]
+        if field.message_type is not None:
+            repeated = field.is_repeated
+            out[field.name] = [_to_dict(v) for v in value] if repeated else _to_dict(value)
+        else:
+            out[field.name] = list(value) if field.is_repeated else value
+    return out
+
+
+def _child_naive(src: str, out: str) -> dict:
+    """The script people write first: decode everything, one dict per message, a DataFrame per topic."""
+    import pandas as pd
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+    from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
+
+    t = time.perf_counter()
+    rows: dict[str, list[dict]] = {}
+    with open(src, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory(), Ros2DecoderFactory()])
+        for _, channel, message, msg in reader.iter_decoded_messages():
+            if hasattr(msg, "DESCRIPTOR"):
+                row = _to_dict(msg)
+            else:  # the ROS 2 URDF string
+                row = {"data": msg.data}
+            row["log_time"] = message.log_time
+            rows.setdefault(channel.topic, []).append(row)
+    Path(out).mkdir(parents=True)
+    for i, (topic, items) in enumerate(sorted(rows.items())):
+        pd.DataFrame(items).to_parquet(Path(out) / f"{i}.parquet")
+    return {"seconds": time.perf_counter() - t, "frames": len(rows.get("/robot/joint_states", []))}
+
+
+def _run_child(kind: str, src: Path, out: Path) -> dict:
+    """Run one conversion in a fresh interpreter; returns its time, frames and peak RSS (MiB)."""
+    res = subprocess.run([sys.executable, __file__, "--child", kind, str(src), str(out)],
+                         capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _record(path: Path, minutes: float, seed: int) -> None:
+    from sensorimotor.recorder.session import BabbleConfig, record_session
+
+    t = time.perf_counter()
+    summary = record_session(BabbleConfig(arm="left", strategy="rw", duration=minutes * 60, seed=seed), path)
+    print(f"recorded {minutes:g} min: {summary.frames} frames, {summary.size / 2**20:.1f} MiB in "
+          f"{time.perf_counter() - t:.1f} s", flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=30.0, help="session length for the speed ratio")
+    parser.add_argument("--short", type=float, default=10.0, help="short session for the memory ratio")
+    parser.add_argument("--long", type=float, default=60.0, help="long session for the memory ratio")
+    parser.add_argument("--child", nargs=3, metavar=("KIND", "SRC", "OUT"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        kind, src, out = args.child
+        result = (_child_ours if kind == "ours" else _child_naive)(src, out)
+        result["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+        print(json.dumps(result))
+        return
+
+    if importlib.util.find_spec("pandas") is None:
+        print("pandas is missing (the naive baseline needs it): installing it into this venv with pip", flush=True)
+        subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "pandas"], check=True)
+
+    tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-bench-"))
+    try:
+        src = tmp / "speed.mcap"
+        _record(src, args.minutes, seed=0)
+        ours = _run_child("ours", src, tmp / "ours")
+        naive = _run_child("naive", src, tmp / "naive")
+        assert ours["frames"] == naive["frames"], (ours, naive)
+        print(f"{args.minutes:g}-minute session, {ours['frames']} frames: ours {ours['seconds']:.2f} s "
+              f"({ours['frames'] / ours['seconds']:.0f} frames/s), naive {naive['seconds']:.2f} s")
+        print(f"ratio={naive['seconds'] / ours['seconds']:.2f}")
+
+        peaks = {}
+        for minutes in (args.short, args.long):
+            path = tmp / f"mem-{minutes:g}.mcap"
+            _record(path, minutes, seed=1)
+            peaks[minutes] = _run_child("ours", path, tmp / f"mem-{minutes:g}")
+            path.unlink()
+            print(f"{minutes:g}-minute session: {peaks[minutes]['frames']} frames, peak RSS "
+                  f"{peaks[minutes]['peak_mib']:.0f} MiB, {peaks[minutes]['seconds']:.2f} s", flush=True)
+        print(f"memory_ratio={peaks[args.long]['peak_mib'] / peaks[args.short]['peak_mib']:.2f} "
+              f"({args.long:g} min vs {args.short:g} min)")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
