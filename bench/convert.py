@@ -70,6 +70,35 @@ def _child_naive(src: str, out: str) -> dict:
     return {"seconds": time.perf_counter() - t, "frames": len(rows.get("/robot/joint_states", []))}
 
 
+def _child_handwritten(src: str, out: str) -> dict:
+    """A tuned baseline: the same reader, but only the needed fields pulled out by hand (no generic dicts)."""
+    import pandas as pd
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    t = time.perf_counter()
+    joints: list[dict] = []
+    markers: list[dict] = []
+    wanted = ["/robot/joint_states", "/robot/joint_command", "/vision/markers"]
+    with open(src, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, message, msg in reader.iter_decoded_messages(topics=wanted, log_time_order=False):
+            if channel.topic == "/vision/markers":
+                for m in msg.markers:
+                    markers.append({"t": message.log_time, "frame": msg.frame, "marker": m.id,
+                                    "detected": m.detected, "x": m.x, "y": m.y, "z": m.z})
+            else:
+                joints.append({"topic": channel.topic, "t": message.log_time,
+                               "position": [j.position for j in msg.joints],
+                               "velocity": [j.velocity for j in msg.joints],
+                               "effort": [j.effort for j in msg.joints]})
+    Path(out).mkdir(parents=True)
+    pd.DataFrame(joints).to_parquet(Path(out) / "joints.parquet")
+    pd.DataFrame(markers).to_parquet(Path(out) / "markers.parquet")
+    frames = sum(1 for r in joints if r["topic"] == "/robot/joint_states")
+    return {"seconds": time.perf_counter() - t, "frames": frames}
+
+
 def _run_child(kind: str, src: Path, out: Path) -> dict:
     """Run one conversion in a fresh interpreter; returns its time, frames and peak RSS (MiB)."""
     res = subprocess.run([sys.executable, __file__, "--child", kind, str(src), str(out)],
@@ -95,7 +124,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.child:
         kind, src, out = args.child
-        result = (_child_ours if kind == "ours" else _child_naive)(src, out)
+        result = {"ours": _child_ours, "naive": _child_naive, "handwritten": _child_handwritten}[kind](src, out)
         result["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
         print(json.dumps(result))
         return
@@ -114,6 +143,9 @@ def main() -> None:
         print(f"{args.minutes:g}-minute session, {ours['frames']} frames: ours {ours['seconds']:.2f} s "
               f"({ours['frames'] / ours['seconds']:.0f} frames/s), naive {naive['seconds']:.2f} s")
         print(f"ratio={naive['seconds'] / ours['seconds']:.2f}")
+        hand = _run_child("handwritten", src, tmp / "handwritten")
+        print(f"for reference, a hand-tuned baseline (same mcap reader, topic filter, fields picked by hand): "
+              f"{hand['seconds']:.2f} s, ratio_handwritten={hand['seconds'] / ours['seconds']:.2f}")
 
         peaks = {}
         for minutes in (args.short, args.long):
