@@ -7,10 +7,11 @@ the dataset's layout and is moved into the dataset by `store.commit` under the l
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -299,8 +300,6 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     mjcf = stream.attachments.get(log.ATTACHMENT_MJCF)
     mjcf_sha = meta.get("mjcf_sha256") or None
     if mjcf is not None:
-        import hashlib
-
         mjcf_sha = mjcf_sha or hashlib.sha256(mjcf).hexdigest()
         (staging / fmt.MODELS_DIR).mkdir()
         (staging / fmt.MODELS_DIR / f"{mjcf_sha}.xml").write_bytes(mjcf)

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from sensorimotor import __version__
@@ -177,7 +178,7 @@ def write_tables(root: Path, sessions: pa.Table, segments: pa.Table) -> fmt.Data
     fps_values = sorted(set(v for v in sessions.column("fps").to_pylist() if v is not None))
     info = fmt.DatasetInfo(
         fps=fps_values[0] if len(fps_values) == 1 else None,
-        counts={"sessions": len(ids), "frames": int(pa.compute.sum(sessions.column("frames")).as_py() or 0),
+        counts={"sessions": len(ids), "frames": int(pc.sum(sessions.column("frames")).as_py() or 0),
                 "markers": n_markers, "segments": segments.num_rows},
         created_with=f"sensorimotor {__version__}", commit=uuid.uuid4().hex)
     _write_parquet_atomic(sessions, root / fmt.SESSIONS_FILE)
