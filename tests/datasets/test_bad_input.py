@@ -143,3 +143,19 @@ def test_damaged_dataset_fails_validation(base: Path, tmp_path: Path) -> None:
     assert any("not listed" in p for p in problems)
     res = CliRunner().invoke(app, ["dataset", "validate", str(root)])
     assert res.exit_code == 1
+
+
+def test_real_recording_cut_short(recordings: dict[str, Path], tmp_path: Path) -> None:
+    """A real recording cut at 60% (as if the recorder died): refused without --recover, salvaged with it."""
+    data = recordings["left"].read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    res = CliRunner().invoke(app, ["convert", str(cut), "-o", str(tmp_path / "ds"), "-q"])
+    assert res.exit_code == 1 and "truncated or unfinished" in res.stderr and not (tmp_path / "ds").exists()
+    res = CliRunner().invoke(app, ["convert", str(cut), "-o", str(tmp_path / "ds"), "--recover"])
+    assert res.exit_code == 0 and "recovered" in res.stdout
+    ds = open_dataset(tmp_path / "ds")
+    row = ds.sessions.to_pylist()[0]
+    assert row["recovered"] and 0 < row["frames_salvaged"] < 75
+    assert ds.frames(row["session"]).column("frame").to_pylist() == list(range(row["frames"]))
+    assert validate_dataset(tmp_path / "ds") == []
