@@ -124,6 +124,10 @@ def ensure_dataset(root: Path) -> None:
     if root.is_dir() and (root / fmt.INFO_FILE).exists():
         fmt.read_info(root)  # refuses another format version before anything is written
         return
+    if root.is_dir() and any(p.name not in (fmt.LOCK_FILE, fmt.STAGING_DIR, fmt.TXN_DIR) for p in root.iterdir()):
+        # Never scatter dataset files into an unrelated folder.
+        raise DatasetError(f"{str(root)!r} exists and is not a sensorimotor dataset (no {fmt.INFO_FILE}); "
+                           "give a new or empty folder")
     root.mkdir(parents=True, exist_ok=True)
 
 

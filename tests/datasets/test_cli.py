@@ -95,3 +95,12 @@ def test_engines() -> None:
     assert list(LocalEngine(2).map(_square, range(7))) == [x * x for x in range(7)]
     with pytest.raises(UsageError, match="valid engines are local, ray"):
         get_engine("dask", 2)
+
+
+def test_convert_refuses_a_foreign_folder(tmp_path: Path) -> None:
+    write_log(tmp_path / "a.mcap", n=10)
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    res = runner.invoke(app, ["convert", str(tmp_path / "a.mcap"), "-o", str(tmp_path / "other")])
+    assert res.exit_code == 1 and "is not a sensorimotor dataset" in res.stderr
+    assert sorted(p.name for p in (tmp_path / "other").iterdir()) == ["notes.txt"]
