@@ -45,46 +45,49 @@ class GazeController:
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
         self.dt = dt
         self.config = config or GazeConfig()
-        self.last_seen: np.ndarray | None = None  # absolute (yaw, pitch) where the marker was last seen
+        self.last_seen: tuple[float, float] | None = None  # absolute (yaw, pitch) where it was last seen
         self.lost_for = 0.0
         self.sweep_phase = 0.0
-        self._prev_parts: np.ndarray | None = None
+        self._prev_parts: list | None = None
 
-    def _angles(self, uv: np.ndarray) -> np.ndarray:
+    def _angles(self, u: float, v: float) -> tuple[float, float]:
         """Angular offset (yaw, pitch) of a pixel from the image centre; +yaw is left, +pitch is down."""
-        return np.array([-math.atan((uv[0] - self.k.cx) / self.k.fx), math.atan((uv[1] - self.k.cy) / self.k.fy)])
+        return -math.atan((u - self.k.cx) / self.k.fx), math.atan((v - self.k.cy) / self.k.fy)
 
-    def update(self, head: np.ndarray, marker_uv: np.ndarray | None, parts_uv: np.ndarray,
-               parts_visible: np.ndarray) -> np.ndarray:
+    def update(self, head: np.ndarray, marker_uv: np.ndarray | None, parts_uv: list, parts_visible: list) -> np.ndarray:
         """The next head target (2,) rad.
 
         Args:
             head: (2,) current HeadYaw, HeadPitch (rad).
             marker_uv: (2,) px of the effector marker when detected, else None.
-            parts_uv: (p, 2) px of the arm's parts (NaN where behind the camera).
-            parts_visible: (p,) bool, parts inside the image.
+            parts_uv: p pixel positions (u, v) of the arm's parts, None where behind the camera.
+            parts_visible: p flags, parts inside the image.
         """
         c = self.config
-        moving = np.zeros(len(parts_uv), bool)
-        if self._prev_parts is not None:
-            with np.errstate(invalid="ignore"):
-                moving = np.linalg.norm(parts_uv - self._prev_parts, axis=1) > c.motion_px
-        self._prev_parts = np.where(parts_visible[:, None], parts_uv, np.nan)
+        yaw, pitch = float(head[0]), float(head[1])
+        prev = self._prev_parts
+        moving = []
+        for i, (p, vis) in enumerate(zip(parts_uv, parts_visible)):
+            q = prev[i] if prev is not None else None
+            if vis and p is not None and q is not None and math.hypot(p[0] - q[0], p[1] - q[1]) > c.motion_px:
+                moving.append(p)
+        self._prev_parts = [p if vis else None for p, vis in zip(parts_uv, parts_visible)]
         if marker_uv is not None:
-            offset = self._angles(marker_uv)
-            self.last_seen = head + offset
+            dyaw, dpitch = self._angles(float(marker_uv[0]), float(marker_uv[1]))
+            self.last_seen = (yaw + dyaw, pitch + dpitch)
             self.lost_for = 0.0
-            target = head + c.gain * offset
+            target = (yaw + c.gain * dyaw, pitch + c.gain * dpitch)
         else:
             self.lost_for += self.dt
-            seen_moving = parts_visible & moving
-            if seen_moving.any():
-                target = head + c.gain * self._angles(parts_uv[seen_moving].mean(axis=0))
+            if moving:
+                dyaw, dpitch = self._angles(sum(p[0] for p in moving) / len(moving),
+                                            sum(p[1] for p in moving) / len(moving))
+                target = (yaw + c.gain * dyaw, pitch + c.gain * dpitch)
             elif self.last_seen is not None and self.lost_for <= c.return_s:
-                target = head + c.gain * (self.last_seen - head)
+                target = (yaw + c.gain * (self.last_seen[0] - yaw), pitch + c.gain * (self.last_seen[1] - pitch))
             else:
                 self.sweep_phase += 2 * math.pi * self.dt / c.sweep_period_s
                 lo, hi = c.sweep_pitch
-                target = np.array([c.sweep_yaw * math.sin(self.sweep_phase),
-                                   lo + (hi - lo) * 0.5 * (1 - math.cos(3 * self.sweep_phase))])
+                target = (c.sweep_yaw * math.sin(self.sweep_phase),
+                          lo + (hi - lo) * 0.5 * (1 - math.cos(3 * self.sweep_phase)))
         return np.clip(target, self.lower, self.upper)

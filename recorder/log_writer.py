@@ -161,6 +161,10 @@ class SessionLog:
         if self.frames_written % self.flush_every == 0:
             self._w.flush()
 
+    def flush(self) -> None:
+        """Close the open chunk and flush it to the file."""
+        self._w.flush()
+
     def event(self, t_ns: int, frame: int, event: str, action: str, target: str = "", episode: int = 0) -> None:
         """A segment start or end on `/session/events`."""
         msg = S.SegmentEvent(frame=frame, event=event, action=action, target=target, episode=episode)

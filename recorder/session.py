@@ -30,7 +30,8 @@ from sensorimotor.recorder.model import (
     HAND_MARKERS, HEAD_JOINTS, NAO_JOINTS, REST_POSE, TOOL_MARKER, NaoWorld, arm_joints, build_mjcf,
     check_arm, mjcf_sha256,
 )
-from sensorimotor.recorder.urdf import body_names, relative_transforms, urdf_from_model
+from sensorimotor.recorder.transforms import relative_transforms
+from sensorimotor.recorder.urdf import body_names, urdf_from_model
 from sensorimotor.recorder.vision import Camera, VisionConfig
 
 HEAD_START = (0.0, 0.25)  # rad: looking slightly down, towards the hands' workspace
@@ -211,11 +212,10 @@ def record_session(cfg: BabbleConfig, path: Path | str, *, progress: Callable[[P
             q = d.qpos[world.joint_qpos]
             seen = bool(obs.detected[effector])
             detections += seen
-            parts_uv, depth = camera.project(d.xpos[parts])
-            command[head_idx] = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv,
-                                            camera.inside(parts_uv, depth))
+            parts_uv, parts_visible = camera.pixels(d.xpos[parts])
+            command[head_idx] = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible)
             command[arm_idx] = babbler.update(frame / cfg.fps)
-            trans, quat = relative_transforms(m, d)
+            trans, quat = relative_transforms(m.body_parentid, d.xpos, d.xquat, d.xmat)
             log.write_frame(frame, t_ns, trans=trans, quat=quat, q=q, qd=d.qvel[world.joint_dof],
                             effort=d.actuator_force[world.actuator], command=command, detected=obs.detected,
                             in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz, xyz_true=obs.xyz_true)

@@ -78,22 +78,3 @@ def urdf_from_model(model: mujoco.MjModel, robot: str = "nao") -> str:
                          f'<parent link={quoteattr(parent)}/><child link={quoteattr(name)}/></joint>')
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
-
-
-def relative_transforms(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-    """Every body's pose in its parent's frame: translations (nbody-1, 3) m, quaternions (nbody-1, 4) wxyz."""
-    parent = model.body_parentid[1:]
-    xp, xq = data.xpos, data.xquat
-    rp = data.xmat[parent].reshape(-1, 3, 3)
-    trans = np.einsum("nji,nj->ni", rp, xp[1:] - xp[parent])
-    qp, qc = xq[parent], xq[1:]
-    # q_rel = conj(q_parent) * q_child
-    w1, x1, y1, z1 = qp[:, 0], -qp[:, 1], -qp[:, 2], -qp[:, 3]
-    w2, x2, y2, z2 = qc[:, 0], qc[:, 1], qc[:, 2], qc[:, 3]
-    quat = np.column_stack([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
-    return trans, quat

@@ -105,6 +105,25 @@ class Camera:
         uv = np.column_stack([k.cx + k.fx * pc[:, 0] / safe, k.cy - k.fy * pc[:, 1] / safe])
         return uv, depth
 
+    def pixels(self, points: np.ndarray) -> tuple[list[tuple[float, float] | None], list[bool]]:
+        """Pixel positions of a few world points (n, 3): (u, v) or None behind the camera, and inside flags."""
+        (cx, cy, cz), r = self.pose()[0].tolist(), self.pose()[1].tolist()
+        k = self.intrinsics
+        out: list[tuple[float, float] | None] = []
+        inside = []
+        for px, py, pz in np.asarray(points).tolist():
+            dx, dy, dz = px - cx, py - cy, pz - cz
+            depth = -(dx * r[0][2] + dy * r[1][2] + dz * r[2][2])
+            if depth <= 1e-9:
+                out.append(None)
+                inside.append(False)
+                continue
+            u = k.cx + k.fx * (dx * r[0][0] + dy * r[1][0] + dz * r[2][0]) / depth
+            v = k.cy - k.fy * (dx * r[0][1] + dy * r[1][1] + dz * r[2][1]) / depth
+            out.append((u, v))
+            inside.append(0 <= u < k.width and 0 <= v < k.height)
+        return out, inside
+
     def inside(self, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """(n,) bool, in front of the camera and inside the image."""
         k = self.intrinsics
@@ -113,24 +132,40 @@ class Camera:
 
     def observe(self, rng: np.random.Generator) -> Observation:
         """Detect every marker in the current state. Draws the same amount of noise every frame."""
-        c = self.config
+        c, k = self.config, self.intrinsics
         d, m = self.world.data, self.world.model
-        true = d.site_xpos[self._sites].copy()
-        normals = d.site_xmat[self._sites].reshape(-1, 3, 3)[:, :, 2]
-        uv, depth = self.project(true)
-        in_image = self.inside(uv, depth)
-        cam_pos, _ = self.pose()
-        to_cam = cam_pos - true
-        dist = np.linalg.norm(to_cam, axis=1)
-        facing = np.einsum("ij,ij->i", normals, to_cam) > self._cos_facing * dist
-        detected = in_image & facing & (dist >= c.min_range) & (dist <= c.max_range)
-        for i in np.flatnonzero(detected):
+        true = d.site_xpos[self._sites]
+        normals = d.site_xmat[self._sites][:, 2::3]  # third column of each rotation: the marker's normal
+        cam_pos, rot = self.pose()
+        (cx, cy, cz), r = cam_pos.tolist(), rot.tolist()
+        n = len(self._sites)
+        noise = rng.standard_normal((n, 5)).tolist()
+        detected, in_image = [False] * n, [False] * n
+        uv, xyz = [[math.nan] * 2 for _ in range(n)], [[math.nan] * 3 for _ in range(n)]
+        # A handful of markers: plain floats are several times faster than numpy on arrays this small.
+        for i, ((px, py, pz), (nx, ny, nz)) in enumerate(zip(true.tolist(), normals.tolist())):
+            dx, dy, dz = px - cx, py - cy, pz - cz
+            xc = dx * r[0][0] + dy * r[1][0] + dz * r[2][0]
+            yc = dx * r[0][1] + dy * r[1][1] + dz * r[2][1]
+            depth = -(dx * r[0][2] + dy * r[1][2] + dz * r[2][2])
+            if depth <= 1e-9:
+                continue
+            u, v = k.cx + k.fx * xc / depth, k.cy - k.fy * yc / depth
+            if not (0 <= u < k.width and 0 <= v < k.height):
+                continue
+            in_image[i] = True
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            # facing: angle between the normal and the ray to the camera (-d) below the threshold
+            if -(nx * dx + ny * dy + nz * dz) <= self._cos_facing * dist or not c.min_range <= dist <= c.max_range:
+                continue
             # A ray from the camera to the marker; the marker's own body is excluded (the marker sits on it).
-            direction = (true[i] - cam_pos) / dist[i]
+            direction = np.array([dx / dist, dy / dist, dz / dist])
             hit = mujoco.mj_ray(m, d, cam_pos, direction, None, 1, self._bodies[i], self._geomid)
-            if 0 <= hit < dist[i] - 1e-4:
-                detected[i] = False
-        noise = rng.standard_normal((len(self._sites), 5))
-        uv_obs = np.where(detected[:, None], uv + c.pixel_noise * noise[:, :2], np.nan)
-        xyz_obs = np.where(detected[:, None], true + (c.position_noise * dist)[:, None] * noise[:, 2:], np.nan)
-        return Observation(detected, in_image, uv_obs, xyz_obs, true)
+            if 0 <= hit < dist - 1e-4:
+                continue
+            detected[i] = True
+            e = noise[i]
+            uv[i] = [u + c.pixel_noise * e[0], v + c.pixel_noise * e[1]]
+            s = c.position_noise * dist
+            xyz[i] = [px + s * e[2], py + s * e[3], pz + s * e[4]]
+        return Observation(np.array(detected), np.array(in_image), np.array(uv), np.array(xyz), true.copy())

@@ -25,10 +25,10 @@ def closed_loop(head0, frames, arm=ARM):
     for _ in range(frames):
         w.set_pose(np.concatenate([head, arm, REST_RIGHT]))
         obs = cam.observe(rng)
-        parts_uv, depth = cam.project(w.data.xpos[[6, 7, 8]])
+        parts_uv, visible = cam.pixels(w.data.xpos[[6, 7, 8]])
         seen = bool(obs.detected[0])
         out.append((seen, obs.uv[0].copy()))
-        head = gaze.update(head, obs.uv[0] if seen else None, parts_uv, cam.inside(parts_uv, depth))
+        head = gaze.update(head, obs.uv[0] if seen else None, parts_uv, visible)
     return out
 
 
