@@ -77,86 +77,99 @@ class _FrameWriter:
         self.n_frames = 0
         self.n_markers = 0
         self.sim_order: np.ndarray | None = None  # indices into the joint vector, MJCF order
+        self.layouts: dict[str, tuple[int, np.ndarray | None]] = {}
         self._reset()
 
     def _reset(self) -> None:
-        self.f: dict[str, list[Any]] = {k: [] for k in ("t", "frame", "pos", "vel", "eff", "cmd", "segment",
-                                                          "action", "target", "episode")}
-        self.m: dict[str, list[Any]] = {k: [] for k in ("t", "frame", "marker", "detected", "in_image", "u", "v",
-                                                          "xyz", "xyz_true")}
+        # Rows keep the decoded protobuf containers; their fields are pulled out once per row group with
+        # list comprehensions at flush time (much cheaper than per-message Python tuples).
+        self.f: dict[str, list[Any]] = {k: [] for k in ("t", "frame", "js", "cmd", "markers", "segment", "action",
+                                                          "target", "episode")}
 
-    def add(self, t: int, frame: int, js: tuple | None, cmd: list[float] | None, markers: list | None,
-            seg: tuple) -> None:
+    def set_layout(self, key: str, layout: tuple[int, np.ndarray | None]) -> None:
+        """The layout (joints per message, permutation) of the `key` ("js"/"cmd") messages of the rows that
+        follow; a change starts a new row group, so each group is decoded with one layout."""
+        old = self.layouts.get(key)
+        if old is not None and (layout[0] != old[0] or not _same(layout[1], old[1])):
+            self.flush()
+        self.layouts[key] = layout
+
+    def add(self, t: int, frame: int, js: Any, cmd: Any, markers: Any, seg: tuple) -> None:
         f = self.f
         f["t"].append(t)
         f["frame"].append(frame)
-        f["pos"].append(js[0] if js else None)
-        f["vel"].append(js[1] if js else None)
-        f["eff"].append(js[2] if js else None)
+        f["js"].append(js)
         f["cmd"].append(cmd)
+        f["markers"].append(markers)
         f["segment"].append(seg[0])
         f["action"].append(seg[1])
         f["target"].append(seg[2])
         f["episode"].append(seg[3])
-        if markers:
-            m = self.m
-            for mk in markers:
-                m["t"].append(t)
-                m["frame"].append(frame)
-                m["marker"].append(mk.id)
-                m["detected"].append(mk.detected)
-                m["in_image"].append(mk.in_image)
-                m["u"].append(mk.u)
-                m["v"].append(mk.v)
-                m["xyz"].append((mk.x, mk.y, mk.z))
-                m["xyz_true"].append((mk.x_true, mk.y_true, mk.z_true))
         if len(f["t"]) >= self.batch:
             self.flush()
 
     @staticmethod
-    def _vectors(rows: list[Any], n: int) -> pa.Array:
-        mask = np.fromiter((r is None for r in rows), bool, len(rows))
-        flat = np.zeros((len(rows), n), np.float64)
-        if not mask.all():
-            idx = np.flatnonzero(~mask)
-            flat[idx] = np.asarray([rows[i] for i in idx], np.float64).reshape(len(idx), n)
-        return pa.FixedSizeListArray.from_arrays(pa.array(flat.reshape(-1)), n,
-                                                 mask=pa.array(mask) if mask.any() else None)
+    def _fsl(values: np.ndarray, mask: np.ndarray | None) -> pa.Array:
+        n, width = values.shape
+        return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), width,
+                                                 mask=pa.array(mask) if mask is not None and mask.any() else None)
+
+    def _joints(self, key: str, attr: str) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 10) values of `attr` ("position", ...) in NAO_JOINTS order and the (n,) null mask."""
+        rows = self.f[key]
+        n = len(rows)
+        mask = np.fromiter((r is None for r in rows), bool, n)
+        out = np.zeros((n, fmt.N_JOINTS))
+        if mask.all():
+            return out, mask
+        width, perm = self.layouts.get(key, (fmt.N_JOINTS, None))
+        present = [r for r in rows if r is not None]
+        flat = np.array([getattr(j, attr) for r in present for j in r], np.float64).reshape(len(present), width)
+        out[~mask] = flat[:, perm] if perm is not None else flat[:, :fmt.N_JOINTS]
+        return out, mask
 
     def flush(self) -> None:
         f = self.f
         n = len(f["t"])
         if n:
-            pos = self._vectors(f["pos"], fmt.N_JOINTS)
+            q, qmask = self._joints("js", "position")
+            qd, _ = self._joints("js", "velocity")
+            eff, _ = self._joints("js", "effort")
+            cmd, cmask = self._joints("cmd", "position")
             if self.sim_order is not None:
                 # sim_qpos: the measured joint positions permuted into MJCF joint order.
-                q = np.asarray(pos.flatten()).reshape(n, fmt.N_JOINTS)[:, self.sim_order]
-                offsets = pa.array(np.arange(n + 1, dtype=np.int32) * q.shape[1])
-                sim = pa.ListArray.from_arrays(offsets, pa.array(q.reshape(-1)),
-                                               mask=pos.is_null() if pos.null_count else None)
+                sq = q[:, self.sim_order]
+                offsets = pa.array(np.arange(n + 1, dtype=np.int32) * sq.shape[1])
+                sim = pa.ListArray.from_arrays(offsets, pa.array(sq.reshape(-1)),
+                                               mask=pa.array(qmask) if qmask.any() else None)
             else:
                 sim = pa.nulls(n, pa.list_(pa.float64()))
             null_list = pa.nulls(n, pa.list_(pa.float64()))
             table = pa.Table.from_arrays([
-                pa.array(f["t"], pa.int64()), pa.array(f["frame"], pa.int64()), pos,
-                self._vectors(f["vel"], fmt.N_JOINTS), self._vectors(f["eff"], fmt.N_JOINTS),
-                self._vectors(f["cmd"], fmt.N_JOINTS), sim, null_list, null_list, null_list,
-                pa.array(f["segment"], pa.int64()), pa.array(f["action"], pa.string()),
+                pa.array(f["t"], pa.int64()), pa.array(f["frame"], pa.int64()), self._fsl(q, qmask),
+                self._fsl(qd, qmask), self._fsl(eff, qmask), self._fsl(cmd, cmask), sim, null_list, null_list,
+                null_list, pa.array(f["segment"], pa.int64()), pa.array(f["action"], pa.string()),
                 pa.array(f["target"], pa.string()), pa.array(f["episode"], pa.int64()),
             ], schema=fmt.FRAMES_SCHEMA)
             self.frames.write_table(table)
             self.n_frames += n
-        m = self.m
-        k = len(m["t"])
-        if k:
-            table = pa.Table.from_arrays([
-                pa.array(m["t"], pa.int64()), pa.array(m["frame"], pa.int64()), pa.array(m["marker"], pa.string()),
-                pa.array(m["detected"], pa.bool_()), pa.array(m["in_image"], pa.bool_()),
-                pa.array(m["u"], pa.float64()), pa.array(m["v"], pa.float64()),
-                self._vectors(m["xyz"], 3), self._vectors(m["xyz_true"], 3),
-            ], schema=fmt.MARKERS_SCHEMA)
-            self.markers.write_table(table)
-            self.n_markers += k
+            counts = np.fromiter((len(m) if m else 0 for m in f["markers"]), np.int64, n)
+            obs = [o for m in f["markers"] if m for o in m]
+            if obs:
+                def col(name: str) -> np.ndarray:
+                    return np.array([getattr(o, name) for o in obs], np.float64)
+
+                xyz = np.column_stack([col("x"), col("y"), col("z")])
+                xyz_true = np.column_stack([col("x_true"), col("y_true"), col("z_true")])
+                table = pa.Table.from_arrays([
+                    pa.array(np.repeat(np.asarray(f["t"], np.int64), counts)),
+                    pa.array(np.repeat(np.asarray(f["frame"], np.int64), counts)),
+                    pa.array([o.id for o in obs], pa.string()),
+                    pa.array([o.detected for o in obs], pa.bool_()), pa.array([o.in_image for o in obs], pa.bool_()),
+                    pa.array(col("u")), pa.array(col("v")), self._fsl(xyz, None), self._fsl(xyz_true, None),
+                ], schema=fmt.MARKERS_SCHEMA)
+                self.markers.write_table(table)
+                self.n_markers += len(obs)
         self._reset()
 
     def close(self) -> None:
@@ -187,8 +200,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     tmp = staging / "tmp"
     tmp.mkdir(parents=True)
     writer = _FrameWriter(tmp, batch_frames)
-    names_checked: tuple[str, ...] | None = None
-    perm: np.ndarray | None = None
+    checked: dict[str, tuple[str, ...]] = {}  # "js"/"cmd" -> joint names of the current layout
     cur_t: int | None = None
     cur: dict[str, Any] = {}
     frame_counter = 0
@@ -215,32 +227,24 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         frame_counter = frame + 1
         cur.clear()
 
-    def joint_vectors(msg: Any) -> tuple[list[float], ...] | None:
-        nonlocal names_checked, perm
+    def joints_of(msg: Any, key: str) -> Any:
+        """The message's joints container (None when empty), after checking its names/layout."""
         joints = msg.joints
         if not joints:
             return None
+        names_checked = checked.get(key)
         # Full name check on the first message and whenever the layout changes (cheap ends check otherwise).
         if names_checked is None or len(joints) != len(names_checked) \
                 or joints[0].name != names_checked[0] or joints[-1].name != names_checked[-1]:
             names = tuple(j.name for j in joints)
-        else:
-            names = names_checked
-        if names != names_checked:
             missing = [n for n in fmt.NAO_JOINTS if n not in names]
             if missing:
                 raise InputFileError(f"{path}: joint message lacks joint(s) {', '.join(missing)}")
             perm = None if names[:fmt.N_JOINTS] == fmt.NAO_JOINTS else np.array(
                 [names.index(n) for n in fmt.NAO_JOINTS])
-            names_checked = names
-        pos = [j.position for j in joints]
-        vel = [j.velocity for j in joints]
-        eff = [j.effort for j in joints]
-        if perm is not None:
-            pos, vel, eff = ([v[i] for i in perm] for v in (pos, vel, eff))
-        elif len(joints) != fmt.N_JOINTS:
-            pos, vel, eff = pos[:fmt.N_JOINTS], vel[:fmt.N_JOINTS], eff[:fmt.N_JOINTS]
-        return pos, vel, eff
+            writer.set_layout(key, (len(names), perm))
+            checked[key] = names
+        return joints
 
     try:
         for m in stream.messages():
@@ -255,10 +259,9 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
                 emit()
             cur_t = m.log_time
             if m.topic == log.TOPIC_JOINT_STATES:
-                cur["js"] = joint_vectors(m.msg)
+                cur["js"] = joints_of(m.msg, "js")
             elif m.topic == log.TOPIC_JOINT_COMMAND:
-                js = joint_vectors(m.msg)
-                cur["cmd"] = js[0] if js else None
+                cur["cmd"] = joints_of(m.msg, "cmd")
             elif m.topic == log.TOPIC_MARKERS:
                 cur["markers"] = m.msg
             elif m.topic == log.TOPIC_EVENTS:
@@ -328,6 +331,10 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         "frames_salvaged": writer.n_frames if recovered else None,
     }
     return StagedSession(sid, staging, row, segments, mjcf_sha, writer.n_frames, writer.n_markers)
+
+
+def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
 
 
 def _segment(state: tuple, start: int, end: int) -> dict[str, Any]:

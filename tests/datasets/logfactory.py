@@ -67,11 +67,13 @@ def write_log(path: Path, *, n: int = 50, kind: str = "babble", arm: str = "left
               seed: int = 0, markers: tuple[str, ...] = ("hand_left", "hand_right"), effector: str | None = None,
               commands: bool = True, finish: bool = True, flush_every: int = 25, tf: bool = True,
               events: list[tuple[int, str, str, str, int]] | None = None, values: LogValues | None = None,
-              extra_metadata: dict[str, str] | None = None) -> LogValues:
+              extra_metadata: dict[str, str] | None = None, joint_order: tuple[int, ...] | None = None) -> LogValues:
     """Write a session log of `n` frames at 25 fps; `finish=False` leaves it like a killed recorder's.
 
-    `events` are (frame, "start"|"end", action, target, episode).
+    `events` are (frame, "start"|"end", action, target, episode); `joint_order` permutes the joints inside
+    the joint messages (indices into JOINTS).
     """
+    order = joint_order or tuple(range(len(JOINTS)))
     v = values or make_values(n, markers, seed, commands)
     v.events = list(events or [])
     effector = effector or (f"hand_{arm}" if arm else markers[0])
@@ -96,13 +98,13 @@ def write_log(path: Path, *, n: int = 50, kind: str = "babble", arm: str = "left
             w.write_message(log.TOPIC_EVENTS, log.SegmentEvent(timestamp=_ts(t), frame=i, event=e[1], action=e[2],
                                                                target=e[3], episode=e[4]), log_time=t, publish_time=t)
         js = JointStates(timestamp=_ts(t))
-        for k, name in enumerate(JOINTS):
-            js.joints.add(name=name, position=v.pos[i, k], velocity=v.vel[i, k], effort=v.eff[i, k])
+        for k in order:
+            js.joints.add(name=JOINTS[k], position=v.pos[i, k], velocity=v.vel[i, k], effort=v.eff[i, k])
         w.write_message(log.TOPIC_JOINT_STATES, js, log_time=t, publish_time=t)
         jc = JointStates(timestamp=_ts(t))
         if v.cmd is not None:
-            for k, name in enumerate(JOINTS):
-                jc.joints.add(name=name, position=v.cmd[i, k])
+            for k in order:
+                jc.joints.add(name=JOINTS[k], position=v.cmd[i, k])
         w.write_message(log.TOPIC_JOINT_COMMAND, jc, log_time=t, publish_time=t)
         mo = log.MarkerObservations(timestamp=_ts(t), frame_id="torso", frame=i)
         for k, mid in enumerate(v.markers):

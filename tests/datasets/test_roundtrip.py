@@ -51,3 +51,14 @@ def test_values_round_trip_bit_identical(n: int, data: st.DataObject, commands: 
         assert xyz[det].view(np.int64).tolist() == v.xyz[v.detected].view(np.int64).tolist()
         assert np.isnan(xyz[~det]).all()
         assert f.column("t").to_pylist() == v.t.tolist()
+
+
+def test_joint_messages_in_another_order(tmp_path: Path) -> None:
+    """Joints are matched by name: a log listing them in another order gives the same vectors."""
+    order = (9, 3, 0, 1, 2, 4, 5, 6, 7, 8)
+    v = write_log(tmp_path / "p.mcap", n=30, seed=4, joint_order=order)
+    report = convert(ConvertConfig((tmp_path / "p.mcap",), tmp_path / "ds", batch_frames=8))
+    f = open_dataset(tmp_path / "ds").frames(report.files[0].session)
+    assert np.array_equal(fsl_to_numpy(f.column("joint_position"), 10), v.pos)
+    assert np.array_equal(fsl_to_numpy(f.column("joint_command"), 10), v.cmd)
+    assert np.array_equal(np.array(f.column("sim_qpos").to_pylist()), v.pos)  # MJCF order = JOINTS here
