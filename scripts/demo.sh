@@ -7,10 +7,10 @@ OUT=${OUT:-out/demo}
 mkdir -p "$OUT"
 step() { printf '\n== %s\n' "$*"; }
 
-step "1/6 record: left arm, random walk, 5 simulated minutes to train on"
-$SM record babble --arm left --strategy rw --duration 5m --seed 0 -o "$OUT/train.mcap" --force
+step "1/6 record: left arm, random walk, 10 simulated minutes to train on"
+$SM record babble --arm left --strategy rw --duration 10m --seed 0 -o "$OUT/train.mcap" --force
 step "2/6 record: the same arm, another seed, 2 simulated minutes to test on"
-$SM record babble --arm left --strategy rw --duration 2m --seed 1 -o "$OUT/test.mcap" --force
+$SM record babble --arm left --strategy rw --duration 2m --seed 3 -o "$OUT/test.mcap" --force
 $SM inspect "$OUT/test.mcap"
 
 step "3/6 convert both into one Parquet dataset"
