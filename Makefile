@@ -29,8 +29,9 @@ bench: $(STAMP)
 	for b in record convert simulate replay; do [ -f bench/$$b.py ] && $(BIN)/python bench/$$b.py; done
 
 ## A headless screenshot of the demo's replay (installs xvfb and Mesa's Vulkan with apt when missing).
-screenshot: demo
-	bash scripts/screenshot.sh $(OUT)/test.rrd docs/images/replay.png
+screenshot: $(STAMP)
+	[ -f $(OUT)/test.rrd ] || $(MAKE) demo
+	bash scripts/screenshot.sh $(OUT)/test.rrd docs/replay.png
 
 clean:
 	rm -rf $(VENV) out
