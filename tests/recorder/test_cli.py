@@ -100,10 +100,11 @@ def _start(out: Path) -> subprocess.Popen:
     return proc
 
 
-def test_sigint_finishes_the_file_with_interrupted_true(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_or_sigterm_finishes_the_file_with_interrupted_true(tmp_path, sig):
     out = tmp_path / "int.mcap"
     proc = _start(out)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     stdout, _ = proc.communicate(timeout=60)
     assert proc.returncode == 130
     assert b"(interrupted)" in stdout
