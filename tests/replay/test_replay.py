@@ -54,11 +54,10 @@ def test_dataset_fk_matches_tf(replay_data):
     rebuilt = load_dataset_session(open_dataset(ds_dir), logged.session)
     assert rebuilt.bodies == logged.bodies
     np.testing.assert_allclose(rebuilt.body_trans, logged.body_trans, atol=1e-9)
-    # q and -q are the same rotation. The recorder logs /tf from MuJoCo's xquat after mj_step, which holds
-    # the kinematics of the last physics step's *start* (2 ms before the logged joint positions): allow the
-    # rotation of one physics step at the joints' speed limits (a few rad/s * 2 ms < 0.012 rad).
+    # q and -q are the same rotation; the recorder recomputes kinematics after each frame's physics, so /tf
+    # and the joint positions logged with it describe one state.
     dots = np.clip(np.abs(np.einsum("nbi,nbi->nb", rebuilt.body_quat, logged.body_quat)), 0, 1)
-    assert (2 * np.arccos(dots)).max() < 0.012
+    assert (2 * np.arccos(dots)).max() < 1e-6
     np.testing.assert_array_equal(rebuilt.detected, logged.detected)
 
 
