@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Protocol, TypeVar
@@ -80,6 +81,11 @@ class RayEngine:
             if os.environ.get("RAY_ADDRESS"):
                 ray.init(address=os.environ["RAY_ADDRESS"])
             else:
+                # Measured with Ray 2.60: even with the node address 127.0.0.1, its GCS, raylet and worker gRPC
+                # servers listen on all interfaces and its runtime-env agent on the host's address; Ray offers no
+                # setting to confine them. Say so, since it departs from the project's loopback-only rule.
+                warnings.warn("a local Ray runtime listens beyond 127.0.0.1 (Ray's own services); set RAY_ADDRESS "
+                              "to use an existing cluster, or use --engine local", RuntimeWarning, stacklevel=2)
                 ray.init(_node_ip_address="127.0.0.1", include_dashboard=False,
                          _temp_dir=os.path.join(tempfile.gettempdir(), "ray"))
 
