@@ -29,7 +29,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from sensorimotor.errors import InputFileError
 from sensorimotor.recorder import schemas as log
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
+MCAP_MAGIC = log.MCAP_MAGIC
 
 #: The topics the converter decodes; the others (/tf, poses, images, logs) are skipped undecoded.
 DECODED_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS, log.TOPIC_EVENTS)
@@ -52,16 +52,7 @@ def check_basic(path: Path) -> None:
     Raises:
         InputFileError: with the reason.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputFileError(f"{path}: no such file")
-    size = path.stat().st_size
-    if size == 0:
-        raise InputFileError(f"{path}: empty file (0 bytes)")
-    with open(path, "rb") as f:
-        head = f.read(len(MCAP_MAGIC))
-    if head != MCAP_MAGIC:
-        raise InputFileError(f"{path}: not an MCAP file (bad magic bytes)")
+    log.check_mcap_file(path)
 
 
 def check_complete(path: Path) -> dict[str, str]:

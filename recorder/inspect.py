@@ -13,7 +13,6 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 
-from sensorimotor.errors import InputFileError
 from sensorimotor.recorder import schemas as S
 
 
@@ -63,15 +62,8 @@ def _meta(record: dict[str, str]) -> dict[str, Any]:
 
 def inspect_file(path: Path | str) -> InspectReport:
     """Read `path` with its summary when it has one, else by a linear scan that stops at the damage."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputFileError(f"{str(path)!r}: no such file")
+    path = S.check_mcap_file(path)
     size = path.stat().st_size
-    if size == 0:
-        raise InputFileError(f"{str(path)!r}: the file is empty")
-    with open(path, "rb") as f:
-        if f.read(8) != b"\x89MCAP0\r\n":
-            raise InputFileError(f"{str(path)!r}: not an MCAP file (bad magic bytes)")
     problem = None
     try:
         report = _from_summary(path, size)

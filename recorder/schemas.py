@@ -7,8 +7,12 @@ every MCAP file by `mcap-protobuf-support`, like the Foxglove well-known schemas
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf import timestamp_pb2
+
+from sensorimotor.errors import InputFileError
 
 # -- topics ---------------------------------------------------------------------------------------
 TOPIC_ROBOT_DESCRIPTION = "/robot_description"
@@ -60,6 +64,22 @@ SESSION_END_KEYS = ("interrupted", "frames", "duration_recorded", "detections")
 ATTACHMENT_MJCF = "model.xml"
 MJCF_MEDIA_TYPE = "application/xml"
 LOG_FORMAT = "sensorimotor-log/1"
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def check_mcap_file(path: Path | str) -> Path:
+    """Fail early, with the reason, on a missing, empty or non-MCAP file (raises `InputFileError`)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"{path}: no such file")
+    if path.stat().st_size == 0:
+        raise InputFileError(f"{path}: empty file (0 bytes)")
+    with open(path, "rb") as f:
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise InputFileError(f"{path}: not an MCAP file (bad magic bytes)")
+    return path
+
 
 #: Frame ids.
 FRAME_WORLD = "world"
