@@ -24,9 +24,9 @@ from types import MappingProxyType
 import numpy as np
 
 from sensorimotor.datasets.format import NAO_JOINTS
+from sensorimotor.recorder.schemas import ARM_JOINT_SUFFIXES
 from sensorimotor.errors import FeatureError
 
-ARM_JOINT_SUFFIXES = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from typing import Any
 import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
+from sensorimotor.recorder.schemas import NAO_JOINTS
 
 FORMAT_VERSION = "sensorimotor-dataset/1"
 
@@ -33,9 +34,7 @@ LOCK_FILE = ".lock"
 TXN_DIR = ".txn"
 STAGING_DIR = ".staging"
 
-#: The Nao joints in the order of every joint vector (DESIGN §3 / recorder log contract).
-NAO_JOINTS = ("HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll",
-              "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
+#: Joint vectors follow the log's joint order (`recorder.schemas.NAO_JOINTS`).
 N_JOINTS = len(NAO_JOINTS)
 XYZ = ("x", "y", "z")
 

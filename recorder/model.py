@@ -14,13 +14,10 @@ import mujoco
 import numpy as np
 
 from sensorimotor.errors import UsageError
+from sensorimotor.recorder.schemas import ARM_JOINT_SUFFIXES, HEAD_JOINTS, NAO_JOINTS
 
 MJCF_RESOURCE = "nao_upper_body.xml"
 ARMS = ("left", "right")
-HEAD_JOINTS = ("HeadYaw", "HeadPitch")
-ARM_JOINT_SUFFIXES = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
-#: Every joint of the Nao in the fixed order of `/robot/joint_states` and `/robot/joint_command`.
-NAO_JOINTS = HEAD_JOINTS + tuple(f"L{s}" for s in ARM_JOINT_SUFFIXES) + tuple(f"R{s}" for s in ARM_JOINT_SUFFIXES)
 HAND_MARKERS = {"left": "hand_left", "right": "hand_right"}
 TOOL_MARKER = "tool_tip"
 CAMERA = "bottom_camera"

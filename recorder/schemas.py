@@ -26,6 +26,12 @@ TOPIC_LOG = "/log"
 TOPIC_CAMERA_IMAGE = "/camera/image"
 TOPIC_CAMERA_CALIBRATION = "/camera/calibration"
 
+# -- joints ---------------------------------------------------------------------------------------
+HEAD_JOINTS = ("HeadYaw", "HeadPitch")
+ARM_JOINT_SUFFIXES = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
+#: Every Nao joint in the fixed order of `/robot/joint_states` and `/robot/joint_command`.
+NAO_JOINTS = HEAD_JOINTS + tuple(f"L{s}" for s in ARM_JOINT_SUFFIXES) + tuple(f"R{s}" for s in ARM_JOINT_SUFFIXES)
+
 #: Topics with exactly one message per frame.
 PER_FRAME_TOPICS = (TOPIC_TF, TOPIC_JOINT_STATES, TOPIC_JOINT_COMMAND, TOPIC_MARKERS, TOPIC_MARKER_POSES)
 
