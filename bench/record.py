@@ -3,7 +3,8 @@
 Prints simulated seconds per wall second of (a) `record babble` with vision, gaze and MCAP logging,
 (b) a bare physics loop of the same model at the same 2 ms timestep (mj_step, 20 steps per frame, the
 same call the recorder makes), their ratio as `ratio=X.XX` on the last line, and detections per second
-for PR, RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63).
+for PR, RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63), for several seeds and
+their mean (a random walk's detection rate varies a lot with the seed: it can wander out of view for minutes).
 
     .venv/bin/python bench/record.py [--seconds 120] [--minutes 8]
 """
@@ -38,8 +39,8 @@ def bare_physics(seconds: float) -> float:
     return seconds / (time.perf_counter() - t0)
 
 
-def recording(seconds: float, out: Path, strategy: str = "rw") -> tuple[float, float]:
-    s = record_session(BabbleConfig(arm="left", strategy=strategy, duration=seconds, seed=0), out)
+def recording(seconds: float, out: Path, strategy: str = "rw", seed: int = 0) -> tuple[float, float]:
+    s = record_session(BabbleConfig(arm="left", strategy=strategy, duration=seconds, seed=seed), out)
     return s.duration / s.wall_time, s.detections_per_s
 
 
@@ -47,12 +48,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=120.0, help="simulated seconds for the speed ratio")
     ap.add_argument("--minutes", type=float, default=8.0, help="simulated minutes per strategy for detections")
+    ap.add_argument("--seeds", type=int, default=4, help="seeds per strategy for the detection rates")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.mcap"
         for strategy in ("pr", "rw", "irw"):
-            _, rate = recording(args.minutes * 60, out, strategy)
-            print(f"detections/s {strategy}: {rate:.2f} (thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
+            rates = [recording(args.minutes * 60, out, strategy, seed)[1] for seed in range(args.seeds)]
+            each = " ".join(f"{r:.2f}" for r in rates)
+            print(f"detections/s {strategy}: mean {np.mean(rates):.2f} (seeds 0-{args.seeds - 1}: {each}; "
+                  f"thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
         rec = max(recording(args.seconds, out)[0] for _ in range(2))
         bare = max(bare_physics(args.seconds) for _ in range(2))
     print(f"record babble: {rec:.1f} sim-s/s; bare physics: {bare:.1f} sim-s/s")

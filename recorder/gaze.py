@@ -2,7 +2,9 @@
 
 The controller sees only what the camera could see: the marker's pixel position when it is detected,
 and the pixel positions of moving parts of the arm that project into the image (a stand-in for the
-thesis' motion detection). It never reads the marker's true position.
+thesis' motion detection). As in the thesis, motion is detected only while the head holds still (optical
+flow between two frames taken from the same pose), so the search alternates short fixations with saccades.
+It never reads the marker's true position.
 """
 
 from __future__ import annotations
@@ -22,7 +24,9 @@ class GazeConfig:
     gain: float = 0.6                # fraction of the angular error corrected per frame
     return_s: float = 1.0            # after a loss, look back to where the marker was last seen this long
     motion_px: float = 1.0           # a part moving less than this between frames is ignored
-    sweep_period_s: float = 6.0      # one horizontal sweep
+    still_rad: float = 0.005         # the head counts as still when it moved less than this between frames
+    hold_frames: int = 3             # frames of fixation (looking for motion) between search saccades
+    sweep_step: float = 0.35         # rad of sweep phase per search saccade
     sweep_yaw: float = 1.2           # rad, half-width of the sweep
     sweep_pitch: tuple[float, float] = (-0.2, 0.45)  # rad
 
@@ -49,6 +53,9 @@ class GazeController:
         self.lost_for = 0.0
         self.sweep_phase = 0.0
         self._prev_parts: list | None = None
+        self._prev_head: tuple[float, float] | None = None
+        self._held = 0
+        self._target: tuple[float, float] | None = None
 
     def _angles(self, u: float, v: float) -> tuple[float, float]:
         """Angular offset (yaw, pitch) of a pixel from the image centre; +yaw is left, +pitch is down."""
@@ -65,29 +72,40 @@ class GazeController:
         """
         c = self.config
         yaw, pitch = float(head[0]), float(head[1])
+        ph = self._prev_head
+        still = ph is not None and abs(yaw - ph[0]) < c.still_rad and abs(pitch - ph[1]) < c.still_rad
+        self._prev_head = (yaw, pitch)
         prev = self._prev_parts
         moving = []
-        for i, (p, vis) in enumerate(zip(parts_uv, parts_visible)):
-            q = prev[i] if prev is not None else None
-            if vis and p is not None and q is not None and math.hypot(p[0] - q[0], p[1] - q[1]) > c.motion_px:
-                moving.append(p)
+        if still and prev is not None:  # optical flow needs two frames from the same head pose
+            for p, vis, q in zip(parts_uv, parts_visible, prev):
+                if vis and p is not None and q is not None and math.hypot(p[0] - q[0], p[1] - q[1]) > c.motion_px:
+                    moving.append(p)
         self._prev_parts = [p if vis else None for p, vis in zip(parts_uv, parts_visible)]
         if marker_uv is not None:
             dyaw, dpitch = self._angles(float(marker_uv[0]), float(marker_uv[1]))
             self.last_seen = (yaw + dyaw, pitch + dpitch)
             self.lost_for = 0.0
             target = (yaw + c.gain * dyaw, pitch + c.gain * dpitch)
+            self._target = None
         else:
             self.lost_for += self.dt
-            if moving:
+            if moving:  # a saccade toward the moving part of the arm
                 dyaw, dpitch = self._angles(sum(p[0] for p in moving) / len(moving),
                                             sum(p[1] for p in moving) / len(moving))
-                target = (yaw + c.gain * dyaw, pitch + c.gain * dpitch)
+                target = self._target = (yaw + dyaw, pitch + dpitch)
+                self._held = 0
             elif self.last_seen is not None and self.lost_for <= c.return_s:
-                target = (yaw + c.gain * (self.last_seen[0] - yaw), pitch + c.gain * (self.last_seen[1] - pitch))
+                target = self.last_seen
+            elif not still and self._target is not None:
+                target = self._target  # a saccade under way
+            elif self._held < c.hold_frames:
+                self._held += 1
+                target = (yaw, pitch)  # fixate: look for motion
             else:
-                self.sweep_phase += 2 * math.pi * self.dt / c.sweep_period_s
+                self._held = 0
+                self.sweep_phase += c.sweep_step
                 lo, hi = c.sweep_pitch
-                target = (c.sweep_yaw * math.sin(self.sweep_phase),
-                          lo + (hi - lo) * 0.5 * (1 - math.cos(3 * self.sweep_phase)))
+                target = self._target = (c.sweep_yaw * math.sin(self.sweep_phase),
+                                         lo + (hi - lo) * 0.5 * (1 - math.cos(3 * self.sweep_phase)))
         return np.clip(target, self.lower, self.upper)

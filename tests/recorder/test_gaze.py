@@ -51,3 +51,22 @@ def test_controller_never_sees_true_positions():
     # The controller's inputs are head angles and pixel positions only.
     params = list(inspect.signature(GazeController.update).parameters)
     assert params == ["self", "head", "marker_uv", "parts_uv", "parts_visible"]
+
+
+def test_motion_is_seen_only_while_the_head_holds_still():
+    from sensorimotor.recorder.vision import Intrinsics
+
+    k = Intrinsics.from_fov(320, 240, 47.64)
+    lower, upper = np.array([-2.0, -0.6]), np.array([2.0, 0.5])
+
+    def target_after(second_head):
+        g = GazeController(k, lower, upper, dt=0.04)
+        g.lost_for = 10.0  # long lost: searching
+        g.update(np.array([0.0, 0.0]), None, [(100.0, 100.0)], [True])
+        # the arm part moved 20 px to the left of the image between the two frames
+        return g.update(np.array(second_head), None, [(80.0, 100.0)], [True])
+
+    still = target_after([0.0, 0.0])
+    assert still[0] > 0.1  # a saccade toward the moving part (left of centre = +yaw)
+    moved = target_after([0.05, 0.0])  # the head itself moved: no optical flow from this pair of frames
+    assert abs(moved[0] - 0.05) < 1e-9  # it fixates instead
