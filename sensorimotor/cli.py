@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
+
 import typer
 
 from sensorimotor import __version__
+from sensorimotor.console import LOG_JSON_ENV
 
 HELP = """Record, convert, train and replay a robot's sensorimotor experience.
 
@@ -42,8 +45,12 @@ def _version(value: bool) -> None:
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                  help="Print the version and exit."),
+    log_json: bool = typer.Option(False, "--log-json",
+                                  help="Progress and errors as JSON lines on stderr (for logs and pipelines)."),
 ) -> None:
     """Record, convert, train and replay a robot's sensorimotor experience."""
+    if log_json:
+        os.environ[LOG_JSON_ENV] = "1"
 
 
 def _register() -> None:

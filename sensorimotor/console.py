@@ -7,8 +7,11 @@ usage errors and 1 for failures, `--force` to overwrite, rich progress bars that
 from __future__ import annotations
 
 import functools
+import json
+import os
 import re
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -58,9 +61,26 @@ def _writable(folder: Path) -> bool:
     return os.access(folder, os.W_OK | os.X_OK)
 
 
+LOG_JSON_ENV = "SENSORIMOTOR_LOG_JSON"
+
+
+def log_json_enabled() -> bool:
+    """Whether `--log-json` was given (the root CLI sets the variable, so worker processes see it too)."""
+    return os.environ.get(LOG_JSON_ENV) == "1"
+
+
+def emit_json(record: dict[str, Any]) -> None:
+    """One JSON object per line on stderr."""
+    sys.stderr.write(json.dumps({"time": round(time.time(), 3), **record}, default=str) + "\n")
+    sys.stderr.flush()
+
+
 def fail(message: str, code: int = 1) -> None:
-    """Print one line to stderr and exit."""
-    err_console.print(f"[bold red]error:[/] {message}", markup=True)
+    """Print one line to stderr (JSON with `--log-json`) and exit."""
+    if log_json_enabled():
+        emit_json({"level": "error", "message": message, "exit_code": code})
+    else:
+        err_console.print(f"[bold red]error:[/] {message}", markup=True)
     raise typer.Exit(code)
 
 
@@ -84,8 +104,54 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) if "\n" in text else text
 
 
+class JsonProgress:
+    """`rich.progress.Progress`'s small interface used here, as JSON lines (at most one per task per second)."""
+
+    def __init__(self, every_s: float = 1.0):
+        self.every_s = every_s
+        self._tasks: dict[int, dict[str, Any]] = {}
+
+    def __enter__(self) -> JsonProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for task_id in self._tasks:
+            self._emit(task_id, final=True)
+
+    def add_task(self, description: str, total: float | None = None, **fields: Any) -> int:
+        task_id = len(self._tasks)
+        self._tasks[task_id] = {"task": description, "total": total, "completed": 0, "fields": fields,
+                                "start": time.monotonic(), "last": 0.0}
+        return task_id
+
+    def update(self, task_id: int, *, completed: float | None = None, advance: float | None = None,
+               total: float | None = None, **fields: Any) -> None:
+        t = self._tasks[task_id]
+        if completed is not None:
+            t["completed"] = completed
+        if advance is not None:
+            t["completed"] += advance
+        if total is not None:
+            t["total"] = total
+        t["fields"].update(fields)
+        if time.monotonic() - t["last"] >= self.every_s:
+            self._emit(task_id)
+
+    def advance(self, task_id: int, advance: float = 1) -> None:
+        self.update(task_id, advance=advance)
+
+    def _emit(self, task_id: int, final: bool = False) -> None:
+        t = self._tasks[task_id]
+        t["last"] = time.monotonic()
+        emit_json({"level": "info", "event": "done" if final else "progress", "task": t["task"],
+                   "completed": t["completed"], "total": t["total"],
+                   "elapsed_s": round(t["last"] - t["start"], 3), **t["fields"]})
+
+
 def make_progress(quiet: bool = False, *, transient: bool = False) -> Any:
-    """A rich Progress with bar, rate and ETA, writing to stderr; disabled when `quiet` or not a TTY-less CI."""
+    """A rich Progress with bar, rate and ETA on stderr; JSON lines with `--log-json`; nothing when `quiet`."""
+    if log_json_enabled() and not quiet:
+        return JsonProgress()
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)
 
