@@ -117,6 +117,11 @@ def learning_curve(pair: ModelPair, train: Transitions, test: Transitions, *, se
 
 def write_learning_curve(rows: list[dict[str, Any]], directory: Path, title: str = "") -> tuple[Path, Path]:
     """Write `learning_curve.csv` and `learning_curve.png` (log-x plot) into `directory`."""
+    import os
+    import tempfile
+
+    # matplotlib caches fonts in ~/.cache unless told otherwise; we write only to given paths and the temp dir.
+    os.environ.setdefault("MPLCONFIGDIR", os.path.join(tempfile.gettempdir(), "sensorimotor-matplotlib"))
     import matplotlib
 
     matplotlib.use("Agg")
