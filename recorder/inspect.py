@@ -61,17 +61,17 @@ def _meta(record: dict[str, str]) -> dict[str, Any]:
 
 
 def inspect_file(path: Path | str) -> InspectReport:
-    """Read `path` with its summary when it has one, else by a linear scan that stops at the damage."""
+    """Check every chunk (CRCs) by a linear scan; report from the summary when the file is whole and finished."""
     path = S.check_mcap_file(path)
     size = path.stat().st_size
-    problem = None
+    scanned = _scan(path, size)
+    if scanned.problem is not None:
+        return scanned
     try:
         report = _from_summary(path, size)
-        if report is not None:
-            return report
     except (McapError, ValueError, OSError):
-        pass  # no readable summary: the linear scan below tells an unfinished file from a damaged one
-    return _scan(path, size)
+        report = None
+    return report if report is not None else scanned
 
 
 def _from_summary(path: Path, size: int) -> InspectReport | None:
@@ -111,6 +111,8 @@ def _scan(path: Path, size: int) -> InspectReport:
     first = last = None
     detections = 0
     effector = None
+    error: Exception | None = None
+    stopped_at = size
     with open(path, "rb") as f:
         try:
             for rec in StreamReader(f, skip_magic=False, validate_crcs=True).records:
@@ -129,22 +131,24 @@ def _scan(path: Path, size: int) -> InspectReport:
                     if ch is not None and ch.topic == S.TOPIC_MARKERS and effector:
                         msg = S.MarkerObservations.FromString(rec.data)
                         detections += any(m.detected for m in msg.markers if m.id == effector)
-        except CRCValidationError as exc:
-            problem = f"damaged: a chunk fails its CRC check ({exc}); the data before it is readable"
         except Exception as exc:  # noqa: BLE001 - any decoding error marks where the readable part ends
-            problem = f"damaged: {type(exc).__name__}: {exc}"
-        else:
-            problem = "damaged: the file ends without a footer"
-        if S.METADATA_SESSION_END not in meta and not problem.startswith("damaged: a chunk"):
-            problem = ("unfinished: no summary and no session_end (the recorder was killed or did not finish); "
-                       "the data up to the last flush is readable")
+            error, stopped_at = exc, f.tell()
+    if error is None:
+        problem = None if S.METADATA_SESSION_END in meta else "no session_end record: the session did not finish"
+    elif stopped_at < size:  # it failed inside the file: damage, not a missing tail
+        reason = ("a chunk fails its CRC check" if isinstance(error, CRCValidationError)
+                  else f"{type(error).__name__}: {error}")
+        problem = f"damaged: {reason}; the data before it is readable"
+    else:
+        problem = ("unfinished: no summary and no session_end (the recorder was killed or did not finish); "
+                   "the data up to the last flush is readable")
     duration = (last - first) / 1e9 if counts else 0.0
     topics = []
     for cid, ch in sorted(channels.items(), key=lambda kv: kv[1].topic):
         sch = schemas.get(ch.schema_id)
         topics.append(TopicInfo(ch.topic, sch.name if sch else "", ch.message_encoding, counts[cid],
                                 counts[cid] / duration if duration else 0.0))
-    report = InspectReport(str(path), size, False, problem, duration, sum(counts.values()), topics,
+    report = InspectReport(str(path), size, problem is None, problem, duration, sum(counts.values()), topics,
                            _meta(meta.get(S.METADATA_SESSION, {})),
                            _meta(meta[S.METADATA_SESSION_END]) if S.METADATA_SESSION_END in meta else None)
     report.frames = next((t.count for t in topics if t.topic == S.TOPIC_JOINT_STATES), 0)

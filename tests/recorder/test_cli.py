@@ -131,3 +131,17 @@ def test_sigkill_loses_at_most_the_last_simulated_second(tmp_path):
     assert report["session"]["kind"] == "babble"
     text = run("inspect", str(out)).output
     assert "unfinished" in text and f"{frames} frames" in text
+
+
+def test_inspect_reports_a_corrupted_chunk_and_what_is_readable(record, tmp_path):
+    data = bytearray(record().read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 16] = bytes(16)  # zero 16 bytes inside a compressed chunk
+    bad = tmp_path / "corrupt.mcap"
+    bad.write_bytes(bytes(data))
+    result = run("inspect", str(bad), "--json")
+    assert result.exit_code == 0
+    report = json.loads(result.output)
+    assert not report["complete"] and report["problem"].startswith("damaged")
+    assert 0 < report["frames"] < 100  # the chunks before the damage are still readable
+    assert "damaged" in run("inspect", str(bad)).output
