@@ -114,7 +114,11 @@ def inspect(
                           f"duration={e.get('duration_recorded')} s detections={e.get('detections')}")
     out_console.print(f"duration {r.duration_s:.2f} s, {r.messages} messages, {r.frames} frames, "
                       f"effector detection rate {r.detection_rate or 0:.2f} /s")
-    table = Table("topic", "schema", "encoding", "messages", "rate (Hz)")
+    table = Table(box=None, pad_edge=False)
+    for name in ("topic", "schema", "encoding"):
+        table.add_column(name, overflow="fold")  # full names even in an 80-column log
+    table.add_column("messages", justify="right")
+    table.add_column("rate (Hz)", justify="right")
     for t in r.topics:
         table.add_row(t.topic, t.schema, t.encoding, str(t.count), f"{t.rate_hz:.2f}")
     out_console.print(table)
