@@ -72,6 +72,13 @@ def mjcf_sha256(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """A contiguous index array as a slice: a view instead of a copy, several times cheaper per frame."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
 @dataclass(frozen=True)
 class Marker:
     """A fiducial marker: a site whose +z axis is its normal."""
@@ -86,9 +93,9 @@ class NaoWorld:
 
     Attributes:
         model, data: the MuJoCo model and data.
-        joint_qpos: (10,) int, qpos address of each joint of `NAO_JOINTS`.
-        joint_dof: (10,) int, dof address of each joint.
-        actuator: (10,) int, actuator id of each joint.
+        joint_qpos: qpos addresses of the joints of `NAO_JOINTS` (a slice when contiguous, else (10,) int).
+        joint_dof: dof addresses of each joint (likewise).
+        actuator: actuator id of each joint (likewise).
         lower, upper: (10,) float, joint limits (rad).
         markers: the markers present, in a fixed order.
     """
@@ -99,9 +106,10 @@ class NaoWorld:
         self.data = mujoco.MjData(self.model)
         m = self.model
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in NAO_JOINTS]
-        self.joint_qpos = np.array([m.jnt_qposadr[j] for j in jids])
-        self.joint_dof = np.array([m.jnt_dofadr[j] for j in jids])
-        self.actuator = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in NAO_JOINTS])
+        self.joint_qpos = _as_slice(np.array([m.jnt_qposadr[j] for j in jids]))
+        self.joint_dof = _as_slice(np.array([m.jnt_dofadr[j] for j in jids]))
+        self.actuator = _as_slice(np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
+                                            for n in NAO_JOINTS]))
         self.lower = np.array([m.jnt_range[j][0] for j in jids])
         self.upper = np.array([m.jnt_range[j][1] for j in jids])
         ids = [HAND_MARKERS["left"], HAND_MARKERS["right"]]
