@@ -1,0 +1,25 @@
+"""Imports follow the data flow recorder -> datasets -> training -> replay (DESIGN §2)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+CASES = {
+    # the log contract and the whole dataset package work without MuJoCo or Rerun
+    "sensorimotor.recorder.schemas": ("mujoco", "rerun", "sensorimotor.datasets", "sensorimotor.training"),
+    "sensorimotor.datasets": ("mujoco", "rerun", "sensorimotor.training", "sensorimotor.replay"),
+    "sensorimotor.datasets.cli": ("mujoco", "rerun", "sensorimotor.training", "sensorimotor.replay"),
+    "sensorimotor.recorder.session": ("rerun", "sensorimotor.datasets", "sensorimotor.training"),
+}
+
+
+@pytest.mark.parametrize("module", sorted(CASES))
+def test_module_does_not_import_what_comes_later(module):
+    banned = CASES[module]
+    code = (f"import sys, {module}; bad = [m for m in {banned!r} if m in sys.modules]; print(bad); "
+            "sys.exit(bool(bad))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
