@@ -25,8 +25,11 @@ from sensorimotor.recorder.session import BabbleConfig, record_session
 THESIS = {"pr": 1.04, "rw": 4.63, "irw": 2.63}
 
 
-def bare_physics(seconds: float) -> float:
-    """Simulated s per wall s of mj_step alone, with the servos tracking a moving target."""
+def bare_physics(seconds: float, per_step: bool = False) -> float:
+    """Simulated s per wall s of mj_step alone, with the servos tracking a moving target.
+
+    `per_step`: one Python call per 2 ms step instead of the recorder's one call of 20 steps per frame.
+    """
     world = NaoWorld(build_mjcf())
     m, d = world.model, world.data
     rng = np.random.default_rng(0)
@@ -35,7 +38,11 @@ def bare_physics(seconds: float) -> float:
     t0 = time.perf_counter()
     for i in range(frames):
         d.ctrl[world.actuator] = targets[i // 25]
-        mujoco.mj_step(m, d, nstep=20)
+        if per_step:
+            for _ in range(20):
+                mujoco.mj_step(m, d)
+        else:
+            mujoco.mj_step(m, d, nstep=20)
     return seconds / (time.perf_counter() - t0)
 
 
@@ -59,7 +66,9 @@ def main() -> None:
                   f"thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
         rec = max(recording(args.seconds, out)[0] for _ in range(2))
         bare = max(bare_physics(args.seconds) for _ in range(2))
-    print(f"record babble: {rec:.1f} sim-s/s; bare physics: {bare:.1f} sim-s/s")
+        per_step = max(bare_physics(args.seconds, per_step=True) for _ in range(2))
+    print(f"record babble: {rec:.1f} sim-s/s; bare physics: {bare:.1f} sim-s/s (one mj_step call per 2 ms step: "
+          f"{per_step:.1f} sim-s/s, ratio {rec / per_step:.2f})")
     print(f"ratio={rec / bare:.2f}")
 
 
