@@ -8,8 +8,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 
@@ -61,45 +59,12 @@ def _meta(record: dict[str, str]) -> dict[str, Any]:
 
 
 def inspect_file(path: Path | str) -> InspectReport:
-    """Check every chunk (CRCs) by a linear scan; report from the summary when the file is whole and finished."""
+    """One linear read of every record, chunk CRCs checked: counts, metadata, detections, and where it stops.
+
+    A summary alone is not trusted: its counts can be intact while a chunk before it is damaged.
+    """
     path = S.check_mcap_file(path)
-    size = path.stat().st_size
-    scanned = _scan(path, size)
-    if scanned.problem is not None:
-        return scanned
-    try:
-        report = _from_summary(path, size)
-    except (McapError, ValueError, OSError):
-        report = None
-    return report if report is not None else scanned
-
-
-def _from_summary(path: Path, size: int) -> InspectReport | None:
-    with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True)
-        summary = reader.get_summary()
-        if summary is None or summary.statistics is None:
-            return None
-        st = summary.statistics
-        duration = (st.message_end_time - st.message_start_time) / 1e9 if st.message_count else 0.0
-        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-    topics = []
-    for cid, ch in sorted(summary.channels.items(), key=lambda kv: kv[1].topic):
-        sch = summary.schemas.get(ch.schema_id)
-        n = st.channel_message_counts.get(cid, 0)
-        topics.append(TopicInfo(ch.topic, sch.name if sch else "", ch.message_encoding, n,
-                                n / duration if duration else 0.0))
-    report = InspectReport(str(path), size, True, None, duration, st.message_count, topics,
-                           _meta(meta.get(S.METADATA_SESSION, {})),
-                           _meta(meta[S.METADATA_SESSION_END]) if S.METADATA_SESSION_END in meta else None)
-    report.frames = next((t.count for t in topics if t.topic == S.TOPIC_JOINT_STATES), 0)
-    if report.session_end is None:
-        report.complete, report.problem = False, "no session_end record: the session did not finish"
-    else:
-        report.detections = int(report.session_end.get("detections", 0))
-        recorded = float(report.session_end.get("duration_recorded", 0) or 0)
-        report.detection_rate = report.detections / recorded if recorded else 0.0
-    return report
+    return _scan(path, path.stat().st_size)
 
 
 def _scan(path: Path, size: int) -> InspectReport:

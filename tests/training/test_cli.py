@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -133,13 +134,9 @@ def test_evaluate_tampered_artifact_and_missing_executor(runner, small_dataset, 
     assert res.exit_code == 1 and "was modified" in res.output and "Traceback" not in res.output
 
 
-def test_engine_ray_without_ray_is_a_clear_error(runner, app, tmp_path):
-    try:
-        import ray  # noqa: F401
-    except ModuleNotFoundError:
-        pass
-    else:
-        pytest.skip("ray is installed")
+def test_engine_ray_without_ray_is_a_clear_error(runner, app, tmp_path, monkeypatch):
+    # As if the optional extra were not installed, whether or not it is here: `import ray` then fails.
+    monkeypatch.setitem(sys.modules, "ray", None)
     job = tmp_path / "j.toml"
     job.write_text('dataset = "x"\nstate = "hand_xyz"\nmotor = "arm_targets"\n')
     res = run(runner, app, "train", job, "--engine", "ray", "-o", tmp_path / "o")
