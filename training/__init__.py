@@ -13,6 +13,7 @@ from sensorimotor.training._compete import Competition, compete
 from sensorimotor.training._estimators import ForwardModel, InverseModel
 from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
 from sensorimotor.training._pair import ModelPair, PairSpec, SimulationResult, state_covariance
+from sensorimotor.training.evaluation import evaluate_artifact
 from sensorimotor.training.jobs import JobConfig, JobResult, load_jobs, parse_jobs, run_job, run_jobs
 
 # Left out on purpose: the k-NN helpers in `_knn` and the thesis topology table in `_pair` (implementation).
@@ -28,6 +29,7 @@ __all__ = [
     "PairSpec",
     "SimulationResult",
     "compete",
+    "evaluate_artifact",
     "evaluate_pair",
     "learning_curve",
     "load_jobs",

@@ -12,10 +12,10 @@ from rich.table import Table
 
 from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
 from sensorimotor.errors import SensorimotorError, UsageError
-from sensorimotor.training._artifacts import load_pair
-from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
-from sensorimotor.training.jobs import (JobConfig, JobResult, config_from_mapping, load_jobs, load_transitions,
-                                        run_jobs, split_transitions)
+from sensorimotor.training._artifacts import read_metadata
+from sensorimotor.training._evaluate import Executor
+from sensorimotor.training.evaluation import evaluate_artifact
+from sensorimotor.training.jobs import JobConfig, JobResult, config_from_mapping, load_jobs, run_jobs
 
 TRAIN_HELP = """Train forward/inverse model pairs from a dataset: a TOML job file, or one job from flags.
 
@@ -120,8 +120,6 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
                      out: Path | None, force: bool, quiet: bool,
                      executor_factory: Callable[..., Executor] | None) -> dict[str, Any]:
     """Run the `evaluate` command (importable for tests); returns the metrics."""
-    from sensorimotor.datasets import open_dataset
-
     if curve and out is None:
         raise UsageError("--learning-curve needs -o DIR for learning_curve.csv and learning_curve.png")
     if out is not None and not curve:
@@ -130,49 +128,25 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         raise UsageError("--execute needs a robot executor, and none is registered (the recorder provides it)")
     if out is not None:
         check_output(out, force, kind="folder")
-    ds = open_dataset(dataset)
-    pair = load_pair(model, dataset=ds)
-    job = dict(pair.info.get("job", {}))
-    spec = pair.spec
-    cfg = JobConfig(dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history,
-                    where=where if where is not None else job.get("where"), object=spec.object,
-                    split=job.get("split", "session"), test_fraction=float(job.get("test_fraction", 0.2)),
-                    seed=int(job.get("seed", 0)), name=pair.name)
-    _, tr = load_transitions(cfg, ds)
-    same = pair.info.get("dataset") == ds.fingerprint and where is None
-    parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
-    data = parts.test if same and parts is not None else tr
-    executor = _executor(ds, pair, executor_factory) if execute and executor_factory is not None else None
-    metrics = evaluate_pair(pair, data, executor)
-    metrics["subset"] = "held-out" if same else "all selected"
-    if curve and parts is not None and out is not None:
-        with make_progress(quiet) as progress:
-            rows = learning_curve(pair, parts.train, parts.test, seed=cfg.seed, progress=progress)
-        csv_path, png_path = write_learning_curve(rows, out, title=pair.name)
-        metrics["learning_curve"] = {"csv": str(csv_path), "png": str(png_path), "rows": rows}
+    factory = executor_factory if execute else None
+    with make_progress(quiet or not curve) as progress:
+        metrics = evaluate_artifact(model, dataset, where=where, executor_factory=factory,
+                                    curve_out=out if curve else None, progress=progress)
+    meta = read_metadata(model)
+    name, motor = meta.get("name", str(model)), meta.get("spec", {}).get("motor", "")
     if not quiet:
-        table = Table(title=f"{pair.name} on {metrics['subset']} transitions of {dataset} (n = {metrics['n']})")
+        table = Table(title=f"{name} on {metrics['subset']} transitions of {dataset} (n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
             table.add_column(col)
         for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
             if key in metrics:
-                unit = {"inverse": spec.motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
+                unit = {"inverse": motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
                 table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", unit)
         out_console.print(table)
         if "learning_curve" in metrics:
             out_console.print(f"learning curve: {metrics['learning_curve']['csv']}, {metrics['learning_curve']['png']}")
     return metrics
-
-
-def _executor(ds: Any, pair: Any, factory: Callable[..., Executor]) -> Executor:
-    """The robot the pair was trained on: the arm and tool of its training sessions."""
-    used = set(pair.info.get("sessions", []))
-    rows = [r for r in ds.sessions.select(["session", "arm", "tool"]).to_pylist() if r["session"] in used]
-    arms = sorted({r["arm"] for r in rows if r["arm"]})
-    if len(arms) != 1:
-        raise UsageError(f"--execute needs a pair trained on one arm; its sessions have arms {arms or 'unknown'}")
-    return factory(arm=arms[0], tool=any(bool(r["tool"]) for r in rows), state=pair.spec.state)
 
 
 def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None = None) -> None:
