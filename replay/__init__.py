@@ -8,6 +8,7 @@ Public API::
 Rerun is imported only inside this package (and only when a replay runs: `cli.py` imports it lazily).
 """
 
+from sensorimotor.replay.annotations import Annotation
 from sensorimotor.replay.recording import ReplayConfig, ReplayResult, replay
 
-__all__ = ["ReplayConfig", "ReplayResult", "replay"]
+__all__ = ["Annotation", "ReplayConfig", "ReplayResult", "replay"]

@@ -47,6 +47,7 @@ class ReplayConfig:
         port: gRPC port of ``serve``.
         force: overwrite an existing output.
         trail: frames of the effector's fading trail (0 = none).
+        annotations: static 3D points/segments logged into every session's recording (`annotations.Annotation`).
     """
 
     input: Path
@@ -57,6 +58,7 @@ class ReplayConfig:
     port: int = 9876
     force: bool = False
     trail: int = 25
+    annotations: tuple[Any, ...] = ()
 
 
 @dataclass
@@ -143,12 +145,15 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
     import rerun as rr
 
     from sensorimotor.console import check_output
+    from sensorimotor.replay.annotations import log_annotations
     from sensorimotor.replay.blueprint import build_blueprint
     from sensorimotor.replay.overlays import compute_overlays, log_overlays
     from sensorimotor.replay.scene import log_scene
 
     if cfg.mode not in MODES:
         raise UsageError(f"unknown replay mode {cfg.mode!r}: choose one of {', '.join(MODES)}")
+    for a in cfg.annotations:
+        a.check()
     out = None
     if cfg.mode == "save":
         if not Path(cfg.input).exists():
@@ -178,6 +183,7 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
                     else:
                         rec.set_sinks(rr.GrpcSink(result.url))
                 info = log_scene(rec, data, trail=cfg.trail)
+                log_annotations(rec, cfg.annotations)
                 roots = log_overlays(rec, ovs, comp)
                 rec.send_blueprint(build_blueprint(info.camera_path, overlay_paths=roots,
                                                    competition=comp is not None, joints=info.joints))

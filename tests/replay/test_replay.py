@@ -123,3 +123,38 @@ def test_trail_strips_fade():
     assert counts[0] == 0 and counts[-1] == 5 and len(strips) == counts.sum()
     last = strips[-5:]
     assert last[0][-1, 0] == 29 and alpha[-5] == 255 and alpha[-1] < alpha[-5]
+
+
+def test_annotations_are_logged_static_with_their_values(replay_data, rrd, tmp_path):
+    import pyarrow as pa
+
+    from sensorimotor.replay import Annotation
+
+    a, _, _, _ = replay_data
+    pts = np.array([[0.1, 0.2, 0.0], [0.15, -0.1, 0.05]])
+    segs = np.stack([pts, pts + 0.1], axis=1)
+    out = tmp_path / "ann.rrd"
+    replay(ReplayConfig(a, out=out, annotations=(
+        Annotation("targets", points=pts, colors=np.array([[255, 0, 0], [0, 0, 255]], np.uint8), labels=("a", "b")),
+        Annotation("rays", segments=segs))))
+    static = [c for c in rrd_chunks(out) if c.entity_path == "/world/annotations/targets" and c.is_static]
+    tbl = pa.Table.from_batches([c.to_record_batch() for c in static])
+    col = next(n for n in tbl.column_names if n.endswith("Points3D:positions"))
+    np.testing.assert_allclose(np.array(tbl[col].to_pylist()[0]), pts, atol=1e-6)
+    assert "/world/annotations/rays" in rrd.entity_paths(out)
+
+
+def test_bad_annotation_is_refused_before_writing(replay_data, tmp_path):
+    from sensorimotor.errors import ReplayError
+    from sensorimotor.replay import Annotation
+
+    a, _, _, _ = replay_data
+    with pytest.raises(ReplayError, match=r"annotation 'x' has shape \(2,\), expected \(n, 3\)"):
+        replay(ReplayConfig(a, out=tmp_path / "bad.rrd", annotations=(Annotation("x", points=np.zeros(2)),)))
+    assert not (tmp_path / "bad.rrd").exists()
+
+
+def rrd_chunks(path):
+    from rerun.chunk import RrdReader
+
+    return list(RrdReader(str(path)).stream())
