@@ -66,6 +66,7 @@ def _register() -> None:
     # training never imports MuJoCo: the recorder's executor is handed to it here, for `evaluate --execute`.
     training_cli.register(app, executor_factory=SimExecutor)
     replay_cli.register(app)
+    __import__("sensorimotor.experiments.cli", fromlist=["register"]).register(app)
 
 
 _register()

@@ -32,7 +32,7 @@ class _InternalModel(RegressorMixin, BaseEstimator):
 
     def __init__(self, *, backend="knn", n_neighbors=5, weights="uniform", n_jobs=-1, hidden_layer_size=None,
                  max_iter=500, tol=1e-4, early_stopping=False, batch_size=128, learning_rate_init=3e-3,
-                 alpha=1e-4, n_iter_no_change=10, random_state=None):
+                 alpha=1e-4, n_iter_no_change=10, random_state=None, scale_inputs=True):
         self.backend = backend
         self.n_neighbors = n_neighbors
         self.weights = weights
@@ -46,6 +46,7 @@ class _InternalModel(RegressorMixin, BaseEstimator):
         self.alpha = alpha
         self.n_iter_no_change = n_iter_no_change
         self.random_state = random_state
+        self.scale_inputs = scale_inputs
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
@@ -88,7 +89,9 @@ class _InternalModel(RegressorMixin, BaseEstimator):
         self._y_1d = y.ndim == 1
         y2 = y.reshape(len(y), -1).astype(np.float64)
         self.n_outputs_ = y2.shape[1]
-        self.x_scaler_ = StandardScaler().fit(X)
+        # Without scaling, k-NN uses the plain Euclidean distance of the inputs (the thesis' knowledge base, whose
+        # inputs share one unit); with it, each input dimension counts by its spread.
+        self.x_scaler_ = StandardScaler(with_mean=bool(self.scale_inputs), with_std=bool(self.scale_inputs)).fit(X)
         Xs = self.x_scaler_.transform(X)
         if self.backend == "knn":
             if len(Xs) < self.n_neighbors:
@@ -155,7 +158,7 @@ class _InternalModel(RegressorMixin, BaseEstimator):
 class ForwardModel(_InternalModel):
     """Forward model (predictor): X = [S(t-k..t-1), M(t-1)] -> S(t).
 
-    Inputs are standardised; the MLP backend standardises the outputs too.
+    Inputs are standardised (unless `scale_inputs=False`); the MLP backend standardises the outputs too.
 
     Parameters
     ----------
@@ -173,6 +176,9 @@ class ForwardModel(_InternalModel):
         Passed to `sklearn.neural_network.MLPRegressor` (`batch_size` is clipped to the sample count).
     random_state : int, RandomState or None, default=None
         Seeds the MLP's initial weights, batches and validation split.
+    scale_inputs : bool, default=True
+        Standardise the inputs (each dimension counts by its spread); False keeps their units, so k-NN searches
+        by the plain Euclidean distance, as the thesis' knowledge base does.
 
     Attributes
     ----------

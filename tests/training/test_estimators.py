@@ -27,6 +27,18 @@ def test_knn_matches_bruteforce_kneighbors(k, weights, outputs):
     np.testing.assert_allclose(ours, brute.predict(scaler.transform(Q)), rtol=1e-9, atol=1e-12)
 
 
+def test_knn_without_input_scaling_is_plain_euclidean_kneighbors():
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(1500, 3)) * [1, 10, 0.1]  # anisotropic: scaling would change the neighbours
+    y = rng.normal(size=(1500, 4))
+    Q = rng.normal(size=(200, 3)) * [1, 10, 0.1]
+    ours = InverseModel(n_neighbors=5, scale_inputs=False).fit(X, y).predict(Q)
+    brute = KNeighborsRegressor(n_neighbors=5, algorithm="brute").fit(X, y).predict(Q)
+    np.testing.assert_allclose(ours, brute, rtol=1e-9, atol=1e-12)
+    scaled = InverseModel(n_neighbors=5).fit(X, y).predict(Q)
+    assert not np.allclose(scaled, brute)
+
+
 def test_knn_distance_weights_recall_training_points_exactly():
     rng = np.random.default_rng(1)
     X = rng.uniform(size=(500, 4))

@@ -1,0 +1,253 @@
+"""`action-selection` (thesis 4.3.1, Figs. 4.8–4.10): choose the arm to reach a target by internal simulation.
+
+Both arms babble (RW); each gets an inverse-forward pair (S = hand_xyz, M = arm_targets) trained on the thesis'
+sample counts (73,149 left, 56,844 right), as an MLP and as 5-NN. For every target of a fixed grid in front of
+the robot, each pair simulates reaching it; the arm with the smaller simulated error is chosen. Ground truth:
+both commands are executed in the simulator (never seen in training); the choice should agree with the arm that
+really gets closer on >= 95 % of the targets where the two differ by more than 1 cm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sensorimotor.experiments import arms as A
+from sensorimotor.experiments import report as R
+from sensorimotor.experiments.replays import write_replay
+from sensorimotor.experiments.runner import Outcome, Run
+
+NAME = "action-selection"
+TITLE = "Action selection by internal simulation"
+THESIS = "4.3.1, Figs. 4.8–4.10"
+TARGET = "the chosen arm agrees with the arm that really reaches better on ≥ 95 % of the targets where the two " \
+         "executed errors differ by > 1 cm"
+
+THESIS_SAMPLES = {"left": 73149, "right": 56844}
+QUICK_SAMPLES = {"left": 1500, "right": 1200}
+GRID_X = (0.05, 0.10, 0.15, 0.20, 0.25)
+GRID_Y = tuple(round(-0.30 + 0.05 * i, 2) for i in range(13))
+GRID_Z = (0.0, 0.10, 0.20)
+
+
+@dataclass(frozen=True)
+class Config:
+    """Every parameter of the experiment (written to experiment.json and the report)."""
+
+    strategy: str = "rw"
+    samples_left: int = THESIS_SAMPLES["left"]
+    samples_right: int = THESIS_SAMPLES["right"]
+    session_s: float = 600.0
+    first_seed_left: int = 1000
+    first_seed_right: int = 2000
+    state: str = "hand_xyz"
+    motor: str = "arm_targets"
+    history: int = 0
+    backends: tuple[str, ...] = ("mlp", "knn")
+    knn_k: int = 5
+    knn_scale_inputs: bool = False
+    mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
+                                                         "batch_size": 128, "learning_rate_init": 3e-3,
+                                                         "alpha": 1e-4})
+    grid_x: tuple[float, ...] = GRID_X
+    grid_y: tuple[float, ...] = GRID_Y
+    grid_z: tuple[float, ...] = GRID_Z
+    differ_m: float = 0.01
+    settle_s: float = 1.0
+    target_agreement: float = 0.95
+
+    def arms(self) -> list[A.ArmData]:
+        return [A.ArmData("left", False, self.samples_left, self.first_seed_left),
+                A.ArmData("right", False, self.samples_right, self.first_seed_right)]
+
+
+def config(quick: bool = False, seed: int = 0) -> Config:
+    """The full run (thesis sizes) or the quick one; session seeds are offset by 10,000 × `seed`."""
+    base = 10_000 * seed
+    if quick:
+        return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"], session_s=300.0,
+                      first_seed_left=base + 1000, first_seed_right=base + 2000)
+    return Config(first_seed_left=base + 1000, first_seed_right=base + 2000)
+
+
+def collect(run: Run, cfg: Any, arms: list[A.ArmData]) -> tuple[Path, list[str], dict[str, list[dict[str, Any]]]]:
+    """Record every arm's babbling (one stage each) and convert it into one dataset (a stage)."""
+    from sensorimotor.experiments.sessions import convert_sessions, record_until
+
+    sessions: dict[str, list[dict[str, Any]]] = {}
+    for a in arms:
+        params = {"arm": a.arm, "tool": a.tool, "strategy": cfg.strategy, "samples": a.samples,
+                  "session_s": cfg.session_s, "first_seed": a.first_seed}
+
+        def record(folder: Path, a: A.ArmData = a) -> list[dict[str, Any]]:
+            return record_until(run, folder, arm=a.arm, strategy=cfg.strategy, tool=a.tool, samples=a.samples,
+                                session_s=cfg.session_s, first_seed=a.first_seed,
+                                description=f"babbling {a.label}")
+
+        sessions[a.label] = run.stage(f"record-{a.label}", params, record)
+    files = [r["file"] for a in arms for r in sessions[a.label]]
+
+    def convert(folder: Path) -> dict[str, Any]:
+        paths = [run.folder / f"record-{a.label}" / r["file"] for a in arms for r in sessions[a.label]]
+        convert_sessions(run, paths, folder / "ds", "converting")
+        return {"files": files}
+
+    run.stage("dataset", {"files": files}, convert, deps=[f"record-{a.label}" for a in arms])
+    return run.folder / "dataset" / "ds", files, sessions
+
+
+def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str], targets: np.ndarray,
+                     suffix: str = "") -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
+    """The `models` and `select` stages: fit the pairs, then simulate, choose and execute every target."""
+    models = f"models{suffix}"
+    params = {"arms": [asdict(a) for a in arms], "strategy": cfg.strategy, "backends": cfg.backends,
+              "k": cfg.knn_k, "scale": cfg.knn_scale_inputs, "mlp": cfg.mlp, "seed": run.seed}
+    trained = run.stage(models, params, lambda folder: A.train_pairs(
+        run, dataset, folder, arms, strategy=cfg.strategy, backends=cfg.backends,
+        knn={"n_neighbors": cfg.knn_k, "scale_inputs": cfg.knn_scale_inputs}, mlp=cfg.mlp,
+        files=files), deps=["dataset"])
+
+    def select(folder: Path) -> dict[str, Any]:
+        return {b: A.select_arms(run, run.folder / models, arms, b, targets, settle_s=cfg.settle_s,
+                                 differ_m=cfg.differ_m) for b in cfg.backends}
+
+    sel = run.stage(f"select{suffix}", {"targets": targets, "settle_s": cfg.settle_s, "differ_m": cfg.differ_m},
+                    select, deps=[models])
+    return trained, sel
+
+
+def map_figure(path: Path, sel: dict[str, Any], clouds: dict[str, np.ndarray], labels: tuple[str, str],
+               zs: tuple[float, ...], title: str) -> str:
+    """One row per backend, one column per target height: the Fig. 4.10-like maps."""
+    plt = R.pyplot()
+    backends = list(sel)
+    fig, axes = plt.subplots(len(backends), len(zs), figsize=(4.0 * len(zs), 2.6 * len(backends) + 0.6),
+                             squeeze=False, layout="constrained")
+    sc = None
+    for i, b in enumerate(backends):
+        for j, z in enumerate(zs):
+            sc = A.selection_map(axes[i, j], sel[b]["targets"], clouds, labels, z,
+                                 f"{b.upper() if b == 'mlp' else '5-NN'}: targets at z = {z:.2f} m")
+    axes[0, 0].legend(loc="lower left", fontsize=6, markerscale=3, framealpha=0.8)
+    fig.suptitle(title, fontsize=11)
+    fig.colorbar(sc, ax=axes, shrink=0.6, label=f"P({labels[0]}) from the simulated errors "
+                                                f"(red: {labels[0]}, blue: {labels[1]})")
+    return R.save(fig, path)
+
+
+def replay_annotations(rows: list[dict[str, Any]], labels: tuple[str, str]) -> tuple[Any, ...]:
+    """Targets coloured by P(first arm) and the chosen arm's reached hand, linked to its target."""
+    from sensorimotor.replay import Annotation
+
+    t = np.array([r["target"] for r in rows])
+    p = np.array([r["p"][labels[0]] for r in rows])
+    colors = np.column_stack([255 * p, 80 * np.ones_like(p), 255 * (1 - p)]).astype(np.uint8)
+    reached = np.array([r["reached"][r["choice"]] for r in rows])
+    text = [f"P({labels[0]})={pp:.2f}, chose {r['choice']}, best {r['best']}" for pp, r in zip(p, rows)]
+    return (Annotation("targets", points=t, colors=colors, radius=0.008, labels=text),
+            Annotation("reached", points=reached, colors=(255, 220, 40), radius=0.005),
+            Annotation("target_to_reached", segments=np.stack([t, reached], axis=1), colors=(200, 200, 200),
+                       radius=0.001))
+
+
+def run(run: Run, cfg: Config) -> Outcome:
+    from sensorimotor.datasets import open_dataset
+
+    arms = cfg.arms()
+    labels = (arms[0].label, arms[1].label)
+    dataset, files, sessions = collect(run, cfg, arms)
+    targets = A.grid(cfg.grid_x, cfg.grid_y, cfg.grid_z)
+    trained, sel = train_and_select(run, cfg, arms, dataset, files, targets)
+    ds = open_dataset(dataset)
+    clouds = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, 6000, run.seed) for a in arms}
+    figures = [map_figure(run.folder / "selection_map.png", sel, clouds, labels, cfg.grid_z,
+                          "Arm selection by internal simulation (cf. thesis Fig. 4.10)")]
+    first = [sessions[a.label][0]["file"] for a in arms]
+    rrd = write_replay(run, dataset, files, first, [run.folder / "models" / f"{a.label}-mlp" for a in arms],
+                       replay_annotations(sel["mlp"]["targets"] if "mlp" in sel else sel[cfg.backends[0]]["targets"],
+                                          labels))
+    summaries = {b: sel[b]["summary"] for b in cfg.backends}
+    verdicts = {f"agreement_{b}": (summaries[b]["agreement"] is not None
+                                   and summaries[b]["agreement"] >= cfg.target_agreement) for b in cfg.backends}
+    results = {
+        "setup": {"samples": {a.label: a.samples for a in arms}, "n_targets": len(targets),
+                  "sessions": sessions, "trained": trained,
+                  "held_out": "targets are a fixed grid; ground truth is the simulator executing each command"},
+        "figures": {b: summaries[b] for b in cfg.backends},
+        "thesis": {"samples_left": THESIS_SAMPLES["left"], "samples_right": THESIS_SAMPLES["right"]},
+        "targets": {b: sel[b]["targets"] for b in cfg.backends},
+        "files": {"figures": figures, "replay": rrd},
+    }
+    return Outcome(results, _report(run, cfg, arms, sessions, trained, summaries, figures, rrd), verdicts)
+
+
+def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, list[dict[str, Any]]],
+            trained: list[dict[str, Any]], summaries: dict[str, dict[str, Any]], figures: list[str], rrd: str) -> str:
+    size = "quick" if run.quick else "full"
+    n_sessions = {k: len(v) for k, v in sessions.items()}
+    seeds = {k: f"{v[0]['seed']}–{v[-1]['seed']}" for k, v in sessions.items()}
+    rec_s = {k: sum(r["duration_recorded"] for r in v) for k, v in sessions.items()}
+    lines = [f"# {TITLE} ({size} run, seed {run.seed})", "",
+             f"Thesis {THESIS}. Target: {TARGET}.", "",
+             "## Setup", "",
+             R.setup(cfg, [
+                 f"Babbling: {cfg.strategy.upper()}, sessions of {cfg.session_s:g} simulated s with seeds "
+                 + ", ".join(f"{k}: {seeds[k]} ({n_sessions[k]} sessions, {rec_s[k] / 3600:.2f} h)" for k in seeds)
+                 + "; recorded in rounds until the sample count was reached, the first samples in seed and frame "
+                 "order are used.",
+                 "Pairs: S = hand_xyz (detected marker estimate), M = arm_targets (commanded absolute angles), "
+                 "history 0 — a final configuration gives one hand position whatever the start (thesis Fig. 4.8).",
+                 "5-NN: " + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
+                             "the forward model), as the thesis' knowledge base" if not cfg.knn_scale_inputs else
+                             "standardised inputs") + ". MLP hidden layer: twice the input width (the thesis gives no topology for this experiment): "
+                 + ", ".join(f"{t['name']}: forward {t.get('hidden_forward')}, inverse {t.get('hidden_inverse')} "
+                             f"units, {t.get('epochs_forward')}/{t.get('epochs_inverse')} epochs"
+                             for t in trained if t["backend"] == "mlp") + ".",
+                 f"Targets: the grid x ∈ {list(cfg.grid_x)}, y ∈ {list(cfg.grid_y)}, z ∈ {list(cfg.grid_z)} m "
+                 f"(torso frame), {len(cfg.grid_x) * len(cfg.grid_y) * len(cfg.grid_z)} targets, fixed before any "
+                 "model was trained; never a training sample.",
+                 "Ground truth: each arm's command executed in the simulator from rest (servos settle "
+                 f"{cfg.settle_s:g} s), the true marker position measured; the better arm is the one that gets "
+                 f"closer; targets count for the agreement when the two executed errors differ by > "
+                 f"{cfg.differ_m * 100:g} cm.",
+             ]), "",
+             "## Thesis | ours", "",
+             R.table(["quantity", "thesis", "ours"], [
+                 ["left-arm training samples", THESIS_SAMPLES["left"], arms[0].samples],
+                 ["right-arm training samples", THESIS_SAMPLES["right"], arms[1].samples],
+                 ["learner", "MLP, 1 hidden layer, symmetric sigmoid, back-propagation",
+                  "MLP (tanh, Adam mini-batches) and 5-NN"],
+                 ["selection", "least Euclidean error of the simulated hand", "the same (P = normalised 1/error)"],
+                 ["test targets", "a number of points (Fig. 4.10, not counted)", summaries[cfg.backends[0]]["n_targets"]],
+             ]), "",
+             "## Results", "",
+             R.table(["", *[b for b in cfg.backends]], [
+                 ["targets where executed errors differ > 1 cm", *[s["n_differ"] for s in summaries.values()]],
+                 ["agreement of the choice with execution (there)", *[R.pct(s["agreement"]) for s in
+                                                                       summaries.values()]],
+                 ["agreement on all targets", *[R.pct(s["agreement_all"]) for s in summaries.values()]],
+                 ["left arm chosen", *[R.pct(s["choice_share"][arms[0].label]) for s in summaries.values()]],
+                 ["median simulated error, left / right (mm)",
+                  *[f"{R.fmt(s['sim_error_median_mm'][arms[0].label])} / "
+                    f"{R.fmt(s['sim_error_median_mm'][arms[1].label])}" for s in summaries.values()]],
+                 ["median executed error, left / right (mm)",
+                  *[f"{R.fmt(s['executed_error_median_mm'][arms[0].label])} / "
+                    f"{R.fmt(s['executed_error_median_mm'][arms[1].label])}" for s in summaries.values()]],
+                 ["median executed error of the chosen arm (mm)",
+                  *[s["executed_error_chosen_median_mm"] for s in summaries.values()]],
+                 ["median executed error of the better arm (mm)",
+                  *[s["executed_error_best_median_mm"] for s in summaries.values()]],
+             ]), "",
+             f"![selection map]({figures[0]})", "",
+             f"Replay: `{rrd}` (the first session of each arm, both MLP pairs' overlays and their competition, "
+             "the targets coloured by P(left) and the chosen arm's reached hand).", "",
+             "## Verdict", ""]
+    for b, s in summaries.items():
+        met = s["agreement"] is not None and s["agreement"] >= cfg.target_agreement
+        why = "" if met else (f"{s['n_differ'] - s['n_agree']} of {s['n_differ']} targets disagree: the simulated "
+                              "error ranks the arms differently from their executed error there.")
+        lines.append(R.verdict(met, f"{b}: agreement ≥ {cfg.target_agreement:.0%}", R.pct(s["agreement"]), why))
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,463 @@
+"""`pointing` (thesis 3.3, Figs. 3.10–3.12): pointing gestures emerge from reaching with a babbled body map.
+
+The left arm babbles (RW) for 30 simulated minutes with the head tracking the hand; the knowledge base pairs
+each detected hand position (torso frame, the 3D map) or its pixel (the image-only 2D map) with the arm's four
+joints. Objects are then shown out of reach, up to 1 m from the head; the 5-NN inverse of the 3D map gives the
+arm configuration whose hand comes closest, on the hull of the reachable space — a pointing gesture. Executed in
+the simulator, the angle between shoulder→hand and shoulder→target measures it (target: median ≤ 10°). The 2D
+map cannot point: one image point stands for many arm (and neck) configurations (Fig. 3.10), shown by their
+spread and by the angles its 5-NN commands give.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sensorimotor.experiments import report as R
+from sensorimotor.experiments.runner import Outcome, Run
+
+NAME = "pointing"
+TITLE = "Pointing emerging from reaching with a babbled body map"
+THESIS = "3.3, Figs. 3.10–3.12"
+TARGET = "median angle between shoulder→hand and shoulder→target ≤ 10° for out-of-reach targets; the 2D map's " \
+         "ambiguity shown"
+
+#: The thesis' knowledge bases (Hafner and Schillaci, 2011): 30 min in Webots, 20 min on the real Nao.
+THESIS_POINTS = {"webots_30min": 14068, "real_20min": 7531}
+
+
+@dataclass(frozen=True)
+class Config:
+    """Every parameter of the experiment."""
+
+    arm: str = "left"
+    strategy: str = "rw"
+    babbling_s: float = 1800.0
+    session_s: float = 600.0
+    first_seed: int = 3000
+    k: int = 5
+    knn_scale_inputs: bool = False
+    n_targets: int = 200
+    target_seed: int = 3999
+    head_distance_m: tuple[float, float] = (0.30, 1.00)
+    azimuth_deg: tuple[float, float] = (-20.0, 80.0)
+    elevation_deg: tuple[float, float] = (-45.0, 20.0)
+    min_shoulder_distance_m: float = 0.30
+    min_x_m: float = 0.05
+    target_angle_deg: float = 10.0
+    ambiguity_px: float = 10.0
+    ambiguity_mm: float = 20.0
+    settle_s: float = 1.0
+
+
+def config(quick: bool = False, seed: int = 0) -> Config:
+    base = 10_000 * seed
+    if quick:
+        return Config(babbling_s=240.0, session_s=120.0, n_targets=60, first_seed=base + 3000,
+                      target_seed=base + 3999)
+    return Config(first_seed=base + 3000, target_seed=base + 3999)
+
+
+def robot_points(arm: str) -> dict[str, np.ndarray]:
+    """Fixed points of the robot (torso frame, m): the shoulder of `arm` and the neck (HeadYaw axis)."""
+    import mujoco
+
+    from sensorimotor.recorder.model import NaoWorld, build_mjcf
+
+    w = NaoWorld(build_mjcf())
+    mujoco.mj_forward(w.model, w.data)
+    body = {"left": "LShoulder", "right": "RShoulder"}[arm]
+    return {"shoulder": w.data.body(body).xpos.copy(), "neck": w.data.body("HeadYawLink").xpos.copy()}
+
+
+def sample_targets(cfg: Config, neck: np.ndarray, shoulder: np.ndarray) -> np.ndarray:
+    """(n, 3) targets (m): uniform in head-centred distance, azimuth (+ = left) and elevation, kept when out of
+    reach (farther than `min_shoulder_distance_m` from the shoulder) and in front (x >= `min_x_m`)."""
+    rng = np.random.default_rng(cfg.target_seed)
+    out: list[np.ndarray] = []
+    while len(out) < cfg.n_targets:
+        d = rng.uniform(*cfg.head_distance_m)
+        az, el = np.radians(rng.uniform(*cfg.azimuth_deg)), np.radians(rng.uniform(*cfg.elevation_deg))
+        t = neck + d * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        if np.linalg.norm(t - shoulder) >= cfg.min_shoulder_distance_m and t[0] >= cfg.min_x_m:
+            out.append(t)
+    return np.array(out)
+
+
+def angles_deg(shoulder: np.ndarray, hand: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(n,) angle (deg) between shoulder→hand and shoulder→target."""
+    a, b = hand - shoulder, target - shoulder
+    cos = np.einsum("ni,ni->n", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def fixated_pixels(targets: np.ndarray, iterations: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each target appears once the head has turned to look at it (as the gaze does, within the head's
+    limits): pixels (n, 2), in-image flags (n,), head angles (n, 2) rad."""
+    import math
+
+    from sensorimotor.recorder.model import HEAD_JOINTS, NAO_JOINTS, REST_POSE, NaoWorld, arm_joints, build_mjcf
+    from sensorimotor.recorder.session import HEAD_START
+    from sensorimotor.recorder.vision import Camera
+
+    w = NaoWorld(build_mjcf())
+    head_idx = [w.index(j) for j in HEAD_JOINTS]
+    q0 = np.zeros(len(NAO_JOINTS))
+    for arm in ("left", "right"):
+        q0[[w.index(j) for j in arm_joints(arm)]] = REST_POSE[arm]
+    cam = Camera(w)
+    k = cam.intrinsics
+    uv_out, inside, heads = np.zeros((len(targets), 2)), np.zeros(len(targets), bool), np.zeros((len(targets), 2))
+    for i, t in enumerate(targets):
+        head = np.array(HEAD_START, dtype=np.float64)
+        for _ in range(iterations):
+            q = q0.copy()
+            q[head_idx] = head
+            w.set_pose(q)
+            uv, depth = cam.project(t[None])
+            if not depth[0] > 0:
+                break
+            head = np.clip(head + [-math.atan((uv[0, 0] - k.cx) / k.fx), math.atan((uv[0, 1] - k.cy) / k.fy)],
+                           w.lower[head_idx], w.upper[head_idx])
+        q = q0.copy()
+        q[head_idx] = head
+        w.set_pose(q)
+        uv, depth = cam.project(t[None])
+        uv_out[i], inside[i], heads[i] = uv[0], bool(cam.inside(uv, depth)[0]), head
+    return uv_out, inside, heads
+
+
+def knowledge_base(ds: Any, cfg: Config, files: list[str]) -> dict[str, np.ndarray]:
+    """Every detected sample: hand xyz estimate (n, 3) m, pixel (n, 2), arm joints (n, 4) rad, head (n, 2) rad."""
+    from sensorimotor.datasets.dataset import fsl_to_numpy
+    from sensorimotor.datasets.format import NAO_JOINTS
+    from sensorimotor.experiments.sessions import ordered_transitions, session_ids
+
+    tr = ordered_transitions(ds, "hand_xyz", "arm_joints", 0, where=f"arm = '{cfg.arm}' AND tool = false",
+                             files=files)
+    ids = session_ids(ds)
+    uv = np.full((len(tr), 2), np.nan)
+    head = np.full((len(tr), 2), np.nan)
+    head_idx = [NAO_JOINTS.index("HeadYaw"), NAO_JOINTS.index("HeadPitch")]
+    for f in files:
+        sid = ids[f]
+        rows = np.flatnonzero(tr.session == sid)
+        m = ds.markers(sid, ds.session_row(sid)["effector"])
+        frame = m.column("frame").to_numpy()
+        u, v = m.column("u").to_numpy(zero_copy_only=False), m.column("v").to_numpy(zero_copy_only=False)
+        pos = np.searchsorted(frame, tr.frame[rows])
+        uv[rows] = np.column_stack([u[pos], v[pos]])
+        fr = ds.frames(sid, ["frame", "joint_position"]).sort_by("frame")
+        fidx = np.searchsorted(fr.column("frame").to_numpy(), tr.frame[rows])
+        q = fsl_to_numpy(fr.column("joint_position"), len(NAO_JOINTS))
+        head[rows] = q[fidx][:, head_idx]
+    return {"xyz": tr.state_next, "uv": uv, "joints": tr.motor_prev, "head": head, "tr": tr}
+
+
+def _spread(joints: np.ndarray) -> dict[str, Any]:
+    """Spread of arm configurations (n, 4) rad: per-joint std and RMS distance to their mean, in degrees."""
+    if len(joints) < 2:
+        return {"n": int(len(joints)), "std_deg": [None] * 4, "rms_deg": None}
+    d = np.degrees(joints - joints.mean(axis=0))
+    return {"n": int(len(joints)), "std_deg": np.degrees(joints.std(axis=0)).tolist(),
+            "rms_deg": float(np.sqrt((d ** 2).sum(axis=1).mean()))}
+
+
+def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
+    from sensorimotor.recorder.execute import SimExecutor
+
+    arm, motor, settle = item
+    return SimExecutor(arm, settle_s=settle).execute(np.asarray(motor), motor_set="arm_joints").tolist()
+
+
+def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Path) -> dict[str, Any]:
+    """Targets, 3D and 2D 5-NN commands, their execution, angles, and the 2D ambiguity (the `evaluate` stage)."""
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.training import InverseModel, ModelPair, save_pair
+
+    ds = open_dataset(ds_path)
+    kb = knowledge_base(ds, cfg, files)
+    pts = robot_points(cfg.arm)
+    shoulder, neck = pts["shoulder"], pts["neck"]
+    targets = sample_targets(cfg, neck, shoulder)
+    knn = {"n_neighbors": cfg.k, "scale_inputs": cfg.knn_scale_inputs}
+    pair = ModelPair.fit(kb["tr"], backend="knn", params=knn, name=f"{cfg.arm} body map (3D)")
+    pair.info.update(dataset=ds.fingerprint, sessions=sorted(set(kb["tr"].session.tolist())))
+    save_pair(pair, folder / "body-map-3d")
+    sim = pair.simulate(np.empty((len(targets), 0, 3)), targets)
+    # The same 5-NN with the other input metric, for the report: standardised inputs if the main map has plain
+    # metres, and the other way round.
+    other = ModelPair.fit(kb["tr"], backend="knn", params={**knn, "scale_inputs": not cfg.knn_scale_inputs})
+    sim_other = other.simulate(np.empty((len(targets), 0, 3)), targets)
+    uv_t, in_image, head_t = fixated_pixels(targets)
+    good_uv = np.isfinite(kb["uv"]).all(axis=1)
+    inv2d = InverseModel(**knn).fit(kb["uv"][good_uv], kb["joints"][good_uv])
+    motor2d = np.full((len(targets), 4), np.nan)
+    if in_image.any():
+        motor2d[in_image] = inv2d.predict(uv_t[in_image])
+    reached3d, reached2d, reached_other = (np.asarray(r) for r in run.map(_execute, [
+        (cfg.arm, sim.motor.tolist(), cfg.settle_s), (cfg.arm, np.nan_to_num(motor2d).tolist(), cfg.settle_s),
+        (cfg.arm, sim_other.motor.tolist(), cfg.settle_s)], "executing pointing commands"))
+    ang3d = angles_deg(shoulder, reached3d, targets)
+    ang_other = angles_deg(shoulder, reached_other, targets)
+    ang2d = np.where(in_image, angles_deg(shoulder, reached2d, targets), np.nan)
+    reach = np.linalg.norm(kb["xyz"] - shoulder, axis=1)
+    # One image point: the centre, where a target the head fixates appears. Its samples, and for contrast the
+    # samples around one 3D point (the babbled hand position nearest the knowledge base's median).
+    centre = np.array([160.0, 120.0])
+    near_px = good_uv & (np.linalg.norm(kb["uv"] - centre, axis=1) <= cfg.ambiguity_px)
+    med = kb["xyz"][np.argmin(np.linalg.norm(kb["xyz"] - np.median(kb["xyz"], axis=0), axis=1))]
+    near_3d = np.linalg.norm(kb["xyz"] - med, axis=1) <= cfg.ambiguity_mm / 1000
+    rows = []
+    for i, t in enumerate(targets):
+        rows.append({"target": t, "head_distance_m": float(np.linalg.norm(t - neck)),
+                     "shoulder_distance_m": float(np.linalg.norm(t - shoulder)),
+                     "motor_3d": sim.motor[i], "predicted_3d": sim.predicted[i], "reached_3d": reached3d[i],
+                     "angle_3d_deg": float(ang3d[i]), "angle_3d_other_metric_deg": float(ang_other[i]),
+                     "hand_reach_m": float(np.linalg.norm(reached3d[i] - shoulder)),
+                     "pixel": uv_t[i], "in_image": bool(in_image[i]), "head_deg": np.degrees(head_t[i]),
+                     "motor_2d": motor2d[i] if in_image[i] else None,
+                     "reached_2d": reached2d[i] if in_image[i] else None,
+                     "angle_2d_deg": float(ang2d[i]) if in_image[i] else None})
+    return {
+        "shoulder": shoulder, "neck": neck, "kb_samples": len(kb["xyz"]), "kb_pixels": int(good_uv.sum()),
+        "kb_max_reach_m": float(reach.max()), "kb_reach_p99_m": float(np.percentile(reach, 99)),
+        "targets": rows,
+        "ambiguity": {
+            "image_point": centre, "radius_px": cfg.ambiguity_px, "samples": _spread(kb["joints"][near_px]),
+            "hand_xyz": kb["xyz"][near_px], "head_deg": np.degrees(kb["head"][near_px]),
+            "joints": kb["joints"][near_px],
+            "hand_std_mm": (kb["xyz"][near_px].std(axis=0) * 1000).tolist() if near_px.sum() > 1 else None,
+            "contrast_point_m": med, "contrast_radius_mm": cfg.ambiguity_mm,
+            "contrast": _spread(kb["joints"][near_3d]),
+        },
+    }
+
+
+def summarise(ev: dict[str, Any], cfg: Config) -> dict[str, Any]:
+    """The report's figures, from the per-target angles (what the tests recompute)."""
+    a3 = np.array([r["angle_3d_deg"] for r in ev["targets"]])
+    a2 = np.array([r["angle_2d_deg"] for r in ev["targets"] if r["angle_2d_deg"] is not None])
+    reach = np.array([r["hand_reach_m"] for r in ev["targets"]])
+    return {
+        "n_targets": len(a3), "median_angle_3d_deg": float(np.median(a3)), "mean_angle_3d_deg": float(a3.mean()),
+        "median_angle_3d_other_metric_deg": float(np.median([r["angle_3d_other_metric_deg"] for r in ev["targets"]])),
+        "p90_angle_3d_deg": float(np.percentile(a3, 90)),
+        "within_target_3d": float(np.mean(a3 <= cfg.target_angle_deg)),
+        "n_targets_2d": len(a2), "median_angle_2d_deg": float(np.median(a2)) if len(a2) else None,
+        "within_target_2d": float(np.mean(a2 <= cfg.target_angle_deg)) if len(a2) else None,
+        "median_hand_reach_fraction": float(np.median(reach) / ev["kb_max_reach_m"]),
+        "ambiguity_rms_deg_2d": ev["ambiguity"]["samples"]["rms_deg"],
+        "ambiguity_n_2d": ev["ambiguity"]["samples"]["n"],
+        "ambiguity_rms_deg_3d": ev["ambiguity"]["contrast"]["rms_deg"],
+        "ambiguity_n_3d": ev["ambiguity"]["contrast"]["n"],
+    }
+
+
+def figures(run: Run, ev: dict[str, Any], kb_xyz: np.ndarray, cfg: Config) -> list[str]:
+    plt = R.pyplot()
+    rows = ev["targets"]
+    sh = np.asarray(ev["shoulder"])
+    t = np.array([r["target"] for r in rows])
+    h = np.array([r["reached_3d"] for r in rows])
+    a3 = np.array([r["angle_3d_deg"] for r in rows])
+    a2 = np.array([r["angle_2d_deg"] for r in rows if r["angle_2d_deg"] is not None])
+    out = []
+    # 1. angles
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    bins = np.linspace(0, 180, 37)
+    axes[0].hist(a3, bins=bins, alpha=0.8, label=f"3D map (median {np.median(a3):.1f}°)")
+    if len(a2):
+        axes[0].hist(a2, bins=bins, alpha=0.6, label=f"2D image-only map (median {np.median(a2):.1f}°)")
+    axes[0].axvline(cfg.target_angle_deg, color="k", ls="--", lw=1, label=f"target {cfg.target_angle_deg:g}°")
+    axes[0].set_xlabel("angle shoulder→hand vs shoulder→target (deg)")
+    axes[0].set_ylabel("targets")
+    axes[0].legend(fontsize=8)
+    axes[1].scatter([r["head_distance_m"] for r in rows], a3, s=10)
+    axes[1].axhline(cfg.target_angle_deg, color="k", ls="--", lw=1)
+    axes[1].set_xlabel("target distance from the head (m)")
+    axes[1].set_ylabel("3D-map pointing angle (deg)")
+    fig.suptitle("Pointing at out-of-reach targets with the 5-NN body map")
+    out.append(R.save(fig, run.folder / "pointing_angles.png"))
+    # 2. scene: top and side views with rays
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), layout="constrained")
+    show = np.arange(0, len(rows), max(1, len(rows) // 25))
+    for ax, (i, j, xl, yl) in zip(axes, ((1, 0, "y left (m)", "x forward (m)"), (0, 2, "x forward (m)", "z up (m)"))):
+        ax.scatter(kb_xyz[:, i], kb_xyz[:, j], s=1, color=(0.6, 0.8, 0.6), alpha=0.3, rasterized=True,
+                   label="babbled hand positions")
+        ax.scatter(t[:, i], t[:, j], s=12, color="tab:red", label="targets")
+        for k in show:
+            ax.plot([sh[i], t[k, i]], [sh[j], t[k, j]], color="0.7", lw=0.6, ls="--")
+            ax.plot([sh[i], h[k, i]], [sh[j], h[k, j]], color="tab:blue", lw=1.2)
+        ax.scatter(h[:, i], h[:, j], s=8, color="tab:blue", label="hand, executed")
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.set_aspect("equal")
+    axes[0].invert_xaxis()
+    axes[0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("Pointing gestures: shoulder→target (dashed) and shoulder→hand (blue)")
+    out.append(R.save(fig, run.folder / "pointing_scene.png"))
+    # 3. the 2D map's ambiguity
+    amb = ev["ambiguity"]
+    xyz, joints, head = np.asarray(amb["hand_xyz"]), np.degrees(np.asarray(amb["joints"])), np.asarray(amb["head_deg"])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    if len(xyz):
+        sc = axes[0].scatter(xyz[:, 1], xyz[:, 0], c=head[:, 0], cmap="viridis", s=14)
+        fig.colorbar(sc, ax=axes[0], label="HeadYaw (deg)")
+        axes[1].scatter(joints[:, 0], joints[:, 1], c=head[:, 0], cmap="viridis", s=14)
+    axes[0].scatter(kb_xyz[:, 1], kb_xyz[:, 0], s=1, color="0.85", zorder=0, rasterized=True)
+    axes[0].invert_xaxis()
+    axes[0].set_xlabel("y left (m)")
+    axes[0].set_ylabel("x forward (m)")
+    axes[0].set_title(f"hand positions of the {amb['samples']['n']} samples seen within {amb['radius_px']:g} px "
+                      "of the image centre", fontsize=8)
+    axes[1].set_xlabel("ShoulderPitch (deg)")
+    axes[1].set_ylabel("ShoulderRoll (deg)")
+    rms = amb["samples"]["rms_deg"]
+    axes[1].set_title(f"their arm configurations: RMS spread {R.fmt(rms)}° (one 3D point: "
+                      f"{R.fmt(amb['contrast']['rms_deg'])}°)", fontsize=8)
+    fig.suptitle("One image point, many arm configurations: the 2D map's ambiguity (cf. thesis Fig. 3.10)")
+    out.append(R.save(fig, run.folder / "ambiguity_2d.png"))
+    return out
+
+
+def replay_annotations(ev: dict[str, Any]) -> tuple[Any, ...]:
+    from sensorimotor.replay import Annotation
+
+    rows = ev["targets"]
+    sh = np.asarray(ev["shoulder"])
+    t = np.array([r["target"] for r in rows])
+    h = np.array([r["reached_3d"] for r in rows])
+    a = np.array([r["angle_3d_deg"] for r in rows])
+    good = np.clip(a / 30.0, 0, 1)
+    colors = np.column_stack([255 * good, 255 * (1 - good), 60 * np.ones_like(good)]).astype(np.uint8)
+    shoulders = np.tile(sh, (len(t), 1))
+    ann = [Annotation("targets", points=t, colors=(230, 60, 60), radius=0.01,
+                      labels=[f"angle {x:.1f}°" for x in a]),
+           Annotation("shoulder_to_target", segments=np.stack([shoulders, t], axis=1), colors=(170, 170, 170),
+                      radius=0.001),
+           Annotation("shoulder_to_hand", segments=np.stack([shoulders, h], axis=1), colors=colors, radius=0.002),
+           Annotation("hand_reached", points=h, colors=colors, radius=0.006)]
+    amb = np.asarray(ev["ambiguity"]["hand_xyz"])
+    if len(amb):
+        ann.append(Annotation("ambiguity_2d/hands_at_image_centre", points=amb, colors=(240, 200, 40), radius=0.004))
+    return tuple(ann)
+
+
+def run(run: Run, cfg: Config) -> Outcome:
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments.replays import write_replay
+    from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
+
+    n = max(1, round(cfg.babbling_s / cfg.session_s))
+    specs = [SessionSpec(cfg.arm, cfg.strategy, cfg.session_s, cfg.first_seed + i) for i in range(n)]
+    sessions = run.stage("record", {"specs": specs}, lambda folder: record_sessions(run, specs, folder, "babbling"))
+    files = [s.file for s in specs]
+    run.stage("dataset", {"files": files}, lambda folder: convert_sessions(
+        run, [run.folder / "record" / f for f in files], folder / "ds", "converting"), deps=["record"])
+    ds_path = run.folder / "dataset" / "ds"
+    params = {k: v for k, v in vars(cfg).items() if k not in ("babbling_s", "session_s", "first_seed")}
+    ev = run.stage("evaluate", params, lambda folder: evaluate(run, cfg, ds_path, files, folder), deps=["dataset"])
+    summary = summarise(ev, cfg)
+    kb_xyz = knowledge_base(open_dataset(ds_path), cfg, files)["xyz"]
+    figs = figures(run, ev, kb_xyz, cfg)
+    rrd = write_replay(run, ds_path, files, files[:1], [run.folder / "evaluate" / "body-map-3d"],
+                       replay_annotations(ev))
+    met = summary["median_angle_3d_deg"] <= cfg.target_angle_deg
+    verdicts = {"median_angle_3d": met}
+    results = {
+        "setup": {"sessions": sessions, "knowledge_base_samples": ev["kb_samples"],
+                  "held_out": f"targets drawn with seed {cfg.target_seed} (no training session uses it); ground "
+                              "truth: the simulator executing each command"},
+        "figures": summary,
+        "thesis": {**THESIS_POINTS, "k": 5, "max_target_distance_m": 1.0},
+        "robot": {"shoulder": ev["shoulder"], "neck": ev["neck"], "kb_max_reach_m": ev["kb_max_reach_m"]},
+        "targets": ev["targets"],
+        "ambiguity": ev["ambiguity"],
+        "files": {"figures": figs, "replay": rrd},
+    }
+    return Outcome(results, _report(run, cfg, sessions, ev, summary, figs, rrd), verdicts)
+
+
+def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str, Any], s: dict[str, Any],
+            figs: list[str], rrd: str) -> str:
+    size = "quick" if run.quick else "full"
+    minutes = sum(r["duration_recorded"] for r in sessions) / 60
+    amb = ev["ambiguity"]
+    lines = [f"# {TITLE} ({size} run, seed {run.seed})", "", f"Thesis {THESIS}. Target: {TARGET}.", "",
+             "## Setup", "",
+             R.setup(cfg, [
+                 f"Babbling: {cfg.strategy.upper()} with the {cfg.arm} arm, {len(sessions)} sessions of "
+                 f"{cfg.session_s:g} simulated s (seeds {sessions[0]['seed']}–{sessions[-1]['seed']}); the head "
+                 "tracks the hand (thesis 3.1).",
+                 "3D map: detected hand position (torso frame) → the 4 arm joints, 5-NN mean (thesis Fig. 3.7), "
+                 + ("by the plain Euclidean distance in metres, as the thesis' knowledge base searches"
+                    if not cfg.knn_scale_inputs else "on standardised inputs")
+                 + ". 2D map: the marker's pixel (u, v) only → the 4 arm joints, 5-NN.",
+                 f"Targets: {cfg.n_targets} drawn with seed {cfg.target_seed} (held out: no session uses it), "
+                 f"uniform in distance {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m from the neck, "
+                 f"azimuth {cfg.azimuth_deg[0]:g}…{cfg.azimuth_deg[1]:g}° (+ = left), elevation "
+                 f"{cfg.elevation_deg[0]:g}…{cfg.elevation_deg[1]:g}°, kept when ≥ {cfg.min_shoulder_distance_m:g} m "
+                 f"from the shoulder (out of reach: the farthest babbled hand is {ev['kb_max_reach_m'] * 1000:.0f} mm "
+                 f"from it) and in front (x ≥ {cfg.min_x_m:g} m).",
+                 "Pointing angle: each command executed in the simulator (true hand position), angle between "
+                 f"shoulder→hand and shoulder→target, shoulder = the {cfg.arm} ShoulderPitch axis "
+                 f"({', '.join(f'{v * 1000:.0f}' for v in ev['shoulder'])} mm).",
+                 "2D map queries: each target's pixel once the head has turned to look at it (within the head's "
+                 "limits), as the gaze would; a target still outside the image is left out of the 2D figures.",
+             ]), "",
+             "## Thesis | ours", "",
+             R.table(["quantity", "thesis", "ours"], [
+                 ["babbling for the knowledge base", "30 min (Webots), 20 min (real Nao)", f"{minutes:.0f} min (MuJoCo)"],
+                 ["knowledge-base samples", f"{THESIS_POINTS['webots_30min']:,} (Webots), "
+                                            f"{THESIS_POINTS['real_20min']:,} (real)", ev["kb_samples"]],
+                 ["inverse", "5-NN", f"{cfg.k}-NN"],
+                 ["targets", "out of reach, in view, up to 1 m from the head",
+                  f"{s['n_targets']} out of reach, {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m"],
+                 ["3D map: pointing", "the hand on the hull of the reachable space: pointing (Figs. 3.11, 3.12; "
+                                      "no angle reported)",
+                  f"median angle {s['median_angle_3d_deg']:.1f}°, hand at {s['median_hand_reach_fraction']:.0%} of "
+                  "the largest babbled reach"],
+                 ["2D map: pointing", "not possible: many configurations per image point (Fig. 3.10)",
+                  f"median angle {R.fmt(s['median_angle_2d_deg'])}° ({s['n_targets_2d']} targets in view); "
+                  f"configurations within {cfg.ambiguity_px:g} px of one image point spread "
+                  f"{R.fmt(s['ambiguity_rms_deg_2d'])}° RMS"],
+             ]), "",
+             "## Results", "",
+             R.table(["", "3D map", "2D map (image only)"], [
+                 ["targets", s["n_targets"], s["n_targets_2d"]],
+                 ["median pointing angle (deg)", s["median_angle_3d_deg"], s["median_angle_2d_deg"]],
+                 ["mean / 90th percentile (deg)", f"{s['mean_angle_3d_deg']:.1f} / {s['p90_angle_3d_deg']:.1f}",
+                  "–"],
+                 ["median angle with " + ("standardised inputs (the training default)" if not cfg.knn_scale_inputs
+                                          else "plain Euclidean inputs") + " (deg)",
+                  s["median_angle_3d_other_metric_deg"], "–"],
+                 [f"targets within {cfg.target_angle_deg:g}°", R.pct(s["within_target_3d"]),
+                  R.pct(s["within_target_2d"])],
+                 ["arm-configuration spread for one point (RMS, deg)",
+                  f"{R.fmt(s['ambiguity_rms_deg_3d'])} ({s['ambiguity_n_3d']} samples within "
+                  f"{cfg.ambiguity_mm:g} mm of one hand position)",
+                  f"{R.fmt(s['ambiguity_rms_deg_2d'])} ({s['ambiguity_n_2d']} samples within "
+                  f"{cfg.ambiguity_px:g} px of the image centre)"],
+             ]), "",
+             "Per-joint spread (std, deg) of the configurations at the image centre: "
+             + ", ".join(f"{j} {R.fmt(v)}" for j, v in zip(("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll"),
+                                                            amb["samples"]["std_deg"])) + ".", "",
+             *[f"![{f}]({f})" for f in figs], "",
+             f"Replay: `{rrd}` (the first babbling session with the 3D map's overlay; targets, shoulder→target and "
+             "shoulder→hand rays coloured by angle, and the hands seen at the image centre).", "",
+             "## Verdict", "",
+             R.verdict(s["median_angle_3d_deg"] <= cfg.target_angle_deg,
+                       f"median pointing angle ≤ {cfg.target_angle_deg:g}°", f"{s['median_angle_3d_deg']:.1f}°",
+                       "" if s["median_angle_3d_deg"] <= cfg.target_angle_deg else
+                       "The 5-NN mean of the hull's configurations does not point along the shoulder→target "
+                       "direction closely enough."),
+             f"- 2D map's ambiguity: shown — the arm configurations seen at one image point spread "
+             f"{R.fmt(s['ambiguity_rms_deg_2d'])}° RMS against {R.fmt(s['ambiguity_rms_deg_3d'])}° for one 3D "
+             f"hand position; its 5-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",
+             ]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,309 @@
+"""Running an experiment in its folder: options, the folder's identity, stages cached by content hash, progress.
+
+An experiment folder::
+
+    <out>/
+      experiment.json     which experiment, seed, quick or full, its whole config, package version
+      stages.json         per finished stage: its key (content hash of its inputs) and the sha256 of its files
+      <stage>/            what each stage wrote (sessions, dataset, models, ...)
+      results.json        every figure of the report and the per-item values they come from
+      report.md           setup, "thesis | ours" tables, verdicts
+      *.png, replay.rrd   figures and the Rerun replay
+      run.json            wall time per stage, which stages were reused (the only file that differs between runs)
+
+A stage's key is the sha256 of its name, its parameters, the keys of the stages it depends on and the code
+version (package version + the experiments package's source). `--resume` reuses a stage whose key and files
+are unchanged; anything else is recomputed, and so is everything after it whose key changes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field, is_dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+from sensorimotor import __version__
+from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+EXPERIMENT_FILE = "experiment.json"
+STAGES_FILE = "stages.json"
+RUN_FILE = "run.json"
+FORMAT = "sensorimotor-experiment/1"
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run an experiment.
+
+    Attributes:
+        out: the experiment's folder.
+        seed: the experiment seed; every session, split, target and model seed derives from it.
+        quick: the reduced version (about a minute; for tests).
+        resume: reuse the finished stages of an existing folder of the same experiment, seed and size.
+        force: start over in an existing folder of an experiment (its contents are deleted).
+        jobs: parallel workers (0 = one per CPU).
+        engine: "local" or "ray".
+        quiet: no progress bars.
+    """
+
+    out: Path
+    seed: int = 0
+    quick: bool = False
+    resume: bool = False
+    force: bool = False
+    jobs: int = 1
+    engine: str = "local"
+    quiet: bool = False
+
+
+def to_jsonable(value: Any) -> Any:
+    """Plain JSON values from dataclasses, numpy arrays and scalars, paths and tuples (NaN -> None)."""
+    import numpy as np
+
+    if is_dataclass(value) and not isinstance(value, type):
+        return to_jsonable(asdict(value))
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return to_jsonable(value.item())
+    if isinstance(value, float):
+        return None if not math.isfinite(value) else value
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def canonical(value: Any) -> str:
+    return json.dumps(to_jsonable(value), sort_keys=True, separators=(",", ":"))
+
+
+def sha256_text(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def code_version() -> str:
+    """Package version + sha256 of the experiments package's source: a code change invalidates cached stages."""
+    h = hashlib.sha256(__version__.encode())
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def write_json(path: Path, value: Any) -> None:
+    """Write `value` as indented JSON atomically (a temp file in the same folder, then a rename)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(to_jsonable(value), indent=2, sort_keys=False) + "\n")
+    os.replace(tmp, path)
+
+
+def _describe(doc: dict[str, Any]) -> str:
+    size = "quick" if doc.get("quick") else "full"
+    return f"experiment {doc.get('experiment')!r} with seed {doc.get('seed')} ({size})"
+
+
+def prepare_folder(name: str, options: RunOptions, config: Any) -> dict[str, Any]:
+    """Create or check the experiment folder; returns the manifest of reusable stages ({} unless resuming).
+
+    Raises:
+        UsageError: `--resume` on a folder of another experiment, seed or size (naming both), or a folder that
+            is not an experiment's. OutputExistsError: the folder exists and neither --resume nor --force is given.
+    """
+    out = Path(options.out)
+    doc = {"format": FORMAT, "experiment": name, "seed": options.seed, "quick": options.quick,
+           "package_version": __version__, "config": to_jsonable(config)}
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"output {str(out)!r} is a file: give a folder for the experiment")
+    if out.is_dir() and any(out.iterdir()):
+        ident = out / EXPERIMENT_FILE
+        if not ident.is_file():
+            raise UsageError(f"output folder {str(out)!r} exists and is not an experiment folder (no "
+                             f"{EXPERIMENT_FILE}): choose another -o")
+        try:
+            found = json.loads(ident.read_text())
+            if not isinstance(found, dict) or found.get("format") != FORMAT:
+                raise ValueError("unknown format")
+        except ValueError:
+            raise UsageError(f"{str(ident)!r} is not a valid experiment file: choose another -o") from None
+        if options.resume:
+            if (found.get("experiment"), found.get("seed"), bool(found.get("quick"))) != \
+                    (name, options.seed, options.quick):
+                raise UsageError(f"cannot resume {str(out)!r}: it holds {_describe(found)}, not {_describe(doc)}")
+            stages = out / STAGES_FILE
+            manifest = json.loads(stages.read_text()) if stages.is_file() else {}
+            write_json(ident, doc)
+            return manifest if isinstance(manifest, dict) else {}
+        if not options.force:
+            raise OutputExistsError(f"output folder {str(out)!r} holds {_describe(found)}: pass --resume to "
+                                    "continue it or --force to start over")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / EXPERIMENT_FILE, doc)
+    return {}
+
+
+@dataclass
+class StageRecord:
+    """What `run.json` says about one stage."""
+
+    name: str
+    key: str
+    reused: bool
+    wall_s: float
+
+
+@dataclass
+class Run:
+    """One experiment run: its folder, engine, progress and stage cache. Experiments get one from `run_experiment`.
+
+    Attributes:
+        name: the experiment's name.
+        options: the run options.
+        folder: the experiment folder.
+        engine: the execution engine (`sensorimotor.engine`).
+        progress: a rich-like progress (one task per stage or per fan-out).
+    """
+
+    name: str
+    options: RunOptions
+    folder: Path
+    engine: Any
+    progress: Any
+    manifest: dict[str, Any] = field(default_factory=dict)
+    records: list[StageRecord] = field(default_factory=list)
+    _code: str = field(default_factory=code_version)
+
+    @property
+    def seed(self) -> int:
+        return self.options.seed
+
+    @property
+    def quick(self) -> bool:
+        return self.options.quick
+
+    def key(self, name: str, params: Any, deps: Iterable[str] = ()) -> str:
+        deps = list(deps)
+        missing = [d for d in deps if d not in self.manifest]
+        if missing:
+            raise SensorimotorError(f"stage {name!r} depends on stage {missing[0]!r}, which has not run")
+        # A dependency counts by its key and by the content of its files (a recomputed recording that came out
+        # different changes everything downstream).
+        return sha256_text(canonical({"stage": name, "params": params, "code": self._code,
+                                      "deps": {d: [self.manifest[d]["key"], sha256_text(canonical(
+                                          self.manifest[d]["files"]))] for d in deps}}))
+
+    def stage(self, name: str, params: Any, fn: Callable[[Path], Any], deps: Iterable[str] = ()) -> Any:
+        """Run stage `name` (or reuse it, when resuming and its key and files are unchanged).
+
+        `fn(folder)` writes only into `folder` (``<out>/<name>/``, created empty) and returns a JSON-able value,
+        which is what later runs get back when the stage is reused.
+        """
+        deps = list(deps)
+        key = self.key(name, params, deps)
+        folder = self.folder / name
+        entry = self.manifest.get(name)
+        t0 = time.perf_counter()
+        if entry and entry.get("key") == key and self._files_intact(folder, entry.get("files", {})):
+            self.records.append(StageRecord(name, key, True, 0.0))
+            task = self.progress.add_task(f"{self.name}: {name}", total=1, info="reused")
+            self.progress.update(task, completed=1)
+            return entry["value"]
+        # A stage that is redone invalidates everything recorded after it.
+        self.manifest.pop(name, None)
+        if folder.exists():
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True)
+        value = to_jsonable(fn(folder))
+        files = {str(p.relative_to(folder)): file_sha256(p) for p in sorted(folder.rglob("*")) if p.is_file()}
+        self.manifest[name] = {"key": key, "value": value, "files": files}
+        write_json(self.folder / STAGES_FILE, self.manifest)
+        self.records.append(StageRecord(name, key, False, round(time.perf_counter() - t0, 3)))
+        return value
+
+    @staticmethod
+    def _files_intact(folder: Path, files: dict[str, str]) -> bool:
+        if not folder.is_dir():
+            return False
+        present = {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
+        if present != set(files):
+            return False
+        return all(file_sha256(folder / rel) == sha for rel, sha in files.items())
+
+    def map(self, fn: Callable[[T], R], items: list[T], description: str, info: Callable[[R], str] | None = None
+            ) -> list[R]:
+        """`engine.map(fn, items)` with a progress task advancing per finished item (results in input order)."""
+        task = self.progress.add_task(f"{self.name}: {description}", total=len(items), info="")
+        out = []
+        for result in self.engine.map(fn, items):
+            out.append(result)
+            self.progress.update(task, advance=1, info=info(result) if info else "")
+        return out
+
+    def task(self, description: str, total: float | None) -> Callable[..., None]:
+        """A progress task for work done in this process: returns `advance(n=1, info="")`."""
+        task = self.progress.add_task(f"{self.name}: {description}", total=total, info="")
+
+        def advance(n: float = 1, info: str = "") -> None:
+            self.progress.update(task, advance=n, info=info)
+
+        return advance
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What an experiment's `run` returns: the results and the report's Markdown, figures already written."""
+
+    results: dict[str, Any]
+    report: str
+    verdicts: dict[str, bool | None]
+
+
+def run_experiment(experiment: Any, options: RunOptions, progress: Any = None) -> dict[str, Any]:
+    """Run `experiment` (a registry entry) with `options`; returns a summary (folder, verdicts, wall time).
+
+    Writes results.json, report.md and run.json into the folder (the experiment writes its figures and replay).
+    """
+    from contextlib import nullcontext
+
+    from sensorimotor.console import make_progress
+    from sensorimotor.engine import get_engine
+
+    engine = get_engine(options.engine, options.jobs)
+    config = experiment.config(quick=options.quick, seed=options.seed)
+    manifest = prepare_folder(experiment.name, options, config)
+    t0 = time.perf_counter()
+    with (nullcontext(progress) if progress is not None else make_progress(options.quiet)) as prog:
+        run = Run(experiment.name, options, Path(options.out), engine, prog, manifest)
+        outcome: Outcome = experiment.run(run, config)
+    results = {"experiment": experiment.name, "seed": options.seed, "quick": options.quick,
+               "verdicts": outcome.verdicts, **outcome.results}
+    write_json(run.folder / "results.json", results)
+    (run.folder / "report.md").write_text(outcome.report)
+    wall = round(time.perf_counter() - t0, 1)
+    write_json(run.folder / RUN_FILE, {"experiment": experiment.name, "wall_s": wall, "jobs": engine.jobs,
+                                       "engine": options.engine, "cpus": os.cpu_count(),
+                                       "stages": [asdict(r) for r in run.records]})
+    return {"experiment": experiment.name, "folder": str(run.folder), "verdicts": outcome.verdicts, "wall_s": wall,
+            "reused": [r.name for r in run.records if r.reused]}

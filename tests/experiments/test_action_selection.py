@@ -1,0 +1,84 @@
+"""`experiment run action-selection --quick`: the figures recomputed from results.json equal the report's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+NAME = "action-selection"
+
+
+@pytest.fixture(scope="module")
+def run(quick_run):
+    return quick_run(NAME)
+
+
+def test_agreement_recomputed_from_choices_and_executed_errors(run, exp):
+    res = exp.results(run)
+    shown = exp.report_row(run, "agreement of the choice with execution (there)")
+    for i, backend in enumerate(("mlp", "knn")):
+        rows = res["targets"][backend]
+        ex = np.array([[r["executed_error"]["left"], r["executed_error"]["right"]] for r in rows])
+        best = np.where(ex[:, 0] <= ex[:, 1], "left", "right")
+        differ = np.abs(ex[:, 0] - ex[:, 1]) > 0.01
+        choice = np.array([r["choice"] for r in rows])
+        agreement = float(np.mean(choice[differ] == best[differ]))
+        assert agreement == pytest.approx(res["figures"][backend]["agreement"], abs=1e-12)
+        assert exp.number(shown[i]) == pytest.approx(100 * agreement, abs=0.05)
+        assert res["verdicts"][f"agreement_{backend}"] == (agreement >= 0.95)
+        # the choice is the arm with the smaller simulated error, P its normalised inverse error
+        sim = np.array([[r["sim_error"]["left"], r["sim_error"]["right"]] for r in rows])
+        np.testing.assert_array_equal(choice, np.where(sim[:, 0] <= sim[:, 1], "left", "right"))
+        p_left = (1 / sim[:, 0]) / (1 / sim[:, 0] + 1 / sim[:, 1])
+        np.testing.assert_allclose([r["p"]["left"] for r in rows], p_left, rtol=1e-9)
+
+
+def test_targets_are_the_fixed_grid_and_executed_errors_are_real(run, exp):
+    from sensorimotor.recorder.execute import SimExecutor
+
+    res = exp.results(run)
+    rows = res["targets"]["mlp"]
+    t = np.array([r["target"] for r in rows])
+    assert len(t) == 5 * 13 * 3 == res["figures"]["mlp"]["n_targets"]
+    assert set(np.round(t[:, 0], 3)) == {0.05, 0.1, 0.15, 0.2, 0.25} and set(np.round(t[:, 2], 3)) == {0.0, 0.1, 0.2}
+    # oracle: executing the stored commands again on a fresh simulated robot reaches the stored hands
+    some = rows[::40]
+    for arm in ("left", "right"):
+        reached = SimExecutor(arm).execute(np.array([r["motor"][arm] for r in some]), motor_set="arm_targets")
+        np.testing.assert_allclose(reached, [r["reached"][arm] for r in some], atol=1e-9)
+        err = np.linalg.norm(reached - t[::40], axis=1)
+        np.testing.assert_allclose(err, [r["executed_error"][arm] for r in some], atol=1e-9)
+
+
+def test_training_sizes_and_outputs(run, exp):
+    res = exp.results(run)
+    assert res["setup"]["samples"] == {"left": 1500, "right": 1200}
+    assert {t["name"]: t["samples"] for t in res["setup"]["trained"]}["left arm (mlp)"] == 1500
+    assert exp.report_row(run, "left-arm training samples") == ["73,149", "1,500"]
+    for f in ("report.md", "results.json", "selection_map.png", "replay.rrd", "run.json"):
+        assert (run / f).is_file(), f
+    assert (run / "selection_map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_resume_reuses_every_stage_and_gives_the_same_results(run, cli):
+    before = (run / "results.json").read_text()
+    res = cli("run", NAME, "--quick", "-o", run, "--resume", "--quiet")
+    assert res.exit_code == 0, res.output
+    import json
+
+    stages = json.loads((run / "run.json").read_text())["stages"]
+    assert stages and all(s["reused"] for s in stages)
+    assert (run / "results.json").read_text() == before
+
+
+def test_resume_refuses_another_seed_or_experiment(run, cli):
+    res = cli("run", NAME, "--quick", "-o", run, "--resume", "--seed", "1")
+    assert res.exit_code == 2
+    assert res.output.strip().splitlines()[-1] == (
+        f"error: cannot resume '{run}': it holds experiment 'action-selection' with seed 0 (quick), not experiment "
+        "'action-selection' with seed 1 (quick)")
+    res = cli("run", "pointing", "--quick", "-o", run, "--resume")
+    assert res.exit_code == 2 and "it holds experiment 'action-selection' with seed 0 (quick), not experiment " \
+                                   "'pointing'" in res.output
+    res = cli("run", NAME, "--quick", "-o", run)
+    assert res.exit_code == 2 and "pass --resume to continue it or --force to start over" in res.output

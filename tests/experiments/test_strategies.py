@@ -1,0 +1,96 @@
+"""`experiment run strategies --quick`: Table A.1/A.2 figures recomputed from results.json equal the report's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+NAME = "strategies"
+STRATEGIES = ("pr", "rw", "irw")
+
+
+@pytest.fixture(scope="module")
+def run(quick_run):
+    return quick_run(NAME)
+
+
+def _by_strategy(res):
+    """strategy -> [(file, per-session values)] of the training sessions."""
+    out = {s: [] for s in STRATEGIES}
+    for f, v in res["sessions"].items():
+        if f not in res["setup"]["test_sessions"]:
+            out[f.split("-")[1]].append(v | {"file": f})
+    return out
+
+
+def test_detection_rates_recomputed_from_sessions(run, exp):
+    res = exp.results(run)
+    per = _by_strategy(res)
+    cells = exp.report_row(run, "detections per s")
+    for i, s in enumerate(STRATEGIES):
+        assert len(per[s]) == 2
+        rates = [v["detections"] / v["duration_s"] for v in per[s]]
+        mean = float(np.mean(rates))
+        assert mean == pytest.approx(res["figures"]["per_strategy"][s]["detections_per_s"]["mean"], rel=1e-12)
+        assert cells[2 * i] == {"pr": "1.04", "rw": "4.63", "irw": "2.63"}[s]
+        assert exp.number(cells[2 * i + 1]) == pytest.approx(mean, rel=5e-3)
+
+
+def test_max_jump_and_distance_ratios(run, exp):
+    res = exp.results(run)
+    per = _by_strategy(res)
+    jumps = exp.report_row(run, "max jump (deg), possible")
+    assert [exp.number(c) for c in jumps] == [665, 641, 40, 40, 40, 40]  # thesis 665 = ours 640.5 unclipped
+    assert res["figures"]["per_strategy"]["pr"]["max_jump_possible_deg"]["mean"] == pytest.approx(640.5, abs=0.05)
+    means = {s: np.mean([v["distance_deg"] for v in per[s]]) for s in STRATEGIES}
+    for r in STRATEGIES:
+        for c in STRATEGIES:
+            assert res["figures"]["distance_ratios"][r][c] == pytest.approx(means[c] / means[r], rel=1e-12)
+    row = exp.report_row(run, "PR")  # first table with a PR row: distance covered
+    assert float(row[1].split("/")[1]) == pytest.approx(means["rw"] / means["pr"], abs=6e-4)
+
+
+def test_joint_distance_oracle_from_the_dataset(run, exp):
+    """Distance covered, recomputed with DuckDB from the converted frames (not from the experiment's code)."""
+    import duckdb
+
+    res = exp.results(run)
+    f = sorted(res["sessions"])[0]
+    con = duckdb.connect()
+    sid = con.execute(f"SELECT session FROM read_parquet('{run}/dataset/ds/sessions.parquet') "
+                      "WHERE source_file = ?", [f]).fetchone()[0]
+    q = np.array(con.execute(f"SELECT joint_position FROM read_parquet('{run}/dataset/ds/frames/session={sid}/*.parquet')"
+                             " ORDER BY frame").fetchnumpy()["joint_position"].tolist())
+    idx = [0, 1, 6, 7, 8, 9]  # head and right arm (joint order of the log contract)
+    expected = float(np.degrees(np.abs(np.diff(q[:, idx], axis=0))).sum())
+    assert res["sessions"][f]["distance_deg"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_forward_errors_from_per_sample_errors_on_held_out_sessions(run, exp):
+    res = exp.results(run)
+    test_files = set(res["setup"]["test_sessions"])
+    assert len(test_files) == 3 and not test_files & {v["file"] for s in _by_strategy(res).values() for v in s}
+    train_seeds = {s["seed"] for s in res["setup"]["sessions"] if s["file"] not in test_files}
+    test_seeds = {s["seed"] for s in res["setup"]["sessions"] if s["file"] in test_files}
+    assert not train_seeds & test_seeds
+    assert set(res["test_set"]["source"]) == test_files
+    cells = exp.report_row(run, "forward error, full session (mm)")
+    for i, s in enumerate(STRATEGIES):
+        errs = [np.mean(v) for f, v in res["test_errors_mm"].items() if f.split("-")[1] == s]
+        assert exp.number(cells[i]) == pytest.approx(float(np.mean(errs)), rel=5e-3)
+    # ground truth is the executed hand: the test hands are where the simulator puts the stored configurations
+    from sensorimotor.recorder.execute import SimExecutor
+
+    q, hand = np.array(res["test_set"]["q"][:20]), np.array(res["test_set"]["hand"][:20])
+    np.testing.assert_allclose(SimExecutor("right").execute(q, motor_set="arm_joints"), hand, atol=1e-9)
+
+
+def test_ranking_verdicts_follow_the_figures(run, exp):
+    res = exp.results(run)
+    ps = res["figures"]["per_strategy"]
+    det = sorted(STRATEGIES, key=lambda s: -ps[s]["detections_per_s"]["mean"])
+    assert res["verdicts"]["detections_ranking_as_thesis"] == (det == ["rw", "irw", "pr"])
+    text = (run / "report.md").read_text()
+    assert ("detections ranking: **as in the thesis**" in text) == (det == ["rw", "irw", "pr"])
+    for f in ("learning_curves.png", "tables_a1_a2.png", "trajectories.png", "replay.rrd"):
+        assert (run / f).is_file()
