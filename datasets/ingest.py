@@ -8,8 +8,6 @@ the dataset's layout and is moved into the dataset by `store.commit` under the l
 from __future__ import annotations
 
 import hashlib
-import json
-import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,11 +18,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sensorimotor.datasets import format as fmt
-from sensorimotor.datasets.mcap_reading import LogStream, check_basic, check_complete, check_topics
 from sensorimotor.errors import InputFileError
 from sensorimotor.recorder import schemas as log
+from sensorimotor.recorder.log_reader import SegmentTracker, check_topics, open_session
 
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3}
+#: The topics the converter decodes; the others (/tf, poses, images, logs) are skipped undecoded.
+DECODED_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS, log.TOPIC_EVENTS)
 
 
 @dataclass
@@ -51,19 +51,6 @@ def mjcf_joint_names(xml: bytes) -> list[str]:
         return []
     # Only joints inside bodies: those under <default> are classes, not joints.
     return [el.get("name", "") for el in body.iter() if el.tag in ("joint", "freejoint") and el.get("name")]
-
-
-def _bool(text: str | None) -> bool | None:
-    if text is None or text == "":
-        return None
-    return text.strip().lower() in ("true", "1", "yes")
-
-
-def _num(text: str | None, cast: type) -> Any:
-    try:
-        return cast(text) if text not in (None, "") else None
-    except ValueError:
-        return None
 
 
 class _FrameWriter:
@@ -193,10 +180,8 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         InputFileError: the file cannot be converted (reason in the message).
     """
     path = Path(path)
-    check_basic(path)
-    if not recover:
-        check_complete(path)
-    stream = LogStream(path, recover=recover)
+    stream = open_session(path, decode=DECODED_TOPICS, recover=recover,
+                          hint="; pass --recover to convert the readable part")
     tmp = staging / "tmp"
     tmp.mkdir(parents=True)
     writer = _FrameWriter(tmp, batch_frames)
@@ -204,10 +189,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     cur_t: int | None = None
     cur: dict[str, Any] = {}
     frame_counter = 0
-    seg_state: tuple = (None, None, None, None)
-    seg_start = 0
-    segments: list[dict[str, Any]] = []
-    n_segments = 0
+    tracker = SegmentTracker()
     effector_hits = 0
     effector: str | None = None
     marker_ids: list[str] = []
@@ -223,7 +205,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
             effector_hits += any(o.id == effector and o.detected for o in obs)
         if obs and not marker_ids:
             marker_ids.extend(o.id for o in obs)
-        writer.add(cur_t or 0, frame, cur.get("js"), cur.get("cmd"), obs, seg_state)
+        writer.add(cur_t or 0, frame, cur.get("js"), cur.get("cmd"), obs, tracker.label)
         frame_counter = frame + 1
         cur.clear()
 
@@ -248,8 +230,8 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
 
     try:
         for m in stream.messages():
-            if effector is None and log.METADATA_SESSION in stream.metadata:
-                effector = stream.metadata[log.METADATA_SESSION].get("effector") or None
+            if effector is None and stream.session is not None:
+                effector = stream.session.effector
             if writer.sim_order is None and log.ATTACHMENT_MJCF in stream.attachments:
                 writer.sim_order = _sim_order(stream.attachments[log.ATTACHMENT_MJCF])
             if cur_t is not None and m.log_time != cur_t:
@@ -265,22 +247,14 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
             elif m.topic == log.TOPIC_MARKERS:
                 cur["markers"] = m.msg
             elif m.topic == log.TOPIC_EVENTS:
-                ev = m.msg
                 # Events are logged at their frame's time, before that frame is written.
-                if ev.event == "start":
-                    seg_state = (n_segments, ev.action or None, ev.target or None, ev.episode)
-                    seg_start = int(ev.frame)
-                    n_segments += 1
-                elif ev.event == "end" and seg_state[0] is not None:
-                    segments.append(_segment(seg_state, seg_start, int(ev.frame)))
-                    seg_state = (None, None, None, None)
+                tracker.event(m.msg)
         emit()
     finally:
         writer.close()
-    if seg_state[0] is not None:
-        segments.append(_segment(seg_state, seg_start, frame_counter))
+    segments = [_segment(seg) for seg in tracker.finish(frame_counter)]
 
-    meta = stream.metadata.get(log.METADATA_SESSION)
+    meta = stream.session
     if meta is None:
         raise InputFileError(f"{path}: not a sensorimotor session log (no {log.METADATA_SESSION!r} metadata)")
     if recover:
@@ -289,7 +263,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         reason = f" ({stream.damage})" if stream.damage else ""
         raise InputFileError(f"{path}: no frames could be read{reason}")
 
-    kind = meta.get("kind", "session")
+    kind = meta.kind
     sid = fmt.session_id(kind, sha256)
     for seg in segments:
         seg["session"] = sid
@@ -301,33 +275,35 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     (tmp / "markers.parquet").rename(markers_dir / fmt.PART_FILE)
 
     mjcf = stream.attachments.get(log.ATTACHMENT_MJCF)
-    mjcf_sha = meta.get("mjcf_sha256") or None
+    mjcf_sha = meta.mjcf_sha256
     if mjcf is not None:
-        mjcf_sha = mjcf_sha or hashlib.sha256(mjcf).hexdigest()
+        # The model file is named by the hash of what it holds, never by what the metadata claims.
+        mjcf_sha = hashlib.sha256(mjcf).hexdigest()
         (staging / fmt.MODELS_DIR).mkdir()
         (staging / fmt.MODELS_DIR / f"{mjcf_sha}.xml").write_bytes(mjcf)
     tmp.rmdir()
 
-    end = stream.metadata.get(log.METADATA_SESSION_END, {})
-    fps = _num(meta.get("fps"), float) or 25.0
-    recovered = stream.damage is not None or (recover and not end)
+    end = stream.session_end
+    raw = stream.metadata[log.METADATA_SESSION]
+    fps = meta.fps
+    recovered = stream.damage is not None or (recover and end is None)
     sim_joints = ([fmt.NAO_JOINTS[i] for i in writer.sim_order] if writer.sim_order is not None
                   else list(fmt.NAO_JOINTS))
-    behaviour = meta.get("behaviour") or None
+    behaviour = meta.behaviour or None
     row = {
         "session": sid, "kind": kind, "behaviour": behaviour,
         "strategy": behaviour if kind == "babble" else None,
-        "params": meta.get("params") or None, "arm": meta.get("arm") or None,
-        "robot": meta.get("robot") or None, "effector": meta.get("effector") or None,
-        "tool": _bool(meta.get("tool")), "seed": _num(meta.get("seed"), int), "fps": fps,
-        "timestep": _num(meta.get("timestep"), float), "duration": writer.n_frames / fps,
-        "duration_requested": _num(meta.get("duration_requested"), float), "frames": writer.n_frames,
-        "detections": effector_hits, "markers": _json_list(meta.get("markers")) or marker_ids,
+        "params": raw.get("params") or None, "arm": meta.arm,
+        "robot": meta.robot, "effector": meta.effector,
+        "tool": meta.tool, "seed": meta.seed, "fps": fps,
+        "timestep": meta.timestep, "duration": writer.n_frames / fps,
+        "duration_requested": meta.duration_requested, "frames": writer.n_frames,
+        "detections": effector_hits, "markers": list(meta.markers) or marker_ids,
         "sim_joints": sim_joints, "mjcf_sha256": mjcf_sha,
-        "package_version": meta.get("package_version") or None,
-        "wall_clock_start": meta.get("wall_clock_start") or None, "vision": meta.get("vision") or None,
+        "package_version": meta.package_version or None,
+        "wall_clock_start": meta.wall_clock_start or None, "vision": raw.get("vision") or None,
         "source_file": path.name, "source_sha256": sha256, "source_bytes": path.stat().st_size,
-        "interrupted": _bool(end.get("interrupted")), "recovered": bool(recovered),
+        "interrupted": end.interrupted if end is not None else None, "recovered": bool(recovered),
         "frames_salvaged": writer.n_frames if recovered else None,
     }
     return StagedSession(sid, staging, row, segments, mjcf_sha, writer.n_frames, writer.n_markers)
@@ -337,9 +313,9 @@ def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
     return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
 
 
-def _segment(state: tuple, start: int, end: int) -> dict[str, Any]:
-    return {"session": "", "segment": state[0], "start_frame": start, "end_frame": end,
-            "action": state[1], "target": state[2], "episode": state[3]}
+def _segment(seg: Any) -> dict[str, Any]:
+    return {"session": "", "segment": seg.index, "start_frame": seg.start, "end_frame": seg.end,
+            "action": seg.action, "target": seg.target, "episode": seg.episode}
 
 
 def _sim_order(xml: bytes) -> np.ndarray | None:
@@ -347,13 +323,3 @@ def _sim_order(xml: bytes) -> np.ndarray | None:
     if len(names) != fmt.N_JOINTS:
         return None
     return np.array([fmt.NAO_JOINTS.index(n) for n in names])
-
-
-def _json_list(text: str | None) -> list[str] | None:
-    if not text:
-        return None
-    try:
-        value = json.loads(text)
-    except ValueError:
-        return [s for s in re.split(r"[,\s]+", text) if s]
-    return [str(v) for v in value] if isinstance(value, list) else None

@@ -8,6 +8,7 @@ every MCAP file by `mcap-protobuf-support`, like the Foxglove well-known schemas
 from __future__ import annotations
 
 from pathlib import Path
+from types import MappingProxyType
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf import timestamp_pb2
@@ -31,9 +32,16 @@ HEAD_JOINTS = ("HeadYaw", "HeadPitch")
 ARM_JOINT_SUFFIXES = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
 #: Every Nao joint in the fixed order of `/robot/joint_states` and `/robot/joint_command`.
 NAO_JOINTS = HEAD_JOINTS + tuple(f"L{s}" for s in ARM_JOINT_SUFFIXES) + tuple(f"R{s}" for s in ARM_JOINT_SUFFIXES)
+#: The PUMA 560-like arm's 6 joints, base to flange (DH joints 1-6).
+PUMA_JOINTS = ("PumaWaist", "PumaShoulder", "PumaElbow", "PumaWristRoll", "PumaWristPitch", "PumaFlange")
+#: The robots the project knows, with their joints in the order of the joint vectors (logs and datasets).
+#: A session's world holds one or more of them; `/robot/joint_states` carries their joints concatenated.
+ROBOT_JOINTS = MappingProxyType({"nao": NAO_JOINTS, "puma": PUMA_JOINTS})
 
 #: Topics with exactly one message per frame.
 PER_FRAME_TOPICS = (TOPIC_TF, TOPIC_JOINT_STATES, TOPIC_JOINT_COMMAND, TOPIC_MARKERS, TOPIC_MARKER_POSES)
+#: Topics a file must have to be one of our session logs (inspect, convert and replay alike).
+REQUIRED_TOPICS = (TOPIC_TF, TOPIC_JOINT_STATES, TOPIC_MARKERS)
 
 # -- schema names ---------------------------------------------------------------------------------
 SCHEMA_FRAME_TRANSFORMS = "foxglove.FrameTransforms"
@@ -64,12 +72,15 @@ METADATA_SESSION_END = "session_end"
 SESSION_KEYS = (
     "kind", "behaviour", "params", "arm", "robot", "effector", "tool", "seed", "fps", "timestep",
     "duration_requested", "package_version", "mjcf_sha256", "wall_clock_start", "markers", "joints",
-    "vision", "format",
+    "vision", "robots", "format",
 )
 SESSION_END_KEYS = ("interrupted", "frames", "duration_recorded", "detections")
 ATTACHMENT_MJCF = "model.xml"
 MJCF_MEDIA_TYPE = "application/xml"
-LOG_FORMAT = "sensorimotor-log/1"
+LOG_FORMAT_NAME = "sensorimotor-log"
+#: 1: the Nao alone; 2: `robots` (robot -> its joints), several robots' joints in one joint vector.
+LOG_FORMAT_VERSION = 2
+LOG_FORMAT = f"{LOG_FORMAT_NAME}/{LOG_FORMAT_VERSION}"
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 

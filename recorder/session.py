@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
-import json
 import math
 import signal
 import time
@@ -22,10 +21,10 @@ import numpy as np
 
 from sensorimotor import __version__
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder import schemas as S
 from sensorimotor.recorder.babbling import Babbler, BabbleParams, check_strategy
 from sensorimotor.recorder.gaze import GazeConfig, GazeController
 from sensorimotor.recorder.log_writer import SessionLog
+from sensorimotor.recorder.metadata import SessionMeta
 from sensorimotor.recorder.model import (
     HAND_MARKERS, HEAD_JOINTS, NAO_JOINTS, REST_POSE, TOOL_MARKER, NaoWorld, arm_joints, build_mjcf,
     check_arm, mjcf_sha256,
@@ -139,21 +138,17 @@ def stop_on_signals(flag: StopFlag) -> Iterator[StopFlag]:
             signal.signal(s, h)
 
 
-def _metadata(cfg: BabbleConfig, world: NaoWorld, resolved: dict, camera: Camera) -> dict[str, str]:
+def _metadata(cfg: BabbleConfig, world: NaoWorld, resolved: dict, camera: Camera) -> SessionMeta:
     k = camera.intrinsics
     vision = cfg.vision.to_dict() | {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
     params = {"babble": resolved, "gaze": cfg.gaze.to_dict(), "head_max_speed": HEAD_MAX_SPEED,
               "tool_length": cfg.tool_length if cfg.tool else None}
-    return {
-        "kind": "babble", "behaviour": cfg.strategy, "params": json.dumps(params, sort_keys=True),
-        "arm": cfg.arm, "robot": "nao", "effector": cfg.effector, "tool": "true" if cfg.tool else "false",
-        "seed": str(cfg.seed), "fps": str(cfg.fps), "timestep": repr(cfg.timestep),
-        "duration_requested": repr(float(cfg.duration)), "package_version": __version__,
-        "mjcf_sha256": mjcf_sha256(world.mjcf),
-        "wall_clock_start": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "markers": json.dumps(list(world.marker_ids)), "joints": json.dumps(list(NAO_JOINTS)),
-        "vision": json.dumps(vision, sort_keys=True), "format": S.LOG_FORMAT,
-    }
+    return SessionMeta(
+        kind="babble", behaviour=cfg.strategy, params=params, arm=cfg.arm, robot="nao", effector=cfg.effector,
+        tool=cfg.tool, seed=cfg.seed, fps=cfg.fps, timestep=cfg.timestep, duration_requested=float(cfg.duration),
+        package_version=__version__, mjcf_sha256=mjcf_sha256(world.mjcf),
+        wall_clock_start=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        markers=world.marker_ids, joints=NAO_JOINTS, robots={"nao": NAO_JOINTS}, vision=vision)
 
 
 def record_session(cfg: BabbleConfig, path: Path | str, *, progress: Callable[[Progress], None] | None = None,
@@ -198,7 +193,7 @@ def record_session(cfg: BabbleConfig, path: Path | str, *, progress: Callable[[P
     interrupted = False
     frame = 0
     wall0 = time.perf_counter()
-    log = SessionLog(Path(path), metadata=_metadata(cfg, world, resolved.to_dict(), camera), mjcf=world.mjcf,
+    log = SessionLog(Path(path), metadata=_metadata(cfg, world, resolved.to_dict(), camera).encode(), mjcf=world.mjcf,
                      urdf=urdf_from_model(m), frames=frames, joints=NAO_JOINTS, markers=world.marker_ids,
                      flush_every=cfg.fps)
     try:

@@ -13,9 +13,7 @@ No Rerun here.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,9 +22,6 @@ import numpy as np
 
 from sensorimotor.errors import InputFileError, UsageError
 from sensorimotor.recorder import schemas as S
-
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-
 
 @dataclass
 class SessionData:
@@ -100,22 +95,6 @@ def session_id(kind: str, sha256: str) -> str:
     return f"{kind}-{sha256[:12]}"
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while block := f.read(1 << 20):
-            h.update(block)
-    return h.hexdigest()
-
-
-def is_mcap(path: Path) -> bool:
-    try:
-        with open(path, "rb") as f:
-            return f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
-    except OSError:
-        return False
-
-
 def check_mcap(path: Path) -> None:
     """Raise InputFileError (one line) for a missing, empty, unreadable or non-MCAP file."""
     if not path.exists():
@@ -124,12 +103,12 @@ def check_mcap(path: Path) -> None:
         raise InputFileError(f"{path}: not a file")
     try:
         with open(path, "rb") as f:
-            head = f.read(len(MCAP_MAGIC))
+            head = f.read(len(S.MCAP_MAGIC))
     except OSError as exc:
         raise InputFileError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     if not head:
         raise InputFileError(f"{path}: empty file (0 bytes)")
-    if head != MCAP_MAGIC:
+    if head != S.MCAP_MAGIC:
         raise InputFileError(f"{path}: neither an MCAP file (bad magic bytes) nor a dataset folder")
 
 
@@ -137,14 +116,12 @@ _LEVELS = {0: "TRACE", 1: "DEBUG", 2: "INFO", 3: "WARN", 4: "ERROR", 5: "CRITICA
 
 
 def load_mcap(path: Path | str) -> SessionData:
-    """Read a session log into arrays.
+    """Read a session log into arrays (through the project's one reader of session files).
 
     Raises:
-        InputFileError: not an MCAP, truncated, foreign (missing our topics), or without the MJCF.
+        InputFileError: not an MCAP, truncated, damaged, foreign (missing our topics), or without the MJCF.
     """
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-    from mcap_protobuf.decoder import DecoderFactory
+    from sensorimotor.recorder.log_reader import SegmentTracker, file_sha256, open_session
 
     path = Path(path)
     check_mcap(path)
@@ -152,60 +129,41 @@ def load_mcap(path: Path | str) -> SessionData:
     js: list[Any] = []
     cmd: list[Any] = []
     mk: list[Any] = []
-    events: list[Any] = []
     logs: list[tuple[int, str, str]] = []
     img_t: list[int] = []
     img_data: list[bytes] = []
     img_fmt = "jpeg"
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            summary = reader.get_summary()
-            if summary is None:
-                raise InputFileError(f"{path}: MCAP without summary (unfinished recording?)")
-            topics = {c.topic for c in summary.channels.values()}
-            missing = [t for t in (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_MARKERS) if t not in topics]
-            if missing:
-                raise InputFileError(f"{path}: not a sensorimotor session log (missing topic(s) "
-                                     f"{', '.join(missing)})")
-            meta = {}
-            for m in reader.iter_metadata():
-                if m.name == S.METADATA_SESSION:
-                    meta = dict(m.metadata)
-            mjcf = None
-            for a in reader.iter_attachments():
-                if a.name == S.ATTACHMENT_MJCF:
-                    mjcf = bytes(a.data).decode()
-            wanted = [S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_EVENTS,
-                      S.TOPIC_LOG, S.TOPIC_CAMERA_IMAGE]
-            for _schema, channel, message, msg in reader.iter_decoded_messages(topics=wanted, log_time_order=True):
-                t = channel.topic
-                if t == S.TOPIC_TF:
-                    tf.append(msg)
-                elif t == S.TOPIC_JOINT_STATES:
-                    js.append(msg)
-                elif t == S.TOPIC_JOINT_COMMAND:
-                    cmd.append(msg)
-                elif t == S.TOPIC_MARKERS:
-                    mk.append(msg)
-                elif t == S.TOPIC_EVENTS:
-                    events.append(msg)
-                elif t == S.TOPIC_LOG:
-                    logs.append((int(message.log_time), _LEVELS.get(int(msg.level), "INFO"), msg.message))
-                elif t == S.TOPIC_CAMERA_IMAGE:
-                    img_t.append(int(message.log_time))
-                    img_data.append(bytes(msg.data))
-                    img_fmt = msg.format or img_fmt
-    except InputFileError:
-        raise
-    except (McapError, struct.error, ValueError, EOFError, OSError) as exc:
-        raise InputFileError(f"{path}: damaged or truncated MCAP ({type(exc).__name__}: {exc})") from None
-    if mjcf is None:
+    tracker = SegmentTracker()
+    wanted = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_EVENTS,
+              S.TOPIC_LOG, S.TOPIC_CAMERA_IMAGE)
+    reader = open_session(path, decode=wanted)
+    by_topic = {S.TOPIC_TF: tf, S.TOPIC_JOINT_STATES: js, S.TOPIC_JOINT_COMMAND: cmd, S.TOPIC_MARKERS: mk}
+    for m in reader.messages():
+        t = m.topic
+        if t in by_topic:
+            by_topic[t].append(m.msg)
+        elif t == S.TOPIC_EVENTS:
+            tracker.event(m.msg)
+        elif t == S.TOPIC_LOG:
+            logs.append((m.log_time, _LEVELS.get(int(m.msg.level), "INFO"), m.msg.message))
+        elif t == S.TOPIC_CAMERA_IMAGE:
+            img_t.append(m.log_time)
+            img_data.append(bytes(m.msg.data))
+            img_fmt = m.msg.format or img_fmt
+    if reader.session is None:
+        raise InputFileError(f"{path}: not a sensorimotor session log (no {S.METADATA_SESSION!r} metadata)")
+    meta = reader.session.encode()
+    raw = reader.attachments.get(S.ATTACHMENT_MJCF)
+    if raw is None:
         raise InputFileError(f"{path}: the log has no {S.ATTACHMENT_MJCF} attachment (the robot's MJCF)")
+    try:
+        mjcf = raw.decode()
+    except UnicodeDecodeError:
+        raise InputFileError(f"{path}: the {S.ATTACHMENT_MJCF} attachment is not UTF-8 text") from None
     n = min(len(tf), len(js), len(mk))
     if n == 0:
         raise InputFileError(f"{path}: the log holds no frames")
-    fps = float(meta.get("fps") or 25.0)
+    fps = reader.session.fps
     frame = np.array([int(m.frame) for m in mk[:n]], dtype=np.int64)
     t_ns = np.array([m.timestamp.seconds * 10**9 + m.timestamp.nanos for m in mk[:n]], dtype=np.int64)
     joints = tuple(j.name for j in js[0].joints)
@@ -221,25 +179,13 @@ def load_mcap(path: Path | str) -> SessionData:
     tq = np.array([[(tr.translation.x, tr.translation.y, tr.translation.z, tr.rotation.x, tr.rotation.y,
                      tr.rotation.z, tr.rotation.w) for tr in m.transforms] for m in tf[:n]],
                   dtype=np.float64).reshape(n, len(bodies), 7)
-    segments = _segments(events, int(frame[-1]) + 1)
+    segments = [(sg.start, sg.end, sg.action or "", sg.target or "", sg.episode or 0)
+                for sg in tracker.finish(int(frame[-1]) + 1)]
     images = (np.array(img_t, dtype=np.int64), img_data, f"image/{img_fmt}") if img_data else None
-    sid = session_id(meta.get("kind", "session"), _sha256(path))
+    sid = session_id(reader.session.kind, file_sha256(path))
     return SessionData(sid, meta, fps, frame, t_ns, joints, q, c, markers, rows[..., 0] > 0.5, rows[..., 1] > 0.5,
                        rows[..., 2:4], rows[..., 4:7], rows[..., 7:10], bodies, tq[..., :3], tq[..., 3:], mjcf,
-                       segments, logs, images)
-
-
-def _segments(events: list[Any], n_frames: int) -> list[tuple[int, int, str, str, int]]:
-    out: list[tuple[int, int, str, str, int]] = []
-    open_: dict[tuple[str, str, int], int] = {}
-    for ev in events:
-        key = (ev.action, ev.target, int(ev.episode))
-        if ev.event == "start":
-            open_[key] = int(ev.frame)
-        elif ev.event == "end" and key in open_:
-            out.append((open_.pop(key), int(ev.frame), *key))
-    out += [(start, n_frames, *key) for key, start in open_.items()]
-    return sorted(out)
+                       sorted(segments), logs, images)
 
 
 def load_dataset_session(dataset: Any, session: str) -> SessionData:

@@ -87,7 +87,7 @@ def write_log(path: Path, *, n: int = 50, kind: str = "babble", arm: str = "left
             "timestep": "0.002", "duration_requested": str(n / 25), "package_version": "0.1.0",
             "mjcf_sha256": "ab" * 32, "wall_clock_start": "2026-01-01T00:00:00Z",
             "markers": json.dumps(list(markers)), "joints": json.dumps(list(JOINTS)),
-            "vision": json.dumps({"mode": "geometric"}), "format": log.LOG_FORMAT}
+            "robots": json.dumps({"nao": list(JOINTS)}), "vision": json.dumps({"mode": "geometric"}), "format": log.LOG_FORMAT}
     meta.update(extra_metadata or {})
     w.add_metadata(log.METADATA_SESSION, meta)
     w.add_attachment(create_time=0, log_time=0, name=log.ATTACHMENT_MJCF, media_type=log.MJCF_MEDIA_TYPE,
