@@ -32,7 +32,7 @@ def babble(
     strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
     duration: str = typer.Option("60s", "--duration", help="Simulated duration: 90, 90s, 10m, 1h."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
-    tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand."),
+    tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand (needs --arm left)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),

@@ -24,6 +24,8 @@ CAMERA = "bottom_camera"
 CAMERA_WIDTH, CAMERA_HEIGHT = 320, 240
 CAMERA_FOV_H_DEG, CAMERA_FOV_V_DEG = 60.97, 47.64
 DEFAULT_TOOL_LENGTH = 0.20
+#: Orientation of the tool-tip marker in the tool's frame: a -90° turn about y takes +z to -x.
+TOOL_MARKER_QUAT = (0.5**0.5, 0.0, -(0.5**0.5), 0.0)
 # Where the hand marker sits in the hand body (DESIGN §3: hand offset x 57.75 mm, z -12.31 mm).
 HAND_POINT = (0.05775, 0.0, -0.01231)
 #: Rest pose of an arm that does not babble (rad): hanging along the body, slightly bent.
@@ -51,7 +53,9 @@ def build_mjcf(*, tool: bool = False, tool_length: float = DEFAULT_TOOL_LENGTH) 
     """MJCF text of the world: the Nao, plus the extension tool on the left hand when `tool`.
 
     The tool is a stick along the hand's x axis starting at the hand point, with the marker
-    `tool_tip` at its far end (thesis 4.3.2).
+    `tool_tip` at its far end (thesis 4.3.2): a plate across the stick, facing back along it towards
+    the hand. A plate facing the hand's +z like the hand marker is almost never seen: 20 cm further
+    out, the ray from the head grazes it beyond the 75° facing limit (0 detections/s in RW/IRW sessions).
     """
     if not tool:
         return base_mjcf()
@@ -62,7 +66,8 @@ def build_mjcf(*, tool: bool = False, tool_length: float = DEFAULT_TOOL_LENGTH) 
     stick = hand.add_body(name="LTool", pos=list(HAND_POINT))
     stick.add_geom(name="LTool", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, tool_length, 0, 0],
                    size=[0.006, 0, 0], rgba=[0.55, 0.35, 0.2, 1], mass=0.03)
-    stick.add_site(name=TOOL_MARKER, pos=[tool_length, 0, 0], type=mujoco.mjtGeom.mjGEOM_BOX,
+    # quat: the site's +z (the marker's normal) onto the stick's -x, i.e. facing back towards the hand.
+    stick.add_site(name=TOOL_MARKER, pos=[tool_length, 0, 0], quat=TOOL_MARKER_QUAT, type=mujoco.mjtGeom.mjGEOM_BOX,
                    size=[0.012, 0.012, 0.001], rgba=[1, 0.2, 0.2, 1])
     spec.compile()
     return spec.to_xml()

@@ -68,6 +68,8 @@ class BabbleConfig:
     def validate(self) -> BabbleConfig:
         check_arm(self.arm)
         check_strategy(self.strategy)
+        if self.tool and self.arm != "left":
+            raise UsageError(f"the extension tool is on the left hand: --tool needs --arm left, got --arm {self.arm}")
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
             raise UsageError(f"invalid duration {self.duration!r}: it must be a positive number of seconds")
         if not 1 <= self.fps <= 500:
