@@ -7,16 +7,14 @@ from pathlib import Path
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
-from sensorimotor.datasets.convert import ConvertConfig, FileOutcome, convert, expand_inputs
-from sensorimotor.datasets.dataset import open_dataset
-from sensorimotor.datasets.lerobot import export_lerobot
-from sensorimotor.datasets.surgery import merge_datasets, remove_sessions
-from sensorimotor.datasets.validate import validate_dataset
+from sensorimotor.console import CommandGroup, check_output, err_console, guarded, make_progress, out_console
 from sensorimotor.engine import ENGINE_NAMES
 from sensorimotor.errors import DatasetError, InputFileError
 
-dataset_app = typer.Typer(help="Inspect, check, export and edit datasets.", no_args_is_help=True)
+# PyArrow, DuckDB and the MCAP reader are imported inside the commands: `--help` must not wait for them.
+
+dataset_app = typer.Typer(help="Inspect, check, export and edit datasets.", no_args_is_help=True,
+                          cls=CommandGroup)
 
 
 @guarded
@@ -43,6 +41,8 @@ def convert_cmd(
 
       sensorimotor convert killed.mcap -o ds --recover
     """
+    from sensorimotor.datasets.convert import ConvertConfig, FileOutcome, convert, expand_inputs
+
     files = expand_inputs(inputs)
     progress = make_progress(quiet)
     with progress:
@@ -82,6 +82,8 @@ def info_cmd(
 
       sensorimotor dataset info ds --json | jq .counts
     """
+    from sensorimotor.datasets.dataset import open_dataset
+
     ds = open_dataset(dataset)
     cols = ["session", "kind", "behaviour", "arm", "effector", "frames", "duration", "detections", "recovered",
             "frames_salvaged", "source_file"]
@@ -113,6 +115,8 @@ def validate_cmd(dataset: Path = typer.Argument(..., help="Dataset folder.")) ->
 
       sensorimotor dataset validate ds
     """
+    from sensorimotor.datasets.validate import validate_dataset
+
     problems = validate_dataset(dataset)
     for p in problems:
         err_console.print(f"[bold red]problem:[/] {p}", markup=True)
@@ -137,6 +141,8 @@ def export_cmd(
 
       rerun ds-lerobot   # Rerun's LeRobot loader opens it
     """
+    from sensorimotor.datasets.lerobot import export_lerobot
+
     check_output(out, force, kind="folder")
     info = export_lerobot(dataset, out, fps=fps, force=force)
     out_console.print(f"wrote {out}: LeRobot {info['codebase_version']}, {info['total_episodes']} episodes, "
@@ -155,6 +161,8 @@ def remove_cmd(
 
       sensorimotor dataset remove ds babble-3f2a9c01b7e4
     """
+    from sensorimotor.datasets.surgery import remove_sessions
+
     removed = remove_sessions(dataset, sessions)
     out_console.print(f"{dataset}: removed {', '.join(removed)}")
 
@@ -173,6 +181,8 @@ def merge_cmd(
 
       sensorimotor dataset merge left-ds right-ds -o both-ds
     """
+    from sensorimotor.datasets.surgery import merge_datasets
+
     check_output(out, force, kind="folder")
     info = merge_datasets(a, b, out, force=force)
     out_console.print(f"wrote {out}: {info.counts['sessions']} sessions, {info.counts['frames']} frames")

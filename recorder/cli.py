@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, parse_duration
+from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
+                                  parse_duration)
 from sensorimotor.errors import RecordingError, UsageError
-from sensorimotor.recorder.babbling import STRATEGIES
-from sensorimotor.recorder.inspect import inspect_file
-from sensorimotor.recorder.model import ARMS
-from sensorimotor.recorder.session import BabbleConfig, StopFlag, record_session, stop_on_signals
+from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
 
-record_app = typer.Typer(help="Record sessions of the simulated Nao to MCAP.", no_args_is_help=True)
+# MuJoCo, NumPy and the MCAP writer are imported inside the commands: `--help` must not wait for them.
+
+record_app = typer.Typer(help="Record sessions of the simulated Nao to MCAP.", no_args_is_help=True,
+                         cls=CommandGroup)
 
 
 def _human_size(n: int) -> str:
@@ -28,11 +30,12 @@ def _human_size(n: int) -> str:
 @guarded
 def babble(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
-    arm: str = typer.Option("left", "--arm", help=f"Arm that babbles: {', '.join(ARMS)}."),
+    arm: str = typer.Option("left", "--arm", help="Arm that babbles: left or right."),
     strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
     duration: str = typer.Option("60s", "--duration", help="Simulated duration: 90, 90s, 10m, 1h."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
-    tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand (needs --arm left)."),
+    tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand "
+                              "(needs --arm left)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
@@ -47,19 +50,33 @@ def babble(
 
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
-    if strategy not in STRATEGIES:
-        raise UsageError(f"unknown strategy {strategy!r}: choose one of {', '.join(STRATEGIES)}")
-    if arm not in ARMS:
-        raise UsageError(f"unknown arm {arm!r}: choose one of {', '.join(ARMS)}")
     seconds = parse_duration(duration)
     if out.is_dir():
         raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
     check_output(out, force)
-    cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
     flag = StopFlag()
+    # Signals are routed before the heavy imports: a Ctrl-C or SIGTERM during the start-up still gives a
+    # complete file (no frames, interrupted=true) instead of none.
+    with stop_on_signals(flag):
+        from sensorimotor.recorder.session import BabbleConfig
+
+        cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
+        summary = _record(cfg, out, flag, quiet)
+    out_console.print(
+        f"wrote {out}: {summary.frames} frames, {summary.duration:.1f} s simulated, "
+        f"{summary.detections_per_s:.2f} detections/s, {_human_size(summary.size)}, "
+        f"{summary.realtime_factor:.0f}x real-time" + (" (interrupted)" if summary.interrupted else ""))
+    if summary.interrupted:
+        raise typer.Exit(130)
+
+
+def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool) -> Any:
+    """Record `cfg` to `out` with a progress bar; returns the `RecordSummary`."""
+    from sensorimotor.recorder.session import record_session
+
     progress = make_progress(quiet)
-    with progress, stop_on_signals(flag):
-        task = progress.add_task(f"babble {strategy} {arm}", total=round(seconds * fps), info="")
+    with progress:
+        task = progress.add_task(f"babble {cfg.strategy} {cfg.arm}", total=round(cfg.duration * cfg.fps), info="")
 
         def on_progress(p: object) -> None:
             rate = p.sim_time / p.wall_time if p.wall_time else 0.0
@@ -67,15 +84,9 @@ def babble(
                             info=f"{p.sim_time:6.1f} s sim  {rate:5.1f}x real-time  {p.detections} detections")
 
         try:
-            summary = record_session(cfg, out, progress=on_progress, stop=flag)
+            return record_session(cfg, out, progress=on_progress, stop=flag)
         except OSError as exc:
             raise RecordingError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from exc
-    out_console.print(
-        f"wrote {out}: {summary.frames} frames, {summary.duration:.1f} s simulated, "
-        f"{summary.detections_per_s:.2f} detections/s, {_human_size(summary.size)}, "
-        f"{summary.realtime_factor:.0f}x real-time" + (" (interrupted)" if summary.interrupted else ""))
-    if summary.interrupted:
-        raise typer.Exit(130)
 
 
 @guarded
@@ -93,6 +104,8 @@ def inspect(
 
       sensorimotor inspect a.mcap --json | jq .detection_rate
     """
+    from sensorimotor.recorder.inspect import inspect_file
+
     r = inspect_file(file)
     if as_json:
         out_console.print_json(r.to_json())

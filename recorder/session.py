@@ -7,13 +7,11 @@ logged (the target in force from this frame on), then physics runs to the next f
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import json
 import math
-import signal
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -30,6 +28,7 @@ from sensorimotor.recorder.model import (
     HAND_MARKERS, HEAD_JOINTS, NAO_JOINTS, REST_POSE, TOOL_MARKER, NaoWorld, arm_joints, build_mjcf,
     check_arm, mjcf_sha256,
 )
+from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
 from sensorimotor.recorder.transforms import relative_transforms
 from sensorimotor.recorder.urdf import body_names, urdf_from_model
 from sensorimotor.recorder.vision import Camera, VisionConfig
@@ -114,31 +113,6 @@ class RecordSummary:
     @property
     def realtime_factor(self) -> float:
         return self.duration / self.wall_time if self.wall_time else math.inf
-
-
-class StopFlag:
-    """Set by SIGINT/SIGTERM (see `stop_on_signals`); the frame loop ends cleanly when it is set."""
-
-    def __init__(self) -> None:
-        self.signal: int | None = None
-
-    def __call__(self) -> bool:
-        return self.signal is not None
-
-
-@contextlib.contextmanager
-def stop_on_signals(flag: StopFlag) -> Iterator[StopFlag]:
-    """Route SIGINT and SIGTERM to `flag` while the block runs, then restore the previous handlers."""
-
-    def handler(signum: int, _frame: object) -> None:
-        flag.signal = signum
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield flag
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def _metadata(cfg: BabbleConfig, world: NaoWorld, resolved: dict, camera: Camera) -> dict[str, str]:

@@ -6,14 +6,14 @@ URDF has no capsule, so a capsule becomes a cylinder and two spheres in the same
 
 from __future__ import annotations
 
-import warnings
+import math
 from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from sensorimotor.recorder.schemas import FRAME_WORLD
+from sensorimotor.recorder.transforms import quat_to_mat
 
 
 def body_names(model: mujoco.MjModel) -> list[str]:
@@ -21,12 +21,21 @@ def body_names(model: mujoco.MjModel) -> list[str]:
     return [FRAME_WORLD] + [model.body(i).name for i in range(1, model.nbody)]
 
 
+def rpy(quat_wxyz: np.ndarray) -> tuple[float, float, float]:
+    """URDF's fixed-axis roll, pitch, yaw (rad) of a unit quaternion wxyz: R = Rz(yaw) Ry(pitch) Rx(roll).
+
+    In gimbal lock (pitch = ±90°, e.g. capsules along x) only roll ∓ yaw is defined: yaw is set to 0.
+    (NumPy only: SciPy's `Rotation` would add 0.2–0.4 s to every recording's start-up.)
+    """
+    r = quat_to_mat(np.asarray(quat_wxyz, float)[None])[0]
+    pitch = math.asin(max(-1.0, min(1.0, -r[2, 0]))) + 0.0  # + 0.0: no "-0" in the text
+    if abs(r[2, 0]) < 1 - 1e-9:
+        return math.atan2(r[2, 1], r[2, 2]) + 0.0, pitch, math.atan2(r[1, 0], r[0, 0]) + 0.0
+    return math.atan2(r[0, 1] if r[2, 0] < 0 else -r[0, 1], r[1, 1]) + 0.0, pitch, 0.0
+
+
 def _origin(pos: np.ndarray, quat_wxyz: np.ndarray) -> str:
-    with warnings.catch_warnings():
-        # Capsules along x sit at pitch = 90 deg, a gimbal lock that the angles still describe exactly.
-        warnings.simplefilter("ignore", UserWarning)
-        rpy = Rotation.from_quat(np.roll(quat_wxyz, -1)).as_euler("xyz")  # fixed-axis roll, pitch, yaw
-    return '<origin xyz="{:.6g} {:.6g} {:.6g}" rpy="{:.6g} {:.6g} {:.6g}"/>'.format(*pos, *rpy)
+    return '<origin xyz="{:.6g} {:.6g} {:.6g}" rpy="{:.6g} {:.6g} {:.6g}"/>'.format(*pos, *rpy(quat_wxyz))
 
 
 def _visuals(model: mujoco.MjModel, body: int, name: str) -> list[str]:
@@ -46,7 +55,7 @@ def _visuals(model: mujoco.MjModel, body: int, name: str) -> list[str]:
         elif kind in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
             shapes.append((f'<cylinder radius="{size[0]:.6g}" length="{2 * size[1]:.6g}"/>', pos))
             if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-                axis = Rotation.from_quat(np.roll(quat, -1)).apply([0, 0, size[1]])
+                axis = quat_to_mat(quat[None])[0] @ np.array([0.0, 0.0, size[1]])
                 shapes += [(f'<sphere radius="{size[0]:.6g}"/>', pos + axis),
                            (f'<sphere radius="{size[0]:.6g}"/>', pos - axis)]
         for geometry, p in shapes:

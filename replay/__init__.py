@@ -5,9 +5,21 @@ Public API::
     from sensorimotor.replay import ReplayConfig, replay
     replay(ReplayConfig(Path("ds"), models=(Path("model"),), out=Path("ds.rrd")))
 
-Rerun is imported only inside this package (and only when a replay runs: `cli.py` imports it lazily).
+Rerun is imported only inside this package, and only when a replay runs (the names below are imported on
+first use, and `cli.py` imports them inside the command).
 """
 
-from sensorimotor.replay.recording import ReplayConfig, ReplayResult, replay
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from sensorimotor._lazy import lazy_package
+
+_EXPORTS = dict.fromkeys(("ReplayConfig", "ReplayResult", "replay"), "sensorimotor.replay.recording")
+
+if TYPE_CHECKING:
+    from sensorimotor.replay.recording import ReplayConfig, ReplayResult, replay
+
+lazy_package(__name__)
 
 __all__ = ["ReplayConfig", "ReplayResult", "replay"]

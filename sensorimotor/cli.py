@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import typer
 
 from sensorimotor import __version__
-from sensorimotor.console import LOG_JSON_ENV
+from sensorimotor.console import LOG_JSON_ENV, CommandGroup
 
 HELP = """Record, convert, train and replay a robot's sensorimotor experience.
 
@@ -26,6 +27,7 @@ Examples:
 
 app = typer.Typer(
     name="sensorimotor",
+    cls=CommandGroup,
     help=HELP,
     no_args_is_help=True,
     add_completion=False,
@@ -53,18 +55,25 @@ def _root(
         os.environ[LOG_JSON_ENV] = "1"
 
 
+def _sim_executor(**kwargs: Any) -> Any:
+    """The recorder's `SimExecutor`, imported (with MuJoCo) only when `evaluate --execute` runs."""
+    from sensorimotor.recorder.execute import SimExecutor
+
+    return SimExecutor(**kwargs)
+
+
 def _register() -> None:
     # An explicit list (no registration by import side effect): each package adds its own commands.
+    # The cli modules import no heavy library at module level, so `--help` and `--version` answer at once.
     from sensorimotor.datasets import cli as datasets_cli
     from sensorimotor.recorder import cli as recorder_cli
-    from sensorimotor.recorder.execute import SimExecutor
     from sensorimotor.replay import cli as replay_cli
     from sensorimotor.training import cli as training_cli
 
     recorder_cli.register(app)
     datasets_cli.register(app)
     # training never imports MuJoCo: the recorder's executor is handed to it here, for `evaluate --execute`.
-    training_cli.register(app, executor_factory=SimExecutor)
+    training_cli.register(app, executor_factory=_sim_executor)
     replay_cli.register(app)
 
 

@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import typer
 from rich.console import Console
+from typer.core import TyperGroup
 
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 
@@ -28,6 +29,20 @@ out_console = Console(highlight=False, soft_wrap=True)
 
 _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
+
+
+class CommandGroup(TyperGroup):
+    """The click group of `sensorimotor` and of its sub-groups (`typer.Typer(cls=CommandGroup)`).
+
+    Its `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
+    subcommand, which would import pydantic (0.1–0.3 s) before `sensorimotor record babble --help` answers.
+    """
+
+    def get_help_option(self, ctx: Any) -> Any:
+        option = super().get_help_option(ctx)
+        if option is not None and option.default is None:
+            option.default = False
+        return option
 
 
 def parse_duration(text: str) -> float:

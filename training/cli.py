@@ -7,15 +7,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from typing import TYPE_CHECKING
+
 import typer
-from rich.table import Table
 
 from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
 from sensorimotor.errors import SensorimotorError, UsageError
-from sensorimotor.training._artifacts import load_pair
-from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
-from sensorimotor.training.jobs import (JobConfig, JobResult, config_from_mapping, load_jobs, load_transitions,
-                                        run_jobs, split_transitions)
+
+if TYPE_CHECKING:  # scikit-learn, skops and PyArrow are imported inside the commands (`--help` must not wait)
+    from rich.table import Table
+
+    from sensorimotor.training._evaluate import Executor
+    from sensorimotor.training.jobs import JobResult
 
 TRAIN_HELP = """Train forward/inverse model pairs from a dataset: a TOML job file, or one job from flags.
 
@@ -52,6 +55,8 @@ _FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backen
 
 
 def _metrics_table(results: list[JobResult]) -> Table:
+    from rich.table import Table
+
     table = Table(title="held-out errors (mean / median / p95)")
     for col in ("job", "train", "test", "forward", "simulation", "unit", "artifact"):
         table.add_column(col, overflow="fold")
@@ -73,6 +78,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
                   flags: dict[str, Any]) -> list[JobResult]:
     """Run the `train` command (importable for tests); returns the job results."""
     from sensorimotor.engine import get_engine
+    from sensorimotor.training.jobs import JobConfig, config_from_mapping, load_jobs, run_jobs
 
     given = {k: v for k, v in flags.items() if v is not None}
     if job_file is not None:
@@ -120,7 +126,12 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
                      out: Path | None, force: bool, quiet: bool,
                      executor_factory: Callable[..., Executor] | None) -> dict[str, Any]:
     """Run the `evaluate` command (importable for tests); returns the metrics."""
+    from rich.table import Table
+
     from sensorimotor.datasets import open_dataset
+    from sensorimotor.training._artifacts import load_pair
+    from sensorimotor.training._evaluate import evaluate_pair, learning_curve, write_learning_curve
+    from sensorimotor.training.jobs import JobConfig, load_transitions, split_transitions
 
     if curve and out is None:
         raise UsageError("--learning-curve needs -o DIR for learning_curve.csv and learning_curve.png")
