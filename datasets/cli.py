@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
+from sensorimotor.console import check_output, err_console, guarded, make_progress, note, out_console, safe
 from sensorimotor.datasets.convert import ConvertConfig, FileOutcome, convert, expand_inputs
 from sensorimotor.datasets.dataset import open_dataset
 from sensorimotor.datasets.lerobot import export_lerobot
@@ -51,18 +51,18 @@ def convert_cmd(
         def on_file(o: FileOutcome) -> None:
             progress.advance(task)
             if o.status == "failed":
-                err_console.print(f"[bold red]error:[/] {o.reason}", markup=True)
+                err_console.print(f"[bold red]error:[/] {safe(o.reason)}", markup=True)
 
         report = convert(ConvertConfig(tuple(files), out, jobs=jobs, engine=engine, recover=recover,
-                                       fail_fast=fail_fast), on_file=on_file)
+                                       fail_fast=fail_fast), on_file=on_file, on_wait=note)
     if not quiet:
         for o in report.files:
             if o.status == "added":
-                out_console.print(f"added {o.path} -> {o.session} ({o.frames} frames"
+                out_console.print(f"added {safe(o.path)} -> {safe(o.session)} ({o.frames} frames"
                                   + (", recovered" if o.recovered else "") + ")")
             elif o.status == "skipped":
-                out_console.print(f"skipped {o.path}: {o.reason}")
-    out_console.print(f"{out}: {len(report.added)} added, {len(report.skipped)} skipped, "
+                out_console.print(f"skipped {safe(o.path)}: {safe(o.reason)}")
+    out_console.print(f"{safe(out)}: {len(report.added)} added, {len(report.skipped)} skipped, "
                       f"{len(report.failed)} failed")
     if report.failed:
         raise InputFileError(f"{len(report.failed)} file(s) failed: " + ", ".join(str(o.path) for o in report.failed))
@@ -93,13 +93,14 @@ def info_cmd(
         typer.echo(json.dumps(data, indent=2))
         return
     c = ds.info.counts
-    out_console.print(f"{dataset}: {ds.info.format_version}, fingerprint {ds.fingerprint}, fps {ds.info.fps}")
+    out_console.print(f"{safe(dataset)}: {ds.info.format_version}, fingerprint {ds.fingerprint}, fps {ds.info.fps}")
     out_console.print(f"{c.get('sessions', 0)} sessions, {c.get('frames', 0)} frames, {c.get('markers', 0)} marker "
                       f"rows, {c.get('segments', 0)} segments")
     for s in sessions:
         extra = f", recovered ({s['frames_salvaged']} frames salvaged)" if s["recovered"] else ""
-        out_console.print(f"  {s['session']}  {s['behaviour'] or '-'} {s['arm'] or '-'}  {s['frames']} frames "
-                          f"({s['duration']:.1f} s), {s['detections']} detections  {s['source_file']}{extra}")
+        out_console.print(f"  {safe(s['session'])}  {safe(s['behaviour'] or '-')} {safe(s['arm'] or '-')}  "
+                          f"{s['frames']} frames ({_seconds(s['duration'])}), {s['detections']} detections  "
+                          f"{safe(s['source_file'])}{extra}")
 
 
 @dataset_app.command("validate")
@@ -115,10 +116,10 @@ def validate_cmd(dataset: Path = typer.Argument(..., help="Dataset folder.")) ->
     """
     problems = validate_dataset(dataset)
     for p in problems:
-        err_console.print(f"[bold red]problem:[/] {p}", markup=True)
+        err_console.print(f"[bold red]problem:[/] {safe(p)}", markup=True)
     if problems:
         raise DatasetError(f"dataset {str(dataset)!r} is not valid: {len(problems)} problem(s)")
-    out_console.print(f"{dataset}: valid")
+    out_console.print(f"{safe(dataset)}: valid")
 
 
 @dataset_app.command("export-lerobot")
@@ -139,7 +140,7 @@ def export_cmd(
     """
     check_output(out, force, kind="folder")
     info = export_lerobot(dataset, out, fps=fps, force=force)
-    out_console.print(f"wrote {out}: LeRobot {info['codebase_version']}, {info['total_episodes']} episodes, "
+    out_console.print(f"wrote {safe(out)}: LeRobot {info['codebase_version']}, {info['total_episodes']} episodes, "
                       f"{info['total_frames']} frames")
 
 
@@ -155,8 +156,8 @@ def remove_cmd(
 
       sensorimotor dataset remove ds babble-3f2a9c01b7e4
     """
-    removed = remove_sessions(dataset, sessions)
-    out_console.print(f"{dataset}: removed {', '.join(removed)}")
+    removed = remove_sessions(dataset, sessions, on_wait=note)
+    out_console.print(f"{safe(dataset)}: removed {safe(', '.join(removed))}")
 
 
 @dataset_app.command("merge")
@@ -175,7 +176,11 @@ def merge_cmd(
     """
     check_output(out, force, kind="folder")
     info = merge_datasets(a, b, out, force=force)
-    out_console.print(f"wrote {out}: {info.counts['sessions']} sessions, {info.counts['frames']} frames")
+    out_console.print(f"wrote {safe(out)}: {info.counts['sessions']} sessions, {info.counts['frames']} frames")
+
+
+def _seconds(value: float | None) -> str:
+    return "? s" if value is None else f"{value:.1f} s"
 
 
 def register(app: typer.Typer) -> None:

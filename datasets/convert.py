@@ -1,7 +1,8 @@
 """`convert`: session logs (MCAP) -> the dataset, parallel, idempotent, atomic and locked (DESIGN §5).
 
 Each file is converted by a worker (`LocalEngine` processes or Ray tasks) into its own staging folder
-inside the dataset (``.staging/<uuid>/``, same file system so the final move is a rename). Nothing of the
+inside the dataset (``.staging/<uuid>/``, same file system so the final move is a rename; `store.staging`
+locks it while the convert lives, so what killed converts left is told apart and removed). Nothing of the
 dataset changes until every worker is done; then, under the lock, the staged sessions that are still new
 are committed in one transaction (`store.apply`). A failure or an interruption before that leaves the
 dataset as it was; the staging folders are deleted.
@@ -10,7 +11,6 @@ dataset as it was; the staging folders are deleted.
 from __future__ import annotations
 
 import shutil
-import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,12 +138,14 @@ def expand_inputs(inputs: Sequence[Path]) -> list[Path]:
     return [f for f in files if not (f.resolve() in seen or seen.add(f.resolve()))]
 
 
-def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | None = None) -> ConvertReport:
+def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | None = None,
+            on_wait: Callable[[str], None] | None = None) -> ConvertReport:
     """Convert `config.inputs` into the dataset `config.out`.
 
     Args:
         config: the conversion settings.
         on_file: called once per file as soon as its worker is done (for progress).
+        on_wait: told who holds the dataset's lock when the commit has to wait for it (default: stderr).
 
     Returns:
         per-file outcomes; failed files are reported, not raised (unless `fail_fast`).
@@ -159,24 +161,23 @@ def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | N
     created = not root.exists()
     store.ensure_dataset(root)
     report = ConvertReport(root)
-    staging_root = root / fmt.STAGING_DIR / uuid.uuid4().hex
     try:
-        known = frozenset(_known_hashes(root))
-        jobs = [_Job(f, staging_root / str(i), known, config.recover, config.batch_frames)
-                for i, f in enumerate(files)]
-        results: list[_Result] = []
-        for res in get_engine(config.engine, config.jobs).map(_work, jobs):
-            results.append(res)
-            outcome = _outcome(res)
-            report.files.append(outcome)
-            if on_file:
-                on_file(outcome)
-            if res.error and config.fail_fast:
-                raise InputFileError(res.error)
-        _commit(root, results, report)
+        store.clean_staging(root)  # what killed converts left behind
+        with store.staging(root) as staging_root:
+            known = frozenset(_known_hashes(root))
+            jobs = [_Job(f, staging_root / str(i), known, config.recover, config.batch_frames)
+                    for i, f in enumerate(files)]
+            results: list[_Result] = []
+            for res in get_engine(config.engine, config.jobs).map(_work, jobs):
+                results.append(res)
+                outcome = _outcome(res)
+                report.files.append(outcome)
+                if on_file:
+                    on_file(outcome)
+                if res.error and config.fail_fast:
+                    raise InputFileError(res.error)
+            _commit(root, results, report, on_wait)
     finally:
-        shutil.rmtree(staging_root, ignore_errors=True)
-        _remove_if_empty(root / fmt.STAGING_DIR)
         if created and not (root / fmt.INFO_FILE).exists():
             # Nothing was committed into a dataset this call created: leave no trace.
             shutil.rmtree(root, ignore_errors=True)
@@ -197,15 +198,15 @@ def _known_hashes(root: Path) -> set[str]:
     return set(table.column("source_sha256").to_pylist())
 
 
-def _commit(root: Path, results: list[_Result], report: ConvertReport) -> None:
+def _commit(root: Path, results: list[_Result], report: ConvertReport,
+            on_wait: Callable[[str], None] | None = None) -> None:
     staged = [r.staged for r in results if r.staged is not None]
     if not staged:
         return
     by_path = {o.path: o for o in report.files}
-    with store.locked(root):
+    with store.locked(root, on_wait=on_wait):
         # Another converter may have committed the same file since the workers started.
         known = _known_hashes(root)
-        models = root / fmt.MODELS_DIR
         change = store.Change(store.read_table(root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA),
                               store.read_table(root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA))
         rows, segs = [], []
@@ -222,11 +223,11 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport) -> None:
             for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
                 part = fmt.partition_dir(s.staging, table, s.session)
                 change.add.append((part, f"{table}/{part.name}"))
-            if s.mjcf_sha256 and not (models / f"{s.mjcf_sha256}.xml").exists() \
-                    and s.mjcf_sha256 not in new_models:
+            staged_model = fmt.model_file(s.staging, s.mjcf_sha256) if s.mjcf_sha256 else None
+            if staged_model is not None and staged_model.is_file() \
+                    and not fmt.model_file(root, s.mjcf_sha256).exists() and s.mjcf_sha256 not in new_models:
                 new_models.add(s.mjcf_sha256)
-                change.add.append((s.staging / fmt.MODELS_DIR / f"{s.mjcf_sha256}.xml",
-                                   f"{fmt.MODELS_DIR}/{s.mjcf_sha256}.xml"))
+                change.add.append((staged_model, f"{fmt.MODELS_DIR}/{staged_model.name}"))
             rows.append(s.row)
             segs += s.segments
         if not rows and (root / fmt.INFO_FILE).exists():
@@ -237,9 +238,3 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport) -> None:
                                             pa.Table.from_pylist(segs, schema=fmt.SEGMENTS_SCHEMA)])
         store.apply(root, change)
 
-
-def _remove_if_empty(path: Path) -> None:
-    try:
-        path.rmdir()
-    except OSError:
-        pass

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-import duckdb
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -19,6 +18,7 @@ from sensorimotor.datasets import store
 from sensorimotor.datasets.features import SessionArrays
 from sensorimotor.datasets.transitions import Transitions, build_transitions
 from sensorimotor.errors import DatasetError, UsageError
+from sensorimotor.paths import inside
 
 
 def fsl_to_numpy(column: pa.ChunkedArray | pa.Array, width: int) -> np.ndarray:
@@ -80,26 +80,37 @@ class Dataset:
             raise UsageError(f"unknown session {session!r}: the dataset has {', '.join(self.session_ids) or 'none'}")
         return rows[0]
 
-    def _part(self, table: str, session: str) -> Path:
+    def part_file(self, table: str, session: str) -> Path:
+        """The Parquet file of `session` in `table` (frames or markers), checked to lie inside the dataset."""
         self.session_row(session)
-        return fmt.partition_dir(self.root, table, session) / fmt.PART_FILE
+        fmt.partition_dir(self.root, table, session)  # checks the id
+        # Resolved inside the dataset: a partition that is a link to elsewhere is refused, not read.
+        return inside(self.root, f"{table}/{fmt.PARTITION_TEMPLATE.format(session=session)}/{fmt.PART_FILE}",
+                      "partition file")
 
     def frames(self, session: str, columns: list[str] | None = None) -> pa.Table:
         """The frames of one session (one row per frame, sorted by frame)."""
-        return pq.read_table(self._part(fmt.FRAMES_DIR, session), columns=columns, schema=fmt.FRAMES_SCHEMA)
+        return pq.read_table(self.part_file(fmt.FRAMES_DIR, session), columns=columns, schema=fmt.FRAMES_SCHEMA)
 
     def markers(self, session: str, marker: str | list[str] | None = None) -> pa.Table:
         """The marker observations of one session (one row per frame and marker), optionally of some markers."""
         filters = None
         if marker is not None:
             filters = [("marker", "in", [marker] if isinstance(marker, str) else list(marker))]
-        return pq.read_table(self._part(fmt.MARKERS_DIR, session), filters=filters, schema=fmt.MARKERS_SCHEMA)
+        return pq.read_table(self.part_file(fmt.MARKERS_DIR, session), filters=filters, schema=fmt.MARKERS_SCHEMA)
 
     def frame_files(self) -> list[Path]:
-        return [fmt.partition_dir(self.root, fmt.FRAMES_DIR, s) / fmt.PART_FILE for s in self.session_ids]
+        return [self.part_file(fmt.FRAMES_DIR, s) for s in self.session_ids]
 
     def marker_files(self) -> list[Path]:
-        return [fmt.partition_dir(self.root, fmt.MARKERS_DIR, s) / fmt.PART_FILE for s in self.session_ids]
+        return [self.part_file(fmt.MARKERS_DIR, s) for s in self.session_ids]
+
+    def model_file(self, session: str) -> Path | None:
+        """The MJCF of `session` (``models/<mjcf_sha256>.xml``, checked to lie inside the dataset), or None."""
+        sha = self.session_row(session).get("mjcf_sha256")
+        if not sha:
+            return None
+        return inside(self.root, f"{fmt.MODELS_DIR}/{fmt.model_file(self.root, sha).name}", "model file")
 
     def where_columns(self) -> list[str]:
         """The columns a `where` expression may use (sessions', segments', and `frame`)."""
@@ -114,19 +125,27 @@ class Dataset:
         """
         if not self.session_ids:
             return {}
-        con = duckdb.connect()
+        import duckdb
+
+        from sensorimotor.datasets import sql
+
+        # The filter connection reads no file: the frame index (session, frame, segment) comes in as Arrow.
+        parts = []
+        for sid in self.session_ids:
+            t = pq.read_table(self.part_file(fmt.FRAMES_DIR, sid), columns=["frame", "segment"])
+            parts.append(t.append_column("session", pa.array([sid] * t.num_rows, pa.string())))
+        frames = pa.concat_tables(parts)
+        con = sql.connect({"sessions_t": self.sessions, "segments_t": self.segments, "frames_t": frames})
         try:
-            con.register("sessions_t", self.sessions)
-            con.register("segments_t", self.segments)
-            files = [str(p) for p in self.frame_files()]
             seg_cols = ", ".join(f"g.{c}" for c in fmt.SEGMENTS_SCHEMA.names if c not in ("session", "segment"))
-            ctx = (f"SELECT s.*, f.frame, f.segment, {seg_cols} FROM read_parquet(?, hive_partitioning=true) f "
+            ctx = (f"SELECT s.*, f.frame, f.segment, {seg_cols} FROM frames_t f "
                    "JOIN sessions_t s ON s.session = f.session "
                    "LEFT JOIN segments_t g ON g.session = f.session AND g.segment = f.segment")
             cond = where if where and where.strip() else "TRUE"
+            query = f"WITH ctx AS ({ctx}) SELECT session, frame FROM ctx WHERE ({cond}) ORDER BY session, frame"
+            sql.check_single_statement(con, query, where or "")
             try:
-                table = con.execute(f"WITH ctx AS ({ctx}) SELECT session, frame FROM ctx WHERE ({cond}) "
-                                    "ORDER BY session, frame", [files]).fetchnumpy()
+                table = con.execute(query).fetchnumpy()
             except duckdb.BinderException as exc:
                 m = re.search(r'column "?([^"\s]+)"? not found', str(exc))
                 name = m.group(1) if m else "?"

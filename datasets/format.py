@@ -8,6 +8,7 @@ plain hive-partitioned glob such as ``frames/*/*.parquet`` reads the whole table
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 from dataclasses import asdict, dataclass, field
@@ -17,6 +18,7 @@ from typing import Any
 import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
+from sensorimotor.paths import is_sha256, temp_beside
 from sensorimotor.recorder.schemas import NAO_JOINTS
 
 FORMAT_VERSION = "sensorimotor-dataset/1"
@@ -38,7 +40,7 @@ STAGING_DIR = ".staging"
 N_JOINTS = len(NAO_JOINTS)
 XYZ = ("x", "y", "z")
 
-_SESSION_ID = re.compile(r"^[a-z]+-[0-9a-f]{12}$")
+_SESSION_ID = re.compile(r"^[a-z]{1,32}-[0-9a-f]{12}$")
 
 
 def session_id(kind: str, sha256: str) -> str:
@@ -47,8 +49,9 @@ def session_id(kind: str, sha256: str) -> str:
     return f"{kind}-{sha256[:12]}"
 
 
-def is_session_id(text: str) -> bool:
-    return bool(_SESSION_ID.match(text))
+def is_session_id(text: object) -> bool:
+    """True for `<kind>-<12 hex>` (the only ids a dataset holds; they become folder names)."""
+    return isinstance(text, str) and bool(_SESSION_ID.match(text))
 
 
 def _vec(n: int) -> pa.DataType:
@@ -152,10 +155,30 @@ class Feature:
         return d
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> Feature:
-        return cls(dtype=d["dtype"], shape=tuple(d["shape"]),
-                   names=tuple(d["names"]) if d.get("names") is not None else None,
-                   unit=d.get("unit"), frame=d.get("frame"), table=d.get("table", "frames"))
+    def from_json(cls, d: Any, name: str = "?") -> Feature:
+        """Parse one feature of dataset.json; raises DatasetError naming the feature and the bad field."""
+        where = f"feature {name!r}"
+        if not isinstance(d, dict):
+            raise DatasetError(f"{where} is {type(d).__name__}, expected an object with dtype and shape")
+        for key in ("dtype", "shape"):
+            if key not in d:
+                raise DatasetError(f"{where} has no {key!r}")
+        shape, names = d["shape"], d.get("names")
+        if not isinstance(d["dtype"], str):
+            raise DatasetError(f"{where}: dtype must be a string, got {d['dtype']!r}")
+        if not isinstance(shape, list) or not 1 <= len(shape) <= 8 or not all(_is_int(n) and n >= -1 for n in shape):
+            raise DatasetError(f"{where}: shape must be a list of 1 to 8 integers >= -1, got {shape!r}")
+        if names is not None and (not isinstance(names, list) or not all(isinstance(n, str) for n in names)):
+            raise DatasetError(f"{where}: names must be a list of strings or null, got {names!r}")
+        for key in ("unit", "frame", "table"):
+            if d.get(key) is not None and not isinstance(d[key], str):
+                raise DatasetError(f"{where}: {key} must be a string or null, got {d[key]!r}")
+        return cls(dtype=d["dtype"], shape=tuple(shape), names=tuple(names) if names is not None else None,
+                   unit=d.get("unit"), frame=d.get("frame"), table=d.get("table") or "frames")
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def _declared_features() -> dict[str, Feature]:
@@ -211,10 +234,30 @@ class DatasetInfo:
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> DatasetInfo:
+        """Parse dataset.json's content; raises DatasetError naming the first bad field."""
+        features = d.get("features")
+        if not isinstance(features, dict) or not features:
+            raise DatasetError(f"{INFO_FILE} has no features (expected an object of declared columns, got "
+                               f"{_short(features)})")
+        counts = d.get("counts", {})
+        if not isinstance(counts, dict) or not all(isinstance(k, str) and _is_int(v) and v >= 0
+                                                   for k, v in counts.items()):
+            raise DatasetError(f"{INFO_FILE}: counts must map names to integers >= 0, got {_short(counts)}")
+        fps = d.get("fps")
+        if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float))
+                                or not math.isfinite(fps) or fps <= 0):
+            raise DatasetError(f"{INFO_FILE}: fps must be a positive number or null, got {_short(fps)}")
+        for key in ("created_with", "commit"):
+            if not isinstance(d.get(key, ""), str):
+                raise DatasetError(f"{INFO_FILE}: {key} must be a string, got {_short(d[key])}")
         return cls(format_version=d["format_version"],
-                   features={k: Feature.from_json(v) for k, v in d.get("features", {}).items()},
-                   fps=d.get("fps"), counts=dict(d.get("counts", {})), created_with=d.get("created_with", ""),
-                   commit=d.get("commit", ""))
+                   features={str(k): Feature.from_json(v, str(k)) for k, v in features.items()},
+                   fps=fps, counts=dict(counts), created_with=d.get("created_with", ""), commit=d.get("commit", ""))
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def read_info(root: Path) -> DatasetInfo:
@@ -227,27 +270,80 @@ def read_info(root: Path) -> DatasetInfo:
     path = Path(root) / INFO_FILE
     if not path.is_file():
         raise DatasetError(f"{str(root)!r} is not a sensorimotor dataset: {INFO_FILE} not found")
+    if path.is_symlink():
+        raise DatasetError(f"{str(path)!r} is a symbolic link: a dataset's files are its own")
+    if path.stat().st_size > MAX_INFO_BYTES:
+        raise DatasetError(f"{str(path)!r} is {path.stat().st_size} bytes: more than a dataset.json holds "
+                           f"({MAX_INFO_BYTES})")
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        raise DatasetError(f"{str(path)!r} cannot be read: {exc}") from exc
+        raise DatasetError(f"{str(path)!r} cannot be read: {exc}") from None
     found = data.get("format_version") if isinstance(data, dict) else None
     if found != FORMAT_VERSION:
-        raise FormatVersionError(f"dataset {str(root)!r} has format_version {found!r}; this version of "
+        raise FormatVersionError(f"dataset {str(root)!r} has format_version {_short(found)}; this version of "
                                  f"sensorimotor supports {FORMAT_VERSION!r}")
-    return DatasetInfo.from_json(data)
+    try:
+        return DatasetInfo.from_json(data)
+    except DatasetError as exc:
+        raise DatasetError(f"dataset {str(root)!r}: {exc}") from None
+
+
+MAX_INFO_BYTES = 16 << 20
+
+
+def is_dataset_folder(path: Path) -> bool:
+    """True for a folder with a dataset.json of ours (any format version): what `--force` may replace."""
+    info = Path(path) / INFO_FILE
+    if not Path(path).is_dir() or not info.is_file() or info.stat().st_size > MAX_INFO_BYTES:
+        return False
+    try:
+        data = json.loads(info.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and str(data.get("format_version", "")).startswith("sensorimotor-dataset/")
+
+
+def check_sessions(table: pa.Table, source: Path | str) -> None:
+    """Refuse a sessions table whose ids or model hashes could not be folder/file names of ours.
+
+    Raises:
+        DatasetError: the first bad value, its row and what it must look like.
+    """
+    for i, sid in enumerate(table.column("session").to_pylist()):
+        if not is_session_id(sid):
+            raise DatasetError(f"{str(source)!r} row {i}: session id {_short(sid)} is not <kind>-<12 hex digits> "
+                               "(e.g. babble-3f2a9c01b7e4)")
+    if "mjcf_sha256" in table.column_names:
+        for i, sha in enumerate(table.column("mjcf_sha256").to_pylist()):
+            if sha is not None and not is_sha256(sha):
+                raise DatasetError(f"{str(source)!r} row {i}: mjcf_sha256 {_short(sha)} is not 64 hex digits")
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON to a temp file beside `path`, fsync, then rename over it."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=2, sort_keys=False, allow_nan=False)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Write JSON to a fresh temp file beside `path` (unguessable name, O_EXCL), fsync, then rename over it."""
+    fd, tmp = temp_beside(Path(path))
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=2, sort_keys=False, allow_nan=False)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def partition_dir(root: Path, table: str, session: str) -> Path:
+    """``<root>/<table>/session=<id>``; the id is checked first (it is a folder name)."""
+    if not is_session_id(session):
+        raise DatasetError(f"session id {_short(session)} is not <kind>-<12 hex digits>: it cannot be a folder name")
     return Path(root) / table / PARTITION_TEMPLATE.format(session=session)
+
+
+def model_file(root: Path, sha256: str) -> Path:
+    """``<root>/models/<sha256>.xml``; the hash is checked first (it is a file name)."""
+    if not is_sha256(sha256):
+        raise DatasetError(f"mjcf_sha256 {_short(sha256)} is not 64 hex digits: it cannot be a file name")
+    return Path(root) / MODELS_DIR / f"{sha256}.xml"

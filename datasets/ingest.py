@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ import pyarrow.parquet as pq
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.mcap_reading import LogStream, check_basic, check_complete, check_topics
 from sensorimotor.errors import InputFileError
+from sensorimotor.paths import is_sha256
 from sensorimotor.recorder import schemas as log
 
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3}
@@ -60,10 +62,37 @@ def _bool(text: str | None) -> bool | None:
 
 
 def _num(text: str | None, cast: type) -> Any:
+    """A metadata number, or None when it is missing, unparsable, not finite or beyond int64."""
     try:
-        return cast(text) if text not in (None, "") else None
-    except ValueError:
+        value = cast(text) if text not in (None, "") else None
+    except (TypeError, ValueError, OverflowError):
         return None
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, int) and not -(2**63) <= value < 2**63:
+        return None
+    return value
+
+
+MAX_FPS = 10_000.0
+MAX_KIND = 32
+
+
+def _checked_metadata(path: Path, meta: dict[str, str]) -> tuple[str, float, str | None]:
+    """(kind, fps, claimed mjcf_sha256) of the `session` record, refusing values that could do harm:
+    a kind too long for a folder name, an fps that is not a positive rate, a hash that is not 64 hex."""
+    kind = meta.get("kind") or "session"
+    if len(kind) > MAX_KIND:
+        raise InputFileError(f"{path}: session metadata kind {kind[:40]!r}... is longer than {MAX_KIND} characters")
+    text = meta.get("fps")
+    fps = _num(text, float) if text not in (None, "") else 25.0
+    if fps is None or not 0 < fps <= MAX_FPS:
+        raise InputFileError(f"{path}: session metadata fps {text!r} is not a frame rate: use a number in "
+                             f"(0, {MAX_FPS:g}]")
+    claimed = meta.get("mjcf_sha256") or None
+    if claimed is not None and not is_sha256(claimed):
+        raise InputFileError(f"{path}: session metadata mjcf_sha256 {claimed[:80]!r} is not 64 lowercase hex digits")
+    return kind, fps, claimed
 
 
 class _FrameWriter:
@@ -289,7 +318,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         reason = f" ({stream.damage})" if stream.damage else ""
         raise InputFileError(f"{path}: no frames could be read{reason}")
 
-    kind = meta.get("kind", "session")
+    kind, fps, claimed_sha = _checked_metadata(path, meta)
     sid = fmt.session_id(kind, sha256)
     for seg in segments:
         seg["session"] = sid
@@ -301,15 +330,16 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     (tmp / "markers.parquet").rename(markers_dir / fmt.PART_FILE)
 
     mjcf = stream.attachments.get(log.ATTACHMENT_MJCF)
-    mjcf_sha = meta.get("mjcf_sha256") or None
+    mjcf_sha = claimed_sha
     if mjcf is not None:
-        mjcf_sha = mjcf_sha or hashlib.sha256(mjcf).hexdigest()
+        # Named by the hash of its content, whatever the metadata claims: the name is always 64 hex digits,
+        # and no file can plant a model under another model's name.
+        mjcf_sha = hashlib.sha256(mjcf).hexdigest()
         (staging / fmt.MODELS_DIR).mkdir()
-        (staging / fmt.MODELS_DIR / f"{mjcf_sha}.xml").write_bytes(mjcf)
+        fmt.model_file(staging, mjcf_sha).write_bytes(mjcf)
     tmp.rmdir()
 
     end = stream.metadata.get(log.METADATA_SESSION_END, {})
-    fps = _num(meta.get("fps"), float) or 25.0
     recovered = stream.damage is not None or (recover and not end)
     sim_joints = ([fmt.NAO_JOINTS[i] for i in writer.sim_order] if writer.sim_order is not None
                   else list(fmt.NAO_JOINTS))

@@ -22,7 +22,8 @@ import pyarrow.parquet as pq
 
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
-from sensorimotor.errors import OutputExistsError, UsageError
+from sensorimotor.errors import UsageError
+from sensorimotor.paths import check_replace
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -105,11 +106,11 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, fps: int = 25, force
     Raises:
         UsageError: a session's fps differs from `fps` (no implicit resampling), or has no joint data.
         OutputExistsError: `out` exists and not `force`.
+        UsageError: `force` and `out` is not a LeRobot folder, is the input, a parent of it or the working folder.
     """
     ds = open_dataset(dataset)
-    out = Path(out)
-    if out.exists() and not force:
-        raise OutputExistsError(f"output folder {str(out)!r} exists: pass --force to overwrite it")
+    out = check_replace(out, force=force, kind="LeRobot folder", is_kind=is_lerobot_folder, inputs=[dataset],
+                        folder=True)
     if fps <= 0:
         raise UsageError(f"invalid --fps {fps}: it must be a positive integer")
     rows = ds.sessions.to_pylist()
@@ -117,15 +118,32 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, fps: int = 25, force
         if r["fps"] is not None and abs(r["fps"] - fps) > 1e-9:
             raise UsageError(f"session {r['session']} was recorded at {r['fps']:g} fps, not --fps {fps}: "
                              "export sessions of one rate (LeRobot has one dataset-wide fps)")
-    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
+    real = out.resolve()  # "-o ." or "-o x/..": the folder's own name and parent
+    tmp = real.parent / f".{real.name}.tmp-{uuid.uuid4().hex[:8]}"
     try:
         info = _write(ds, rows, tmp, fps)
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
+        if real.exists():
+            trash = real.parent / f".{real.name}.old-{uuid.uuid4().hex[:8]}"
+            os.replace(real, trash)
+            os.replace(tmp, real)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(tmp, real)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return info
+
+
+def is_lerobot_folder(path: Path) -> bool:
+    """True for a folder with a LeRobot ``meta/info.json`` (one with a codebase_version): what --force replaces."""
+    info = Path(path) / INFO_PATH
+    if not info.is_file() or info.stat().st_size > 16 << 20:
+        return False
+    try:
+        data = json.loads(info.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and isinstance(data.get("codebase_version"), str)
 
 
 def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[str, Any]:

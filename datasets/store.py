@@ -8,20 +8,27 @@ A change (add sessions, remove sessions) is one transaction:
    changes,
 3. partitions are renamed into place (removed ones renamed into ``.txn/trash/``), the tables rewritten to
    temp files and renamed over the old ones, `dataset.json` last,
-4. the journal is deleted.
+4. the journal file is deleted (the commit point), then the rest of ``.txn/``.
 
 If the process dies anywhere in 2–3, the next writer (or `open_dataset`) finds the journal and rolls back,
-so the dataset is exactly as it was. All renames stay inside the dataset folder (one file system).
+so the dataset is exactly as it was (`journal`: every entry is checked before anything is undone). All
+renames stay inside the dataset folder (one file system). Every path a change touches matches the patterns
+of what a change writes and resolves inside the dataset.
 """
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import json
 import os
+import re
 import shutil
+import socket
+import sys
+import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,71 +39,203 @@ import pyarrow.parquet as pq
 
 from sensorimotor import __version__
 from sensorimotor.datasets import format as fmt
+from sensorimotor.datasets import journal
+from sensorimotor.datasets.journal import TABLE_FILES, pending, read_journal, rollback
 from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import DatasetError
+from sensorimotor.paths import inside, temp_beside
 
-TABLE_FILES = (fmt.SESSIONS_FILE, fmt.SEGMENTS_FILE, fmt.STATS_FILE, fmt.INFO_FILE)
+__all__ = ["TABLE_FILES", "Change", "apply", "clean_staging", "ensure_dataset", "lock_holder", "locked", "pending",
+           "read_journal", "read_table", "rollback", "staging", "write_tables"]
+
+
+def _default_on_wait(message: str) -> None:
+    sys.stderr.write(message + "\n")
+    sys.stderr.flush()
+
+
+def _open_no_follow(path: Path, flags: int) -> int:
+    """os.open that refuses a symbolic link at `path` (a planted link must not redirect our writes)."""
+    try:
+        return os.open(path, flags | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o644)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise DatasetError(f"{str(path)!r} is a symbolic link: refusing to follow it") from None
+        raise DatasetError(f"{str(path)!r} cannot be opened: {exc.strerror or exc}") from None
+
+
+def lock_holder(root: Path) -> str:
+    """Who holds (or last held) the lock, from what the holder wrote into the lock file: "pid N on HOST"."""
+    try:
+        fd = _open_no_follow(Path(root) / fmt.LOCK_FILE, os.O_RDONLY)
+    except DatasetError:
+        return "another process"
+    try:
+        data = json.loads(os.read(fd, 4096) or b"{}")
+    except ValueError:
+        data = None
+    finally:
+        os.close(fd)
+    if not isinstance(data, dict) or not isinstance(data.get("pid"), int) or isinstance(data["pid"], bool):
+        return "another process"
+    host, since = data.get("host"), data.get("since")
+    where = f" on host {host!r}" if isinstance(host, str) and 0 < len(host) <= 255 else ""
+    when = f" since {since!r}" if isinstance(since, str) and len(since) <= 40 else ""
+    return f"pid {data['pid']}{where}{when}"
 
 
 @contextmanager
-def locked(root: Path, *, blocking: bool = True) -> Iterator[bool]:
-    """Hold the dataset's exclusive lock; yields False (without the lock) if not `blocking` and it is taken."""
+def locked(root: Path, *, blocking: bool = True,
+           on_wait: Callable[[str], None] | None = None) -> Iterator[bool]:
+    """Hold the dataset's exclusive lock; yields False (without the lock) if not `blocking` and it is taken.
+
+    While waiting, `on_wait` (default: a line on stderr) is told once who holds the lock. The holder writes
+    its pid, host and start time into the lock file. Taking the lock rolls back an interrupted change and
+    removes the staging folders of killed converts.
+    """
     root = Path(root)
-    with open(root / fmt.LOCK_FILE, "a+") as f:
+    fd = _open_no_follow(root / fmt.LOCK_FILE, os.O_RDWR | os.O_CREAT)
+    try:
         try:
-            fcntl.flock(f.fileno(), fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            yield False
-            return
+            if not blocking:
+                yield False
+                return
+            (on_wait or _default_on_wait)(f"waiting for the lock on dataset {str(root)!r}: held by "
+                                          f"{lock_holder(root)}")
+            fcntl.flock(fd, fcntl.LOCK_EX)
         try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                      "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode(), 0)
             rollback(root)
+            clean_staging(root)
             yield True
         finally:
-            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+            os.ftruncate(fd, 0)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
 
 
-def rollback(root: Path) -> bool:
-    """Undo an interrupted transaction (call with the lock held). Returns True if there was one."""
-    txn = Path(root) / fmt.TXN_DIR
-    if not txn.exists():
-        return False
-    journal = txn / "txn.json"
-    if journal.is_file():
-        plan = json.loads(journal.read_text())
-        for rel in plan["added"]:
-            p = Path(root) / rel
-            if p.is_dir():
-                shutil.rmtree(p)
-            elif p.exists():
-                p.unlink()
-        for rel, trash in plan["removed"]:
-            src = txn / trash
-            if src.exists():
-                dst = Path(root) / rel
-                dst.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(src, dst)
-        for name in TABLE_FILES:
-            backup = txn / "backup" / name
-            if backup.exists():
-                os.replace(backup, Path(root) / name)
-            elif name in plan.get("created_tables", []):
-                (Path(root) / name).unlink(missing_ok=True)
-    shutil.rmtree(txn)
-    return True
+# --- staging folders of converts ---------------------------------------------------------------------------
+_STAGING_ENTRY = re.compile(r"^([0-9a-f]{32})(\.lock|\.lock\.tmp)?$")
+
+
+@contextmanager
+def staging(root: Path) -> Iterator[Path]:
+    """A new ``.staging/<uuid>/`` folder for one convert, removed afterwards.
+
+    While it lives, the convert holds a lock on ``.staging/<uuid>.lock`` (created as ``<uuid>.lock.tmp``,
+    locked, then renamed, so the ``.lock`` name is never seen unlocked); `clean_staging` tells a killed
+    convert's leftovers from a running one's by that lock.
+    """
+    base = Path(root) / fmt.STAGING_DIR
+    if base.is_symlink() or (base.exists() and not base.is_dir()):
+        raise DatasetError(f"{str(base)!r} is not a folder: refusing to stage files through it")
+    for _ in range(100):  # a cleaner may remove .staging/ or our unlocked temp lock in between: start again
+        name = uuid.uuid4().hex
+        base.mkdir(exist_ok=True)
+        try:
+            fd = os.open(base / f"{name}.lock.tmp", os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+        except FileNotFoundError:
+            continue
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            os.rename(base / f"{name}.lock.tmp", base / f"{name}.lock")
+            break
+        except FileNotFoundError:
+            os.close(fd)
+    else:
+        raise DatasetError(f"cannot create a staging folder in {str(base)!r}")
+    folder = base / name
+    try:
+        folder.mkdir()
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+        (base / f"{name}.lock").unlink(missing_ok=True)
+        os.close(fd)
+        try:
+            base.rmdir()
+        except OSError:
+            pass
+
+
+def _held(lock: Path) -> bool:
+    """True when a live process holds the flock on `lock` (a regular file)."""
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_NOFOLLOW)
+    except OSError:
+        return lock.is_symlink()  # never touch what a link points to
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+    return False
+
+
+def clean_staging(root: Path) -> list[str]:
+    """Remove what killed converts left in ``.staging/``; returns the uuids removed.
+
+    Only entries of our own pattern (``<32 hex>``, ``<32 hex>.lock``, ``<32 hex>.lock.tmp``; folders that
+    are real folders, not links) whose lock no live process holds are removed; anything else is left alone.
+    """
+    base = Path(root) / fmt.STAGING_DIR
+    if base.is_symlink() or not base.is_dir():
+        return []
+    groups: dict[str, list[Path]] = {}
+    for entry in base.iterdir():
+        m = _STAGING_ENTRY.match(entry.name)
+        if m:
+            groups.setdefault(m.group(1), []).append(entry)
+    removed = []
+    for name, entries in sorted(groups.items()):
+        locks = [e for e in entries if e.name != name]
+        if any(_held(lock) for lock in locks):
+            continue  # a running convert
+        folder = base / name
+        if folder.is_dir() and not folder.is_symlink():
+            shutil.rmtree(folder, ignore_errors=True)
+        elif os.path.lexists(folder):
+            continue  # not a folder of ours
+        for lock in locks:
+            lock.unlink(missing_ok=True)
+        removed.append(name)
+    try:
+        base.rmdir()
+    except OSError:
+        pass
+    return removed
 
 
 def read_table(root: Path, name: str, schema: pa.Schema) -> pa.Table:
     """A dataset table, or an empty one with `schema` if the file does not exist yet."""
-    path = Path(root) / name
+    path = inside(root, name, "table")
     if not path.exists():
         return schema.empty_table()
-    return pq.read_table(path, schema=schema)
+    try:
+        table = pq.read_table(path, schema=schema)
+    except (pa.ArrowException, OSError) as exc:
+        raise DatasetError(f"{str(path)!r} cannot be read: {' '.join(str(exc).split())}") from None
+    if name == fmt.SESSIONS_FILE:
+        fmt.check_sessions(table, path)
+    return table
 
 
 def _write_parquet_atomic(table: pa.Table, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp, compression="zstd")
-    os.replace(tmp, path)
+    # A fresh, unguessable temp name (O_EXCL): a planted link beside the table cannot redirect the write.
+    fd, tmp = temp_beside(path)
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 @dataclass
@@ -138,8 +277,13 @@ def apply(root: Path, change: Change, *, fail_after_moves: bool = False) -> fmt.
     """
     root = Path(root)
     txn = root / fmt.TXN_DIR
+    for rel in [r for _, r in change.add] + change.remove:
+        if not (journal.PARTITION.match(rel) or journal.MODEL.match(rel)):
+            raise DatasetError(f"refusing to change {rel!r} in dataset {str(root)!r}: a change writes only "
+                               "frames/session=<id>, markers/session=<id> and models/<sha256>.xml")
+        inside(root, rel, "dataset path", DatasetError)
     for _, rel in change.add:
-        if (root / rel).exists():
+        if os.path.lexists(root / rel):
             raise DatasetError(f"{root / rel} already exists in the dataset")
     txn.mkdir()
     (txn / "backup").mkdir()
@@ -151,7 +295,8 @@ def apply(root: Path, change: Change, *, fail_after_moves: bool = False) -> fmt.
     added = [rel for _, rel in change.add]
     plan = {"added": added, "removed": removed,
             "created_tables": [n for n in TABLE_FILES if n not in existing]}
-    fmt.write_json_atomic(txn / "txn.json", plan)
+    fmt.write_json_atomic(txn / journal.JOURNAL, plan)
+    journal.fsync_dir(txn)
     try:
         for rel, trash in removed:
             os.replace(root / rel, txn / trash)
@@ -165,7 +310,7 @@ def apply(root: Path, change: Change, *, fail_after_moves: bool = False) -> fmt.
     except BaseException:
         rollback(root)
         raise
-    shutil.rmtree(txn)
+    journal.remove_journal(txn)  # the commit point
     return info
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 
 import pyarrow as pa
@@ -13,11 +14,15 @@ import pyarrow.compute as pc
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets import store
 from sensorimotor.datasets.dataset import open_dataset
-from sensorimotor.errors import DatasetError, OutputExistsError, UsageError
+from sensorimotor.errors import DatasetError, UsageError
+from sensorimotor.paths import check_replace
 
 
-def remove_sessions(path: str | Path, sessions: list[str]) -> list[str]:
+def remove_sessions(path: str | Path, sessions: list[str], *,
+                    on_wait: Callable[[str], None] | None = None) -> list[str]:
     """Remove `sessions` (ids) from the dataset at `path`, in one locked transaction.
+
+    `on_wait` is told who holds the dataset's lock if it has to wait for it (default: stderr).
 
     Returns:
         the ids removed.
@@ -27,7 +32,7 @@ def remove_sessions(path: str | Path, sessions: list[str]) -> list[str]:
     """
     root = Path(path)
     open_dataset(root)
-    with store.locked(root):
+    with store.locked(root, on_wait=on_wait):
         table = store.read_table(root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA)
         segments = store.read_table(root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA)
         ids = table.column("session").to_pylist()
@@ -38,12 +43,13 @@ def remove_sessions(path: str | Path, sessions: list[str]) -> list[str]:
         keep_mask = pc.invert(pc.is_in(table.column("session"), value_set=drop))
         kept = table.filter(keep_mask)
         change = store.Change(kept, segments.filter(pc.invert(pc.is_in(segments.column("session"), value_set=drop))))
+        # Ids and hashes were checked when the table was read (store.read_table); apply checks every path again.
         for sid in drop.to_pylist():
             for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
-                change.remove.append(f"{t}/{fmt.PARTITION_TEMPLATE.format(session=sid)}")
+                change.remove.append(f"{t}/{fmt.partition_dir(root, t, sid).name}")
         still_used = set(kept.column("mjcf_sha256").to_pylist())
-        for sha in set(table.column("mjcf_sha256").to_pylist()) - still_used - {None}:
-            change.remove.append(f"{fmt.MODELS_DIR}/{sha}.xml")
+        for sha in sorted(set(table.column("mjcf_sha256").to_pylist()) - still_used - {None}):
+            change.remove.append(f"{fmt.MODELS_DIR}/{fmt.model_file(root, sha).name}")
         store.apply(root, change)
     return drop.to_pylist()
 
@@ -65,6 +71,7 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
     Raises:
         DatasetError: the declared features of `a` and `b` differ (the differing names are listed).
         OutputExistsError: `out` exists and not `force`.
+        UsageError: `force` and `out` is not a dataset, is an input, a parent of one or the working folder.
     """
     da, db = open_dataset(a), open_dataset(b)
     fa = {k: v.to_json() for k, v in da.features.items()}
@@ -72,10 +79,10 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
     if fa != fb:
         diff = sorted(k for k in set(fa) | set(fb) if fa.get(k) != fb.get(k))
         raise DatasetError(f"cannot merge {str(a)!r} and {str(b)!r}: their features differ ({', '.join(diff)})")
-    out = Path(out)
-    if out.exists() and not force:
-        raise OutputExistsError(f"output dataset {str(out)!r} exists: pass --force to overwrite it")
-    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
+    out = check_replace(out, force=force, kind="dataset", is_kind=fmt.is_dataset_folder, inputs=[a, b],
+                        folder=True)
+    real = out.resolve()  # "-o ." or "-o x/..": the folder's own name and parent
+    tmp = real.parent / f".{real.name}.tmp-{uuid.uuid4().hex[:8]}"
     tmp.mkdir(parents=True)
     try:
         seen = set(da.sessions.column("source_sha256").to_pylist())
@@ -90,22 +97,21 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
         for ds, ids in ((da, da.session_ids), (db, sorted(ids_b))):
             for sid in ids:
                 for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
-                    src = fmt.partition_dir(ds.root, t, sid) / fmt.PART_FILE
-                    _link_or_copy(src, fmt.partition_dir(tmp, t, sid) / fmt.PART_FILE)
-            models = ds.root / fmt.MODELS_DIR
-            if models.is_dir():
-                for m in models.glob("*.xml"):
-                    if not (tmp / fmt.MODELS_DIR / m.name).exists():
-                        _link_or_copy(m, tmp / fmt.MODELS_DIR / m.name)
+                    _link_or_copy(ds.part_file(t, sid), fmt.partition_dir(tmp, t, sid) / fmt.PART_FILE)
+                # Only the models the sessions name, and only regular files inside the input dataset.
+                model = ds.model_file(sid)
+                if model is not None and model.is_file() and not model.is_symlink() \
+                        and not (tmp / fmt.MODELS_DIR / model.name).exists():
+                    _link_or_copy(model, tmp / fmt.MODELS_DIR / model.name)
         info = store.write_tables(tmp, pa.concat_tables([da.sessions, sess_b]),
                                   pa.concat_tables([da.segments, segs_b]))
-        if out.exists():
-            trash = out.parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(out, trash)
-            os.replace(tmp, out)
+        if real.exists():
+            trash = real.parent / f".{real.name}.old-{uuid.uuid4().hex[:8]}"
+            os.replace(real, trash)
+            os.replace(tmp, real)
             shutil.rmtree(trash, ignore_errors=True)
         else:
-            os.replace(tmp, out)
+            os.replace(tmp, real)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return info

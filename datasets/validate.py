@@ -1,7 +1,11 @@
 """`validate_dataset`: check a dataset against its format; returns every problem found, one line each.
 
-Checks: format version; table schemas; frames/markers partitions listed in sessions and vice versa;
-row counts; strictly increasing `t` and `frame` per session; no NaN/Inf in the joint vectors (nor in a
+Checks: no pending or unreadable change journal (reported alone: its symptoms are not problems of the
+dataset); format version and well-typed dataset.json, declaring the format's features; table schemas
+(a file that cannot be read is one problem, never a traceback); session ids and model hashes that can be
+names of ours; partitions and tables that are real files inside the dataset (no link leading elsewhere);
+frames/markers partitions listed in sessions and vice versa; row counts; positive fps, non-negative
+durations; strictly increasing `t` and `frame` per session; no NaN/Inf in the joint vectors (nor in a
 detected marker's xyz, nor in xyz_true); segments inside their session; counts in dataset.json;
 stats.json consistent with the data (count/min/max exact, mean/std to rounding, quantiles within 1%
 of the value range of a fresh computation).
@@ -19,14 +23,39 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from sensorimotor.datasets import format as fmt
+from sensorimotor.datasets.journal import pending
 from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import SensorimotorError
+from sensorimotor.paths import inside, is_sha256
 
 _FINITE_COLUMNS = ("joint_position", "joint_velocity", "joint_effort", "joint_command")
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _escapes(root: Path, rel: str) -> str | None:
+    """A problem when `rel` is a link, or leads outside the dataset."""
+    path = root / rel
+    if path.is_symlink():
+        try:
+            inside(root, rel, "path")
+        except SensorimotorError:
+            return f"{path}: a symbolic link leading outside the dataset"
+        return f"{path}: a symbolic link (a dataset's files are its own)"
+    try:
+        inside(root, rel, "path")
+    except SensorimotorError as exc:
+        return str(exc)
+    return None
+
+
 def _schema_problem(path: Path, expected: pa.Schema) -> str | None:
-    found = pq.read_schema(path).remove_metadata()
+    try:
+        found = pq.read_schema(path).remove_metadata()
+    except (pa.ArrowException, OSError) as exc:
+        return f"{path}: cannot be read as Parquet ({_one_line(exc)})"
     if not found.equals(expected.remove_metadata()):
         return f"{path}: schema differs from the format's ({found} != {expected})".replace("\n", "; ")
     return None
@@ -36,14 +65,22 @@ def _partitions(root: Path, table: str) -> set[str]:
     folder = root / table
     if not folder.is_dir():
         return set()
-    return {p.name.split("=", 1)[1] for p in folder.iterdir() if p.is_dir() and p.name.startswith("session=")}
+    return {p.name.split("=", 1)[1] for p in folder.iterdir()
+            if (p.is_dir() or p.is_symlink()) and p.name.startswith("session=")}
 
 
 def _check_file(path: Path, table: str, expected_rows: int | None) -> list[str]:
-    problems: list[str] = []
     schema = fmt.FRAMES_SCHEMA if table == fmt.FRAMES_DIR else fmt.MARKERS_SCHEMA
     if (p := _schema_problem(path, schema)) is not None:
         return [p]
+    try:
+        return _check_rows(path, table, expected_rows)
+    except (pa.ArrowException, OSError) as exc:  # damaged past the footer: one problem, never a traceback
+        return [f"{path}: cannot be read ({_one_line(exc)})"]
+
+
+def _check_rows(path: Path, table: str, expected_rows: int | None) -> list[str]:
+    problems: list[str] = []
     f = pq.ParquetFile(path)
     if expected_rows is not None and table == fmt.FRAMES_DIR and f.metadata.num_rows != expected_rows:
         problems.append(f"{path}: {f.metadata.num_rows} rows, sessions.parquet says {expected_rows} frames")
@@ -113,35 +150,84 @@ def _check_stats(root: Path, frame_files: list[Path], marker_files: list[Path]) 
     return problems
 
 
+def _check_features(root: Path, info: fmt.DatasetInfo) -> list[str]:
+    declared = {k: v.to_json() for k, v in fmt.declared_features().items()}
+    found = {k: v.to_json() for k, v in info.features.items()}
+    missing = sorted(set(declared) - set(found))
+    differ = sorted(k for k in set(declared) & set(found) if declared[k] != found[k])
+    problems = []
+    if missing:
+        problems.append(f"{root / fmt.INFO_FILE}: features {', '.join(missing)} of the format are not declared")
+    if differ:
+        problems.append(f"{root / fmt.INFO_FILE}: features {', '.join(differ)} differ from the format's")
+    return problems
+
+
+def _check_session_rows(root: Path, sessions: pa.Table) -> list[str]:
+    problems = []
+    for i, row in enumerate(sessions.to_pylist()):
+        sid = row["session"]
+        if not fmt.is_session_id(sid):
+            problems.append(f"{root / fmt.SESSIONS_FILE} row {i}: session id {sid!r} is not <kind>-<12 hex digits>")
+            continue
+        if row["mjcf_sha256"] is not None and not is_sha256(row["mjcf_sha256"]):
+            problems.append(f"session {sid}: mjcf_sha256 {row['mjcf_sha256']!r} is not 64 hex digits")
+        fps, duration = row["fps"], row["duration"]
+        if fps is not None and not (math.isfinite(fps) and fps > 0):
+            problems.append(f"session {sid}: fps {fps!r} is not a positive frame rate")
+        if duration is not None and not (math.isfinite(duration) and duration >= 0):
+            problems.append(f"session {sid}: duration {duration!r} is not a non-negative number of seconds")
+        if row["frames"] < 0:
+            problems.append(f"session {sid}: frames {row['frames']} is negative")
+    return problems
+
+
 def validate_dataset(path: str | Path) -> list[str]:
     """Every problem of the dataset at `path`, one line each (an empty list when it is valid)."""
     root = Path(path)
+    if (journal := pending(root)) is not None:
+        return [journal]
     try:
         info = fmt.read_info(root)
     except SensorimotorError as exc:
         return [str(exc)]
-    problems: list[str] = []
+    problems: list[str] = _check_features(root, info)
     for name, schema in ((fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA), (fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA)):
-        if not (root / name).is_file():
+        if (p := _escapes(root, name)) is not None:
+            problems.append(p)
+        elif not (root / name).is_file():
             problems.append(f"{root / name}: missing")
         elif (p := _schema_problem(root / name, schema)) is not None:
             problems.append(p)
     if problems:
         return problems
-    sessions = pq.read_table(root / fmt.SESSIONS_FILE)
-    segments = pq.read_table(root / fmt.SEGMENTS_FILE)
+    try:
+        sessions = pq.read_table(root / fmt.SESSIONS_FILE)
+        segments = pq.read_table(root / fmt.SEGMENTS_FILE)
+    except (pa.ArrowException, OSError) as exc:
+        return [f"{root}: a table cannot be read ({_one_line(exc)})"]
+    problems += _check_session_rows(root, sessions)
+    if problems:
+        return problems
     ids = sessions.column("session").to_pylist()
     frames_of = dict(zip(ids, sessions.column("frames").to_pylist()))
     if len(set(ids)) != len(ids):
         problems.append(f"{root / fmt.SESSIONS_FILE}: duplicate session ids")
     for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
+        if (p := _escapes(root, table)) is not None:
+            problems.append(p)
+            continue
         parts = _partitions(root, table)
         for sid in sorted(parts - set(ids)):
-            problems.append(f"{table}/session={sid}: partition not listed in {fmt.SESSIONS_FILE}")
+            problems.append(f"{table}/session={sid!r}: partition not listed in {fmt.SESSIONS_FILE}")
         for sid in sorted(set(ids) - parts):
             problems.append(f"session {sid}: no {table} partition")
         for sid in sorted(parts & set(ids)):
-            file = fmt.partition_dir(root, table, sid) / fmt.PART_FILE
+            rel = f"{table}/{fmt.PARTITION_TEMPLATE.format(session=sid)}"
+            if (p := _escapes(root, rel)) is not None or (p := _escapes(root, f"{rel}/{fmt.PART_FILE}")) is not None:
+                problems.append(p)
+                continue
+            file = root / rel / fmt.PART_FILE
             if not file.is_file():
                 problems.append(f"{file}: missing")
                 continue
@@ -149,16 +235,23 @@ def validate_dataset(path: str | Path) -> list[str]:
     for row in segments.to_pylist():
         n = frames_of.get(row["session"])
         if n is None:
-            problems.append(f"segment {row['segment']} of unknown session {row['session']}")
+            problems.append(f"segment {row['segment']} of unknown session {row['session']!r}")
         elif not 0 <= row["start_frame"] <= row["end_frame"]:
             problems.append(f"segment {row['segment']} of {row['session']}: start_frame > end_frame")
     for row in sessions.to_pylist():
-        if row["mjcf_sha256"] and not (root / fmt.MODELS_DIR / f"{row['mjcf_sha256']}.xml").is_file():
-            problems.append(f"session {row['session']}: model {row['mjcf_sha256']}.xml missing from models/")
+        if row["mjcf_sha256"]:
+            rel = f"{fmt.MODELS_DIR}/{row['mjcf_sha256']}.xml"
+            if (p := _escapes(root, rel)) is not None:
+                problems.append(p)
+            elif not (root / rel).is_file():
+                problems.append(f"session {row['session']}: model {row['mjcf_sha256']}.xml missing from models/")
     if info.counts.get("sessions") != len(ids) or info.counts.get("frames") != sum(frames_of.values()):
         problems.append(f"{root / fmt.INFO_FILE}: counts {info.counts} do not match sessions.parquet")
     if not problems:
         frame_files = [fmt.partition_dir(root, fmt.FRAMES_DIR, s) / fmt.PART_FILE for s in ids]
         marker_files = [fmt.partition_dir(root, fmt.MARKERS_DIR, s) / fmt.PART_FILE for s in ids]
-        problems += _check_stats(root, frame_files, marker_files)
+        try:
+            problems += _check_stats(root, frame_files, marker_files)
+        except Exception as exc:  # noqa: BLE001 - any shape of a hand-edited stats.json is one problem, not a traceback
+            problems.append(f"{root / fmt.STATS_FILE}: cannot be checked ({_one_line(exc)})")
     return problems

@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 
@@ -28,6 +29,20 @@ out_console = Console(highlight=False, soft_wrap=True)
 
 _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
+
+
+# C0 and C1 control characters (ESC starts terminal escape sequences; CR and BS overwrite what was printed)
+# and the Unicode bidirectional overrides that reorder how a line reads.
+_UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")
+
+
+def safe(value: object) -> str:
+    """`value` as text that prints as itself on a terminal: Rich markup escaped and control characters
+    shown as ``\\xNN`` (``\\uNNNN``). Wrap every value that comes from a file (ids, metadata, paths
+    inside datasets, error messages quoting them) before it reaches a console."""
+    text = _UNPRINTABLE.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 0x100
+                            else f"\\u{ord(m.group()):04x}", str(value))
+    return escape(text)
 
 
 def parse_duration(text: str) -> float:
@@ -80,8 +95,16 @@ def fail(message: str, code: int = 1) -> None:
     if log_json_enabled():
         emit_json({"level": "error", "message": message, "exit_code": code})
     else:
-        err_console.print(f"[bold red]error:[/] {message}", markup=True)
+        err_console.print(f"[bold red]error:[/] {safe(message)}", markup=True)
     raise typer.Exit(code)
+
+
+def note(message: str) -> None:
+    """One line of information on stderr (JSON with `--log-json`), e.g. that a command waits for a lock."""
+    if log_json_enabled():
+        emit_json({"level": "info", "message": message})
+    else:
+        err_console.print(f"[yellow]note:[/] {safe(_one_line(message))}", markup=True)
 
 
 def guarded(func: F) -> F:

@@ -27,3 +27,71 @@ def record(tmp_path_factory):
         return cache[key]
 
     return make
+
+
+class Outside:
+    """What lies outside the paths a command was given: everything under `base` except `named`, and the names
+    beside `base`. `assert_unchanged()` compares it (tree, file contents, link targets) with the first look."""
+
+    def __init__(self, base: Path, named: tuple[Path, ...]):
+        self.base = base
+        self.named = tuple(Path(p).absolute() for p in named)
+        self.before = self.snapshot()
+
+    def _skip(self, p: Path) -> bool:
+        return any(p == n or n in p.parents for n in self.named)
+
+    def snapshot(self) -> dict[str, object]:
+        out: dict[str, object] = {"..": sorted(p.name for p in self.base.parent.iterdir())}
+        stack = [self.base]
+        while stack:
+            folder = stack.pop()
+            for p in sorted(folder.iterdir()):
+                if self._skip(p.absolute()):
+                    continue
+                rel = str(p.relative_to(self.base))
+                if p.is_symlink():
+                    out[rel] = ("link", os.readlink(p))
+                elif p.is_dir():
+                    out[rel] = ("dir", oct(p.stat().st_mode))
+                    stack.append(p)
+                else:
+                    out[rel] = ("file", p.read_bytes(), oct(p.stat().st_mode))
+        return out
+
+    def assert_unchanged(self) -> None:
+        after = self.snapshot()
+        changed = sorted(k for k in set(self.before) | set(after) if self.before.get(k) != after.get(k))
+        assert not changed, f"changed outside the named paths: {changed}"
+
+
+@pytest.fixture()
+def outside(tmp_path: Path):
+    """Factory: plant `tmp_path/victim` (files a user cares about) and watch everything but the `named` paths."""
+    victim = tmp_path / "victim"
+    (victim / "sub").mkdir(parents=True)
+    (victim / "notes.txt").write_text("do not touch\n")
+    (victim / "sub" / "data.bin").write_bytes(bytes(range(256)))
+
+    def watch(*named: Path) -> Outside:
+        return Outside(tmp_path, named)
+
+    return watch
+
+
+@pytest.fixture()
+def one_line():
+    """Check a CliRunner result: exit `code`, no traceback, and exactly one non-empty stderr line, `error: ...`
+    containing every `expected` text. Returns that line."""
+
+    def check(res, code: int, *expected: str) -> str:
+        assert res.exit_code == code, (res.exit_code, res.output)
+        assert "Traceback" not in res.output, res.output
+        assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
+        lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
+        for text in expected:
+            assert text in lines[0], (text, lines[0])
+        return lines[0]
+
+    return check
