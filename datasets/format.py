@@ -51,7 +51,7 @@ def session_id(kind: str, sha256: str) -> str:
 
 def is_session_id(text: object) -> bool:
     """True for `<kind>-<12 hex>` (the only ids a dataset holds; they become folder names)."""
-    return isinstance(text, str) and bool(_SESSION_ID.match(text))
+    return isinstance(text, str) and bool(_SESSION_ID.fullmatch(text))
 
 
 def _vec(n: int) -> pa.DataType:

@@ -39,7 +39,7 @@ def _journal_error(root: Path, reason: str) -> DatasetError:
 
 
 def _check_entry(root: Path, rel: object) -> str:
-    if not isinstance(rel, str) or not (PARTITION.match(rel) or MODEL.match(rel)):
+    if not isinstance(rel, str) or not (PARTITION.fullmatch(rel) or MODEL.fullmatch(rel)):
         raise _journal_error(root, f"entry {rel!r} is not a path a change writes "
                                    "(frames/session=<id>, markers/session=<id> or models/<sha256>.xml)")
     try:
@@ -78,7 +78,7 @@ def read_journal(root: Path) -> dict[str, Any] | None:
     added = [_check_entry(root, rel) for rel in plan["added"]]
     removed = []
     for item in plan["removed"]:
-        if not (isinstance(item, list) and len(item) == 2 and isinstance(item[1], str) and _TRASH.match(item[1])):
+        if not (isinstance(item, list) and len(item) == 2 and isinstance(item[1], str) and _TRASH.fullmatch(item[1])):
             raise _journal_error(root, f"removed entry {item!r} is not [path, \"trash/<n>\"]")
         removed.append((_check_entry(root, item[0]), item[1]))
     created = plan.get("created_tables", [])

@@ -189,7 +189,7 @@ def clean_staging(root: Path) -> list[str]:
         return []
     groups: dict[str, list[Path]] = {}
     for entry in base.iterdir():
-        m = _STAGING_ENTRY.match(entry.name)
+        m = _STAGING_ENTRY.fullmatch(entry.name)
         if m:
             groups.setdefault(m.group(1), []).append(entry)
     removed = []
@@ -278,7 +278,7 @@ def apply(root: Path, change: Change, *, fail_after_moves: bool = False) -> fmt.
     root = Path(root)
     txn = root / fmt.TXN_DIR
     for rel in [r for _, r in change.add] + change.remove:
-        if not (journal.PARTITION.match(rel) or journal.MODEL.match(rel)):
+        if not (journal.PARTITION.fullmatch(rel) or journal.MODEL.fullmatch(rel)):
             raise DatasetError(f"refusing to change {rel!r} in dataset {str(root)!r}: a change writes only "
                                "frames/session=<id>, markers/session=<id> and models/<sha256>.xml")
         inside(root, rel, "dataset path", DatasetError)

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, parse_duration
+from sensorimotor.console import (check_output, err_console, guarded, make_progress, out_console, parse_duration,
+                                  safe)
 from sensorimotor.errors import RecordingError, UsageError
 from sensorimotor.recorder.babbling import STRATEGIES
 from sensorimotor.recorder.inspect import inspect_file
@@ -99,17 +100,18 @@ def inspect(
         return
     from rich.table import Table
 
-    state = "complete" if r.complete else f"[bold yellow]{r.problem}[/]"
-    out_console.print(f"[bold]{r.path}[/]  {_human_size(r.size)}  {state}")
+    # Everything below comes from the file: printed as text, never as markup or terminal escapes.
+    state = "complete" if r.complete else f"[bold yellow]{safe(r.problem)}[/]"
+    out_console.print(f"[bold]{safe(r.path)}[/]  {_human_size(r.size)}  {state}")
     if not r.complete:
         out_console.print(f"readable: {r.messages} messages, {r.frames} frames, {r.duration_s:.2f} s")
-    s = r.session
+    s = {k: safe(v) for k, v in r.session.items()} if r.session else None
     if s:
         out_console.print(f"session: kind={s.get('kind')} behaviour={s.get('behaviour')} arm={s.get('arm')} "
                           f"effector={s.get('effector')} tool={s.get('tool')} seed={s.get('seed')} "
                           f"fps={s.get('fps')} timestep={s.get('timestep')} started={s.get('wall_clock_start')}")
     if r.session_end:
-        e = r.session_end
+        e = {k: safe(v) for k, v in r.session_end.items()}
         out_console.print(f"session_end: interrupted={e.get('interrupted')} frames={e.get('frames')} "
                           f"duration={e.get('duration_recorded')} s detections={e.get('detections')}")
     out_console.print(f"duration {r.duration_s:.2f} s, {r.messages} messages, {r.frames} frames, "
@@ -120,7 +122,7 @@ def inspect(
     table.add_column("messages", justify="right")
     table.add_column("rate (Hz)", justify="right")
     for t in r.topics:
-        table.add_row(t.topic, t.schema, t.encoding, str(t.count), f"{t.rate_hz:.2f}")
+        table.add_row(safe(t.topic), safe(t.schema), safe(t.encoding), str(t.count), f"{t.rate_hz:.2f}")
     out_console.print(table)
     if not r.complete:
         err_console.print("note: `sensorimotor convert --recover` converts the readable part")

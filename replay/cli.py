@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from sensorimotor.console import guarded, out_console
+from sensorimotor.console import guarded, out_console, safe
 from sensorimotor.errors import UsageError
 
 
@@ -31,11 +31,11 @@ def replay_command(input: Path, session: list[str], models: list[Path], out: Pat
 
     def done(sid: str) -> None:
         if not quiet:
-            out_console.print(f"replayed session {sid}")
+            out_console.print(f"replayed session {safe(sid)}")
 
     result = replay(cfg, on_session=done)
     if mode == "save":
-        out_console.print(f"wrote {result.out} ({len(result.sessions)} session(s), {_size(result.size)})")
+        out_console.print(f"wrote {safe(result.out)} ({len(result.sessions)} session(s), {_size(result.size)})")
     elif mode == "serve":
         out_console.print(f"serving {len(result.sessions)} session(s) on 127.0.0.1 only: open it with\n"
                           f"  rerun {result.url}\nCtrl-C stops the server.")

@@ -28,12 +28,12 @@ COMPONENT = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+=-]{0,199}$")
 
 def is_sha256(value: object) -> bool:
     """True for a lowercase 64-hex-digit string (a sha256 as we write it)."""
-    return isinstance(value, str) and bool(SHA256.match(value))
+    return isinstance(value, str) and bool(SHA256.fullmatch(value))
 
 
 def check_component(value: object, what: str, error: type[SensorimotorError] = UsageError) -> str:
     """`value` if it can be one path component (see `COMPONENT`), else `error` naming `what`."""
-    if not isinstance(value, str) or not COMPONENT.match(value):
+    if not isinstance(value, str) or not COMPONENT.fullmatch(value):
         raise error(f"{what} {value!r} cannot be a file name: use letters, digits and _ . + = - only "
                     "(not starting with a dot)")
     return value

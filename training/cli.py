@@ -10,7 +10,7 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe
 from sensorimotor.errors import SensorimotorError, UsageError
 from sensorimotor.training._artifacts import load_pair
 from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
@@ -57,11 +57,11 @@ def _metrics_table(results: list[JobResult]) -> Table:
         table.add_column(col, overflow="fold")
     for r in results:
         if r.error:
-            table.add_row(r.name, "", "", f"[red]failed: {r.error}[/]", "", "", "")
+            table.add_row(safe(r.name), "", "", f"[red]failed: {safe(r.error)}[/]", "", "", "")
             continue
         m = r.metrics
-        table.add_row(r.name, str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
-                      m["unit"], r.path or "")
+        table.add_row(safe(r.name), str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
+                      safe(m["unit"]), safe(r.path or ""))
     return table
 
 
@@ -111,7 +111,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
             err.exit_code = failed[0].exit_code
             raise err
         for r in failed:
-            err_console.print(f"job {r.name!r} failed: {r.error}")
+            err_console.print(f"job {safe(repr(r.name))} failed: {safe(r.error)}")
         raise SensorimotorError(f"{len(failed)} of {len(results)} jobs failed (see above)")
     return results
 
@@ -151,17 +151,19 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         csv_path, png_path = write_learning_curve(rows, out, title=pair.name)
         metrics["learning_curve"] = {"csv": str(csv_path), "png": str(png_path), "rows": rows}
     if not quiet:
-        table = Table(title=f"{pair.name} on {metrics['subset']} transitions of {dataset} (n = {metrics['n']})")
+        table = Table(title=f"{safe(pair.name)} on {metrics['subset']} transitions of {safe(dataset)} "
+                            f"(n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
             table.add_column(col)
         for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
             if key in metrics:
                 unit = {"inverse": spec.motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
-                table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", unit)
+                table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", safe(unit))
         out_console.print(table)
         if "learning_curve" in metrics:
-            out_console.print(f"learning curve: {metrics['learning_curve']['csv']}, {metrics['learning_curve']['png']}")
+            lc = metrics["learning_curve"]
+            out_console.print(f"learning curve: {safe(lc['csv'])}, {safe(lc['png'])}")
     return metrics
 
 
