@@ -280,7 +280,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         # The model file is named by the hash of what it holds, never by what the metadata claims.
         mjcf_sha = hashlib.sha256(mjcf).hexdigest()
         (staging / fmt.MODELS_DIR).mkdir()
-        (staging / fmt.MODELS_DIR / f"{mjcf_sha}.xml").write_bytes(mjcf)
+        fmt.model_file(staging, mjcf_sha).write_bytes(mjcf)
     tmp.rmdir()
 
     end = stream.session_end
