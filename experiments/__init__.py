@@ -7,22 +7,23 @@ Public API::
     run_experiment(EXPERIMENTS["pointing"], RunOptions(out=Path("out/pointing"), seed=0, quick=True))
 
 Each run records its sessions, converts, trains, evaluates and writes report.md, results.json, PNG figures and
-replay.rrd into its folder (see `runner`). The names are loaded on first use, so that importing the package's
+replay.rrd into its folder (see `runner`). The names are imported on first use, so that importing the package's
 CLI module stays cheap.
 """
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import Any
+from typing import TYPE_CHECKING
 
-_LAZY = {"EXPERIMENTS": "registry", "Experiment": "registry", "get_experiment": "registry",
-         "RunOptions": "runner", "run_experiment": "runner"}
+from sensorimotor._lazy import lazy_package
 
-__all__ = sorted(_LAZY)
+_EXPORTS = {**dict.fromkeys(("EXPERIMENTS", "Experiment", "get_experiment"), "sensorimotor.experiments.registry"),
+            **dict.fromkeys(("RunOptions", "run_experiment"), "sensorimotor.experiments.runner")}
 
+if TYPE_CHECKING:
+    from sensorimotor.experiments.registry import EXPERIMENTS, Experiment, get_experiment
+    from sensorimotor.experiments.runner import RunOptions, run_experiment
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(import_module(f"sensorimotor.experiments.{_LAZY[name]}"), name)
-    raise AttributeError(f"module 'sensorimotor.experiments' has no attribute {name!r}")
+lazy_package(__name__)
+
+__all__ = ["EXPERIMENTS", "Experiment", "RunOptions", "get_experiment", "run_experiment"]

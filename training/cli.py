@@ -7,15 +7,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import typer
-from rich.table import Table
+from typing import TYPE_CHECKING
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
+import typer
+
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe
 from sensorimotor.errors import SensorimotorError, UsageError
-from sensorimotor.training._artifacts import read_metadata
-from sensorimotor.training._evaluate import Executor
-from sensorimotor.training.evaluation import evaluate_artifact
-from sensorimotor.training.jobs import JobConfig, JobResult, config_from_mapping, load_jobs, run_jobs
+
+if TYPE_CHECKING:  # scikit-learn, skops and PyArrow are imported inside the commands (`--help` must not wait)
+    from rich.table import Table
+
+    from sensorimotor.training._evaluate import Executor
+    from sensorimotor.training.jobs import JobResult
 
 TRAIN_HELP = """Train forward/inverse model pairs from a dataset: a TOML job file, or one job from flags.
 
@@ -52,16 +55,18 @@ _FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backen
 
 
 def _metrics_table(results: list[JobResult]) -> Table:
+    from rich.table import Table
+
     table = Table(title="held-out errors (mean / median / p95)")
     for col in ("job", "train", "test", "forward", "simulation", "unit", "artifact"):
         table.add_column(col, overflow="fold")
     for r in results:
         if r.error:
-            table.add_row(r.name, "", "", f"[red]failed: {r.error}[/]", "", "", "")
+            table.add_row(safe(r.name), "", "", f"[red]failed: {safe(r.error)}[/]", "", "", "")
             continue
         m = r.metrics
-        table.add_row(r.name, str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
-                      m["unit"], r.path or "")
+        table.add_row(safe(r.name), str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
+                      safe(m["unit"]), safe(r.path or ""))
     return table
 
 
@@ -73,6 +78,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
                   flags: dict[str, Any]) -> list[JobResult]:
     """Run the `train` command (importable for tests); returns the job results."""
     from sensorimotor.engine import get_engine
+    from sensorimotor.training.jobs import JobConfig, config_from_mapping, load_jobs, run_jobs
 
     given = {k: v for k, v in flags.items() if v is not None}
     if job_file is not None:
@@ -111,7 +117,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
             err.exit_code = failed[0].exit_code
             raise err
         for r in failed:
-            err_console.print(f"job {r.name!r} failed: {r.error}")
+            err_console.print(f"job {safe(repr(r.name))} failed: {safe(r.error)}")
         raise SensorimotorError(f"{len(failed)} of {len(results)} jobs failed (see above)")
     return results
 
@@ -120,6 +126,11 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
                      out: Path | None, force: bool, quiet: bool,
                      executor_factory: Callable[..., Executor] | None) -> dict[str, Any]:
     """Run the `evaluate` command (importable for tests); returns the metrics."""
+    from rich.table import Table
+
+    from sensorimotor.training._artifacts import read_metadata
+    from sensorimotor.training.evaluation import evaluate_artifact
+
     if curve and out is None:
         raise UsageError("--learning-curve needs -o DIR for learning_curve.csv and learning_curve.png")
     if out is not None and not curve:
@@ -135,17 +146,19 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
     meta = read_metadata(model)
     name, motor = meta.get("name", str(model)), meta.get("spec", {}).get("motor", "")
     if not quiet:
-        table = Table(title=f"{name} on {metrics['subset']} transitions of {dataset} (n = {metrics['n']})")
+        table = Table(title=f"{safe(name)} on {metrics['subset']} transitions of {safe(dataset)} "
+                            f"(n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
             table.add_column(col)
         for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
             if key in metrics:
                 unit = {"inverse": motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
-                table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", unit)
+                table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", safe(unit))
         out_console.print(table)
         if "learning_curve" in metrics:
-            out_console.print(f"learning curve: {metrics['learning_curve']['csv']}, {metrics['learning_curve']['png']}")
+            lc = metrics["learning_curve"]
+            out_console.print(f"learning curve: {safe(lc['csv'])}, {safe(lc['png'])}")
     return metrics
 
 
