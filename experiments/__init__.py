@@ -7,7 +7,7 @@ Public API::
     run_experiment(EXPERIMENTS["pointing"], RunOptions(out=Path("out/pointing"), seed=0, quick=True))
 
 Each run records its sessions, converts, trains, evaluates and writes report.md, results.json, PNG figures and
-replay.rrd into its folder (see `runner`). The names are imported on first use, so that importing the package's
+replay/replay.rrd into its folder (see `runner`). The names are imported on first use, so that importing the package's
 CLI module stays cheap.
 """
 

@@ -27,7 +27,9 @@ TARGET = "the chosen arm agrees with the arm that really reaches better on ≥ 9
          "executed errors differ by > 1 cm"
 
 THESIS_SAMPLES = {"left": 73149, "right": 56844}
-QUICK_SAMPLES = {"left": 1500, "right": 1200}
+QUICK_SAMPLES = {"left": 1200, "right": 1000}
+#: The quick run's MLPs stop earlier (the quick run checks the machinery, not the models).
+QUICK_MLP_EPOCHS = 150
 GRID_X = (0.05, 0.10, 0.15, 0.20, 0.25)
 GRID_Y = tuple(round(-0.30 + 0.05 * i, 2) for i in range(13))
 GRID_Z = (0.0, 0.10, 0.20)
@@ -69,7 +71,8 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed
     if quick:
         return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"], session_s=300.0,
-                      first_seed_left=base + 1000, first_seed_right=base + 2000)
+                      first_seed_left=base + 1000, first_seed_right=base + 2000,
+                      mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS})
     return Config(first_seed_left=base + 1000, first_seed_right=base + 2000)
 
 
@@ -166,9 +169,9 @@ def run(run: Run, cfg: Config) -> Outcome:
     figures = [map_figure(run.folder / "selection_map.png", sel, clouds, labels, cfg.grid_z,
                           "Arm selection by internal simulation (cf. thesis Fig. 4.10)")]
     first = [sessions[a.label][0]["file"] for a in arms]
-    rrd = write_replay(run, dataset, files, first, [run.folder / "models" / f"{a.label}-mlp" for a in arms],
-                       replay_annotations(sel["mlp"]["targets"] if "mlp" in sel else sel[cfg.backends[0]]["targets"],
-                                          labels))
+    primary = "mlp" if "mlp" in cfg.backends else cfg.backends[0]
+    rrd = write_replay(run, dataset, first, [run.folder / "models" / f"{a.label}-{primary}" for a in arms],
+                       replay_annotations(sel[primary]["targets"], labels), deps=["dataset", "models", "select"])
     summaries = {b: sel[b]["summary"] for b in cfg.backends}
     verdicts = {f"agreement_{b}": (summaries[b]["agreement"] is not None
                                    and summaries[b]["agreement"] >= cfg.target_agreement) for b in cfg.backends}

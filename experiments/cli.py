@@ -31,7 +31,7 @@ Examples:
 RUN_HELP = """Run one experiment, or all of them, end to end.
 
 Each run records its sessions, converts, trains, evaluates, and writes report.md, results.json, PNG figures and
-replay.rrd into its folder.
+replay/replay.rrd into its folder.
 
 -o is the experiment's folder (default out/experiments/NAME); with `all`, the folder that gets one subfolder per
 experiment (default out/experiments). --quick runs the reduced version (about a minute each); --resume reuses

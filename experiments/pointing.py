@@ -365,8 +365,8 @@ def run(run: Run, cfg: Config) -> Outcome:
     summary = summarise(ev, cfg)
     kb_xyz = knowledge_base(open_dataset(ds_path), cfg, files)["xyz"]
     figs = figures(run, ev, kb_xyz, cfg)
-    rrd = write_replay(run, ds_path, files, files[:1], [run.folder / "evaluate" / "body-map-3d"],
-                       replay_annotations(ev))
+    rrd = write_replay(run, ds_path, files[:1], [run.folder / "evaluate" / "body-map-3d"], replay_annotations(ev),
+                       deps=["dataset", "evaluate"])
     met = summary["median_angle_3d_deg"] <= cfg.target_angle_deg
     verdicts = {"median_angle_3d": met}
     results = {

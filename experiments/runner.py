@@ -8,12 +8,16 @@ An experiment folder::
       <stage>/            what each stage wrote (sessions, dataset, models, ...)
       results.json        every figure of the report and the per-item values they come from
       report.md           setup, "thesis | ours" tables, verdicts
-      *.png, replay.rrd   figures and the Rerun replay
-      run.json            wall time per stage, which stages were reused (the only file that differs between runs)
+      *.png               figures
+      replay/replay.rrd   the Rerun replay (a stage, so --resume reuses it)
+      run.json            wall time per stage, which stages were reused
 
-A stage's key is the sha256 of its name, its parameters, the keys of the stages it depends on and the code
-version (package version + the experiments package's source). `--resume` reuses a stage whose key and files
-are unchanged; anything else is recomputed, and so is everything after it whose key changes.
+The same seed gives the same results.json, report.md and figures; run.json and the recordings' wall-clock
+metadata (hence session ids) differ between runs.
+
+A stage's key is the sha256 of its name, its parameters, the package version, and the keys and file hashes of
+the stages it depends on. `--resume` reuses a stage whose key and files are unchanged; anything else is
+recomputed, and so is everything after it whose inputs changed.
 """
 
 from __future__ import annotations
@@ -104,12 +108,9 @@ def file_sha256(path: Path) -> str:
 
 
 def code_version() -> str:
-    """Package version + sha256 of the experiments package's source: a code change invalidates cached stages."""
-    h = hashlib.sha256(__version__.encode())
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:16]
+    """What a stage's key holds of the code: the package version (a release that changes a stage's work changes
+    it; editing the reports does not invalidate recordings)."""
+    return __version__
 
 
 def write_json(path: Path, value: Any) -> None:
@@ -300,7 +301,9 @@ def run_experiment(experiment: Any, options: RunOptions, progress: Any = None) -
     results = {"experiment": experiment.name, "seed": options.seed, "quick": options.quick,
                "verdicts": outcome.verdicts, **outcome.results}
     write_json(run.folder / "results.json", results)
-    (run.folder / "report.md").write_text(outcome.report)
+    tmp = run.folder / "report.md.tmp"
+    tmp.write_text(outcome.report)
+    os.replace(tmp, run.folder / "report.md")
     wall = round(time.perf_counter() - t0, 1)
     write_json(run.folder / RUN_FILE, {"experiment": experiment.name, "wall_s": wall, "jobs": engine.jobs,
                                        "engine": options.engine, "cpus": os.cpu_count(),

@@ -333,8 +333,9 @@ def run(run: Run, cfg: Config) -> Outcome:
     measures, cv = ev["measures"], ev["curves"]
     s = summarise(cfg, measures, cv, files)
     figs = figures(run, cfg, s, cv, measures, files, ev["trajectories"])
-    rrd = write_replay(run, ds_path, all_files, [files[st][0] for st in cfg.strategies],
-                       [run.folder / "evaluate" / f"body-map-{st}" for st in cfg.strategies], ())
+    rrd = write_replay(run, ds_path, [files[st][0] for st in cfg.strategies],
+                       [run.folder / "evaluate" / f"body-map-{st}" for st in cfg.strategies], (),
+                       deps=["dataset", "evaluate"])
     verdicts = {f"{k}_ranking_as_thesis": tuple(s["ranking"][k]) == THESIS_RANKING[k] for k in THESIS_RANKING}
     results = {
         "setup": {"sessions": sessions, "test_sessions": test_files,

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
 import re
 import types
 from pathlib import Path
@@ -29,16 +31,21 @@ def cli():
 
 @pytest.fixture(scope="session")
 def quick_run(tmp_path_factory, cli):
-    """Factory: the folder of `experiment run NAME --quick --jobs 2` (seed 0), run once per name."""
-    done: dict[str, Path] = {}
+    """Factory: the folder of `experiment run NAME --quick --jobs 2` (seed 0), run once per name and test run —
+    also across pytest-xdist workers, which share the folder (a file lock makes the others wait)."""
+    uid = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+    root = tmp_path_factory.getbasetemp().parent / f"experiments-{uid}" if uid else \
+        tmp_path_factory.getbasetemp() / "experiments"
+    root.mkdir(parents=True, exist_ok=True)
 
     def make(name: str) -> Path:
-        if name not in done:
-            out = tmp_path_factory.mktemp("exp") / name
-            res = cli("run", name, "--quick", "-o", out, "--jobs", "2", "--quiet")
-            assert res.exit_code == 0, res.output
-            done[name] = out
-        return done[name]
+        out = root / name
+        with open(root / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not (out / "results.json").is_file():
+                res = cli("run", name, "--quick", "-o", out, "--jobs", "2", "--quiet", "--force")
+                assert res.exit_code == 0, res.output
+        return out
 
     return make
 

@@ -52,12 +52,18 @@ def test_targets_are_the_fixed_grid_and_executed_errors_are_real(run, exp):
 
 def test_training_sizes_and_outputs(run, exp):
     res = exp.results(run)
-    assert res["setup"]["samples"] == {"left": 1500, "right": 1200}
-    assert {t["name"]: t["samples"] for t in res["setup"]["trained"]}["left arm (mlp)"] == 1500
-    assert exp.report_row(run, "left-arm training samples") == ["73,149", "1,500"]
-    for f in ("report.md", "results.json", "selection_map.png", "replay.rrd", "run.json"):
+    assert res["setup"]["samples"] == {"left": 1200, "right": 1000}
+    assert {t["name"]: t["samples"] for t in res["setup"]["trained"]}["left arm (mlp)"] == 1200
+    assert exp.report_row(run, "left-arm training samples") == ["73,149", "1,200"]
+    for f in ("report.md", "results.json", "selection_map.png", "replay/replay.rrd", "run.json"):
         assert (run / f).is_file(), f
     assert (run / "selection_map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from rerun.chunk import RrdReader
+
+    paths = {c.entity_path for c in RrdReader(str(run / "replay/replay.rrd")).stream()}
+    assert {"/world/annotations/targets", "/world/annotations/reached", "/competition/winner_index"} <= paths
+    assert any(p.startswith("/overlays/left_arm") for p in paths) and any(p.startswith("/overlays/right_arm")
+                                                                          for p in paths)
 
 
 def test_resume_reuses_every_stage_and_gives_the_same_results(run, cli):

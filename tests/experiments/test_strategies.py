@@ -92,5 +92,5 @@ def test_ranking_verdicts_follow_the_figures(run, exp):
     assert res["verdicts"]["detections_ranking_as_thesis"] == (det == ["rw", "irw", "pr"])
     text = (run / "report.md").read_text()
     assert ("detections ranking: **as in the thesis**" in text) == (det == ["rw", "irw", "pr"])
-    for f in ("learning_curves.png", "tables_a1_a2.png", "trajectories.png", "replay.rrd"):
+    for f in ("learning_curves.png", "tables_a1_a2.png", "trajectories.png", "replay/replay.rrd"):
         assert (run / f).is_file()

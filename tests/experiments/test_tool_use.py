@@ -1,0 +1,70 @@
+"""`experiment run tool-use --quick`: the region fractions recomputed from results.json equal the report's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+NAME = "tool-use"
+
+
+@pytest.fixture(scope="module")
+def run(quick_run):
+    return quick_run(NAME)
+
+
+def test_fractions_recomputed_from_per_target_choices(run, exp):
+    res = exp.results(run)
+    shoulder = np.array([0.0, -0.098, 0.100])
+    far_cells = exp.report_row(run, "far-right targets given to the left arm")
+    near_cells = exp.report_row(run, "near-chest targets given to the right arm")
+    for c, condition, left in ((0, "tool", "left-tool"), (2, "no_tool", "left")):
+        for i, backend in enumerate(("mlp", "knn")):
+            rows = res["targets"][condition][backend]
+            t = np.array([r["target"] for r in rows])
+            # the regions, from the geometry alone
+            right = t[:, 1] < 0
+            far = right & (np.linalg.norm(t - shoulder, axis=1) >= 0.20)
+            near = right & (t[:, 0] <= 0.10 + 1e-9) & (np.abs(t[:, 1]) <= 0.15 + 1e-9) & ~far
+            assert far.tolist() == res["setup"]["regions"]["far_right"]
+            assert near.tolist() == res["setup"]["regions"]["near_chest"]
+            choice = np.array([r["choice"] for r in rows])
+            to_left = float(np.mean(choice[far] == left))
+            to_right = float(np.mean(choice[near] == "right"))
+            fig = res["figures"][backend][condition]
+            assert to_left == pytest.approx(fig["far_right_to_left"], abs=1e-12)
+            assert to_right == pytest.approx(fig["near_chest_to_right"], abs=1e-12)
+            assert exp.number(far_cells[c + i]) == pytest.approx(100 * to_left, abs=0.05)
+            assert exp.number(near_cells[c + i]) == pytest.approx(100 * to_right, abs=0.05)
+            if condition == "tool":
+                assert res["verdicts"][f"far_right_switch_{backend}"] == (to_left >= 0.8)
+                assert res["verdicts"][f"near_chest_right_{backend}"] == (to_right >= 0.8)
+
+
+def test_agreement_with_execution_and_the_tool_really_on_the_left(run, exp):
+    from sensorimotor.recorder.execute import SimExecutor
+
+    res = exp.results(run)
+    cells = exp.report_row(run, "agreement with execution (differ > 1 cm)")
+    rows = res["targets"]["tool"]["mlp"]
+    ex = np.array([[r["executed_error"]["left-tool"], r["executed_error"]["right"]] for r in rows])
+    choice = np.array([r["choice"] for r in rows])
+    differ = np.abs(ex[:, 0] - ex[:, 1]) > 0.01
+    best = np.where(ex[:, 0] <= ex[:, 1], "left-tool", "right")
+    assert exp.number(cells[0]) == pytest.approx(100 * np.mean(choice[differ] == best[differ]), abs=0.05)
+    # the stored tool-arm outcomes are the tool tip's: executing with the tool reproduces them, without it not
+    some = rows[::50]
+    motor = np.array([r["motor"]["left-tool"] for r in some])
+    with_tool = SimExecutor("left", tool=True).execute(motor, motor_set="arm_targets")
+    np.testing.assert_allclose(with_tool, [r["reached"]["left-tool"] for r in some], atol=1e-9)
+    bare = SimExecutor("left").execute(motor, motor_set="arm_targets")
+    assert np.median(np.linalg.norm(with_tool - bare, axis=1)) > 0.15  # the tip is ~20 cm beyond the hand
+
+
+def test_sizes_and_figures(run, exp):
+    res = exp.results(run)
+    assert res["setup"]["samples"] == {"left": 1200, "left-tool": 1600, "right": 1000}
+    assert exp.report_row(run, "tool-arm training samples") == ["130,151", "1,600"]
+    assert exp.report_row(run, "right-arm training samples") == ["56,844", "1,000"]
+    for f in ("reachable_spaces.png", "selection_map_tool.png", "selection_map_no_tool.png", "replay/replay.rrd"):
+        assert (run / f).is_file(), f
