@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-#: Detections per simulated second assumed before anything was measured (to size the first round).
-FIRST_GUESS_RATE = 2.5
+#: Sessions of the first round, which measures the detection rate that sizes the next rounds.
+FIRST_ROUND = 4
 
 
 @dataclass(frozen=True)
@@ -63,8 +63,11 @@ def record_until(run: Any, folder: Path, *, arm: str, strategy: str, tool: bool,
         if need <= 0:
             return done
         seconds = sum(r["duration_recorded"] for r in done)
-        rate = (have / seconds) if have and seconds else FIRST_GUESS_RATE
-        n = max(1, math.ceil(1.05 * need / (max(rate, 0.05) * session_s)))
+        if not done:
+            n = FIRST_ROUND
+        else:
+            rate = max(have / seconds if seconds else 0.0, 0.05)
+            n = max(1, math.ceil(1.02 * need / (rate * session_s)))
         specs = [SessionSpec(arm, strategy, session_s, seed + i, tool) for i in range(n)]
         seed += n
         done += record_sessions(run, specs, folder, f"{description} ({have:,}/{samples:,} samples)")
