@@ -59,6 +59,7 @@ class Config:
     grid_z: tuple[float, ...] = GRID_Z
     differ_m: float = 0.01
     settle_s: float = 1.0
+    heldout_s: float = 600.0
     target_agreement: float = 0.95
 
     def arms(self) -> list[A.ArmData]:
@@ -71,6 +72,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed
     if quick:
         return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"], session_s=300.0,
+                      heldout_s=120.0,
                       first_seed_left=base + 1000, first_seed_right=base + 2000,
                       mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS})
     return Config(first_seed_left=base + 1000, first_seed_right=base + 2000)
@@ -122,19 +124,72 @@ def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, f
     return trained, sel
 
 
+#: Held-out babbling: one session per arm with seed first_seed + HELDOUT_OFFSET (no training session reaches it).
+HELDOUT_OFFSET = 900
+
+
+def pair_quality(run: Run, cfg: Any, arms: list[A.ArmData], models: dict[str, str]) -> dict[str, dict[str, Any]]:
+    """The `record-heldout`, `heldout` and `quality` stages: one more session per arm with a held-out seed, and
+    every pair's errors on it (`training.evaluate_artifact`, the library behind `sensorimotor evaluate
+    --execute`): forward, inverse→forward simulation, and the simulated command executed (mm)."""
+    from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
+
+    specs = [SessionSpec(a.arm, cfg.strategy, cfg.heldout_s, a.first_seed + HELDOUT_OFFSET, a.tool) for a in arms]
+    run.stage("record-heldout", {"specs": specs},
+              lambda folder: record_sessions(run, specs, folder, "held-out babbling"))
+    run.stage("heldout", {"files": [sp.file for sp in specs]}, lambda folder: convert_sessions(
+        run, [run.folder / "record-heldout" / sp.file for sp in specs], folder / "ds", "converting held-out"),
+        deps=["record-heldout"])
+
+    def evaluate(folder: Path) -> dict[str, Any]:
+        from sensorimotor.recorder.execute import SimExecutor
+        from sensorimotor.training import evaluate_artifact
+
+        out = {}
+        advance = run.task("held-out errors", len(arms) * len(cfg.backends))
+        for a in arms:
+            for b in cfg.backends:
+                name = f"{a.label}-{b}"
+                out[name] = evaluate_artifact(run.folder / models[a.label] / name, run.folder / "heldout" / "ds",
+                                              where=a.where(cfg.strategy),
+                                              executor=SimExecutor(a.arm, tool=a.tool, settle_s=cfg.settle_s))
+                out[name]["session"] = next(sp.file for sp, x in zip(specs, arms) if x == a)
+                advance(1, name)
+        return out
+
+    return run.stage("quality", {"backends": cfg.backends}, evaluate, deps=["heldout", *sorted(set(models.values()))])
+
+
+def quality_table(quality: dict[str, dict[str, Any]]) -> str:
+    """Held-out errors of every pair (median, mm)."""
+    rows = [[name, q["n"], q["forward"]["median"], q["simulation"]["median"], q["executed"]["median"]]
+            for name, q in quality.items()]
+    return R.table(["pair", "held-out transitions", "forward (mm)", "inverse→forward simulation (mm)",
+                    "executed (mm)"], rows)
+
+
 def map_figure(path: Path, sel: dict[str, Any], clouds: dict[str, np.ndarray], labels: tuple[str, str],
                zs: tuple[float, ...], title: str) -> str:
     """One row per backend, one column per target height: the Fig. 4.10-like maps."""
     plt = R.pyplot()
     backends = list(sel)
-    fig, axes = plt.subplots(len(backends), len(zs), figsize=(4.0 * len(zs), 2.6 * len(backends) + 0.6),
+    fig, axes = plt.subplots(len(backends), len(zs), figsize=(4.0 * len(zs), 2.6 * len(backends) + 0.9),
                              squeeze=False, layout="constrained")
     sc = None
     for i, b in enumerate(backends):
         for j, z in enumerate(zs):
             sc = A.selection_map(axes[i, j], sel[b]["targets"], clouds, labels, z,
                                  f"{b.upper() if b == 'mlp' else '5-NN'}: targets at z = {z:.2f} m")
-    axes[0, 0].legend(loc="lower left", fontsize=6, markerscale=3, framealpha=0.8)
+    from matplotlib.lines import Line2D
+
+    shades = {labels[0]: (0.55, 0.85, 0.55), labels[1]: (0.55, 0.75, 0.95)}
+    handles = [Line2D([], [], ls="", marker="o", ms=5, color=shades[lab], label=f"{lab} arm: babbled hand positions")
+               for lab in labels if lab in clouds]
+    handles += [Line2D([], [], ls="", marker="*", ms=10, mfc="white", mec="k",
+                       label=f"target (colour: P({labels[0]}))"),
+                Line2D([], [], ls="", marker="o", ms=9, mfc="none", mec="k",
+                       label="choice disagrees with execution (> 1 cm)")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=11)
     fig.colorbar(sc, ax=axes, shrink=0.6, label=f"P({labels[0]}) from the simulated errors "
                                                 f"(red: {labels[0]}, blue: {labels[1]})")
@@ -164,6 +219,7 @@ def run(run: Run, cfg: Config) -> Outcome:
     dataset, files, sessions = collect(run, cfg, arms)
     targets = A.grid(cfg.grid_x, cfg.grid_y, cfg.grid_z)
     trained, sel = train_and_select(run, cfg, arms, dataset, files, targets)
+    quality = pair_quality(run, cfg, arms, {a.label: "models" for a in arms})
     ds = open_dataset(dataset)
     clouds = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, 6000, run.seed) for a in arms}
     figures = [map_figure(run.folder / "selection_map.png", sel, clouds, labels, cfg.grid_z,
@@ -182,13 +238,15 @@ def run(run: Run, cfg: Config) -> Outcome:
         "figures": {b: summaries[b] for b in cfg.backends},
         "thesis": {"samples_left": THESIS_SAMPLES["left"], "samples_right": THESIS_SAMPLES["right"]},
         "targets": {b: sel[b]["targets"] for b in cfg.backends},
+        "pair_quality": quality,
         "files": {"figures": figures, "replay": rrd},
     }
-    return Outcome(results, _report(run, cfg, arms, sessions, trained, summaries, figures, rrd), verdicts)
+    return Outcome(results, _report(run, cfg, arms, sessions, trained, summaries, figures, rrd, quality), verdicts)
 
 
 def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, list[dict[str, Any]]],
-            trained: list[dict[str, Any]], summaries: dict[str, dict[str, Any]], figures: list[str], rrd: str) -> str:
+            trained: list[dict[str, Any]], summaries: dict[str, dict[str, Any]], figures: list[str], rrd: str,
+            quality: dict[str, dict[str, Any]]) -> str:
     size = "quick" if run.quick else "full"
     n_sessions = {k: len(v) for k, v in sessions.items()}
     seeds = {k: f"{v[0]['seed']}–{v[-1]['seed']}" for k, v in sessions.items()}
@@ -205,7 +263,8 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  "history 0 — a final configuration gives one hand position whatever the start (thesis Fig. 4.8).",
                  "5-NN: " + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
                              "the forward model), as the thesis' knowledge base" if not cfg.knn_scale_inputs else
-                             "standardised inputs") + ". MLP hidden layer: twice the input width (the thesis gives no topology for this experiment): "
+                             "standardised inputs")
+                 + ". MLP hidden layer: twice the input width (the thesis gives no topology for this experiment): "
                  + ", ".join(f"{t['name']}: forward {t.get('hidden_forward')}, inverse {t.get('hidden_inverse')} "
                              f"units, {t.get('epochs_forward')}/{t.get('epochs_inverse')} epochs"
                              for t in trained if t["backend"] == "mlp") + ".",
@@ -224,7 +283,8 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  ["learner", "MLP, 1 hidden layer, symmetric sigmoid, back-propagation",
                   "MLP (tanh, Adam mini-batches) and 5-NN"],
                  ["selection", "least Euclidean error of the simulated hand", "the same (P = normalised 1/error)"],
-                 ["test targets", "a number of points (Fig. 4.10, not counted)", summaries[cfg.backends[0]]["n_targets"]],
+                 ["test targets", "a number of points (Fig. 4.10, not counted)",
+                  summaries[cfg.backends[0]]["n_targets"]],
              ]), "",
              "## Results", "",
              R.table(["", *[b for b in cfg.backends]], [
@@ -244,6 +304,10 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  ["median executed error of the better arm (mm)",
                   *[s["executed_error_best_median_mm"] for s in summaries.values()]],
              ]), "",
+             f"Each pair on held-out babbling (one more session per arm, seeds "
+             f"{', '.join(str(a.first_seed + HELDOUT_OFFSET) for a in arms)}, {cfg.heldout_s:g} s; median errors, "
+             "executed = the simulated command run in the simulator):", "",
+             quality_table(quality), "",
              f"![selection map]({figures[0]})", "",
              f"Replay: `{rrd}` (the first session of each arm, both MLP pairs' overlays and their competition, "
              "the targets coloured by P(left) and the chosen arm's reached hand).", "",

@@ -165,7 +165,7 @@ def selection_map(ax: Any, rows: list[dict[str, Any]], clouds: dict[str, np.ndar
     cloud_colors = {labels[0]: (0.55, 0.85, 0.55), labels[1]: (0.55, 0.75, 0.95)}
     for lab, pts in clouds.items():
         ax.scatter(-pts[:, 1], pts[:, 0], s=1, color=cloud_colors.get(lab, (0.7, 0.7, 0.7)), alpha=0.25,
-                   rasterized=True, label=f"{lab} babbling")
+                   rasterized=True)
     sel = [r for r in rows if abs(float(r["target"][2]) - z) < 1e-9]
     t = np.array([r["target"] for r in sel])
     p = np.array([r["p"][labels[0]] for r in sel])
@@ -174,7 +174,7 @@ def selection_map(ax: Any, rows: list[dict[str, Any]], clouds: dict[str, np.ndar
     wrong = np.array([r["differ"] and not r["agree"] for r in sel])
     if wrong.any():
         ax.scatter(-t[wrong, 1], t[wrong, 0], marker="o", s=120, facecolors="none", edgecolors="k", linewidths=1.2,
-                   zorder=4, label="choice disagrees with execution")
+                   zorder=4)
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("← left      y (m)      right →", fontsize=8)
     ax.set_ylabel("x forward (m)", fontsize=8)

@@ -401,7 +401,8 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  f"Targets: {cfg.n_targets} drawn with seed {cfg.target_seed} (held out: no session uses it), "
                  f"uniform in distance {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m from the neck, "
                  f"azimuth {cfg.azimuth_deg[0]:g}…{cfg.azimuth_deg[1]:g}° (+ = left), elevation "
-                 f"{cfg.elevation_deg[0]:g}…{cfg.elevation_deg[1]:g}°, kept when ≥ {cfg.min_shoulder_distance_m:g} m "
+                 f"{cfg.elevation_deg[0]:g}…{cfg.elevation_deg[1]:g}°, kept when ≥ "
+                 f"{cfg.min_shoulder_distance_m:g} m "
                  f"from the shoulder (out of reach: the farthest babbled hand is {ev['kb_max_reach_m'] * 1000:.0f} mm "
                  f"from it) and in front (x ≥ {cfg.min_x_m:g} m).",
                  "Pointing angle: each command executed in the simulator (true hand position), angle between "
@@ -412,7 +413,8 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
              ]), "",
              "## Thesis | ours", "",
              R.table(["quantity", "thesis", "ours"], [
-                 ["babbling for the knowledge base", "30 min (Webots), 20 min (real Nao)", f"{minutes:.0f} min (MuJoCo)"],
+                 ["babbling for the knowledge base", "30 min (Webots), 20 min (real Nao)",
+                  f"{minutes:.0f} min (MuJoCo)"],
                  ["knowledge-base samples", f"{THESIS_POINTS['webots_30min']:,} (Webots), "
                                             f"{THESIS_POINTS['real_20min']:,} (real)", ev["kb_samples"]],
                  ["inverse", "5-NN", f"{cfg.k}-NN"],

@@ -14,8 +14,10 @@ from typing import Any
 
 import numpy as np
 
-#: Sessions of the first round, which measures the detection rate that sizes the next rounds.
+#: At most this many sessions in the first round, which measures the detection rate that sizes the next rounds
+#: (fewer when `FIRST_GUESS_RATE` detections per simulated second would already give enough samples).
 FIRST_ROUND = 4
+FIRST_GUESS_RATE = 2.5
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,7 @@ def record_until(run: Any, folder: Path, *, arm: str, strategy: str, tool: bool,
             return done
         seconds = sum(r["duration_recorded"] for r in done)
         if not done:
-            n = FIRST_ROUND
+            n = min(FIRST_ROUND, math.ceil(need / (FIRST_GUESS_RATE * session_s)))
         else:
             rate = max(have / seconds if seconds else 0.0, 0.05)
             n = max(1, math.ceil(1.02 * need / (rate * session_s)))

@@ -59,6 +59,7 @@ class Config:
     time_checkpoints_s: tuple[float, ...] = (30.0, 60.0, 120.0, 240.0, 480.0)
     settle_s: float = 1.0
     trajectory_s: float = 20.0
+    limit_margin_deg: float = 5.0
 
     def seed_of(self, strategy: int, i: int) -> int:
         """Training session seed: first_seed + 100 * strategy index + i."""
@@ -106,6 +107,27 @@ def session_measures(ds: Any, sid: str, arm: str) -> dict[str, Any]:
             "torque_per_joint_nm": dict(zip(ENERGY_JOINTS, np.abs(effort[:, idx]).mean(axis=0)))}
 
 
+def diagnostics(ds: Any, sid: str, arm: str, margin_deg: float) -> dict[str, float]:
+    """Why detections differ: shares of frames with an arm joint within `margin_deg` of its babbling range limit,
+    with the effector marker in the image, and detected (of all frames and of those in the image)."""
+    from sensorimotor.datasets.dataset import fsl_to_numpy
+    from sensorimotor.datasets.format import NAO_JOINTS
+
+    row = ds.session_row(sid)
+    p = json.loads(row["params"])["babble"]
+    side = "L" if arm == "left" else "R"
+    f = ds.frames(sid, ["frame", "joint_position"]).sort_by("frame")
+    q = fsl_to_numpy(f.column("joint_position"), len(NAO_JOINTS))[:, [NAO_JOINTS.index(side + j)
+                                                                       for j in ENERGY_JOINTS[2:]]]
+    m = np.radians(margin_deg)
+    near = ((q - np.asarray(p["lower"])) < m) | ((np.asarray(p["upper"]) - q) < m)
+    mk = ds.markers(sid, row["effector"]).sort_by("frame")
+    det = mk.column("detected").to_numpy(zero_copy_only=False)
+    seen = mk.column("in_image").to_numpy(zero_copy_only=False)
+    return {"near_limit": float(near.any(axis=1).mean()), "in_image": float(seen.mean()),
+            "detected": float(det.mean()), "detected_when_in_image": float(det[seen].mean()) if seen.any() else 0.0}
+
+
 def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
     from sensorimotor.recorder.execute import SimExecutor
 
@@ -149,7 +171,8 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
         order = rng.permutation(len(tr))
 
         def error(sel: np.ndarray) -> np.ndarray:
-            model = ForwardModel(n_neighbors=cfg.k, scale_inputs=cfg.knn_scale_inputs).fit(tr.motor_prev[sel], tr.state_next[sel])
+            model = ForwardModel(n_neighbors=cfg.k, scale_inputs=cfg.knn_scale_inputs)
+            model.fit(tr.motor_prev[sel], tr.state_next[sel])
             return np.linalg.norm(model.predict(test["q"]) - test["hand"], axis=1)
 
         by_n = [float(error(np.sort(order[:n])).mean() * 1000) for n in sizes]
@@ -164,8 +187,8 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
     # One pair per strategy (its first seed) for the replay's overlays.
     for s in cfg.strategies:
         f = files[s][0]
-        pair = ModelPair.fit(data[f], backend="knn", params={"n_neighbors": cfg.k, "scale_inputs": cfg.knn_scale_inputs},
-                             name=f"{s.upper()} body map")
+        knn = {"n_neighbors": cfg.k, "scale_inputs": cfg.knn_scale_inputs}
+        pair = ModelPair.fit(data[f], backend="knn", params=knn, name=f"{s.upper()} body map")
         pair.info.update(dataset=ds.fingerprint, sessions=[ids[f]])
         save_pair(pair, folder / f"body-map-{s}")
     return out
@@ -235,8 +258,13 @@ def figures(run: Run, cfg: Config, s: dict[str, Any], cv: dict[str, Any], measur
             axes[1].plot(cv["times_s"], cv["sessions"][f]["error_by_time_mm"], "-", color=colors.get(st), alpha=0.3,
                          lw=0.8)
         axes[1].plot(cv["times_s"], p["curve_by_time_mm"], "o-", color=colors.get(st), label=st.upper(), lw=2)
+    axes[1].set_xticks(cv["times_s"])
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
     for ax, xl in zip(axes, ("training samples (detections)", "babbling time (simulated s)")):
         ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(xl)
         ax.set_ylabel("forward error on held-out configurations (mm)")
         ax.grid(True, which="both", alpha=0.3)
@@ -255,7 +283,8 @@ def figures(run: Run, cfg: Config, s: dict[str, Any], cv: dict[str, Any], measur
                         color="k", zorder=3)
     axes[0].set_title("detections per second (Table A.1)", fontsize=9)
     for ax, key, thesis, title in ((axes[1], "distance_ratios", THESIS_DISTANCE, "distance covered / PR's"),
-                                   (axes[2], "torque_ratios", THESIS_CURRENT, "torque (ours) · current (thesis) / PR's")):
+                                   (axes[2], "torque_ratios", THESIS_CURRENT,
+                                    "torque (ours) · current (thesis) / PR's")):
         ax.bar(x - 0.2, [thesis["pr"][st] for st in cfg.strategies], 0.4, label="thesis", color="0.6")
         ax.bar(x + 0.2, [s[key]["pr"][st] for st in cfg.strategies], 0.4, label="ours", color="tab:orange")
         ax.set_title(f"{title} (Table A.2)", fontsize=9)
@@ -328,10 +357,21 @@ def run(run: Run, cfg: Config) -> Outcome:
         traj = {st: trajectories(ds, ids[files[st][0]], cfg.arm, cfg.trajectory_s) for st in cfg.strategies}
         return {"measures": measures, "test": test, "curves": cv, "trajectories": traj}
 
-    params = {k: v for k, v in vars(cfg).items() if k not in ("seeds", "duration_s", "first_seed")}
+    params = {k: v for k, v in vars(cfg).items() if k not in ("seeds", "duration_s", "first_seed",
+                                                              "limit_margin_deg")}
     ev = run.stage("evaluate", params, evaluate, deps=["dataset"])
+
+    def diagnose(folder: Path) -> dict[str, Any]:
+        ds = open_dataset(ds_path)
+        ids = session_ids(ds)
+        return {f: diagnostics(ds, ids[f], cfg.arm, cfg.limit_margin_deg) for f in all_files}
+
+    diag = run.stage("diagnostics", {"margin_deg": cfg.limit_margin_deg}, diagnose, deps=["dataset"])
     measures, cv = ev["measures"], ev["curves"]
     s = summarise(cfg, measures, cv, files)
+    for st in cfg.strategies:
+        s["per_strategy"][st]["diagnostics"] = {k: float(np.mean([diag[f][k] for f in files[st]]))
+                                                for k in diag[files[st][0]]}
     figs = figures(run, cfg, s, cv, measures, files, ev["trajectories"])
     rrd = write_replay(run, ds_path, [files[st][0] for st in cfg.strategies],
                        [run.folder / "evaluate" / f"body-map-{st}" for st in cfg.strategies], (),
@@ -344,7 +384,7 @@ def run(run: Run, cfg: Config) -> Outcome:
         "figures": s,
         "thesis": {"detections_per_s": THESIS_DETECTIONS, "max_jump_deg": THESIS_MAX_JUMP,
                    "distance_ratios": THESIS_DISTANCE, "current_ratios": THESIS_CURRENT, "ranking": THESIS_RANKING},
-        "sessions": {f: {**measures[f], **{k: v for k, v in cv["sessions"].get(f, {}).items()
+        "sessions": {f: {**measures[f], "diagnostics": diag[f], **{k: v for k, v in cv["sessions"].get(f, {}).items()
                                            if k != "test_errors_mm"}} for f in all_files},
         "test_set": {"q": ev["test"]["q"], "hand": ev["test"]["hand"], "source": ev["test"]["source"]},
         "test_errors_mm": {f: cv["sessions"][f]["test_errors_mm"] for f in cv["sessions"]},
@@ -355,7 +395,8 @@ def run(run: Run, cfg: Config) -> Outcome:
 
 
 def _ms(st: dict[str, float], digits: int = 3) -> str:
-    return f"{R.fmt(st['mean'], digits)} ± {R.fmt(st['std'], 2)} ({R.fmt(st['min'], digits)}–{R.fmt(st['max'], digits)})"
+    return (f"{R.fmt(st['mean'], digits)} ± {R.fmt(st['std'], 2)} "
+            f"({R.fmt(st['min'], digits)}–{R.fmt(st['max'], digits)})")
 
 
 def _why(kind: str, ours: tuple[str, ...], s: dict[str, Any], cfg: Config) -> str:
@@ -378,6 +419,16 @@ def _why(kind: str, ours: tuple[str, ...], s: dict[str, Any], cfg: Config) -> st
                  "settled.")
     else:
         line += " The seeds' ranges do not overlap: the order differs in our simulation."
+    if kind == "detections":
+        d = {x: ps[x]["diagnostics"] for x in cfg.strategies}
+        line += (" Measured: the hand marker is in the image in "
+                 + ", ".join(f"{x.upper()} {R.pct(d[x]['in_image'], 0)}" for x in cfg.strategies)
+                 + " of the frames, and detected in "
+                 + ", ".join(f"{x.upper()} {R.pct(d[x]['detected_when_in_image'], 0)}" for x in cfg.strategies)
+                 + " of those (the rest face away from the camera or are hidden); an arm joint is within "
+                 f"{cfg.limit_margin_deg:g}° of its range limit in "
+                 + ", ".join(f"{x.upper()} {R.pct(d[x]['near_limit'], 0)}" for x in cfg.strategies)
+                 + " of the frames.")
     return line
 
 
@@ -406,12 +457,13 @@ def _report(run: Run, cfg: Config, s: dict[str, Any], measures: dict[str, Any], 
              ]), "",
              "## Thesis | ours", "",
              "Table A.1 (ours: mean ± std over seeds, (min–max)):", "",
-             R.table(["", *[f"{st.upper()} thesis" if k == 0 else f"{st.upper()} ours" for st in sts for k in (0, 1)]], [
+             R.table(["", *[f"{st.upper()} {who}" for st in sts for who in ("thesis", "ours")]], [
                  ["detections per s", *[c for st in sts for c in (THESIS_DETECTIONS[st],
                                                                    _ms(ps[st]["detections_per_s"]))]],
                  ["max jump (deg), possible", *[c for st in sts for c in (THESIS_MAX_JUMP[st],
                                                                           ps[st]["max_jump_possible_deg"]["mean"])]],
-                 ["max jump (deg), observed", *[c for st in sts for c in ("–", _ms(ps[st]["max_jump_observed_deg"]))]],
+                 ["max jump (deg), observed",
+                  *[c for st in sts for c in ("–", _ms(ps[st]["max_jump_observed_deg"]))]],
              ]), "",
              "Table A.2, entry (row, column) = column's value / row's value. Distance covered (thesis: simulation) "
              "and electric current (thesis: real robot; ours: actuator torque):", "",
@@ -437,6 +489,12 @@ def _report(run: Run, cfg: Config, s: dict[str, Any], measures: dict[str, Any], 
                  ["joint distance per session (deg)", *[_ms(ps[st]["distance_deg"], 4) for st in sts]],
                  ["mean |torque| (N·m)", *[_ms(ps[st]["torque_mean_nm"]) for st in sts]],
                  ["forward error, full session (mm)", *[_ms(ps[st]["forward_error_mm"]) for st in sts]],
+                 ["frames with the hand marker in the image",
+                  *[R.pct(ps[st]["diagnostics"]["in_image"]) for st in sts]],
+                 ["… of those, detected (facing the camera, not hidden)",
+                  *[R.pct(ps[st]["diagnostics"]["detected_when_in_image"]) for st in sts]],
+                 [f"frames with an arm joint within {cfg.limit_margin_deg:g}° of its range limit",
+                  *[R.pct(ps[st]["diagnostics"]["near_limit"]) for st in sts]],
                  *[[f"forward error after {t:g} s (mm)", *[R.fmt(ps[st]["curve_by_time_mm"][i]) for st in sts]]
                    for i, t in enumerate(cv["times_s"])],
              ]), "",

@@ -17,8 +17,9 @@ import numpy as np
 
 from sensorimotor.experiments import arms as A
 from sensorimotor.experiments import report as R
-from sensorimotor.experiments.action_selection import (GRID_X, GRID_Y, GRID_Z, QUICK_MLP_EPOCHS, QUICK_SAMPLES,
-                                                       THESIS_SAMPLES, collect, map_figure, replay_annotations,
+from sensorimotor.experiments.action_selection import (GRID_X, GRID_Y, GRID_Z, HELDOUT_OFFSET, QUICK_MLP_EPOCHS,
+                                                       QUICK_SAMPLES, THESIS_SAMPLES, collect, map_figure,
+                                                       pair_quality, quality_table, replay_annotations,
                                                        train_and_select)
 from sensorimotor.experiments.replays import write_replay
 from sensorimotor.experiments.runner import Outcome, Run
@@ -59,6 +60,7 @@ class Config:
     grid_z: tuple[float, ...] = GRID_Z
     differ_m: float = 0.01
     settle_s: float = 1.0
+    heldout_s: float = 600.0
     far_from_right_shoulder_m: float = 0.20
     near_chest_x_m: float = 0.10
     near_chest_y_m: float = 0.15
@@ -79,7 +81,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     seeds = {"first_seed_tool": base + 5000, "first_seed_left": base + 1000, "first_seed_right": base + 2000}
     if quick:
         return Config(samples_tool=QUICK["tool"], samples_left=QUICK["left"], samples_right=QUICK["right"],
-                      session_s=300.0, mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS}, **seeds)
+                      session_s=300.0, heldout_s=120.0, mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS}, **seeds)
     return Config(**seeds)
 
 
@@ -137,6 +139,7 @@ def run(run: Run, cfg: Config) -> Outcome:
     masks = regions(targets, cfg)
     trained_plain, sel_plain = train_and_select(run, cfg, plain_arms, dataset, files, targets)
     trained_tool, sel_tool = train_and_select(run, cfg, tool_arms, dataset, files, targets, suffix="-tool")
+    quality = pair_quality(run, cfg, every, {"left": "models", "left-tool": "models-tool", "right": "models"})
     ds = open_dataset(dataset)
     clouds = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, 6000, run.seed) for a in every}
     figs = [reach_figure(run.folder / "reachable_spaces.png", clouds,
@@ -171,16 +174,17 @@ def run(run: Run, cfg: Config) -> Outcome:
         "thesis": {"samples_tool": THESIS_TOOL_SAMPLES, "samples_right": THESIS_SAMPLES["right"]},
         "targets": {"tool": {b: sel_tool[b]["targets"] for b in cfg.backends},
                     "no_tool": {b: sel_plain[b]["targets"] for b in cfg.backends}},
+        "pair_quality": quality,
         "files": {"figures": figs, "replay": rrd},
     }
     reach = {k: float(np.percentile(v[:, 0], 99)) for k, v in clouds.items()}
     results["setup"]["forward_reach_p99_m"] = reach
-    return Outcome(results, _report(run, cfg, every, sessions, figures, masks, figs, rrd, reach), verdicts)
+    return Outcome(results, _report(run, cfg, every, sessions, figures, masks, figs, rrd, reach, quality), verdicts)
 
 
 def _report(run: Run, cfg: Config, every: list[A.ArmData], sessions: dict[str, list[dict[str, Any]]],
             figures: dict[str, Any], masks: dict[str, np.ndarray], figs: list[str], rrd: str,
-            reach: dict[str, float]) -> str:
+            reach: dict[str, float], quality: dict[str, dict[str, Any]]) -> str:
     size = "quick" if run.quick else "full"
     seeds = {k: f"{v[0]['seed']}–{v[-1]['seed']}" for k, v in sessions.items()}
     hours = {k: sum(r["duration_recorded"] for r in v) / 3600 for k, v in sessions.items()}
@@ -232,6 +236,10 @@ def _report(run: Run, cfg: Config, every: list[A.ArmData], sessions: dict[str, l
                  ["median executed error of the chosen arm (mm)",
                   *[figures[b][c]["executed_error_chosen_median_mm"] for c in ("tool", "no_tool") for b in bs]],
              ]), "",
+             f"Each pair on held-out babbling (one more session per arm, seeds "
+             f"{', '.join(str(a.first_seed + HELDOUT_OFFSET) for a in every)}, {cfg.heldout_s:g} s; median "
+             "errors, executed = the simulated command run in the simulator):", "",
+             quality_table(quality), "",
              *[f"![{f}]({f})" for f in figs], "",
              f"Replay: `{rrd}` (the first tool session and the first right-arm session with the tool and right MLP "
              "pairs' overlays; the targets coloured by P(tool arm) and the chosen arm's reached effector).", "",

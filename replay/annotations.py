@@ -44,7 +44,8 @@ class Annotation:
         arr = np.asarray(self.points if self.points is not None else self.segments, dtype=np.float64)
         want = (3,) if self.points is not None else (2, 3)
         if arr.ndim != len(want) + 1 or arr.shape[1:] != want:
-            raise ReplayError(f"annotation {self.name!r} has shape {arr.shape}, expected (n, {', '.join(map(str, want))})")
+            shape = ", ".join(map(str, want))
+            raise ReplayError(f"annotation {self.name!r} has shape {arr.shape}, expected (n, {shape})")
         return self
 
 

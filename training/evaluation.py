@@ -18,14 +18,16 @@ from sensorimotor.training.jobs import JobConfig, load_transitions, split_transi
 
 
 def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: str | None = None,
-                      executor_factory: Callable[..., Executor] | None = None, curve_out: Path | None = None,
-                      progress: Any = None) -> dict[str, Any]:
+                      executor_factory: Callable[..., Executor] | None = None, executor: Executor | None = None,
+                      curve_out: Path | None = None, progress: Any = None) -> dict[str, Any]:
     """Metrics of the artifact `model` on `dataset` (a folder or an open `Dataset`).
 
     Args:
         where: DuckDB filter of the transitions to evaluate on; None = the job's own selection.
         executor_factory: `factory(arm=, tool=, state=)` -> `Executor`; when given, the simulated commands are
-            executed on that robot (the arm and tool of the pair's training sessions).
+            executed on that robot (the arm and tool of the pair's training sessions, looked up in `dataset`).
+        executor: a robot to execute on, given directly (e.g. when `dataset` does not hold the training
+            sessions); it takes precedence over `executor_factory`.
         curve_out: folder for `learning_curve.csv` / `.png` (refit on log-spaced subsets of the training part).
         progress: a rich-like progress for the learning curve.
 
@@ -48,7 +50,8 @@ def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: st
     curve = curve_out is not None
     parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
     data = parts.test if same and parts is not None else tr
-    executor = robot_executor(ds, pair, executor_factory) if executor_factory is not None else None
+    if executor is None and executor_factory is not None:
+        executor = robot_executor(ds, pair, executor_factory)
     metrics = evaluate_pair(pair, data, executor)
     metrics["subset"] = "held-out" if same else "all selected"
     if curve and parts is not None and curve_out is not None:

@@ -88,3 +88,24 @@ def test_resume_refuses_another_seed_or_experiment(run, cli):
                                    "'pointing'" in res.output
     res = cli("run", NAME, "--quick", "-o", run)
     assert res.exit_code == 2 and "pass --resume to continue it or --force to start over" in res.output
+
+
+def test_pair_quality_on_held_out_babbling(run, exp):
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.training import load_pair
+
+    res = exp.results(run)
+    q = res["pair_quality"]
+    assert set(q) == {"left-mlp", "left-knn", "right-mlp", "right-knn"}
+    train_seeds = {s["seed"] for arm in ("left", "right") for s in res["setup"]["sessions"][arm]}
+    assert not train_seeds & {1900, 2900} and q["left-knn"]["session"] == "left-rw-s1900.mcap"
+    cells = exp.report_row(run, "left-knn")
+    assert exp.number(cells[3]) == pytest.approx(q["left-knn"]["executed"]["median"], rel=5e-3)
+    # oracle: the held-out executed error again, from the artifact, the held-out dataset and the simulator
+    pair = load_pair(run / "models" / "left-knn")
+    tr = open_dataset(run / "heldout" / "ds").transitions("hand_xyz", "arm_targets", 0, where="arm = 'left'")
+    sim = pair.simulate(tr.state_hist, tr.state_next)
+    reached = SimExecutor("left").execute(sim.motor, motor_set="arm_targets")
+    median = float(np.median(np.linalg.norm(reached - tr.state_next, axis=1)) * 1000)
+    assert median == pytest.approx(q["left-knn"]["executed"]["median"], rel=1e-9)

@@ -59,8 +59,9 @@ def test_joint_distance_oracle_from_the_dataset(run, exp):
     con = duckdb.connect()
     sid = con.execute(f"SELECT session FROM read_parquet('{run}/dataset/ds/sessions.parquet') "
                       "WHERE source_file = ?", [f]).fetchone()[0]
-    q = np.array(con.execute(f"SELECT joint_position FROM read_parquet('{run}/dataset/ds/frames/session={sid}/*.parquet')"
-                             " ORDER BY frame").fetchnumpy()["joint_position"].tolist())
+    frames = f"{run}/dataset/ds/frames/session={sid}/*.parquet"
+    q = np.array(con.execute(f"SELECT joint_position FROM read_parquet('{frames}') ORDER BY frame")
+                 .fetchnumpy()["joint_position"].tolist())
     idx = [0, 1, 6, 7, 8, 9]  # head and right arm (joint order of the log contract)
     expected = float(np.degrees(np.abs(np.diff(q[:, idx], axis=0))).sum())
     assert res["sessions"][f]["distance_deg"] == pytest.approx(expected, rel=1e-9)

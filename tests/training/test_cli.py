@@ -141,3 +141,22 @@ def test_engine_ray_without_ray_is_a_clear_error(runner, app, tmp_path, monkeypa
     job.write_text('dataset = "x"\nstate = "hand_xyz"\nmotor = "arm_targets"\n')
     res = run(runner, app, "train", job, "--engine", "ray", "-o", tmp_path / "o")
     assert res.exit_code == 2 and "needs the optional dependency ray" in res.output
+
+
+def test_evaluate_artifact_library_equals_the_cli_and_takes_a_given_executor(runner, app, small_dataset, tmp_path):
+    from sensorimotor.training import evaluate_artifact
+
+    model = tmp_path / "m"
+    res = run(runner, app, "train", "--dataset", small_dataset, "--state", "hand_xyz", "--motor", "arm_targets",
+              "--where", "arm = 'left'", "-o", model, "--quiet")
+    assert res.exit_code == 0, res.output
+    from sensorimotor.training.cli import evaluate_command
+
+    cli_metrics = evaluate_command(model, small_dataset, None, False, False, None, False, True, None)
+    lib = evaluate_artifact(model, small_dataset)
+    assert lib == cli_metrics and lib["subset"] == "held-out"
+    given = FakeExecutor()
+    out = evaluate_artifact(model, small_dataset, where="arm = 'left'", executor=given,
+                            executor_factory=lambda **robot: pytest.fail("the given executor comes first"))
+    assert given.calls and given.calls[0][1] == "arm_targets" and out["subset"] == "all selected"
+    assert out["executed"]["median"] > 0  # the fake reaches the origin: the error is the targets' distance
