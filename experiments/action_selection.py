@@ -183,8 +183,8 @@ def map_figure(path: Path, sel: dict[str, Any], clouds: dict[str, np.ndarray], l
     from matplotlib.lines import Line2D
 
     shades = {labels[0]: (0.55, 0.85, 0.55), labels[1]: (0.55, 0.75, 0.95)}
-    handles = [Line2D([], [], ls="", marker="o", ms=5, color=shades[lab], label=f"{lab} arm: babbled hand positions")
-               for lab in labels if lab in clouds]
+    handles = [Line2D([], [], ls="", marker="o", ms=5, color=shades[lab],
+                      label=f"{lab} arm: babbled effector positions") for lab in labels if lab in clouds]
     handles += [Line2D([], [], ls="", marker="*", ms=10, mfc="white", mec="k",
                        label=f"target (colour: P({labels[0]}))"),
                 Line2D([], [], ls="", marker="o", ms=9, mfc="none", mec="k",

@@ -10,7 +10,7 @@ An experiment folder::
       report.md           setup, "thesis | ours" tables, verdicts
       *.png               figures
       replay/replay.rrd   the Rerun replay (a stage, so --resume reuses it)
-      run.json            wall time per stage, which stages were reused
+      run.json            wall time per stage and which stages were reused, one entry per invocation
 
 The same seed gives the same results.json, report.md and figures; run.json and the recordings' wall-clock
 metadata (hence session ids) differ between runs.
@@ -305,8 +305,15 @@ def run_experiment(experiment: Any, options: RunOptions, progress: Any = None) -
     tmp.write_text(outcome.report)
     os.replace(tmp, run.folder / "report.md")
     wall = round(time.perf_counter() - t0, 1)
-    write_json(run.folder / RUN_FILE, {"experiment": experiment.name, "wall_s": wall, "jobs": engine.jobs,
-                                       "engine": options.engine, "cpus": os.cpu_count(),
-                                       "stages": [asdict(r) for r in run.records]})
+    # One entry per invocation (a resumed run keeps the timings of the runs before it).
+    history = []
+    if options.resume and (run.folder / RUN_FILE).is_file():
+        try:
+            history = list(json.loads((run.folder / RUN_FILE).read_text()).get("runs", []))
+        except (ValueError, AttributeError):
+            history = []
+    history.append({"wall_s": wall, "resume": options.resume, "jobs": engine.jobs, "engine": options.engine,
+                    "cpus": os.cpu_count(), "stages": [asdict(r) for r in run.records]})
+    write_json(run.folder / RUN_FILE, {"experiment": experiment.name, "wall_s": wall, "runs": history})
     return {"experiment": experiment.name, "folder": str(run.folder), "verdicts": outcome.verdicts, "wall_s": wall,
             "reused": [r.name for r in run.records if r.reused]}
