@@ -11,7 +11,7 @@ import typer
 from rich.table import Table
 
 from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe
-from sensorimotor.errors import SensorimotorError, UsageError
+from sensorimotor.errors import ArtifactError, SensorimotorError, UsageError
 from sensorimotor.training._artifacts import load_pair
 from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
 from sensorimotor.training.jobs import (JobConfig, JobResult, config_from_mapping, load_jobs, load_transitions,
@@ -42,6 +42,9 @@ Examples:
   sensorimotor evaluate model --dataset ds
 
   sensorimotor evaluate model --dataset ds --where "arm = 'right'" --execute
+
+A `where` stored in the model (the one it was trained with) is shown, never run: pass it again with --where
+to evaluate on the same selection (and its held-out part).
 
   sensorimotor evaluate model --dataset ds --learning-curve -o curve
 """
@@ -132,14 +135,11 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         check_output(out, force, kind="folder")
     ds = open_dataset(dataset)
     pair = load_pair(model, dataset=ds)
-    job = dict(pair.info.get("job", {}))
+    cfg, stored = _stored_job(model, pair, dataset, where)
     spec = pair.spec
-    cfg = JobConfig(dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history,
-                    where=where if where is not None else job.get("where"), object=spec.object,
-                    split=job.get("split", "session"), test_fraction=float(job.get("test_fraction", 0.2)),
-                    seed=int(job.get("seed", 0)), name=pair.name)
     _, tr = load_transitions(cfg, ds)
-    same = pair.info.get("dataset") == ds.fingerprint and where is None
+    # The held-out part of the training split: same dataset and the same selection (passed again).
+    same = pair.info.get("dataset") == ds.fingerprint and (where or "").strip() == (stored or "").strip()
     parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
     data = parts.test if same and parts is not None else tr
     executor = _executor(ds, pair, executor_factory) if execute and executor_factory is not None else None
@@ -165,6 +165,42 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
             lc = metrics["learning_curve"]
             out_console.print(f"learning curve: {safe(lc['csv'])}, {safe(lc['png'])}")
     return metrics
+
+
+def _stored_job(model: Path, pair: Any, dataset: Path, where: str | None) -> tuple[JobConfig, str | None]:
+    """The evaluation job from the artifact's stored job, checked like a job file, and the stored `where`.
+
+    A `where` stored in an artifact is SQL written by whoever made it: it is shown, never run, unless the
+    user passes it again with --where (DESIGN §11).
+    """
+    job = pair.info.get("job", {})
+    if not isinstance(job, dict):
+        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is not a table, got {job!r:.80}")
+    stored = job.get("where")
+    if stored is not None and not isinstance(stored, str):
+        raise ArtifactError(f"model {str(model)!r}: the where in its pair.json is not text, got {stored!r:.80}")
+    if stored and stored.strip() and where is None:
+        raise UsageError(f"model {str(model)!r} was trained on the selection where {stored!r} (stored in its "
+                         "pair.json: shown, not run); to evaluate on it, pass it again: --where "
+                         f"{_shell_quote(stored)} (or --where TRUE for every frame)")
+    spec = pair.spec
+    stored_keys = {k: job[k] for k in ("split", "test_fraction", "seed") if k in job}
+    try:
+        cfg = config_from_mapping(stored_keys, JobConfig(
+            dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history, where=where,
+            object=spec.object, name=pair.name or "model"), context="").validate()
+    except SensorimotorError as exc:
+        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is invalid: {exc}") from None
+    return cfg, stored
+
+
+def _shell_quote(text: str) -> str:
+    """`text` quoted for a shell, readably: in double quotes when that needs no escaping."""
+    if not any(c in text for c in '"$`\\!\n'):
+        return f'"{text}"'
+    import shlex
+
+    return shlex.quote(text)
 
 
 def _executor(ds: Any, pair: Any, factory: Callable[..., Executor]) -> Executor:
@@ -217,7 +253,8 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     def evaluate(
         model: Path = typer.Argument(..., metavar="MODEL", help="Model artifact folder."),
         dataset: Path = typer.Option(..., "--dataset", help="Dataset folder."),
-        where: str = typer.Option(None, "--where", help="DuckDB SQL filter (default: the job's)."),
+        where: str = typer.Option(None, "--where", help="DuckDB SQL filter (a model's stored filter is only "
+                                  "shown: pass it again to use it)."),
         execute: bool = typer.Option(False, "--execute", help="Run the simulated commands on the robot."),
         curve: bool = typer.Option(False, "--learning-curve", help="Refit on log-spaced sample counts."),
         out: Path = typer.Option(None, "-o", "--out", help="Folder for the learning curve CSV and PNG."),

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.errors import ConfigError, ModelError, SensorimotorError
+from sensorimotor.paths import check_component
 from sensorimotor.training._artifacts import save_pair
 from sensorimotor.training._estimators import BACKENDS
 from sensorimotor.training._evaluate import evaluate_pair
@@ -211,6 +212,8 @@ def parse_jobs(text: str, *, base_dir: Path | None = None, source: str = "job fi
     dup = sorted(n for n, c in seen.items() if c > 1)
     if dup:
         raise ConfigError(f"{source}: several jobs are named {', '.join(map(repr, dup))}: give them distinct names")
+    for j in jobs:  # each name becomes the folder <out>/<name>
+        check_component(j.name, f"{source}: job name", ConfigError)
     return jobs
 
 
@@ -349,5 +352,8 @@ def run_jobs(jobs: list[JobConfig], out_dir: str | Path, *, engine: Any = None, 
 
     engine = engine or LocalEngine(1)
     out_dir = Path(out_dir)
+    if not single:
+        for j in jobs:
+            check_component(j.name, "job name", ConfigError)
     items = [(j, str(out_dir if single else out_dir / j.name), overwrite) for j in jobs]
     yield from engine.map(_run_item, items)

@@ -67,12 +67,16 @@ def test_train_flags_then_evaluate_execute_and_learning_curve(runner, app, execu
               "-o", model)
     assert res.exit_code == 2 and "exists: pass --force" in res.output
     res = run(runner, app, "evaluate", model, "--dataset", small_dataset, "--execute")
+    assert res.exit_code == 2 and "where \"arm = 'left'\" (stored in its pair.json: shown, not run)" in res.output
+    assert "--where \"arm = 'left'\"" in res.output
+    res = run(runner, app, "evaluate", model, "--dataset", small_dataset, "--where", "arm = 'left'", "--execute")
     assert res.exit_code == 0, res.output
     assert "held-out" in res.output and "simulation" in res.output and "executed" in res.output
     assert executor.calls and executor.calls[0][1] == "arm_targets"
     assert executor.robot == {"arm": "left", "tool": False, "state": "hand_xyz"}
     curve = tmp_path / "curve"
-    res = run(runner, app, "evaluate", model, "--dataset", small_dataset, "--learning-curve", "-o", curve, "-q")
+    res = run(runner, app, "evaluate", model, "--dataset", small_dataset, "--where", "arm = 'left'",
+              "--learning-curve", "-o", curve, "-q")
     assert res.exit_code == 0, res.output
     rows = (curve / "learning_curve.csv").read_text().splitlines()
     assert rows[0].startswith("n_train,forward_mean") and len(rows) >= 4
