@@ -9,6 +9,7 @@ import typer
 from sensorimotor.console import (check_output, err_console, guarded, make_progress, out_console, parse_duration,
                                   safe)
 from sensorimotor.errors import RecordingError, UsageError
+from sensorimotor.paths import check_replace, has_magic
 from sensorimotor.recorder.babbling import STRATEGIES
 from sensorimotor.recorder.inspect import inspect_file
 from sensorimotor.recorder.model import ARMS
@@ -56,6 +57,9 @@ def babble(
     if out.is_dir():
         raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
     check_output(out, force)
+    from sensorimotor.recorder.schemas import MCAP_MAGIC
+
+    check_replace(out, force=force, kind="session log (MCAP file)", is_kind=lambda p: has_magic(p, MCAP_MAGIC))
     cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
     flag = StopFlag()
     progress = make_progress(quiet)

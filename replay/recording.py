@@ -32,6 +32,7 @@ from sensorimotor.replay.sources import SessionData, check_mcap, load_dataset_se
 APP_ID = "sensorimotor_replay"
 MODES = ("save", "spawn", "serve")
 BIND_IP = "127.0.0.1"
+RRD_MAGIC = b"RRF2"  # the first bytes of every .rrd rerun-sdk 0.41 writes
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,7 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
     import rerun as rr
 
     from sensorimotor.console import check_output
+    from sensorimotor.paths import check_replace, has_magic
     from sensorimotor.replay.blueprint import build_blueprint
     from sensorimotor.replay.overlays import compute_overlays, log_overlays
     from sensorimotor.replay.scene import log_scene
@@ -154,6 +156,8 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
         if not Path(cfg.input).exists():
             raise InputFileError(f"{cfg.input}: no such file or dataset folder")
         out = check_output(Path(cfg.out) if cfg.out else default_output(Path(cfg.input)), cfg.force)
+        check_replace(out, force=cfg.force, kind="Rerun recording (.rrd file)",
+                      is_kind=lambda p: has_magic(p, RRD_MAGIC), inputs=[cfg.input, *cfg.models])
     tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-replay-"))
     result = ReplayResult([])
     try:

@@ -17,7 +17,7 @@ import os
 import re
 import tempfile
 from collections.abc import Callable, Iterable
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 
 from sensorimotor.errors import DatasetError, OutputExistsError, SensorimotorError, UsageError
 
@@ -48,8 +48,8 @@ def inside(root: Path | str, rel: str, what: str, error: type[SensorimotorError]
     root = Path(root)
     if not isinstance(rel, str) or not rel or "\x00" in rel or "\\" in rel:
         raise error(f"{what} {rel!r} is not a relative path inside {str(root)!r}")
-    parts = PurePosixPath(rel).parts
-    if PurePosixPath(rel).is_absolute() or any(p in ("..", ".") for p in parts) or rel.endswith("/"):
+    parts = rel.split("/")  # the raw components: "a/./b", "a//b" and "a/" are refused, not normalised
+    if any(p in ("", ".", "..") for p in parts):
         raise error(f"{what} {rel!r} is not a relative path inside {str(root)!r}")
     path = root.joinpath(*parts)
     real_root = root.resolve()

@@ -26,12 +26,14 @@ import numpy as np
 import skops.io as sio
 
 import sensorimotor
-from sensorimotor.errors import ArtifactError, OutputExistsError
+from sensorimotor.errors import ArtifactError
+from sensorimotor.paths import check_replace
 from sensorimotor.training._pair import ModelPair, PairSpec
 
 FORMAT_VERSION = 1
 PAIR_JSON = "pair.json"
 FILES = {"forward": "forward.skops", "inverse": "inverse.skops"}
+MAX_PAIR_JSON = 64 << 20  # far above any pair.json we write (the covariance is ds x ds)
 
 # Types skops does not trust by default that our estimators contain. Anything else in a file is refused.
 TRUSTED_TYPES = (
@@ -80,15 +82,28 @@ def pair_metadata(pair: ModelPair) -> dict[str, Any]:
     })
 
 
-def save_pair(pair: ModelPair, directory: str | Path, *, overwrite: bool = False) -> Path:
+def is_artifact_folder(path: Path) -> bool:
+    """True for a folder with a pair.json of ours (any format version): what `train --force` may replace."""
+    meta = Path(path) / PAIR_JSON
+    if not Path(path).is_dir() or not meta.is_file() or meta.stat().st_size > MAX_PAIR_JSON:
+        return False
+    try:
+        data = json.loads(meta.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and "format_version" in data and isinstance(data.get("files"), dict)
+
+
+def save_pair(pair: ModelPair, directory: str | Path, *, overwrite: bool = False,
+              inputs: tuple[str | Path, ...] = ()) -> Path:
     """Write `pair` as an artifact directory and return its path.
 
     The directory is written next to its final place and renamed into it, so a failed save leaves no
-    half-written artifact. An existing directory is replaced only with `overwrite`.
+    half-written artifact. An existing directory is replaced only with `overwrite`, and only if it is a
+    model artifact (or empty) and none of `inputs` (`paths.check_replace`).
     """
-    directory = Path(directory)
-    if directory.exists() and not overwrite:
-        raise OutputExistsError(f"model artifact {str(directory)!r} exists: pass --force to overwrite it")
+    directory = check_replace(directory, force=overwrite, kind="model folder", is_kind=is_artifact_folder,
+                              inputs=inputs, folder=True)
     directory.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", dir=directory.parent))
     try:

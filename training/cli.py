@@ -12,6 +12,7 @@ from rich.table import Table
 
 from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe
 from sensorimotor.errors import ArtifactError, SensorimotorError, UsageError
+from sensorimotor.paths import check_replace
 from sensorimotor.training._artifacts import load_pair
 from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
 from sensorimotor.training.jobs import (JobConfig, JobResult, config_from_mapping, load_jobs, load_transitions,
@@ -85,6 +86,8 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         configs = load_jobs(job_file)
         single = False
         check_output(out, force, kind="folder")
+        check_replace(out, force=force, kind="folder of model artifacts", is_kind=_is_models_folder,
+                      inputs=[c.dataset for c in configs], folder=True)
     else:
         missing = [k for k in ("dataset", "state", "motor") if k not in given]
         if missing:
@@ -93,6 +96,11 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         configs = [config_from_mapping(given, JobConfig(), "").validate()]
         single = True
         check_output(out, force, kind="model folder")
+        from sensorimotor.training._artifacts import is_artifact_folder
+
+        # Checked again when the artifact is saved; here so that nothing is trained for a refused output.
+        check_replace(out, force=force, kind="model folder", is_kind=is_artifact_folder,
+                      inputs=[configs[0].dataset], folder=True)
     the_engine = get_engine(engine, jobs)
     if not single:
         out.mkdir(parents=True, exist_ok=True)
@@ -133,6 +141,8 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         raise UsageError("--execute needs a robot executor, and none is registered (the recorder provides it)")
     if out is not None:
         check_output(out, force, kind="folder")
+        check_replace(out, force=force, kind="learning-curve folder", is_kind=_is_curve_folder,
+                      inputs=[model, dataset], folder=True)
     ds = open_dataset(dataset)
     pair = load_pair(model, dataset=ds)
     cfg, stored = _stored_job(model, pair, dataset, where)
@@ -165,6 +175,17 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
             lc = metrics["learning_curve"]
             out_console.print(f"learning curve: {safe(lc['csv'])}, {safe(lc['png'])}")
     return metrics
+
+
+def _is_models_folder(path: Path) -> bool:
+    """A folder `train JOB.toml` wrote (it holds metrics.json)."""
+    return (Path(path) / "metrics.json").is_file()
+
+
+def _is_curve_folder(path: Path) -> bool:
+    """A folder holding only what `evaluate --learning-curve` writes."""
+    return Path(path).is_dir() and {p.name for p in Path(path).iterdir()} <= {"learning_curve.csv",
+                                                                              "learning_curve.png"}
 
 
 def _stored_job(model: Path, pair: Any, dataset: Path, where: str | None) -> tuple[JobConfig, str | None]:

@@ -329,7 +329,7 @@ def run_job(cfg: JobConfig, out: str | Path, *, overwrite: bool = False, dataset
         sessions=list(parts.train_sessions), test_sessions=list(parts.test_sessions), metrics=metrics,
         job=asdict(cfg),
     )
-    path = save_pair(pair, out, overwrite=overwrite)
+    path = save_pair(pair, out, overwrite=overwrite, inputs=(cfg.dataset,))
     return JobResult(cfg.name, str(path), metrics)
 
 

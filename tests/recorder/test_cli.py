@@ -50,6 +50,11 @@ def test_existing_output_needs_force(tmp_path):
     result = run("record", "babble", "--duration", "1", "-o", str(out))
     assert result.exit_code == 2 and "pass --force" in one_line_error(result)
     assert out.read_bytes() == b"keep"
+    # --force replaces only a session log: "keep" is not one (issue 9).
+    result = run("record", "babble", "--duration", "1", "-o", str(out), "--force", "-q")
+    assert result.exit_code == 2 and "it is not a session log (MCAP file)" in one_line_error(result)
+    assert out.read_bytes() == b"keep"
+    out.write_bytes(b"\x89MCAP0\r\n an older, unfinished log")
     result = run("record", "babble", "--duration", "1", "-o", str(out), "--force", "-q")
     assert result.exit_code == 0 and "25 frames" in result.output
 
