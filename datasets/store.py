@@ -318,6 +318,7 @@ def write_tables(root: Path, sessions: pa.Table, segments: pa.Table) -> fmt.Data
     """Recompute stats and counts from the partitions on disk and (re)write every table, dataset.json last."""
     root = Path(root)
     sessions = sessions.sort_by("session").cast(fmt.SESSIONS_SCHEMA)
+    fmt.check_sessions(sessions, root / fmt.SESSIONS_FILE)  # never write a table that could not be read back
     segments = segments.sort_by([("session", "ascending"), ("segment", "ascending")]).cast(fmt.SEGMENTS_SCHEMA)
     ids = sessions.column("session").to_pylist()
     frame_files = [fmt.partition_dir(root, fmt.FRAMES_DIR, s) / fmt.PART_FILE for s in ids]

@@ -45,7 +45,7 @@ def test_mjcf_hash_from_the_log_never_becomes_a_path(sha: str, tmp_path: Path, o
     res = CliRunner().invoke(app, ["convert", str(bad), "-o", str(tmp_path / "ds"), "-q"])
     assert res.exit_code == 1 and "Traceback" not in res.output
     errors = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
-    assert any("mjcf_sha256" in ln and "is not 64 lowercase hex digits" in ln for ln in errors), res.stderr
+    assert any("mjcf_sha256" in ln and "64 lowercase hex digits" in ln for ln in errors), res.stderr
     assert not (tmp_path / "ds").exists()  # nothing committed into the new dataset
     guard.assert_unchanged()
 
@@ -127,19 +127,17 @@ HOSTILE = "[bold red]owned[/] \x1b[2J\x1b]0;title\x07\r\u202eevil"
 
 
 def test_markup_and_control_bytes_from_metadata_print_as_text(tmp_path: Path) -> None:
+    """Labels in the `session` record must match a strict pattern (the log contract refuses the file); the
+    one-line refusal quotes the hostile value as inert text: markup escaped, control bytes shown as escapes."""
     log = tmp_path / "a.mcap"
     write_log(log, n=20, seed=1, behaviour=HOSTILE, arm=HOSTILE, extra_metadata={"robot": HOSTILE})
     runner = CliRunner()
-    res = runner.invoke(app, ["inspect", str(log)])
-    assert res.exit_code == 0, res.output
-    res2 = runner.invoke(app, ["convert", str(log), "-o", str(tmp_path / "ds")])
-    res3 = runner.invoke(app, ["dataset", "info", str(tmp_path / "ds")])
-    assert res2.exit_code == 0 and res3.exit_code == 0, res2.output + res3.output
-    for r in (res, res3):
-        assert "\x1b" not in r.output and "\r" not in r.output and "\u202e" not in r.output
-        assert "[bold red]owned[/] \\x1b[2J\\x1b]0;title\\x07\\x0d\\u202eevil" in r.stdout
-    info = json.loads(runner.invoke(app, ["dataset", "info", str(tmp_path / "ds"), "--json"]).stdout)
-    assert info["sessions"][0]["behaviour"] == HOSTILE  # the data itself is kept as it was
+    for args in (["inspect", str(log)], ["convert", str(log), "-o", str(tmp_path / "ds")]):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 1 and "Traceback" not in res.output, res.output
+        assert "\x1b" not in res.output and "\r" not in res.output and "\u202e" not in res.output
+        assert "[bold red]owned[/] \\x1b[2J\\x1b]0;title\\x07\\r\\u202eevil" in res.stderr, res.stderr
+    assert not (tmp_path / "ds").exists()
 
 
 def test_markup_in_an_error_message_prints_as_text(tmp_path: Path, one_line) -> None:
@@ -154,3 +152,16 @@ def test_session_ids_stay_checked_in_partition_paths() -> None:
         fmt.model_file(Path("/ds"), "../x")
     assert fmt.partition_dir(Path("/ds"), "frames", "babble-3f2a9c01b7e4").name == "session=babble-3f2a9c01b7e4"
     assert not any(fmt.is_session_id(b) for b in BAD_IDS)
+
+
+def test_markup_and_control_bytes_from_a_dataset_print_as_text(ds: Path) -> None:
+    """A dataset made by someone else may hold any text in its sessions table: `dataset info` shows it as text."""
+    _set_column(ds, "behaviour", 0, HOSTILE)
+    _set_column(ds, "source_file", 1, HOSTILE)
+    runner = CliRunner()
+    res = runner.invoke(app, ["dataset", "info", str(ds)])
+    assert res.exit_code == 0, res.output
+    assert "\x1b" not in res.output and "\r" not in res.output and "\u202e" not in res.output
+    assert res.stdout.count("[bold red]owned[/] \\x1b[2J\\x1b]0;title\\x07\\x0d\\u202eevil") == 2
+    info = json.loads(runner.invoke(app, ["dataset", "info", str(ds), "--json"]).stdout)
+    assert HOSTILE in [s["behaviour"] for s in info["sessions"]]  # the data itself is kept as it was
