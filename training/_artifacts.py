@@ -9,8 +9,10 @@
   inverse.skops    the InverseModel
 ```
 
-Loading checks the sha256 of each file, then asks skops which types the file would build and refuses any type
-not on `TRUSTED_TYPES` before anything is constructed; no code from the artifact runs.
+Loading checks pair.json's fields, the sha256 of each file and what it would inflate to, then asks skops which
+types the file would build and refuses any type not on `TRUSTED_TYPES` before anything is constructed; no code
+from the artifact runs. The loaded estimators are then re-validated like freshly fitted ones (role,
+hyperparameters, fitted shapes: `_artifact_checks`), so a trusted type with hostile values is refused too.
 """
 
 from __future__ import annotations
@@ -26,9 +28,11 @@ import numpy as np
 import skops.io as sio
 
 import sensorimotor
-from sensorimotor.errors import ArtifactError
+from sensorimotor.errors import ArtifactError, SensorimotorError
 from sensorimotor.paths import check_replace
-from sensorimotor.training._pair import ModelPair, PairSpec
+from sensorimotor.training._artifact_checks import check_estimator, check_metadata, check_zip
+from sensorimotor.training._estimators import BACKENDS, ForwardModel, InverseModel
+from sensorimotor.training._pair import ERRORS, ModelPair, PairSpec
 
 FORMAT_VERSION = 1
 PAIR_JSON = "pair.json"
@@ -127,13 +131,16 @@ def read_metadata(directory: str | Path) -> dict[str, Any]:
     path = Path(directory) / PAIR_JSON
     if not path.is_file():
         raise ArtifactError(f"{str(directory)!r} is not a model artifact: {PAIR_JSON} is missing")
+    if path.stat().st_size > MAX_PAIR_JSON:
+        raise ArtifactError(f"{str(path)!r} is {path.stat().st_size} bytes, more than a pair.json holds")
     try:
         meta = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ArtifactError(f"{str(path)!r} is not valid JSON: {exc}") from None
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise ArtifactError(f"{str(path)!r} has format_version {meta.get('format_version')!r}, this version "
-                            f"reads {FORMAT_VERSION}")
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{str(path)!r} is not valid JSON: {' '.join(str(exc).split())}") from None
+    found = meta.get("format_version") if isinstance(meta, dict) else None
+    if found != FORMAT_VERSION:
+        raise ArtifactError(f"{str(path)!r} has format_version {found!r:.40}, this version reads {FORMAT_VERSION}")
+    check_metadata(meta, path, FILES, BACKENDS, ERRORS)
     return meta
 
 
@@ -144,6 +151,7 @@ def _load_estimator(path: Path, expected_sha: str | None) -> Any:
     if sha != expected_sha:
         raise ArtifactError(f"model file {str(path)!r} was modified: its sha256 {sha[:12]}… does not match "
                             f"{str(expected_sha)[:12]}… recorded in {PAIR_JSON}")
+    check_zip(path)  # bounded: declared sizes before skops inflates anything
     try:
         untrusted = sio.get_untrusted_types(file=path)
     except Exception as exc:  # skops raises assorted errors on a damaged zip
@@ -215,9 +223,13 @@ def load_pair(directory: str | Path, dataset: Any = None) -> ModelPair:
     meta = read_metadata(directory)
     if dataset is not None:
         check_dataset(meta, dataset, where=f"model {str(directory)!r}")
-    files = meta.get("files", {})
-    models = {role: _load_estimator(directory / fname, files.get(fname, {}).get("sha256"))
-              for role, fname in FILES.items()}
+    files = meta["files"]
+    models = {role: _load_estimator(directory / fname, files[fname]["sha256"]) for role, fname in FILES.items()}
+    # Re-validated like freshly fitted models: role, hyperparameters, backend, shapes against the spec.
+    spec_d = meta["spec"]
+    k, ds, dm = spec_d["history"], spec_d["state_dim"], spec_d["motor_dim"]
+    check_estimator(models["forward"], ForwardModel, directory / FILES["forward"], k * ds + dm, ds, meta["backend"])
+    check_estimator(models["inverse"], InverseModel, directory / FILES["inverse"], k * ds + ds, dm, meta["backend"])
     try:
         spec = PairSpec.from_dict(meta["spec"])
         info = dict(meta.get("info", {}))
@@ -226,5 +238,5 @@ def load_pair(directory: str | Path, dataset: Any = None) -> ModelPair:
         return ModelPair(models["forward"], models["inverse"], spec, error=meta["error"],
                          covariance=None if cov is None else np.asarray(cov, dtype=np.float64),
                          name=meta.get("name", ""), info=info)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ArtifactError(f"{str(directory / PAIR_JSON)!r} is incomplete or invalid: {exc!r}") from None
+    except (KeyError, TypeError, ValueError, SensorimotorError) as exc:
+        raise ArtifactError(f"{str(directory / PAIR_JSON)!r} is incomplete or invalid: {exc}") from None

@@ -23,6 +23,7 @@ from sensorimotor.errors import ConfigError
 from sensorimotor.training._knn import WEIGHTS, build_index, knn_predict
 
 BACKENDS = ("knn", "mlp")
+MAX_JOBS = 1024  # threads of a k-NN query
 
 
 class _InternalModel(RegressorMixin, BaseEstimator):
@@ -57,6 +58,10 @@ class _InternalModel(RegressorMixin, BaseEstimator):
         if self.backend not in BACKENDS:
             raise ConfigError(f"backend {self.backend!r} of {name} is unknown: use one of "
                               f"{', '.join(map(repr, BACKENDS))}")
+        if self.n_jobs is not None and (not isinstance(self.n_jobs, numbers.Integral) or isinstance(self.n_jobs, bool)
+                                        or not (self.n_jobs == -1 or 1 <= self.n_jobs <= MAX_JOBS)):
+            raise ConfigError(f"n_jobs of {name} must be -1, None or an integer from 1 to {MAX_JOBS}, got "
+                              f"{self.n_jobs!r}")
         if self.backend == "knn":
             if not isinstance(self.n_neighbors, numbers.Integral) or self.n_neighbors < 1:
                 raise ConfigError(f"n_neighbors (k) of {name} must be an integer >= 1, got {self.n_neighbors!r}")
