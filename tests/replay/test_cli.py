@@ -56,26 +56,26 @@ def test_unknown_session_lists_ids(app, replay_data, tmp_path):
 
 def test_model_with_features_the_session_lacks(app, replay_data, tmp_path):
     """A pair on the hand-object set (object `box_1`), replayed on a session without that object."""
-    import json
-
     from sensorimotor.datasets import ConvertConfig, convert
     from sensorimotor.recorder.session import BabbleConfig, record_session
 
-    _, _, _, models = replay_data
     right = tmp_path / "right.mcap"
     record_session(BabbleConfig(arm="right", duration=1.0, seed=2), right)
     ds = tmp_path / "ds"
     convert(ConvertConfig(inputs=(right,), out=ds))
-    import shutil
+    import numpy as np
 
-    bad = tmp_path / "bad_model"
-    shutil.copytree(models[0], bad)
-    meta = json.loads((models[0] / "pair.json").read_text())
-    meta["spec"]["state"] = "hand_object"
-    meta["spec"]["state_dim"] = 4
-    meta["spec"]["object"] = "box_1"
-    meta["covariance"], meta["error"] = None, "euclidean"
-    (bad / "pair.json").write_text(json.dumps(meta))
+    from sensorimotor.datasets.transitions import Transitions
+    from sensorimotor.training import ModelPair, save_pair
+
+    # A consistent artifact (its estimators match its spec: loading re-validates them) whose state set needs
+    # an object the session does not have.
+    rng = np.random.default_rng(0)
+    n = 50
+    tr = Transitions("hand_object", "arm_targets", 1, "box_1", rng.normal(size=(n, 1, 4)), rng.normal(size=(n, 4)),
+                     rng.normal(size=(n, 4)), np.array(["babble-000000000000"] * n, dtype=object),
+                     np.arange(n, dtype=np.int64))
+    bad = save_pair(ModelPair.fit(tr, backend="knn", params={"n_neighbors": 3}), tmp_path / "bad_model")
     r = run(app, ds, "-m", bad, "-o", tmp_path / "o.rrd")
     assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1, r.output
     assert "bad_model" in r.output and "cannot be replayed" in r.output and "box_1" in r.output
