@@ -35,6 +35,15 @@ def fsl_to_numpy(column: pa.ChunkedArray | pa.Array, width: int) -> np.ndarray:
     return out
 
 
+def _read(path: Path, **kwargs: object) -> pa.Table:
+    """A partition file, or one DatasetError line when it is damaged (never a traceback)."""
+    try:
+        return pq.read_table(path, **kwargs)  # type: ignore[arg-type]
+    except (pa.ArrowException, OSError) as exc:
+        raise DatasetError(f"{str(path)!r} cannot be read ({' '.join(str(exc).split())}): run `sensorimotor "
+                           "dataset validate` on the dataset") from None
+
+
 @dataclass(frozen=True)
 class Dataset:
     """A dataset folder (DESIGN §5). Open it with `open_dataset`.
@@ -90,14 +99,14 @@ class Dataset:
 
     def frames(self, session: str, columns: list[str] | None = None) -> pa.Table:
         """The frames of one session (one row per frame, sorted by frame)."""
-        return pq.read_table(self.part_file(fmt.FRAMES_DIR, session), columns=columns, schema=fmt.FRAMES_SCHEMA)
+        return _read(self.part_file(fmt.FRAMES_DIR, session), columns=columns, schema=fmt.FRAMES_SCHEMA)
 
     def markers(self, session: str, marker: str | list[str] | None = None) -> pa.Table:
         """The marker observations of one session (one row per frame and marker), optionally of some markers."""
         filters = None
         if marker is not None:
             filters = [("marker", "in", [marker] if isinstance(marker, str) else list(marker))]
-        return pq.read_table(self.part_file(fmt.MARKERS_DIR, session), filters=filters, schema=fmt.MARKERS_SCHEMA)
+        return _read(self.part_file(fmt.MARKERS_DIR, session), filters=filters, schema=fmt.MARKERS_SCHEMA)
 
     def frame_files(self) -> list[Path]:
         return [self.part_file(fmt.FRAMES_DIR, s) for s in self.session_ids]
@@ -132,7 +141,7 @@ class Dataset:
         # The filter connection reads no file: the frame index (session, frame, segment) comes in as Arrow.
         parts = []
         for sid in self.session_ids:
-            t = pq.read_table(self.part_file(fmt.FRAMES_DIR, sid), columns=["frame", "segment"])
+            t = _read(self.part_file(fmt.FRAMES_DIR, sid), columns=["frame", "segment"], schema=fmt.FRAMES_SCHEMA)
             parts.append(t.append_column("session", pa.array([sid] * t.num_rows, pa.string())))
         frames = pa.concat_tables(parts)
         con = sql.connect({"sessions_t": self.sessions, "segments_t": self.segments, "frames_t": frames})
