@@ -13,6 +13,9 @@ session id). Output modes:
 For an MCAP input with models, the file is converted into a temporary dataset in the system temp dir
 (`sensorimotor.datasets.convert`) so that the overlays use exactly the transitions the dataset builds;
 the temporary dataset is deleted afterwards. Without models, an MCAP is read directly (poses from `/tf`).
+
+Rerun's analytics stay off for every call (`rerun_env`: the `rerun` binary runs with a private config that
+disables them; the in-process SDK collects none).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from sensorimotor.errors import InputFileError, ReplayError, UsageError
+from sensorimotor.replay.rerun_env import analytics_off, rerun_env
 from sensorimotor.replay.sources import SessionData, check_mcap, load_dataset_session, load_mcap
 
 APP_ID = "sensorimotor_replay"
@@ -174,10 +178,16 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
                     parts.append(tmp / f"{i:04d}.rrd")
                     rec.save(parts[-1])
                 elif cfg.mode == "spawn":
-                    rec.spawn(connect=True)
+                    with analytics_off():
+                        rec.spawn(connect=True)
                 else:
                     if i == 0:
-                        rec.set_sinks(rr.GrpcServerSink(bind_ip=BIND_IP, port=cfg.port))
+                        _check_port_free(cfg.port)
+                        try:
+                            rec.set_sinks(rr.GrpcServerSink(bind_ip=BIND_IP, port=cfg.port))
+                        except Exception as exc:  # rerun raises assorted errors; the user gets one line
+                            raise ReplayError(f"cannot serve on {BIND_IP}:{cfg.port}: "
+                                              f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
                         result.url = f"rerun+http://{BIND_IP}:{cfg.port}/proxy"
                     else:
                         rec.set_sinks(rr.GrpcSink(result.url))
@@ -201,6 +211,18 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _check_port_free(port: int) -> None:
+    """Refuse a busy port in one line before Rerun tries it (it prints Rust errors, then raises)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((BIND_IP, port))
+        except OSError as exc:
+            raise ReplayError(f"port {port} on {BIND_IP} is in use ({exc.strerror or exc}; another `replay --serve`?): "
+                              "pass --port with a free port") from None
+
+
 def _write(parts: list[Path], out: Path, tmp: Path) -> None:
     """Merge the per-session files into `out` (atomically, via a file in `tmp`)."""
     if len(parts) == 1:
@@ -208,7 +230,7 @@ def _write(parts: list[Path], out: Path, tmp: Path) -> None:
     else:
         merged = tmp / "merged.rrd"
         proc = subprocess.run([rerun_executable(), "rrd", "merge", *map(str, parts), "-o", str(merged)],
-                              capture_output=True, text=True)
+                              capture_output=True, text=True, env=rerun_env())
         if proc.returncode != 0 or not merged.is_file():
             last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
             raise ReplayError(f"cannot merge the session recordings: rerun rrd merge failed ({last})")

@@ -117,11 +117,11 @@ def learning_curve(pair: ModelPair, train: Transitions, test: Transitions, *, se
 
 def write_learning_curve(rows: list[dict[str, Any]], directory: Path, title: str = "") -> tuple[Path, Path]:
     """Write `learning_curve.csv` and `learning_curve.png` (log-x plot) into `directory`."""
-    import os
-    import tempfile
+    from sensorimotor.paths import use_private_matplotlib_config
 
-    # matplotlib caches fonts in ~/.cache unless told otherwise; we write only to given paths and the temp dir.
-    os.environ.setdefault("MPLCONFIGDIR", os.path.join(tempfile.gettempdir(), "sensorimotor-matplotlib"))
+    # matplotlib reads its config from, and caches fonts in, MPLCONFIGDIR (else ~/.config, ~/.cache): a private
+    # temp folder, never a fixed path in the shared temp dir where anyone could plant a matplotlibrc.
+    use_private_matplotlib_config()
     import matplotlib
 
     matplotlib.use("Agg")
