@@ -318,6 +318,14 @@ def check_sessions(table: pa.Table, source: Path | str) -> None:
         for i, sha in enumerate(table.column("mjcf_sha256").to_pylist()):
             if sha is not None and not is_sha256(sha):
                 raise DatasetError(f"{str(source)!r} row {i}: mjcf_sha256 {_short(sha)} is not 64 hex digits")
+    # Numbers other code divides by, sums or writes to JSON.
+    for name, ok, want in (("fps", lambda v: math.isfinite(v) and v > 0, "a positive frame rate"),
+                           ("duration", lambda v: math.isfinite(v) and v >= 0, "a non-negative number of seconds"),
+                           ("frames", lambda v: v >= 0, "a non-negative count")):
+        if name in table.column_names:
+            for i, v in enumerate(table.column(name).to_pylist()):
+                if v is not None and not ok(v):
+                    raise DatasetError(f"{str(source)!r} row {i}: {name} {v!r} is not {want}")
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

@@ -221,6 +221,9 @@ def read_table(root: Path, name: str, schema: pa.Schema) -> pa.Table:
         table = pq.read_table(path, schema=schema)
     except (pa.ArrowException, OSError) as exc:
         raise DatasetError(f"{str(path)!r} cannot be read: {' '.join(str(exc).split())}") from None
+    for f in schema:  # reading with a schema does not enforce it: a hand-written file may hold nulls
+        if not f.nullable and table.column(f.name).null_count:
+            raise DatasetError(f"{str(path)!r}: column {f.name!r} has null values, which the format does not allow")
     if name == fmt.SESSIONS_FILE:
         fmt.check_sessions(table, path)
     return table

@@ -86,7 +86,7 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
     tmp.mkdir(parents=True)
     try:
         seen = set(da.sessions.column("source_sha256").to_pylist())
-        mask_b = pc.invert(pc.is_in(db.sessions.column("source_sha256"), value_set=pa.array(sorted(seen))))
+        mask_b = pc.invert(pc.is_in(db.sessions.column("source_sha256"), value_set=pa.array(sorted(seen), pa.string())))
         sess_b = db.sessions.filter(mask_b)
         ids_b = set(sess_b.column("session").to_pylist())
         clash = ids_b & set(da.session_ids)

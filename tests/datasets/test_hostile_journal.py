@@ -72,7 +72,9 @@ def test_corrupt_journal_is_one_line_on_every_command(ds: Path, tmp_path: Path, 
     for args in (["dataset", "info", str(ds)], ["dataset", "remove", str(ds), sid],
                  ["convert", str(tmp_path / "b.mcap"), "-o", str(ds), "-q"],
                  ["dataset", "export-lerobot", str(ds), "-o", str(tmp_path / "lr")],
-                 ["replay", str(ds), "-o", str(tmp_path / "r.rrd")]):
+                 ["replay", str(ds), "-o", str(tmp_path / "r.rrd")],
+                 ["train", "--dataset", str(ds), "--state", "hand_xyz", "--motor", "arm_joints", "--split", "time",
+                  "-o", str(tmp_path / "m"), "-q"]):
         line = one_line(runner.invoke(app, args), 1, "not JSON")
         assert str(ds) in line
     res = runner.invoke(app, ["dataset", "validate", str(ds)])

@@ -1,0 +1,263 @@
+"""A seeded mutation pass over the files other people hand us (issue 9, DESIGN §11), beside the damaged-MCAP
+tests of the log reader: dataset.json, sessions.parquet and the change journal of a real dataset, and the
+pair.json of a real artifact.
+
+Every mutation must give either success or one project error of one line, never another exception (a
+traceback on the CLI), and nothing outside the temp root may change. Each mutation is drawn from a numpy
+Generator seeded with its number, so a failure names the seed that reproduces it.
+"""
+
+from __future__ import annotations
+
+import collections
+import copy
+import json
+import shutil
+import sys
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent / "datasets"))  # the logfactory helper
+
+from logfactory import write_log  # noqa: E402
+
+from sensorimotor.datasets import (ConvertConfig, convert, export_lerobot, merge_datasets,  # noqa: E402
+                                   open_dataset, remove_sessions, validate_dataset)
+from sensorimotor.datasets import format as fmt  # noqa: E402
+from sensorimotor.errors import SensorimotorError  # noqa: E402
+
+N = 30  # mutations per kind of file
+
+HOSTILE: list[Any] = [None, -1, 0, 10**20, -(10**20), 1e308, float("nan"), True, "", "../victim", "/etc",
+                      "../../victim/notes", "x" * 5000, "[red]x[/]\x1b[2J", [], {}, [1, "a", None], {"a": [1]},
+                      "sensorimotor-dataset/1", "babble-000000000000", "ab" * 32, 3.5, "25"]
+
+
+def _pick(rng: np.random.Generator, items: list[Any]) -> Any:
+    return copy.deepcopy(items[int(rng.integers(len(items)))])
+
+
+def _paths(doc: Any, prefix: tuple = ()) -> list[tuple]:
+    """Every path (tuple of keys/indices) into a JSON document."""
+    out = [prefix]
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            out += _paths(v, (*prefix, k))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc[:12]):
+            out += _paths(v, (*prefix, i))
+    return out
+
+
+def mutate_json(text: str, rng: np.random.Generator) -> str:
+    """One to three structural mutations (delete, replace with a hostile value, duplicate), or a raw one."""
+    if rng.random() < 0.2:
+        raw = bytearray(text.encode())
+        if rng.random() < 0.5:
+            return raw[: int(rng.integers(len(raw)))].decode(errors="replace")
+        for _ in range(int(rng.integers(1, 8))):
+            raw[int(rng.integers(len(raw)))] = int(rng.integers(256))
+        return raw.decode(errors="replace")
+    doc = json.loads(text)
+    for _ in range(int(rng.integers(1, 4))):
+        paths = [p for p in _paths(doc) if p]
+        if not paths:
+            return json.dumps(_pick(rng, HOSTILE))
+        path = paths[int(rng.integers(len(paths)))]
+        parent = doc
+        for key in path[:-1]:
+            parent = parent[key]
+        key = path[-1]
+        op = rng.random()
+        if op < 0.3 and isinstance(parent, dict):
+            del parent[key]
+        elif op < 0.4 and isinstance(parent, list):
+            parent.append(copy.deepcopy(parent[key]))
+        else:
+            parent[key] = _pick(rng, HOSTILE)
+    return json.dumps(doc, allow_nan=True)
+
+
+def _outcome(fn: Callable[[], Any], seed: int, what: str) -> str:
+    try:
+        fn()
+    except SensorimotorError as exc:
+        assert "\n" not in str(exc), (seed, what, str(exc))
+        return "refused"
+    except Exception as exc:  # noqa: BLE001 - the point of the test
+        pytest.fail(f"seed {seed}: {what} raised {type(exc).__name__}: {exc}")
+    return "ok"
+
+
+def _read_everything(root: Path) -> None:
+    ds = open_dataset(root)
+    ds.segments
+    for sid in ds.session_ids:
+        ds.session_row(sid)
+        ds.frames(sid)
+        ds.markers(sid)
+    ds.select("arm = 'left'")
+    if ds.session_ids:
+        ds.transitions("hand_xyz", "arm_joints", 1)
+
+
+def _exercise_dataset(root: Path, work: Path, seed: int, *, write: bool) -> list[str]:
+    problems = validate_dataset(root)
+    assert all(isinstance(p, str) and "\n" not in p for p in problems), (seed, problems)
+    outcomes = [_outcome(lambda: _read_everything(root), seed, "reading")]
+    if write:
+        outcomes.append(_outcome(lambda: export_lerobot(root, work / "lr"), seed, "export"))
+        outcomes.append(_outcome(lambda: merge_datasets(root, root, work / "merged"), seed, "merge"))
+        ids: list[str] = []
+        outcomes.append(_outcome(lambda: ids.extend(open_dataset(root).session_ids), seed, "ids"))
+        if ids:
+            outcomes.append(_outcome(lambda: remove_sessions(root, ids[:1]), seed, "remove"))
+        outcomes.append(_outcome(lambda: convert(ConvertConfig((NEW_LOG,), root)), seed, "convert"))
+    return outcomes
+
+
+NEW_LOG = Path()  # a log to convert into each mutated dataset (set by the `base` fixture)
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    global NEW_LOG
+    folder = tmp_path_factory.mktemp("fuzz")
+    write_log(folder / "a.mcap", n=20, seed=1)
+    write_log(folder / "b.mcap", n=20, seed=2, arm="right")
+    NEW_LOG = folder / "new.mcap"
+    write_log(NEW_LOG, n=20, seed=3)
+    convert(ConvertConfig((folder / "a.mcap", folder / "b.mcap"), folder / "ds"))
+    return folder / "ds"
+
+
+def _run(base: Path, top: Path, seed: int, mutate: Callable[[Path, np.random.Generator], None], outside,
+         *, write: bool) -> list[str]:
+    """Copy the base dataset into `top/s<seed>`, mutate it, exercise it, check what lies outside, clean up."""
+    rng = np.random.default_rng(seed)
+    folder = top / f"s{seed}"
+    root, work = folder / "ds", folder / "work"
+    shutil.copytree(base, root)
+    work.mkdir()
+    mutate(root, rng)
+    guard = outside(root, work)
+    outcomes = _exercise_dataset(root, work, seed, write=write)
+    guard.assert_unchanged()
+    shutil.rmtree(folder)
+    return outcomes
+
+
+def _mutate_info(root: Path, rng: np.random.Generator) -> None:
+    path = root / fmt.INFO_FILE
+    path.write_text(mutate_json(path.read_text(), rng))
+
+
+def _mutate_sessions(root: Path, rng: np.random.Generator) -> None:
+    path = root / fmt.SESSIONS_FILE
+    if rng.random() < 0.15:
+        data = bytearray(path.read_bytes())
+        cut = int(rng.integers(len(data)))
+        path.write_bytes(bytes(data[:cut]) if rng.random() < 0.5 else bytes(data[:cut]) + b"\x00" * 64)
+        return
+    t = pq.read_table(path)
+    for _ in range(int(rng.integers(1, 4))):
+        i = int(rng.integers(t.num_columns))
+        field = t.schema.field(i)
+        values = t.column(i).to_pylist()
+        row = int(rng.integers(len(values)))
+        if pa.types.is_string(field.type):
+            values[row] = _pick(rng, [v for v in HOSTILE if v is None or isinstance(v, str)])
+        elif pa.types.is_integer(field.type):
+            values[row] = _pick(rng, [None, -1, 0, 2**62, -(2**62), 10**9])
+        elif pa.types.is_floating(field.type):
+            values[row] = _pick(rng, [None, -1.0, 0.0, float("nan"), float("inf"), 1e308])
+        elif pa.types.is_boolean(field.type):
+            values[row] = _pick(rng, [None, True, False])
+        else:  # list columns
+            values[row] = _pick(rng, [None, [], ["../x", "[red]"]])
+        nullable = pa.field(field.name, field.type, nullable=True)  # what a careless writer may leave
+        t = t.set_column(i, nullable, pa.array(values, field.type))
+    pq.write_table(t, path)
+
+
+_ENTRIES = ["frames/session={sid}", "markers/session={sid}", "models/{sha}.xml", "../victim", "frames/../../victim",
+            "/etc", "frames/session=../../victim", "", None, 7, ["x"]]
+
+
+def _mutate_journal(root: Path, rng: np.random.Generator) -> None:
+    ds = open_dataset(root)
+    sid = ds.session_ids[int(rng.integers(len(ds.session_ids)))]
+    sha = ds.session_row(sid)["mjcf_sha256"]
+    txn = root / fmt.TXN_DIR
+    (txn / "trash").mkdir(parents=True)
+    (txn / "backup").mkdir()
+
+    def entry() -> Any:
+        e = _pick(rng, _ENTRIES)
+        return e.format(sid=sid, sha=sha) if isinstance(e, str) else e
+
+    plan: Any = {"added": [entry() for _ in range(int(rng.integers(0, 3)))],
+                 "removed": [[entry(), _pick(rng, ["trash/0", "trash/1", "../x", "trash/../../victim", 5])]
+                             for _ in range(int(rng.integers(0, 3)))],
+                 "created_tables": [_pick(rng, ["sessions.parquet", "stats.json", "../victim/notes.txt", 3])
+                                    for _ in range(int(rng.integers(0, 2)))]}
+    for rel, trash in plan["removed"]:  # do what an interrupted remove would have done, where it can
+        if isinstance(rel, str) and rel.startswith(("frames/session=", "markers/session=")) and trash == "trash/0" \
+                and (root / rel).is_dir() and not (txn / "trash" / "0").exists():
+            (root / rel).rename(txn / "trash" / "0")
+    text = json.dumps(plan)
+    if rng.random() < 0.3:
+        text = mutate_json(text, rng)
+    (txn / "txn.json").write_text(text)
+
+
+@pytest.mark.parametrize("kind, mutate, write", [("dataset.json", _mutate_info, True),
+                                                  ("sessions.parquet", _mutate_sessions, True),
+                                                  ("journal", _mutate_journal, True)])
+def test_mutated_datasets_give_success_or_one_line(kind: str, mutate, write: bool, base: Path, tmp_path: Path,
+                                                   outside) -> None:
+    outcomes = [o for seed in range(N) for o in _run(base, tmp_path, seed, mutate, outside, write=write)]
+    # The pass exercises both sides: some mutations are harmless, most are refused.
+    assert "ok" in outcomes and "refused" in outcomes, (kind, collections.Counter(outcomes))
+
+
+def test_mutated_pair_json_gives_success_or_one_line(tmp_path: Path, outside) -> None:
+    from sensorimotor.training import ModelPair, load_pair, save_pair
+
+    rng0 = np.random.default_rng(0)
+    n = 120
+    from sensorimotor.datasets.transitions import Transitions
+
+    tr = Transitions("hand_xyz", "arm_joints", 1, None, rng0.normal(size=(n, 1, 3)), rng0.normal(size=(n, 4)),
+                     rng0.normal(size=(n, 3)), np.array(["babble-000000000000"] * n, dtype=object),
+                     np.arange(n, dtype=np.int64))
+    outcomes = []
+    for backend in ("knn", "mlp"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            pair = ModelPair.fit(tr, backend=backend, params={"n_neighbors": 3, "max_iter": 5},
+                                 error="mahalanobis", random_state=0)
+        good = save_pair(pair, tmp_path / f"good-{backend}")
+        for seed in range(N):
+            rng = np.random.default_rng(seed)
+            work = tmp_path / f"m-{backend}-{seed}"
+            shutil.copytree(good, work)
+            (work / "pair.json").write_text(mutate_json((good / "pair.json").read_text(), rng))
+            guard = outside(work)
+
+            def use() -> None:
+                loaded = load_pair(work)
+                loaded.simulate_transitions(tr)
+                loaded.predict_forward(tr.state_hist, tr.motor_prev)
+
+            outcomes.append(_outcome(use, seed, f"{backend} pair.json"))
+            guard.assert_unchanged()
+            shutil.rmtree(work)
+    assert "ok" in outcomes and "refused" in outcomes, outcomes
