@@ -6,8 +6,10 @@ import json
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 
-from sensorimotor.console import CommandGroup, check_output, err_console, guarded, make_progress, out_console
+from sensorimotor.console import (CommandGroup, check_output, check_parent, err_console, guarded, make_progress,
+                                  out_console)
 from sensorimotor.engine import ENGINE_NAMES
 from sensorimotor.errors import DatasetError, InputFileError
 
@@ -20,7 +22,8 @@ dataset_app = typer.Typer(help="Inspect, check, export and edit datasets.", no_a
 @guarded
 def convert_cmd(
     inputs: list[Path] = typer.Argument(..., help="MCAP session files, or folders of them."),
-    out: Path = typer.Option(..., "-o", "--out", help="Dataset folder (created if missing; new sessions appended)."),
+    out: Path = typer.Option(..., "-o", "--out", help="Dataset folder (created if missing, in an existing folder; "
+                             "new sessions are appended)."),
     jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel workers (0 = one per CPU)."),
     engine: str = typer.Option("local", "--engine", help=f"Execution engine: {', '.join(ENGINE_NAMES)}."),
     recover: bool = typer.Option(False, "--recover", help="Salvage the readable part of damaged/truncated files."),
@@ -43,6 +46,7 @@ def convert_cmd(
     """
     from sensorimotor.datasets.convert import ConvertConfig, FileOutcome, convert, expand_inputs
 
+    check_parent(out)  # the dataset itself is created or appended to; its parent must exist (every command's rule)
     files = expand_inputs(inputs)
     progress = make_progress(quiet)
     with progress:
@@ -51,7 +55,7 @@ def convert_cmd(
         def on_file(o: FileOutcome) -> None:
             progress.advance(task)
             if o.status == "failed":
-                err_console.print(f"[bold red]error:[/] {o.reason}", markup=True)
+                err_console.print(f"[bold red]error:[/] {escape(o.reason or '')}", markup=True)
 
         report = convert(ConvertConfig(tuple(files), out, jobs=jobs, engine=engine, recover=recover,
                                        fail_fast=fail_fast), on_file=on_file)
@@ -119,7 +123,7 @@ def validate_cmd(dataset: Path = typer.Argument(..., help="Dataset folder.")) ->
 
     problems = validate_dataset(dataset)
     for p in problems:
-        err_console.print(f"[bold red]problem:[/] {p}", markup=True)
+        err_console.print(f"[bold red]problem:[/] {escape(p)}", markup=True)
     if problems:
         raise DatasetError(f"dataset {str(dataset)!r} is not valid: {len(problems)} problem(s)")
     out_console.print(f"{dataset}: valid")

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import typer
+from rich.markup import escape
 
 from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
                                   parse_duration)
@@ -112,8 +113,8 @@ def inspect(
         return
     from rich.table import Table
 
-    state = "complete" if r.complete else f"[bold yellow]{r.problem}[/]"
-    out_console.print(f"[bold]{r.path}[/]  {_human_size(r.size)}  {state}")
+    state = "complete" if r.complete else f"[bold yellow]{escape(r.problem)}[/]"
+    out_console.print(f"[bold]{escape(str(r.path))}[/]  {_human_size(r.size)}  {state}", markup=True)
     if not r.complete:
         out_console.print(f"readable: {r.messages} messages, {r.frames} frames, {r.duration_s:.2f} s")
     s = r.session

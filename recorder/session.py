@@ -71,6 +71,8 @@ class BabbleConfig:
             raise UsageError(f"the extension tool is on the left hand: --tool needs --arm left, got --arm {self.arm}")
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
             raise UsageError(f"invalid duration {self.duration!r}: it must be a positive number of seconds")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise UsageError(f"invalid seed {self.seed!r}: use an integer >= 0")
         if not 1 <= self.fps <= 500:
             raise UsageError(f"invalid fps {self.fps}: use 1 to 500")
         steps = round(1 / (self.fps * self.timestep))

@@ -17,8 +17,10 @@ the temporary dataset is deleted afterwards. Without models, an MCAP is read dir
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -77,16 +79,35 @@ def default_output(path: Path) -> Path:
 
 
 def rerun_executable() -> str:
-    """The `rerun` binary bundled with rerun-sdk (falls back to the one on PATH)."""
-    import rerun_cli
+    """The `rerun` binary bundled with rerun-sdk, else the venv's own `rerun` next to the interpreter, else the
+    one on PATH (the venv need not be activated)."""
+    try:
+        import rerun_cli
 
-    exe = Path(rerun_cli.__file__).parent / "rerun"
-    if exe.is_file():
-        return str(exe)
+        candidates = [Path(rerun_cli.__file__).parent / "rerun"]
+    except ImportError:
+        candidates = []
+    candidates.append(Path(sys.executable).parent / "rerun")
+    for exe in candidates:
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return str(exe)
     found = shutil.which("rerun")
     if not found:
         raise ReplayError("the rerun binary is not installed (pip install rerun-sdk==0.41.0)")
     return found
+
+
+def viewer_for_spawn() -> str:
+    """The viewer executable for ``spawn``, or one line saying why no viewer can start here (checked first:
+    without a display the viewer dies and the SDK would wait seconds, then drop the data)."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ReplayError("no Rerun viewer can start: there is no display (neither DISPLAY nor WAYLAND_DISPLAY is "
+                          "set); write a file with -o and open it with `rerun FILE` where there is one, or use --serve")
+    try:
+        return rerun_executable()
+    except ReplayError:
+        raise ReplayError("no Rerun viewer can start: no rerun executable in rerun-sdk, next to "
+                          f"{sys.executable} or on PATH (pip install rerun-sdk==0.41.0)") from None
 
 
 @contextmanager
@@ -107,6 +128,7 @@ def _sources(cfg: ReplayConfig, tmp: Path) -> Iterator[tuple[list[Callable[[], S
         yield [lambda s=s: load_dataset_session(ds, s) for s in ids], ds, ids
         return
     check_mcap(path)
+    _check_complete(path)
     data = load_mcap(path)
     if cfg.sessions and list(cfg.sessions) != [data.session]:
         raise UsageError(f"unknown session {cfg.sessions[0]!r} in {str(path)!r}: the file holds session "
@@ -122,6 +144,18 @@ def _sources(cfg: ReplayConfig, tmp: Path) -> Iterator[tuple[list[Callable[[], S
         if data.session not in ds.session_ids:  # the id rule changed upstream: follow the dataset
             data.session = ds.session_ids[0]
     yield [lambda: data], ds, [data.session]
+
+
+def _check_complete(path: Path) -> None:
+    """A truncated or unfinished log gets convert's one-line message (replay itself has no --recover)."""
+    from sensorimotor.datasets.mcap_reading import check_complete
+
+    try:
+        check_complete(path)
+    except InputFileError as exc:
+        raise InputFileError(str(exc).replace(
+            "pass --recover to convert the readable part",
+            "`sensorimotor convert --recover` salvages the readable part into a dataset, which replay reads")) from None
 
 
 def _load_pairs(models: Sequence[Path], ds: Any) -> list[Any]:
@@ -150,10 +184,14 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
     if cfg.mode not in MODES:
         raise UsageError(f"unknown replay mode {cfg.mode!r}: choose one of {', '.join(MODES)}")
     out = None
+    viewer = viewer_for_spawn() if cfg.mode == "spawn" else None
     if cfg.mode == "save":
         if not Path(cfg.input).exists():
             raise InputFileError(f"{cfg.input}: no such file or dataset folder")
-        out = check_output(Path(cfg.out) if cfg.out else default_output(Path(cfg.input)), cfg.force)
+        out = Path(cfg.out) if cfg.out else default_output(Path(cfg.input))
+        if out.is_dir():
+            raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.rrd")
+        out = check_output(out, cfg.force)
     tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-replay-"))
     result = ReplayResult([])
     try:
@@ -170,7 +208,7 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
                     parts.append(tmp / f"{i:04d}.rrd")
                     rec.save(parts[-1])
                 elif cfg.mode == "spawn":
-                    rec.spawn(connect=True)
+                    rr.spawn(connect=True, executable_path=viewer, recording=rec)
                 else:
                     if i == 0:
                         rec.set_sinks(rr.GrpcServerSink(bind_ip=BIND_IP, port=cfg.port))

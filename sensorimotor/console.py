@@ -18,14 +18,17 @@ from typing import Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from typer.core import TyperGroup
 
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-err_console = Console(stderr=True, highlight=False, soft_wrap=True)
-out_console = Console(highlight=False, soft_wrap=True)
+# markup=False: paths, reasons and hints such as `sensorimotor[ray]` print as they are; the few styled lines
+# pass markup=True and escape what they interpolate.
+err_console = Console(stderr=True, highlight=False, soft_wrap=True, markup=False)
+out_console = Console(highlight=False, soft_wrap=True, markup=False)
 
 _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
@@ -34,8 +37,10 @@ _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
 class CommandGroup(TyperGroup):
     """The click group of `sensorimotor` and of its sub-groups (`typer.Typer(cls=CommandGroup)`).
 
-    Its `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
-    subcommand, which would import pydantic (0.1–0.3 s) before `sensorimotor record babble --help` answers.
+    - Usage errors (a missing `-o`, an unknown option or command, a value of the wrong type) are one line,
+      like every other error, and JSON with `--log-json` (typer would draw a five-line box).
+    - Its `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
+      subcommand, which would import pydantic (0.1–0.3 s) before `sensorimotor record babble --help` answers.
     """
 
     def get_help_option(self, ctx: Any) -> Any:
@@ -43,6 +48,37 @@ class CommandGroup(TyperGroup):
         if option is not None and option.default is None:
             option.default = False
         return option
+
+    def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        from typer._click.exceptions import ClickException, NoArgsIsHelpError
+        from typer.exceptions import Abort
+
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except NoArgsIsHelpError as exc:  # the group's help (rich has printed it already), not an error
+            if exc.format_message().strip():
+                exc.show()
+            sys.exit(exc.exit_code)
+        except ClickException as exc:
+            report_error(usage_message(exc), exc.exit_code)
+            sys.exit(exc.exit_code)
+        except Abort:
+            err_console.print("interrupted")
+            sys.exit(130)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def usage_message(exc: Any) -> str:
+    """A click usage error as one line naming the command: `sensorimotor train: missing option '-o' / '--out'`."""
+    text = _one_line(exc.format_message()).strip().rstrip(".")
+    ctx = getattr(exc, "ctx", None)
+    if ctx is None:
+        return text
+    text = text[:1].lower() + text[1:]
+    return f"{ctx.command_path}: {text} (see {ctx.command_path} --help)"
 
 
 def parse_duration(text: str) -> float:
@@ -58,13 +94,21 @@ def parse_duration(text: str) -> float:
 
 
 def check_output(path: Path, force: bool, *, kind: str = "file") -> Path:
-    """Refuse to overwrite `path` unless `force`; check that its folder can be written."""
+    """Refuse to overwrite `path` unless `force`; check that its folder exists and can be written."""
     path = Path(path)
     if path.exists() and not force:
         raise OutputExistsError(f"output {kind} {str(path)!r} exists: pass --force to overwrite it")
+    return check_parent(path)
+
+
+def check_parent(path: Path) -> Path:
+    """The one rule of every command that writes: the output's parent folder must exist (none is created, so a
+    typo in a path fails at once instead of growing a tree of folders) and be writable."""
+    path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
-    if not parent.exists():
-        raise UsageError(f"cannot write {str(path)!r}: folder {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        what = "is a file" if parent.exists() else "does not exist"
+        raise UsageError(f"cannot write {str(path)!r}: folder {str(parent)!r} {what}")
     if not _writable(parent):
         raise UsageError(f"cannot write {str(path)!r}: folder {str(parent)!r} is not writable")
     return path
@@ -90,12 +134,17 @@ def emit_json(record: dict[str, Any]) -> None:
     sys.stderr.flush()
 
 
-def fail(message: str, code: int = 1) -> None:
-    """Print one line to stderr (JSON with `--log-json`) and exit."""
+def report_error(message: str, code: int) -> None:
+    """Print one error line to stderr (JSON with `--log-json`)."""
     if log_json_enabled():
         emit_json({"level": "error", "message": message, "exit_code": code})
     else:
-        err_console.print(f"[bold red]error:[/] {message}", markup=True)
+        err_console.print(f"[bold red]error:[/] {escape(message)}", markup=True)
+
+
+def fail(message: str, code: int = 1) -> None:
+    """Print one line to stderr (JSON with `--log-json`) and exit."""
+    report_error(message, code)
     raise typer.Exit(code)
 
 
@@ -108,6 +157,9 @@ def guarded(func: F) -> F:
             return func(*args, **kwargs)
         except SensorimotorError as exc:
             fail(_one_line(str(exc)), exc.exit_code)
+        except OSError as exc:  # the file system said no (permissions, disk full, ...): not a bug, one line too
+            where = f"{exc.filename}: " if exc.filename else ""
+            fail(f"{where}{exc.strerror or exc}", 1)
         except KeyboardInterrupt:
             err_console.print("interrupted")
             raise typer.Exit(130) from None

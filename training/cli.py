@@ -56,13 +56,14 @@ _FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backen
 
 def _metrics_table(results: list[JobResult]) -> Table:
     from rich.table import Table
+    from rich.text import Text
 
     table = Table(title="held-out errors (mean / median / p95)")
     for col in ("job", "train", "test", "forward", "simulation", "unit", "artifact"):
         table.add_column(col, overflow="fold")
     for r in results:
         if r.error:
-            table.add_row(r.name, "", "", f"[red]failed: {r.error}[/]", "", "", "")
+            table.add_row(r.name, "", "", Text(f"failed: {r.error}", style="red"), "", "", "")
             continue
         m = r.metrics
         table.add_row(r.name, str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
@@ -139,8 +140,10 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         raise UsageError("-o is only used with --learning-curve")
     if execute and executor_factory is None:
         raise UsageError("--execute needs a robot executor, and none is registered (the recorder provides it)")
-    if out is not None:
+    if out is not None:  # checked before the work: a learning curve refits the pair many times
         check_output(out, force, kind="folder")
+        if out.exists() and not out.is_dir():
+            raise UsageError(f"cannot write the learning curve into {str(out)!r}: it is a file, not a folder")
     ds = open_dataset(dataset)
     pair = load_pair(model, dataset=ds)
     job = dict(pair.info.get("job", {}))

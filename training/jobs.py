@@ -104,6 +104,8 @@ class JobConfig:
             raise ConfigError(f"{where}k must be >= 1, got {self.k}")
         if self.hidden is not None and self.hidden < 1:
             raise ConfigError(f"{where}hidden must be >= 1, got {self.hidden}")
+        if self.seed < 0:
+            raise ConfigError(f"{where}seed must be >= 0, got {self.seed}")
         if not 0.0 < self.test_fraction < 1.0:
             raise ConfigError(f"{where}test_fraction must be between 0 and 1 (exclusive), got {self.test_fraction}")
         return self if self.name else replace(self, name=self.default_name())
@@ -217,9 +219,19 @@ def parse_jobs(text: str, *, base_dir: Path | None = None, source: str = "job fi
 def load_jobs(path: str | Path) -> list[JobConfig]:
     """`parse_jobs` on a TOML file."""
     path = Path(path)
+    if path.is_dir():
+        hint = " (for a dataset folder use --dataset)" if (path / "dataset.json").is_file() else ""
+        raise ConfigError(f"job file {str(path)!r} is a folder: give a TOML job file{hint}")
     if not path.is_file():
         raise ConfigError(f"job file {str(path)!r} does not exist")
-    return parse_jobs(path.read_text(), base_dir=path.parent, source=f"job file {str(path)!r}")
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        what = "an MCAP session log: convert it to a dataset and train with --dataset" \
+            if data.startswith(b"\x89MCAP") else "binary, not a TOML text file"
+        raise ConfigError(f"job file {str(path)!r} is {what}") from None
+    return parse_jobs(text, base_dir=path.parent, source=f"job file {str(path)!r}")
 
 
 @dataclass(frozen=True)
