@@ -128,7 +128,6 @@ def _sources(cfg: ReplayConfig, tmp: Path) -> Iterator[tuple[list[Callable[[], S
         yield [lambda s=s: load_dataset_session(ds, s) for s in ids], ds, ids
         return
     check_mcap(path)
-    _check_complete(path)
     data = load_mcap(path)
     if cfg.sessions and list(cfg.sessions) != [data.session]:
         raise UsageError(f"unknown session {cfg.sessions[0]!r} in {str(path)!r}: the file holds session "
@@ -144,18 +143,6 @@ def _sources(cfg: ReplayConfig, tmp: Path) -> Iterator[tuple[list[Callable[[], S
         if data.session not in ds.session_ids:  # the id rule changed upstream: follow the dataset
             data.session = ds.session_ids[0]
     yield [lambda: data], ds, [data.session]
-
-
-def _check_complete(path: Path) -> None:
-    """A truncated or unfinished log gets convert's one-line message (replay itself has no --recover)."""
-    from sensorimotor.datasets.mcap_reading import check_complete
-
-    try:
-        check_complete(path)
-    except InputFileError as exc:
-        raise InputFileError(str(exc).replace(
-            "pass --recover to convert the readable part",
-            "`sensorimotor convert --recover` salvages the readable part into a dataset, which replay reads")) from None
 
 
 def _load_pairs(models: Sequence[Path], ds: Any) -> list[Any]:

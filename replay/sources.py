@@ -136,7 +136,8 @@ def load_mcap(path: Path | str) -> SessionData:
     tracker = SegmentTracker()
     wanted = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_EVENTS,
               S.TOPIC_LOG, S.TOPIC_CAMERA_IMAGE)
-    reader = open_session(path, decode=wanted)
+    reader = open_session(path, decode=wanted, hint="; `sensorimotor convert --recover` salvages the readable part "
+                          "into a dataset, which replay reads")
     by_topic = {S.TOPIC_TF: tf, S.TOPIC_JOINT_STATES: js, S.TOPIC_JOINT_COMMAND: cmd, S.TOPIC_MARKERS: mk}
     for m in reader.messages():
         t = m.topic

@@ -198,9 +198,9 @@ def test_replay_of_a_truncated_file_has_converts_message(trained, tmp_path):
     res = run("replay", cut, "-o", tmp_path / "cut.rrd")
     assert res.exit_code == 1
     line = one_line(res)
-    assert line.startswith(f"error: {cut}: truncated or unfinished MCAP (no readable footer/summary: ")
-    assert line.endswith("`sensorimotor convert --recover` salvages the readable part into a dataset, which replay "
-                         "reads")
+    assert line == (f"error: {cut}: truncated or unfinished MCAP (no footer: the recorder was killed or the file "
+                    "was cut); `sensorimotor convert --recover` salvages the readable part into a dataset, which "
+                    "replay reads")
     assert not (tmp_path / "cut.rrd").exists()
 
 
