@@ -204,7 +204,7 @@ def open_dataset(path: str | Path) -> Dataset:
     """
     root = Path(path)
     if not root.is_dir():
-        raise DatasetError(f"dataset {str(root)!r} does not exist")
+        raise DatasetError(fmt.not_a_dataset_folder(root))
     info = fmt.read_info(root)
     if (root / fmt.TXN_DIR).exists():
         with store.locked(root, blocking=False):

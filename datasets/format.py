@@ -17,7 +17,7 @@ from typing import Any
 import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
-from sensorimotor.recorder.schemas import NAO_JOINTS
+from sensorimotor.recorder.schemas import MCAP_MAGIC, NAO_JOINTS
 
 FORMAT_VERSION = "sensorimotor-dataset/1"
 
@@ -217,6 +217,21 @@ class DatasetInfo:
                    commit=d.get("commit", ""))
 
 
+def not_a_dataset_folder(root: Path) -> str:
+    """Why `root`, which is not a folder, is no dataset: what it is instead, and what was expected."""
+    if not root.exists():
+        return f"dataset {str(root)!r} does not exist"
+    try:
+        with open(root, "rb") as f:
+            log = f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+    except OSError:
+        log = False
+    if log:
+        return (f"{str(root)!r} is an MCAP session log, not a dataset folder: convert it first "
+                f"(sensorimotor convert {root} -o DATASET)")
+    return f"{str(root)!r} is a file, not a dataset folder"
+
+
 def read_info(root: Path) -> DatasetInfo:
     """Read and check `dataset.json`.
 
@@ -225,6 +240,8 @@ def read_info(root: Path) -> DatasetInfo:
         FormatVersionError: written by another format version.
     """
     path = Path(root) / INFO_FILE
+    if not Path(root).is_dir():
+        raise DatasetError(not_a_dataset_folder(Path(root)))
     if not path.is_file():
         raise DatasetError(f"{str(root)!r} is not a sensorimotor dataset: {INFO_FILE} not found")
     try:

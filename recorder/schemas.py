@@ -88,6 +88,8 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 def check_mcap_file(path: Path | str) -> Path:
     """Fail early, with the reason, on a missing, empty or non-MCAP file (raises `InputFileError`)."""
     path = Path(path)
+    if path.is_dir():
+        raise InputFileError(f"{path}: is a folder, not an MCAP session file")
     if not path.is_file():
         raise InputFileError(f"{path}: no such file")
     if path.stat().st_size == 0:

@@ -142,6 +142,14 @@ def report_error(message: str, code: int) -> None:
         err_console.print(f"[bold red]error:[/] {escape(message)}", markup=True)
 
 
+def warn(message: str) -> None:
+    """One warning line on stderr (JSON with `--log-json`); the command goes on."""
+    if log_json_enabled():
+        emit_json({"level": "warning", "message": message})
+    else:
+        err_console.print(f"[bold yellow]warning:[/] {escape(message)}", markup=True)
+
+
 def fail(message: str, code: int = 1) -> None:
     """Print one line to stderr (JSON with `--log-json`) and exit."""
     report_error(message, code)

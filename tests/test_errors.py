@@ -226,3 +226,35 @@ def test_brackets_in_messages_survive(trained, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if the optional extra were not installed
     res = run("convert", trained[0], "-o", tmp_path / "ds", "--engine", "ray", "-q")
     assert res.exit_code == 2 and "pip install 'sensorimotor[ray]' (or use --engine local)" in one_line(res)
+
+
+# -- paths that exist but are the wrong kind: say what they are --------------------------------------
+
+def test_inspect_of_a_folder_says_it_is_a_folder(trained):
+    _, ds, _ = trained
+    res = run("inspect", ds)
+    assert res.exit_code == 1 and one_line(res) == f"error: {ds}: is a folder, not an MCAP session file"
+
+
+@pytest.mark.parametrize("command", [["dataset", "info"], ["dataset", "validate"], ["train-dataset"]])
+def test_a_session_log_given_as_a_dataset_says_what_it_is(trained, tmp_path, command):
+    mcap, _, _ = trained
+    if command == ["train-dataset"]:
+        args = ["train", "--dataset", mcap, "--state", "hand_xyz", "--motor", "arm_joints", "-o", tmp_path / "m",
+                "-q"]
+    else:
+        args = [*command, mcap]
+    res = run(*args)
+    assert res.exit_code == 1
+    expected = (f"{str(mcap)!r} is an MCAP session log, not a dataset folder: convert it first "
+                f"(sensorimotor convert {mcap} -o DATASET)")
+    assert expected in res.output and "does not exist" not in res.output and "Traceback" not in res.output
+
+
+def test_a_plain_file_given_as_a_dataset(tmp_path):
+    plain = tmp_path / "notes.txt"
+    plain.write_text("hello")
+    res = run("dataset", "info", plain)
+    assert res.exit_code == 1 and one_line(res) == f"error: {str(plain)!r} is a file, not a dataset folder"
+    res = run("dataset", "info", tmp_path / "nothing")
+    assert res.exit_code == 1 and one_line(res) == f"error: dataset {str(tmp_path / 'nothing')!r} does not exist"

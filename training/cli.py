@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, warn
 from sensorimotor.errors import SensorimotorError, UsageError
 
 if TYPE_CHECKING:  # scikit-learn, skops and PyArrow are imported inside the commands (`--help` must not wait)
@@ -106,8 +106,11 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         for result in run_jobs(configs, out, engine=the_engine, overwrite=force, single=single):
             results.append(result)
             progress.update(task, advance=1, info=result.name)
+            for note in result.warnings:
+                warn(note)
     if not single:
-        summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error} for r in results]
+        summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error,
+                    "warnings": list(r.warnings)} for r in results]
         (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     failed = [r for r in results if r.error]
     if not quiet and (len(results) > 1 or not failed):

@@ -299,21 +299,41 @@ def load_transitions(cfg: JobConfig, dataset: Any = None) -> tuple[Any, Any]:
     return dataset, tr
 
 
+def mixed_body_warning(cfg: JobConfig, dataset: Any, tr: Any) -> str | None:
+    """A warning when a hand-position state (`hand_*` sets: the session's effector marker) is learnt from
+    sessions of several arms or effectors: the pair then learns two bodies at once, and a session split may
+    train on one and test on the other (errors several times larger, silently)."""
+    if not cfg.state.startswith("hand_") or not hasattr(dataset, "sessions"):
+        return None
+    used = set(np.unique(tr.session).tolist())
+    rows = [r for r in dataset.sessions.select(["session", "arm", "effector"]).to_pylist() if r["session"] in used]
+    arms = sorted({str(r["arm"]) for r in rows})
+    effectors = sorted({str(r["effector"]) for r in rows})
+    if len(arms) < 2 and len(effectors) < 2:
+        return None
+    return (f"job {cfg.name!r}: the selection mixes arms {', '.join(arms)} and effectors {', '.join(effectors)} "
+            f"for the hand-position state {cfg.state!r}: one pair then learns several bodies, and a session split "
+            "may train on one and test on another; select one, e.g. --where \"arm = 'left' AND tool = false\"")
+
+
 @dataclass(frozen=True)
 class JobResult:
-    """The outcome of one job: its artifact and metrics, or the one-line error that stopped it."""
+    """The outcome of one job: its artifact and metrics, or the one-line error that stopped it; `warnings`
+    are one-line notes on a job that ran (e.g. `mixed_body_warning`)."""
 
     name: str
     path: str | None
     metrics: dict[str, Any]
     error: str | None = None
     exit_code: int = 0
+    warnings: tuple[str, ...] = ()
 
 
 def run_job(cfg: JobConfig, out: str | Path, *, overwrite: bool = False, dataset: Any = None) -> JobResult:
     """Train one pair, evaluate it on the held-out part and write the artifact to `out`."""
     cfg = cfg.validate()
     dataset, tr = load_transitions(cfg, dataset)
+    mixed = mixed_body_warning(cfg, dataset, tr)
     parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed)
     if len(parts.train) == 0 or len(parts.test) == 0:
         raise ModelError(f"job {cfg.name!r}: the {cfg.split} split leaves {len(parts.train)} training and "
@@ -339,7 +359,7 @@ def run_job(cfg: JobConfig, out: str | Path, *, overwrite: bool = False, dataset
         job=asdict(cfg),
     )
     path = save_pair(pair, out, overwrite=overwrite)
-    return JobResult(cfg.name, str(path), metrics)
+    return JobResult(cfg.name, str(path), metrics, warnings=(mixed,) if mixed else ())
 
 
 def _run_item(item: tuple[JobConfig, str, bool]) -> JobResult:
