@@ -117,8 +117,8 @@ def inspect(
     from rich.table import Table
 
     # Everything below comes from the file: printed as text, never as markup or terminal escapes.
-    state = "complete" if r.complete else f"[bold yellow]{safe(r.problem)}[/]"
-    out_console.print(f"[bold]{safe(r.path)}[/]  {_human_size(r.size)}  {state}")
+    state = "complete" if r.complete else f"[bold yellow]{safe(r.problem, markup=True)}[/]"
+    out_console.print(f"[bold]{safe(r.path, markup=True)}[/]  {_human_size(r.size)}  {state}", markup=True)
     if not r.complete:
         out_console.print(f"readable: {r.messages} messages, {r.frames} frames, {r.duration_s:.2f} s")
     s = {k: safe(v) for k, v in r.session.items()} if r.session else None
