@@ -8,10 +8,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
 from sensorimotor.errors import UsageError
+from sensorimotor.recorder.behaviour import Action, Setup
+from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts
+from sensorimotor.recorder.parts import ExtensionTool, Part
+from sensorimotor.recorder.vision import Observation
+from sensorimotor.recorder.world import World
 
 STRATEGIES = ("pr", "rw", "irw")
 #: Babbling ranges (deg) of the right arm, ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll (thesis App. A).
@@ -107,3 +113,42 @@ class Babbler:
         new = np.clip(self.target + u, r.lower, r.upper)
         self.prev_step = new - self.target
         return new
+
+
+class BabblingBehaviour:
+    """Motor babbling PR/RW/IRW as a behaviour: one arm babbles, the other rests, the head tracks the effector.
+
+    Args:
+        cfg: a `session.BabbleConfig` (arm, strategy, duration, tool, babble params).
+    """
+
+    def __init__(self, cfg: Any):
+        self.cfg = cfg
+        self.params = BabbleParams(**{**asdict(cfg.babble), "strategy": cfg.strategy})
+
+    def parts(self) -> list[Part]:
+        return [ExtensionTool(self.cfg.tool_length)] if self.cfg.tool else []
+
+    def reset(self, world: World, rng: np.random.Generator) -> Setup:
+        cfg = self.cfg
+        arm_idx = np.array([world.index(j) for j in arm_joints(cfg.arm)])
+        resolved = self.params.resolved(cfg.arm, world.lower[arm_idx], world.upper[arm_idx])
+        self.babbler = Babbler(resolved, rng)
+        self.arm_idx = arm_idx
+        q0 = world.rest_pose()
+        q0[arm_idx] = resolved.start
+        self.targets = q0.copy()
+        max_speed = np.full(len(world.joints), resolved.params.max_speed)
+        max_speed[[world.index(j) for j in HEAD_JOINTS]] = HEAD_MAX_SPEED
+        self.fps = cfg.fps
+        return Setup(label=cfg.strategy, robot="nao", effector=cfg.effector, arm=cfg.arm, q0=q0,
+                     frames=max(1, round(cfg.duration * cfg.fps)), duration_requested=float(cfg.duration),
+                     params={"babble": resolved.to_dict(), "tool_length": cfg.tool_length if cfg.tool else None},
+                     max_speed=max_speed, moving_bodies=arm_parts(cfg.arm),
+                     intro=f"babbling: strategy {cfg.strategy}, {cfg.arm} arm, seed {cfg.seed}, "
+                           f"effector {cfg.effector}")
+
+    def step(self, t: float, frame: int, obs: Observation) -> Action:
+        # frame / fps, not t: the babbler's period grid is compared on the same floats as always.
+        self.targets[self.arm_idx] = self.babbler.update(frame / self.fps)
+        return Action(self.targets)

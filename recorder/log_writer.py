@@ -7,7 +7,6 @@ killed recorder's file keeps every frame up to the last flush.
 
 from __future__ import annotations
 
-import json
 import struct
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,6 +23,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from sensorimotor.errors import RecordingError
 from sensorimotor.recorder import schemas as S
+from sensorimotor.recorder.metadata import SessionEnd
 
 
 def ros2_string_cdr(text: str) -> bytes:
@@ -177,25 +177,16 @@ class SessionLog:
         _set_stamp(msg.timestamp, t_ns)
         self._add(S.TOPIC_LOG, t_ns, msg.SerializeToString())
 
-    def close(self, session_end: dict[str, Any]) -> None:
+    def close(self, session_end: SessionEnd) -> None:
         """Write `session_end` and the summary, and close the file. Safe to call twice."""
         if self._closed:
             return
         self._closed = True
         try:
-            self._w.add_metadata(S.METADATA_SESSION_END, {k: _meta_str(v) for k, v in session_end.items()})
+            self._w.add_metadata(S.METADATA_SESSION_END, session_end.encode())
             self._w.finish()
         except OSError as exc:
             raise RecordingError(f"cannot finish {str(self.path)!r}: {exc.strerror or exc}") from exc
         finally:
             self._stream.close()
 
-
-def _meta_str(value: Any) -> str:
-    if isinstance(value, str):
-        return value
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    return json.dumps(value, sort_keys=True)

@@ -15,7 +15,9 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from sensorimotor.recorder.model import CAMERA_FOV_V_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, NaoWorld
+from sensorimotor.recorder.nao import CAMERA_FOV_V_DEG, CAMERA_HEIGHT, CAMERA_WIDTH
+from sensorimotor.recorder.parts import INVISIBLE_GROUP
+from sensorimotor.recorder.world import World
 
 
 @dataclass(frozen=True)
@@ -60,7 +62,7 @@ class Intrinsics:
 
 @dataclass
 class Observation:
-    """Markers seen in one frame; arrays have one row per marker of `NaoWorld.markers`.
+    """Markers seen in one frame; arrays have one row per marker of `World.markers`.
 
     Attributes:
         detected: (n,) bool.
@@ -78,9 +80,9 @@ class Observation:
 
 
 class Camera:
-    """Projection and detection for the camera of a `NaoWorld`."""
+    """Projection and detection for the camera of a `World` (the Nao's bottom camera)."""
 
-    def __init__(self, world: NaoWorld, config: VisionConfig | None = None):
+    def __init__(self, world: World, config: VisionConfig | None = None):
         self.world = world
         self.config = config or VisionConfig()
         c = self.config
@@ -89,6 +91,9 @@ class Camera:
         self._sites = np.array([mk.site for mk in world.markers])
         self._bodies = [mk.body for mk in world.markers]
         self._geomid = np.zeros(1, dtype=np.int32)
+        # Rays test every geom group but the one of parts that are drawn and never hide anything.
+        self._groups = np.ones(6, dtype=np.uint8)
+        self._groups[INVISIBLE_GROUP] = 0
 
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Camera position (3,) and rotation (3, 3) (columns: image right, image up, backward) in the world."""
@@ -160,7 +165,7 @@ class Camera:
                 continue
             # A ray from the camera to the marker; the marker's own body is excluded (the marker sits on it).
             direction = np.array([dx / dist, dy / dist, dz / dist])
-            hit = mujoco.mj_ray(m, d, cam_pos, direction, None, 1, self._bodies[i], self._geomid)
+            hit = mujoco.mj_ray(m, d, cam_pos, direction, self._groups, 1, self._bodies[i], self._geomid)
             if 0 <= hit < dist - 1e-4:
                 continue
             detected[i] = True

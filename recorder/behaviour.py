@@ -1,0 +1,128 @@
+"""What a session does, frame by frame: the `Behaviour` protocol and the values it exchanges with the frame loop.
+
+A behaviour is the task in dm_control's physics/task split. It names the parts its world needs, is reset with
+the compiled world and the session's seeded generator (returning its `Setup`: start pose, frame count,
+effector, parameters), and then, at each frame, from the simulated time and what the Nao's camera observes,
+returns an `Action`: the joint targets it sends to the servos (or None: it commands nothing, e.g. the arm is
+compliant during kinesthetic teaching), segment events, and optionally what moves kinematically during the
+next frame's physics steps (a mocap hand, a kinematically driven robot).
+
+Behaviours never read ground truth to decide (the observation's `xyz_true` is for evaluation only).
+Kinds are registered in `registry.BEHAVIOURS` (one explicit dict).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Protocol
+
+import numpy as np
+
+from sensorimotor.recorder.gaze import GazeConfig
+from sensorimotor.recorder.parts import Part
+from sensorimotor.recorder.vision import Observation, VisionConfig
+from sensorimotor.recorder.world import World
+
+
+@dataclass(frozen=True)
+class Event:
+    """A segment boundary on `/session/events`: "start" or "end" of an action (on a target, in an episode)."""
+
+    event: str
+    action: str
+    target: str = ""
+    episode: int = 0
+
+
+@dataclass
+class StepDrive:
+    """What moves kinematically during the next frame's physics steps (one row per step).
+
+    Attributes:
+        mocap_pos: (steps, k, 3) m, positions of the mocap bodies `mocap` (world frame).
+        mocap: indices of those bodies (rows of `data.mocap_pos`).
+        qpos, qvel: (steps, n) rad and rad/s of the joints at world joint positions `joints`, set before each step.
+        joints: (n,) positions in `World.joints`.
+    """
+
+    mocap_pos: np.ndarray | None = None
+    mocap: Sequence[int] = ()
+    qpos: np.ndarray | None = None
+    qvel: np.ndarray | None = None
+    joints: Sequence[int] = ()
+
+
+@dataclass
+class Action:
+    """A behaviour's output for one frame.
+
+    Attributes:
+        targets: (J,) rad, position targets for every joint of the world (logged on `/robot/joint_command`),
+            or None when the behaviour commands nothing (the servos hold their last setpoints; the command
+            topic is empty).
+        events: segment events at this frame (logged before the frame).
+        drive: kinematic motion during the next frame's physics steps, or None.
+    """
+
+    targets: np.ndarray | None
+    events: Sequence[Event] = ()
+    drive: StepDrive | None = None
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What a behaviour decides at reset.
+
+    Attributes:
+        label: the behaviour within its kind (metadata `behaviour`, e.g. the babbling strategy).
+        robot: the robot whose effector the session follows; effector: its marker id; arm: the Nao arm or None.
+        q0: (J,) rad, the start pose.
+        frames: frames to record.
+        params: every parameter that shaped the session (metadata `params`, JSON).
+        max_speed: (J,) rad/s, the servos' speed limits (None: each robot's own).
+        moving_bodies: bodies whose motion the gaze's search may see (None: the effector robot's).
+        track_effector: the head keeps the effector marker centred (thesis 3.1).
+        duration_requested: simulated s asked for (None: frames / fps).
+        intro: the first `/log` line.
+    """
+
+    label: str
+    robot: str
+    effector: str
+    arm: str | None
+    q0: np.ndarray
+    frames: int
+    params: dict[str, Any] = field(default_factory=dict)
+    max_speed: np.ndarray | None = None
+    moving_bodies: tuple[str, ...] | None = None
+    track_effector: bool = True
+    duration_requested: float | None = None
+    intro: str = ""
+
+
+class SessionConfig(Protocol):
+    """What every session kind's config has (each kind's config dataclass adds its own fields)."""
+
+    kind: ClassVar[str]
+    seed: int
+    fps: int
+    timestep: float
+    tool: bool
+    vision: VisionConfig
+    gaze: GazeConfig
+
+    def validate(self) -> SessionConfig: ...
+
+
+class Behaviour(Protocol):
+    """A session kind's behaviour (see the module docstring)."""
+
+    def parts(self) -> Sequence[Part]:
+        """The parts its world needs besides the Nao (robots, tool, mocap hands, objects)."""
+
+    def reset(self, world: World, rng: np.random.Generator) -> Setup:
+        """Prepare for a session in `world`; every random choice from `rng`."""
+
+    def step(self, t: float, frame: int, obs: Observation) -> Action:
+        """The action at simulated time `t` (s) of frame `frame`, from what the camera observes."""

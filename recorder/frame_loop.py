@@ -1,0 +1,246 @@
+"""The one frame loop that records every session kind: world, behaviour, vision, gaze and the log together.
+
+Clocks: physics at `timestep` (2 ms); one frame every 1/fps s (25 fps = 20 physics steps). At each frame the
+state is observed; the gaze and the behaviour decide; the frame is logged with the targets in force from this
+frame on; then physics runs to the next frame (servo setpoints move toward the targets no faster than the
+servos' speed limits; what the behaviour drives kinematically moves step by step).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import math
+import signal
+import time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from sensorimotor import __version__
+from sensorimotor.errors import UsageError
+from sensorimotor.recorder.behaviour import Behaviour, SessionConfig, Setup
+from sensorimotor.recorder.gaze import GazeController
+from sensorimotor.recorder.log_writer import SessionLog
+from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
+from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, NAO
+from sensorimotor.recorder.parts import RobotPart, compose
+from sensorimotor.recorder.transforms import relative_transforms
+from sensorimotor.recorder.urdf import body_names, urdf_from_model
+from sensorimotor.recorder.vision import Camera
+from sensorimotor.recorder.world import World
+
+
+@dataclass(frozen=True)
+class Progress:
+    frame: int
+    frames: int
+    sim_time: float
+    detections: int
+    wall_time: float
+
+
+@dataclass(frozen=True)
+class RecordSummary:
+    """What a recording produced."""
+
+    path: Path
+    frames: int
+    duration: float
+    detections: int
+    interrupted: bool
+    wall_time: float
+    size: int
+
+    @property
+    def detections_per_s(self) -> float:
+        return self.detections / self.duration if self.duration else 0.0
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.duration / self.wall_time if self.wall_time else math.inf
+
+
+class StopFlag:
+    """Set by SIGINT/SIGTERM (see `stop_on_signals`); the frame loop ends cleanly when it is set."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __call__(self) -> bool:
+        return self.signal is not None
+
+
+@contextlib.contextmanager
+def stop_on_signals(flag: StopFlag) -> Iterator[StopFlag]:
+    """Route SIGINT and SIGTERM to `flag` while the block runs, then restore the previous handlers."""
+
+    def handler(signum: int, _frame: object) -> None:
+        flag.signal = signum
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield flag
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def check_clock(fps: int, timestep: float) -> int:
+    """Physics steps per frame; raises UsageError when `fps` does not divide into whole steps."""
+    if not 1 <= fps <= 500:
+        raise UsageError(f"invalid fps {fps}: use 1 to 500")
+    steps = round(1 / (fps * timestep))
+    if steps < 1 or abs(steps * fps * timestep - 1) > 1e-9:
+        raise UsageError(f"fps {fps} does not divide into whole physics steps of {timestep} s")
+    return steps
+
+
+def build_world(behaviour: Behaviour) -> World:
+    """The world of `behaviour`'s parts (the Nao first, then the robots among the parts)."""
+    parts = tuple(behaviour.parts())
+    return World(compose(parts), [NAO, *(p for p in parts if isinstance(p, RobotPart))])
+
+
+def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera) -> SessionMeta:
+    k = camera.intrinsics
+    vision = cfg.vision.to_dict() | {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
+    params = setup.params | {"gaze": cfg.gaze.to_dict(), "head_max_speed": HEAD_MAX_SPEED}
+    import hashlib
+
+    return SessionMeta(
+        kind=cfg.kind, behaviour=setup.label, params=params, arm=setup.arm, robot=setup.robot,
+        effector=setup.effector, tool=bool(getattr(cfg, "tool", False)), seed=cfg.seed, fps=cfg.fps,
+        timestep=cfg.timestep,
+        duration_requested=setup.duration_requested if setup.duration_requested is not None
+        else setup.frames / cfg.fps,
+        package_version=__version__, mjcf_sha256=hashlib.sha256(world.mjcf.encode()).hexdigest(),
+        wall_clock_start=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        markers=world.marker_ids, joints=world.joints, robots={r.name: r.joints for r in world.robots},
+        vision=vision)
+
+
+def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Callable[[Any], Behaviour]] | None = None,
+           progress: Callable[[Progress], None] | None = None, stop: Callable[[], bool] | None = None,
+           progress_every: int = 25) -> RecordSummary:
+    """Record a session of kind `cfg.kind` to `path` (MCAP). Ends early, cleanly, when `stop()` returns True.
+
+    Args:
+        cfg: the session's config (its kind's dataclass: `BabbleConfig`, `TeachConfig`, `TrajectoryConfig`).
+        registry: kind -> behaviour factory (default: `registry.BEHAVIOURS`).
+
+    Raises:
+        UsageError: invalid config or an unknown kind (the message lists the kinds).
+    """
+    if registry is None:
+        from sensorimotor.recorder.registry import BEHAVIOURS as registry  # noqa: N811 - the default registry
+    cfg = cfg.validate()
+    if cfg.kind not in registry:
+        raise UsageError(f"unknown session kind {cfg.kind!r}: choose one of {', '.join(registry)}")
+    steps = check_clock(cfg.fps, cfg.timestep)
+    behaviour = registry[cfg.kind](cfg)
+    world = build_world(behaviour)
+    m, d = world.model, world.data
+    m.opt.timestep = cfg.timestep
+    rng_behaviour, rng_vision = np.random.default_rng(cfg.seed).spawn(2)
+    setup = behaviour.reset(world, rng_behaviour)
+    q0 = np.asarray(setup.q0, float)
+    world.set_pose(q0)
+    camera = Camera(world, cfg.vision)
+    head_idx = np.array([world.index(j) for j in HEAD_JOINTS])
+    gaze = GazeController(camera.intrinsics, world.lower[head_idx], world.upper[head_idx], 1 / cfg.fps, cfg.gaze)
+    if setup.effector not in world.marker_ids:
+        raise UsageError(f"the world has no marker {setup.effector!r}: markers are {', '.join(world.marker_ids)}")
+    effector = world.marker_ids.index(setup.effector)
+    moving = setup.moving_bodies if setup.moving_bodies is not None else \
+        next(r.moving_bodies for r in world.robots if r.name == setup.robot)
+    parts = np.array([world.body(b) for b in moving], dtype=int)
+    max_step = (setup.max_speed if setup.max_speed is not None else world.max_speed()) / cfg.fps
+
+    names = body_names(m)
+    frames = [(names[m.body_parentid[b]], names[b]) for b in range(1, m.nbody)]
+    frame_ns = 10**9 // cfg.fps
+    n_frames = setup.frames
+    command = q0.copy()
+    setpoint = q0.copy()
+    detections = 0
+    interrupted = False
+    wall0 = time.perf_counter()
+    meta = _metadata(cfg, setup, world, camera)
+    robot_name = "+".join(r.name for r in world.robots)
+    log = SessionLog(Path(path), metadata=meta.encode(), mjcf=world.mjcf, urdf=urdf_from_model(m, robot_name),
+                     frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps)
+    qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
+    track = setup.track_effector
+    try:
+        log.log(0, setup.intro or f"{cfg.kind}: {setup.label}, seed {cfg.seed}, effector {setup.effector}")
+        for frame in range(n_frames):
+            if stop is not None and stop():
+                interrupted = True
+                break
+            t_ns = frame * frame_ns
+            obs = camera.observe(rng_vision)
+            q = d.qpos[qpos_adr]
+            seen = bool(obs.detected[effector])
+            detections += seen
+            if track:
+                parts_uv, parts_visible = camera.pixels(d.xpos[parts])
+                head = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible)
+            action = behaviour.step(frame / cfg.fps, frame, obs)
+            for ev in action.events:
+                log.event(t_ns, frame, ev.event, ev.action, ev.target, ev.episode)
+            if action.targets is not None:
+                command[:] = action.targets
+            if track:
+                command[head_idx] = head
+            trans, quat = relative_transforms(m.body_parentid, d.xpos, d.xquat, d.xmat)
+            log.write_frame(frame, t_ns, trans=trans, quat=quat, q=q, qd=d.qvel[dof_adr],
+                            effort=d.actuator_force[actuator], command=command if action.targets is not None else None,
+                            detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,
+                            xyz_true=obs.xyz_true)
+            # The servos move their setpoint toward the command no faster than their speed limit.
+            setpoint += np.clip(command - setpoint, -max_step, max_step)
+            d.ctrl[actuator] = setpoint
+            if action.drive is None:
+                mujoco.mj_step(m, d, nstep=steps)
+            else:
+                _drive_steps(world, action.drive, steps)
+            # mj_step leaves body poses from before its last integration: recompute them for the new qpos,
+            # so that vision, /tf and the joint states of the next frame describe one and the same state.
+            mujoco.mj_kinematics(m, d)
+            if progress is not None and (frame + 1) % progress_every == 0:
+                progress(Progress(frame + 1, n_frames, (frame + 1) / cfg.fps, detections,
+                                  time.perf_counter() - wall0))
+    except BaseException:
+        interrupted = True
+        raise
+    finally:
+        recorded = log.frames_written
+        log.log(recorded * frame_ns, "session interrupted" if interrupted else "session complete")
+        log.close(SessionEnd(interrupted, recorded, recorded / cfg.fps, detections))
+    wall = time.perf_counter() - wall0
+    return RecordSummary(Path(path), recorded, recorded / cfg.fps, detections, interrupted, wall,
+                         Path(path).stat().st_size)
+
+
+def _drive_steps(world: World, drive: Any, steps: int) -> None:
+    """Physics one step at a time, the driven mocap bodies and joints set before each step."""
+    m, d = world.model, world.data
+    qpos_adr = dof_adr = None
+    if drive.qpos is not None:
+        qpos_adr = np.asarray(world.joint_qpos if isinstance(world.joint_qpos, np.ndarray)
+                              else np.arange(world.joint_qpos.start, world.joint_qpos.stop))[list(drive.joints)]
+        dof_adr = np.asarray(world.joint_dof if isinstance(world.joint_dof, np.ndarray)
+                             else np.arange(world.joint_dof.start, world.joint_dof.stop))[list(drive.joints)]
+    mocap = list(drive.mocap)
+    for i in range(steps):
+        if drive.mocap_pos is not None:
+            d.mocap_pos[mocap] = drive.mocap_pos[i]
+        if qpos_adr is not None:
+            d.qpos[qpos_adr] = drive.qpos[i]
+            d.qvel[dof_adr] = drive.qvel[i]
+        mujoco.mj_step(m, d)

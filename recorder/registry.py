@@ -1,0 +1,18 @@
+"""The session kinds the recorder knows: kind -> the behaviour built from that kind's config.
+
+One explicit dict (no registration by import side effect). Adding a kind is one module with its config and
+behaviour, one entry here, and its `record` command.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from types import MappingProxyType
+from typing import Any
+
+from sensorimotor.recorder.babbling import BabblingBehaviour
+from sensorimotor.recorder.behaviour import Behaviour
+
+BEHAVIOURS: MappingProxyType[str, Callable[[Any], Behaviour]] = MappingProxyType({
+    "babble": BabblingBehaviour,
+})

@@ -1,0 +1,143 @@
+"""A compiled world: the MuJoCo model and data of composed parts, with index tables for every robot's joints,
+actuators and markers, the camera and the mocap bodies.
+
+The joint vector of a world (`World.joints`) is every robot's joints in robot order (the Nao's first): the
+order of `/robot/joint_states`, `/robot/joint_command` and the session's `joints` metadata.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import mujoco
+import numpy as np
+
+from sensorimotor.errors import UsageError
+from sensorimotor.recorder.nao import CAMERA, NAO
+from sensorimotor.recorder.parts import RobotPart
+from sensorimotor.recorder.puma import Puma
+
+#: The robots the recorder can put in a world, by name (their joints: `schemas.ROBOT_JOINTS`).
+ROBOTS: MappingProxyType[str, RobotPart] = MappingProxyType({"nao": NAO, "puma": Puma()})
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """A contiguous index array as a slice: a view instead of a copy, several times cheaper per frame."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
+@dataclass(frozen=True)
+class Marker:
+    """A fiducial marker: a site whose +z axis is its normal."""
+
+    id: str
+    site: int
+    body: int
+
+
+class World:
+    """A compiled MuJoCo world with index tables.
+
+    Args:
+        mjcf: the world's MJCF text (`parts.compose`).
+        robots: the robots in it, the Nao first (default: the Nao alone).
+
+    Attributes:
+        model, data: the MuJoCo model and data.
+        joints: (J,) names of every robot's joints, in robot order.
+        joint_qpos, joint_dof, actuator: qpos / dof addresses and actuator ids of `joints` (slices when
+            contiguous, else (J,) int).
+        lower, upper: (J,) float, joint limits (rad).
+        markers: the markers present (robots' in robot order, then other parts' sites such as the tool tip).
+        camera, camera_body: the camera id and its body.
+        mocap: mocap body name -> its mocap index (row of `data.mocap_pos`).
+    """
+
+    def __init__(self, mjcf: str, robots: Sequence[RobotPart] = (NAO,)):
+        self.mjcf = mjcf
+        self.robots = tuple(robots)
+        if not self.robots or self.robots[0].name != "nao":
+            raise UsageError("a world's first robot is the Nao (its camera is the one the session sees through)")
+        self.model = mujoco.MjModel.from_xml_string(mjcf)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.joints = tuple(j for r in self.robots for j in r.joints)
+        jids = [self._id(mujoco.mjtObj.mjOBJ_JOINT, n, "joint") for n in self.joints]
+        self.joint_qpos = _as_slice(np.array([m.jnt_qposadr[j] for j in jids]))
+        self.joint_dof = _as_slice(np.array([m.jnt_dofadr[j] for j in jids]))
+        self.actuator = _as_slice(np.array([self._id(mujoco.mjtObj.mjOBJ_ACTUATOR, n, "actuator")
+                                            for n in self.joints]))
+        self.lower = np.array([m.jnt_range[j][0] for j in jids])
+        self.upper = np.array([m.jnt_range[j][1] for j in jids])
+        self._index = {n: i for i, n in enumerate(self.joints)}
+        ids = [mk for r in self.robots for mk in r.markers]
+        robot_sites = set(ids)
+        # Other parts' markers (the tool tip, a demonstrator's hand): every other box site, in model order.
+        for s in range(m.nsite):
+            name = m.site(s).name
+            if name and name not in robot_sites and m.site_type[s] == mujoco.mjtGeom.mjGEOM_BOX:
+                ids.append(name)
+        self.markers = tuple(self._marker(i) for i in ids)
+        self.camera = self._id(mujoco.mjtObj.mjOBJ_CAMERA, CAMERA, "camera")
+        self.camera_body = int(m.cam_bodyid[self.camera])
+        self.mocap = {m.body(b).name: int(m.body_mocapid[b]) for b in range(m.nbody) if m.body_mocapid[b] >= 0}
+
+    def _id(self, kind: mujoco.mjtObj, name: str, what: str) -> int:
+        i = mujoco.mj_name2id(self.model, kind, name)
+        if i < 0:
+            raise UsageError(f"the world has no {what} {name!r}")
+        return i
+
+    def _marker(self, marker_id: str) -> Marker:
+        sid = self._id(mujoco.mjtObj.mjOBJ_SITE, marker_id, "marker site")
+        return Marker(marker_id, sid, int(self.model.site_bodyid[sid]))
+
+    @property
+    def marker_ids(self) -> tuple[str, ...]:
+        return tuple(mk.id for mk in self.markers)
+
+    def index(self, joint: str) -> int:
+        """Position of `joint` in `joints`."""
+        return self._index[joint]
+
+    def robot_slice(self, robot: str) -> slice:
+        """The positions of `robot`'s joints in `joints`."""
+        start = 0
+        for r in self.robots:
+            if r.name == robot:
+                return slice(start, start + len(r.joints))
+            start += len(r.joints)
+        raise UsageError(f"the world has no robot {robot!r}: it has {', '.join(r.name for r in self.robots)}")
+
+    def rest_pose(self) -> np.ndarray:
+        """(J,) rad, every robot at rest."""
+        return np.concatenate([np.asarray(r.rest, float) for r in self.robots])
+
+    def max_speed(self) -> np.ndarray:
+        """(J,) rad/s, every joint's servo speed limit."""
+        return np.concatenate([np.asarray(r.max_speed, float) for r in self.robots])
+
+    def body(self, name: str) -> int:
+        return self._id(mujoco.mjtObj.mjOBJ_BODY, name, "body")
+
+    def set_pose(self, q: np.ndarray) -> None:
+        """Put the joints at `q` (J,) rad with zero velocity, setpoints on it, and recompute kinematics."""
+        self.data.qpos[self.joint_qpos] = q
+        self.data.qvel[:] = 0
+        self.data.ctrl[self.actuator] = q
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_compliant(self, joints: Sequence[str]) -> None:
+        """Switch the servos of `joints` off: their actuators exert no force (kinesthetic teaching)."""
+        m = self.model
+        for j in joints:
+            a = self._id(mujoco.mjtObj.mjOBJ_ACTUATOR, j, "actuator")
+            m.actuator_gainprm[a, 0] = 0.0
+            m.actuator_biasprm[a, 1:3] = 0.0
+
+    def q(self) -> np.ndarray:
+        return self.data.qpos[self.joint_qpos].copy()
