@@ -40,13 +40,15 @@ class StepDrive:
     """What moves kinematically during the next frame's physics steps (one row per step).
 
     Attributes:
-        mocap_pos: (steps, k, 3) m, positions of the mocap bodies `mocap` (world frame).
+        mocap_pos: (steps, k, 3) m, positions of the mocap bodies `mocap` (world frame); mocap_quat:
+            (steps, k, 4) wxyz, their orientations (None: unchanged).
         mocap: indices of those bodies (rows of `data.mocap_pos`).
         qpos, qvel: (steps, n) rad and rad/s of the joints at world joint positions `joints`, set before each step.
         joints: (n,) positions in `World.joints`.
     """
 
     mocap_pos: np.ndarray | None = None
+    mocap_quat: np.ndarray | None = None
     mocap: Sequence[int] = ()
     qpos: np.ndarray | None = None
     qvel: np.ndarray | None = None

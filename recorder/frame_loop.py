@@ -240,6 +240,8 @@ def _drive_steps(world: World, drive: Any, steps: int) -> None:
     for i in range(steps):
         if drive.mocap_pos is not None:
             d.mocap_pos[mocap] = drive.mocap_pos[i]
+        if drive.mocap_quat is not None:
+            d.mocap_quat[mocap] = drive.mocap_quat[i]
         if qpos_adr is not None:
             d.qpos[qpos_adr] = drive.qpos[i]
             d.qvel[dof_adr] = drive.qvel[i]

@@ -12,7 +12,11 @@ from typing import Any
 
 from sensorimotor.recorder.babbling import BabblingBehaviour
 from sensorimotor.recorder.behaviour import Behaviour
+from sensorimotor.recorder.teaching import TeachingBehaviour
+from sensorimotor.recorder.trajectory import TrajectoryBehaviour
 
 BEHAVIOURS: MappingProxyType[str, Callable[[Any], Behaviour]] = MappingProxyType({
     "babble": BabblingBehaviour,
+    "teach": TeachingBehaviour,
+    "trajectory": TrajectoryBehaviour,
 })

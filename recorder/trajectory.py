@@ -1,0 +1,275 @@
+"""Test trajectories for self-other distinction (thesis 4.3.4, Figs. 4.16-4.18): back-and-forth hand movements
+along x, with the same amplitude and centre in the Nao's torso frame, by the Nao itself or by a PUMA 560.
+
+- `nao`: the Nao's own servo controller moves its arm: at each stroke the servos get the arm configuration of
+  the other end of the path and move there no faster than their speed limit (the same servo model its
+  babbling data came from), then hold it until the next stroke. Its own speed profile.
+- `puma`: a PUMA 560-like arm (`puma.Puma`, published DH parameters, full size) stands in front of the Nao;
+  its effector marker moves along the same path in constant-velocity strokes (thesis Fig. 4.17), its
+  controller tracking the straight line exactly (the arm is driven kinematically along inverse-kinematics
+  solutions computed at reset), the marker turned toward the Nao's head.
+
+The end points are centre ± amplitude along x. For the Nao they are reached by calibration: inverse kinematics,
+then a few rounds of letting the servos settle (gravity sags the arm) and correcting the target by the error,
+so the settled hand is within 1 mm of each end. In both cases the head tracks the effector. Every stroke is a
+labelled segment: action "forward" (+x) or "back", episode = the cycle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+from sensorimotor.errors import UsageError
+from sensorimotor.recorder.behaviour import Action, Event, Setup, StepDrive
+from sensorimotor.recorder.gaze import GazeConfig
+from sensorimotor.recorder.ik import SiteIK
+from sensorimotor.recorder.nao import HAND_MARKERS, HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts, check_arm
+from sensorimotor.recorder.parts import Part
+from sensorimotor.recorder.puma import MARKER as PUMA_MARKER
+from sensorimotor.recorder.puma import Puma
+from sensorimotor.recorder.vision import Observation, VisionConfig
+from sensorimotor.recorder.world import World
+
+ROBOTS = ("nao", "puma")
+PATTERNS = ("back-and-forth",)
+
+
+@dataclass(frozen=True)
+class TrajectoryParams:
+    """Every parameter of the test trajectories (recorded in the session metadata).
+
+    Attributes:
+        centre: (3,) m, the path's centre in the torso frame, for the left arm (y mirrored for the right).
+        amplitude: m, half the stroke: the ends are centre ± amplitude along x.
+        stroke: s per stroke (half a cycle).
+        settle: s at the back end before the first stroke.
+        nao_max_speed: rad/s, the Nao servos' speed limit in its own back and forth.
+        puma_base: (3,) m, the PUMA's shoulder (DH frame 0) in the torso frame, for the left arm (y mirrored).
+        puma_scale: the PUMA's length scale (1 = published size: its path fits the Nao's at full size).
+    """
+
+    centre: tuple[float, float, float] = (0.15, 0.11, 0.0)
+    amplitude: float = 0.03
+    stroke: float = 1.2
+    settle: float = 0.8
+    nao_max_speed: float = 1.0
+    puma_base: tuple[float, float, float] = (0.75, 0.6, -0.1)
+    puma_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """A test-trajectory session (`sensorimotor record trajectory`).
+
+    Attributes:
+        robot: "nao" or "puma", who moves; pattern: "back-and-forth"; cycles: back-and-forth cycles (>= 1);
+        arm: the Nao arm whose path it is (and that moves when robot is "nao").
+    """
+
+    kind: ClassVar[str] = "trajectory"
+    robot: str = "nao"
+    pattern: str = "back-and-forth"
+    cycles: int = 3
+    arm: str = "left"
+    seed: int = 0
+    fps: int = 25
+    timestep: float = 0.002
+    tool: bool = False
+    trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
+    vision: VisionConfig = field(default_factory=VisionConfig)
+    gaze: GazeConfig = field(default_factory=GazeConfig)
+
+    def validate(self) -> TrajectoryConfig:
+        if self.robot not in ROBOTS:
+            raise UsageError(f"unknown robot {self.robot!r}: choose one of {', '.join(ROBOTS)}")
+        if self.pattern not in PATTERNS:
+            raise UsageError(f"unknown pattern {self.pattern!r}: choose one of {', '.join(PATTERNS)}")
+        if isinstance(self.cycles, bool) or not isinstance(self.cycles, int) or self.cycles < 1:
+            raise UsageError(f"invalid cycles {self.cycles!r}: it must be a whole number of at least 1")
+        check_arm(self.arm)
+        p = self.trajectory
+        if not (0.005 <= p.amplitude <= 0.1 and p.stroke > 0 and p.settle >= 0):
+            raise UsageError(f"invalid trajectory: amplitude {p.amplitude} m (use 0.005 to 0.1), stroke {p.stroke} s")
+        return self
+
+
+def _mirror(v: tuple[float, float, float], arm: str) -> np.ndarray:
+    out = np.array(v, float)
+    if arm == "right":
+        out[1] = -out[1]
+    return out
+
+
+class TrajectoryBehaviour:
+    """The back-and-forth test trajectories (see the module docstring)."""
+
+    def __init__(self, cfg: TrajectoryConfig):
+        self.cfg = cfg
+        self.p = cfg.trajectory
+        base = _mirror(self.p.puma_base, cfg.arm)
+        aim = _mirror(self.p.centre, cfg.arm) - base
+        self.puma = Puma(base=tuple(base), yaw=math.atan2(aim[1], aim[0]), scale=self.p.puma_scale)
+
+    def parts(self) -> list[Part]:
+        return [self.puma] if self.cfg.robot == "puma" else []
+
+    # -- timeline -----------------------------------------------------------------------------------
+    def _timeline(self) -> None:
+        fps = self.cfg.fps
+        self.settle_frames = round(self.p.settle * fps)
+        self.stroke_frames = max(1, round(self.p.stroke * fps))
+        strokes = 2 * self.cfg.cycles
+        # the last frame shows the arrival of the last stroke
+        self.frames = self.settle_frames + strokes * self.stroke_frames + 1
+
+    def _stroke(self, frame: int) -> tuple[int, int] | None:
+        """(stroke index, frame within it) or None before the first / after the last stroke."""
+        k, r = divmod(frame - self.settle_frames, self.stroke_frames)
+        if frame < self.settle_frames or k >= 2 * self.cfg.cycles:
+            return None
+        return k, r
+
+    def reset(self, world: World, rng: np.random.Generator) -> Setup:
+        cfg, p = self.cfg, self.p
+        self._timeline()
+        centre = _mirror(p.centre, cfg.arm)
+        self.back = centre - [p.amplitude, 0, 0]
+        self.front = centre + [p.amplitude, 0, 0]
+        world.set_pose(world.rest_pose())
+        self._camera = world.data.cam_xpos[world.camera].copy()
+        q0 = world.rest_pose()
+        params = {"trajectory": asdict(p), "pattern": cfg.pattern, "cycles": cfg.cycles, "path_arm": cfg.arm,
+                  "ends": {"back": self.back.tolist(), "front": self.front.tolist()}}
+        if cfg.robot == "nao":
+            self.arm_idx = np.array([world.index(j) for j in arm_joints(cfg.arm)])
+            q_back, q_front, settled = self._calibrate(world)
+            self.q_ends = (q_back, q_front)
+            q0[self.arm_idx] = q_back
+            params["settled_ends"] = {"back": settled[0].tolist(), "front": settled[1].tolist()}
+            max_speed = world.max_speed()
+            max_speed[self.arm_idx] = p.nao_max_speed
+            max_speed[[world.index(j) for j in HEAD_JOINTS]] = HEAD_MAX_SPEED
+            effector, moving, arm = HAND_MARKERS[cfg.arm], arm_parts(cfg.arm), cfg.arm
+        else:
+            self.puma_idx = np.arange(len(world.joints))[world.robot_slice("puma")]
+            self.puma_q = self._plan_puma(world)
+            q0[self.puma_idx] = self.puma_q[0]
+            max_speed = None
+            effector, moving, arm = PUMA_MARKER, None, None
+            params["puma"] = {"base": list(self.puma.base), "yaw": self.puma.yaw, "scale": self.puma.scale,
+                              "speed": 2 * p.amplitude / (self.stroke_frames / cfg.fps)}
+        self.targets = q0.copy()
+        self.steps = round(1 / (cfg.fps * cfg.timestep))
+        return Setup(label="back-and-forth", robot=cfg.robot, effector=effector, arm=arm, q0=q0,
+                     frames=self.frames, params=params, max_speed=max_speed, moving_bodies=moving,
+                     intro=f"test trajectory: {cfg.robot}, back and forth along x, {cfg.cycles} cycles, "
+                           f"amplitude {p.amplitude * 1000:.0f} mm, seed {cfg.seed}")
+
+    def _solve_facing(self, ik: SiteIK, target: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, float]:
+        toward = self._camera - target
+        q, _ = ik.solve(target, q, axis=toward / np.linalg.norm(toward), iters=80)
+        return ik.solve(target, q, iters=60)
+
+    def _calibrate(self, world: World) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Servo targets whose settled hand positions are the two ends (within 1 mm)."""
+        m = world.model
+        d = mujoco.MjData(m)
+        rest = world.rest_pose()
+        qadr = np.arange(m.nq)[world.joint_qpos]
+        base = m.qpos0.copy()
+        base[qadr] = rest
+        marker = HAND_MARKERS[self.cfg.arm]
+        ik = SiteIK(m, marker, arm_joints(self.cfg.arm), base_q=base)
+        site = m.site(marker).id
+        start = np.array([0.3, 0.3, -1.2, -1.0]) * (1.0 if self.cfg.arm == "left" else np.array([1, -1, -1, -1]))
+        q, _ = self._solve_facing(ik, _mirror(self.p.centre, self.cfg.arm), start)
+        out, settled = [], []
+        for end in (self.back, self.front):
+            q_end, err = self._solve_facing(ik, end, q)
+            if err > 1e-3:
+                raise UsageError(f"the Nao's {self.cfg.arm} hand cannot reach the path end {np.round(end, 3)} m")
+            target = q_end.copy()
+            for _ in range(6):
+                full = rest.copy()
+                full[self.arm_idx] = target
+                d.qpos[:] = base
+                d.qpos[qadr] = full
+                d.qvel[:] = 0
+                d.ctrl[world.actuator] = full
+                mujoco.mj_step(m, d, nstep=round(1.0 / m.opt.timestep))
+                mujoco.mj_kinematics(m, d)
+                miss = end - d.site_xpos[site]
+                if np.linalg.norm(miss) < 2e-4:
+                    break
+                # the servos settle short of their target by the sag: aim that much beyond the exact solution
+                q_settled = d.qpos[qadr][self.arm_idx]
+                exact, _ = ik.solve(end, q_settled, iters=60)
+                target = np.clip(target + (exact - q_settled), ik.lower, ik.upper)
+            out.append(target)
+            settled.append(d.site_xpos[site].copy())
+            q = q_end
+        return out[0], out[1], (settled[0], settled[1])
+
+    def _plan_puma(self, world: World) -> np.ndarray:
+        """(frames, 6) PUMA joint positions: at rest at the back end, then constant-velocity strokes."""
+        m = world.model
+        base = m.qpos0.copy()
+        base[np.arange(m.nq)[world.joint_qpos]] = world.rest_pose()
+        ik = SiteIK(m, PUMA_MARKER, self.puma.joints, base_q=base)
+        positions = np.empty((self.frames, 3))
+        for f in range(self.frames):
+            s = self._stroke(f)
+            if s is None:  # before the first stroke, and at the arrival of the last (a whole cycle ends back)
+                positions[f] = self.back
+                continue
+            k, r = s
+            u = r / self.stroke_frames
+            a, b = (self.back, self.front) if k % 2 == 0 else (self.front, self.back)
+            positions[f] = a + (b - a) * u
+        # the best of a few starts for the first point, then each point from the previous solution
+        starts = [np.array(self.puma.rest), np.array([0.2, 0.7, -2.7, 0.0, 1.2, 0.0])]
+        best = min((self._solve_facing_puma(ik, positions[0], s) for s in starts), key=lambda r: r[1])
+        q, err = best
+        out = np.empty((self.frames, 6))
+        for f in range(self.frames):
+            q, err = self._solve_facing_puma(ik, positions[f], q)
+            if err > 1e-4:
+                raise UsageError(f"the PUMA cannot reach the path point {np.round(positions[f], 3)} m "
+                                 f"(error {err * 1000:.1f} mm): move its base")
+            out[f] = q
+        return out
+
+    def _solve_facing_puma(self, ik: SiteIK, target: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, float]:
+        toward = self._camera - target
+        return ik.solve(target, q, axis=toward / np.linalg.norm(toward), axis_weight=0.5, iters=300, tol=1e-8)
+
+    def step(self, t: float, frame: int, obs: Observation) -> Action:
+        events = []
+        s = self._stroke(frame)
+        if s is not None and s[1] == 0:
+            k = s[0]
+            if k > 0:
+                prev = "forward" if (k - 1) % 2 == 0 else "back"
+                events.append(Event("end", prev, "", (k - 1) // 2))
+            events.append(Event("start", "forward" if k % 2 == 0 else "back", "", k // 2))
+        elif s is None and frame == self.frames - 1:
+            k = 2 * self.cfg.cycles - 1
+            events.append(Event("end", "forward" if k % 2 == 0 else "back", "", k // 2))
+        if self.cfg.robot == "nao":
+            if s is not None and s[1] == 0:
+                self.targets[self.arm_idx] = self.q_ends[1 if s[0] % 2 == 0 else 0]
+            return Action(self.targets, events)
+        # the PUMA: targets in force = where its controller is taking it next; driven along the line
+        nxt = min(frame + 1, self.frames - 1)
+        q_now, q_next = self.puma_q[frame], self.puma_q[nxt]
+        self.targets[self.puma_idx] = q_next
+        # set before each step; the step itself then moves on by one step's worth, so the frame ends at q_next
+        u = np.arange(self.steps)[:, None] / self.steps
+        qpos = q_now + (q_next - q_now) * u
+        qvel = np.broadcast_to((q_next - q_now) * self.cfg.fps, qpos.shape)
+        return Action(self.targets, events, StepDrive(qpos=qpos, qvel=qvel, joints=tuple(self.puma_idx)))
