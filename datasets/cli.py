@@ -83,11 +83,11 @@ def info_cmd(
       sensorimotor dataset info ds --json | jq .counts
     """
     ds = open_dataset(dataset)
-    cols = ["session", "kind", "behaviour", "arm", "effector", "frames", "duration", "detections", "recovered",
-            "frames_salvaged", "source_file"]
+    cols = ["session", "kind", "behaviour", "arm", "robot", "effector", "frames", "duration", "detections",
+            "recovered", "frames_salvaged", "source_file"]
     sessions = ds.sessions.select(cols).to_pylist()
     data = {"path": str(dataset), "format_version": ds.info.format_version, "fingerprint": ds.fingerprint,
-            "fps": ds.info.fps, "counts": ds.info.counts, "sessions": sessions,
+            "fps": ds.info.fps, "counts": ds.info.counts, "sessions": sessions, "robots": ds.info.robots,
             "features": {k: v.to_json() for k, v in ds.features.items()}}
     if as_json:
         typer.echo(json.dumps(data, indent=2))
@@ -96,9 +96,12 @@ def info_cmd(
     out_console.print(f"{dataset}: {ds.info.format_version}, fingerprint {ds.fingerprint}, fps {ds.info.fps}")
     out_console.print(f"{c.get('sessions', 0)} sessions, {c.get('frames', 0)} frames, {c.get('markers', 0)} marker "
                       f"rows, {c.get('segments', 0)} segments")
+    out_console.print("joints: " + "; ".join(f"{r} ({len(v['joints'])}: {', '.join(v['columns'])})"
+                                             for r, v in ds.info.robots.items()))
     for s in sessions:
         extra = f", recovered ({s['frames_salvaged']} frames salvaged)" if s["recovered"] else ""
-        out_console.print(f"  {s['session']}  {s['behaviour'] or '-'} {s['arm'] or '-'}  {s['frames']} frames "
+        out_console.print(f"  {s['session']}  {s['behaviour'] or '-'} {s['robot'] or '-'} {s['arm'] or '-'}  "
+                          f"{s['effector'] or '-'}  {s['frames']} frames "
                           f"({s['duration']:.1f} s), {s['detections']} detections  {s['source_file']}{extra}")
 
 

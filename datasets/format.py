@@ -17,9 +17,10 @@ from typing import Any
 import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
-from sensorimotor.recorder.schemas import NAO_JOINTS
+from sensorimotor.recorder.schemas import NAO_JOINTS, ROBOT_JOINTS
 
-FORMAT_VERSION = "sensorimotor-dataset/1"
+#: 1: the Nao's joints only; 2: every known robot's joints in columns of their own (`ROBOT_COLUMNS`).
+FORMAT_VERSION = "sensorimotor-dataset/2"
 
 INFO_FILE = "dataset.json"
 SESSIONS_FILE = "sessions.parquet"
@@ -37,6 +38,20 @@ STAGING_DIR = ".staging"
 #: Joint vectors follow the log's joint order (`recorder.schemas.NAO_JOINTS`).
 N_JOINTS = len(NAO_JOINTS)
 XYZ = ("x", "y", "z")
+JOINT_QUANTITIES = ("joint_position", "joint_velocity", "joint_effort", "joint_command")
+_UNITS = {"joint_position": "rad", "joint_velocity": "rad/s", "joint_effort": "N.m", "joint_command": "rad"}
+
+
+def robot_prefix(robot: str) -> str:
+    """Column prefix of a robot's joint vectors: none for the Nao (the robot that learns), `<robot>_` otherwise."""
+    return "" if robot == "nao" else f"{robot}_"
+
+
+#: robot -> (column -> quantity) for every robot the project knows (`schemas.ROBOT_JOINTS`): every frames file
+#: has every robot's columns, null where the session has no such robot, so one schema fits every file.
+ROBOT_COLUMNS = {robot: {robot_prefix(robot) + q: q for q in JOINT_QUANTITIES} for robot in ROBOT_JOINTS}
+#: Every joint-vector column of the frames table.
+JOINT_COLUMNS = tuple(c for cols in ROBOT_COLUMNS.values() for c in cols)
 
 _SESSION_ID = re.compile(r"^[a-z]+-[0-9a-f]{12}$")
 
@@ -55,9 +70,9 @@ def _vec(n: int) -> pa.DataType:
     return pa.list_(pa.float64(), n)
 
 
-#: One row per frame. Joint vectors are null where the session has no Nao motion (e.g. PUMA sessions);
-#: `joint_command` is null during kinesthetic teaching (servos off). `sim_qpos` holds the joint
-#: positions in MJCF joint order (names in `sessions.sim_joints`) so replay can recompute forward
+#: One row per frame. Each robot's joint vectors are null where the session has no such robot (the PUMA's in a
+#: Nao-only session); `joint_command` is null during kinesthetic teaching (servos off). `sim_qpos` holds every
+#: robot's joint positions in MJCF joint order (names in `sessions.sim_joints`) so replay can recompute forward
 #: kinematics; the mocap/object columns are reserved (nullable) for the sessions that have them.
 FRAMES_SCHEMA = pa.schema([
     pa.field("t", pa.int64(), nullable=False),
@@ -74,6 +89,8 @@ FRAMES_SCHEMA = pa.schema([
     pa.field("action", pa.string()),
     pa.field("target", pa.string()),
     pa.field("episode", pa.int64()),
+    *(pa.field(col, _vec(len(ROBOT_JOINTS[robot]))) for robot, cols in ROBOT_COLUMNS.items() if robot != "nao"
+      for col in cols),
 ])
 
 #: One row per frame and marker. xyz is NaN when the marker is not detected; u, v are NaN when it is
@@ -159,14 +176,13 @@ class Feature:
 
 
 def _declared_features() -> dict[str, Feature]:
-    j = NAO_JOINTS
+    joints = {col: Feature("float64", (len(ROBOT_JOINTS[robot]),), ROBOT_JOINTS[robot], _UNITS[q], None)
+              for robot, cols in ROBOT_COLUMNS.items() for col, q in cols.items()}
     return {
         "t": Feature("int64", (1,), None, "ns", None),
         "frame": Feature("int64", (1,), None, None, None),
-        "joint_position": Feature("float64", (N_JOINTS,), j, "rad", None),
-        "joint_velocity": Feature("float64", (N_JOINTS,), j, "rad/s", None),
-        "joint_effort": Feature("float64", (N_JOINTS,), j, "N.m", None),
-        "joint_command": Feature("float64", (N_JOINTS,), j, "rad", None),
+        **{c: joints[c] for c in ROBOT_COLUMNS["nao"]},
+        **{c: f for c, f in joints.items() if c not in ROBOT_COLUMNS["nao"]},
         "sim_qpos": Feature("float64", (-1,), None, "rad", "mjcf"),
         "mocap_pos": Feature("float64", (-1,), None, "m", "world"),
         "mocap_quat": Feature("float64", (-1,), None, None, "world"),
@@ -186,7 +202,7 @@ def declared_features() -> dict[str, Feature]:
 
 
 #: Frame columns summarised in stats.json (per dimension).
-STATS_COLUMNS = ("joint_position", "joint_velocity", "joint_effort", "joint_command")
+STATS_COLUMNS = JOINT_COLUMNS
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 QUANTILE_KEYS = ("q01", "q10", "q50", "q90", "q99")
 
@@ -202,19 +218,26 @@ class DatasetInfo:
                                                             "segments": 0})
     created_with: str = ""
     commit: str = ""
+    #: robot -> {"joints": names, "columns": joint-vector columns}: which columns hold which robot's joints.
+    robots: dict[str, dict[str, list[str]]] = field(default_factory=lambda: robots_json())
 
     def to_json(self) -> dict[str, Any]:
         return {"format_version": self.format_version,
                 "features": {k: v.to_json() for k, v in self.features.items()},
-                "fps": self.fps, "counts": dict(self.counts), "created_with": self.created_with,
-                "commit": self.commit}
+                "robots": self.robots, "fps": self.fps, "counts": dict(self.counts),
+                "created_with": self.created_with, "commit": self.commit}
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> DatasetInfo:
         return cls(format_version=d["format_version"],
                    features={k: Feature.from_json(v) for k, v in d.get("features", {}).items()},
                    fps=d.get("fps"), counts=dict(d.get("counts", {})), created_with=d.get("created_with", ""),
-                   commit=d.get("commit", ""))
+                   commit=d.get("commit", ""), robots=d.get("robots") or robots_json())
+
+
+def robots_json() -> dict[str, dict[str, list[str]]]:
+    """`dataset.json`'s `robots`: every known robot's joint names and the columns that hold them."""
+    return {robot: {"joints": list(ROBOT_JOINTS[robot]), "columns": list(cols)} for robot, cols in ROBOT_COLUMNS.items()}
 
 
 def read_info(root: Path) -> DatasetInfo:

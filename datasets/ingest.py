@@ -40,6 +40,18 @@ class StagedSession:
     marker_rows: int
 
 
+def mjcf_mocap_bodies(xml: bytes) -> list[str]:
+    """Names of the MJCF's mocap bodies in document order (MuJoCo's mocap index order)."""
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError:
+        return []
+    body = root.find("worldbody")
+    if body is None:
+        return []
+    return [el.get("name", "") for el in body.iter("body") if el.get("mocap") == "true" and el.get("name")]
+
+
 def mjcf_joint_names(xml: bytes) -> list[str]:
     """Names of the MJCF's joints in document order (MuJoCo's qpos order for hinge/slide joints)."""
     try:
@@ -59,19 +71,24 @@ class _FrameWriter:
     def __init__(self, folder: Path, batch_frames: int) -> None:
         self.folder = folder
         self.batch = batch_frames
+        self.source = ""  # the file converted, for messages
+        #: the session's robots and their joints, in the order of the joint vector the writer builds
+        self.robots: dict[str, tuple[str, ...]] = {"nao": fmt.NAO_JOINTS}
         self.frames = pq.ParquetWriter(folder / "frames.parquet", fmt.FRAMES_SCHEMA, **PARQUET_OPTIONS)
         self.markers = pq.ParquetWriter(folder / "markers.parquet", fmt.MARKERS_SCHEMA, **PARQUET_OPTIONS)
         self.n_frames = 0
         self.n_markers = 0
         self.sim_order: np.ndarray | None = None  # indices into the joint vector, MJCF order
+        self.mocap: list[str] = []  # mocap bodies whose poses go into mocap_pos / mocap_quat, mocap order
+        self._mocap_index: list[int] | None = None  # their positions in the /tf message
         self.layouts: dict[str, tuple[int, np.ndarray | None]] = {}
         self._reset()
 
     def _reset(self) -> None:
         # Rows keep the decoded protobuf containers; their fields are pulled out once per row group with
         # list comprehensions at flush time (much cheaper than per-message Python tuples).
-        self.f: dict[str, list[Any]] = {k: [] for k in ("t", "frame", "js", "cmd", "markers", "segment", "action",
-                                                          "target", "episode")}
+        self.f: dict[str, list[Any]] = {k: [] for k in ("t", "frame", "js", "cmd", "markers", "tf", "segment",
+                                                          "action", "target", "episode")}
 
     def set_layout(self, key: str, layout: tuple[int, np.ndarray | None]) -> None:
         """The layout (joints per message, permutation) of the `key` ("js"/"cmd") messages of the rows that
@@ -81,13 +98,14 @@ class _FrameWriter:
             self.flush()
         self.layouts[key] = layout
 
-    def add(self, t: int, frame: int, js: Any, cmd: Any, markers: Any, seg: tuple) -> None:
+    def add(self, t: int, frame: int, js: Any, cmd: Any, markers: Any, seg: tuple, tf: Any = None) -> None:
         f = self.f
         f["t"].append(t)
         f["frame"].append(frame)
         f["js"].append(js)
         f["cmd"].append(cmd)
         f["markers"].append(markers)
+        f["tf"].append(tf)
         f["segment"].append(seg[0])
         f["action"].append(seg[1])
         f["target"].append(seg[2])
@@ -101,19 +119,73 @@ class _FrameWriter:
         return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), width,
                                                  mask=pa.array(mask) if mask is not None and mask.any() else None)
 
+    def _mocap(self, n: int) -> tuple[pa.Array, pa.Array]:
+        """mocap_pos (3 per body) and mocap_quat (4 per body, wxyz) of each row, from its /tf message."""
+        empty = pa.nulls(n, pa.list_(pa.float64()))
+        rows = self.f["tf"]
+        if not self.mocap or all(r is None for r in rows):
+            return empty, empty
+        pos: list[list[float] | None] = []
+        quat: list[list[float] | None] = []
+        for msg in rows:
+            trs = msg.transforms if msg is not None else None
+            if trs is None:
+                pos.append(None)
+                quat.append(None)
+                continue
+            idx = self._mocap_index
+            if idx is None or any(i >= len(trs) or trs[i].child_frame_id != b for i, b in zip(idx, self.mocap)):
+                names = [tr.child_frame_id for tr in trs]
+                if not all(b in names for b in self.mocap):
+                    lacking = ", ".join(b for b in self.mocap if b not in names)
+                    raise InputFileError(f"{self.source}: /tf lacks the mocap bod(ies) {lacking}")
+                idx = self._mocap_index = [names.index(b) for b in self.mocap]
+            p: list[float] = []
+            r: list[float] = []
+            for i in idx:
+                tr = trs[i]
+                p += [tr.translation.x, tr.translation.y, tr.translation.z]
+                r += [tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z]
+            pos.append(p)
+            quat.append(r)
+        return pa.array(pos, pa.list_(pa.float64())), pa.array(quat, pa.list_(pa.float64()))
+
+    @property
+    def width(self) -> int:
+        return sum(len(j) for j in self.robots.values())
+
     def _joints(self, key: str, attr: str) -> tuple[np.ndarray, np.ndarray]:
-        """(n, 10) values of `attr` ("position", ...) in NAO_JOINTS order and the (n,) null mask."""
+        """(n, width) values of `attr` ("position", ...) in the order of `robots`' joints and the (n,) null mask."""
         rows = self.f[key]
         n = len(rows)
+        width = self.width
         mask = np.fromiter((r is None for r in rows), bool, n)
-        out = np.zeros((n, fmt.N_JOINTS))
+        out = np.zeros((n, width))
         if mask.all():
             return out, mask
-        width, perm = self.layouts.get(key, (fmt.N_JOINTS, None))
+        msg_width, perm = self.layouts.get(key, (width, None))
         present = [r for r in rows if r is not None]
-        flat = np.array([getattr(j, attr) for r in present for j in r], np.float64).reshape(len(present), width)
-        out[~mask] = flat[:, perm] if perm is not None else flat[:, :fmt.N_JOINTS]
+        flat = np.array([getattr(j, attr) for r in present for j in r], np.float64).reshape(len(present), msg_width)
+        out[~mask] = flat[:, perm] if perm is not None else flat[:, :width]
         return out, mask
+
+    def _robot_columns(self, n: int, values: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, pa.Array]:
+        """Every known robot's joint-vector columns: the session's robots' values, nulls for the others."""
+        out: dict[str, pa.Array] = {}
+        start = 0
+        spans = {}
+        for robot, joints in self.robots.items():
+            spans[robot] = slice(start, start + len(joints))
+            start += len(joints)
+        for robot, cols in fmt.ROBOT_COLUMNS.items():
+            width = len(log.ROBOT_JOINTS[robot])
+            for col, quantity in cols.items():
+                if robot in spans:
+                    v, mask = values[quantity]
+                    out[col] = self._fsl(np.ascontiguousarray(v[:, spans[robot]]), mask)
+                else:
+                    out[col] = pa.nulls(n, pa.list_(pa.float64(), width))
+        return out
 
     def flush(self) -> None:
         f = self.f
@@ -123,6 +195,8 @@ class _FrameWriter:
             qd, _ = self._joints("js", "velocity")
             eff, _ = self._joints("js", "effort")
             cmd, cmask = self._joints("cmd", "position")
+            joints = self._robot_columns(n, {"joint_position": (q, qmask), "joint_velocity": (qd, qmask),
+                                             "joint_effort": (eff, qmask), "joint_command": (cmd, cmask)})
             if self.sim_order is not None:
                 # sim_qpos: the measured joint positions permuted into MJCF joint order.
                 sq = q[:, self.sim_order]
@@ -132,12 +206,12 @@ class _FrameWriter:
             else:
                 sim = pa.nulls(n, pa.list_(pa.float64()))
             null_list = pa.nulls(n, pa.list_(pa.float64()))
-            table = pa.Table.from_arrays([
-                pa.array(f["t"], pa.int64()), pa.array(f["frame"], pa.int64()), self._fsl(q, qmask),
-                self._fsl(qd, qmask), self._fsl(eff, qmask), self._fsl(cmd, cmask), sim, null_list, null_list,
-                null_list, pa.array(f["segment"], pa.int64()), pa.array(f["action"], pa.string()),
-                pa.array(f["target"], pa.string()), pa.array(f["episode"], pa.int64()),
-            ], schema=fmt.FRAMES_SCHEMA)
+            mocap_pos, mocap_quat = self._mocap(n)
+            columns = {"t": pa.array(f["t"], pa.int64()), "frame": pa.array(f["frame"], pa.int64()), **joints,
+                       "sim_qpos": sim, "mocap_pos": mocap_pos, "mocap_quat": mocap_quat, "object_pos": null_list,
+                       "segment": pa.array(f["segment"], pa.int64()), "action": pa.array(f["action"], pa.string()),
+                       "target": pa.array(f["target"], pa.string()), "episode": pa.array(f["episode"], pa.int64())}
+            table = pa.Table.from_arrays([columns[name] for name in fmt.FRAMES_SCHEMA.names], schema=fmt.FRAMES_SCHEMA)
             self.frames.write_table(table)
             self.n_frames += n
             counts = np.fromiter((len(m) if m else 0 for m in f["markers"]), np.int64, n)
@@ -185,6 +259,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     tmp = staging / "tmp"
     tmp.mkdir(parents=True)
     writer = _FrameWriter(tmp, batch_frames)
+    writer.source = str(path)
     checked: dict[str, tuple[str, ...]] = {}  # "js"/"cmd" -> joint names of the current layout
     cur_t: int | None = None
     cur: dict[str, Any] = {}
@@ -205,7 +280,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
             effector_hits += any(o.id == effector and o.detected for o in obs)
         if obs and not marker_ids:
             marker_ids.extend(o.id for o in obs)
-        writer.add(cur_t or 0, frame, cur.get("js"), cur.get("cmd"), obs, tracker.label)
+        writer.add(cur_t or 0, frame, cur.get("js"), cur.get("cmd"), obs, tracker.label, cur.get("tf"))
         frame_counter = frame + 1
         cur.clear()
 
@@ -218,22 +293,49 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         # Full name check on the first message and whenever the layout changes (cheap ends check otherwise).
         if names_checked is None or len(joints) != len(names_checked) \
                 or joints[0].name != names_checked[0] or joints[-1].name != names_checked[-1]:
+            if not checked:
+                set_robots()
             names = tuple(j.name for j in joints)
-            missing = [n for n in fmt.NAO_JOINTS if n not in names]
+            wanted = tuple(j for js in writer.robots.values() for j in js)
+            missing = [n for n in wanted if n not in names]
             if missing:
                 raise InputFileError(f"{path}: joint message lacks joint(s) {', '.join(missing)}")
-            perm = None if names[:fmt.N_JOINTS] == fmt.NAO_JOINTS else np.array(
-                [names.index(n) for n in fmt.NAO_JOINTS])
+            perm = None if names[:len(wanted)] == wanted else np.array([names.index(n) for n in wanted])
             writer.set_layout(key, (len(names), perm))
             checked[key] = names
         return joints
 
+    def set_robots() -> None:
+        """The session's robots (from its metadata), each one the project knows, before the first joints."""
+        meta = stream.session
+        if meta is None:
+            return
+        unknown = [r for r in meta.robots if r not in log.ROBOT_JOINTS]
+        if unknown:
+            raise InputFileError(f"{path}: robot(s) {', '.join(unknown)} unknown to this version of sensorimotor "
+                                 f"(it knows {', '.join(log.ROBOT_JOINTS)}): their joints would be lost")
+        for robot, joints in meta.robots.items():
+            if tuple(joints) != log.ROBOT_JOINTS[robot]:
+                raise InputFileError(f"{path}: robot {robot} has joints {', '.join(joints)}, expected "
+                                     f"{', '.join(log.ROBOT_JOINTS[robot])}")
+        # the Nao first, then the others in the order the project knows them (the column order)
+        writer.robots = {r: log.ROBOT_JOINTS[r] for r in log.ROBOT_JOINTS if r in meta.robots}
+
+    def on_attachment(name: str, data: bytes) -> None:
+        if name != log.ATTACHMENT_MJCF or writer.sim_order is not None:
+            return
+        if not checked:
+            set_robots()
+        writer.sim_order = _sim_order(data, writer.robots)
+        writer.mocap = mjcf_mocap_bodies(data)
+        if writer.mocap:  # the teacher's or a demonstrator's hand: its poses are read from /tf
+            stream.decode_also(log.TOPIC_TF)
+
+    stream.on_attachment = on_attachment
     try:
         for m in stream.messages():
             if effector is None and stream.session is not None:
                 effector = stream.session.effector
-            if writer.sim_order is None and log.ATTACHMENT_MJCF in stream.attachments:
-                writer.sim_order = _sim_order(stream.attachments[log.ATTACHMENT_MJCF])
             if cur_t is not None and m.log_time != cur_t:
                 if m.log_time < cur_t:
                     raise InputFileError(f"{path}: log times go backwards on {m.topic} "
@@ -246,6 +348,8 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
                 cur["cmd"] = joints_of(m.msg, "cmd")
             elif m.topic == log.TOPIC_MARKERS:
                 cur["markers"] = m.msg
+            elif m.topic == log.TOPIC_TF:
+                cur["tf"] = m.msg
             elif m.topic == log.TOPIC_EVENTS:
                 # Events are logged at their frame's time, before that frame is written.
                 tracker.event(m.msg)
@@ -287,8 +391,8 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     raw = stream.metadata[log.METADATA_SESSION]
     fps = meta.fps
     recovered = stream.damage is not None or (recover and end is None)
-    sim_joints = ([fmt.NAO_JOINTS[i] for i in writer.sim_order] if writer.sim_order is not None
-                  else list(fmt.NAO_JOINTS))
+    all_joints = [j for js in writer.robots.values() for j in js]
+    sim_joints = [all_joints[i] for i in writer.sim_order] if writer.sim_order is not None else all_joints
     behaviour = meta.behaviour or None
     row = {
         "session": sid, "kind": kind, "behaviour": behaviour,
@@ -318,8 +422,10 @@ def _segment(seg: Any) -> dict[str, Any]:
             "action": seg.action, "target": seg.target, "episode": seg.episode}
 
 
-def _sim_order(xml: bytes) -> np.ndarray | None:
-    names = [n for n in mjcf_joint_names(xml) if n in fmt.NAO_JOINTS]
-    if len(names) != fmt.N_JOINTS:
+def _sim_order(xml: bytes, robots: dict[str, tuple[str, ...]]) -> np.ndarray | None:
+    """Indices into the session's joint vector (its robots' joints, in order) that give the MJCF's joint order."""
+    joints = [j for js in robots.values() for j in js]
+    names = [n for n in mjcf_joint_names(xml) if n in joints]
+    if len(names) != len(joints):
         return None
-    return np.array([fmt.NAO_JOINTS.index(n) for n in names])
+    return np.array([joints.index(n) for n in names])

@@ -22,7 +22,7 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import SensorimotorError
 
-_FINITE_COLUMNS = ("joint_position", "joint_velocity", "joint_effort", "joint_command")
+_FINITE_COLUMNS = fmt.JOINT_COLUMNS
 
 
 def _schema_problem(path: Path, expected: pa.Schema) -> str | None:

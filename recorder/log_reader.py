@@ -176,7 +176,7 @@ class SessionReader:
         self.size = self.path.stat().st_size
         self.recover = recover
         self.limits = limits
-        self.wanted = frozenset(decode)
+        self.wanted = set(decode)
         self.metadata: dict[str, dict[str, str]] = {}
         self.session: SessionMeta | None = None
         self.session_end: SessionEnd | None = None
@@ -190,10 +190,13 @@ class SessionReader:
         self.damage_kind: str | None = None
         self.finished = False
         self.messages_read = 0
+        #: called with (name, data) for each attachment as it is read (before the messages that follow it)
+        self.on_attachment: Callable[[str, bytes], None] | None = None
         self._factory = DecoderFactory()
         self._topic: dict[int, str] = {}
         self._decoders: dict[int, Callable[[bytes], Any]] = {}
         self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
         self._per_channel: dict[int, list[int]] = {}  # channel id -> [count, first, last]
         if require_finished:
             topics = read_summary_topics(self.path, limits)
@@ -220,6 +223,22 @@ class SessionReader:
             self.damage, self.damage_kind = d.reason, d.kind
         finally:
             self._publish_counts()
+
+    def decode_also(self, topic: str) -> None:
+        """Decode `topic` too from here on (e.g. once the metadata shows the session needs it)."""
+        self.wanted.add(topic)
+        for ch in self._channels.values():
+            if ch.topic == topic and ch.id not in self._decoders:
+                self._add_decoder(ch)
+
+    def _add_decoder(self, rec: Channel) -> None:
+        try:
+            decoder = self._factory.decoder_for(rec.message_encoding, self._schemas.get(rec.schema_id))
+        except Exception as exc:  # a schema whose descriptor does not parse
+            raise _Damage("corrupt", f"the schema of topic {rec.topic} cannot be read "
+                                     f"({type(exc).__name__})") from None
+        if decoder is not None:
+            self._decoders[rec.id] = decoder
 
     def read_all(self) -> SessionReader:
         """Read the whole file (counts, metadata, damage) without keeping any message."""
@@ -380,6 +399,7 @@ class SessionReader:
             if rec.id in self._topic:
                 return  # channels are repeated in the summary
             self._topic[rec.id] = rec.topic
+            self._channels[rec.id] = rec
             schema = self._schemas.get(rec.schema_id)
             name = schema.name if schema else ""
             self.topics[rec.topic] = name
@@ -388,13 +408,7 @@ class SessionReader:
             if expected is not None and name != expected:
                 raise InputFileError(f"{self.path}: topic {rec.topic} has schema {name!r}, expected {expected!r}")
             if rec.topic in self.wanted:
-                try:
-                    decoder = self._factory.decoder_for(rec.message_encoding, schema)
-                except Exception as exc:  # a schema whose descriptor does not parse
-                    raise _Damage("corrupt", f"the schema of topic {rec.topic} cannot be read "
-                                             f"({type(exc).__name__})") from None
-                if decoder is not None:
-                    self._decoders[rec.id] = decoder
+                self._add_decoder(rec)
         elif isinstance(rec, Metadata):
             if rec.name in self.metadata:
                 return  # repeated in the summary? (not by our writer) the first one counts
@@ -405,6 +419,8 @@ class SessionReader:
                 self.session_end = SessionEnd.decode(rec.metadata, source=str(self.path))
         elif isinstance(rec, Attachment):
             self.attachments[rec.name] = bytes(rec.data)
+            if self.on_attachment is not None:
+                self.on_attachment(rec.name, self.attachments[rec.name])
 
 
 def _zstd_reader(data: bytes) -> Any:

@@ -121,14 +121,18 @@ def relative_poses(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarr
     return relative_transforms(model.body_parentid, data.xpos, data.xquat, data.xmat)
 
 
-def forward_kinematics(model: mujoco.MjModel, qpos_addr: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame body poses from joint positions, by `mj_kinematics`.
+def forward_kinematics(model: mujoco.MjModel, qpos_addr: np.ndarray, q: np.ndarray,
+                       mocap_pos: np.ndarray | None = None, mocap_quat: np.ndarray | None = None,
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame body poses from joint positions (and mocap poses), by `mj_kinematics`.
 
     Args:
         model: the compiled MJCF.
         qpos_addr: (J,) qpos address of each column of `q`.
         q: (n, J) joint positions (rad); rows with NaN keep the previous row's pose (the model's rest
             pose before the first finite row).
+        mocap_pos, mocap_quat: (n, nmocap, 3) m and (n, nmocap, 4) wxyz poses of the mocap bodies (world
+            frame), NaN where unknown (the body keeps its previous pose).
 
     Returns:
         (n, nbody-1, 3) translations (m) and (n, nbody-1, 4) quaternions (xyzw), each body in its parent.
@@ -140,7 +144,12 @@ def forward_kinematics(model: mujoco.MjModel, qpos_addr: np.ndarray, q: np.ndarr
     last: tuple[np.ndarray, np.ndarray] | None = None
     for i in range(n):
         row = q[i]
-        if last is None or np.isfinite(row).all():
+        moved = False
+        if mocap_pos is not None and np.isfinite(mocap_pos[i]).all():
+            data.mocap_pos[:] = mocap_pos[i]
+            data.mocap_quat[:] = mocap_quat[i]
+            moved = True
+        if last is None or moved or np.isfinite(row).all():
             if np.isfinite(row).all():
                 data.qpos[qpos_addr] = row
             mujoco.mj_kinematics(model, data)

@@ -188,6 +188,15 @@ def load_mcap(path: Path | str) -> SessionData:
                        sorted(segments), logs, images)
 
 
+def _ragged(column: Any, width: int) -> np.ndarray:
+    """(n, width) float64 of a list column, NaN rows where the value is null or of another length."""
+    out = np.full((len(column), width), np.nan)
+    for i, v in enumerate(column.to_pylist()):
+        if v is not None and len(v) == width:
+            out[i] = v
+    return out
+
+
 def load_dataset_session(dataset: Any, session: str) -> SessionData:
     """Read one dataset session into arrays, with body poses by forward kinematics.
 
@@ -212,14 +221,21 @@ def load_dataset_session(dataset: Any, session: str) -> SessionData:
     if not sha or not mjcf_path.is_file():
         raise InputFileError(f"{mjcf_path}: the MJCF of session {session} is missing from the dataset")
     mjcf = mjcf_path.read_text()
-    f = dataset.frames(session, ["t", "frame", "joint_position", "joint_command"]).sort_by("frame")
+    from sensorimotor.datasets import format as fmt
+
+    # The session's robots: those whose every joint is in the session's MJCF joints (the Nao's alone for
+    # sessions converted before the PUMA existed).
+    sim = set(row.get("sim_joints") or S.NAO_JOINTS)
+    robots = [r for r in fmt.ROBOT_COLUMNS if set(S.ROBOT_JOINTS[r]) <= sim] or ["nao"]
+    position = {r: fmt.robot_prefix(r) + "joint_position" for r in robots}
+    command = {r: fmt.robot_prefix(r) + "joint_command" for r in robots}
+    f = dataset.frames(session, ["t", "frame", *position.values(), *command.values(), "mocap_pos",
+                                 "mocap_quat"]).sort_by("frame")
     frame = f.column("frame").to_numpy().astype(np.int64)
     t_ns = f.column("t").to_numpy().astype(np.int64)
-    from sensorimotor.recorder.model import NAO_JOINTS
-
-    joints = tuple(NAO_JOINTS)
-    q = fsl_to_numpy(f.column("joint_position"), len(joints))
-    c = fsl_to_numpy(f.column("joint_command"), len(joints))
+    joints = tuple(j for r in robots for j in S.ROBOT_JOINTS[r])
+    q = np.hstack([fsl_to_numpy(f.column(position[r]), len(S.ROBOT_JOINTS[r])) for r in robots])
+    c = np.hstack([fsl_to_numpy(f.column(command[r]), len(S.ROBOT_JOINTS[r])) for r in robots])
     markers = tuple(row.get("markers") or ())
     n, m = len(frame), len(markers)
     det = np.zeros((n, m), bool)
@@ -244,9 +260,13 @@ def load_dataset_session(dataset: Any, session: str) -> SessionData:
     model = load_model(mjcf)
     import mujoco
 
-    # joint_position is in NAO_JOINTS order; the qpos address of each joint is looked up by name.
+    # the joint columns are in each robot's joint order; the qpos address of each joint is looked up by name.
     addr = np.array([model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in joints])
-    trans, quat = forward_kinematics(model, addr, q)
+    mocap_pos = mocap_quat = None
+    if model.nmocap:
+        mocap_pos = _ragged(f.column("mocap_pos"), model.nmocap * 3).reshape(len(frame), model.nmocap, 3)
+        mocap_quat = _ragged(f.column("mocap_quat"), model.nmocap * 4).reshape(len(frame), model.nmocap, 4)
+    trans, quat = forward_kinematics(model, addr, q, mocap_pos, mocap_quat)
     from sensorimotor.replay.geometry import robot_geometry
 
     geo = robot_geometry(model)
