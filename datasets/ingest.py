@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 
 from sensorimotor.datasets import format as fmt
 from sensorimotor.errors import InputFileError
+from sensorimotor.paths import is_sha256
 from sensorimotor.recorder import schemas as log
 from sensorimotor.recorder.log_reader import SegmentTracker, check_topics, open_session
 
@@ -384,7 +385,10 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         # The model file is named by the hash of what it holds, never by what the metadata claims.
         mjcf_sha = hashlib.sha256(mjcf).hexdigest()
         (staging / fmt.MODELS_DIR).mkdir()
-        (staging / fmt.MODELS_DIR / f"{mjcf_sha}.xml").write_bytes(mjcf)
+        fmt.model_file(staging, mjcf_sha).write_bytes(mjcf)
+    elif not is_sha256(mjcf_sha):  # it becomes a file name when the dataset looks for the model
+        raise InputFileError(f"{path}: session metadata mjcf_sha256 {str(mjcf_sha)[:80]!r} is not 64 lowercase hex "
+                             "digits")
     tmp.rmdir()
 
     end = stream.session_end

@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, parse_duration
+from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
+                                  parse_duration, safe)
 from sensorimotor.errors import RecordingError, UsageError
-from sensorimotor.recorder.babbling import STRATEGIES
-from sensorimotor.recorder.inspect import inspect_file
-from sensorimotor.recorder.model import ARMS
-from sensorimotor.recorder.session import BabbleConfig, StopFlag, record_session, stop_on_signals
+from sensorimotor.paths import check_replace, has_magic
+from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
 
-record_app = typer.Typer(help="Record sessions of the simulated Nao to MCAP.", no_args_is_help=True)
+# MuJoCo, NumPy and the MCAP writer are imported inside the commands: `--help` must not wait for them.
+
+record_app = typer.Typer(help="Record sessions of the simulated Nao to MCAP.", no_args_is_help=True,
+                         cls=CommandGroup)
 
 
 def _human_size(n: int) -> str:
@@ -28,11 +31,12 @@ def _human_size(n: int) -> str:
 @guarded
 def babble(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
-    arm: str = typer.Option("left", "--arm", help=f"Arm that babbles: {', '.join(ARMS)}."),
+    arm: str = typer.Option("left", "--arm", help="Arm that babbles: left or right."),
     strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
     duration: str = typer.Option("60s", "--duration", help="Simulated duration: 90, 90s, 10m, 1h."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
-    tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand (needs --arm left)."),
+    tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand "
+                              "(needs --arm left)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
@@ -47,19 +51,36 @@ def babble(
 
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
-    if strategy not in STRATEGIES:
-        raise UsageError(f"unknown strategy {strategy!r}: choose one of {', '.join(STRATEGIES)}")
-    if arm not in ARMS:
-        raise UsageError(f"unknown arm {arm!r}: choose one of {', '.join(ARMS)}")
     seconds = parse_duration(duration)
     if out.is_dir():
         raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
     check_output(out, force)
-    cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
+    from sensorimotor.recorder.schemas import MCAP_MAGIC
+
+    check_replace(out, force=force, kind="session log (MCAP file)", is_kind=lambda p: has_magic(p, MCAP_MAGIC))
     flag = StopFlag()
+    # Signals are routed before the heavy imports: a Ctrl-C or SIGTERM during the start-up still gives a
+    # complete file (no frames, interrupted=true) instead of none.
+    with stop_on_signals(flag):
+        from sensorimotor.recorder.session import BabbleConfig
+
+        cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
+        summary = _record(cfg, out, flag, quiet)
+    out_console.print(
+        f"wrote {out}: {summary.frames} frames, {summary.duration:.1f} s simulated, "
+        f"{summary.detections_per_s:.2f} detections/s, {_human_size(summary.size)}, "
+        f"{summary.realtime_factor:.0f}x real-time" + (" (interrupted)" if summary.interrupted else ""))
+    if summary.interrupted:
+        raise typer.Exit(130)
+
+
+def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool) -> Any:
+    """Record `cfg` to `out` with a progress bar; returns the `RecordSummary`."""
+    from sensorimotor.recorder.session import record_session
+
     progress = make_progress(quiet)
-    with progress, stop_on_signals(flag):
-        task = progress.add_task(f"babble {strategy} {arm}", total=round(seconds * fps), info="")
+    with progress:
+        task = progress.add_task(f"babble {cfg.strategy} {cfg.arm}", total=round(cfg.duration * cfg.fps), info="")
 
         def on_progress(p: object) -> None:
             rate = p.sim_time / p.wall_time if p.wall_time else 0.0
@@ -67,15 +88,9 @@ def babble(
                             info=f"{p.sim_time:6.1f} s sim  {rate:5.1f}x real-time  {p.detections} detections")
 
         try:
-            summary = record_session(cfg, out, progress=on_progress, stop=flag)
+            return record_session(cfg, out, progress=on_progress, stop=flag)
         except OSError as exc:
             raise RecordingError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from exc
-    out_console.print(
-        f"wrote {out}: {summary.frames} frames, {summary.duration:.1f} s simulated, "
-        f"{summary.detections_per_s:.2f} detections/s, {_human_size(summary.size)}, "
-        f"{summary.realtime_factor:.0f}x real-time" + (" (interrupted)" if summary.interrupted else ""))
-    if summary.interrupted:
-        raise typer.Exit(130)
 
 
 @guarded
@@ -93,23 +108,26 @@ def inspect(
 
       sensorimotor inspect a.mcap --json | jq .detection_rate
     """
+    from sensorimotor.recorder.inspect import inspect_file
+
     r = inspect_file(file)
     if as_json:
         out_console.print_json(r.to_json())
         return
     from rich.table import Table
 
-    state = "complete" if r.complete else f"[bold yellow]{r.problem}[/]"
-    out_console.print(f"[bold]{r.path}[/]  {_human_size(r.size)}  {state}")
+    # Everything below comes from the file: printed as text, never as markup or terminal escapes.
+    state = "complete" if r.complete else f"[bold yellow]{safe(r.problem)}[/]"
+    out_console.print(f"[bold]{safe(r.path)}[/]  {_human_size(r.size)}  {state}")
     if not r.complete:
         out_console.print(f"readable: {r.messages} messages, {r.frames} frames, {r.duration_s:.2f} s")
-    s = r.session
+    s = {k: safe(v) for k, v in r.session.items()} if r.session else None
     if s:
         out_console.print(f"session: kind={s.get('kind')} behaviour={s.get('behaviour')} arm={s.get('arm')} "
                           f"effector={s.get('effector')} tool={s.get('tool')} seed={s.get('seed')} "
                           f"fps={s.get('fps')} timestep={s.get('timestep')} started={s.get('wall_clock_start')}")
     if r.session_end:
-        e = r.session_end
+        e = {k: safe(v) for k, v in r.session_end.items()}
         out_console.print(f"session_end: interrupted={e.get('interrupted')} frames={e.get('frames')} "
                           f"duration={e.get('duration_recorded')} s detections={e.get('detections')}")
     out_console.print(f"duration {r.duration_s:.2f} s, {r.messages} messages, {r.frames} frames, "
@@ -120,7 +138,7 @@ def inspect(
     table.add_column("messages", justify="right")
     table.add_column("rate (Hz)", justify="right")
     for t in r.topics:
-        table.add_row(t.topic, t.schema, t.encoding, str(t.count), f"{t.rate_hz:.2f}")
+        table.add_row(safe(t.topic), safe(t.schema), safe(t.encoding), str(t.count), f"{t.rate_hz:.2f}")
     out_console.print(table)
     if not r.complete:
         err_console.print("note: `sensorimotor convert --recover` converts the readable part")

@@ -8,12 +8,10 @@ servos' speed limits; what the behaviour drives kinematically moves step by step
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import math
-import signal
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,6 +27,7 @@ from sensorimotor.recorder.log_writer import SessionLog
 from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
 from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, NAO
 from sensorimotor.recorder.parts import RobotPart, compose
+from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
 from sensorimotor.recorder.transforms import relative_transforms
 from sensorimotor.recorder.urdf import body_names, urdf_from_model
 from sensorimotor.recorder.vision import Camera
@@ -63,31 +62,6 @@ class RecordSummary:
     @property
     def realtime_factor(self) -> float:
         return self.duration / self.wall_time if self.wall_time else math.inf
-
-
-class StopFlag:
-    """Set by SIGINT/SIGTERM (see `stop_on_signals`); the frame loop ends cleanly when it is set."""
-
-    def __init__(self) -> None:
-        self.signal: int | None = None
-
-    def __call__(self) -> bool:
-        return self.signal is not None
-
-
-@contextlib.contextmanager
-def stop_on_signals(flag: StopFlag) -> Iterator[StopFlag]:
-    """Route SIGINT and SIGTERM to `flag` while the block runs, then restore the previous handlers."""
-
-    def handler(signum: int, _frame: object) -> None:
-        flag.signal = signum
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield flag
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def check_clock(fps: int, timestep: float) -> int:

@@ -13,10 +13,11 @@ from typing import ClassVar
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder.babbling import BabbleParams, check_strategy
 from sensorimotor.recorder.frame_loop import (  # noqa: F401 - re-exported: the recorder's entry points
-    Progress, RecordSummary, StopFlag, check_clock, record, stop_on_signals,
+    Progress, RecordSummary, check_clock, record,
 )
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.nao import HAND_MARKERS, TOOL_MARKER, check_arm
+from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
 from sensorimotor.recorder.vision import VisionConfig
 
 

@@ -7,15 +7,19 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import typer
-from rich.table import Table
+from typing import TYPE_CHECKING
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console
-from sensorimotor.errors import SensorimotorError, UsageError
-from sensorimotor.training._artifacts import load_pair
-from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
-from sensorimotor.training.jobs import (JobConfig, JobResult, config_from_mapping, load_jobs, load_transitions,
-                                        run_jobs, split_transitions)
+import typer
+
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe
+from sensorimotor.errors import ArtifactError, SensorimotorError, UsageError
+from sensorimotor.paths import check_replace
+
+if TYPE_CHECKING:  # scikit-learn, skops and PyArrow are imported inside the commands (`--help` must not wait)
+    from rich.table import Table
+
+    from sensorimotor.training._evaluate import Executor
+    from sensorimotor.training.jobs import JobConfig, JobResult
 
 TRAIN_HELP = """Train forward/inverse model pairs from a dataset: a TOML job file, or one job from flags.
 
@@ -43,6 +47,9 @@ Examples:
 
   sensorimotor evaluate model --dataset ds --where "arm = 'right'" --execute
 
+A `where` stored in the model (the one it was trained with) is shown, never run: pass it again with --where
+to evaluate on the same selection (and its held-out part).
+
   sensorimotor evaluate model --dataset ds --learning-curve -o curve
 """
 
@@ -52,16 +59,18 @@ _FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backen
 
 
 def _metrics_table(results: list[JobResult]) -> Table:
+    from rich.table import Table
+
     table = Table(title="held-out errors (mean / median / p95)")
     for col in ("job", "train", "test", "forward", "simulation", "unit", "artifact"):
         table.add_column(col, overflow="fold")
     for r in results:
         if r.error:
-            table.add_row(r.name, "", "", f"[red]failed: {r.error}[/]", "", "", "")
+            table.add_row(safe(r.name), "", "", f"[red]failed: {safe(r.error)}[/]", "", "", "")
             continue
         m = r.metrics
-        table.add_row(r.name, str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
-                      m["unit"], r.path or "")
+        table.add_row(safe(r.name), str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
+                      safe(m["unit"]), safe(r.path or ""))
     return table
 
 
@@ -73,6 +82,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
                   flags: dict[str, Any]) -> list[JobResult]:
     """Run the `train` command (importable for tests); returns the job results."""
     from sensorimotor.engine import get_engine
+    from sensorimotor.training.jobs import JobConfig, config_from_mapping, load_jobs, run_jobs
 
     given = {k: v for k, v in flags.items() if v is not None}
     if job_file is not None:
@@ -82,6 +92,8 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         configs = load_jobs(job_file)
         single = False
         check_output(out, force, kind="folder")
+        check_replace(out, force=force, kind="folder of model artifacts", is_kind=_is_models_folder,
+                      inputs=[c.dataset for c in configs], folder=True)
     else:
         missing = [k for k in ("dataset", "state", "motor") if k not in given]
         if missing:
@@ -90,6 +102,11 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         configs = [config_from_mapping(given, JobConfig(), "").validate()]
         single = True
         check_output(out, force, kind="model folder")
+        from sensorimotor.training._artifacts import is_artifact_folder
+
+        # Checked again when the artifact is saved; here so that nothing is trained for a refused output.
+        check_replace(out, force=force, kind="model folder", is_kind=is_artifact_folder,
+                      inputs=[configs[0].dataset], folder=True)
     the_engine = get_engine(engine, jobs)
     if not single:
         out.mkdir(parents=True, exist_ok=True)
@@ -111,7 +128,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
             err.exit_code = failed[0].exit_code
             raise err
         for r in failed:
-            err_console.print(f"job {r.name!r} failed: {r.error}")
+            err_console.print(f"job {safe(repr(r.name))} failed: {safe(r.error)}")
         raise SensorimotorError(f"{len(failed)} of {len(results)} jobs failed (see above)")
     return results
 
@@ -120,7 +137,12 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
                      out: Path | None, force: bool, quiet: bool,
                      executor_factory: Callable[..., Executor] | None) -> dict[str, Any]:
     """Run the `evaluate` command (importable for tests); returns the metrics."""
+    from rich.table import Table
+
     from sensorimotor.datasets import open_dataset
+    from sensorimotor.training._artifacts import load_pair
+    from sensorimotor.training._evaluate import evaluate_pair, learning_curve, write_learning_curve
+    from sensorimotor.training.jobs import load_transitions, split_transitions
 
     if curve and out is None:
         raise UsageError("--learning-curve needs -o DIR for learning_curve.csv and learning_curve.png")
@@ -130,16 +152,15 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         raise UsageError("--execute needs a robot executor, and none is registered (the recorder provides it)")
     if out is not None:
         check_output(out, force, kind="folder")
+        check_replace(out, force=force, kind="learning-curve folder", is_kind=_is_curve_folder,
+                      inputs=[model, dataset], folder=True)
     ds = open_dataset(dataset)
     pair = load_pair(model, dataset=ds)
-    job = dict(pair.info.get("job", {}))
+    cfg, stored = _stored_job(model, pair, dataset, where)
     spec = pair.spec
-    cfg = JobConfig(dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history,
-                    where=where if where is not None else job.get("where"), object=spec.object,
-                    split=job.get("split", "session"), test_fraction=float(job.get("test_fraction", 0.2)),
-                    seed=int(job.get("seed", 0)), name=pair.name)
     _, tr = load_transitions(cfg, ds)
-    same = pair.info.get("dataset") == ds.fingerprint and where is None
+    # The held-out part of the training split: same dataset and the same selection (passed again).
+    same = pair.info.get("dataset") == ds.fingerprint and (where or "").strip() == (stored or "").strip()
     parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
     data = parts.test if same and parts is not None else tr
     executor = _executor(ds, pair, executor_factory) if execute and executor_factory is not None else None
@@ -151,18 +172,69 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         csv_path, png_path = write_learning_curve(rows, out, title=pair.name)
         metrics["learning_curve"] = {"csv": str(csv_path), "png": str(png_path), "rows": rows}
     if not quiet:
-        table = Table(title=f"{pair.name} on {metrics['subset']} transitions of {dataset} (n = {metrics['n']})")
+        table = Table(title=f"{safe(pair.name)} on {metrics['subset']} transitions of {safe(dataset)} "
+                            f"(n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
             table.add_column(col)
         for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
             if key in metrics:
                 unit = {"inverse": spec.motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
-                table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", unit)
+                table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", safe(unit))
         out_console.print(table)
         if "learning_curve" in metrics:
-            out_console.print(f"learning curve: {metrics['learning_curve']['csv']}, {metrics['learning_curve']['png']}")
+            lc = metrics["learning_curve"]
+            out_console.print(f"learning curve: {safe(lc['csv'])}, {safe(lc['png'])}")
     return metrics
+
+
+def _is_models_folder(path: Path) -> bool:
+    """A folder `train JOB.toml` wrote (it holds metrics.json)."""
+    return (Path(path) / "metrics.json").is_file()
+
+
+def _is_curve_folder(path: Path) -> bool:
+    """A folder holding only what `evaluate --learning-curve` writes."""
+    return Path(path).is_dir() and {p.name for p in Path(path).iterdir()} <= {"learning_curve.csv",
+                                                                              "learning_curve.png"}
+
+
+def _stored_job(model: Path, pair: Any, dataset: Path, where: str | None) -> tuple[JobConfig, str | None]:
+    """The evaluation job from the artifact's stored job, checked like a job file, and the stored `where`.
+
+    A `where` stored in an artifact is SQL written by whoever made it: it is shown, never run, unless the
+    user passes it again with --where (DESIGN §11).
+    """
+    job = pair.info.get("job", {})
+    if not isinstance(job, dict):
+        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is not a table, got {job!r:.80}")
+    stored = job.get("where")
+    if stored is not None and not isinstance(stored, str):
+        raise ArtifactError(f"model {str(model)!r}: the where in its pair.json is not text, got {stored!r:.80}")
+    if stored and stored.strip() and where is None:
+        raise UsageError(f"model {str(model)!r} was trained on the selection where {stored!r} (stored in its "
+                         "pair.json: shown, not run); to evaluate on it, pass it again: --where "
+                         f"{_shell_quote(stored)} (or --where TRUE for every frame)")
+    from sensorimotor.training.jobs import JobConfig, config_from_mapping
+
+    spec = pair.spec
+    stored_keys = {k: job[k] for k in ("split", "test_fraction", "seed") if k in job}
+    try:
+        cfg = config_from_mapping(stored_keys, JobConfig(
+            dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history, where=where,
+            object=spec.object, name=pair.name or "model"), context="").validate()
+    except SensorimotorError as exc:
+        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is invalid: {exc}") from None
+    return cfg, stored
+
+
+def _shell_quote(text: str) -> str:
+    """`text` quoted for a shell, readably: in double quotes when that needs no escaping."""
+    if not any(c in text for c in '"$`\\!\n'):
+        return f'"{text}"'
+    import shlex
+
+    return shlex.quote(text)
 
 
 def _executor(ds: Any, pair: Any, factory: Callable[..., Executor]) -> Executor:
@@ -215,7 +287,8 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     def evaluate(
         model: Path = typer.Argument(..., metavar="MODEL", help="Model artifact folder."),
         dataset: Path = typer.Option(..., "--dataset", help="Dataset folder."),
-        where: str = typer.Option(None, "--where", help="DuckDB SQL filter (default: the job's)."),
+        where: str = typer.Option(None, "--where", help="DuckDB SQL filter (a model's stored filter is only "
+                                  "shown: pass it again to use it)."),
         execute: bool = typer.Option(False, "--execute", help="Run the simulated commands on the robot."),
         curve: bool = typer.Option(False, "--learning-curve", help="Refit on log-spaced sample counts."),
         out: Path = typer.Option(None, "-o", "--out", help="Folder for the learning curve CSV and PNG."),
