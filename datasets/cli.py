@@ -88,11 +88,11 @@ def info_cmd(
     from sensorimotor.datasets.dataset import open_dataset
 
     ds = open_dataset(dataset)
-    cols = ["session", "kind", "behaviour", "arm", "effector", "frames", "duration", "detections", "recovered",
-            "frames_salvaged", "source_file"]
+    cols = ["session", "kind", "behaviour", "arm", "robot", "effector", "frames", "duration", "detections",
+            "recovered", "frames_salvaged", "source_file"]
     sessions = ds.sessions.select(cols).to_pylist()
     data = {"path": str(dataset), "format_version": ds.info.format_version, "fingerprint": ds.fingerprint,
-            "fps": ds.info.fps, "counts": ds.info.counts, "sessions": sessions,
+            "fps": ds.info.fps, "counts": ds.info.counts, "sessions": sessions, "robots": ds.info.robots,
             "features": {k: v.to_json() for k, v in ds.features.items()}}
     if as_json:
         typer.echo(json.dumps(data, indent=2))
@@ -101,10 +101,13 @@ def info_cmd(
     out_console.print(f"{safe(dataset)}: {ds.info.format_version}, fingerprint {ds.fingerprint}, fps {ds.info.fps}")
     out_console.print(f"{c.get('sessions', 0)} sessions, {c.get('frames', 0)} frames, {c.get('markers', 0)} marker "
                       f"rows, {c.get('segments', 0)} segments")
+    out_console.print("joints: " + "; ".join(f"{r} ({len(v['joints'])}: {', '.join(v['columns'])})"
+                                             for r, v in ds.info.robots.items()))
     for s in sessions:
         extra = f", recovered ({s['frames_salvaged']} frames salvaged)" if s["recovered"] else ""
-        out_console.print(f"  {safe(s['session'])}  {safe(s['behaviour'] or '-')} {safe(s['arm'] or '-')}  "
-                          f"{s['frames']} frames ({_seconds(s['duration'])}), {s['detections']} detections  "
+        out_console.print(f"  {safe(s['session'])}  {safe(s['behaviour'] or '-')} {safe(s['robot'] or '-')} "
+                          f"{safe(s['arm'] or '-')}  {safe(s['effector'] or '-')}  {s['frames']} frames "
+                          f"({_seconds(s['duration'])}), {s['detections']} detections  "
                           f"{safe(s['source_file'])}{extra}")
 
 

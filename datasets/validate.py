@@ -28,7 +28,7 @@ from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import SensorimotorError
 from sensorimotor.paths import inside, is_sha256
 
-_FINITE_COLUMNS = ("joint_position", "joint_velocity", "joint_effort", "joint_command")
+_FINITE_COLUMNS = fmt.JOINT_COLUMNS
 
 
 def _one_line(exc: BaseException) -> str:
