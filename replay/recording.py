@@ -20,8 +20,10 @@ disables them; the in-process SDK collects none).
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -82,16 +84,35 @@ def default_output(path: Path) -> Path:
 
 
 def rerun_executable() -> str:
-    """The `rerun` binary bundled with rerun-sdk (falls back to the one on PATH)."""
-    import rerun_cli
+    """The `rerun` binary bundled with rerun-sdk, else the venv's own `rerun` next to the interpreter, else the
+    one on PATH (the venv need not be activated)."""
+    try:
+        import rerun_cli
 
-    exe = Path(rerun_cli.__file__).parent / "rerun"
-    if exe.is_file():
-        return str(exe)
+        candidates = [Path(rerun_cli.__file__).parent / "rerun"]
+    except ImportError:
+        candidates = []
+    candidates.append(Path(sys.executable).parent / "rerun")
+    for exe in candidates:
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return str(exe)
     found = shutil.which("rerun")
     if not found:
         raise ReplayError("the rerun binary is not installed (pip install rerun-sdk==0.41.0)")
     return found
+
+
+def viewer_for_spawn() -> str:
+    """The viewer executable for ``spawn``, or one line saying why no viewer can start here (checked first:
+    without a display the viewer dies and the SDK would wait seconds, then drop the data)."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ReplayError("no Rerun viewer can start: there is no display (neither DISPLAY nor WAYLAND_DISPLAY is "
+                          "set); write a file with -o and open it with `rerun FILE` where there is one, or use --serve")
+    try:
+        return rerun_executable()
+    except ReplayError:
+        raise ReplayError("no Rerun viewer can start: no rerun executable in rerun-sdk, next to "
+                          f"{sys.executable} or on PATH (pip install rerun-sdk==0.41.0)") from None
 
 
 @contextmanager
@@ -156,10 +177,14 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
     if cfg.mode not in MODES:
         raise UsageError(f"unknown replay mode {cfg.mode!r}: choose one of {', '.join(MODES)}")
     out = None
+    viewer = viewer_for_spawn() if cfg.mode == "spawn" else None
     if cfg.mode == "save":
         if not Path(cfg.input).exists():
             raise InputFileError(f"{cfg.input}: no such file or dataset folder")
-        out = check_output(Path(cfg.out) if cfg.out else default_output(Path(cfg.input)), cfg.force)
+        out = Path(cfg.out) if cfg.out else default_output(Path(cfg.input))
+        if out.is_dir():
+            raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.rrd")
+        out = check_output(out, cfg.force)
         check_replace(out, force=cfg.force, kind="Rerun recording (.rrd file)",
                       is_kind=lambda p: has_magic(p, RRD_MAGIC), inputs=[cfg.input, *cfg.models])
     tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-replay-"))
@@ -179,7 +204,7 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
                     rec.save(parts[-1])
                 elif cfg.mode == "spawn":
                     with analytics_off():
-                        rec.spawn(connect=True)
+                        rr.spawn(connect=True, executable_path=viewer, recording=rec)
                 else:
                     if i == 0:
                         _check_port_free(cfg.port)
