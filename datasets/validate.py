@@ -46,8 +46,8 @@ def _escapes(root: Path, rel: str) -> str | None:
         return f"{path}: a symbolic link (a dataset's files are its own)"
     try:
         inside(root, rel, "path")
-    except SensorimotorError as exc:
-        return str(exc)
+    except SensorimotorError:
+        return f"{path}: leads outside the dataset (through a symbolic link on the way)"
     return None
 
 

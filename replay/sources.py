@@ -218,7 +218,8 @@ def load_dataset_session(dataset: Any, session: str) -> SessionData:
                          f"are {', '.join(ids) or 'none'}")
     row = dataset.session_row(session)
     sha = row.get("mjcf_sha256")
-    mjcf_path = Path(dataset.root) / "models" / f"{sha}.xml"
+    # Checked: a 64-hex name resolved inside the dataset (a `models` link leading elsewhere is refused).
+    mjcf_path = dataset.model_file(session) if sha else Path(dataset.root) / "models" / "?.xml"
     if not sha or not mjcf_path.is_file():
         raise InputFileError(f"{mjcf_path}: the MJCF of session {session} is missing from the dataset")
     mjcf = mjcf_path.read_text()

@@ -143,3 +143,16 @@ def test_an_output_of_the_same_kind_is_replaced(data, tmp_path: Path, record) ->
     for _ in range(2):
         res = runner.invoke(app, ["replay", str(record(duration=1.0)), "-o", str(rrd), "--force", "-q"])
         assert res.exit_code == 0, res.output
+
+
+@pytest.mark.parametrize("name", ["../../victim", "/tmp/x", ".hidden", "a/b"])
+def test_job_names_from_a_job_file_never_leave_the_output(name: str, data, tmp_path: Path, outside,
+                                                         one_line) -> None:
+    """Each job writes <out>/<name>: a job file from someone else must not name a path."""
+    (tmp_path / "jobs.toml").write_text(f'dataset = "{data["A"]}"\nstate = "hand_xyz"\nmotor = "arm_joints"\n'
+                                        f'split = "time"\nk = 1\n[[job]]\nname = "{name}"\n')
+    guard = outside(tmp_path / "out")
+    res = runner.invoke(app, ["train", str(tmp_path / "jobs.toml"), "-o", str(tmp_path / "out"), "-q"])
+    one_line(res, 2, "job name", "cannot be a file name")
+    assert not (tmp_path / "out").exists()
+    guard.assert_unchanged()

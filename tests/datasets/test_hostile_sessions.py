@@ -165,3 +165,18 @@ def test_markup_and_control_bytes_from_a_dataset_print_as_text(ds: Path) -> None
     assert res.stdout.count("[bold red]owned[/] \\x1b[2J\\x1b]0;title\\x07\\x0d\\u202eevil") == 2
     info = json.loads(runner.invoke(app, ["dataset", "info", str(ds), "--json"]).stdout)
     assert HOSTILE in [s["behaviour"] for s in info["sessions"]]  # the data itself is kept as it was
+
+
+def test_a_linked_models_folder_is_never_read(ds: Path, tmp_path: Path, outside, one_line) -> None:
+    """Replay reads each session's MJCF from models/: a models folder linking elsewhere is refused."""
+    models = ds / fmt.MODELS_DIR
+    for p in models.iterdir():
+        (tmp_path / "victim" / p.name).write_bytes(p.read_bytes())
+        p.unlink()
+    models.rmdir()
+    models.symlink_to(tmp_path / "victim")
+    guard = outside(ds, tmp_path / "r.rrd")
+    one_line(CliRunner().invoke(app, ["replay", str(ds), "-o", str(tmp_path / "r.rrd")]), 1, "model file",
+             "leads outside")
+    assert any("models/" in p and "leads outside the dataset" in p for p in validate_dataset(ds))
+    guard.assert_unchanged()
