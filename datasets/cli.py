@@ -15,8 +15,20 @@ from sensorimotor.errors import DatasetError, InputFileError
 
 # PyArrow, DuckDB and the MCAP reader are imported inside the commands: `--help` must not wait for them.
 
-dataset_app = typer.Typer(help="Inspect, check, export and edit datasets.", no_args_is_help=True,
-                          cls=CommandGroup)
+DATASET_HELP = """Inspect, check, export and edit datasets.
+
+Examples:
+
+  sensorimotor dataset info ds
+
+  sensorimotor dataset validate ds
+
+  sensorimotor dataset export-lerobot ds -o ds-lerobot
+
+  sensorimotor dataset merge left-ds right-ds -o both-ds
+"""
+
+dataset_app = typer.Typer(help=DATASET_HELP, no_args_is_help=True, cls=CommandGroup)
 
 
 @guarded

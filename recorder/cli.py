@@ -15,8 +15,16 @@ from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
 
 # MuJoCo, NumPy and the MCAP writer are imported inside the commands: `--help` must not wait for them.
 
-record_app = typer.Typer(help="Record sessions of the simulated Nao to MCAP.", no_args_is_help=True,
-                         cls=CommandGroup)
+RECORD_HELP = """Record sessions of the simulated Nao to MCAP.
+
+Examples:
+
+  sensorimotor record babble --arm left --strategy rw --duration 2m --seed 3 -o a.mcap
+
+  sensorimotor record babble --arm right --strategy pr --duration 10m --seed 1 -o right.mcap --quiet
+"""
+
+record_app = typer.Typer(help=RECORD_HELP, no_args_is_help=True, cls=CommandGroup)
 
 
 def _human_size(n: int) -> str:
@@ -33,7 +41,8 @@ def babble(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     arm: str = typer.Option("left", "--arm", help="Arm that babbles: left or right."),
     strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
-    duration: str = typer.Option("60s", "--duration", help="Simulated duration: 90, 90s, 10m, 1h."),
+    duration: str = typer.Option("60s", "--duration", metavar="DURATION",
+                                 help="Simulated duration: 90, 90s, 10m, 1h."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand "
                               "(needs --arm left)."),

@@ -19,7 +19,7 @@ from typing import Any, TypeVar
 import typer
 from rich.console import Console
 from rich.markup import escape
-from typer.core import TyperGroup
+from typer.core import TyperArgument, TyperGroup, TyperOption
 
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 
@@ -34,20 +34,77 @@ _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
 
 
+class PlainArgument(TyperArgument):
+    """An argument shown as its metavar only: `convert [OPTIONS] INPUTS...` rather than typer's `{inputs}...`
+    with a type column of `<list[Path]>`."""
+
+    def display_type_rich(self, ctx: Any) -> str | None:
+        return None
+
+    def _usage_display_name(self) -> str:
+        name = self.display_name_raw if self.required else f"[{self.display_name_raw}]"
+        return name + ("..." if self.nargs != 1 else "")
+
+
+#: Metavars by annotation (typer would print Python types: `<str>`, `<list[Path]>`, `<bool>` even for flags).
+_METAVARS = {Path: "PATH", int: "INT", float: "NUMBER", str: "TEXT"}
+
+
+def _plain_metavar(annotation: Any) -> str:
+    import typing
+
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if typing.get_origin(annotation) in (list, tuple) or (args and typing.get_origin(annotation) is not None):
+        return _plain_metavar(args[0]) if args else "TEXT"
+    return _METAVARS.get(annotation, "TEXT")
+
+
+def plain_parameters(command: Any, ctx: Any) -> Any:
+    """Give every parameter of `command` a plain metavar (none for a flag), once; return the command."""
+    if getattr(command, "_plain_parameters", False):
+        return command
+    for param in command.params:
+        if isinstance(param, TyperArgument):
+            if param.metavar is None:
+                param.metavar = param.name.upper()
+            param.__class__ = PlainArgument  # same fields; only how help shows it differs
+        elif isinstance(param, TyperOption) and param.metavar is None:
+            param.metavar = "" if param.is_flag else _plain_metavar(param.type_descriptor.annotation)
+    option = command.get_help_option(ctx)
+    if option is not None:
+        option.metavar = ""
+        if option.default is None:
+            option.default = False
+    command._plain_parameters = True
+    return command
+
+
 class CommandGroup(TyperGroup):
     """The click group of `sensorimotor` and of its sub-groups (`typer.Typer(cls=CommandGroup)`).
 
     - Usage errors (a missing `-o`, an unknown option or command, a value of the wrong type) are one line,
       like every other error, and JSON with `--log-json` (typer would draw a five-line box).
-    - Its `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
+    - Help shows plain metavars (`-o PATH`, `--jobs INT`, flags without one; see `plain_parameters`).
+    - The `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
       subcommand, which would import pydantic (0.1–0.3 s) before `sensorimotor record babble --help` answers.
     """
 
     def get_help_option(self, ctx: Any) -> Any:
         option = super().get_help_option(ctx)
-        if option is not None and option.default is None:
-            option.default = False
+        if option is not None:
+            option.metavar = ""
+            if option.default is None:
+                option.default = False
+        if not getattr(self, "_plain_parameters", False):
+            self._plain_parameters = True
+            for param in self.params:
+                if isinstance(param, TyperOption) and param.metavar is None:
+                    param.metavar = "" if param.is_flag else _plain_metavar(param.type_descriptor.annotation)
         return option
+
+    def get_command(self, ctx: Any, cmd_name: str) -> Any:
+        command = super().get_command(ctx, cmd_name)
+        return command if command is None or isinstance(command, CommandGroup) else plain_parameters(command, ctx)
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:

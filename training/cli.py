@@ -47,7 +47,14 @@ Examples:
   sensorimotor evaluate model --dataset ds --where "arm = 'right'" --execute
 
   sensorimotor evaluate model --dataset ds --learning-curve -o curve
+
+  sensorimotor evaluate model --dataset ds --where "seed = 3" --json | jq .forward.median
 """
+
+#: The feature sets of `sensorimotor.datasets.features.FEATURE_SETS`, for the help of --state and --motor (written
+#: out: importing the registry would import PyArrow before `--help` answers; a test keeps the two equal).
+FEATURE_SET_NAMES = ("hand_xyz, arm_joints, hand_xyz+arm_joints, arm_targets, joint_displacement, joint_velocity, "
+                     "hand_displacement, hand_velocity, hand_object, hand_object_d+arm_joints")
 
 # Flags of the one-job form, as JobConfig keys (None = not given).
 _FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backend", "k", "weights", "hidden",
@@ -128,11 +135,12 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
 
 def evaluate_command(model: Path, dataset: Path, where: str | None, execute: bool, curve: bool,
                      out: Path | None, force: bool, quiet: bool,
-                     executor_factory: Callable[..., Executor] | None) -> dict[str, Any]:
-    """Run the `evaluate` command (importable for tests); returns the metrics."""
+                     executor_factory: Callable[..., Executor] | None, as_json: bool = False) -> dict[str, Any]:
+    """Run the `evaluate` command (importable for tests); returns the metrics (printed as JSON with `as_json`)."""
     from rich.table import Table
 
     from sensorimotor.datasets import open_dataset
+    from sensorimotor.datasets.features import FEATURE_SETS
     from sensorimotor.training._artifacts import load_pair
     from sensorimotor.training._evaluate import evaluate_pair, learning_curve, write_learning_curve
     from sensorimotor.training.jobs import JobConfig, load_transitions, split_transitions
@@ -162,18 +170,23 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
     executor = _executor(ds, pair, executor_factory) if execute and executor_factory is not None else None
     metrics = evaluate_pair(pair, data, executor)
     metrics["subset"] = "held-out" if same else "all selected"
+    # The inverse error is a distance between motor commands, in the motor set's units (rad for joint angles).
+    motor_units = set(FEATURE_SETS[spec.motor].units) if spec.motor in FEATURE_SETS else set()
+    metrics["inverse_unit"] = motor_units.pop() if len(motor_units) == 1 else "SI (mixed units)"
     if curve and parts is not None and out is not None:
-        with make_progress(quiet) as progress:
+        with make_progress(quiet or as_json) as progress:
             rows = learning_curve(pair, parts.train, parts.test, seed=cfg.seed, progress=progress)
         csv_path, png_path = write_learning_curve(rows, out, title=pair.name)
         metrics["learning_curve"] = {"csv": str(csv_path), "png": str(png_path), "rows": rows}
-    if not quiet:
+    if as_json:
+        typer.echo(json.dumps(metrics, indent=2))
+    elif not quiet:
         table = Table(title=f"{pair.name} on {metrics['subset']} transitions of {dataset} (n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
             table.add_column(col)
         for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
             if key in metrics:
-                unit = {"inverse": spec.motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
+                unit = {"inverse": metrics["inverse_unit"], "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
                 table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", unit)
         out_console.print(table)
@@ -199,19 +212,22 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     @app.command("train", help=TRAIN_HELP)
     @guarded
     def train(
-        job_file: Path = typer.Argument(None, metavar="[JOB.toml]", help="TOML job file ([grid], [[job]])."),
+        job_file: Path = typer.Argument(None, metavar="JOB.toml", help="TOML job file (top-level keys, "
+                                        "\\[grid] and \\[\\[job]] tables)."),
         out: Path = typer.Option(..., "-o", "--out", help="Output: a folder of artifacts (job file) or one "
                                  "artifact folder (flags)."),
         jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel jobs (0 = one per CPU)."),
         engine: str = typer.Option("local", "--engine", help="local or ray."),
         force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
-        dataset: str = typer.Option(None, "--dataset", help="Dataset folder."),
-        state: str = typer.Option(None, "--state", help="State feature set, e.g. hand_xyz."),
-        motor: str = typer.Option(None, "--motor", help="Motor feature set, e.g. arm_joints."),
+        dataset: str = typer.Option(None, "--dataset", metavar="PATH", help="Dataset folder."),
+        state: str = typer.Option(None, "--state", metavar="SET", help=f"State feature set: {FEATURE_SET_NAMES}."),
+        motor: str = typer.Option(None, "--motor", metavar="SET", help=f"Motor feature set: {FEATURE_SET_NAMES}."),
         history: int = typer.Option(None, "--history", help="Past states k (default 1; 0 = body map)."),
-        where: str = typer.Option(None, "--where", help="DuckDB SQL filter, e.g. \"arm = 'left'\"."),
-        object: str = typer.Option(None, "--object", help="Object marker id for hand_object sets."),
+        where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter over sessions and "
+                                  "segments, e.g. \"arm = 'left' AND seed <> 3\"."),
+        object: str = typer.Option(None, "--object", metavar="MARKER", help="Object marker id for hand_object "
+                                   "sets."),
         backend: str = typer.Option(None, "--backend", help="knn (default) or mlp."),
         k: int = typer.Option(None, "--k", help="k-NN neighbours (default 5)."),
         weights: str = typer.Option(None, "--weights", help="k-NN weights: uniform or distance."),
@@ -232,14 +248,15 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     def evaluate(
         model: Path = typer.Argument(..., metavar="MODEL", help="Model artifact folder."),
         dataset: Path = typer.Option(..., "--dataset", help="Dataset folder."),
-        where: str = typer.Option(None, "--where", help="DuckDB SQL filter (default: the job's)."),
+        where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter (default: the job's)."),
         execute: bool = typer.Option(False, "--execute", help="Run the simulated commands on the robot."),
         curve: bool = typer.Option(False, "--learning-curve", help="Refit on log-spaced sample counts."),
         out: Path = typer.Option(None, "-o", "--out", help="Folder for the learning curve CSV and PNG."),
         force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
+        as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON on stdout (nothing else)."),
     ) -> None:
-        evaluate_command(model, dataset, where, execute, curve, out, force, quiet, executor_factory)
+        evaluate_command(model, dataset, where, execute, curve, out, force, quiet, executor_factory, as_json)
 
 
 __all__ = ["evaluate_command", "register", "train_command"]
