@@ -8,7 +8,7 @@ from typing import Any
 import typer
 from rich.markup import escape
 
-from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
+from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console, print_table,
                                   parse_duration)
 from sensorimotor.errors import RecordingError, UsageError
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
@@ -144,7 +144,7 @@ def inspect(
     table.add_column("rate (Hz)", justify="right")
     for t in r.topics:
         table.add_row(t.topic, t.schema, t.encoding, str(t.count), f"{t.rate_hz:.2f}")
-    out_console.print(table)
+    print_table(table)
     if not r.complete:
         err_console.print("note: `sensorimotor convert --recover` converts the readable part")
 

@@ -236,14 +236,15 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) if "\n" in text else text
 
 
-class JsonProgress:
-    """`rich.progress.Progress`'s small interface used here, as JSON lines (at most one per task per second)."""
+class LineProgress:
+    """`rich.progress.Progress`'s small interface used here, as whole lines: at most one per task every
+    `every_s` seconds and a last one per task on exit. Subclasses say how a line is written."""
 
     def __init__(self, every_s: float = 1.0):
         self.every_s = every_s
         self._tasks: dict[int, dict[str, Any]] = {}
 
-    def __enter__(self) -> JsonProgress:
+    def __enter__(self) -> LineProgress:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -252,8 +253,9 @@ class JsonProgress:
 
     def add_task(self, description: str, total: float | None = None, **fields: Any) -> int:
         task_id = len(self._tasks)
+        now = time.monotonic()
         self._tasks[task_id] = {"task": description, "total": total, "completed": 0, "fields": fields,
-                                "start": time.monotonic(), "last": 0.0}
+                                "start": now, "last": now if self.every_s > 1 else 0.0}
         return task_id
 
     def update(self, task_id: int, *, completed: float | None = None, advance: float | None = None,
@@ -275,15 +277,44 @@ class JsonProgress:
     def _emit(self, task_id: int, final: bool = False) -> None:
         t = self._tasks[task_id]
         t["last"] = time.monotonic()
-        emit_json({"level": "info", "event": "done" if final else "progress", "task": t["task"],
-                   "completed": t["completed"], "total": t["total"],
-                   "elapsed_s": round(t["last"] - t["start"], 3), **t["fields"]})
+        self.write(t, final, round(t["last"] - t["start"], 3))
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        raise NotImplementedError
+
+
+class JsonProgress(LineProgress):
+    """Progress as JSON lines on stderr (`--log-json`), at most one per task per second."""
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        emit_json({"level": "info", "event": "done" if final else "progress", "task": task["task"],
+                   "completed": task["completed"], "total": task["total"], "elapsed_s": elapsed_s,
+                   **task["fields"]})
+
+
+class PlainProgress(LineProgress):
+    """Progress when stderr is not a terminal (CI logs, pipes): plain lines, whole, every 30 s and at the end,
+    instead of a bar that the log would cut at 80 columns."""
+
+    def __init__(self, every_s: float = 30.0):
+        super().__init__(every_s)
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        total = f"/{task['total']:g}" if task["total"] is not None else ""
+        info = " ".join(str(v).strip() for v in task["fields"].values() if str(v).strip())
+        state = "done" if final else "running"
+        sys.stderr.write(f"{task['task']}: {state}, {task['completed']:g}{total} in {elapsed_s:.1f} s"
+                         + (f"  {' '.join(info.split())}" if info else "") + "\n")
+        sys.stderr.flush()
 
 
 def make_progress(quiet: bool = False, *, transient: bool = False) -> Any:
-    """A rich Progress with bar, rate and ETA on stderr; JSON lines with `--log-json`; nothing when `quiet`."""
+    """A rich Progress with bar, rate and ETA on stderr; JSON lines with `--log-json`; plain whole lines when
+    stderr is not a terminal; nothing when `quiet`."""
     if log_json_enabled() and not quiet:
         return JsonProgress()
+    if not quiet and not err_console.is_terminal:
+        return PlainProgress()
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)
 
@@ -299,6 +330,19 @@ def make_progress(quiet: bool = False, *, transient: bool = False) -> Any:
         disable=quiet,
         transient=transient,
     )
+
+
+def print_table(table: Any) -> None:
+    """Print a rich table on stdout; when stdout is not a terminal, as wide as its content (a log or a pipe
+    has no width: rich would assume 80 columns and wrap every cell)."""
+    if out_console.is_terminal:
+        out_console.print(table)
+        return
+    from rich.measure import Measurement
+
+    width = Measurement.get(out_console, out_console.options.update(max_width=10_000), table).maximum
+    # Console.print(width=) cannot exceed the console's own width: print through one as wide as the table.
+    Console(file=out_console.file, width=max(1, width), highlight=False, markup=False, soft_wrap=True).print(table)
 
 
 def is_tty() -> bool:

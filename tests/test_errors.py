@@ -124,6 +124,7 @@ def test_missing_out_under_log_json(log_json):
 @pytest.mark.parametrize(("args", "message"), [
     (["recrd"], "sensorimotor: no such command 'recrd'. Did you mean 'record'? (see sensorimotor --help)"),
     (["--bogus"], "sensorimotor: no such option: --bogus (see sensorimotor --help)"),
+    (["inspect"], "sensorimotor inspect: missing argument 'FILE' (see sensorimotor inspect --help)"),
 ])
 def test_other_usage_errors_are_one_line(args, message):
     res = run(*args)

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, warn
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, print_table, warn
 from sensorimotor.errors import SensorimotorError, UsageError
 
 if TYPE_CHECKING:  # scikit-learn, skops and PyArrow are imported inside the commands (`--help` must not wait)
@@ -121,7 +121,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     failed = [r for r in results if r.error]
     if not quiet and (len(results) > 1 or not failed):
-        out_console.print(_metrics_table(results))
+        print_table(_metrics_table(results))
     if failed:
         if len(results) == 1:
             err = SensorimotorError(failed[0].error)
@@ -189,7 +189,7 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
                 unit = {"inverse": metrics["inverse_unit"], "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
                 table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", unit)
-        out_console.print(table)
+        print_table(table)
         if "learning_curve" in metrics:
             out_console.print(f"learning curve: {metrics['learning_curve']['csv']}, {metrics['learning_curve']['png']}")
     return metrics
