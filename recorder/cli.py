@@ -8,8 +8,8 @@ from typing import Any
 import typer
 from rich.markup import escape
 
-from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console, print_table,
-                                  parse_duration)
+from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
+                                  parse_duration, print_table)
 from sensorimotor.errors import RecordingError, UsageError
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
 
