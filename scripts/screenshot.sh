@@ -16,7 +16,10 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get update -qq && $SUDO apt-get install -y -qq "${missing[@]}"
 fi
 mkdir -p "$(dirname "$PNG")"
-# CI set: Rerun's analytics stay off. The warnings about software rendering and XDG_RUNTIME_DIR are harmless.
-CI=${CI:-true} xvfb-run -a -s "-screen 0 1280x800x24" "$RERUN" "$RRD" --bind 127.0.0.1 --port auto \
-  --window-size 1200x700 --screenshot-to "$PNG"
+# CI set: Rerun's analytics stay off. RUST_LOG=error: the viewer's warnings (Docker, software rasterizer) and the
+# wgpu adapter note would cover the picture as notifications; errors still print. The virtual screen is larger
+# than the window (1200x700 points = 2400x1400 pixels at the origin), so the pointer, which X puts at the screen's
+# centre, is outside it and no hover tooltip appears.
+CI=${CI:-true} RUST_LOG=${RUST_LOG:-error} xvfb-run -a -s "-screen 0 5000x3000x24" "$RERUN" "$RRD" \
+  --bind 127.0.0.1 --port auto --window-size 1200x700 --screenshot-to "$PNG"
 echo "wrote $PNG"
