@@ -120,6 +120,13 @@ class CommandGroup(TyperGroup):
                 exc.show()
             sys.exit(exc.exit_code)
         except ClickException as exc:
+            root_options = []
+            for arg in sys.argv[1:] if args is None else list(args):
+                if not arg.startswith("-"):
+                    break
+                root_options.append(arg)
+            if "--log-json" in root_options:  # the root's own parse failed before its callback could set it
+                os.environ[LOG_JSON_ENV] = "1"
             report_error(usage_message(exc), exc.exit_code)
             sys.exit(exc.exit_code)
         except Abort:

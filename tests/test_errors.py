@@ -121,6 +121,12 @@ def test_missing_out_under_log_json(log_json):
                                             "(see sensorimotor record babble --help)")
 
 
+def test_a_bad_root_option_under_log_json(log_json):
+    res = run("--log-json", "--bogus")
+    assert res.exit_code == 2
+    assert error_record(res)["message"] == "sensorimotor: no such option: --bogus (see sensorimotor --help)"
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (["recrd"], "sensorimotor: no such command 'recrd'. Did you mean 'record'? (see sensorimotor --help)"),
     (["--bogus"], "sensorimotor: no such option: --bogus (see sensorimotor --help)"),
