@@ -6,11 +6,11 @@ from pathlib import Path
 from typing import Any
 
 import typer
-from rich.markup import escape
 
 from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
-                                  parse_duration, print_table)
+                                  parse_duration, print_table, safe)
 from sensorimotor.errors import RecordingError, UsageError
+from sensorimotor.paths import check_replace, has_magic
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
 
 # MuJoCo, NumPy and the MCAP writer are imported inside the commands: `--help` must not wait for them.
@@ -64,6 +64,9 @@ def babble(
     if out.is_dir():
         raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
     check_output(out, force)
+    from sensorimotor.recorder.schemas import MCAP_MAGIC
+
+    check_replace(out, force=force, kind="session log (MCAP file)", is_kind=lambda p: has_magic(p, MCAP_MAGIC))
     flag = StopFlag()
     # Signals are routed before the heavy imports: a Ctrl-C or SIGTERM during the start-up still gives a
     # complete file (no frames, interrupted=true) instead of none.
@@ -122,17 +125,18 @@ def inspect(
         return
     from rich.table import Table
 
-    state = "complete" if r.complete else f"[bold yellow]{escape(r.problem)}[/]"
-    out_console.print(f"[bold]{escape(str(r.path))}[/]  {_human_size(r.size)}  {state}", markup=True)
+    # Everything below comes from the file: printed as text, never as markup or terminal escapes.
+    state = "complete" if r.complete else f"[bold yellow]{safe(r.problem, markup=True)}[/]"
+    out_console.print(f"[bold]{safe(r.path, markup=True)}[/]  {_human_size(r.size)}  {state}", markup=True)
     if not r.complete:
         out_console.print(f"readable: {r.messages} messages, {r.frames} frames, {r.duration_s:.2f} s")
-    s = r.session
+    s = {k: safe(v) for k, v in r.session.items()} if r.session else None
     if s:
         out_console.print(f"session: kind={s.get('kind')} behaviour={s.get('behaviour')} arm={s.get('arm')} "
                           f"effector={s.get('effector')} tool={s.get('tool')} seed={s.get('seed')} "
                           f"fps={s.get('fps')} timestep={s.get('timestep')} started={s.get('wall_clock_start')}")
     if r.session_end:
-        e = r.session_end
+        e = {k: safe(v) for k, v in r.session_end.items()}
         out_console.print(f"session_end: interrupted={e.get('interrupted')} frames={e.get('frames')} "
                           f"duration={e.get('duration_recorded')} s detections={e.get('detections')}")
     out_console.print(f"duration {r.duration_s:.2f} s, {r.messages} messages, {r.frames} frames, "
@@ -143,7 +147,7 @@ def inspect(
     table.add_column("messages", justify="right")
     table.add_column("rate (Hz)", justify="right")
     for t in r.topics:
-        table.add_row(t.topic, t.schema, t.encoding, str(t.count), f"{t.rate_hz:.2f}")
+        table.add_row(safe(t.topic), safe(t.schema), safe(t.encoding), str(t.count), f"{t.rate_hz:.2f}")
     print_table(table)
     if not r.complete:
         err_console.print("note: `sensorimotor convert --recover` converts the readable part")

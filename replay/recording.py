@@ -34,6 +34,7 @@ from sensorimotor.replay.sources import SessionData, check_mcap, load_dataset_se
 APP_ID = "sensorimotor_replay"
 MODES = ("save", "spawn", "serve")
 BIND_IP = "127.0.0.1"
+RRD_MAGIC = b"RRF2"  # the first bytes of every .rrd rerun-sdk 0.41 writes
 
 
 @dataclass(frozen=True)
@@ -164,6 +165,7 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
     import rerun as rr
 
     from sensorimotor.console import check_output
+    from sensorimotor.paths import check_replace, has_magic
     from sensorimotor.replay.blueprint import build_blueprint
     from sensorimotor.replay.overlays import compute_overlays, log_overlays
     from sensorimotor.replay.scene import log_scene
@@ -179,6 +181,8 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
         if out.is_dir():
             raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.rrd")
         out = check_output(out, cfg.force)
+        check_replace(out, force=cfg.force, kind="Rerun recording (.rrd file)",
+                      is_kind=lambda p: has_magic(p, RRD_MAGIC), inputs=[cfg.input, *cfg.models])
     tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-replay-"))
     result = ReplayResult([])
     try:

@@ -145,6 +145,21 @@ def usage_message(exc: Any) -> str:
     return f"{ctx.command_path}: {text} (see {ctx.command_path} --help)"
 
 
+# C0 and C1 control characters (ESC starts terminal escape sequences; CR and BS overwrite what was printed)
+# and the Unicode bidirectional overrides that reorder how a line reads.
+_UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")
+
+
+def safe(value: object, *, markup: bool = False) -> str:
+    """`value` as text that prints as itself on a terminal: control characters shown as ``\\xNN``
+    (``\\uNNNN``), and Rich markup escaped too when `markup` (for the few lines printed with markup=True).
+    Wrap every value that comes from a file (ids, metadata, paths inside datasets, error messages quoting
+    them) before it reaches a console."""
+    text = _UNPRINTABLE.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 0x100
+                            else f"\\u{ord(m.group()):04x}", str(value))
+    return escape(text) if markup else text
+
+
 def parse_duration(text: str) -> float:
     """Parse `90`, `90s`, `1.5m`, `10m`, `1h`, `250ms` into seconds (> 0)."""
     m = _DURATION.match(str(text))
@@ -203,7 +218,7 @@ def report_error(message: str, code: int) -> None:
     if log_json_enabled():
         emit_json({"level": "error", "message": message, "exit_code": code})
     else:
-        err_console.print(f"[bold red]error:[/] {escape(message)}", markup=True)
+        err_console.print(f"[bold red]error:[/] {safe(message, markup=True)}", markup=True)
 
 
 def warn(message: str) -> None:
@@ -211,13 +226,21 @@ def warn(message: str) -> None:
     if log_json_enabled():
         emit_json({"level": "warning", "message": message})
     else:
-        err_console.print(f"[bold yellow]warning:[/] {escape(message)}", markup=True)
+        err_console.print(f"[bold yellow]warning:[/] {safe(message, markup=True)}", markup=True)
 
 
 def fail(message: str, code: int = 1) -> None:
     """Print one line to stderr (JSON with `--log-json`) and exit."""
     report_error(message, code)
     raise typer.Exit(code)
+
+
+def note(message: str) -> None:
+    """One line of information on stderr (JSON with `--log-json`), e.g. that a command waits for a lock."""
+    if log_json_enabled():
+        emit_json({"level": "info", "message": message})
+    else:
+        err_console.print(f"[yellow]note:[/] {safe(_one_line(message), markup=True)}", markup=True)
 
 
 def guarded(func: F) -> F:
