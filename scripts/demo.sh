@@ -26,7 +26,7 @@ $SM train --dataset "$OUT/ds" --state hand_xyz --motor arm_joints --history 0 --
 step "5/6 evaluate it on the test session (forward, inverse->forward, executed on the robot)"
 $SM evaluate "$OUT/model" --dataset "$OUT/ds" --where "source_file = 'test.mcap'" --execute
 # The learning curve: forward and simulation error as the knowledge base grows (held-out part of the training set)
-$SM evaluate "$OUT/model" --dataset "$OUT/ds" --learning-curve -o "$OUT/curve" --force --quiet
+$SM evaluate "$OUT/model" --dataset "$OUT/ds" --where "source_file = 'train.mcap'" --learning-curve -o "$OUT/curve" --force --quiet
 
 step "6/6 replay the test session with the pair's predictions overlaid"
 $SM replay "$OUT/test.mcap" --models "$OUT/model" -o "$OUT/test.rrd" --force
