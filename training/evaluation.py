@@ -35,9 +35,11 @@ def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: st
         ``learning_curve`` {csv, png, rows}.
     """
     from sensorimotor.datasets import open_dataset
+    from sensorimotor.datasets.features import FEATURE_SETS
 
     ds = dataset if hasattr(dataset, "transitions") else open_dataset(dataset)
     pair = load_pair(model, dataset=ds)
+    spec = pair.spec
     cfg, stored = _stored_job(model, pair, ds.root, where)
     _, tr = load_transitions(cfg, ds)
     # The held-out part of the training split: same dataset and the same selection (passed again).
@@ -48,6 +50,9 @@ def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: st
     executor = robot_executor(ds, pair, executor_factory) if executor_factory is not None else None
     metrics = evaluate_pair(pair, data, executor)
     metrics["subset"] = "held-out" if same else "all selected"
+    # The inverse error is a distance between motor commands, in the motor set's units (rad for joint angles).
+    motor_units = set(FEATURE_SETS[spec.motor].units) if spec.motor in FEATURE_SETS else set()
+    metrics["inverse_unit"] = motor_units.pop() if len(motor_units) == 1 else "SI (mixed units)"
     if curve and parts is not None and curve_out is not None:
         rows = learning_curve(pair, parts.train, parts.test, seed=cfg.seed, progress=progress)
         csv_path, png_path = write_learning_curve(rows, curve_out, title=pair.name)
