@@ -15,11 +15,13 @@ from typing import TYPE_CHECKING
 
 from sensorimotor._lazy import lazy_package
 
-_EXPORTS = dict.fromkeys(("ReplayConfig", "ReplayResult", "replay"), "sensorimotor.replay.recording")
+_EXPORTS = {**dict.fromkeys(("ReplayConfig", "ReplayResult", "replay"), "sensorimotor.replay.recording"),
+            "Annotation": "sensorimotor.replay.annotations"}
 
 if TYPE_CHECKING:
+    from sensorimotor.replay.annotations import Annotation
     from sensorimotor.replay.recording import ReplayConfig, ReplayResult, replay
 
 lazy_package(__name__)
 
-__all__ = ["ReplayConfig", "ReplayResult", "replay"]
+__all__ = ["Annotation", "ReplayConfig", "ReplayResult", "replay"]

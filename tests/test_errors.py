@@ -93,7 +93,12 @@ def test_learning_curve_into_a_file_is_refused_before_any_work(trained, tmp_path
     def never(*args, **kwargs):
         raise AssertionError("the learning curve ran before the output was checked")
 
+    # Patched where it is used first: importing the module then binds the real function, restored afterwards.
+    monkeypatch.setattr("sensorimotor.training.evaluation.learning_curve", never)
     monkeypatch.setattr("sensorimotor.training._evaluate.learning_curve", never)
+    # The package exports its names lazily and keeps what it loaded: patch (and so restore) its name too,
+    # first, so that what it keeps afterwards is the real function.
+    monkeypatch.setattr("sensorimotor.datasets.open_dataset", never)
     monkeypatch.setattr("sensorimotor.datasets.dataset.open_dataset", never)
     existing = tmp_path / "curve"
     existing.write_text("keep")
@@ -121,9 +126,16 @@ def test_missing_out_under_log_json(log_json):
                                             "(see sensorimotor record babble --help)")
 
 
+def test_a_bad_root_option_under_log_json(log_json):
+    res = run("--log-json", "--bogus")
+    assert res.exit_code == 2
+    assert error_record(res)["message"] == "sensorimotor: no such option: --bogus (see sensorimotor --help)"
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (["recrd"], "sensorimotor: no such command 'recrd'. Did you mean 'record'? (see sensorimotor --help)"),
     (["--bogus"], "sensorimotor: no such option: --bogus (see sensorimotor --help)"),
+    (["inspect"], "sensorimotor inspect: missing argument 'FILE' (see sensorimotor inspect --help)"),
 ])
 def test_other_usage_errors_are_one_line(args, message):
     res = run(*args)

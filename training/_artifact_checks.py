@@ -147,8 +147,14 @@ def check_estimator(model: Any, expected_type: type, path: Path, n_in: int, n_ou
     scaler = getattr(model, "x_scaler_", None)
     if type(scaler).__name__ != "StandardScaler":
         raise _fail(where, f"x_scaler_ must be a StandardScaler, got {type(scaler).__name__}")
-    _array(scaler, "mean_", (n_in,), where)
-    _array(scaler, "scale_", (n_in,), where)
+    scale = getattr(model, "scale_inputs", True)
+    if not isinstance(scale, (bool, int)) or scaler.with_mean is not bool(scale) or scaler.with_std is not bool(scale):
+        raise _fail(where, f"x_scaler_ does not match scale_inputs={_short(scale)}")
+    for name, used in (("mean_", scaler.with_mean), ("scale_", scaler.with_std)):
+        if used:
+            _array(scaler, name, (n_in,), where)
+        elif getattr(scaler, name, None) is not None:
+            raise _fail(where, f"x_scaler_.{name} must be None without scaling")
     if backend == "knn":
         base = _array(model, "base_X_", (None, n_in), where)
         _array(model, "base_y_", (len(base), n_out), where)

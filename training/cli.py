@@ -11,15 +11,16 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe, warn
-from sensorimotor.errors import ArtifactError, SensorimotorError, UsageError
+from sensorimotor.console import (check_output, err_console, guarded, make_progress, out_console, print_table,
+                                  safe, warn)
+from sensorimotor.errors import SensorimotorError, UsageError
 from sensorimotor.paths import check_replace
 
 if TYPE_CHECKING:  # scikit-learn, skops and PyArrow are imported inside the commands (`--help` must not wait)
     from rich.table import Table
 
     from sensorimotor.training._evaluate import Executor
-    from sensorimotor.training.jobs import JobConfig, JobResult
+    from sensorimotor.training.jobs import JobResult
 
 TRAIN_HELP = """Train forward/inverse model pairs from a dataset: a TOML job file, or one job from flags.
 
@@ -38,7 +39,7 @@ Examples:
 
 EVALUATE_HELP = """Evaluate a model artifact on a dataset: forward error, inverse→forward simulation error.
 
-On the dataset it was trained on (and without --where), the held-out part of its split is used.
+On the dataset it was trained on (with its --where passed again), the held-out part of its split is used.
 Position errors are in mm. --execute runs the simulated commands on the simulated robot.
 
 Examples:
@@ -51,7 +52,14 @@ A `where` stored in the model (the one it was trained with) is shown, never run:
 to evaluate on the same selection (and its held-out part).
 
   sensorimotor evaluate model --dataset ds --learning-curve -o curve
+
+  sensorimotor evaluate model --dataset ds --where "seed = 3" --json | jq .forward.median
 """
+
+#: The feature sets of `sensorimotor.datasets.features.FEATURE_SETS`, for the help of --state and --motor (written
+#: out: importing the registry would import PyArrow before `--help` answers; a test keeps the two equal).
+FEATURE_SET_NAMES = ("hand_xyz, arm_joints, hand_xyz+arm_joints, arm_targets, joint_displacement, joint_velocity, "
+                     "hand_displacement, hand_velocity, hand_object, hand_object_d+arm_joints")
 
 # Flags of the one-job form, as JobConfig keys (None = not given).
 _FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backend", "k", "weights", "hidden",
@@ -125,7 +133,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     failed = [r for r in results if r.error]
     if not quiet and (len(results) > 1 or not failed):
-        out_console.print(_metrics_table(results))
+        print_table(_metrics_table(results))
     if failed:
         if len(results) == 1:
             err = SensorimotorError(failed[0].error)
@@ -139,14 +147,12 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
 
 def evaluate_command(model: Path, dataset: Path, where: str | None, execute: bool, curve: bool,
                      out: Path | None, force: bool, quiet: bool,
-                     executor_factory: Callable[..., Executor] | None) -> dict[str, Any]:
-    """Run the `evaluate` command (importable for tests); returns the metrics."""
+                     executor_factory: Callable[..., Executor] | None, as_json: bool = False) -> dict[str, Any]:
+    """Run the `evaluate` command (importable for tests); returns the metrics (printed as JSON with `as_json`)."""
     from rich.table import Table
 
-    from sensorimotor.datasets import open_dataset
-    from sensorimotor.training._artifacts import load_pair
-    from sensorimotor.training._evaluate import evaluate_pair, learning_curve, write_learning_curve
-    from sensorimotor.training.jobs import load_transitions, split_transitions
+    from sensorimotor.training._artifacts import read_metadata
+    from sensorimotor.training.evaluation import evaluate_artifact
 
     if curve and out is None:
         raise UsageError("--learning-curve needs -o DIR for learning_curve.csv and learning_curve.png")
@@ -160,34 +166,25 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
             raise UsageError(f"cannot write the learning curve into {str(out)!r}: it is a file, not a folder")
         check_replace(out, force=force, kind="learning-curve folder", is_kind=_is_curve_folder,
                       inputs=[model, dataset], folder=True)
-    ds = open_dataset(dataset)
-    pair = load_pair(model, dataset=ds)
-    cfg, stored = _stored_job(model, pair, dataset, where)
-    spec = pair.spec
-    _, tr = load_transitions(cfg, ds)
-    # The held-out part of the training split: same dataset and the same selection (passed again).
-    same = pair.info.get("dataset") == ds.fingerprint and (where or "").strip() == (stored or "").strip()
-    parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
-    data = parts.test if same and parts is not None else tr
-    executor = _executor(ds, pair, executor_factory) if execute and executor_factory is not None else None
-    metrics = evaluate_pair(pair, data, executor)
-    metrics["subset"] = "held-out" if same else "all selected"
-    if curve and parts is not None and out is not None:
-        with make_progress(quiet) as progress:
-            rows = learning_curve(pair, parts.train, parts.test, seed=cfg.seed, progress=progress)
-        csv_path, png_path = write_learning_curve(rows, out, title=pair.name)
-        metrics["learning_curve"] = {"csv": str(csv_path), "png": str(png_path), "rows": rows}
-    if not quiet:
-        table = Table(title=f"{safe(pair.name)} on {metrics['subset']} transitions of {safe(dataset)} "
+    factory = executor_factory if execute else None
+    with make_progress(quiet or as_json or not curve) as progress:
+        metrics = evaluate_artifact(model, dataset, where=where, executor_factory=factory,
+                                    curve_out=out if curve else None, progress=progress)
+    meta = read_metadata(model)
+    name = meta.get("name", str(model))
+    if as_json:
+        typer.echo(json.dumps(metrics, indent=2))
+    elif not quiet:
+        table = Table(title=f"{safe(name)} on {metrics['subset']} transitions of {safe(dataset)} "
                             f"(n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
             table.add_column(col)
         for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
             if key in metrics:
-                unit = {"inverse": spec.motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
+                unit = {"inverse": metrics["inverse_unit"], "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
                 table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", safe(unit))
-        out_console.print(table)
+        print_table(table)
         if "learning_curve" in metrics:
             lc = metrics["learning_curve"]
             out_console.print(f"learning curve: {safe(lc['csv'])}, {safe(lc['png'])}")
@@ -205,54 +202,6 @@ def _is_curve_folder(path: Path) -> bool:
                                                                               "learning_curve.png"}
 
 
-def _stored_job(model: Path, pair: Any, dataset: Path, where: str | None) -> tuple[JobConfig, str | None]:
-    """The evaluation job from the artifact's stored job, checked like a job file, and the stored `where`.
-
-    A `where` stored in an artifact is SQL written by whoever made it: it is shown, never run, unless the
-    user passes it again with --where (DESIGN §11).
-    """
-    job = pair.info.get("job", {})
-    if not isinstance(job, dict):
-        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is not a table, got {job!r:.80}")
-    stored = job.get("where")
-    if stored is not None and not isinstance(stored, str):
-        raise ArtifactError(f"model {str(model)!r}: the where in its pair.json is not text, got {stored!r:.80}")
-    if stored and stored.strip() and where is None:
-        raise UsageError(f"model {str(model)!r} was trained on the selection where {stored!r} (stored in its "
-                         "pair.json: shown, not run); to evaluate on it, pass it again: --where "
-                         f"{_shell_quote(stored)} (or --where TRUE for every frame)")
-    from sensorimotor.training.jobs import JobConfig, config_from_mapping
-
-    spec = pair.spec
-    stored_keys = {k: job[k] for k in ("split", "test_fraction", "seed") if k in job}
-    try:
-        cfg = config_from_mapping(stored_keys, JobConfig(
-            dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history, where=where,
-            object=spec.object, name=pair.name or "model"), context="").validate()
-    except SensorimotorError as exc:
-        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is invalid: {exc}") from None
-    return cfg, stored
-
-
-def _shell_quote(text: str) -> str:
-    """`text` quoted for a shell, readably: in double quotes when that needs no escaping."""
-    if not any(c in text for c in '"$`\\!\n'):
-        return f'"{text}"'
-    import shlex
-
-    return shlex.quote(text)
-
-
-def _executor(ds: Any, pair: Any, factory: Callable[..., Executor]) -> Executor:
-    """The robot the pair was trained on: the arm and tool of its training sessions."""
-    used = set(pair.info.get("sessions", []))
-    rows = [r for r in ds.sessions.select(["session", "arm", "tool"]).to_pylist() if r["session"] in used]
-    arms = sorted({r["arm"] for r in rows if r["arm"]})
-    if len(arms) != 1:
-        raise UsageError(f"--execute needs a pair trained on one arm; its sessions have arms {arms or 'unknown'}")
-    return factory(arm=arms[0], tool=any(bool(r["tool"]) for r in rows), state=pair.spec.state)
-
-
 def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None = None) -> None:
     """Add `train` and `evaluate` to `app`; `executor_factory(arm=, tool=, state=)` gives the robot
     `Executor` for --execute."""
@@ -260,19 +209,22 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     @app.command("train", help=TRAIN_HELP)
     @guarded
     def train(
-        job_file: Path = typer.Argument(None, metavar="[JOB.toml]", help="TOML job file ([grid], [[job]])."),
+        job_file: Path = typer.Argument(None, metavar="JOB.toml", help="TOML job file (top-level keys, "
+                                        "\\[grid] and \\[\\[job]] tables)."),
         out: Path = typer.Option(..., "-o", "--out", help="Output: a folder of artifacts (job file) or one "
                                  "artifact folder (flags)."),
         jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel jobs (0 = one per CPU)."),
         engine: str = typer.Option("local", "--engine", help="local or ray."),
         force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
-        dataset: str = typer.Option(None, "--dataset", help="Dataset folder."),
-        state: str = typer.Option(None, "--state", help="State feature set, e.g. hand_xyz."),
-        motor: str = typer.Option(None, "--motor", help="Motor feature set, e.g. arm_joints."),
+        dataset: str = typer.Option(None, "--dataset", metavar="PATH", help="Dataset folder."),
+        state: str = typer.Option(None, "--state", metavar="SET", help=f"State feature set: {FEATURE_SET_NAMES}."),
+        motor: str = typer.Option(None, "--motor", metavar="SET", help=f"Motor feature set: {FEATURE_SET_NAMES}."),
         history: int = typer.Option(None, "--history", help="Past states k (default 1; 0 = body map)."),
-        where: str = typer.Option(None, "--where", help="DuckDB SQL filter, e.g. \"arm = 'left'\"."),
-        object: str = typer.Option(None, "--object", help="Object marker id for hand_object sets."),
+        where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter over sessions and "
+                                  "segments, e.g. \"arm = 'left' AND seed <> 3\"."),
+        object: str = typer.Option(None, "--object", metavar="MARKER", help="Object marker id for hand_object "
+                                   "sets."),
         backend: str = typer.Option(None, "--backend", help="knn (default) or mlp."),
         k: int = typer.Option(None, "--k", help="k-NN neighbours (default 5)."),
         weights: str = typer.Option(None, "--weights", help="k-NN weights: uniform or distance."),
@@ -293,15 +245,16 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     def evaluate(
         model: Path = typer.Argument(..., metavar="MODEL", help="Model artifact folder."),
         dataset: Path = typer.Option(..., "--dataset", help="Dataset folder."),
-        where: str = typer.Option(None, "--where", help="DuckDB SQL filter (a model's stored filter is only "
-                                  "shown: pass it again to use it)."),
+        where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter (a model's stored filter "
+                                  "is only shown: pass it again to use it)."),
         execute: bool = typer.Option(False, "--execute", help="Run the simulated commands on the robot."),
         curve: bool = typer.Option(False, "--learning-curve", help="Refit on log-spaced sample counts."),
         out: Path = typer.Option(None, "-o", "--out", help="Folder for the learning curve CSV and PNG."),
         force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
+        as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON on stdout (nothing else)."),
     ) -> None:
-        evaluate_command(model, dataset, where, execute, curve, out, force, quiet, executor_factory)
+        evaluate_command(model, dataset, where, execute, curve, out, force, quiet, executor_factory, as_json)
 
 
 __all__ = ["evaluate_command", "register", "train_command"]

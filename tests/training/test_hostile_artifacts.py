@@ -163,3 +163,12 @@ def test_evaluate_and_replay_refuse_a_hostile_model_in_one_line(real_model: Path
     one_line(runner.invoke(app, ["replay", str(small_dataset), "-m", str(real_model), "-o", str(tmp_path / "r.rrd"),
                                  "-q"]), 1, "n_neighbors=1000000000")
     guard.assert_unchanged()
+
+
+def test_unscaled_models_load_and_a_mismatched_scaler_is_refused(tmp_path: Path, make_transitions, outside) -> None:
+    tr = make_transitions(200, history=1)
+    pair = ModelPair.fit(tr, backend="knn", params={"n_neighbors": 3, "scale_inputs": False})
+    out = save_pair(pair, tmp_path / "model")
+    np.testing.assert_array_equal(load_pair(out).simulate_transitions(tr).error, pair.simulate_transitions(tr).error)
+    _tamper(out, "forward", scale_inputs=True)
+    _refused(out, "x_scaler_ does not match scale_inputs=True", outside())
