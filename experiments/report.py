@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from typing import Any
 
@@ -73,8 +71,10 @@ def _flatten(value: Any, prefix: str = "") -> list[tuple[str, str]]:
 
 
 def pyplot() -> Any:
-    """matplotlib's pyplot on the Agg backend, with its cache in the temp dir (we write only to given paths)."""
-    os.environ.setdefault("MPLCONFIGDIR", os.path.join(tempfile.gettempdir(), "sensorimotor-matplotlib"))
+    """matplotlib's pyplot on the Agg backend, with its config and cache in a private temp folder (docs/security.md)."""
+    from sensorimotor.paths import use_private_matplotlib_config
+
+    use_private_matplotlib_config()
     import matplotlib
 
     matplotlib.use("Agg")

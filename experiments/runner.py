@@ -31,6 +31,7 @@ from typing import Any, TypeVar
 
 from sensorimotor import __version__
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
+from sensorimotor.paths import check_replace
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -158,6 +159,8 @@ def prepare_folder(name: str, options: RunOptions, config: Any) -> dict[str, Any
         if not options.force:
             raise OutputExistsError(f"output folder {str(out)!r} holds {_describe(found)}: pass --resume to "
                                     "continue it or --force to start over")
+        # An experiment folder, but never the working folder, a parent of it or a link (docs/security.md).
+        check_replace(out, force=True, kind="experiment folder", is_kind=lambda p: True)
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / EXPERIMENT_FILE, doc)

@@ -156,3 +156,23 @@ def test_job_names_from_a_job_file_never_leave_the_output(name: str, data, tmp_p
     one_line(res, 2, "job name", "cannot be a file name")
     assert not (tmp_path / "out").exists()
     guard.assert_unchanged()
+
+
+def test_an_experiment_folder_that_is_the_working_folder_is_never_deleted(tmp_path: Path, outside,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    from sensorimotor.experiments.runner import EXPERIMENT_FILE, FORMAT, RunOptions, prepare_folder
+
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / EXPERIMENT_FILE).write_text(f'{{"format": "{FORMAT}", "experiment": "pointing", "seed": 0}}')
+    (work / "my-notes.txt").write_text("written in the experiment's folder")
+    (tmp_path / "link").symlink_to(work)
+    monkeypatch.chdir(work)
+    guard = outside()
+    from sensorimotor.errors import UsageError
+
+    with pytest.raises(UsageError, match="it is the working folder"):
+        prepare_folder("pointing", RunOptions(out=Path("."), force=True), {})
+    with pytest.raises(UsageError, match="it is a symbolic link"):
+        prepare_folder("pointing", RunOptions(out=tmp_path / "link", force=True), {})
+    guard.assert_unchanged()
