@@ -52,12 +52,7 @@ def babble(
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
     seconds = parse_duration(duration)
-    if out.is_dir():
-        raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
-    check_output(out, force)
-    from sensorimotor.recorder.schemas import MCAP_MAGIC
-
-    check_replace(out, force=force, kind="session log (MCAP file)", is_kind=lambda p: has_magic(p, MCAP_MAGIC))
+    _check_out(out, force)
     flag = StopFlag()
     # Signals are routed before the heavy imports: a Ctrl-C or SIGTERM during the start-up still gives a
     # complete file (no frames, interrupted=true) instead of none.
@@ -65,7 +60,93 @@ def babble(
         from sensorimotor.recorder.session import BabbleConfig
 
         cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
-        summary = _record(cfg, out, flag, quiet)
+        summary = _record(cfg, out, flag, quiet, f"babble {cfg.strategy} {cfg.arm}", round(cfg.duration * cfg.fps))
+    _finish(out, summary)
+
+
+@record_app.command("teach")
+@guarded
+def teach(
+    out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
+    arm: str = typer.Option("left", "--arm", help="Arm the teacher moves: left or right."),
+    duration: str = typer.Option("60s", "--duration", help="Simulated duration: 90, 90s, 10m, 1h."),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
+    curved: float = typer.Option(0.4, "--curved", help="Share of movements curved through a via point (0 to 1)."),
+    fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Record kinesthetic teaching: the arm's servos are off and a simulated teacher moves the hand.
+
+    The teacher's hand is welded to the Nao's and moves along minimum-jerk paths between random reachable
+    points (bell-shaped speed), some curved through a via point (speed rising with the radius of curvature).
+    /robot/joint_command stays empty; the head tracks the hand. Every movement is a labelled segment
+    ("straight" or "curved").
+
+    Examples:
+
+      sensorimotor record teach --arm left --duration 60s --seed 1 -o teach.mcap
+
+      sensorimotor record teach --arm right --duration 5m --curved 0.6 -o teach-right.mcap
+    """
+    seconds = parse_duration(duration)
+    _check_out(out, force)
+    flag = StopFlag()
+    with stop_on_signals(flag):
+        from sensorimotor.recorder.teaching import TeachConfig, TeachParams
+
+        cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps,
+                          teach=TeachParams(curved_fraction=curved)).validate()
+        summary = _record(cfg, out, flag, quiet, f"teach {cfg.arm}", round(cfg.duration * cfg.fps))
+    _finish(out, summary)
+
+
+@record_app.command("trajectory")
+@guarded
+def trajectory(
+    out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
+    robot: str = typer.Option("nao", "--robot", help="Who moves: nao (its own servos) or puma (a PUMA 560)."),
+    pattern: str = typer.Option("back-and-forth", "--pattern", help="The path: back-and-forth (along x)."),
+    cycles: int = typer.Option(3, "--cycles", help="Back-and-forth cycles (1 or more)."),
+    arm: str = typer.Option("left", "--arm", help="The Nao arm whose path it is: left or right."),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
+    fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Record test trajectories for self-other distinction (thesis 4.3.4): back-and-forth hand movements along x.
+
+    Same amplitude (±30 mm) and centre in the Nao's torso frame for both robots: `nao` moves its own arm with
+    its servos; `puma` is a PUMA 560-like arm (published DH parameters, full size) standing in front of the
+    Nao, its effector marker moving in constant-velocity strokes, seen by the Nao's camera. Both robots are
+    in /tf and the URDF: `rerun F.mcap` shows both.
+
+    Examples:
+
+      sensorimotor record trajectory --robot nao --cycles 3 -o nao.mcap
+
+      sensorimotor record trajectory --robot puma --pattern back-and-forth --cycles 3 --seed 1 -o puma.mcap
+    """
+    _check_out(out, force)
+    flag = StopFlag()
+    with stop_on_signals(flag):
+        from sensorimotor.recorder.trajectory import TrajectoryConfig
+
+        cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps).validate()
+        summary = _record(cfg, out, flag, quiet, f"trajectory {cfg.robot}", cfg.frames)
+    _finish(out, summary)
+
+
+def _check_out(out: Path, force: bool) -> None:
+    if out.is_dir():
+        raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
+    check_output(out, force)
+    from sensorimotor.recorder.schemas import MCAP_MAGIC
+
+    check_replace(out, force=force, kind="session log (MCAP file)", is_kind=lambda p: has_magic(p, MCAP_MAGIC))
+
+
+def _finish(out: Path, summary: Any) -> None:
     out_console.print(
         f"wrote {out}: {summary.frames} frames, {summary.duration:.1f} s simulated, "
         f"{summary.detections_per_s:.2f} detections/s, {_human_size(summary.size)}, "
@@ -74,13 +155,13 @@ def babble(
         raise typer.Exit(130)
 
 
-def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool) -> Any:
-    """Record `cfg` to `out` with a progress bar; returns the `RecordSummary`."""
-    from sensorimotor.recorder.session import record_session
+def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total: int) -> Any:
+    """Record `cfg` (any session kind's config) to `out` with a progress bar; returns the `RecordSummary`."""
+    from sensorimotor.recorder.frame_loop import record
 
     progress = make_progress(quiet)
     with progress:
-        task = progress.add_task(f"babble {cfg.strategy} {cfg.arm}", total=round(cfg.duration * cfg.fps), info="")
+        task = progress.add_task(label, total=total, info="")
 
         def on_progress(p: object) -> None:
             rate = p.sim_time / p.wall_time if p.wall_time else 0.0
@@ -88,7 +169,7 @@ def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool) -> Any:
                             info=f"{p.sim_time:6.1f} s sim  {rate:5.1f}x real-time  {p.detections} detections")
 
         try:
-            return record_session(cfg, out, progress=on_progress, stop=flag)
+            return record(cfg, out, progress=on_progress, stop=flag)
         except OSError as exc:
             raise RecordingError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from exc
 

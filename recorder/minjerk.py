@@ -1,13 +1,14 @@
-"""Minimum-jerk hand paths (Flash & Hogan 1985), the simulated teacher's movements: pure numpy.
+"""The simulated teacher's hand paths: pure numpy. Positions in m, times in s.
 
-- Point to point: x(t) = a + (b - a) (10 s^3 - 15 s^4 + 6 s^5), s = t / T: a straight line with a symmetric
-  bell-shaped speed profile.
-- Through a via point v: two quintic pieces meeting at v at time t1, at rest at both ends, continuous up to the
-  4th derivative at v (the minimum-jerk solution with an interior point constraint), t1 chosen to minimise the
-  total squared jerk. The path curves through v and the speed dips where the curvature is highest: the speed
-  rises with the radius of curvature, close to the two-thirds power law (Viviani & Flash 1995).
-
-Positions are in m, times in s.
+- `straight`: point to point minimum jerk (Flash & Hogan 1985), x(t) = a + (b - a) (10 s^3 - 15 s^4 + 6 s^5),
+  s = t / T: a straight line with a symmetric bell-shaped speed profile.
+- `curved`: a curve through a via point timed by the two-thirds power law (Lacquaniti, Terzuolo & Viviani
+  1983): tangential speed v = K R^(1/3), R the radius of curvature, so the hand slows where the path bends
+  most and speeds up where it straightens; the gain K rises and falls smoothly over the first and last
+  `ramp` of the movement, which starts and ends at rest. The curve is an arch through v at its middle (as when
+  carrying something over an obstacle): it leaves the chord, runs across it and comes back, bending most near
+  its ends, so the speed peaks in the middle, where it is straightest. (The minimum-jerk solution through a via point does not give this: on
+  these paths its speed falls as the radius of curvature grows, Spearman's rho about -0.5 to -0.9.)
 """
 
 from __future__ import annotations
@@ -74,58 +75,60 @@ def straight(a: np.ndarray, b: np.ndarray, duration: float) -> Path:
     return Path(T, T, coef)
 
 
-def _via_coef(a: np.ndarray, v: np.ndarray, b: np.ndarray, T: float, t1: float) -> np.ndarray:
-    """Coefficients (2, 6, 3) of the two pieces for a via time t1: 12 linear conditions per axis."""
-    t2 = T - t1
-    A = np.zeros((12, 12))
-    rhs = np.zeros((12, 3))
-    r = 0
-    for k in range(3):  # at rest at the start: position a, velocity 0, acceleration 0
-        A[r, :6] = _basis(0.0, k)
-        rhs[r] = a if k == 0 else 0.0
-        r += 1
-    A[r, :6] = _basis(t1, 0)  # piece 1 ends at v
-    rhs[r] = v
-    r += 1
-    A[r, 6:] = _basis(0.0, 0)  # piece 2 starts at v
-    rhs[r] = v
-    r += 1
-    for k in range(1, 5):  # continuous velocity .. snap at v
-        A[r, :6] = _basis(t1, k)
-        A[r, 6:] = -_basis(0.0, k)
-        r += 1
-    for k in range(3):  # at rest at the end: position b
-        A[r, 6:] = _basis(t2, k)
-        rhs[r] = b if k == 0 else 0.0
-        r += 1
-    x = np.linalg.solve(A, rhs)
-    return np.stack([x[:6], x[6:]])
+@dataclass(frozen=True)
+class SampledPath:
+    """A movement sampled finely in time: positions (m, 3) at times (m,) from 0 to `duration`, interpolated."""
+
+    duration: float
+    times: np.ndarray
+    points: np.ndarray
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        """(n, 3) m at times t (n,) s, clipped to [0, T]."""
+        t = np.clip(np.asarray(t, float), 0.0, self.duration)
+        return np.column_stack([np.interp(t, self.times, self.points[:, k]) for k in range(3)])
 
 
-def _jerk_cost(coef: np.ndarray, t1: float, T: float, n: int = 64) -> float:
-    cost = 0.0
-    for piece, length in ((coef[0], t1), (coef[1], T - t1)):
-        ts = np.linspace(0.0, length, n)
-        jerk = np.stack([_basis(t, 3) for t in ts]) @ piece
-        cost += float(np.trapezoid((jerk**2).sum(axis=1), ts))
-    return cost
+def _ramp_integral(t: np.ndarray, T: float, ramp: float) -> np.ndarray:
+    """G(t) = integral of the gain profile g, g rising as 3x^2 - 2x^3 over the first `ramp` * T, 1 in between,
+    falling symmetrically over the last `ramp` * T."""
+    r = ramp * T
+
+    def rise(x: np.ndarray) -> np.ndarray:  # integral of 3x^2 - 2x^3 from 0 to x, times r
+        return r * (x**3 - x**4 / 2)
+
+    t = np.asarray(t, float)
+    full = rise(np.ones(1))[0]
+    out = np.where(t < r, rise(np.clip(t / r, 0, 1)), full + (t - r))
+    tail = T - r
+    end = full + (tail - r) + full
+    return np.where(t > tail, end - rise(np.clip((T - t) / r, 0, 1)), out)
 
 
-def through(a: np.ndarray, v: np.ndarray, b: np.ndarray, duration: float) -> Path:
-    """The minimum-jerk movement from `a` through `v` to `b` (3,) m in `duration` s (via time optimised)."""
+def curved(a: np.ndarray, v: np.ndarray, b: np.ndarray, duration: float, *, ramp: float = 0.15,
+           dt: float = 0.001) -> SampledPath:
+    """From `a` through `v` to `b` (3,) m in `duration` s, timed by the two-thirds power law (see above)."""
     a, v, b = (np.asarray(x, float) for x in (a, v, b))
     T = float(duration)
-    # The cost is smooth and unimodal in t1: a grid, then a golden-section refinement.
-    grid = np.linspace(0.2, 0.8, 13) * T
-    costs = [_jerk_cost(_via_coef(a, v, b, T, t), t, T) for t in grid]
-    i = int(np.argmin(costs))
-    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    g = (np.sqrt(5) - 1) / 2
-    for _ in range(30):
-        m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        if _jerk_cost(_via_coef(a, v, b, T, m1), m1, T) < _jerk_cost(_via_coef(a, v, b, T, m2), m2, T):
-            hi = m2
-        else:
-            lo = m1
-    t1 = (lo + hi) / 2
-    return Path(T, t1, _via_coef(a, v, b, T, t1))
+    # An arch: the cubic Bezier leaving a and reaching b across the chord, its control points a + h n and
+    # b + h n; B(1/2) = (a + b) / 2 + 3/4 h n, so h = |v - mid| / 0.75 puts v at its middle.
+    mid = (a + b) / 2
+    h = (v - mid) / 0.75
+    ctrl = np.stack([a, a + h, b + h, b])
+    u = np.linspace(0.0, 1.0, 4001)
+    basis = np.stack([(1 - u) ** 3, 3 * u * (1 - u) ** 2, 3 * u**2 * (1 - u), u**3], axis=1)
+    d1 = 3 * (((1 - u) ** 2)[:, None] * (ctrl[1] - ctrl[0]) + (2 * u * (1 - u))[:, None] * (ctrl[2] - ctrl[1])
+              + (u**2)[:, None] * (ctrl[3] - ctrl[2]))
+    d2 = 6 * ((1 - u)[:, None] * (ctrl[2] - 2 * ctrl[1] + ctrl[0]) + u[:, None] * (ctrl[3] - 2 * ctrl[2] + ctrl[1]))
+    speed_u = np.linalg.norm(d1, axis=1)
+    kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / np.maximum(speed_u, 1e-12) ** 3
+    pts = basis @ ctrl
+    # sigma(u) = integral of kappa^(1/3) ds: d sigma / dt = K g(t) gives v = ds/dt = K g(t) R^(1/3)
+    w = np.maximum(kappa, 1e-9) ** (1 / 3) * speed_u
+    sigma = np.concatenate([[0.0], np.cumsum((w[1:] + w[:-1]) / 2 * np.diff(u))])
+    times = np.arange(0.0, T + dt / 2, dt)
+    times[-1] = T
+    G = _ramp_integral(times, T, ramp)
+    target = sigma[-1] * G / G[-1]
+    points = np.column_stack([np.interp(np.interp(target, sigma, u), u, pts[:, k]) for k in range(3)])
+    return SampledPath(T, times, points)

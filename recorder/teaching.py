@@ -1,9 +1,9 @@
 """Kinesthetic teaching (thesis 4.3.4, Fig. 4.19): the arm's servos are off and a simulated teacher moves the hand.
 
-The teacher's hand is a mocap body welded (softly, position only) to the Nao's hand point. It moves along
-minimum-jerk paths (`minjerk`) between random reachable points, resting briefly between movements: straight
-movements with a bell-shaped speed profile, and, with probability `curved_fraction`, curved ones through a via
-point, whose speed dips where the path bends most (speed rising with the radius of curvature). Points and paths
+The teacher's hand is a mocap body welded (softly) to the Nao's hand point. It moves between random reachable
+points, resting briefly between movements (`minjerk`): straight minimum-jerk movements with a bell-shaped speed
+profile, and, with probability `curved_fraction`, curved ones through a via point timed by the two-thirds power
+law, slowing where the path bends most (speed rising with the radius of curvature). Points and paths
 are planned at reset: targets are the hand points of random arm configurations in a comfortable range, and a
 path is kept only when inverse kinematics reaches every point of it within the joint limits, in front of the
 body. Nothing is commanded to the arm (`/robot/joint_command` is empty); the other arm rests on its servos and
@@ -23,7 +23,8 @@ from sensorimotor.errors import UsageError
 from sensorimotor.recorder.behaviour import Action, Event, Setup, StepDrive
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.ik import SiteIK
-from sensorimotor.recorder.minjerk import Path, straight, through
+from sensorimotor.recorder.minjerk import Path, SampledPath, straight
+from sensorimotor.recorder.minjerk import curved as curved_path
 from sensorimotor.recorder.nao import HAND_BODIES, HAND_MARKERS, HAND_POINT, arm_joints, arm_parts, check_arm
 from sensorimotor.recorder.parts import MocapHand, Part
 from sensorimotor.recorder.vision import Observation, VisionConfig
@@ -49,7 +50,8 @@ class TeachParams:
     Attributes:
         curved_fraction: share of movements that pass through a via point.
         distance: (min, max) m between a movement's start and end.
-        via_offset: (min, max) m of the via point from the chord's midpoint, across the chord.
+        via_offset: (min, max) distance of the via point from the chord's midpoint, across the chord, as a share
+            of the chord's length.
         speed: mean hand speed (m/s) that sets a movement's duration (path length / speed), within `duration`.
         duration: (min, max) s of one movement.
         pause: (min, max) s of rest between movements.
@@ -59,11 +61,13 @@ class TeachParams:
             with its marker toward the Nao's head, as a person showing the robot its hand would.
         min_x: m, every path point stays this far in front of the torso origin.
         reach_tol: m, the largest IK error accepted on a path point.
+        limit_margin: rad, every path point is reached this far inside the joint limits (a fully stretched
+            elbow would jam against its stop and then snap).
     """
 
     curved_fraction: float = 0.4
     distance: tuple[float, float] = (0.05, 0.12)
-    via_offset: tuple[float, float] = (0.025, 0.045)
+    via_offset: tuple[float, float] = (0.25, 0.4)
     speed: float = 0.09
     duration: tuple[float, float] = (0.8, 1.8)
     pause: tuple[float, float] = (0.3, 0.6)
@@ -72,6 +76,7 @@ class TeachParams:
     grip_torquescale: float = 0.1
     min_x: float = 0.08
     reach_tol: float = 0.002
+    limit_margin: float = 0.12
 
 
 @dataclass(frozen=True)
@@ -109,7 +114,7 @@ class Movement:
 
     start: int
     frames: int
-    path: Path
+    path: Path | SampledPath
     curved: bool
     quats: np.ndarray
 
@@ -141,7 +146,8 @@ class TeachingBehaviour:
             if p[0] < self.p.min_x or side * p[1] < 0.0:
                 return None
             q, err = self._solve(ik, q, p)
-            if err > self.p.reach_tol:
+            margin = self.p.limit_margin
+            if err > self.p.reach_tol or np.any(q < ik.lower + margin) or np.any(q > ik.upper - margin):
                 return None
             quats[i] = ik.d.xquat[self._hand_body]
         return quats, q
@@ -167,24 +173,24 @@ class TeachingBehaviour:
                 dist = float(np.linalg.norm(b - a))
                 if not p.distance[0] <= dist <= p.distance[1]:
                     continue
-                curved = bool(rng.random() < p.curved_fraction)
-                if curved:
+                is_curved = bool(rng.random() < p.curved_fraction)
+                if is_curved:
                     chord = (b - a) / dist
                     across = np.cross(chord, rng.standard_normal(3))
                     across /= np.linalg.norm(across)
-                    v = (a + b) / 2 + across * rng.uniform(*p.via_offset)
+                    v = (a + b) / 2 + across * dist * rng.uniform(*p.via_offset)
                     length = np.linalg.norm(v - a) + np.linalg.norm(b - v)
                 else:
                     length = dist
                 n = max(2, round(min(max(length / p.speed, p.duration[0]), p.duration[1]) * fps))
-                path = through(a, v, b, n / fps) if curved else straight(a, b, n / fps)
+                path = curved_path(a, v, b, n / fps) if is_curved else straight(a, b, n / fps)
                 planned = self._follow(ik, q, path.position(np.arange(n + 1) / fps))
                 if planned is not None:
                     break
             else:
                 raise UsageError("the teacher found no reachable movement (try another seed)")
             quats, q = planned
-            movements.append(Movement(frame, n, path, curved, quats))
+            movements.append(Movement(frame, n, path, is_curved, quats))
             a = b
             frame += n + round(rng.uniform(*p.pause) * fps)
         return q_start, start, movements

@@ -97,6 +97,12 @@ class TrajectoryConfig:
             raise UsageError(f"invalid trajectory: amplitude {p.amplitude} m (use 0.005 to 0.1), stroke {p.stroke} s")
         return self
 
+    @property
+    def frames(self) -> int:
+        """Frames recorded: the settling, every stroke, and the last stroke's arrival."""
+        p = self.trajectory
+        return round(p.settle * self.fps) + 2 * self.cycles * max(1, round(p.stroke * self.fps)) + 1
+
 
 def _mirror(v: tuple[float, float, float], arm: str) -> np.ndarray:
     out = np.array(v, float)
@@ -123,9 +129,7 @@ class TrajectoryBehaviour:
         fps = self.cfg.fps
         self.settle_frames = round(self.p.settle * fps)
         self.stroke_frames = max(1, round(self.p.stroke * fps))
-        strokes = 2 * self.cfg.cycles
-        # the last frame shows the arrival of the last stroke
-        self.frames = self.settle_frames + strokes * self.stroke_frames + 1
+        self.frames = self.cfg.frames  # the last frame shows the arrival of the last stroke
 
     def _stroke(self, frame: int) -> tuple[int, int] | None:
         """(stroke index, frame within it) or None before the first / after the last stroke."""
