@@ -56,6 +56,8 @@ class BabbleConfig:
             raise UsageError(f"the extension tool is on the left hand: --tool needs --arm left, got --arm {self.arm}")
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
             raise UsageError(f"invalid duration {self.duration!r}: it must be a positive number of seconds")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise UsageError(f"invalid seed {self.seed!r}: use an integer >= 0")
         check_clock(self.fps, self.timestep)
         if self.vision.mode != "geometric":
             raise UsageError(f"unknown vision mode {self.vision.mode!r}: choose geometric")

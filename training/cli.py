@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe
+from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe, warn
 from sensorimotor.errors import ArtifactError, SensorimotorError, UsageError
 from sensorimotor.paths import check_replace
 
@@ -60,13 +60,14 @@ _FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backen
 
 def _metrics_table(results: list[JobResult]) -> Table:
     from rich.table import Table
+    from rich.text import Text
 
     table = Table(title="held-out errors (mean / median / p95)")
     for col in ("job", "train", "test", "forward", "simulation", "unit", "artifact"):
         table.add_column(col, overflow="fold")
     for r in results:
         if r.error:
-            table.add_row(safe(r.name), "", "", f"[red]failed: {safe(r.error)}[/]", "", "", "")
+            table.add_row(safe(r.name), "", "", Text(f"failed: {safe(r.error)}", style="red"), "", "", "")
             continue
         m = r.metrics
         table.add_row(safe(r.name), str(m["n_train"]), str(m["n_test"]), _fmt(m["forward"]), _fmt(m["simulation"]),
@@ -116,8 +117,11 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         for result in run_jobs(configs, out, engine=the_engine, overwrite=force, single=single):
             results.append(result)
             progress.update(task, advance=1, info=result.name)
+            for note in result.warnings:
+                warn(note)
     if not single:
-        summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error} for r in results]
+        summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error,
+                    "warnings": list(r.warnings)} for r in results]
         (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     failed = [r for r in results if r.error]
     if not quiet and (len(results) > 1 or not failed):
@@ -150,8 +154,10 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         raise UsageError("-o is only used with --learning-curve")
     if execute and executor_factory is None:
         raise UsageError("--execute needs a robot executor, and none is registered (the recorder provides it)")
-    if out is not None:
+    if out is not None:  # checked before the work: a learning curve refits the pair many times
         check_output(out, force, kind="folder")
+        if out.exists() and not out.is_dir():
+            raise UsageError(f"cannot write the learning curve into {str(out)!r}: it is a file, not a folder")
         check_replace(out, force=force, kind="learning-curve folder", is_kind=_is_curve_folder,
                       inputs=[model, dataset], folder=True)
     ds = open_dataset(dataset)
