@@ -134,6 +134,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
         next(r.moving_bodies for r in world.robots if r.name == setup.robot)
     parts = np.array([world.body(b) for b in moving], dtype=int)
     max_step = (setup.max_speed if setup.max_speed is not None else world.max_speed()) / cfg.fps
+    min_step = -max_step
+    delta = np.empty_like(max_step)
 
     names = body_names(m)
     frames = [(names[m.body_parentid[b]], names[b]) for b in range(1, m.nbody)]
@@ -177,7 +179,10 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                             detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,
                             xyz_true=obs.xyz_true)
             # The servos move their setpoint toward the command no faster than their speed limit.
-            setpoint += np.clip(command - setpoint, -max_step, max_step)
+            np.subtract(command, setpoint, out=delta)
+            np.minimum(delta, max_step, out=delta)
+            np.maximum(delta, min_step, out=delta)
+            setpoint += delta
             d.ctrl[actuator] = setpoint
             if action.drive is None:
                 mujoco.mj_step(m, d, nstep=steps)

@@ -1,8 +1,12 @@
 """The MCAP writer of one session (DESIGN §4): schemas embedded, metadata first, chunks flushed every second.
 
-`SessionLog` is a context manager: leaving it (normally or by an exception) always writes the
-`session_end` record and the summary, so a file is complete unless the process is killed outright; a
-killed recorder's file keeps every frame up to the last flush.
+`SessionLog.close` (called in the frame loop's `finally`) always writes the `session_end` record and the
+summary, so a file is complete unless the process is killed outright; a killed recorder's file keeps every
+frame up to the last flush.
+
+The per-frame path is the recording's hot loop: payloads come from byte templates (`pb_encode`) and the five
+messages of a frame go straight into the writer's open chunk (`_ChunkAppender`), which does what
+`mcap.writer.Writer.add_message` does without building a record object per message.
 """
 
 from __future__ import annotations
@@ -13,10 +17,13 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from collections import defaultdict
+
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+from mcap.records import MessageIndex
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
@@ -24,6 +31,11 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from sensorimotor.errors import RecordingError
 from sensorimotor.recorder import schemas as S
 from sensorimotor.recorder.metadata import SessionEnd
+from sensorimotor.recorder.pb_encode import (
+    FrameTransformsEncoder, JointStatesEncoder, MarkerObservationsEncoder, PosesInFrameEncoder,
+)
+
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
 
 
 def ros2_string_cdr(text: str) -> bytes:
@@ -34,6 +46,58 @@ def ros2_string_cdr(text: str) -> bytes:
 
 def _set_stamp(stamp: Any, t_ns: int) -> None:
     stamp.seconds, stamp.nanos = divmod(t_ns, 1_000_000_000)
+
+
+class _ChunkAppender:
+    """Appends messages to a `mcap.writer.Writer`'s open chunk exactly as its `add_message` does (message record,
+    message index entry, chunk and file statistics, chunk finalised when full), without the record objects.
+
+    It reaches into the writer of mcap 1.6.0 (pinned); when those internals are not there it is `None`, and the
+    public `add_message` is used. A test writes one file each way and compares them byte for byte.
+    """
+
+    def __init__(self, w: Writer):
+        self._w = w
+        self._cb = w._Writer__chunk_builder  # type: ignore[attr-defined]
+        self._stats = w._Writer__statistics  # type: ignore[attr-defined]
+        self._finalize = w._Writer__maybe_finalize_chunk  # type: ignore[attr-defined]
+        if self._cb is None or not isinstance(self._stats.channel_message_counts, defaultdict):
+            raise AttributeError("unchunked writer")
+
+    @classmethod
+    def attach(cls, w: Writer) -> _ChunkAppender | None:
+        try:
+            return cls(w)
+        except AttributeError:
+            return None
+
+    def add(self, t: int, items: list[tuple[int, int, bytes]]) -> None:
+        """(channel id, sequence, payload) messages, all at log time = publish time `t` (ns)."""
+        stats, counts = self._stats, self._stats.channel_message_counts
+        for channel, seq, data in items:
+            if stats.message_count == 0:
+                stats.message_start_time = t
+            else:
+                stats.message_start_time = min(t, stats.message_start_time)
+            stats.message_end_time = max(t, stats.message_end_time)
+            counts[channel] += 1
+            stats.message_count += 1
+            cb = self._cb  # the finaliser may have started a new chunk
+            if cb.num_messages == 0:
+                cb.message_start_time = t
+            else:
+                cb.message_start_time = min(cb.message_start_time, t)
+            cb.message_end_time = max(cb.message_end_time, t)
+            index = cb.message_indices.get(channel)
+            if not index:
+                index = cb.message_indices[channel] = MessageIndex(channel_id=channel, records=[])
+            buf = cb.record_writer._buffer
+            index.records.append((t, buf.tell()))
+            cb.num_messages += 1
+            buf.write(_MESSAGE_HEAD.pack(0x05, 22 + len(data), channel, seq, t, t))
+            buf.write(data)
+            self._finalize()
+            self._cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
 
 
 class SessionLog:
@@ -48,11 +112,13 @@ class SessionLog:
         joints: joint names of `/robot/joint_states` and `/robot/joint_command`.
         markers: marker ids of `/vision/markers`, in a fixed order.
         flush_every: frames between chunk flushes (the frame rate: once per simulated second).
+        fast: append the per-frame messages to the open chunk directly (False: through `add_message`; the
+            file is the same byte for byte).
     """
 
     def __init__(self, path: Path, *, metadata: dict[str, str], mjcf: str, urdf: str,
                  frames: Sequence[tuple[str, str]], joints: Sequence[str], markers: Sequence[str],
-                 flush_every: int, chunk_size: int = 4 << 20):
+                 flush_every: int, chunk_size: int = 4 << 20, fast: bool = True):
         self.path = Path(path)
         self.flush_every = max(1, int(flush_every))
         self.frames_written = 0
@@ -78,21 +144,17 @@ class SessionLog:
         w.add_attachment(create_time=0, log_time=0, name=S.ATTACHMENT_MJCF, media_type=S.MJCF_MEDIA_TYPE,
                          data=mjcf.encode())
         self._add(S.TOPIC_ROBOT_DESCRIPTION, 0, ros2_string_cdr(urdf))
-        # Reused messages: updating fields in place is much cheaper than building new ones each frame.
-        self._tf = FrameTransforms()
-        for parent, child in frames:
-            self._tf.transforms.add(parent_frame_id=parent, child_frame_id=child)
-        self._js, self._cmd = JointStates(), JointStates()
-        for name in joints:
-            self._js.joints.add(name=name)
-            self._cmd.joints.add(name=name)
-        self._n_joints = len(joints)
-        self._mk = S.MarkerObservations(frame_id=S.FRAME_TORSO)
-        for mid in markers:
-            self._mk.markers.add(id=mid)
+        self._tf = FrameTransformsEncoder(frames)
+        self._js = JointStatesEncoder(joints)
+        self._cmd = JointStatesEncoder(joints, position_only=True)
+        self._mk = MarkerObservationsEncoder(markers, S.FRAME_TORSO)
+        self._poses = PosesInFrameEncoder(S.FRAME_TORSO)
         self._marker_ids = tuple(markers)
+        self._frame_channels = [ch[t] for t in (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND,
+                                                S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)]
         self._closed = False
         w.flush()
+        self._append = _ChunkAppender.attach(w) if fast else None
 
     def _schema(self, cls: Any) -> int:
         return self._w.register_schema(name=cls.DESCRIPTOR.full_name, encoding=SchemaEncoding.Protobuf,
@@ -114,49 +176,24 @@ class SessionLog:
             command: (n_joints,) targets in force (rad), or None when no joint is commanded.
             detected, in_image: (n_markers,) bool; uv (n_markers, 2) px; xyz, xyz_true (n_markers, 3) m.
         """
-        tf = self._tf
-        tl, ql = trans.tolist(), quat.tolist()
-        for tr, (x, y, z), (qw, qx, qy, qz) in zip(tf.transforms, tl, ql):
-            _set_stamp(tr.timestamp, t_ns)
-            v, r = tr.translation, tr.rotation
-            v.x, v.y, v.z = x, y, z
-            r.w, r.x, r.y, r.z = qw, qx, qy, qz
-        self._add(S.TOPIC_TF, t_ns, tf.SerializeToString())
-
-        js = self._js
-        _set_stamp(js.timestamp, t_ns)
-        for j, p, v, e in zip(js.joints, q.tolist(), qd.tolist(), effort.tolist()):
-            j.position, j.velocity, j.effort = p, v, e
-        self._add(S.TOPIC_JOINT_STATES, t_ns, js.SerializeToString())
-
-        cmd = self._cmd
-        _set_stamp(cmd.timestamp, t_ns)
-        if command is None:
-            del cmd.joints[:]
+        payloads = [
+            self._tf.encode(t_ns, trans, quat),
+            self._js.encode(t_ns, q, qd, effort),
+            JointStatesEncoder.empty(t_ns) if command is None else self._cmd.encode(t_ns, command),
+            self._mk.encode(t_ns, frame, detected, in_image, uv, xyz, xyz_true),
+            self._poses.encode(t_ns, [tuple(p) for p in xyz[detected].tolist()]),
+        ]
+        topics = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
+        if self._append is not None:
+            seq = self._seq
+            items = []
+            for topic, channel, data in zip(topics, self._frame_channels, payloads):
+                items.append((channel, seq[topic], data))
+                seq[topic] += 1
+            self._append.add(t_ns, items)
         else:
-            if len(cmd.joints) != self._n_joints:
-                for name in (j.name for j in js.joints):
-                    cmd.joints.add(name=name)
-            for j, p in zip(cmd.joints, command.tolist()):
-                j.position = p
-        self._add(S.TOPIC_JOINT_COMMAND, t_ns, cmd.SerializeToString())
-
-        mk = self._mk
-        _set_stamp(mk.timestamp, t_ns)
-        mk.frame = frame
-        poses = PosesInFrame(frame_id=S.FRAME_TORSO)
-        _set_stamp(poses.timestamp, t_ns)
-        for o, det, inside, (u, v), (x, y, z), (xt, yt, zt) in zip(
-                mk.markers, detected.tolist(), in_image.tolist(), uv.tolist(), xyz.tolist(), xyz_true.tolist()):
-            o.detected, o.in_image = det, inside
-            o.u, o.v, o.x, o.y, o.z = u, v, x, y, z
-            o.x_true, o.y_true, o.z_true = xt, yt, zt
-            if det:
-                pose = poses.poses.add()
-                pose.position.x, pose.position.y, pose.position.z = x, y, z
-                pose.orientation.w = 1.0
-        self._add(S.TOPIC_MARKERS, t_ns, mk.SerializeToString())
-        self._add(S.TOPIC_MARKER_POSES, t_ns, poses.SerializeToString())
+            for topic, data in zip(topics, payloads):
+                self._add(topic, t_ns, data)
         self.frames_written += 1
         if self.frames_written % self.flush_every == 0:
             self._w.flush()

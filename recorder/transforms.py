@@ -52,5 +52,6 @@ def relative_transforms(parent: np.ndarray, xpos: np.ndarray, xquat: np.ndarray,
     """
     p = parent[1:]
     rp = (xmat[p].reshape(-1, 3, 3) if xmat is not None else quat_to_mat(xquat[p]))
-    trans = np.einsum("nji,nj->ni", rp, xpos[1:] - xpos[p])
+    # R_p^T (x - x_p) as a batched row-vector product: matmul is several times cheaper than einsum here
+    trans = np.matmul((xpos[1:] - xpos[p])[:, None, :], rp)[:, 0]
     return trans, quat_mul(xquat[p] * _CONJ, xquat[1:])

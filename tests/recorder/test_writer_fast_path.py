@@ -1,0 +1,107 @@
+"""The recorder's hot path against the libraries it stands in for: template-encoded payloads decode like the
+protobuf classes' own messages, and frames appended straight into the chunk give the same file byte for byte as
+`mcap.writer.Writer.add_message`."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from sensorimotor.recorder import schemas as S
+from sensorimotor.recorder.log_writer import SessionLog
+from sensorimotor.recorder.metadata import SessionEnd
+from sensorimotor.recorder.pb_encode import (
+    FrameTransformsEncoder, JointStatesEncoder, MarkerObservationsEncoder, PosesInFrameEncoder, varint,
+)
+
+doubles = st.floats(allow_nan=True, allow_infinity=True, width=64)
+times = st.integers(0, 10**13)
+
+
+def same(a: float, b: float) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or a == b and math.copysign(1, a) == math.copysign(1, b)
+
+
+@settings(max_examples=50, deadline=None)
+@given(t=times, trans=hnp.arrays(np.float64, (3, 3), elements=doubles),
+       quat=hnp.arrays(np.float64, (3, 4), elements=doubles))
+def test_frame_transforms_decode_to_their_values(t, trans, quat):
+    frames = [("world", "torso"), ("torso", "LHand"), ("world", "PumaBase")]
+    msg = FrameTransforms.FromString(FrameTransformsEncoder(frames).encode(t, trans, quat))
+    assert [(tr.parent_frame_id, tr.child_frame_id) for tr in msg.transforms] == frames
+    for tr, v, q in zip(msg.transforms, trans, quat):
+        assert tr.timestamp.seconds * 10**9 + tr.timestamp.nanos == t
+        got = [tr.translation.x, tr.translation.y, tr.translation.z, tr.rotation.w, tr.rotation.x, tr.rotation.y,
+               tr.rotation.z]
+        assert all(same(a, b) for a, b in zip(got, [*v, *q]))
+
+
+@settings(max_examples=50, deadline=None)
+@given(t=times, values=hnp.arrays(np.float64, (3, 4), elements=doubles))
+def test_joint_states_decode_to_their_values(t, values):
+    names = ["HeadYaw", "PumaWaist", "LElbowRoll", "x"]
+    full = JointStates.FromString(JointStatesEncoder(names).encode(t, values[0], values[1], values[2]))
+    cmd = JointStates.FromString(JointStatesEncoder(names, position_only=True).encode(t, values[0]))
+    for msg in (full, cmd):
+        assert [j.name for j in msg.joints] == names
+        assert msg.timestamp.seconds * 10**9 + msg.timestamp.nanos == t
+        assert all(same(j.position, p) for j, p in zip(msg.joints, values[0]))
+    assert all(same(j.velocity, v) and same(j.effort, e) for j, v, e in zip(full.joints, values[1], values[2]))
+    assert len(JointStates.FromString(JointStatesEncoder.empty(t)).joints) == 0
+
+
+@settings(max_examples=50, deadline=None)
+@given(t=times, frame=st.integers(0, 2**40), values=hnp.arrays(np.float64, (2, 8), elements=doubles),
+       flags=hnp.arrays(np.bool_, (2, 2)))
+def test_marker_observations_and_poses_decode_to_their_values(t, frame, values, flags):
+    ids = ["hand_left", "puma_effector"]
+    enc = MarkerObservationsEncoder(ids, "torso")
+    msg = S.MarkerObservations.FromString(enc.encode(t, frame, flags[:, 0], flags[:, 1], values[:, :2],
+                                                     values[:, 2:5], values[:, 5:]))
+    assert msg.frame == frame and msg.frame_id == "torso" and [m.id for m in msg.markers] == ids
+    for m, v, f in zip(msg.markers, values, flags):
+        assert (m.detected, m.in_image) == tuple(f)
+        got = [m.u, m.v, m.x, m.y, m.z, m.x_true, m.y_true, m.z_true]
+        assert all(same(a, b) for a, b in zip(got, v))
+    points = [tuple(v[2:5]) for v, f in zip(values, flags) if f[0]]
+    poses = PosesInFrame.FromString(PosesInFrameEncoder("torso").encode(t, points))
+    assert poses.frame_id == "torso" and len(poses.poses) == len(points)
+    for p, xyz in zip(poses.poses, points):
+        assert all(same(a, b) for a, b in zip((p.position.x, p.position.y, p.position.z), xyz))
+        assert p.orientation.w == 1.0
+
+
+def test_varint_matches_protobuf():
+    for n in (1, 127, 128, 300, 2**31, 2**63 - 1):  # (protobuf omits a 0)
+        msg = S.MarkerObservations(frame=n)
+        assert msg.SerializeToString() == b"\x18" + varint(n)
+
+
+def _write(path, fast: bool, n: int = 80) -> None:
+    rng = np.random.default_rng(5)
+    frames = [("world", "torso"), ("torso", "LHand")]
+    log = SessionLog(path, metadata={"kind": "x"}, mjcf="<mujoco/>", urdf="<robot/>", frames=frames,
+                     joints=("a", "b"), markers=("m1", "m2"), flush_every=25, chunk_size=6000, fast=fast)
+    for i in range(n):
+        det = rng.random(2) < 0.5
+        log.write_frame(i, i * 40_000_000, trans=rng.normal(size=(2, 3)), quat=rng.normal(size=(2, 4)),
+                        q=rng.normal(size=2), qd=rng.normal(size=2), effort=rng.normal(size=2),
+                        command=None if i % 7 == 0 else rng.normal(size=2), detected=det, in_image=det | True,
+                        uv=rng.normal(size=(2, 2)), xyz=rng.normal(size=(2, 3)), xyz_true=rng.normal(size=(2, 3)))
+        if i == 30:
+            log.event(i * 40_000_000, i, "start", "a")
+    log.close(SessionEnd(False, n, n / 25, 3))
+
+
+def test_appending_frames_to_the_chunk_writes_the_same_file_as_add_message(tmp_path):
+    """A small chunk size makes chunks fill up inside frames too (the finaliser runs after every message)."""
+    _write(tmp_path / "fast.mcap", fast=True)
+    _write(tmp_path / "slow.mcap", fast=False)
+    assert (tmp_path / "fast.mcap").read_bytes() == (tmp_path / "slow.mcap").read_bytes()
