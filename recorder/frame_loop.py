@@ -28,7 +28,6 @@ from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
 from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, NAO
 from sensorimotor.recorder.parts import RobotPart, compose
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
-from sensorimotor.recorder.transforms import relative_transforms
 from sensorimotor.recorder.urdf import body_names, urdf_from_model
 from sensorimotor.recorder.vision import Camera
 from sensorimotor.recorder.world import World
@@ -173,7 +172,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                 command[:] = action.targets
             if track:
                 command[head_idx] = head
-            trans, quat = relative_transforms(m.body_parentid, d.xpos, d.xquat, d.xmat)
+            trans, quat = world.local_poses()
             log.write_frame(frame, t_ns, trans=trans, quat=quat, q=q, qd=d.qvel[dof_adr],
                             effort=d.actuator_force[actuator], command=command if action.targets is not None else None,
                             detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,

@@ -18,6 +18,7 @@ from sensorimotor.errors import UsageError
 from sensorimotor.recorder.nao import CAMERA, NAO
 from sensorimotor.recorder.parts import RobotPart
 from sensorimotor.recorder.puma import Puma
+from sensorimotor.recorder.transforms import quat_mul, relative_transforms
 
 #: The robots the recorder can put in a world, by name (their joints: `schemas.ROBOT_JOINTS`).
 ROBOTS: MappingProxyType[str, RobotPart] = MappingProxyType({"nao": NAO, "puma": Puma()})
@@ -85,6 +86,7 @@ class World:
         self.camera = self._id(mujoco.mjtObj.mjOBJ_CAMERA, CAMERA, "camera")
         self.camera_body = int(m.cam_bodyid[self.camera])
         self.mocap = {m.body(b).name: int(m.body_mocapid[b]) for b in range(m.nbody) if m.body_mocapid[b] >= 0}
+        self._local: _LocalPoses | None = None
 
     def _id(self, kind: mujoco.mjtObj, name: str, what: str) -> int:
         i = mujoco.mj_name2id(self.model, kind, name)
@@ -131,6 +133,19 @@ class World:
         self.data.ctrl[self.actuator] = q
         mujoco.mj_forward(self.model, self.data)
 
+    def local_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every body's pose in its parent's frame (bodies 1..nbody-1): (nbody-1, 3) m and (nbody-1, 4) wxyz.
+
+        From the joint positions directly where that is exact (a body with one hinge at its origin turns by its
+        angle about the axis: rotation body_quat ⊗ (cos θ/2, sin θ/2 · axis), translation body_pos; a body without
+        joints keeps its model pose; a mocap body's is the mocap pose): a few array operations instead of
+        undoing the world poses. Other bodies (free joints, offset or several joints) fall back to
+        `transforms.relative_transforms` of the world poses.
+        """
+        if self._local is None:
+            self._local = _LocalPoses(self.model)
+        return self._local(self.data)
+
     def set_compliant(self, joints: Sequence[str]) -> None:
         """Switch the servos of `joints` off: their actuators exert no force (kinesthetic teaching)."""
         m = self.model
@@ -141,3 +156,56 @@ class World:
 
     def q(self) -> np.ndarray:
         return self.data.qpos[self.joint_qpos].copy()
+
+
+class _LocalPoses:
+    """The per-frame computation behind `World.local_poses` (index tables built once per model)."""
+
+    def __init__(self, m: mujoco.MjModel):
+        self.m = m
+        n = m.nbody - 1
+        self.trans = np.array(m.body_pos[1:], float)
+        self.quat = np.array(m.body_quat[1:], float)
+        hinge, qadr, axes, mocap, mocap_id = [], [], [], [], []
+        self.exact = True
+        for b in range(1, m.nbody):
+            k = int(m.body_jntnum[b])
+            if m.body_mocapid[b] >= 0:
+                mocap.append(b - 1)
+                mocap_id.append(int(m.body_mocapid[b]))
+            elif k == 1 and m.jnt_type[m.body_jntadr[b]] == mujoco.mjtJoint.mjJNT_HINGE \
+                    and not np.any(m.jnt_pos[m.body_jntadr[b]]):
+                j = m.body_jntadr[b]
+                hinge.append(b - 1)
+                qadr.append(int(m.jnt_qposadr[j]))
+                axes.append(m.jnt_axis[j])
+            elif k != 0:
+                self.exact = False
+        self.hinge, self.qadr = np.array(hinge, int), np.array(qadr, int)
+        self.half_axes = np.array(axes, float).reshape(-1, 3)
+        self.qpos0 = m.qpos0[self.qadr].copy()  # the model's pose holds at qpos0 (MuJoCo's convention)
+        # body_quat ⊗ r as a matrix product: L(body_quat) (k, 4, 4)
+        a = self.quat[self.hinge]
+        w, x, y, z = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+        self.left = np.stack([np.stack([w, -x, -y, -z], 1), np.stack([x, w, -z, y], 1),
+                              np.stack([y, z, w, -x], 1), np.stack([z, -y, x, w], 1)], 1)
+        self.mocap, self.mocap_id = np.array(mocap, int), np.array(mocap_id, int)
+        self.n = n
+        self.trans.flags.writeable = False  # returned as is when nothing moves it (no mocap body)
+        self._r = np.empty((len(self.hinge), 4, 1))
+
+    def __call__(self, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        if not self.exact:
+            return relative_transforms(self.m.body_parentid, d.xpos, d.xquat, d.xmat)
+        trans, quat = self.trans, self.quat.copy()
+        if len(self.hinge):
+            half = (d.qpos[self.qadr] - self.qpos0) * 0.5
+            r = self._r
+            r[:, 0, 0] = np.cos(half)
+            np.multiply(self.half_axes, np.sin(half)[:, None], out=r[:, 1:, 0])
+            quat[self.hinge] = np.matmul(self.left, r)[:, :, 0]
+        if len(self.mocap):
+            trans = trans.copy()
+            trans[self.mocap] = d.mocap_pos[self.mocap_id]
+            quat[self.mocap] = d.mocap_quat[self.mocap_id]
+        return trans, quat

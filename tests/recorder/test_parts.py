@@ -88,3 +88,27 @@ def test_curved_movements_pass_the_via_point_and_follow_the_two_thirds_power_law
     slope = np.polyfit(np.log(radius), np.log(speed), 1)[0]
     assert slope == pytest.approx(1 / 3, abs=0.02)
     assert math.isclose(path.duration, 1.2)
+
+
+@pytest.mark.parametrize("kind", ["nao", "tool+mocap", "puma"])
+def test_local_poses_from_the_joints_equal_the_world_poses_undone(kind):
+    """/tf's parent-frame poses, computed from qpos and the mocap poses, against undoing MuJoCo's world poses."""
+    from sensorimotor.recorder.transforms import relative_transforms
+
+    puma = Puma()
+    parts, robots = {"nao": ([], [NAO]), "tool+mocap": ([ExtensionTool(0.2), MocapHand("t", pos=(0.1, 0.2, 0.3))],
+                                                        [NAO]), "puma": ([puma], [NAO, puma])}[kind]
+    world = World(compose(parts), robots)
+    m, d = world.model, world.data
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        d.qpos[:] = rng.uniform(-2, 2, m.nq)
+        if m.nmocap:
+            d.mocap_pos[:] = rng.normal(size=(m.nmocap, 3))
+            q = rng.normal(size=(m.nmocap, 4))
+            d.mocap_quat[:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+        mujoco.mj_kinematics(m, d)
+        t1, q1 = relative_transforms(m.body_parentid, d.xpos, d.xquat, d.xmat)
+        t2, q2 = world.local_poses()
+        np.testing.assert_allclose(t2, t1, atol=1e-12)
+        np.testing.assert_allclose(q2 * np.sign(np.sum(q1 * q2, axis=1))[:, None], q1, atol=1e-12)
