@@ -25,6 +25,7 @@ _EXPORTS = {
     **dict.fromkeys(("ModelPair", "PairSpec", "SimulationResult", "state_covariance"), "sensorimotor.training._pair"),
     **dict.fromkeys(("JobConfig", "JobResult", "load_jobs", "parse_jobs", "run_job", "run_jobs"),
                     "sensorimotor.training.jobs"),
+    "evaluate_artifact": "sensorimotor.training.evaluation",
 }
 
 if TYPE_CHECKING:
@@ -33,6 +34,7 @@ if TYPE_CHECKING:
     from sensorimotor.training._estimators import ForwardModel, InverseModel
     from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
     from sensorimotor.training._pair import ModelPair, PairSpec, SimulationResult, state_covariance
+    from sensorimotor.training.evaluation import evaluate_artifact
     from sensorimotor.training.jobs import JobConfig, JobResult, load_jobs, parse_jobs, run_job, run_jobs
 
 lazy_package(__name__)
@@ -50,6 +52,7 @@ __all__ = [
     "PairSpec",
     "SimulationResult",
     "compete",
+    "evaluate_artifact",
     "evaluate_pair",
     "learning_curve",
     "load_jobs",

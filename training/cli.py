@@ -12,14 +12,14 @@ from typing import TYPE_CHECKING
 import typer
 
 from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe, warn
-from sensorimotor.errors import ArtifactError, SensorimotorError, UsageError
+from sensorimotor.errors import SensorimotorError, UsageError
 from sensorimotor.paths import check_replace
 
 if TYPE_CHECKING:  # scikit-learn, skops and PyArrow are imported inside the commands (`--help` must not wait)
     from rich.table import Table
 
     from sensorimotor.training._evaluate import Executor
-    from sensorimotor.training.jobs import JobConfig, JobResult
+    from sensorimotor.training.jobs import JobResult
 
 TRAIN_HELP = """Train forward/inverse model pairs from a dataset: a TOML job file, or one job from flags.
 
@@ -143,10 +143,8 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
     """Run the `evaluate` command (importable for tests); returns the metrics."""
     from rich.table import Table
 
-    from sensorimotor.datasets import open_dataset
-    from sensorimotor.training._artifacts import load_pair
-    from sensorimotor.training._evaluate import evaluate_pair, learning_curve, write_learning_curve
-    from sensorimotor.training.jobs import load_transitions, split_transitions
+    from sensorimotor.training._artifacts import read_metadata
+    from sensorimotor.training.evaluation import evaluate_artifact
 
     if curve and out is None:
         raise UsageError("--learning-curve needs -o DIR for learning_curve.csv and learning_curve.png")
@@ -160,31 +158,20 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
             raise UsageError(f"cannot write the learning curve into {str(out)!r}: it is a file, not a folder")
         check_replace(out, force=force, kind="learning-curve folder", is_kind=_is_curve_folder,
                       inputs=[model, dataset], folder=True)
-    ds = open_dataset(dataset)
-    pair = load_pair(model, dataset=ds)
-    cfg, stored = _stored_job(model, pair, dataset, where)
-    spec = pair.spec
-    _, tr = load_transitions(cfg, ds)
-    # The held-out part of the training split: same dataset and the same selection (passed again).
-    same = pair.info.get("dataset") == ds.fingerprint and (where or "").strip() == (stored or "").strip()
-    parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
-    data = parts.test if same and parts is not None else tr
-    executor = _executor(ds, pair, executor_factory) if execute and executor_factory is not None else None
-    metrics = evaluate_pair(pair, data, executor)
-    metrics["subset"] = "held-out" if same else "all selected"
-    if curve and parts is not None and out is not None:
-        with make_progress(quiet) as progress:
-            rows = learning_curve(pair, parts.train, parts.test, seed=cfg.seed, progress=progress)
-        csv_path, png_path = write_learning_curve(rows, out, title=pair.name)
-        metrics["learning_curve"] = {"csv": str(csv_path), "png": str(png_path), "rows": rows}
+    factory = executor_factory if execute else None
+    with make_progress(quiet or not curve) as progress:
+        metrics = evaluate_artifact(model, dataset, where=where, executor_factory=factory,
+                                    curve_out=out if curve else None, progress=progress)
+    meta = read_metadata(model)
+    name, motor = meta.get("name", str(model)), meta.get("spec", {}).get("motor", "")
     if not quiet:
-        table = Table(title=f"{safe(pair.name)} on {metrics['subset']} transitions of {safe(dataset)} "
+        table = Table(title=f"{safe(name)} on {metrics['subset']} transitions of {safe(dataset)} "
                             f"(n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
             table.add_column(col)
         for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
             if key in metrics:
-                unit = {"inverse": spec.motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
+                unit = {"inverse": motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
                 table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", safe(unit))
         out_console.print(table)
@@ -203,54 +190,6 @@ def _is_curve_folder(path: Path) -> bool:
     """A folder holding only what `evaluate --learning-curve` writes."""
     return Path(path).is_dir() and {p.name for p in Path(path).iterdir()} <= {"learning_curve.csv",
                                                                               "learning_curve.png"}
-
-
-def _stored_job(model: Path, pair: Any, dataset: Path, where: str | None) -> tuple[JobConfig, str | None]:
-    """The evaluation job from the artifact's stored job, checked like a job file, and the stored `where`.
-
-    A `where` stored in an artifact is SQL written by whoever made it: it is shown, never run, unless the
-    user passes it again with --where (DESIGN §11).
-    """
-    job = pair.info.get("job", {})
-    if not isinstance(job, dict):
-        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is not a table, got {job!r:.80}")
-    stored = job.get("where")
-    if stored is not None and not isinstance(stored, str):
-        raise ArtifactError(f"model {str(model)!r}: the where in its pair.json is not text, got {stored!r:.80}")
-    if stored and stored.strip() and where is None:
-        raise UsageError(f"model {str(model)!r} was trained on the selection where {stored!r} (stored in its "
-                         "pair.json: shown, not run); to evaluate on it, pass it again: --where "
-                         f"{_shell_quote(stored)} (or --where TRUE for every frame)")
-    from sensorimotor.training.jobs import JobConfig, config_from_mapping
-
-    spec = pair.spec
-    stored_keys = {k: job[k] for k in ("split", "test_fraction", "seed") if k in job}
-    try:
-        cfg = config_from_mapping(stored_keys, JobConfig(
-            dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history, where=where,
-            object=spec.object, name=pair.name or "model"), context="").validate()
-    except SensorimotorError as exc:
-        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is invalid: {exc}") from None
-    return cfg, stored
-
-
-def _shell_quote(text: str) -> str:
-    """`text` quoted for a shell, readably: in double quotes when that needs no escaping."""
-    if not any(c in text for c in '"$`\\!\n'):
-        return f'"{text}"'
-    import shlex
-
-    return shlex.quote(text)
-
-
-def _executor(ds: Any, pair: Any, factory: Callable[..., Executor]) -> Executor:
-    """The robot the pair was trained on: the arm and tool of its training sessions."""
-    used = set(pair.info.get("sessions", []))
-    rows = [r for r in ds.sessions.select(["session", "arm", "tool"]).to_pylist() if r["session"] in used]
-    arms = sorted({r["arm"] for r in rows if r["arm"]})
-    if len(arms) != 1:
-        raise UsageError(f"--execute needs a pair trained on one arm; its sessions have arms {arms or 'unknown'}")
-    return factory(arm=arms[0], tool=any(bool(r["tool"]) for r in rows), state=pair.spec.state)
 
 
 def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None = None) -> None:
