@@ -19,7 +19,7 @@ from typing import Any, TypeVar
 import typer
 from rich.console import Console
 from rich.markup import escape
-from typer.core import TyperGroup
+from typer.core import TyperArgument, TyperGroup, TyperOption
 
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 
@@ -34,20 +34,77 @@ _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
 
 
+class PlainArgument(TyperArgument):
+    """An argument shown as its metavar only: `convert [OPTIONS] INPUTS...` rather than typer's `{inputs}...`
+    with a type column of `<list[Path]>`."""
+
+    def display_type_rich(self, ctx: Any) -> str | None:
+        return None
+
+    def _usage_display_name(self) -> str:
+        name = self.display_name_raw if self.required else f"[{self.display_name_raw}]"
+        return name + ("..." if self.nargs != 1 else "")
+
+
+#: Metavars by annotation (typer would print Python types: `<str>`, `<list[Path]>`, `<bool>` even for flags).
+_METAVARS = {Path: "PATH", int: "INT", float: "NUMBER", str: "TEXT"}
+
+
+def _plain_metavar(annotation: Any) -> str:
+    import typing
+
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if typing.get_origin(annotation) in (list, tuple) or (args and typing.get_origin(annotation) is not None):
+        return _plain_metavar(args[0]) if args else "TEXT"
+    return _METAVARS.get(annotation, "TEXT")
+
+
+def plain_parameters(command: Any, ctx: Any) -> Any:
+    """Give every parameter of `command` a plain metavar (none for a flag), once; return the command."""
+    if getattr(command, "_plain_parameters", False):
+        return command
+    for param in command.params:
+        if isinstance(param, TyperArgument):
+            if param.metavar is None:
+                param.metavar = param.name.upper()
+            param.__class__ = PlainArgument  # same fields; only how help shows it differs
+        elif isinstance(param, TyperOption) and param.metavar is None:
+            param.metavar = "" if param.is_flag else _plain_metavar(param.type_descriptor.annotation)
+    option = command.get_help_option(ctx)
+    if option is not None:
+        option.metavar = ""
+        if option.default is None:
+            option.default = False
+    command._plain_parameters = True
+    return command
+
+
 class CommandGroup(TyperGroup):
     """The click group of `sensorimotor` and of its sub-groups (`typer.Typer(cls=CommandGroup)`).
 
     - Usage errors (a missing `-o`, an unknown option or command, a value of the wrong type) are one line,
       like every other error, and JSON with `--log-json` (typer would draw a five-line box).
-    - Its `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
+    - Help shows plain metavars (`-o PATH`, `--jobs INT`, flags without one; see `plain_parameters`).
+    - The `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
       subcommand, which would import pydantic (0.1–0.3 s) before `sensorimotor record babble --help` answers.
     """
 
     def get_help_option(self, ctx: Any) -> Any:
         option = super().get_help_option(ctx)
-        if option is not None and option.default is None:
-            option.default = False
+        if option is not None:
+            option.metavar = ""
+            if option.default is None:
+                option.default = False
+        if not getattr(self, "_plain_parameters", False):
+            self._plain_parameters = True
+            for param in self.params:
+                if isinstance(param, TyperOption) and param.metavar is None:
+                    param.metavar = "" if param.is_flag else _plain_metavar(param.type_descriptor.annotation)
         return option
+
+    def get_command(self, ctx: Any, cmd_name: str) -> Any:
+        command = super().get_command(ctx, cmd_name)
+        return command if command is None or isinstance(command, CommandGroup) else plain_parameters(command, ctx)
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
@@ -63,6 +120,13 @@ class CommandGroup(TyperGroup):
                 exc.show()
             sys.exit(exc.exit_code)
         except ClickException as exc:
+            root_options = []
+            for arg in sys.argv[1:] if args is None else list(args):
+                if not arg.startswith("-"):
+                    break
+                root_options.append(arg)
+            if "--log-json" in root_options:  # the root's own parse failed before its callback could set it
+                os.environ[LOG_JSON_ENV] = "1"
             report_error(usage_message(exc), exc.exit_code)
             sys.exit(exc.exit_code)
         except Abort:
@@ -202,14 +266,15 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) if "\n" in text else text
 
 
-class JsonProgress:
-    """`rich.progress.Progress`'s small interface used here, as JSON lines (at most one per task per second)."""
+class LineProgress:
+    """`rich.progress.Progress`'s small interface used here, as whole lines: at most one per task every
+    `every_s` seconds and a last one per task on exit. Subclasses say how a line is written."""
 
     def __init__(self, every_s: float = 1.0):
         self.every_s = every_s
         self._tasks: dict[int, dict[str, Any]] = {}
 
-    def __enter__(self) -> JsonProgress:
+    def __enter__(self) -> LineProgress:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -218,8 +283,9 @@ class JsonProgress:
 
     def add_task(self, description: str, total: float | None = None, **fields: Any) -> int:
         task_id = len(self._tasks)
+        now = time.monotonic()
         self._tasks[task_id] = {"task": description, "total": total, "completed": 0, "fields": fields,
-                                "start": time.monotonic(), "last": 0.0}
+                                "start": now, "last": now if self.every_s > 1 else 0.0}
         return task_id
 
     def update(self, task_id: int, *, completed: float | None = None, advance: float | None = None,
@@ -241,15 +307,44 @@ class JsonProgress:
     def _emit(self, task_id: int, final: bool = False) -> None:
         t = self._tasks[task_id]
         t["last"] = time.monotonic()
-        emit_json({"level": "info", "event": "done" if final else "progress", "task": t["task"],
-                   "completed": t["completed"], "total": t["total"],
-                   "elapsed_s": round(t["last"] - t["start"], 3), **t["fields"]})
+        self.write(t, final, round(t["last"] - t["start"], 3))
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        raise NotImplementedError
+
+
+class JsonProgress(LineProgress):
+    """Progress as JSON lines on stderr (`--log-json`), at most one per task per second."""
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        emit_json({"level": "info", "event": "done" if final else "progress", "task": task["task"],
+                   "completed": task["completed"], "total": task["total"], "elapsed_s": elapsed_s,
+                   **task["fields"]})
+
+
+class PlainProgress(LineProgress):
+    """Progress when stderr is not a terminal (CI logs, pipes): plain lines, whole, every 30 s and at the end,
+    instead of a bar that the log would cut at 80 columns."""
+
+    def __init__(self, every_s: float = 30.0):
+        super().__init__(every_s)
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        total = f"/{task['total']:g}" if task["total"] is not None else ""
+        info = " ".join(str(v).strip() for v in task["fields"].values() if str(v).strip())
+        state = "done" if final else "running"
+        sys.stderr.write(f"{task['task']}: {state}, {task['completed']:g}{total} in {elapsed_s:.1f} s"
+                         + (f"  {' '.join(info.split())}" if info else "") + "\n")
+        sys.stderr.flush()
 
 
 def make_progress(quiet: bool = False, *, transient: bool = False) -> Any:
-    """A rich Progress with bar, rate and ETA on stderr; JSON lines with `--log-json`; nothing when `quiet`."""
+    """A rich Progress with bar, rate and ETA on stderr; JSON lines with `--log-json`; plain whole lines when
+    stderr is not a terminal; nothing when `quiet`."""
     if log_json_enabled() and not quiet:
         return JsonProgress()
+    if not quiet and not err_console.is_terminal:
+        return PlainProgress()
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)
 
@@ -265,6 +360,19 @@ def make_progress(quiet: bool = False, *, transient: bool = False) -> Any:
         disable=quiet,
         transient=transient,
     )
+
+
+def print_table(table: Any) -> None:
+    """Print a rich table on stdout; when stdout is not a terminal, as wide as its content (a log or a pipe
+    has no width: rich would assume 80 columns and wrap every cell)."""
+    if out_console.is_terminal:
+        out_console.print(table)
+        return
+    from rich.measure import Measurement
+
+    width = Measurement.get(out_console, out_console.options.update(max_width=10_000), table).maximum
+    # Console.print(width=) cannot exceed the console's own width: print through one as wide as the table.
+    Console(file=out_console.file, width=max(1, width), highlight=False, markup=False, soft_wrap=True).print(table)
 
 
 def is_tty() -> bool:

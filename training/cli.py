@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from sensorimotor.console import check_output, err_console, guarded, make_progress, out_console, safe, warn
+from sensorimotor.console import (check_output, err_console, guarded, make_progress, out_console, print_table,
+                                  safe, warn)
 from sensorimotor.errors import SensorimotorError, UsageError
 from sensorimotor.paths import check_replace
 
@@ -51,7 +52,14 @@ A `where` stored in the model (the one it was trained with) is shown, never run:
 to evaluate on the same selection (and its held-out part).
 
   sensorimotor evaluate model --dataset ds --learning-curve -o curve
+
+  sensorimotor evaluate model --dataset ds --where "seed = 3" --json | jq .forward.median
 """
+
+#: The feature sets of `sensorimotor.datasets.features.FEATURE_SETS`, for the help of --state and --motor (written
+#: out: importing the registry would import PyArrow before `--help` answers; a test keeps the two equal).
+FEATURE_SET_NAMES = ("hand_xyz, arm_joints, hand_xyz+arm_joints, arm_targets, joint_displacement, joint_velocity, "
+                     "hand_displacement, hand_velocity, hand_object, hand_object_d+arm_joints")
 
 # Flags of the one-job form, as JobConfig keys (None = not given).
 _FLAG_KEYS = ("dataset", "state", "motor", "history", "where", "object", "backend", "k", "weights", "hidden",
@@ -125,7 +133,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     failed = [r for r in results if r.error]
     if not quiet and (len(results) > 1 or not failed):
-        out_console.print(_metrics_table(results))
+        print_table(_metrics_table(results))
     if failed:
         if len(results) == 1:
             err = SensorimotorError(failed[0].error)
@@ -139,8 +147,8 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
 
 def evaluate_command(model: Path, dataset: Path, where: str | None, execute: bool, curve: bool,
                      out: Path | None, force: bool, quiet: bool,
-                     executor_factory: Callable[..., Executor] | None) -> dict[str, Any]:
-    """Run the `evaluate` command (importable for tests); returns the metrics."""
+                     executor_factory: Callable[..., Executor] | None, as_json: bool = False) -> dict[str, Any]:
+    """Run the `evaluate` command (importable for tests); returns the metrics (printed as JSON with `as_json`)."""
     from rich.table import Table
 
     from sensorimotor.training._artifacts import read_metadata
@@ -159,22 +167,24 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
         check_replace(out, force=force, kind="learning-curve folder", is_kind=_is_curve_folder,
                       inputs=[model, dataset], folder=True)
     factory = executor_factory if execute else None
-    with make_progress(quiet or not curve) as progress:
+    with make_progress(quiet or as_json or not curve) as progress:
         metrics = evaluate_artifact(model, dataset, where=where, executor_factory=factory,
                                     curve_out=out if curve else None, progress=progress)
     meta = read_metadata(model)
-    name, motor = meta.get("name", str(model)), meta.get("spec", {}).get("motor", "")
-    if not quiet:
+    name = meta.get("name", str(model))
+    if as_json:
+        typer.echo(json.dumps(metrics, indent=2))
+    elif not quiet:
         table = Table(title=f"{safe(name)} on {metrics['subset']} transitions of {safe(dataset)} "
                             f"(n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
             table.add_column(col)
         for key in ("forward", "simulation", "simulation_mahalanobis", "inverse", "executed"):
             if key in metrics:
-                unit = {"inverse": motor, "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
+                unit = {"inverse": metrics["inverse_unit"], "simulation_mahalanobis": "-"}.get(key, metrics["unit"])
                 s = metrics[key]
                 table.add_row(key, f"{s['mean']:.4g}", f"{s['median']:.4g}", f"{s['p95']:.4g}", safe(unit))
-        out_console.print(table)
+        print_table(table)
         if "learning_curve" in metrics:
             lc = metrics["learning_curve"]
             out_console.print(f"learning curve: {safe(lc['csv'])}, {safe(lc['png'])}")
@@ -199,19 +209,22 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     @app.command("train", help=TRAIN_HELP)
     @guarded
     def train(
-        job_file: Path = typer.Argument(None, metavar="[JOB.toml]", help="TOML job file ([grid], [[job]])."),
+        job_file: Path = typer.Argument(None, metavar="JOB.toml", help="TOML job file (top-level keys, "
+                                        "\\[grid] and \\[\\[job]] tables)."),
         out: Path = typer.Option(..., "-o", "--out", help="Output: a folder of artifacts (job file) or one "
                                  "artifact folder (flags)."),
         jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel jobs (0 = one per CPU)."),
         engine: str = typer.Option("local", "--engine", help="local or ray."),
         force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
-        dataset: str = typer.Option(None, "--dataset", help="Dataset folder."),
-        state: str = typer.Option(None, "--state", help="State feature set, e.g. hand_xyz."),
-        motor: str = typer.Option(None, "--motor", help="Motor feature set, e.g. arm_joints."),
+        dataset: str = typer.Option(None, "--dataset", metavar="PATH", help="Dataset folder."),
+        state: str = typer.Option(None, "--state", metavar="SET", help=f"State feature set: {FEATURE_SET_NAMES}."),
+        motor: str = typer.Option(None, "--motor", metavar="SET", help=f"Motor feature set: {FEATURE_SET_NAMES}."),
         history: int = typer.Option(None, "--history", help="Past states k (default 1; 0 = body map)."),
-        where: str = typer.Option(None, "--where", help="DuckDB SQL filter, e.g. \"arm = 'left'\"."),
-        object: str = typer.Option(None, "--object", help="Object marker id for hand_object sets."),
+        where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter over sessions and "
+                                  "segments, e.g. \"arm = 'left' AND seed <> 3\"."),
+        object: str = typer.Option(None, "--object", metavar="MARKER", help="Object marker id for hand_object "
+                                   "sets."),
         backend: str = typer.Option(None, "--backend", help="knn (default) or mlp."),
         k: int = typer.Option(None, "--k", help="k-NN neighbours (default 5)."),
         weights: str = typer.Option(None, "--weights", help="k-NN weights: uniform or distance."),
@@ -232,15 +245,16 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     def evaluate(
         model: Path = typer.Argument(..., metavar="MODEL", help="Model artifact folder."),
         dataset: Path = typer.Option(..., "--dataset", help="Dataset folder."),
-        where: str = typer.Option(None, "--where", help="DuckDB SQL filter (a model's stored filter is only "
-                                  "shown: pass it again to use it)."),
+        where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter (a model's stored filter "
+                                  "is only shown: pass it again to use it)."),
         execute: bool = typer.Option(False, "--execute", help="Run the simulated commands on the robot."),
         curve: bool = typer.Option(False, "--learning-curve", help="Refit on log-spaced sample counts."),
         out: Path = typer.Option(None, "-o", "--out", help="Folder for the learning curve CSV and PNG."),
         force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
+        as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON on stdout (nothing else)."),
     ) -> None:
-        evaluate_command(model, dataset, where, execute, curve, out, force, quiet, executor_factory)
+        evaluate_command(model, dataset, where, execute, curve, out, force, quiet, executor_factory, as_json)
 
 
 __all__ = ["evaluate_command", "register", "train_command"]
