@@ -147,8 +147,14 @@ def check_estimator(model: Any, expected_type: type, path: Path, n_in: int, n_ou
     scaler = getattr(model, "x_scaler_", None)
     if type(scaler).__name__ != "StandardScaler":
         raise _fail(where, f"x_scaler_ must be a StandardScaler, got {type(scaler).__name__}")
-    _array(scaler, "mean_", (n_in,), where)
-    _array(scaler, "scale_", (n_in,), where)
+    if not isinstance(model.scale_inputs, (bool, np.bool_)):
+        raise _fail(where, f"scale_inputs must be true or false, got {_short(model.scale_inputs)}")
+    if model.scale_inputs:
+        _array(scaler, "mean_", (n_in,), where)
+        _array(scaler, "scale_", (n_in,), where)
+    elif scaler.with_mean or scaler.with_std or scaler.mean_ is not None or scaler.scale_ is not None:
+        # scale_inputs=False fits a pass-through scaler (no mean, no scale): anything else is not ours.
+        raise _fail(where, "x_scaler_ must pass inputs through unchanged when scale_inputs is False")
     if backend == "knn":
         base = _array(model, "base_X_", (None, n_in), where)
         _array(model, "base_y_", (len(base), n_out), where)
