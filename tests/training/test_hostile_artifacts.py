@@ -171,4 +171,4 @@ def test_unscaled_models_load_and_a_mismatched_scaler_is_refused(tmp_path: Path,
     out = save_pair(pair, tmp_path / "model")
     np.testing.assert_array_equal(load_pair(out).simulate_transitions(tr).error, pair.simulate_transitions(tr).error)
     _tamper(out, "forward", scale_inputs=True)
-    _refused(out, "x_scaler_ does not match scale_inputs=True", outside())
+    _refused(out, "mean_ must be a float array of shape (6,), got NoneType", outside())
