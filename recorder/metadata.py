@@ -23,11 +23,11 @@ from typing import Any
 from sensorimotor.errors import InputFileError
 from sensorimotor.recorder.schemas import LOG_FORMAT, LOG_FORMAT_NAME, LOG_FORMAT_VERSION, ROBOT_JOINTS
 
-_FORMAT = re.compile(r"^sensorimotor-log/([0-9]{1,6})$")
-_KIND = re.compile(r"^[a-z]{1,32}$")  # the session id rule `<kind>-<12 hex>` needs letters only
-_LABEL = re.compile(r"^[a-z0-9][a-z0-9_+-]{0,63}$")
-_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")  # markers, joints, robots
-_SHA256 = re.compile(r"^[0-9a-f]{64}$")
+_FORMAT = re.compile(r"^sensorimotor-log/([0-9]{1,6})\Z")
+_KIND = re.compile(r"^[a-z]{1,32}\Z")  # the session id rule `<kind>-<12 hex>` needs letters only
+_LABEL = re.compile(r"^[a-z0-9][a-z0-9_+-]{0,63}\Z")
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}\Z")  # markers, joints, robots
+_SHA256 = re.compile(r"^[0-9a-f]{64}\Z")
 _TEXT_MAX = 256
 ARMS = ("left", "right")
 

@@ -62,6 +62,8 @@ def test_session_record_round_trips(seed, fps, timestep, duration, markers, tool
 @pytest.mark.parametrize(("field", "value", "why"), [
     ("mjcf_sha256", "abc", "it must be 64 lowercase hex digits"),
     ("mjcf_sha256", "../../etc/passwd" + "0" * 48, "it must be 64 lowercase hex digits"),
+    ("mjcf_sha256", "0" * 64 + "\n", "it must be 64 lowercase hex digits"),  # `$` would let a newline pass
+    ("kind", "babble\n", "it must be 1 to 32 lowercase letters"),
     ("fps", "0", "it must be a positive finite number"),
     ("fps", "nan", "it must be a positive finite number"),
     ("fps", "-25", "it must be a positive finite number"),
