@@ -5,7 +5,8 @@ the compiled world and the session's seeded generator (returning its `Setup`: st
 effector, parameters), and then, at each frame, from the simulated time and what the Nao's camera observes,
 returns an `Action`: the joint targets it sends to the servos (or None: it commands nothing, e.g. the arm is
 compliant during kinesthetic teaching), segment events, and optionally what moves kinematically during the
-next frame's physics steps (a mocap hand, a kinematically driven robot).
+next frame's physics steps (a mocap hand, a kinematically driven robot) and what is carried (`Carry`: an
+object held by a hand).
 
 Behaviours never read ground truth to decide (the observation's `xyz_true` is for evaluation only).
 Kinds are registered in `registry.BEHAVIOURS` (one explicit dict).
@@ -55,6 +56,22 @@ class StepDrive:
     joints: Sequence[int] = ()
 
 
+@dataclass(frozen=True)
+class Carry:
+    """A mocap body held by a hand: after the frame's physics it is put at the site's position plus `offset`
+    (world frame; its orientation is kept, as a carried object is held level), so the next frame observes it
+    where the hand took it.
+
+    Attributes:
+        mocap: the body's row of `data.mocap_pos`; site: the id of the site that carries it (a hand marker);
+        offset: (3,) m, body position minus site position, fixed while carried.
+    """
+
+    mocap: int
+    site: int
+    offset: tuple[float, float, float]
+
+
 @dataclass
 class Action:
     """A behaviour's output for one frame.
@@ -65,11 +82,13 @@ class Action:
             topic is empty).
         events: segment events at this frame (logged before the frame).
         drive: kinematic motion during the next frame's physics steps, or None.
+        carry: bodies carried by a hand through the next frame's physics.
     """
 
     targets: np.ndarray | None
     events: Sequence[Event] = ()
     drive: StepDrive | None = None
+    carry: Sequence[Carry] = ()
 
 
 @dataclass(frozen=True)

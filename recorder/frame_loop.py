@@ -186,6 +186,10 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             # mj_step leaves body poses from before its last integration: recompute them for the new qpos,
             # so that vision, /tf and the joint states of the next frame describe one and the same state.
             mujoco.mj_kinematics(m, d)
+            if action.carry:  # carried objects go where their hands went
+                for c in action.carry:
+                    d.mocap_pos[c.mocap] = d.site_xpos[c.site] + c.offset
+                mujoco.mj_kinematics(m, d)
             if progress is not None and (frame + 1) % progress_every == 0:
                 progress(Progress(frame + 1, n_frames, (frame + 1) / cfg.fps, detections,
                                   time.perf_counter() - wall0))

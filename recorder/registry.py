@@ -12,6 +12,8 @@ from typing import Any
 
 from sensorimotor.recorder.babbling import BabblingBehaviour
 from sensorimotor.recorder.behaviour import Behaviour
+from sensorimotor.recorder.demonstration import DemonstrationBehaviour
+from sensorimotor.recorder.exploration import ExplorationBehaviour
 from sensorimotor.recorder.teaching import TeachingBehaviour
 from sensorimotor.recorder.trajectory import TrajectoryBehaviour
 
@@ -19,4 +21,6 @@ BEHAVIOURS: MappingProxyType[str, Callable[[Any], Behaviour]] = MappingProxyType
     "babble": BabblingBehaviour,
     "teach": TeachingBehaviour,
     "trajectory": TrajectoryBehaviour,
+    "demo": DemonstrationBehaviour,
+    "explore": ExplorationBehaviour,
 })

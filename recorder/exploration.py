@@ -1,0 +1,500 @@
+"""The robot's own exploration of objects (thesis 4.3.5, Fig. 4.24): approach, displace, withdraw.
+
+As in the thesis, exploring an object repeats: (1) set the arm to a *starting configuration* whose hand is
+close to the object; (2) move the arm to a *random configuration*; (3) return to the starting configuration
+with the robot's own controller, the head gazing at the hand all along (it tracks the effector marker as in
+babbling). The robot's controller is the servo model of every Nao session: the joints' setpoints move toward
+the commanded configuration no faster than `speed`, and the segment lasts until they have arrived and the
+arm has settled (`settle`), so every segment starts and ends at rest.
+
+- *approach* is logged on the way back (3), *withdraw* on the way out (2);
+- *displace*: the object is held in the hand (it follows the hand marker kinematically, kept level:
+  `behaviour.Carry`) through a few iterations of (2) and a last move that puts it down on a free place of
+  the table, where it stays; the segment covers all of them.
+
+Configurations are planned at reset, each kept only when the arm (and a carried object) stays clear of the
+table and the objects along the servo path, and both the hand's and the object's markers would be seen from
+the head looking at the hand: a starting configuration by inverse kinematics (the hand point 3.5–5.5 cm from
+the object's marker and above the box, its marker turned toward the head), a random configuration by a
+uniform draw around it (hand 8–20 cm from the object). An episode is one labelled action on one target
+object; the unlabelled moves between them take the arm where the next one starts (e.g. out to a random
+configuration before an approach). Each episode's action (`mixed`) and target object is the one recorded
+least so far, in labelled frames (ties drawn at random), so that the three actions get about the same
+amount of data, as in the thesis (12,951–15,679 samples per action), although a displacement (pick up,
+move, put down) lasts several times as long as an approach. The session lasts `duration`; episodes that
+would not end in it are not started.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+from sensorimotor.errors import UsageError
+from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive
+from sensorimotor.recorder.frame_loop import check_clock
+from sensorimotor.recorder.gaze import GazeConfig
+from sensorimotor.recorder.ik import SiteIK
+from sensorimotor.recorder.nao import HAND_MARKERS, HEAD_JOINTS, arm_joints, arm_parts, check_arm
+from sensorimotor.recorder.objects import (ACTIONS, ObjectScene, Placement, Table, aim_head, box_objects,
+                                           check_action, check_objects, object_names, pose, seen)
+from sensorimotor.recorder.parts import Part
+from sensorimotor.recorder.teaching import comfort_ranges
+from sensorimotor.recorder.vision import Camera, Observation, VisionConfig
+from sensorimotor.recorder.world import World
+
+MAX_DURATION = 24 * 3600.0
+
+
+@dataclass(frozen=True)
+class ExploreParams:
+    """Every parameter of the exploration (recorded in the session metadata). Lengths in m.
+
+    Attributes:
+        speed: rad/s, the exploring arm's servo speed limit (its own controller).
+        settle: s after the setpoints arrive before a segment ends (the arm comes to rest).
+        near: (min, max) horizontal distance from the object's marker to the hand point in a starting
+            configuration; near_height: (min, max) of the hand point above the object's top face.
+        spread: rad, a random configuration is the starting one plus U(-spread, spread) per joint;
+        far: (min, max) distance from its hand point to the object's centre.
+        carry_moves: (min, max) random moves with the object in the hand before it is put down.
+        lift: (min, max) how high the hand lifts the object before moving it, and lowers it to put it down.
+        displace: (min, max) how far the object is put from where it was.
+        table_margin: the arm's geoms (and a carried object) stay this far above the table.
+        clearance: the arm's geoms stay this far from the objects.
+        facing_deg: the hand marker's angle to the camera at a planned configuration stays below this.
+        seen_share: a planned move is kept when both markers would be seen on this share of its way.
+        start_hold: s at rest in the first starting configuration before the first move.
+    """
+
+    speed: float = 0.8
+    settle: float = 0.32
+    near: tuple[float, float] = (0.035, 0.055)
+    near_height: tuple[float, float] = (0.01, 0.03)
+    spread: float = 1.0
+    far: tuple[float, float] = (0.08, 0.20)
+    carry_moves: tuple[int, int] = (1, 2)
+    lift: tuple[float, float] = (0.03, 0.05)
+    displace: tuple[float, float] = (0.04, 0.10)
+    table_margin: float = 0.01
+    clearance: float = 0.004
+    facing_deg: float = 65.0
+    seen_share: float = 0.8
+    start_hold: float = 0.4
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    """An object-exploration session (`sensorimotor record explore`).
+
+    Attributes:
+        action: approach, displace, withdraw, or mixed (drawn per episode).
+        duration: simulated s; arm: the exploring arm (its objects are placed on its side of the table);
+        objects: 1 or 2; seed: of every random choice.
+    """
+
+    kind: ClassVar[str] = "explore"
+    action: str = "mixed"
+    duration: float = 60.0
+    arm: str = "left"
+    objects: int = 1
+    seed: int = 0
+    fps: int = 25
+    timestep: float = 0.002
+    tool: bool = False
+    explore: ExploreParams = field(default_factory=ExploreParams)
+    placement: Placement = field(default_factory=Placement)
+    table: Table = field(default_factory=Table)
+    vision: VisionConfig = field(default_factory=VisionConfig)
+    gaze: GazeConfig = field(default_factory=GazeConfig)
+
+    def validate(self) -> ExploreConfig:
+        check_action(self.action)
+        check_arm(self.arm)
+        check_objects(self.objects)
+        d = self.duration
+        if isinstance(d, bool) or not (isinstance(d, (int, float)) and math.isfinite(d) and 0 < d <= MAX_DURATION):
+            raise UsageError(f"invalid duration {d!r}: it must be a positive number of seconds, at most 24 h")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise UsageError(f"invalid seed {self.seed!r}: use an integer >= 0")
+        check_clock(self.fps, self.timestep)
+        if not 0.05 <= self.explore.speed <= 4.0:
+            raise UsageError(f"invalid exploration speed {self.explore.speed} rad/s: use 0.05 to 4")
+        return self
+
+
+@dataclass
+class Leg:
+    """One commanded move of the arm: from frame `start` for `frames` frames toward `goal` (4,) rad."""
+
+    start: int
+    frames: int
+    goal: np.ndarray
+
+
+@dataclass
+class Window:
+    """A labelled segment: frames [start, end), action on object `target` (index), episode."""
+
+    start: int
+    end: int
+    action: str
+    target: int
+    episode: int
+
+
+class _Planner:
+    """Configurations and their checks on a scratch copy of the world (the session's data is not touched)."""
+
+    def __init__(self, world: World, cfg: ExploreConfig, names: tuple[str, ...]):
+        self.cfg, self.p = cfg, cfg.explore
+        self.w = World(world.mjcf, world.robots)
+        self.camera = Camera(self.w, cfg.vision)
+        self.scene = ObjectScene(self.w.model, self.w.data, cfg.table, names)
+        m = self.w.model
+        self.joints = arm_joints(cfg.arm)
+        self.idx = np.array([self.w.index(j) for j in self.joints])
+        self.rest = self.w.rest_pose()
+        base = m.qpos0.copy()
+        base[np.arange(m.nq)[self.w.joint_qpos]] = self.rest
+        self.marker = HAND_MARKERS[cfg.arm]
+        self.ik = SiteIK(m, self.marker, self.joints, base_q=base)
+        self.site = m.site(self.marker).id
+        side = "L" if cfg.arm == "left" else "R"
+        bodies = {m.body(side + b).id for b in ("Biceps", "ForeArm", "Hand")}
+        self.arm_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies]
+        self.lower, self.upper = self.ik.lower, self.ik.upper
+        pose(self.w, self.rest)
+        self.camera_at = self.w.data.cam_xpos[self.w.camera].copy()
+        self.cos_facing = math.cos(math.radians(self.p.facing_deg))
+        self.step = self.p.speed / cfg.fps
+
+    def full(self, q_arm: np.ndarray) -> np.ndarray:
+        q = self.rest.copy()
+        q[self.idx] = q_arm
+        return q
+
+    def hand(self, q_arm: np.ndarray) -> np.ndarray:
+        pose(self.w, self.full(q_arm))
+        return self.w.data.site_xpos[self.site].copy()
+
+    def servo_path(self, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
+        """Frames the setpoints take from `a` to `b` (4,) and the setpoints (n + 1, 4) on the way."""
+        n = max(1, math.ceil(float(np.max(np.abs(b - a))) / self.step - 1e-9))
+        i = np.arange(n + 1)[:, None] * self.step
+        return n, a + np.clip(b - a, -i, i)
+
+    def frames(self, a: np.ndarray, b: np.ndarray) -> int:
+        return self.servo_path(a, b)[0] + round(self.p.settle * self.cfg.fps)
+
+    def clear(self, q_arm: np.ndarray, carry: tuple[int, np.ndarray] | None = None) -> bool:
+        """Whether the arm at `q_arm` stays clear of the table and the objects, and a carried object k (at the
+        hand + offset) clear of the others and not below the table's top."""
+        sc, p = self.scene, self.p
+        pose(self.w, self.full(q_arm))
+        if carry is not None:
+            k, offset = carry
+            sc.put(k, self.w.data.site_xpos[self.site] + offset)
+            mujoco.mj_kinematics(self.w.model, self.w.data)
+            if sc.gap_to_table(k) < -1e-3:  # it may slide on the table, never sink into it
+                return False
+            for j in range(len(sc.names)):
+                if j != k and sc.distance(sc.geom[k], sc.geom[j]) < p.clearance:
+                    return False
+        for g in self.arm_geoms:
+            if sc.distance(g, sc.table_geom) < p.table_margin:
+                return False
+            for j in range(len(sc.names)):
+                if (carry is None or j != carry[0]) and sc.distance(g, sc.geom[j]) < p.clearance:
+                    return False
+        return True
+
+    def path_clear(self, a: np.ndarray, b: np.ndarray, carry: tuple[int, np.ndarray] | None = None) -> bool:
+        n, path = self.servo_path(a, b)
+        for i in range(1, n + 1, 2):
+            if not self.clear(path[i], carry):
+                return False
+        return self.clear(path[-1], carry)
+
+    def path_visible(self, a: np.ndarray, b: np.ndarray, k: int, offset: np.ndarray | None = None) -> bool:
+        """Whether the hand's and object k's markers would be seen (the head following the hand) at a share
+        `seen_share` of the points along the servo path from `a` to `b` (the arm hides the object from the
+        head in many configurations); `offset`: object k is carried at hand + offset."""
+        n, path = self.servo_path(a, b)
+        points = path[1::3]
+        ok = sum(self.visible(q, k) if offset is None else self.visible_carrying(q, k, offset) for q in points)
+        return ok >= self.p.seen_share * len(points)
+
+    def visible(self, q_arm: np.ndarray, k: int) -> bool:
+        """The hand's and object k's markers are seen with the head looking at the hand, the hand's marker
+        facing the camera within `facing_deg`."""
+        q = self.full(q_arm)
+        hand = self.hand(q_arm)
+        aim_head(self.w, self.camera, hand, q)
+        d = self.w.data
+        n = d.site_xmat[self.site].reshape(3, 3)[:, 2]
+        r = d.cam_xpos[self.w.camera] - hand
+        if n @ r < self.cos_facing * np.linalg.norm(r):
+            return False
+        return seen(self.w, self.camera, (self.marker, self.scene.names[k]))
+
+    def start_config(self, rng: np.random.Generator, k: int) -> np.ndarray:
+        """A starting configuration: the hand close to object k, its marker toward the head (IK)."""
+        sc, p = self.scene, self.p
+        pose(self.w, self.rest)  # the object's marker where the object is now
+        marker = self.w.data.site_xpos[self.w.model.site(sc.names[k]).id].copy()
+        top = sc.pos(k)[2] + sc.half[k][2]
+        lo, hi = comfort_ranges(self.cfg.arm).T
+        for _ in range(400):
+            r, a = rng.uniform(*p.near), rng.uniform(-math.pi, math.pi)
+            target = np.array([marker[0] + r * math.cos(a), marker[1] + r * math.sin(a),
+                               top + rng.uniform(*p.near_height)])
+            toward = self.camera_at - target
+            q, _ = self.ik.solve(target, rng.uniform(lo, hi), axis=toward / np.linalg.norm(toward), iters=60)
+            q, err = self.ik.solve(target, q, iters=30)
+            # kept when the arm can also lift the object from there (not folded against its limits)
+            if err < 2e-3 and self.clear(q) and self.visible(q, k) and \
+                    self.reach(rng, target + (0.0, 0.0, p.lift[1]), q) is not None:
+                return q
+        raise UsageError(f"no starting configuration near {sc.names[k]} at {np.round(sc.pos(k), 3).tolist()} m "
+                         f"for the {self.cfg.arm} arm; try another seed")
+
+    def random_config(self, rng: np.random.Generator, k: int, around: np.ndarray, frm: np.ndarray,
+                      back: np.ndarray | None, carry: tuple[int, np.ndarray] | None = None) -> np.ndarray:
+        """A random configuration around `around` whose hand is `far` from object k (when not carrying it),
+        reachable from `frm` and (when given) back to `back` along clear servo paths."""
+        p, sc = self.p, self.scene
+        centre = sc.pos(k)
+        for _ in range(400):
+            q = np.clip(around + rng.uniform(-p.spread, p.spread, 4), self.lower, self.upper)
+            if carry is None and not p.far[0] <= np.linalg.norm(self.hand(q) - centre) <= p.far[1]:
+                continue
+            if not self.path_clear(frm, q, carry):
+                continue
+            if back is not None and not self.path_clear(q, back):
+                continue
+            offset = None if carry is None else carry[1]
+            if not (self.visible(q, k) if offset is None else self.visible_carrying(q, k, offset)):
+                continue
+            if self.path_visible(frm, q, k, offset) and (back is None or self.path_visible(q, back, k)):
+                return q
+        raise UsageError(f"no random configuration around {sc.names[k]} for the {self.cfg.arm} arm; "
+                         "try another seed")
+
+    def reach(self, rng: np.random.Generator, target: np.ndarray, frm: np.ndarray) -> np.ndarray | None:
+        """A configuration putting the hand point at `target` (3,), its marker turned toward the head, from
+        `frm` or a comfortable guess; None when out of reach."""
+        toward = self.camera_at - target
+        lo, hi = comfort_ranges(self.cfg.arm).T
+        for guess in (frm, rng.uniform(lo, hi)):
+            q, _ = self.ik.solve(target, guess, axis=toward / np.linalg.norm(toward), iters=60)
+            q, err = self.ik.solve(target, q, iters=30)
+            if err < 2e-3:
+                return q
+        q, err = self.ik.solve(target, frm, iters=100)  # the position alone, as near `frm` as it gets
+        return q if err < 2e-3 else None
+
+    def lift(self, rng: np.random.Generator, k: int, frm: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """A configuration `lift` above `frm` with object k in the hand (a joint-space move from the table
+        would drag it into the board)."""
+        for _ in range(20):
+            up = self.hand(frm) + (0.0, 0.0, rng.uniform(*self.p.lift))
+            q = self.reach(rng, up, frm)
+            if q is not None and self.path_clear(frm, q, (k, offset)) and self.visible_carrying(q, k, offset):
+                return q
+        raise UsageError(f"the {self.cfg.arm} arm cannot lift {self.scene.names[k]}; try another seed")
+
+    def visible_carrying(self, q: np.ndarray, k: int, offset: np.ndarray) -> bool:
+        self.scene.put(k, self.hand(q) + offset)
+        mujoco.mj_kinematics(self.w.model, self.w.data)
+        return self.visible(q, k)
+
+    def put_down(self, rng: np.random.Generator, k: int, frm: np.ndarray, old: np.ndarray, offset: np.ndarray,
+                 others: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Configurations above and at a free place of the table `displace` from `old` where object k (held
+        at hand + offset) is put down, and that place; None when the place drawn cannot be reached."""
+        p, place, sc = self.p, self.cfg.placement, self.scene
+        side = 1.0 if self.cfg.arm == "left" else -1.0
+        for _ in range(200):
+            xy = place.sample_xy(rng, side)
+            if p.displace[0] <= np.linalg.norm(xy - old[:2]) <= p.displace[1] and \
+                    all(np.linalg.norm(xy - o[:2]) >= place.min_gap for o in others):
+                break
+        else:
+            return None
+        new = np.array([xy[0], xy[1], sc.rest_z(k)])
+        down = self.reach(rng, new - offset, frm)
+        if down is None:
+            return None
+        above = self.reach(rng, new - offset + (0.0, 0.0, rng.uniform(*p.lift)), down)
+        if above is None or not self.path_clear(frm, above, (k, offset)) or \
+                not self.path_clear(above, down, (k, offset)) or not self.path_visible(frm, above, k, offset):
+            return None
+        sc.put(k, new)
+        mujoco.mj_kinematics(self.w.model, self.w.data)
+        return (above, down, new) if self.visible(down, k) else None
+
+
+class ExplorationBehaviour:
+    """The exploring robot (see the module docstring)."""
+
+    def __init__(self, cfg: ExploreConfig):
+        self.cfg = cfg
+        self.names = object_names(cfg.objects)
+
+    def parts(self) -> list[Part]:
+        return [self.cfg.table, *box_objects(self.cfg.objects)]
+
+    def _plan(self, rng: np.random.Generator, plan: _Planner) -> None:
+        cfg, p, fps = self.cfg, self.cfg.explore, self.cfg.fps
+        total = max(1, round(cfg.duration * fps))
+        sc = plan.scene
+        n = len(self.names)
+        rest = [sc.pos(k) for k in range(n)]  # where each object rests now
+        start = [plan.start_config(rng, k) for k in range(n)]
+        actions = ACTIONS if cfg.action == "mixed" else (cfg.action,)
+        labelled = {(a, j): 0 for a in actions for j in range(n)}  # frames recorded so far per (action, target)
+
+        def draw() -> tuple[str, int]:
+            """The (action, target) with the fewest labelled frames so far; ties drawn at random."""
+            least = min(labelled.values())
+            ties = [c for c, v in labelled.items() if v == least]
+            return ties[int(rng.integers(len(ties)))]
+
+        action, k = draw()
+        q = start[k].copy()  # the session starts in the first episode's starting configuration
+        self.q_first = q.copy()
+        where = ("start", k)  # the arm is at a ("start" | "random" | "put") configuration of object k
+        frame = round(p.start_hold * fps)
+        self.legs: list[Leg] = []
+        self.windows: list[Window] = []
+        self.drops: dict[int, int] = {}  # frame -> the object put down then
+        self.episodes = 0
+        for episode in range(10**9):
+            if episode:
+                action, k = draw()
+            target = self.names[k]
+            for j in range(n):
+                sc.put(j, rest[j])
+            legs: list[Leg] = []
+
+            def move(q_to: np.ndarray, at: int) -> int:
+                f = plan.frames(legs[-1].goal if legs else q, q_to)
+                legs.append(Leg(at, f, q_to.copy()))
+                return at + f
+
+            def to_start(at: int) -> int:
+                """Unlabelled moves to object k's starting configuration (via a random one if need be)."""
+                if where == ("start", k):
+                    return at
+                if not plan.path_clear(q, start[k]):
+                    at = move(plan.random_config(rng, k, start[k], q, start[k]), at)
+                return move(start[k], at)
+
+            f = frame
+            if action == "approach":  # out (unlabelled) unless already out, then back to the start (labelled)
+                if where != ("random", k):
+                    f = move(plan.random_config(rng, k, start[k], q, start[k]), f)
+                w0 = f
+                f = move(start[k], f)
+                end_where = ("start", k)
+            elif action == "withdraw":  # from the starting configuration out to a random one (labelled)
+                f = to_start(f)
+                w0 = f
+                f = move(plan.random_config(rng, k, start[k], start[k], start[k]), f)
+                end_where = ("random", k)
+            else:  # displace: from the starting configuration, the object in the hand, then put down
+                f = to_start(f)
+                w0 = f
+                offset = rest[k] - plan.hand(start[k])
+                cur = plan.lift(rng, k, start[k], offset)
+                f = move(cur, f)
+                for _ in range(int(rng.integers(p.carry_moves[0], p.carry_moves[1] + 1))):
+                    cur = plan.random_config(rng, k, cur, cur, None, carry=(k, offset))
+                    f = move(cur, f)
+                others = [rest[j] for j in range(n) if j != k]
+                for _ in range(300):
+                    down = plan.put_down(rng, k, cur, rest[k], offset, others)
+                    if down is not None:
+                        break
+                else:
+                    raise UsageError(f"no free place to put {target} down; try another seed")
+                f = move(down[0], f)
+                f = move(down[1], f)
+                end_where = ("put", k)
+            if f > total:  # an episode that would not end within the session is not started
+                break
+            self.legs += legs
+            self.windows.append(Window(w0, f, action, k, episode))
+            labelled[action, k] += f - w0
+            if action == "displace":
+                self.drops[f] = k
+                rest[k] = down[2]
+                sc.put(k, rest[k])
+                start[k] = plan.start_config(rng, k)  # the object is somewhere else now
+            q = self.legs[-1].goal.copy()
+            where = end_where
+            frame = f
+            self.episodes += 1
+        self.frames = total
+
+    def reset(self, world: World, rng: np.random.Generator) -> Setup:
+        cfg = self.cfg
+        self.world = world
+        self.scene = ObjectScene(world.model, world.data, cfg.table, self.names)
+        world.set_pose(world.rest_pose())
+        side = 1.0 if cfg.arm == "left" else -1.0
+        self.scene.place(rng, cfg.placement, side)
+        placed = [self.scene.pos(k) for k in range(len(self.names))]
+        plan = _Planner(world, cfg, self.names)
+        for k in range(len(self.names)):
+            plan.scene.put(k, placed[k], world.data.mocap_quat[self.scene.mocap[k]])
+        self._plan(rng, plan)
+        self.arm_idx = plan.idx
+        self.site = plan.site
+        self.targets = plan.full(self.q_first)
+        q0 = aim_head(plan.w, plan.camera, plan.hand(self.q_first), self.targets)
+        self.goal_at = {leg.start: leg.goal for leg in self.legs}
+        self.events_at: dict[int, list[Event]] = {}
+        for w in self.windows:
+            self.events_at.setdefault(w.start, []).append(Event("start", w.action, self.names[w.target], w.episode))
+        for w in self.windows:  # an end comes before a start at the same frame
+            self.events_at.setdefault(w.end, []).insert(0, Event("end", w.action, self.names[w.target], w.episode))
+        self.carry_windows = [w for w in self.windows if w.action == "displace"]
+        self._carry: Carry | None = None
+        self.steps = round(1 / (cfg.fps * cfg.timestep))
+        max_speed = world.max_speed()
+        max_speed[self.arm_idx] = cfg.explore.speed
+        counts = {a: sum(1 for w in self.windows if w.action == a) for a in ("approach", "displace", "withdraw")}
+        params = {"explore": asdict(cfg.explore), "placement": cfg.placement.to_dict(), "table": asdict(cfg.table),
+                  "objects": {n: [round(float(v), 6) for v in placed[i]] for i, n in enumerate(self.names)},
+                  "episodes": self.episodes, "actions": counts}
+        return Setup(label=cfg.action, robot="nao", effector=HAND_MARKERS[cfg.arm], arm=cfg.arm, q0=q0,
+                     frames=self.frames, params=params, max_speed=max_speed, moving_bodies=arm_parts(cfg.arm),
+                     duration_requested=float(cfg.duration),
+                     intro=f"object exploration: {cfg.action} with the {cfg.arm} arm on {cfg.objects} object(s), "
+                           f"{self.episodes} episodes ({', '.join(f'{a} {n}' for a, n in counts.items() if n)}), "
+                           f"seed {cfg.seed}")
+
+    def step(self, t: float, frame: int, obs: Observation) -> Action:
+        goal = self.goal_at.get(frame)
+        if goal is not None:
+            self.targets[self.arm_idx] = goal
+        events = self.events_at.get(frame, ())
+        drive = None
+        d = self.world.data
+        if frame in self.drops:  # the carried object is put down where the hand brought it, on the table
+            k = self.drops[frame]
+            self._carry = None
+            pos = d.mocap_pos[self.scene.mocap[k]].copy()
+            pos[2] = self.scene.rest_z(k)
+            drive = StepDrive(mocap_pos=np.broadcast_to(pos, (self.steps, 1, 3)), mocap=(self.scene.mocap[k],))
+        for w in self.carry_windows:
+            if w.start == frame:  # it is taken where the hand is now
+                m = self.scene.mocap[w.target]
+                self._carry = Carry(m, self.site, tuple(d.mocap_pos[m] - d.site_xpos[self.site]))
+        return Action(self.targets, events, drive, (self._carry,) if self._carry is not None else ())
