@@ -28,7 +28,6 @@ from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
 from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, NAO
 from sensorimotor.recorder.parts import RobotPart, compose
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
-from sensorimotor.recorder.transforms import relative_transforms
 from sensorimotor.recorder.urdf import body_names, urdf_from_model
 from sensorimotor.recorder.vision import Camera
 from sensorimotor.recorder.world import World
@@ -134,6 +133,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
         next(r.moving_bodies for r in world.robots if r.name == setup.robot)
     parts = np.array([world.body(b) for b in moving], dtype=int)
     max_step = (setup.max_speed if setup.max_speed is not None else world.max_speed()) / cfg.fps
+    min_step = -max_step
+    delta = np.empty_like(max_step)
 
     names = body_names(m)
     frames = [(names[m.body_parentid[b]], names[b]) for b in range(1, m.nbody)]
@@ -171,13 +172,16 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                 command[:] = action.targets
             if track:
                 command[head_idx] = head
-            trans, quat = relative_transforms(m.body_parentid, d.xpos, d.xquat, d.xmat)
+            trans, quat = world.local_poses()
             log.write_frame(frame, t_ns, trans=trans, quat=quat, q=q, qd=d.qvel[dof_adr],
                             effort=d.actuator_force[actuator], command=command if action.targets is not None else None,
                             detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,
                             xyz_true=obs.xyz_true)
             # The servos move their setpoint toward the command no faster than their speed limit.
-            setpoint += np.clip(command - setpoint, -max_step, max_step)
+            np.subtract(command, setpoint, out=delta)
+            np.minimum(delta, max_step, out=delta)
+            np.maximum(delta, min_step, out=delta)
+            setpoint += delta
             d.ctrl[actuator] = setpoint
             if action.drive is None:
                 mujoco.mj_step(m, d, nstep=steps)
