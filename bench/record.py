@@ -1,17 +1,24 @@
-"""Recording speed against bare physics of the same model, in one run.
+"""Recording speed against bare physics of the same model, measured in one run.
 
-Prints simulated seconds per wall second of (a) `record babble` with vision, gaze and MCAP logging,
-(b) a bare physics loop of the same model at the same 2 ms timestep (mj_step, 20 steps per frame, the
-same call the recorder makes), their ratio as `ratio=X.XX` on the last line, and detections per second
-for PR, RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63), for several seeds and
-their mean (a random walk's detection rate varies a lot with the seed: it can wander out of view for minutes).
+`record babble` (vision, gaze, MCAP logging) and a bare physics loop of the same model at the same 2 ms
+timestep (mj_step, one call of 20 steps per frame, the call the recorder makes) run in alternating rounds
+(record, physics, physics, record, ...), so a change in the machine's load hits both alike. Each round times
+both the wall clock (`time.perf_counter`) and the process's CPU time (`time.process_time`, which time spent
+waiting for a core does not inflate). It prints, from the medians over the rounds: simulated seconds per wall
+second of each; `cpu_ratio=X.XX` (recording vs physics in CPU time); and on the last line `ratio=X.XX`, the
+wall-clock ratio of the medians, the one the README quotes. Before that it prints detections per second for PR,
+RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63), for several seeds and their mean
+(a random walk's detection rate varies a lot with the seed: it can wander out of view for minutes).
 
-    .venv/bin/python bench/record.py [--seconds 120] [--minutes 8]
+    .venv/bin/python bench/record.py [--seconds 60] [--rounds 7] [--minutes 8] [--seeds 4]
+    .venv/bin/python bench/record.py --minutes 0   # the speed ratio alone
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -25,8 +32,8 @@ from sensorimotor.recorder.session import BabbleConfig, record_session
 THESIS = {"pr": 1.04, "rw": 4.63, "irw": 2.63}
 
 
-def bare_physics(seconds: float, per_step: bool = False) -> float:
-    """Simulated s per wall s of mj_step alone, with the servos tracking a moving target.
+def bare_physics(seconds: float, per_step: bool = False) -> tuple[float, float]:
+    """Wall and CPU seconds of mj_step alone for `seconds` simulated, the servos tracking a moving target.
 
     `per_step`: one Python call per 2 ms step instead of the recorder's one call of 20 steps per frame.
     """
@@ -35,7 +42,7 @@ def bare_physics(seconds: float, per_step: bool = False) -> float:
     rng = np.random.default_rng(0)
     frames = int(seconds * 25)
     targets = rng.uniform(world.lower, world.upper, size=(frames // 25 + 1, len(world.lower)))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(frames):
         d.ctrl[world.actuator] = targets[i // 25]
         if per_step:
@@ -43,33 +50,64 @@ def bare_physics(seconds: float, per_step: bool = False) -> float:
                 mujoco.mj_step(m, d)
         else:
             mujoco.mj_step(m, d, nstep=20)
-    return seconds / (time.perf_counter() - t0)
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
-def recording(seconds: float, out: Path, strategy: str = "rw", seed: int = 0) -> tuple[float, float]:
+def recording(seconds: float, out: Path, strategy: str = "rw", seed: int = 0) -> tuple[float, float, float]:
+    """Wall and CPU seconds of recording `seconds` simulated, and detections per simulated second."""
+    c0 = time.process_time()
     s = record_session(BabbleConfig(arm="left", strategy=strategy, duration=seconds, seed=seed), out)
-    return s.duration / s.wall_time, s.detections_per_s
+    return s.wall_time, time.process_time() - c0, s.detections_per_s
+
+
+def speed_rounds(seconds: float, rounds: int, out: Path) -> dict[str, list[tuple[float, float]]]:
+    """(wall, cpu) seconds per round of each measurement, in alternating order."""
+    runs = {
+        "record": lambda: recording(seconds, out)[:2],
+        "bare": lambda: bare_physics(seconds),
+        "per_step": lambda: bare_physics(seconds, per_step=True),
+    }
+    recording(2.0, out), bare_physics(2.0)  # warm up: imports, caches, the first templates
+    times: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
+    order = list(runs)
+    for r in range(rounds):
+        for k in (order if r % 2 == 0 else order[::-1]):
+            times[k].append(runs[k]())
+    return times
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=120.0, help="simulated seconds for the speed ratio")
-    ap.add_argument("--minutes", type=float, default=8.0, help="simulated minutes per strategy for detections")
+    ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per speed round")
+    ap.add_argument("--rounds", type=int, default=7, help="alternating rounds of recording and bare physics")
+    ap.add_argument("--minutes", type=float, default=8.0, help="simulated minutes per strategy for detections "
+                                                                "(0: skip the detection rates)")
     ap.add_argument("--seeds", type=int, default=4, help="seeds per strategy for the detection rates")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.mcap"
-        for strategy in ("pr", "rw", "irw"):
-            rates = [recording(args.minutes * 60, out, strategy, seed)[1] for seed in range(args.seeds)]
-            each = " ".join(f"{r:.2f}" for r in rates)
-            print(f"detections/s {strategy}: mean {np.mean(rates):.2f} (seeds 0-{args.seeds - 1}: {each}; "
-                  f"thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
-        rec = max(recording(args.seconds, out)[0] for _ in range(2))
-        bare = max(bare_physics(args.seconds) for _ in range(2))
-        per_step = max(bare_physics(args.seconds, per_step=True) for _ in range(2))
-    print(f"record babble: {rec:.1f} sim-s/s; bare physics: {bare:.1f} sim-s/s (one mj_step call per 2 ms step: "
-          f"{per_step:.1f} sim-s/s, ratio {rec / per_step:.2f})")
-    print(f"ratio={rec / bare:.2f}")
+        if args.minutes > 0:
+            for strategy in ("pr", "rw", "irw"):
+                rates = [recording(args.minutes * 60, out, strategy, seed)[2] for seed in range(args.seeds)]
+                each = " ".join(f"{r:.2f}" for r in rates)
+                print(f"detections/s {strategy}: mean {np.mean(rates):.2f} (seeds 0-{args.seeds - 1}: {each}; "
+                      f"thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
+        times = speed_rounds(args.seconds, args.rounds, out)
+    wall = {k: statistics.median(w for w, _ in v) for k, v in times.items()}
+    cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
+    frames = args.seconds * 25
+    load = os.getloadavg()[0]
+    print(f"median of {args.rounds} alternating rounds of {args.seconds:g} simulated s (load average {load:.1f}, "
+          f"{os.cpu_count()} cores):")
+    print(f"record babble: {args.seconds / wall['record']:.1f} sim-s/s, {cpu['record'] / frames * 1e6:.0f} us CPU "
+          f"per frame; bare physics: {args.seconds / wall['bare']:.1f} sim-s/s, "
+          f"{cpu['bare'] / frames * 1e6:.0f} us CPU per frame")
+    print(f"against one mj_step call per 2 ms step: ratio {wall['per_step'] / wall['record']:.2f} (wall), "
+          f"{cpu['per_step'] / cpu['record']:.2f} (CPU)")
+    pairs = [b[0] / r[0] for r, b in zip(times["record"], times["bare"])]
+    print(f"per-round wall ratios: {' '.join(f'{p:.2f}' for p in pairs)}")
+    print(f"cpu_ratio={cpu['bare'] / cpu['record']:.2f}")
+    print(f"ratio={wall['bare'] / wall['record']:.2f}")
 
 
 if __name__ == "__main__":
