@@ -4,7 +4,8 @@ Run: ``.venv/bin/python bench/startup.py [--runs 5]``
 
 Each command line runs `--runs` times as a fresh process of the installed `sensorimotor` script; the bench
 prints the median wall time of each beside the median of bare ``python -c pass`` (the interpreter's own
-start-up, measured in the same run) and their ratio. Then it starts ``record babble`` and reports how soon
+start-up, measured in the same run) and their ratio, and the median CPU time the process spent (on a loaded
+machine the wall time also counts the wait for a core; the CPU time shows what the CLI itself costs). Then it starts ``record babble`` and reports how soon
 its output file exists (what a SIGKILL in the first second leaves), kills it with SIGKILL and says whether
 the killed file's session metadata can still be read.
 """
@@ -13,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import resource
 import signal
 import statistics
 import subprocess
@@ -24,14 +27,24 @@ from pathlib import Path
 TARGET_S = 0.7
 
 
-def _median_s(argv: list[str], runs: int) -> float:
+def _children_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _median_s(argv: list[str], runs: int) -> tuple[float, float]:
+    """Median wall time and median CPU time (user + system of the child) of `runs` runs of `argv`.
+
+    The CPU time is what the process itself spent: on a loaded machine the wall time also holds the time it
+    waited for a core, the CPU time much less so."""
     subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)  # warm the file cache
-    times = []
+    walls, cpus = [], []
     for _ in range(runs):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), _children_cpu_s()
         subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+        walls.append(time.perf_counter() - t)
+        cpus.append(_children_cpu_s() - c)
+    return statistics.median(walls), statistics.median(cpus)
 
 
 def _command_lines() -> list[list[str]]:
@@ -80,15 +93,18 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=5, help="runs per command line (the median is printed)")
     args = parser.parse_args()
     cli = str(Path(sys.executable).with_name("sensorimotor"))
-    baseline = _median_s([sys.executable, "-c", "pass"], args.runs)
-    print(f"python -c pass: median {baseline:.3f} s over {args.runs} runs")
-    worst = 0.0
+    baseline, baseline_cpu = _median_s([sys.executable, "-c", "pass"], args.runs)
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(f"python -c pass: median {baseline:.3f} s wall, {baseline_cpu:.3f} s CPU over {args.runs} runs")
+    worst, worst_cpu = 0.0, 0.0
     for line in _command_lines():
-        median = _median_s([cli, *line], args.runs)
-        worst = max(worst, median)
-        print(f"sensorimotor {' '.join(line):<34} median {median:.3f} s  ratio {median / baseline:5.1f}")
-    print(f"slowest median {worst:.3f} s (target < {TARGET_S} s): {'ok' if worst < TARGET_S else 'TOO SLOW'}; "
-          f"ratio to python -c pass {worst / baseline:.1f}")
+        median, cpu = _median_s([cli, *line], args.runs)
+        worst, worst_cpu = max(worst, median), max(worst_cpu, cpu)
+        print(f"sensorimotor {' '.join(line):<34} median {median:.3f} s wall  ratio {median / baseline:5.1f}"
+              f"  {cpu:.3f} s CPU")
+    print(f"slowest median {worst:.3f} s wall (target < {TARGET_S} s): {'ok' if worst < TARGET_S else 'TOO SLOW'}; "
+          f"ratio to python -c pass {worst / baseline:.1f}; slowest CPU {worst_cpu:.3f} s "
+          f"(python -c pass {baseline_cpu:.3f} s)")
     with tempfile.TemporaryDirectory() as tmp:
         results = [_time_to_file(cli, Path(tmp)) for _ in range(args.runs)]
     ttf = statistics.median(r[0] for r in results)
