@@ -221,6 +221,9 @@ def read_table(root: Path, name: str, schema: pa.Schema) -> pa.Table:
         table = pq.read_table(path, schema=schema)
     except (pa.ArrowException, OSError) as exc:
         raise DatasetError(f"{str(path)!r} cannot be read: {' '.join(str(exc).split())}") from None
+    for f in schema:  # reading with a schema does not enforce it: a hand-written file may hold nulls
+        if not f.nullable and table.column(f.name).null_count:
+            raise DatasetError(f"{str(path)!r}: column {f.name!r} has null values, which the format does not allow")
     if name == fmt.SESSIONS_FILE:
         fmt.check_sessions(table, path)
     return table
@@ -318,6 +321,7 @@ def write_tables(root: Path, sessions: pa.Table, segments: pa.Table) -> fmt.Data
     """Recompute stats and counts from the partitions on disk and (re)write every table, dataset.json last."""
     root = Path(root)
     sessions = sessions.sort_by("session").cast(fmt.SESSIONS_SCHEMA)
+    fmt.check_sessions(sessions, root / fmt.SESSIONS_FILE)  # never write a table that could not be read back
     segments = segments.sort_by([("session", "ascending"), ("segment", "ascending")]).cast(fmt.SEGMENTS_SCHEMA)
     ids = sessions.column("session").to_pylist()
     frame_files = [fmt.partition_dir(root, fmt.FRAMES_DIR, s) / fmt.PART_FILE for s in ids]

@@ -28,7 +28,7 @@ from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import SensorimotorError
 from sensorimotor.paths import inside, is_sha256
 
-_FINITE_COLUMNS = ("joint_position", "joint_velocity", "joint_effort", "joint_command")
+_FINITE_COLUMNS = fmt.JOINT_COLUMNS
 
 
 def _one_line(exc: BaseException) -> str:
@@ -46,8 +46,8 @@ def _escapes(root: Path, rel: str) -> str | None:
         return f"{path}: a symbolic link (a dataset's files are its own)"
     try:
         inside(root, rel, "path")
-    except SensorimotorError as exc:
-        return str(exc)
+    except SensorimotorError:
+        return f"{path}: leads outside the dataset (through a symbolic link on the way)"
     return None
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from sensorimotor.console import guarded
+from sensorimotor.console import CommandGroup, guarded
 
 DEFAULT_OUT = Path("out/experiments")
 
@@ -98,7 +98,7 @@ def run_command(name: str, out: Path | None, seed: int, quick: bool, resume: boo
 
 def register(app: typer.Typer) -> None:
     """Add the `experiment` command group to `app`."""
-    group = typer.Typer(help=GROUP_HELP, no_args_is_help=True, rich_markup_mode="rich")
+    group = typer.Typer(help=GROUP_HELP, no_args_is_help=True, rich_markup_mode="rich", cls=CommandGroup)
 
     @group.command("list", help=LIST_HELP)
     @guarded

@@ -101,7 +101,7 @@ def fixated_pixels(targets: np.ndarray, iterations: int = 12) -> tuple[np.ndarra
     import math
 
     from sensorimotor.recorder.model import HEAD_JOINTS, NAO_JOINTS, REST_POSE, NaoWorld, arm_joints, build_mjcf
-    from sensorimotor.recorder.session import HEAD_START
+    from sensorimotor.recorder.nao import HEAD_START
     from sensorimotor.recorder.vision import Camera
 
     w = NaoWorld(build_mjcf())

@@ -13,12 +13,17 @@ session id). Output modes:
 For an MCAP input with models, the file is converted into a temporary dataset in the system temp dir
 (`sensorimotor.datasets.convert`) so that the overlays use exactly the transitions the dataset builds;
 the temporary dataset is deleted afterwards. Without models, an MCAP is read directly (poses from `/tf`).
+
+Rerun's analytics stay off for every call (`rerun_env`: the `rerun` binary runs with a private config that
+disables them; the in-process SDK collects none).
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -27,11 +32,13 @@ from pathlib import Path
 from typing import Any
 
 from sensorimotor.errors import InputFileError, ReplayError, UsageError
+from sensorimotor.replay.rerun_env import analytics_off, rerun_env
 from sensorimotor.replay.sources import SessionData, check_mcap, load_dataset_session, load_mcap
 
 APP_ID = "sensorimotor_replay"
 MODES = ("save", "spawn", "serve")
 BIND_IP = "127.0.0.1"
+RRD_MAGIC = b"RRF2"  # the first bytes of every .rrd rerun-sdk 0.41 writes
 
 
 @dataclass(frozen=True)
@@ -79,16 +86,35 @@ def default_output(path: Path) -> Path:
 
 
 def rerun_executable() -> str:
-    """The `rerun` binary bundled with rerun-sdk (falls back to the one on PATH)."""
-    import rerun_cli
+    """The `rerun` binary bundled with rerun-sdk, else the venv's own `rerun` next to the interpreter, else the
+    one on PATH (the venv need not be activated)."""
+    try:
+        import rerun_cli
 
-    exe = Path(rerun_cli.__file__).parent / "rerun"
-    if exe.is_file():
-        return str(exe)
+        candidates = [Path(rerun_cli.__file__).parent / "rerun"]
+    except ImportError:
+        candidates = []
+    candidates.append(Path(sys.executable).parent / "rerun")
+    for exe in candidates:
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return str(exe)
     found = shutil.which("rerun")
     if not found:
         raise ReplayError("the rerun binary is not installed (pip install rerun-sdk==0.41.0)")
     return found
+
+
+def viewer_for_spawn() -> str:
+    """The viewer executable for ``spawn``, or one line saying why no viewer can start here (checked first:
+    without a display the viewer dies and the SDK would wait seconds, then drop the data)."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ReplayError("no Rerun viewer can start: there is no display (neither DISPLAY nor WAYLAND_DISPLAY is "
+                          "set); write a file with -o and open it with `rerun FILE` where there is one, or use --serve")
+    try:
+        return rerun_executable()
+    except ReplayError:
+        raise ReplayError("no Rerun viewer can start: no rerun executable in rerun-sdk, next to "
+                          f"{sys.executable} or on PATH (pip install rerun-sdk==0.41.0)") from None
 
 
 @contextmanager
@@ -145,6 +171,7 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
     import rerun as rr
 
     from sensorimotor.console import check_output
+    from sensorimotor.paths import check_replace, has_magic
     from sensorimotor.replay.annotations import log_annotations
     from sensorimotor.replay.blueprint import build_blueprint
     from sensorimotor.replay.overlays import compute_overlays, log_overlays
@@ -155,10 +182,16 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
     for a in cfg.annotations:
         a.check()
     out = None
+    viewer = viewer_for_spawn() if cfg.mode == "spawn" else None
     if cfg.mode == "save":
         if not Path(cfg.input).exists():
             raise InputFileError(f"{cfg.input}: no such file or dataset folder")
-        out = check_output(Path(cfg.out) if cfg.out else default_output(Path(cfg.input)), cfg.force)
+        out = Path(cfg.out) if cfg.out else default_output(Path(cfg.input))
+        if out.is_dir():
+            raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.rrd")
+        out = check_output(out, cfg.force)
+        check_replace(out, force=cfg.force, kind="Rerun recording (.rrd file)",
+                      is_kind=lambda p: has_magic(p, RRD_MAGIC), inputs=[cfg.input, *cfg.models])
     tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-replay-"))
     result = ReplayResult([])
     try:
@@ -175,10 +208,16 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
                     parts.append(tmp / f"{i:04d}.rrd")
                     rec.save(parts[-1])
                 elif cfg.mode == "spawn":
-                    rec.spawn(connect=True)
+                    with analytics_off():
+                        rr.spawn(connect=True, executable_path=viewer, recording=rec)
                 else:
                     if i == 0:
-                        rec.set_sinks(rr.GrpcServerSink(bind_ip=BIND_IP, port=cfg.port))
+                        _check_port_free(cfg.port)
+                        try:
+                            rec.set_sinks(rr.GrpcServerSink(bind_ip=BIND_IP, port=cfg.port))
+                        except Exception as exc:  # rerun raises assorted errors; the user gets one line
+                            raise ReplayError(f"cannot serve on {BIND_IP}:{cfg.port}: "
+                                              f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
                         result.url = f"rerun+http://{BIND_IP}:{cfg.port}/proxy"
                     else:
                         rec.set_sinks(rr.GrpcSink(result.url))
@@ -203,6 +242,18 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _check_port_free(port: int) -> None:
+    """Refuse a busy port in one line before Rerun tries it (it prints Rust errors, then raises)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((BIND_IP, port))
+        except OSError as exc:
+            raise ReplayError(f"port {port} on {BIND_IP} is in use ({exc.strerror or exc}; another `replay --serve`?): "
+                              "pass --port with a free port") from None
+
+
 def _write(parts: list[Path], out: Path, tmp: Path) -> None:
     """Merge the per-session files into `out` (atomically, via a file in `tmp`)."""
     if len(parts) == 1:
@@ -210,7 +261,7 @@ def _write(parts: list[Path], out: Path, tmp: Path) -> None:
     else:
         merged = tmp / "merged.rrd"
         proc = subprocess.run([rerun_executable(), "rrd", "merge", *map(str, parts), "-o", str(merged)],
-                              capture_output=True, text=True)
+                              capture_output=True, text=True, env=rerun_env())
         if proc.returncode != 0 or not merged.is_file():
             last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
             raise ReplayError(f"cannot merge the session recordings: rerun rrd merge failed ({last})")

@@ -18,32 +18,131 @@ from typing import Any, TypeVar
 
 import typer
 from rich.console import Console
-from typer.core import TyperGroup
 from rich.markup import escape
+from typer.core import TyperArgument, TyperGroup, TyperOption
 
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-err_console = Console(stderr=True, highlight=False, soft_wrap=True)
-out_console = Console(highlight=False, soft_wrap=True)
+# markup=False: paths, reasons and hints such as `sensorimotor[ray]` print as they are; the few styled lines
+# pass markup=True and escape what they interpolate.
+err_console = Console(stderr=True, highlight=False, soft_wrap=True, markup=False)
+out_console = Console(highlight=False, soft_wrap=True, markup=False)
 
 _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
 
 
+class PlainArgument(TyperArgument):
+    """An argument shown as its metavar only: `convert [OPTIONS] INPUTS...` rather than typer's `{inputs}...`
+    with a type column of `<list[Path]>`."""
+
+    def display_type_rich(self, ctx: Any) -> str | None:
+        return None
+
+    def _usage_display_name(self) -> str:
+        name = self.display_name_raw if self.required else f"[{self.display_name_raw}]"
+        return name + ("..." if self.nargs != 1 else "")
+
+
+#: Metavars by annotation (typer would print Python types: `<str>`, `<list[Path]>`, `<bool>` even for flags).
+_METAVARS = {Path: "PATH", int: "INT", float: "NUMBER", str: "TEXT"}
+
+
+def _plain_metavar(annotation: Any) -> str:
+    import typing
+
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if typing.get_origin(annotation) in (list, tuple) or (args and typing.get_origin(annotation) is not None):
+        return _plain_metavar(args[0]) if args else "TEXT"
+    return _METAVARS.get(annotation, "TEXT")
+
+
+def plain_parameters(command: Any, ctx: Any) -> Any:
+    """Give every parameter of `command` a plain metavar (none for a flag), once; return the command."""
+    if getattr(command, "_plain_parameters", False):
+        return command
+    for param in command.params:
+        if isinstance(param, TyperArgument):
+            if param.metavar is None:
+                param.metavar = param.name.upper()
+            param.__class__ = PlainArgument  # same fields; only how help shows it differs
+        elif isinstance(param, TyperOption) and param.metavar is None:
+            param.metavar = "" if param.is_flag else _plain_metavar(param.type_descriptor.annotation)
+    option = command.get_help_option(ctx)
+    if option is not None:
+        option.metavar = ""
+        if option.default is None:
+            option.default = False
+    command._plain_parameters = True
+    return command
+
+
 class CommandGroup(TyperGroup):
     """The click group of `sensorimotor` and of its sub-groups (`typer.Typer(cls=CommandGroup)`).
 
-    Its `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
-    subcommand, which would import pydantic (0.1–0.3 s) before `sensorimotor record babble --help` answers.
+    - Usage errors (a missing `-o`, an unknown option or command, a value of the wrong type) are one line,
+      like every other error, and JSON with `--log-json` (typer would draw a five-line box).
+    - Help shows plain metavars (`-o PATH`, `--jobs INT`, flags without one; see `plain_parameters`).
+    - The `--help` flag defaults to False rather than None: typer then skips coercing the flag on the way to a
+      subcommand, which would import pydantic (0.1–0.3 s) before `sensorimotor record babble --help` answers.
     """
 
     def get_help_option(self, ctx: Any) -> Any:
         option = super().get_help_option(ctx)
-        if option is not None and option.default is None:
-            option.default = False
+        if option is not None:
+            option.metavar = ""
+            if option.default is None:
+                option.default = False
+        if not getattr(self, "_plain_parameters", False):
+            self._plain_parameters = True
+            for param in self.params:
+                if isinstance(param, TyperOption) and param.metavar is None:
+                    param.metavar = "" if param.is_flag else _plain_metavar(param.type_descriptor.annotation)
         return option
+
+    def get_command(self, ctx: Any, cmd_name: str) -> Any:
+        command = super().get_command(ctx, cmd_name)
+        return command if command is None or isinstance(command, CommandGroup) else plain_parameters(command, ctx)
+
+    def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        from typer._click.exceptions import ClickException, NoArgsIsHelpError
+        from typer.exceptions import Abort
+
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except NoArgsIsHelpError as exc:  # the group's help (rich has printed it already), not an error
+            if exc.format_message().strip():
+                exc.show()
+            sys.exit(exc.exit_code)
+        except ClickException as exc:
+            root_options = []
+            for arg in sys.argv[1:] if args is None else list(args):
+                if not arg.startswith("-"):
+                    break
+                root_options.append(arg)
+            if "--log-json" in root_options:  # the root's own parse failed before its callback could set it
+                os.environ[LOG_JSON_ENV] = "1"
+            report_error(usage_message(exc), exc.exit_code)
+            sys.exit(exc.exit_code)
+        except Abort:
+            err_console.print("interrupted")
+            sys.exit(130)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def usage_message(exc: Any) -> str:
+    """A click usage error as one line naming the command: `sensorimotor train: missing option '-o' / '--out'`."""
+    text = _one_line(exc.format_message()).strip().rstrip(".")
+    ctx = getattr(exc, "ctx", None)
+    if ctx is None:
+        return text
+    text = text[:1].lower() + text[1:]
+    return f"{ctx.command_path}: {text} (see {ctx.command_path} --help)"
 
 
 # C0 and C1 control characters (ESC starts terminal escape sequences; CR and BS overwrite what was printed)
@@ -51,13 +150,14 @@ class CommandGroup(TyperGroup):
 _UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")
 
 
-def safe(value: object) -> str:
-    """`value` as text that prints as itself on a terminal: Rich markup escaped and control characters
-    shown as ``\\xNN`` (``\\uNNNN``). Wrap every value that comes from a file (ids, metadata, paths
-    inside datasets, error messages quoting them) before it reaches a console."""
+def safe(value: object, *, markup: bool = False) -> str:
+    """`value` as text that prints as itself on a terminal: control characters shown as ``\\xNN``
+    (``\\uNNNN``), and Rich markup escaped too when `markup` (for the few lines printed with markup=True).
+    Wrap every value that comes from a file (ids, metadata, paths inside datasets, error messages quoting
+    them) before it reaches a console."""
     text = _UNPRINTABLE.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 0x100
                             else f"\\u{ord(m.group()):04x}", str(value))
-    return escape(text)
+    return escape(text) if markup else text
 
 
 def parse_duration(text: str) -> float:
@@ -73,13 +173,21 @@ def parse_duration(text: str) -> float:
 
 
 def check_output(path: Path, force: bool, *, kind: str = "file") -> Path:
-    """Refuse to overwrite `path` unless `force`; check that its folder can be written."""
+    """Refuse to overwrite `path` unless `force`; check that its folder exists and can be written."""
     path = Path(path)
     if path.exists() and not force:
         raise OutputExistsError(f"output {kind} {str(path)!r} exists: pass --force to overwrite it")
+    return check_parent(path)
+
+
+def check_parent(path: Path) -> Path:
+    """The one rule of every command that writes: the output's parent folder must exist (none is created, so a
+    typo in a path fails at once instead of growing a tree of folders) and be writable."""
+    path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
-    if not parent.exists():
-        raise UsageError(f"cannot write {str(path)!r}: folder {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        what = "is a file" if parent.exists() else "does not exist"
+        raise UsageError(f"cannot write {str(path)!r}: folder {str(parent)!r} {what}")
     if not _writable(parent):
         raise UsageError(f"cannot write {str(path)!r}: folder {str(parent)!r} is not writable")
     return path
@@ -105,12 +213,25 @@ def emit_json(record: dict[str, Any]) -> None:
     sys.stderr.flush()
 
 
-def fail(message: str, code: int = 1) -> None:
-    """Print one line to stderr (JSON with `--log-json`) and exit."""
+def report_error(message: str, code: int) -> None:
+    """Print one error line to stderr (JSON with `--log-json`)."""
     if log_json_enabled():
         emit_json({"level": "error", "message": message, "exit_code": code})
     else:
-        err_console.print(f"[bold red]error:[/] {safe(message)}", markup=True)
+        err_console.print(f"[bold red]error:[/] {safe(message, markup=True)}", markup=True)
+
+
+def warn(message: str) -> None:
+    """One warning line on stderr (JSON with `--log-json`); the command goes on."""
+    if log_json_enabled():
+        emit_json({"level": "warning", "message": message})
+    else:
+        err_console.print(f"[bold yellow]warning:[/] {safe(message, markup=True)}", markup=True)
+
+
+def fail(message: str, code: int = 1) -> None:
+    """Print one line to stderr (JSON with `--log-json`) and exit."""
+    report_error(message, code)
     raise typer.Exit(code)
 
 
@@ -119,7 +240,7 @@ def note(message: str) -> None:
     if log_json_enabled():
         emit_json({"level": "info", "message": message})
     else:
-        err_console.print(f"[yellow]note:[/] {safe(_one_line(message))}", markup=True)
+        err_console.print(f"[yellow]note:[/] {safe(_one_line(message), markup=True)}", markup=True)
 
 
 def guarded(func: F) -> F:
@@ -131,6 +252,9 @@ def guarded(func: F) -> F:
             return func(*args, **kwargs)
         except SensorimotorError as exc:
             fail(_one_line(str(exc)), exc.exit_code)
+        except OSError as exc:  # the file system said no (permissions, disk full, ...): not a bug, one line too
+            where = f"{exc.filename}: " if exc.filename else ""
+            fail(f"{where}{exc.strerror or exc}", 1)
         except KeyboardInterrupt:
             err_console.print("interrupted")
             raise typer.Exit(130) from None
@@ -142,14 +266,15 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) if "\n" in text else text
 
 
-class JsonProgress:
-    """`rich.progress.Progress`'s small interface used here, as JSON lines (at most one per task per second)."""
+class LineProgress:
+    """`rich.progress.Progress`'s small interface used here, as whole lines: at most one per task every
+    `every_s` seconds and a last one per task on exit. Subclasses say how a line is written."""
 
     def __init__(self, every_s: float = 1.0):
         self.every_s = every_s
         self._tasks: dict[int, dict[str, Any]] = {}
 
-    def __enter__(self) -> JsonProgress:
+    def __enter__(self) -> LineProgress:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -158,8 +283,9 @@ class JsonProgress:
 
     def add_task(self, description: str, total: float | None = None, **fields: Any) -> int:
         task_id = len(self._tasks)
+        now = time.monotonic()
         self._tasks[task_id] = {"task": description, "total": total, "completed": 0, "fields": fields,
-                                "start": time.monotonic(), "last": 0.0}
+                                "start": now, "last": now if self.every_s > 1 else 0.0}
         return task_id
 
     def update(self, task_id: int, *, completed: float | None = None, advance: float | None = None,
@@ -181,15 +307,44 @@ class JsonProgress:
     def _emit(self, task_id: int, final: bool = False) -> None:
         t = self._tasks[task_id]
         t["last"] = time.monotonic()
-        emit_json({"level": "info", "event": "done" if final else "progress", "task": t["task"],
-                   "completed": t["completed"], "total": t["total"],
-                   "elapsed_s": round(t["last"] - t["start"], 3), **t["fields"]})
+        self.write(t, final, round(t["last"] - t["start"], 3))
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        raise NotImplementedError
+
+
+class JsonProgress(LineProgress):
+    """Progress as JSON lines on stderr (`--log-json`), at most one per task per second."""
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        emit_json({"level": "info", "event": "done" if final else "progress", "task": task["task"],
+                   "completed": task["completed"], "total": task["total"], "elapsed_s": elapsed_s,
+                   **task["fields"]})
+
+
+class PlainProgress(LineProgress):
+    """Progress when stderr is not a terminal (CI logs, pipes): plain lines, whole, every 30 s and at the end,
+    instead of a bar that the log would cut at 80 columns."""
+
+    def __init__(self, every_s: float = 30.0):
+        super().__init__(every_s)
+
+    def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
+        total = f"/{task['total']:g}" if task["total"] is not None else ""
+        info = " ".join(str(v).strip() for v in task["fields"].values() if str(v).strip())
+        state = "done" if final else "running"
+        sys.stderr.write(f"{task['task']}: {state}, {task['completed']:g}{total} in {elapsed_s:.1f} s"
+                         + (f"  {' '.join(info.split())}" if info else "") + "\n")
+        sys.stderr.flush()
 
 
 def make_progress(quiet: bool = False, *, transient: bool = False) -> Any:
-    """A rich Progress with bar, rate and ETA on stderr; JSON lines with `--log-json`; nothing when `quiet`."""
+    """A rich Progress with bar, rate and ETA on stderr; JSON lines with `--log-json`; plain whole lines when
+    stderr is not a terminal; nothing when `quiet`."""
     if log_json_enabled() and not quiet:
         return JsonProgress()
+    if not quiet and not err_console.is_terminal:
+        return PlainProgress()
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)
 
@@ -205,6 +360,19 @@ def make_progress(quiet: bool = False, *, transient: bool = False) -> Any:
         disable=quiet,
         transient=transient,
     )
+
+
+def print_table(table: Any) -> None:
+    """Print a rich table on stdout; when stdout is not a terminal, as wide as its content (a log or a pipe
+    has no width: rich would assume 80 columns and wrap every cell)."""
+    if out_console.is_terminal:
+        out_console.print(table)
+        return
+    from rich.measure import Measurement
+
+    width = Measurement.get(out_console, out_console.options.update(max_width=10_000), table).maximum
+    # Console.print(width=) cannot exceed the console's own width: print through one as wide as the table.
+    Console(file=out_console.file, width=max(1, width), highlight=False, markup=False, soft_wrap=True).print(table)
 
 
 def is_tty() -> bool:

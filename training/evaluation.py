@@ -1,7 +1,8 @@
 """Evaluate a saved model artifact on a dataset: the library behind `sensorimotor evaluate` (and experiments).
 
-On the dataset the pair was trained on (same fingerprint) and without a new `where`, the held-out part of the
-job's split is used; otherwise every selected transition. With an executor factory, the simulated commands are
+On the dataset the pair was trained on (same fingerprint) and with the `where` it was trained on passed again
+(a stored `where` is never run on its own), the held-out part of the job's split is used; otherwise every
+selected transition. With an executor factory, the simulated commands are
 run on the robot of the pair's training sessions; with `curve_out`, a learning curve is written there.
 """
 
@@ -11,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sensorimotor.errors import UsageError
+from sensorimotor.errors import ArtifactError, SensorimotorError, UsageError
 from sensorimotor.training._artifacts import load_pair
 from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
 from sensorimotor.training.jobs import JobConfig, load_transitions, split_transitions
@@ -23,7 +24,8 @@ def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: st
     """Metrics of the artifact `model` on `dataset` (a folder or an open `Dataset`).
 
     Args:
-        where: DuckDB filter of the transitions to evaluate on; None = the job's own selection.
+        where: DuckDB filter of the transitions to evaluate on. A `where` stored in the artifact is never run:
+            when the pair was trained on a selection, it must be passed again (or ``TRUE`` for every frame).
         executor_factory: `factory(arm=, tool=, state=)` -> `Executor`; when given, the simulated commands are
             executed on that robot (the arm and tool of the pair's training sessions, looked up in `dataset`).
         executor: a robot to execute on, given directly (e.g. when `dataset` does not hold the training
@@ -36,17 +38,15 @@ def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: st
         ``learning_curve`` {csv, png, rows}.
     """
     from sensorimotor.datasets import open_dataset
+    from sensorimotor.datasets.features import FEATURE_SETS
 
     ds = dataset if hasattr(dataset, "transitions") else open_dataset(dataset)
     pair = load_pair(model, dataset=ds)
-    job = dict(pair.info.get("job", {}))
     spec = pair.spec
-    cfg = JobConfig(dataset=str(ds.root), state=spec.state, motor=spec.motor, history=spec.history,
-                    where=where if where is not None else job.get("where"), object=spec.object,
-                    split=job.get("split", "session"), test_fraction=float(job.get("test_fraction", 0.2)),
-                    seed=int(job.get("seed", 0)), name=pair.name)
+    cfg, stored = _stored_job(model, pair, ds.root, where)
     _, tr = load_transitions(cfg, ds)
-    same = pair.info.get("dataset") == ds.fingerprint and where is None
+    # The held-out part of the training split: same dataset and the same selection (passed again).
+    same = pair.info.get("dataset") == ds.fingerprint and (where or "").strip() == (stored or "").strip()
     curve = curve_out is not None
     parts = split_transitions(tr, cfg.split, cfg.test_fraction, cfg.seed) if (same or curve) else None
     data = parts.test if same and parts is not None else tr
@@ -54,6 +54,9 @@ def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: st
         executor = robot_executor(ds, pair, executor_factory)
     metrics = evaluate_pair(pair, data, executor)
     metrics["subset"] = "held-out" if same else "all selected"
+    # The inverse error is a distance between motor commands, in the motor set's units (rad for joint angles).
+    motor_units = set(FEATURE_SETS[spec.motor].units) if spec.motor in FEATURE_SETS else set()
+    metrics["inverse_unit"] = motor_units.pop() if len(motor_units) == 1 else "SI (mixed units)"
     if curve and parts is not None and curve_out is not None:
         rows = learning_curve(pair, parts.train, parts.test, seed=cfg.seed, progress=progress)
         csv_path, png_path = write_learning_curve(rows, curve_out, title=pair.name)
@@ -73,3 +76,41 @@ def robot_executor(ds: Any, pair: Any, factory: Callable[..., Executor]) -> Exec
     if len(arms) != 1:
         raise UsageError(f"--execute needs a pair trained on one arm; its sessions have arms {arms or 'unknown'}")
     return factory(arm=arms[0], tool=any(bool(r["tool"]) for r in rows), state=pair.spec.state)
+
+
+def _stored_job(model: Path, pair: Any, dataset: Path, where: str | None) -> tuple[JobConfig, str | None]:
+    """The evaluation job from the artifact's stored job, checked like a job file, and the stored `where`.
+
+    A `where` stored in an artifact is SQL written by whoever made it: it is shown, never run, unless the
+    user passes it again with --where (DESIGN §11).
+    """
+    job = pair.info.get("job", {})
+    if not isinstance(job, dict):
+        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is not a table, got {job!r:.80}")
+    stored = job.get("where")
+    if stored is not None and not isinstance(stored, str):
+        raise ArtifactError(f"model {str(model)!r}: the where in its pair.json is not text, got {stored!r:.80}")
+    if stored and stored.strip() and where is None:
+        raise UsageError(f"model {str(model)!r} was trained on the selection where {stored!r} (stored in its "
+                         "pair.json: shown, not run); to evaluate on it, pass it again: --where "
+                         f"{_shell_quote(stored)} (or --where TRUE for every frame)")
+    from sensorimotor.training.jobs import JobConfig, config_from_mapping
+
+    spec = pair.spec
+    stored_keys = {k: job[k] for k in ("split", "test_fraction", "seed") if k in job}
+    try:
+        cfg = config_from_mapping(stored_keys, JobConfig(
+            dataset=str(dataset), state=spec.state, motor=spec.motor, history=spec.history, where=where,
+            object=spec.object, name=pair.name or "model"), context="").validate()
+    except SensorimotorError as exc:
+        raise ArtifactError(f"model {str(model)!r}: the job in its pair.json is invalid: {exc}") from None
+    return cfg, stored
+
+
+def _shell_quote(text: str) -> str:
+    """`text` quoted for a shell, readably: in double quotes when that needs no escaping."""
+    if not any(c in text for c in '"$`\\!\n'):
+        return f'"{text}"'
+    import shlex
+
+    return shlex.quote(text)
