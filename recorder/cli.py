@@ -22,6 +22,10 @@ Examples:
   sensorimotor record babble --arm left --strategy rw --duration 2m --seed 3 -o a.mcap
 
   sensorimotor record babble --arm right --strategy pr --duration 10m --seed 1 -o right.mcap --quiet
+
+  sensorimotor record demo --action mixed --objects 2 --episodes 20 --seed 1 -o demo.mcap
+
+  sensorimotor record explore --action mixed --duration 5m --seed 1 -o explore.mcap
 """
 
 record_app = typer.Typer(help=RECORD_HELP, no_args_is_help=True, cls=CommandGroup)
@@ -146,6 +150,90 @@ def trajectory(
     _finish(out, summary)
 
 
+@record_app.command("demo")
+@guarded
+def demo(
+    out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
+    action: str = typer.Option("mixed", "--action",
+                               help="approach, displace, withdraw, or mixed (drawn per episode)."),
+    objects: int = typer.Option(2, "--objects", help="Objects on the table: 1 or 2."),
+    episodes: int = typer.Option(10, "--episodes", help="Demonstrations to record (1 or more)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
+    fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Record human demonstrations on objects (thesis 4.3.5): a demonstrator's hand approaches, displaces or
+    withdraws from small boxes on a table in front of the robot, which watches (its head tracks the hand).
+
+    The hand (a mocap body with a marker, the session's effector) moves along minimum-jerk paths with seeded
+    start points, speeds and curvatures; a displaced object moves with the hand and stays where it is put.
+    Objects are object_1 and object_2, in /tf, the URDF and /vision/markers. Every episode is a labelled
+    segment (action, target object, episode); mixed gives every action and target in balanced numbers.
+
+    Examples:
+
+      sensorimotor record demo --action mixed --objects 2 --episodes 20 --seed 1 -o demo.mcap
+
+      sensorimotor record demo --action approach --objects 1 --episodes 30 -o approach.mcap
+    """
+    from sensorimotor.recorder.actions import check_action, check_episodes, check_objects
+
+    check_action(action), check_objects(objects), check_episodes(episodes)  # before the output's checks
+    _check_out(out, force)
+    flag = StopFlag()
+    with stop_on_signals(flag):
+        from sensorimotor.recorder.demonstration import DemoConfig
+
+        cfg = DemoConfig(action=action, objects=objects, episodes=episodes, seed=seed, fps=fps).validate()
+        summary = _record(cfg, out, flag, quiet, f"demo {cfg.action}", None)
+    _finish(out, summary)
+
+
+@record_app.command("explore")
+@guarded
+def explore(
+    out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
+    action: str = typer.Option("mixed", "--action",
+                               help="approach, displace, withdraw, or mixed (balanced per episode)."),
+    duration: str = typer.Option("60s", "--duration", metavar="DURATION",
+                                 help="Simulated duration: 90, 90s, 10m, 1h."),
+    arm: str = typer.Option("left", "--arm", help="The exploring arm: left or right (objects on its side)."),
+    objects: int = typer.Option(1, "--objects", help="Objects on the table: 1 or 2."),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
+    fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Record the robot exploring objects itself (thesis 4.3.5): from a starting configuration with the hand
+    close to an object, out to a random configuration and back with its own controller, the head gazing at
+    the hand.
+
+    approach is labelled on the way back, withdraw on the way out, displace while the object is held in the
+    hand (lifted, moved, put down on a free place, where it stays). Every episode is a labelled segment
+    (action, target object, episode); mixed balances the three actions by labelled time.
+
+    Examples:
+
+      sensorimotor record explore --action mixed --duration 5m --seed 1 -o explore.mcap
+
+      sensorimotor record explore --action displace --arm right --objects 2 --duration 2m -o displace.mcap
+    """
+    seconds = parse_duration(duration)
+    from sensorimotor.recorder.actions import check_action, check_objects
+
+    check_action(action), check_objects(objects)
+    _check_out(out, force)
+    flag = StopFlag()
+    with stop_on_signals(flag):
+        from sensorimotor.recorder.exploration import ExploreConfig
+
+        cfg = ExploreConfig(action=action, duration=seconds, arm=arm, objects=objects, seed=seed,
+                            fps=fps).validate()
+        summary = _record(cfg, out, flag, quiet, f"explore {cfg.action} {cfg.arm}", round(cfg.duration * cfg.fps))
+    _finish(out, summary)
+
+
 def _check_out(out: Path, force: bool) -> None:
     if out.is_dir():
         raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
@@ -164,8 +252,9 @@ def _finish(out: Path, summary: Any) -> None:
         raise typer.Exit(130)
 
 
-def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total: int) -> Any:
-    """Record `cfg` (any session kind's config) to `out` with a progress bar; returns the `RecordSummary`."""
+def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total: int | None) -> Any:
+    """Record `cfg` (any session kind's config) to `out` with a progress bar; returns the `RecordSummary`.
+    `total`: frames, or None when the behaviour decides at its start (the bar learns it then)."""
     from sensorimotor.recorder.frame_loop import record
 
     progress = make_progress(quiet)
@@ -174,7 +263,7 @@ def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total:
 
         def on_progress(p: object) -> None:
             rate = p.sim_time / p.wall_time if p.wall_time else 0.0
-            progress.update(task, completed=p.frame,
+            progress.update(task, completed=p.frame, total=p.frames,
                             info=f"{p.sim_time:6.1f} s sim  {rate:5.1f}x real-time  {p.detections} detections")
 
         try:

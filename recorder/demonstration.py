@@ -17,7 +17,7 @@ draws its start point, speed (the duration is the path length over a mean speed)
 
 Between episodes the hand moves (unlabelled, arching over the objects) to the next episode's start and
 rests. `mixed` draws the action and the target of each episode (every combination once per shuffled round,
-`objects.episode_plan`). The hand's marker is kept turned toward the robot's head, as a person showing a robot
+`actions.episode_plan`). The hand's marker is kept turned toward the robot's head, as a person showing a robot
 its hand would. The robot does not move its arms; its head tracks the demonstrator's hand (the session's
 effector), searching for it when it is lost. Every episode is a labelled segment (action, target object,
 episode).
@@ -35,9 +35,9 @@ from sensorimotor.errors import UsageError
 from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive
 from sensorimotor.recorder.frame_loop import check_clock
 from sensorimotor.recorder.gaze import GazeConfig
-from sensorimotor.recorder.objects import (ObjectScene, Placement, Table, aim_head, box_objects, check_action,
-                                           check_episodes, check_objects, episode_plan, object_names, pose,
-                                           quat_z_to)
+from sensorimotor.recorder.actions import ACTIONS, check_action, check_episodes, check_objects, episode_plan, \
+    object_names
+from sensorimotor.recorder.objects import ObjectScene, Placement, Table, aim_head, box_objects, pose, quat_z_to
 from sensorimotor.recorder.parts import MocapHand, Part
 from sensorimotor.recorder.vision import Camera, Observation, VisionConfig
 from sensorimotor.recorder.world import World
@@ -75,7 +75,7 @@ class DemoParams:
     curved_fraction: float = 0.5
     bulge: tuple[float, float] = (0.015, 0.04)
     lift: tuple[float, float] = (0.02, 0.05)
-    displace: tuple[float, float] = (0.05, 0.12)
+    displace: tuple[float, float] = (0.04, 0.12)
     grasp_height: float = 0.02
     clearance: float = 0.01
     transfer_speed: float = 0.3
@@ -87,7 +87,7 @@ class DemoParams:
 
 
 def _demo_placement() -> Placement:
-    return Placement(x=(0.13, 0.20), y=(0.0, 0.14), both_sides=True)
+    return Placement(x=(0.12, 0.20), y=(0.0, 0.16), both_sides=True)
 
 
 @dataclass(frozen=True)
@@ -263,12 +263,13 @@ class DemonstrationBehaviour:
 
     def _displace(self, rng: np.random.Generator, k: int, g: np.ndarray) -> tuple[Arc, np.ndarray] | None:
         p, place = self.p, self.cfg.placement
-        dist = rng.uniform(*p.displace)
-        ang = rng.uniform(-math.pi, math.pi)
-        new = self.pos[k] + dist * np.array([math.cos(ang), math.sin(ang), 0.0])
-        if not (place.x[0] <= new[0] <= place.x[1] and abs(new[1]) <= place.y[1]):
-            return None
-        if any(np.linalg.norm(new[:2] - self.pos[j][:2]) < place.min_gap for j in range(len(self.names)) if j != k):
+        for _ in range(200):  # a free place of the table, `displace` from where it is
+            xy = place.sample_xy(rng, 1.0)
+            new = np.array([xy[0], xy[1], self.pos[k][2]])
+            if p.displace[0] <= np.linalg.norm(new - self.pos[k]) <= p.displace[1] and all(
+                    np.linalg.norm(new[:2] - self.pos[j][:2]) >= place.min_gap for j in range(len(self.names)) if j != k):
+                break
+        else:
             return None
         g2 = self._grasp(new, k)
         bulge = np.array([0.0, 0.0, rng.uniform(*p.lift)])
@@ -348,7 +349,7 @@ class DemonstrationBehaviour:
         q0 = aim_head(world, camera, home, world.rest_pose())
         pose(world, q0)
         self.targets = world.rest_pose()
-        counts = {a: sum(1 for m in self.moves if m.action == a) for a in ("approach", "displace", "withdraw")}
+        counts = {a: sum(1 for m in self.moves if m.action == a) for a in ACTIONS}
         params = {"demo": asdict(self.p), "placement": cfg.placement.to_dict(), "table": asdict(cfg.table),
                   "objects": {n: [round(float(v), 6) for v in start[i]] for i, n in enumerate(self.names)},
                   "episodes": cfg.episodes, "actions": counts}

@@ -15,7 +15,8 @@ arm has settled (`settle`), so every segment starts and ends at rest.
 Configurations are planned at reset, each kept only when the arm (and a carried object) stays clear of the
 table and the objects along the servo path, and both the hand's and the object's markers would be seen from
 the head looking at the hand: a starting configuration by inverse kinematics (the hand point 3.5–5.5 cm from
-the object's marker and above the box, its marker turned toward the head), a random configuration by a
+the object's marker, above the box, beside or beyond it as the head sees it, its marker turned toward the
+head), a random configuration by a
 uniform draw around it (hand 8–20 cm from the object). An episode is one labelled action on one target
 object; the unlabelled moves between them take the arm where the next one starts (e.g. out to a random
 configuration before an approach). Each episode's action (`mixed`) and target object is the one recorded
@@ -40,8 +41,8 @@ from sensorimotor.recorder.frame_loop import check_clock
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.ik import SiteIK
 from sensorimotor.recorder.nao import HAND_MARKERS, HEAD_JOINTS, arm_joints, arm_parts, check_arm
-from sensorimotor.recorder.objects import (ACTIONS, ObjectScene, Placement, Table, aim_head, box_objects,
-                                           check_action, check_objects, object_names, pose, seen)
+from sensorimotor.recorder.actions import ACTIONS, check_action, check_objects, object_names
+from sensorimotor.recorder.objects import ObjectScene, Placement, Table, aim_head, box_objects, pose, seen
 from sensorimotor.recorder.parts import Part
 from sensorimotor.recorder.teaching import comfort_ranges
 from sensorimotor.recorder.vision import Camera, Observation, VisionConfig
@@ -68,6 +69,10 @@ class ExploreParams:
         clearance: the arm's geoms stay this far from the objects.
         facing_deg: the hand marker's angle to the camera at a planned configuration stays below this.
         seen_share: a planned move is kept when both markers would be seen on this share of its way.
+        slack: rad; a starting configuration is kept when both markers are also seen 4 times with every joint
+            off by up to this much.
+        monotone: an approach (withdraw) is kept when the hand–object distance falls (rises) on this share of
+            the steps of its way.
         start_hold: s at rest in the first starting configuration before the first move.
     """
 
@@ -84,6 +89,8 @@ class ExploreParams:
     clearance: float = 0.004
     facing_deg: float = 65.0
     seen_share: float = 0.8
+    monotone: float = 0.9
+    slack: float = 0.05
     start_hold: float = 0.4
 
 
@@ -147,6 +154,10 @@ class Window:
     episode: int
 
 
+class _NoPlan(Exception):
+    """A configuration or move the planner could not find (the episode gives way to another)."""
+
+
 class _Planner:
     """Configurations and their checks on a scratch copy of the world (the session's data is not touched)."""
 
@@ -167,6 +178,20 @@ class _Planner:
         side = "L" if cfg.arm == "left" else "R"
         bodies = {m.body(side + b).id for b in ("Biceps", "ForeArm", "Hand")}
         self.arm_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies]
+        # the rest of the robot (torso, neck, head, the other arm), which the arm collides with
+        self.body_geoms = [g for g in self.scene.robot_geoms if g not in self.arm_geoms
+                           and m.geom_contype[g] | m.geom_conaffinity[g]]
+        sc, p = self.scene, self.p
+
+        def pairs(skip: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            rows = [(g, sc.table_geom, p.table_margin) for g in self.arm_geoms]
+            rows += [(g, o, p.clearance) for g in self.arm_geoms
+                     for o in self.body_geoms + [sc.geom[j] for j in range(len(names)) if j != skip]]
+            a, b, margin = zip(*rows)
+            return np.array(a), np.array(b), np.array(margin)
+
+        self._pairs = pairs(-1)
+        self._pairs_skip = [pairs(j) for j in range(len(names))]
         self.lower, self.upper = self.ik.lower, self.ik.upper
         pose(self.w, self.rest)
         self.camera_at = self.w.data.cam_xpos[self.w.camera].copy()
@@ -178,8 +203,13 @@ class _Planner:
         q[self.idx] = q_arm
         return q
 
+    def kinematics(self, q_arm: np.ndarray) -> None:
+        """Body and site poses (not the camera's) with the arm at `q_arm`, the rest of the robot at rest."""
+        self.w.data.qpos[self.w.joint_qpos] = self.full(q_arm)
+        mujoco.mj_kinematics(self.w.model, self.w.data)
+
     def hand(self, q_arm: np.ndarray) -> np.ndarray:
-        pose(self.w, self.full(q_arm))
+        self.kinematics(q_arm)
         return self.w.data.site_xpos[self.site].copy()
 
     def servo_path(self, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
@@ -192,25 +222,30 @@ class _Planner:
         return self.servo_path(a, b)[0] + round(self.p.settle * self.cfg.fps)
 
     def clear(self, q_arm: np.ndarray, carry: tuple[int, np.ndarray] | None = None) -> bool:
-        """Whether the arm at `q_arm` stays clear of the table and the objects, and a carried object k (at the
-        hand + offset) clear of the others and not below the table's top."""
+        """Whether the arm at `q_arm` stays clear of the table, the objects and the rest of the robot (it would
+        collide with the torso and be stopped short of the plan), and a carried object k (at the hand + offset)
+        clear of the others and not below the table's top."""
         sc, p = self.scene, self.p
-        pose(self.w, self.full(q_arm))
+        self.kinematics(q_arm)
         if carry is not None:
             k, offset = carry
             sc.put(k, self.w.data.site_xpos[self.site] + offset)
             mujoco.mj_kinematics(self.w.model, self.w.data)
             if sc.gap_to_table(k) < -1e-3:  # it may slide on the table, never sink into it
                 return False
-            for j in range(len(sc.names)):
-                if j != k and sc.distance(sc.geom[k], sc.geom[j]) < p.clearance:
-                    return False
-        for g in self.arm_geoms:
-            if sc.distance(g, sc.table_geom) < p.table_margin:
+            if not all(sc.apart(sc.geom[k], sc.geom[j], p.clearance) for j in range(len(sc.names)) if j != k):
                 return False
-            for j in range(len(sc.names)):
-                if (carry is None or j != carry[0]) and sc.distance(g, sc.geom[j]) < p.clearance:
-                    return False
+        return self._pairs_apart(carry[0] if carry is not None else -1)
+
+    def _pairs_apart(self, skip: int) -> bool:
+        """The arm's geoms against the table, the rest of the robot and the objects but `skip`, each pair at
+        least its margin apart: bounding spheres for all pairs at once, exact distances for the near ones."""
+        a, b, margin = self._pairs if skip < 0 else self._pairs_skip[skip]
+        m, d = self.w.model, self.w.data
+        gap = np.linalg.norm(d.geom_xpos[a] - d.geom_xpos[b], axis=1) - m.geom_rbound[a] - m.geom_rbound[b]
+        for i in np.flatnonzero(gap < margin):
+            if self.scene.distance(int(a[i]), int(b[i]), float(margin[i]) + 0.01) < margin[i]:
+                return False
         return True
 
     def path_clear(self, a: np.ndarray, b: np.ndarray, carry: tuple[int, np.ndarray] | None = None) -> bool:
@@ -219,6 +254,17 @@ class _Planner:
             if not self.clear(path[i], carry):
                 return False
         return self.clear(path[-1], carry)
+
+    def monotone(self, a: np.ndarray, b: np.ndarray, k: int, sign: int) -> bool:
+        """Whether the hand's distance to object k's marker changes with `sign` (+1 rising, -1 falling) on a share
+        `monotone` of the servo path's steps from `a` to `b`, and by `far[0] / 2` in all."""
+        n, path = self.servo_path(a, b)
+        self.kinematics(path[0])
+        marker = self.w.data.site_xpos[self.w.model.site(self.scene.names[k]).id].copy()
+        d = np.linalg.norm(np.array([self.hand(q) for q in path[::2]]) - marker, axis=1)
+        step = np.diff(d) * sign
+        moving = np.abs(step) > 1e-4
+        return bool(step.sum() > self.p.far[0] / 2 and (step[moving] > 0).mean() >= self.p.monotone)
 
     def path_visible(self, a: np.ndarray, b: np.ndarray, k: int, offset: np.ndarray | None = None) -> bool:
         """Whether the hand's and object k's markers would be seen (the head following the hand) at a share
@@ -249,29 +295,37 @@ class _Planner:
         marker = self.w.data.site_xpos[self.w.model.site(sc.names[k]).id].copy()
         top = sc.pos(k)[2] + sc.half[k][2]
         lo, hi = comfort_ranges(self.cfg.arm).T
+        ahead = math.atan2(marker[1] - self.camera_at[1], marker[0] - self.camera_at[0])
         for _ in range(400):
-            r, a = rng.uniform(*p.near), rng.uniform(-math.pi, math.pi)
+            # beside or beyond the object as the head sees it, never between them
+            r, a = rng.uniform(*p.near), ahead + rng.uniform(-0.6, 0.6) * math.pi
             target = np.array([marker[0] + r * math.cos(a), marker[1] + r * math.sin(a),
                                top + rng.uniform(*p.near_height)])
-            toward = self.camera_at - target
-            q, _ = self.ik.solve(target, rng.uniform(lo, hi), axis=toward / np.linalg.norm(toward), iters=60)
-            q, err = self.ik.solve(target, q, iters=30)
-            # kept when the arm can also lift the object from there (not folded against its limits)
-            if err < 2e-3 and self.clear(q) and self.visible(q, k) and \
-                    self.reach(rng, target + (0.0, 0.0, p.lift[1]), q) is not None:
+            q = self.reach(rng, target, rng.uniform(lo, hi), fallback=False)
+            # kept when the arm can also lift the object from there (not folded against its limits), and
+            # when both markers stay in view if the servos hold the arm a little off (they sag, they lag)
+            if q is not None and self.clear(q) and self.visible(q, k) and \
+                    all(self.visible(q + rng.uniform(-p.slack, p.slack, 4), k) for _ in range(4)) and \
+                    self.liftable(rng, k, q):
                 return q
-        raise UsageError(f"no starting configuration near {sc.names[k]} at {np.round(sc.pos(k), 3).tolist()} m "
-                         f"for the {self.cfg.arm} arm; try another seed")
+        raise _NoPlan(f"no starting configuration near {sc.names[k]} at {np.round(sc.pos(k), 3).tolist()} m")
 
     def random_config(self, rng: np.random.Generator, k: int, around: np.ndarray, frm: np.ndarray,
-                      back: np.ndarray | None, carry: tuple[int, np.ndarray] | None = None) -> np.ndarray:
+                      back: np.ndarray | None, carry: tuple[int, np.ndarray] | None = None, *,
+                      away: bool = False) -> np.ndarray:
         """A random configuration around `around` whose hand is `far` from object k (when not carrying it),
-        reachable from `frm` and (when given) back to `back` along clear servo paths."""
+        reachable from `frm` and (when given) back to `back` along clear servo paths. The way back (an
+        approach) closes in on the object, and with `away` the way there (a withdraw) moves away from it, on
+        a share `monotone` of the way: a joint-space move can first go round the object."""
         p, sc = self.p, self.scene
         centre = sc.pos(k)
-        for _ in range(400):
+        for _ in range(600):
             q = np.clip(around + rng.uniform(-p.spread, p.spread, 4), self.lower, self.upper)
             if carry is None and not p.far[0] <= np.linalg.norm(self.hand(q) - centre) <= p.far[1]:
+                continue
+            if away and not self.monotone(frm, q, k, +1):
+                continue
+            if back is not None and carry is None and not self.monotone(q, back, k, -1):
                 continue
             if not self.path_clear(frm, q, carry):
                 continue
@@ -282,31 +336,46 @@ class _Planner:
                 continue
             if self.path_visible(frm, q, k, offset) and (back is None or self.path_visible(q, back, k)):
                 return q
-        raise UsageError(f"no random configuration around {sc.names[k]} for the {self.cfg.arm} arm; "
-                         "try another seed")
+        raise _NoPlan(f"no random configuration around {sc.names[k]}")
 
-    def reach(self, rng: np.random.Generator, target: np.ndarray, frm: np.ndarray) -> np.ndarray | None:
+    def reach(self, rng: np.random.Generator, target: np.ndarray, frm: np.ndarray, *,
+              fallback: bool = True) -> np.ndarray | None:
         """A configuration putting the hand point at `target` (3,), its marker turned toward the head, from
-        `frm` or a comfortable guess; None when out of reach."""
+        `frm` (and, with `fallback`, a comfortable guess, then the position alone); None when out of reach."""
         toward = self.camera_at - target
+        toward /= np.linalg.norm(toward)
         lo, hi = comfort_ranges(self.cfg.arm).T
-        for guess in (frm, rng.uniform(lo, hi)):
-            q, _ = self.ik.solve(target, guess, axis=toward / np.linalg.norm(toward), iters=60)
-            q, err = self.ik.solve(target, q, iters=30)
+        for guess in (frm, rng.uniform(lo, hi)) if fallback else (frm,):
+            q, _ = self.ik.solve(target, guess, axis=toward, iters=30)
+            q, err = self.ik.solve(target, q, iters=20)
             if err < 2e-3:
                 return q
-        q, err = self.ik.solve(target, frm, iters=100)  # the position alone, as near `frm` as it gets
+        if not fallback:
+            return None
+        q, err = self.ik.solve(target, frm, iters=60)  # the position alone, as near `frm` as it gets
         return q if err < 2e-3 else None
 
-    def lift(self, rng: np.random.Generator, k: int, frm: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    def lift(self, rng: np.random.Generator, k: int, frm: np.ndarray, offset: np.ndarray,
+             tries: int = 20) -> np.ndarray:
         """A configuration `lift` above `frm` with object k in the hand (a joint-space move from the table
         would drag it into the board)."""
-        for _ in range(20):
+        for _ in range(tries):
             up = self.hand(frm) + (0.0, 0.0, rng.uniform(*self.p.lift))
             q = self.reach(rng, up, frm)
             if q is not None and self.path_clear(frm, q, (k, offset)) and self.visible_carrying(q, k, offset):
                 return q
-        raise UsageError(f"the {self.cfg.arm} arm cannot lift {self.scene.names[k]}; try another seed")
+        raise _NoPlan(f"the arm cannot lift {self.scene.names[k]}")
+
+    def liftable(self, rng: np.random.Generator, k: int, q: np.ndarray) -> bool:
+        """Whether the arm could pick object k up from configuration `q` (the object back where it rests)."""
+        rest = self.scene.pos(k)
+        try:
+            self.lift(rng, k, q, rest - self.hand(q), tries=2)
+            return True
+        except _NoPlan:
+            return False
+        finally:
+            self.scene.put(k, rest)
 
     def visible_carrying(self, q: np.ndarray, k: int, offset: np.ndarray) -> bool:
         self.scene.put(k, self.hand(q) + offset)
@@ -349,24 +418,82 @@ class ExplorationBehaviour:
     def parts(self) -> list[Part]:
         return [self.cfg.table, *box_objects(self.cfg.objects)]
 
+    def _episode(self, rng: np.random.Generator, plan: _Planner, action: str, k: int, q: np.ndarray,
+                 where: tuple[str, int], frame: int) -> tuple[list[Leg], int, int, tuple[str, int], tuple | None]:
+        """Plan one episode from configuration `q` at `frame`: (legs, labelled start frame, end frame, where the
+        arm ends, (place, new starting configuration) of a displaced object or None). Raises `_NoPlan`."""
+        p, sc, n = self.cfg.explore, plan.scene, len(self.names)
+        start, rest = self.start, self.rest
+        legs: list[Leg] = []
+
+        def move(q_to: np.ndarray, at: int) -> int:
+            f = plan.frames(legs[-1].goal if legs else q, q_to)
+            legs.append(Leg(at, f, q_to.copy()))
+            return at + f
+
+        def to_start(at: int) -> int:
+            """Unlabelled moves to object k's starting configuration (via a random one if need be)."""
+            if where == ("start", k):
+                return at
+            if not plan.path_clear(q, start[k]):
+                at = move(plan.random_config(rng, k, start[k], q, start[k]), at)
+            return move(start[k], at)
+
+        f = frame
+        if action == "approach":  # out (unlabelled) unless already out, then back to the start (labelled)
+            if where != ("random", k):
+                f = move(plan.random_config(rng, k, start[k], q, start[k]), f)
+            w0 = f
+            return legs, w0, move(start[k], f), ("start", k), None
+        if action == "withdraw":  # from the starting configuration out to a random one (labelled)
+            w0 = f = to_start(f)
+            out = plan.random_config(rng, k, start[k], start[k], start[k], away=True)
+            return legs, w0, move(out, f), ("random", k), None
+        # displace: from the starting configuration, the object lifted in the hand, moved, put down
+        w0 = f = to_start(f)
+        offset = rest[k] - plan.hand(start[k])
+        cur = plan.lift(rng, k, start[k], offset)
+        f = move(cur, f)
+        for _ in range(int(rng.integers(p.carry_moves[0], p.carry_moves[1] + 1))):
+            cur = plan.random_config(rng, k, cur, cur, None, carry=(k, offset))
+            f = move(cur, f)
+        others = [rest[j] for j in range(n) if j != k]
+        for _ in range(100):
+            down = plan.put_down(rng, k, cur, rest[k], offset, others)
+            if down is not None:
+                break
+        else:
+            raise _NoPlan(f"no free place to put {self.names[k]} down")
+        f = move(down[0], f)
+        f = move(down[1], f)
+        sc.put(k, down[2])
+        return legs, w0, f, ("put", k), (down[2], plan.start_config(rng, k))  # the object is elsewhere now
+
     def _plan(self, rng: np.random.Generator, plan: _Planner) -> None:
         cfg, p, fps = self.cfg, self.cfg.explore, self.cfg.fps
         total = max(1, round(cfg.duration * fps))
         sc = plan.scene
         n = len(self.names)
-        rest = [sc.pos(k) for k in range(n)]  # where each object rests now
-        start = [plan.start_config(rng, k) for k in range(n)]
+        self.rest = [sc.pos(k) for k in range(n)]  # where each object rests now
+        try:
+            self.start = [plan.start_config(rng, k) for k in range(n)]
+        except _NoPlan as exc:
+            raise UsageError(f"{exc} for the {cfg.arm} arm; try another seed") from None
         actions = ACTIONS if cfg.action == "mixed" else (cfg.action,)
         labelled = {(a, j): 0 for a in actions for j in range(n)}  # frames recorded so far per (action, target)
 
-        def draw() -> tuple[str, int]:
+        def draw(exclude: set) -> tuple[str, int] | None:
             """The (action, target) with the fewest labelled frames so far; ties drawn at random."""
-            least = min(labelled.values())
-            ties = [c for c, v in labelled.items() if v == least]
+            left = {c: v for c, v in labelled.items() if c not in exclude}
+            if not left:
+                return None
+            least = min(left.values())
+            ties = [c for c, v in left.items() if v == least]
             return ties[int(rng.integers(len(ties)))]
 
-        action, k = draw()
-        q = start[k].copy()  # the session starts in the first episode's starting configuration
+        action, k = draw(set())
+        self.first_target = self.names[k]
+        q = self.start[k].copy()  # the session starts in the first episode's starting configuration
         self.q_first = q.copy()
         where = ("start", k)  # the arm is at a ("start" | "random" | "put") configuration of object k
         frame = round(p.start_hold * fps)
@@ -374,72 +501,49 @@ class ExplorationBehaviour:
         self.windows: list[Window] = []
         self.drops: dict[int, int] = {}  # frame -> the object put down then
         self.episodes = 0
-        for episode in range(10**9):
-            if episode:
-                action, k = draw()
-            target = self.names[k]
-            for j in range(n):
-                sc.put(j, rest[j])
-            legs: list[Leg] = []
-
-            def move(q_to: np.ndarray, at: int) -> int:
-                f = plan.frames(legs[-1].goal if legs else q, q_to)
-                legs.append(Leg(at, f, q_to.copy()))
-                return at + f
-
-            def to_start(at: int) -> int:
-                """Unlabelled moves to object k's starting configuration (via a random one if need be)."""
-                if where == ("start", k):
-                    return at
-                if not plan.path_clear(q, start[k]):
-                    at = move(plan.random_config(rng, k, start[k], q, start[k]), at)
-                return move(start[k], at)
-
-            f = frame
-            if action == "approach":  # out (unlabelled) unless already out, then back to the start (labelled)
-                if where != ("random", k):
-                    f = move(plan.random_config(rng, k, start[k], q, start[k]), f)
-                w0 = f
-                f = move(start[k], f)
-                end_where = ("start", k)
-            elif action == "withdraw":  # from the starting configuration out to a random one (labelled)
-                f = to_start(f)
-                w0 = f
-                f = move(plan.random_config(rng, k, start[k], start[k], start[k]), f)
-                end_where = ("random", k)
-            else:  # displace: from the starting configuration, the object in the hand, then put down
-                f = to_start(f)
-                w0 = f
-                offset = rest[k] - plan.hand(start[k])
-                cur = plan.lift(rng, k, start[k], offset)
-                f = move(cur, f)
-                for _ in range(int(rng.integers(p.carry_moves[0], p.carry_moves[1] + 1))):
-                    cur = plan.random_config(rng, k, cur, cur, None, carry=(k, offset))
-                    f = move(cur, f)
-                others = [rest[j] for j in range(n) if j != k]
-                for _ in range(300):
-                    down = plan.put_down(rng, k, cur, rest[k], offset, others)
-                    if down is not None:
-                        break
-                else:
-                    raise UsageError(f"no free place to put {target} down; try another seed")
-                f = move(down[0], f)
-                f = move(down[1], f)
-                end_where = ("put", k)
+        self.replanned = 0
+        shortest = round(p.settle * fps) + 1  # frames of the shortest possible episode
+        while frame + shortest <= total:
+            failed: set = set()
+            while True:  # an episode that cannot be planned from here gives way to another
+                for j in range(n):
+                    sc.put(j, self.rest[j])
+                try:
+                    legs, w0, f, end_where, moved = self._episode(rng, plan, action, k, q, where, frame)
+                    break
+                except _NoPlan as exc:
+                    self.replanned += 1
+                    if (action, k) not in failed:
+                        # first, once: another starting configuration for the object, in case it was the obstacle
+                        try:
+                            self.start[k] = plan.start_config(rng, k)
+                            if where[1] == k:  # the arm is where the old one led
+                                where = ("other", k)
+                            failed.add((action, k))
+                            continue
+                        except _NoPlan:
+                            pass
+                    failed.add((action, k))
+                    nxt = draw(failed)
+                    if nxt is None:
+                        raise UsageError(f"the {cfg.arm} arm found no way to go on exploring at "
+                                         f"{frame / fps:.1f} s ({exc}); try another seed") from None
+                    action, k = nxt
             if f > total:  # an episode that would not end within the session is not started
                 break
             self.legs += legs
-            self.windows.append(Window(w0, f, action, k, episode))
+            self.windows.append(Window(w0, f, action, k, self.episodes))
             labelled[action, k] += f - w0
-            if action == "displace":
+            if moved is not None:
                 self.drops[f] = k
-                rest[k] = down[2]
-                sc.put(k, rest[k])
-                start[k] = plan.start_config(rng, k)  # the object is somewhere else now
+                self.rest[k], self.start[k] = moved
             q = self.legs[-1].goal.copy()
             where = end_where
             frame = f
             self.episodes += 1
+            action, k = draw(set())
+        for j in range(n):
+            sc.put(j, self.rest[j])
         self.frames = total
 
     def reset(self, world: World, rng: np.random.Generator) -> Setup:
@@ -469,10 +573,10 @@ class ExplorationBehaviour:
         self.steps = round(1 / (cfg.fps * cfg.timestep))
         max_speed = world.max_speed()
         max_speed[self.arm_idx] = cfg.explore.speed
-        counts = {a: sum(1 for w in self.windows if w.action == a) for a in ("approach", "displace", "withdraw")}
+        counts = {a: sum(1 for w in self.windows if w.action == a) for a in ACTIONS}
         params = {"explore": asdict(cfg.explore), "placement": cfg.placement.to_dict(), "table": asdict(cfg.table),
                   "objects": {n: [round(float(v), 6) for v in placed[i]] for i, n in enumerate(self.names)},
-                  "episodes": self.episodes, "actions": counts}
+                  "episodes": self.episodes, "actions": counts, "replanned": self.replanned}
         return Setup(label=cfg.action, robot="nao", effector=HAND_MARKERS[cfg.arm], arm=cfg.arm, q0=q0,
                      frames=self.frames, params=params, max_speed=max_speed, moving_bodies=arm_parts(cfg.arm),
                      duration_requested=float(cfg.duration),

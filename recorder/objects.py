@@ -17,58 +17,16 @@ Units: m, rad; positions in the torso frame (= world frame).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import mujoco
 import numpy as np
 
 from sensorimotor.errors import UsageError
+from sensorimotor.recorder.actions import object_names
 
-#: The labelled actions on objects (thesis 4.3.5; withdraw is also demonstrated, as an extension).
-ACTIONS = ("approach", "displace", "withdraw")
-#: What `--action` accepts: one action for every episode, or `mixed` (drawn per episode).
-ACTION_CHOICES = (*ACTIONS, "mixed")
-OBJECT_COUNTS = (1, 2)
-MAX_EPISODES = 100_000
 TABLE = "table"
-
-
-def object_names(n: int) -> tuple[str, ...]:
-    """`object_1` .. `object_n`: the objects' body and marker names."""
-    return tuple(f"object_{i}" for i in range(1, n + 1))
-
-
-def check_action(action: object) -> str:
-    if action not in ACTION_CHOICES:
-        raise UsageError(f"unknown action {action!r}: choose one of {', '.join(ACTION_CHOICES)}")
-    return str(action)
-
-
-def check_objects(n: object) -> int:
-    if isinstance(n, bool) or n not in OBJECT_COUNTS:
-        raise UsageError(f"invalid number of objects {n!r}: choose {' or '.join(map(str, OBJECT_COUNTS))}")
-    return int(n)  # type: ignore[call-overload]
-
-
-def check_episodes(n: object) -> int:
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_EPISODES:
-        raise UsageError(f"invalid number of episodes {n!r}: use an integer from 1 to {MAX_EPISODES}")
-    return n
-
-
-def episode_plan(action: str, targets: Sequence[str], rng: np.random.Generator) -> Iterator[tuple[str, str]]:
-    """(action, target) of each episode, endlessly: draw as many as there are episodes.
-
-    `mixed` and several targets are drawn without replacement from every (action, target) combination, a new
-    shuffle each round, so every action and every target occurs as soon as there are enough episodes (one
-    round: 3 with one object, 6 with two), in balanced numbers.
-    """
-    actions = ACTIONS if action == "mixed" else (action,)
-    combos = [(a, t) for a in actions for t in targets]
-    while True:
-        for i in rng.permutation(len(combos)):
-            yield combos[i]
 
 
 @dataclass(frozen=True)
@@ -150,14 +108,14 @@ class Placement:
     Attributes:
         x: (min, max) m of a box centre ahead of the torso origin; y: (min, max) m of |y| on the side of the
             arm that explores, or of y itself when `both_sides` (demonstrations: anywhere in front).
-        min_gap: m between two box centres (boxes 4 cm wide never touch).
+        min_gap: m between two box centres (4 cm boxes, 5.7 cm across the diagonal, never touch).
         clearance: m, the least distance between a box and any geom of the robot at its start pose.
     """
 
-    x: tuple[float, float] = (0.13, 0.19)
-    y: tuple[float, float] = (0.03, 0.15)
+    x: tuple[float, float] = (0.12, 0.20)
+    y: tuple[float, float] = (0.02, 0.17)
     both_sides: bool = False
-    min_gap: float = 0.07
+    min_gap: float = 0.065
     clearance: float = 0.01
 
     def to_dict(self) -> dict:
@@ -207,6 +165,12 @@ class ObjectScene:
 
         Needs the data's kinematics to be current."""
         return float(mujoco.mj_geomDistance(self.m, self.d, g1, g2, distmax, None))
+
+    def apart(self, g1: int, g2: int, margin: float) -> bool:
+        """Whether two geoms are at least `margin` apart (their bounding spheres first: most pairs are far)."""
+        gap = float(np.linalg.norm(self.d.geom_xpos[g1] - self.d.geom_xpos[g2])) - self.m.geom_rbound[g1] \
+            - self.m.geom_rbound[g2]
+        return gap >= margin or self.distance(g1, g2, margin + 0.01) >= margin
 
     def gap_to_robot(self, k: int) -> float:
         """m, the least distance from object k to any geom of the robot."""
