@@ -39,7 +39,7 @@ Examples:
 
 EVALUATE_HELP = """Evaluate a model artifact on a dataset: forward error, inverse→forward simulation error.
 
-On the dataset it was trained on (and without --where), the held-out part of its split is used.
+On the dataset it was trained on (with its --where passed again), the held-out part of its split is used.
 Position errors are in mm. --execute runs the simulated commands on the simulated robot.
 
 Examples:

@@ -1,7 +1,8 @@
 """Evaluate a saved model artifact on a dataset: the library behind `sensorimotor evaluate` (and experiments).
 
-On the dataset the pair was trained on (same fingerprint) and without a new `where`, the held-out part of the
-job's split is used; otherwise every selected transition. With an executor factory, the simulated commands are
+On the dataset the pair was trained on (same fingerprint) and with the `where` it was trained on passed again
+(a stored `where` is never run on its own), the held-out part of the job's split is used; otherwise every
+selected transition. With an executor factory, the simulated commands are
 run on the robot of the pair's training sessions; with `curve_out`, a learning curve is written there.
 """
 
