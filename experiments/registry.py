@@ -8,7 +8,7 @@ from types import ModuleType
 from typing import Any
 
 from sensorimotor.errors import UsageError
-from sensorimotor.experiments import action_selection, pointing, strategies, tool_use
+from sensorimotor.experiments import action_selection, pointing, self_other, strategies, tool_use
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment(pointing),
     Experiment(action_selection),
     Experiment(tool_use),
+    Experiment(self_other),
 )}
 
 

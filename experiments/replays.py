@@ -11,9 +11,10 @@ if TYPE_CHECKING:
 
 
 def write_replay(run: Run, dataset: Path, sessions: list[str], models: list[Path], annotations: tuple[Any, ...],
-                 deps: list[str]) -> str:
+                 deps: list[str], stage: str = "replay") -> str:
     """The `replay` stage: ``replay/replay.rrd`` with the sessions (by file name), the pairs' overlays (and their
-    competition when there are several) and the annotations. Returns its path relative to the run folder."""
+    competition when there are several) and the annotations. Returns its path relative to the run folder.
+    An experiment with a second replay names its stage (and folder) `stage`."""
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.replay import ReplayConfig, replay
@@ -23,10 +24,10 @@ def write_replay(run: Run, dataset: Path, sessions: list[str], models: list[Path
 
     def make(folder: Path) -> dict[str, str]:
         ids = session_ids(open_dataset(dataset))
-        advance = run.task("replay", 1)
+        advance = run.task(stage, 1)
         replay(ReplayConfig(dataset, sessions=tuple(ids[f] for f in sessions), models=tuple(models),
                             out=folder / "replay.rrd", annotations=annotations))
         advance(1, "replay.rrd")
-        return {"file": "replay/replay.rrd"}
+        return {"file": f"{stage}/replay.rrd"}
 
-    return run.stage("replay", params, make, deps=deps)["file"]
+    return run.stage(stage, params, make, deps=deps)["file"]
