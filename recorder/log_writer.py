@@ -4,15 +4,17 @@
 summary, so a file is complete unless the process is killed outright; a killed recorder's file keeps every
 frame up to the last flush.
 
-The per-frame path is the recording's hot loop: payloads come from byte templates (`pb_encode`) and the five
-messages of a frame go straight into the writer's open chunk (`_ChunkAppender`), which does what
-`mcap.writer.Writer.add_message` does without building a record object per message.
+The per-frame path is the recording's hot loop: a frame's five message records (payloads and MCAP heads) are
+gathered from one byte template (`frame_records`, over `pb_encode`'s payload templates) and go straight into the
+writer's open chunk with one write (`_ChunkAppender`), which does what `mcap.writer.Writer.add_message` does for
+each message without building a record object per message.
 """
 
 from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from itertools import chain
 from pathlib import Path
 from typing import IO, Any
 
@@ -23,6 +25,7 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
@@ -31,11 +34,11 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from sensorimotor.errors import RecordingError
 from sensorimotor.recorder import schemas as S
 from sensorimotor.recorder.metadata import SessionEnd
-from sensorimotor.recorder.pb_encode import (
-    FrameTransformsEncoder, JointStatesEncoder, MarkerObservationsEncoder, PosesInFrameEncoder,
-)
+from sensorimotor.recorder.frame_records import FrameRecords
 
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+_FRAME_TOPICS = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
+
+_MESSAGE_HEAD = 31  # bytes before a message record's payload: opcode, length, channel, sequence, two times
 
 
 def ros2_string_cdr(text: str) -> bytes:
@@ -48,9 +51,20 @@ def _set_stamp(stamp: Any, t_ns: int) -> None:
     stamp.seconds, stamp.nanos = divmod(t_ns, 1_000_000_000)
 
 
+class _FastIndex(MessageIndex):
+    """A chunk's message index of one channel that writes itself with one `struct.pack` (the bytes of
+    `MessageIndex.write`: opcode, record length, channel id, records length, (time, offset) pairs)."""
+
+    def write(self, stream: Any) -> None:
+        n = len(self.records)
+        stream.write(struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, self.channel_id, 16 * n,
+                                 *chain.from_iterable(self.records)))
+
+
 class _ChunkAppender:
-    """Appends messages to a `mcap.writer.Writer`'s open chunk exactly as its `add_message` does (message record,
-    message index entry, chunk and file statistics, chunk finalised when full), without the record objects.
+    """Appends message records to a `mcap.writer.Writer`'s open chunk exactly as its `add_message` does (message
+    record, message index entry, chunk and file statistics, chunk finalised when full), without the record
+    objects; a whole frame's records with one write when the chunk cannot fill up inside the frame.
 
     It reaches into the writer of mcap 1.6.0 (pinned); when those internals are not there it is `None`, and the
     public `add_message` is used. A test writes one file each way and compares them byte for byte.
@@ -61,8 +75,12 @@ class _ChunkAppender:
         self._cb = w._Writer__chunk_builder  # type: ignore[attr-defined]
         self._stats = w._Writer__statistics  # type: ignore[attr-defined]
         self._finalize = w._Writer__maybe_finalize_chunk  # type: ignore[attr-defined]
-        if self._cb is None or not isinstance(self._stats.channel_message_counts, defaultdict):
+        self._chunk_size = w._Writer__chunk_size  # type: ignore[attr-defined]
+        if self._cb is None or not isinstance(self._stats.channel_message_counts, defaultdict) \
+                or not isinstance(self._chunk_size, int):
             raise AttributeError("unchunked writer")
+        self._first: MessageIndex | None = None
+        self._records: list[list[tuple[int, int]]] = []
 
     @classmethod
     def attach(cls, w: Writer) -> _ChunkAppender | None:
@@ -71,10 +89,17 @@ class _ChunkAppender:
         except AttributeError:
             return None
 
-    def add(self, t: int, items: list[tuple[int, int, bytes]]) -> None:
-        """(channel id, sequence, payload) messages, all at log time = publish time `t` (ns)."""
+    def _index(self, channel: int) -> MessageIndex:
+        indices = self._cb.message_indices
+        index = indices.get(channel)
+        if not index:
+            index = indices[channel] = _FastIndex(channel_id=channel, records=[])
+        return index
+
+    def add(self, t: int, items: Sequence[tuple[int, bytes | memoryview]]) -> None:
+        """Whole message records (channel id, record bytes), all at log time = publish time `t` (ns), one by one."""
         stats, counts = self._stats, self._stats.channel_message_counts
-        for channel, seq, data in items:
+        for channel, record in items:
             if stats.message_count == 0:
                 stats.message_start_time = t
             else:
@@ -88,16 +113,37 @@ class _ChunkAppender:
             else:
                 cb.message_start_time = min(cb.message_start_time, t)
             cb.message_end_time = max(cb.message_end_time, t)
-            index = cb.message_indices.get(channel)
-            if not index:
-                index = cb.message_indices[channel] = MessageIndex(channel_id=channel, records=[])
             buf = cb.record_writer._buffer
-            index.records.append((t, buf.tell()))
+            self._index(channel).records.append((t, buf.tell()))
             cb.num_messages += 1
-            buf.write(_MESSAGE_HEAD.pack(0x05, 22 + len(data), channel, seq, t, t))
-            buf.write(data)
+            buf.write(record)
             self._finalize()
             self._cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
+
+    def add_frame(self, t: int, data: Any, offsets: Sequence[int], channels: Sequence[int]) -> None:
+        """A frame's records: `data` (bytes-like) holds record k at offsets[k]:offsets[k + 1], on channels[k]."""
+        cb = self._cb
+        buf = cb.record_writer._buffer
+        start = buf.tell()
+        if start + offsets[-1] > self._chunk_size:  # the finaliser would run inside the frame: one by one
+            view = memoryview(data)
+            self.add(t, [(ch, view[a:b]) for ch, a, b in zip(channels, offsets, offsets[1:])])
+            return
+        first = cb.message_indices.get(channels[0])
+        if first is None or first is not self._first:  # a new chunk (or one begun record by record)
+            self._records = [self._index(ch).records for ch in channels]
+            self._first = cb.message_indices[channels[0]]
+        stats, counts = self._stats, self._stats.channel_message_counts
+        stats.message_start_time = t if stats.message_count == 0 else min(t, stats.message_start_time)
+        stats.message_end_time = max(t, stats.message_end_time)
+        for channel, records, offset in zip(channels, self._records, offsets):
+            counts[channel] += 1
+            records.append((t, start + offset))
+        stats.message_count += len(channels)
+        cb.message_start_time = t if cb.num_messages == 0 else min(cb.message_start_time, t)
+        cb.message_end_time = max(cb.message_end_time, t)
+        cb.num_messages += len(channels)
+        buf.write(data)
 
 
 class SessionLog:
@@ -144,14 +190,9 @@ class SessionLog:
         w.add_attachment(create_time=0, log_time=0, name=S.ATTACHMENT_MJCF, media_type=S.MJCF_MEDIA_TYPE,
                          data=mjcf.encode())
         self._add(S.TOPIC_ROBOT_DESCRIPTION, 0, ros2_string_cdr(urdf))
-        self._tf = FrameTransformsEncoder(frames)
-        self._js = JointStatesEncoder(joints)
-        self._cmd = JointStatesEncoder(joints, position_only=True)
-        self._mk = MarkerObservationsEncoder(markers, S.FRAME_TORSO)
-        self._poses = PosesInFrameEncoder(S.FRAME_TORSO)
         self._marker_ids = tuple(markers)
-        self._frame_channels = [ch[t] for t in (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND,
-                                                S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)]
+        self._frame_channels = [ch[t] for t in _FRAME_TOPICS]
+        self._records = FrameRecords(frames, joints, markers, S.FRAME_TORSO, self._frame_channels)
         self._closed = False
         w.flush()
         self._append = _ChunkAppender.attach(w) if fast else None
@@ -176,24 +217,16 @@ class SessionLog:
             command: (n_joints,) targets in force (rad), or None when no joint is commanded.
             detected, in_image: (n_markers,) bool; uv (n_markers, 2) px; xyz, xyz_true (n_markers, 3) m.
         """
-        payloads = [
-            self._tf.encode(t_ns, trans, quat),
-            self._js.encode(t_ns, q, qd, effort),
-            JointStatesEncoder.empty(t_ns) if command is None else self._cmd.encode(t_ns, command),
-            self._mk.encode(t_ns, frame, detected, in_image, uv, xyz, xyz_true),
-            self._poses.encode(t_ns, [tuple(p) for p in xyz[detected].tolist()]),
-        ]
-        topics = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
+        # Each per-frame topic has had one message per frame: its sequence number is the frame count.
+        seq = self.frames_written
+        data, offsets = self._records.encode(seq, t_ns, frame, trans, quat, q, qd, effort, command, detected,
+                                             in_image, uv, xyz, xyz_true)
         if self._append is not None:
-            seq = self._seq
-            items = []
-            for topic, channel, data in zip(topics, self._frame_channels, payloads):
-                items.append((channel, seq[topic], data))
-                seq[topic] += 1
-            self._append.add(t_ns, items)
+            self._append.add_frame(t_ns, data, offsets, self._frame_channels)
         else:
-            for topic, data in zip(topics, payloads):
-                self._add(topic, t_ns, data)
+            for channel, a, b in zip(self._frame_channels, offsets, offsets[1:]):
+                self._w.add_message(channel_id=channel, log_time=t_ns, publish_time=t_ns, sequence=seq,
+                                    data=data[a + _MESSAGE_HEAD:b].tobytes())
         self.frames_written += 1
         if self.frames_written % self.flush_every == 0:
             self._w.flush()

@@ -71,6 +71,11 @@ def _double(field: int, group: str) -> _Piece:
     return _Piece(k + bytes(8), {group: [len(k)]})
 
 
+def _double_slot(group: str) -> _Piece:
+    """8 bytes of a double whose key is written by the caller."""
+    return _Piece(bytes(8), {group: [0]})
+
+
 def _bool(field: int, group: str) -> _Piece:
     k = _key(field, _WIRE_VARINT)
     return _Piece(k + b"\x00", {group: [len(k)]})
@@ -127,17 +132,21 @@ class FrameTransformsEncoder:
         self.frames = list(frames)
         self._cache: dict[int, _Template] = {}
 
+    def piece(self, ts_len: int) -> _Piece:
+        """The message with slot groups "t" (trans), "q" (quat) and "ts" (the time stamp, `ts_len` bytes)."""
+        pieces = []
+        for parent, child in self.frames:
+            translation = _join([_double(f, "t") for f in (1, 2, 3)])
+            rotation = _join([_double(f, "q") for f in (4, 1, 2, 3)])  # w, x, y, z: the arrays' order
+            inner = _join([_sub(1, _raw("ts", ts_len)), _string(2, parent), _string(3, child),
+                           _sub(4, translation), _sub(5, rotation)])
+            pieces.append(_sub(1, inner))
+        return _join(pieces)
+
     def _template(self, ts_len: int) -> _Template:
         t = self._cache.get(ts_len)
         if t is None:
-            pieces = []
-            for parent, child in self.frames:
-                translation = _join([_double(f, "t") for f in (1, 2, 3)])
-                rotation = _join([_double(f, "q") for f in (4, 1, 2, 3)])  # w, x, y, z: the arrays' order
-                inner = _join([_sub(1, _raw("ts", ts_len)), _string(2, parent), _string(3, child),
-                               _sub(4, translation), _sub(5, rotation)])
-                pieces.append(_sub(1, inner))
-            t = self._cache[ts_len] = _Template(_join(pieces), {"t": 8, "q": 8, "ts": ts_len})
+            t = self._cache[ts_len] = _Template(self.piece(ts_len), {"t": 8, "q": 8, "ts": ts_len})
         return t
 
     def encode(self, t_ns: int, trans: np.ndarray, quat_wxyz: np.ndarray) -> bytes:
@@ -154,13 +163,16 @@ class JointStatesEncoder:
         self.position_only = position_only
         self._cache: dict[int, _Template] = {}
 
+    def piece(self, ts_len: int) -> _Piece:
+        """The message with slot groups "p", "v", "e" (position, velocity, effort) and "ts"."""
+        fields = ((2, "p"),) if self.position_only else ((2, "p"), (3, "v"), (5, "e"))
+        joints = [_sub(2, _join([_string(1, n), *(_double(f, g) for f, g in fields)])) for n in self.names]
+        return _join([_sub(1, _raw("ts", ts_len)), *joints])
+
     def _template(self, ts_len: int) -> _Template:
         t = self._cache.get(ts_len)
         if t is None:
-            fields = ((2, "p"),) if self.position_only else ((2, "p"), (3, "v"), (5, "e"))
-            joints = [_sub(2, _join([_string(1, n), *(_double(f, g) for f, g in fields)])) for n in self.names]
-            t = self._cache[ts_len] = _Template(_join([_sub(1, _raw("ts", ts_len)), *joints]),
-                                                {"p": 8, "v": 8, "e": 8, "ts": ts_len})
+            t = self._cache[ts_len] = _Template(self.piece(ts_len), {"p": 8, "v": 8, "e": 8, "ts": ts_len})
         return t
 
     def encode(self, t_ns: int, position: np.ndarray, velocity: np.ndarray | None = None,
@@ -176,6 +188,11 @@ class JointStatesEncoder:
         ts = timestamp(t_ns)
         return b"\x0a" + varint(len(ts)) + ts
 
+    @staticmethod
+    def empty_piece(ts_len: int) -> _Piece:
+        """`empty` as a piece with the slot group "ts"."""
+        return _sub(1, _raw("ts", ts_len))
+
 
 class MarkerObservationsEncoder:
     """`sensorimotor.MarkerObservations` of fixed marker ids, in the frame `frame_id`."""
@@ -185,20 +202,24 @@ class MarkerObservationsEncoder:
         self.frame_id = frame_id
         self._cache: dict[tuple[int, int], _Template] = {}
 
+    def piece(self, ts_len: int, frame_len: int) -> _Piece:
+        """The message with slot groups "det", "img" (bools), "uv", "xyz", "true" (doubles), "ts" and "frame"."""
+        markers = []
+        for mid in self.ids:
+            inner = _join([_string(1, mid), _bool(2, "det"), _double(3, "uv"), _double(4, "uv"),
+                           *(_double(f, "xyz") for f in (5, 6, 7)), *(_double(f, "true") for f in (8, 9, 10)),
+                           _bool(11, "img")])
+            markers.append(_sub(4, inner))
+        head = _join([_sub(1, _raw("ts", ts_len)), _string(2, self.frame_id),
+                      _Piece(_key(3, _WIRE_VARINT)) + _raw("frame", frame_len)])
+        return _join([head, *markers])
+
     def _template(self, ts_len: int, frame_len: int) -> _Template:
         key = (ts_len, frame_len)
         t = self._cache.get(key)
         if t is None:
-            markers = []
-            for mid in self.ids:
-                inner = _join([_string(1, mid), _bool(2, "det"), _double(3, "uv"), _double(4, "uv"),
-                               *(_double(f, "xyz") for f in (5, 6, 7)), *(_double(f, "true") for f in (8, 9, 10)),
-                               _bool(11, "img")])
-                markers.append(_sub(4, inner))
-            head = _join([_sub(1, _raw("ts", ts_len)), _string(2, self.frame_id),
-                          _Piece(_key(3, _WIRE_VARINT)) + _raw("frame", frame_len)])
-            t = self._cache[key] = _Template(_join([head, *markers]), {"det": 1, "img": 1, "uv": 8, "xyz": 8,
-                                                                       "true": 8, "ts": ts_len, "frame": frame_len})
+            t = self._cache[key] = _Template(self.piece(ts_len, frame_len), {
+                "det": 1, "img": 1, "uv": 8, "xyz": 8, "true": 8, "ts": ts_len, "frame": frame_len})
         return t
 
     def encode(self, t_ns: int, frame: int, detected: np.ndarray, in_image: np.ndarray, uv: np.ndarray,
@@ -220,6 +241,13 @@ class PosesInFrameEncoder:
         prefix = _key(3, _WIRE_LEN) + varint(body) + position
         self._pose = struct.Struct(f"<{len(prefix)}sBdBdBd{len(orientation)}s")
         self._parts = (prefix, orientation)
+
+    def piece(self, ts_len: int, n_points: int) -> _Piece:
+        """The message of `n_points` poses with slot groups "xyz" (3 doubles per pose) and "ts"."""
+        prefix, orientation = self._parts
+        pose = _join([_Piece(prefix + b"\x09"), _double_slot("xyz"), _Piece(b"\x11"), _double_slot("xyz"),
+                      _Piece(b"\x19"), _double_slot("xyz"), _Piece(orientation)])
+        return _join([_sub(1, _raw("ts", ts_len)), _Piece(self.head), *[pose] * n_points])
 
     def encode(self, t_ns: int, points: Sequence[tuple[float, float, float]]) -> bytes:
         ts = timestamp(t_ns)

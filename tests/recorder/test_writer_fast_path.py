@@ -5,6 +5,7 @@ protobuf classes' own messages, and frames appended straight into the chunk give
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
@@ -15,6 +16,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from sensorimotor.recorder import schemas as S
+from sensorimotor.recorder.frame_records import FrameRecords
 from sensorimotor.recorder.log_writer import SessionLog
 from sensorimotor.recorder.metadata import SessionEnd
 from sensorimotor.recorder.pb_encode import (
@@ -76,6 +78,35 @@ def test_marker_observations_and_poses_decode_to_their_values(t, frame, values, 
     for p, xyz in zip(poses.poses, points):
         assert all(same(a, b) for a, b in zip((p.position.x, p.position.y, p.position.z), xyz))
         assert p.orientation.w == 1.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(seq=st.integers(0, 2**32 - 1), t=times, frame=st.integers(0, 2**40),
+       values=hnp.arrays(np.float64, (62,), elements=doubles), flags=hnp.arrays(np.bool_, (2, 3)),
+       commanded=st.booleans())
+def test_frame_records_hold_the_encoders_payloads_in_mcap_message_records(seq, t, frame, values, flags, commanded):
+    """A frame's five records, gathered from one template, against each topic's own encoder (and the head
+    `Writer.add_message` writes: opcode 5, record length, channel, sequence, log time, publish time)."""
+    frames, joints, ids = [("world", "torso"), ("torso", "LHand")], ["HeadYaw", "x", "PumaWaist"], ["a", "bb", "c"]
+    trans, quat = values[:6].reshape(2, 3), values[6:14].reshape(2, 4)
+    q, qd, effort, command = values[14:17], values[17:20], values[20:23], values[23:26] if commanded else None
+    uv, xyz, true = values[26:32].reshape(3, 2), values[32:41].reshape(3, 3), values[41:50].reshape(3, 3)
+    detected, in_image = flags
+    enc = FrameRecords(frames, joints, ids, "torso", channels=(3, 4, 5, 6, 7))
+    for _ in range(2):  # the second time from the cached template
+        data, offsets = enc.encode(seq, t, frame, trans, quat, q, qd, effort, command, detected, in_image, uv, xyz,
+                                   true)
+        data = data.tobytes()
+        expected = [FrameTransformsEncoder(frames).encode(t, trans, quat),
+                    JointStatesEncoder(joints).encode(t, q, qd, effort),
+                    JointStatesEncoder.empty(t) if command is None
+                    else JointStatesEncoder(joints, position_only=True).encode(t, command),
+                    MarkerObservationsEncoder(ids, "torso").encode(t, frame, detected, in_image, uv, xyz, true),
+                    PosesInFrameEncoder("torso").encode(t, [tuple(p) for p in xyz[detected].tolist()])]
+        assert offsets[0] == 0 and offsets[-1] == len(data)
+        for channel, payload, a, b in zip((3, 4, 5, 6, 7), expected, offsets, offsets[1:]):
+            head = struct.pack("<BQHIQQ", 5, 22 + len(payload), channel, seq, t, t)
+            assert data[a:b] == head + payload
 
 
 def test_varint_matches_protobuf():
