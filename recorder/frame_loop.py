@@ -123,7 +123,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     setup = behaviour.reset(world, rng_behaviour)
     q0 = np.asarray(setup.q0, float)
     world.set_pose(q0)
-    camera = Camera(world, cfg.vision)
+    camera = Camera(world, cfg.vision, noise_block=10 * cfg.fps)  # rng_vision is the camera's alone
     head_idx = np.array([world.index(j) for j in HEAD_JOINTS])
     gaze = GazeController(camera.intrinsics, world.lower[head_idx], world.upper[head_idx], 1 / cfg.fps, cfg.gaze)
     if setup.effector not in world.marker_ids:
@@ -150,6 +150,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     log = SessionLog(Path(path), metadata=meta.encode(), mjcf=world.mjcf, urdf=urdf_from_model(m, robot_name),
                      frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps)
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
+    # MjData's arrays as views taken once (each attribute access builds a new array object; the memory is the same)
+    qpos, qvel, force, ctrl, xpos = d.qpos, d.qvel, d.actuator_force, d.ctrl, d.xpos
     track = setup.track_effector
     try:
         log.log(0, setup.intro or f"{cfg.kind}: {setup.label}, seed {cfg.seed}, effector {setup.effector}")
@@ -159,11 +161,11 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                 break
             t_ns = frame * frame_ns
             obs = camera.observe(rng_vision)
-            q = d.qpos[qpos_adr]
+            q = qpos[qpos_adr]
             seen = bool(obs.detected[effector])
             detections += seen
             if track:
-                parts_uv, parts_visible = camera.pixels(d.xpos[parts])
+                parts_uv, parts_visible = camera.pixels(xpos[parts])
                 head = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible)
             action = behaviour.step(frame / cfg.fps, frame, obs)
             for ev in action.events:
@@ -173,8 +175,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             if track:
                 command[head_idx] = head
             trans, quat = world.local_poses()
-            log.write_frame(frame, t_ns, trans=trans, quat=quat, q=q, qd=d.qvel[dof_adr],
-                            effort=d.actuator_force[actuator], command=command if action.targets is not None else None,
+            log.write_frame(frame, t_ns, trans=trans, quat=quat, q=q, qd=qvel[dof_adr],
+                            effort=force[actuator], command=command if action.targets is not None else None,
                             detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,
                             xyz_true=obs.xyz_true)
             # The servos move their setpoint toward the command no faster than their speed limit.
@@ -182,7 +184,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             np.minimum(delta, max_step, out=delta)
             np.maximum(delta, min_step, out=delta)
             setpoint += delta
-            d.ctrl[actuator] = setpoint
+            ctrl[actuator] = setpoint
             if action.drive is None:
                 mujoco.mj_step(m, d, nstep=steps)
             else:

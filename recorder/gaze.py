@@ -47,6 +47,7 @@ class GazeController:
                  config: GazeConfig | None = None):
         self.k = intrinsics
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
+        self._limits = (tuple(self.lower.tolist()), tuple(self.upper.tolist()))
         self.dt = dt
         self.config = config or GazeConfig()
         self.last_seen: tuple[float, float] | None = None  # absolute (yaw, pitch) where it was last seen
@@ -108,4 +109,6 @@ class GazeController:
                 lo, hi = c.sweep_pitch
                 target = self._target = (c.sweep_yaw * math.sin(self.sweep_phase),
                                          lo + (hi - lo) * 0.5 * (1 - math.cos(3 * self.sweep_phase)))
-        return np.clip(target, self.lower, self.upper)
+        # np.clip's values, without its overhead on two numbers
+        (lo_yaw, lo_pitch), (hi_yaw, hi_pitch) = self._limits
+        return np.array((min(max(target[0], lo_yaw), hi_yaw), min(max(target[1], lo_pitch), hi_pitch)))

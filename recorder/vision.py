@@ -80,9 +80,15 @@ class Observation:
 
 
 class Camera:
-    """Projection and detection for the camera of a `World` (the Nao's bottom camera)."""
+    """Projection and detection for the camera of a `World` (the Nao's bottom camera).
 
-    def __init__(self, world: World, config: VisionConfig | None = None):
+    Args:
+        noise_block: frames of detection noise drawn from `observe`'s generator at a time (the same numbers as
+            one draw per frame, provided nothing else draws from that generator: the frame loop's vision
+            generator is the camera's alone).
+    """
+
+    def __init__(self, world: World, config: VisionConfig | None = None, *, noise_block: int = 1):
         self.world = world
         self.config = config or VisionConfig()
         c = self.config
@@ -94,11 +100,18 @@ class Camera:
         # Rays test every geom group but the one of parts that are drawn and never hide anything.
         self._groups = np.ones(6, dtype=np.uint8)
         self._groups[INVISIBLE_GROUP] = 0
+        # Views of MjData's arrays, taken once: MuJoCo writes into the same memory every step, and each attribute
+        # access would build a new array object.
+        d = world.data
+        self._site_xpos, self._site_xmat = d.site_xpos, d.site_xmat
+        self._cam_pos, self._cam_rot = d.cam_xpos[world.camera], d.cam_xmat[world.camera].reshape(3, 3)
+        self._noise_block = max(1, int(noise_block))
+        self._noise: list = []
+        self._noise_rng: np.random.Generator | None = None
 
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Camera position (3,) and rotation (3, 3) (columns: image right, image up, backward) in the world."""
-        d = self.world.data
-        return d.cam_xpos[self.world.camera], d.cam_xmat[self.world.camera].reshape(3, 3)
+        return self._cam_pos, self._cam_rot
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel positions (n, 2) and depths (n,) m of world points (n, 3); depth <= 0 is behind the camera."""
@@ -112,7 +125,7 @@ class Camera:
 
     def pixels(self, points: np.ndarray) -> tuple[list[tuple[float, float] | None], list[bool]]:
         """Pixel positions of a few world points (n, 3): (u, v) or None behind the camera, and inside flags."""
-        (cx, cy, cz), r = self.pose()[0].tolist(), self.pose()[1].tolist()
+        (cx, cy, cz), r = self._cam_pos.tolist(), self._cam_rot.tolist()
         k = self.intrinsics
         out: list[tuple[float, float] | None] = []
         inside = []
@@ -139,12 +152,15 @@ class Camera:
         """Detect every marker in the current state. Draws the same amount of noise every frame."""
         c, k = self.config, self.intrinsics
         d, m = self.world.data, self.world.model
-        true = d.site_xpos[self._sites]
-        normals = d.site_xmat[self._sites][:, 2::3]  # third column of each rotation: the marker's normal
-        cam_pos, rot = self.pose()
-        (cx, cy, cz), r = cam_pos.tolist(), rot.tolist()
+        true = self._site_xpos[self._sites]
+        normals = self._site_xmat[self._sites, 2::3]  # third column of each rotation: the marker's normal
+        cam_pos = self._cam_pos
+        (cx, cy, cz), r = cam_pos.tolist(), self._cam_rot.tolist()
         n = len(self._sites)
-        noise = rng.standard_normal((n, 5)).tolist()
+        if rng is not self._noise_rng or not self._noise:
+            self._noise = rng.standard_normal((self._noise_block, n, 5)).tolist()[::-1]
+            self._noise_rng = rng
+        noise = self._noise.pop()
         detected, in_image = [False] * n, [False] * n
         uv, xyz = [[math.nan] * 2 for _ in range(n)], [[math.nan] * 3 for _ in range(n)]
         # A handful of markers: plain floats are several times faster than numpy on arrays this small.
@@ -173,4 +189,4 @@ class Camera:
             uv[i] = [u + c.pixel_noise * e[0], v + c.pixel_noise * e[1]]
             s = c.position_noise * dist
             xyz[i] = [px + s * e[2], py + s * e[3], pz + s * e[4]]
-        return Observation(np.array(detected), np.array(in_image), np.array(uv), np.array(xyz), true.copy())
+        return Observation(np.array(detected), np.array(in_image), np.array(uv), np.array(xyz), true)
