@@ -15,8 +15,8 @@ An experiment folder::
 The same seed gives the same results.json, report.md and figures; run.json and the recordings' wall-clock
 metadata (hence session ids) differ between runs.
 
-A stage's key is the sha256 of its name, its parameters, the package version, and the keys and file hashes of
-the stages it depends on. `--resume` reuses a stage whose key and files are unchanged; anything else is
+A stage's key is the sha256 of its name, its parameters, the package version and file formats, and the keys and
+file hashes of the stages it depends on. `--resume` reuses a stage whose key and files are unchanged; anything else is
 recomputed, and so is everything after it whose inputs changed.
 """
 
@@ -109,9 +109,14 @@ def file_sha256(path: Path) -> str:
 
 
 def code_version() -> str:
-    """What a stage's key holds of the code: the package version (a release that changes a stage's work changes
-    it; editing the reports does not invalidate recordings)."""
-    return __version__
+    """What a stage's key holds of the code: the package version and the formats of the files stages write (log,
+    dataset, model artifact), so that a release or a format change redoes the stages, while editing the reports
+    does not invalidate recordings."""
+    from sensorimotor.datasets.format import FORMAT_VERSION as DATASET_FORMAT
+    from sensorimotor.recorder.schemas import LOG_FORMAT
+    from sensorimotor.training._artifacts import FORMAT_VERSION as ARTIFACT_FORMAT
+
+    return f"{__version__}|{LOG_FORMAT}|{DATASET_FORMAT}|pair/{ARTIFACT_FORMAT}"
 
 
 def write_json(path: Path, value: Any) -> None:

@@ -60,7 +60,10 @@ def test_training_sizes_and_outputs(run, exp):
     assert (run / "selection_map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     from rerun.chunk import RrdReader
 
-    paths = {c.entity_path for c in RrdReader(str(run / "replay/replay.rrd")).stream()}
+    reader = RrdReader(str(run / "replay" / "replay.rrd"))
+    stores = [s for s in reader.recordings() if s.kind == "recording"]
+    assert len(stores) == 2  # the first session of each arm
+    paths = {c.entity_path for store in stores for c in reader.stream(store=store)}
     assert {"/world/annotations/targets", "/world/annotations/reached", "/competition/winner_index"} <= paths
     assert any(p.startswith("/overlays/left_arm") for p in paths) and any(p.startswith("/overlays/right_arm")
                                                                           for p in paths)

@@ -156,11 +156,11 @@ def test_evaluate_artifact_library_equals_the_cli_and_takes_a_given_executor(run
     assert res.exit_code == 0, res.output
     from sensorimotor.training.cli import evaluate_command
 
-    cli_metrics = evaluate_command(model, small_dataset, None, False, False, None, False, True, None)
-    lib = evaluate_artifact(model, small_dataset)
+    cli_metrics = evaluate_command(model, small_dataset, "arm = 'left'", False, False, None, False, True, None)
+    lib = evaluate_artifact(model, small_dataset, where="arm = 'left'")
     assert lib == cli_metrics and lib["subset"] == "held-out"
     given = FakeExecutor()
-    out = evaluate_artifact(model, small_dataset, where="arm = 'left'", executor=given,
+    out = evaluate_artifact(model, small_dataset, where="TRUE", executor=given,
                             executor_factory=lambda **robot: pytest.fail("the given executor comes first"))
     assert given.calls and given.calls[0][1] == "arm_targets" and out["subset"] == "all selected"
     assert out["executed"]["median"] > 0  # the fake reaches the origin: the error is the targets' distance
