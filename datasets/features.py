@@ -136,7 +136,7 @@ def _hand_velocity(s: SessionArrays, obj: str | None) -> Value:
 
 def _hand_object(s: SessionArrays, obj: str | None) -> Value:
     if obj is None:
-        raise FeatureError("the hand_object feature sets need object=<marker id> (e.g. object_0)")
+        raise FeatureError("the hand_object feature sets need object=<marker id> (e.g. object_1)")
     h, vh = _hand_xyz(s, obj)
     o, vo = s.marker(obj, "object")
     r = o - h

@@ -56,9 +56,9 @@ def main() -> None:
         files, timing = [], {}
         for name, cfg in runs.items():
             files.append(root / f"{name}.mcap")
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             s = record(cfg, files[-1])
-            timing[name] = (time.perf_counter() - t0, s.duration, s.wall_time)
+            timing[name] = (time.perf_counter() - t0, s.duration, s.wall_time, time.process_time() - c0)
         convert(ConvertConfig(tuple(files), root / "ds"))
         ds = open_dataset(root / "ds")
         per_action: dict[str, int] = {}
@@ -67,16 +67,17 @@ def main() -> None:
             true, est, det = markers(ds, sid, n)
             segs = [s for s in ds.segments.to_pylist() if s["session"] == sid]
             v = np.linalg.norm(np.diff(true[hand], axis=0), axis=1) * row["fps"]
-            total, sim, loop = timing[kind]
+            total, sim, loop, cpu = timing[kind]
             print(f"\n{kind}: {n} frames ({row['duration']:.1f} s simulated), {len(segs)} segments on "
-                  f"{sorted({s['target'] for s in segs})}; recorded in {total:.1f} s ({sim / total:.1f}x real time; "
-                  f"planning {total - loop:.1f} s, frame loop {loop:.1f} s = {sim / loop:.1f}x)")
+                  f"{sorted({s['target'] for s in segs})}; recorded in {total:.1f} s wall, {cpu:.1f} s CPU "
+                  f"({sim / total:.1f}x real time; planning {total - loop:.1f} s, frame loop {loop:.1f} s = "
+                  f"{sim / loop:.1f}x)")
             state, motor = SETS[kind]
             for action in ACTIONS:
                 mine = [s for s in segs if s["action"] == action]
                 if not mine:
                     continue
-                d0, d1, both, ratio, follow, dstd = [], [], [], [], [], []
+                d0, d1, both, ratio, follow, dstd, drop = [], [], [], [], [], [], []
                 for s in mine:
                     a, b, o = s["start_frame"], s["end_frame"], s["target"]
                     d = np.linalg.norm(true[o][a:b] - true[hand][a:b], axis=1)
@@ -87,6 +88,8 @@ def main() -> None:
                     peak = v[a:b].max()
                     ratio.append(max(v[a - 1], v[b - 1]) / peak)
                     if action == "displace":
+                        if b + 1 < n:
+                            drop.append(np.linalg.norm(true[o][b + 1] - true[o][b]))
                         rel = true[o][a:b] - true[hand][a:b]
                         follow.append(np.abs(rel - rel[0]).max())
                         e = np.linalg.norm(est[o][a:b] - est[hand][a:b], axis=1)[ok]
@@ -104,7 +107,8 @@ def main() -> None:
                         f"{np.mean(both):.0%}; boundary speed <= {max(ratio):.1%} of the peak")
                 if follow:
                     line += (f"; object-hand offset varies by <= {max(follow) * 1000:.4f} mm, estimated distance "
-                             f"std {np.mean(dstd) * 1000:.2f} mm")
+                             f"std {np.mean(dstd) * 1000:.2f} mm; let go <= {max(drop) * 1000:.1f} mm above the "
+                             "table")
                 print(line + f"; {count} transitions ({state} / {motor})")
             if kind == "explore":
                 low = min(per_action.values())
