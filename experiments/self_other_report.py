@@ -172,16 +172,20 @@ def _a_section(cfg: Config, a: dict[str, Any], trained: list[dict[str, Any]], s:
                                                            f"{THESIS_A['epochs_inverse']}",
                   f"{info['epochs_forward']} / {info['epochs_inverse']} epochs"],
                  ["frames compared (Nao + PUMA)", THESIS_A["df"] + 2, n_nao + n_puma],
-                 ["mean prediction error, Nao (mm)", THESIS_A["mean_nao_mm"], t["mean_a"]],
-                 ["mean prediction error, PUMA (mm)", THESIS_A["mean_puma_mm"], t["mean_b"]],
+                 ["mean prediction error, Nao (mm)", f"{THESIS_A['mean_nao_mm']:.2f}", f"{t['mean_a']:.2f}"],
+                 ["mean prediction error, PUMA (mm)", f"{THESIS_A['mean_puma_mm']:.2f}", f"{t['mean_b']:.2f}"],
+                 ["Nao / PUMA mean error", f"{THESIS_A['mean_nao_mm'] / THESIS_A['mean_puma_mm']:.3f}",
+                  f"{t['mean_a'] / t['mean_b']:.3f}"],
                  ["t (df)", f"{THESIS_A['t']} ({THESIS_A['df']})", f"{t['t']:.2f} ({t['df']})"],
                  ["p (two-tailed)", THESIS_A["p"], p_text(t["p"])],
                  ["self-advantage (Nao error lower, p < 0.001)", "yes", R.fmt(s["a"]["self_advantage"])],
              ]), "",
+             "Our t is Nao minus PUMA (negative: the Nao's errors are lower); the thesis prints t = 4.55 with the "
+             "Nao's errors lower, so its sign convention is the other way round (or |t|).", "",
              "What was tried beside the thesis' pair (decided before looking at the test errors; every row is "
              f"reported): {cfg.a_extra_seeds} more MLP seed(s), the thesis' other learner ({cfg.a_knn_k}-NN on the "
-             "raw positions), and the Nao's back and forth at its babbling's servo speed ({cfg.nao_speed_tried:g} rad/s instead of the "
-             "recorder's 1 rad/s). The errors are Euclidean, in mm; t-tests as above.", ""]
+             "raw positions), and the Nao's back and forth at its babbling's servo speed "
+             f"({cfg.nao_speed_tried:g} rad/s instead of the recorder's 1 rad/s). The errors are Euclidean, in mm; t-tests as above.", ""]
     naos = [k for k in a["frames"] if k != "puma"]
     rows = []
     for name, tests in a["tests"].items():
@@ -189,8 +193,11 @@ def _a_section(cfg: Config, a: dict[str, Any], trained: list[dict[str, Any]], s:
             x = tests[nao]
             rows.append([f"`{name}`", nao, x["mean_a"], x["mean_b"], f"{x['t']:.2f} ({x['df']})", p_text(x["p"]),
                          R.fmt(x["mean_a"] < x["mean_b"] and x["p"] < cfg.target_p)])
+    won = sum(r[-1] == "yes" for r in rows)
     lines += [R.table(["pair", "Nao trajectory", "Nao error (mm)", "PUMA error (mm)", "t (df)", "p",
-                       "self-advantage"], rows), ""]
+                       "self-advantage"], rows), "",
+              f"The self-advantage (Nao error lower, p < {cfg.target_p:g}) holds in {won} of these {len(rows)} "
+              "comparisons.", ""]
     return lines
 
 
@@ -198,13 +205,15 @@ def _b_tables(cfg: Config, b: dict[str, Any]) -> list[str]:
     lines = ["Errors are the Euclidean distance between S*(t) and S(t) over the 7 state dimensions in SI units "
              "(hand m, joints rad) — the same metric for both pairs (each pair's own Mahalanobis metric would "
              "measure the two with different rulers); the thesis gives no unit. Own/other: the mean error of the "
-             "pair trained on the trajectory's mover divided by the other pair's (< 0.5: a 2× margin).", ""]
+             "pair trained on the trajectory's mover divided by the other pair's (< 0.5: a 2× margin). Our t is the "
+             "robot pair's errors minus the teacher pair's (negative: the robot pair predicts better). The thesis' "
+             "numbers are printed as it prints them.", ""]
     for table, c in zip(("4.1", "4.2", "4.3"), CONFIGS):
         rows = []
         for i, x in enumerate([x for x in b["cells"] if x["config"] == c]):
             r, h, p = THESIS_TABLES[c][i]
             thesis = r / h if x["mover"] == "robot" else h / r
-            rows.append([x["trajectory"], f"{r:.3g}", f"{h:.3g}", p, f"{thesis:.2f}",
+            rows.append([x["trajectory"], str(r), str(h), p, f"{thesis:.3f}",
                          f"{x['mean_robot']:.3g}", f"{x['mean_teacher']:.3g}", f"{x['t']:.1f} ({x['df']})",
                          p_text(x["p"]), f"{x['own_other']:.3f}"])
         lines += [f"### Configuration {c} (history {CONFIGS[c]}; Table {table})", "",
@@ -256,8 +265,11 @@ def report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, A
             train_rows.append([f"{m}, {c}", THESIS_B_SAMPLES[m], x["samples"], f"{inv} / {fwd}",
                                f"{x['topology_inverse']} / {x['topology_forward']}",
                                f"{x['epochs_inverse']} / {x['epochs_forward']}"])
+    worst_ratio = max(b["cells"], key=lambda x: x["own_other"])
+    worst_p = max(b["cells"], key=lambda x: x["p"])
     acc = b["window_accuracy"]
     win_rows = [[c, R.pct(acc[c]["overall"]), acc[c]["windows"],
+                 f"{sum(v > 0.5 for v in acc[c]['per_trajectory'].values())} of {len(acc[c]['per_trajectory'])}",
                  *[R.pct(v) for v in acc[c]["per_trajectory"].values()]] for c in CONFIGS]
     traj_labels = list(acc["A"]["per_trajectory"])
     lines = [f"# {TITLE} ({size} run, seed {run.seed})", "",
@@ -274,12 +286,18 @@ def report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, A
                   f"{s['b']['cells_with_advantage']} of {s['b']['cells']}"],
                  ["cells missing a 2× own/other margin", f"{s['b']['thesis_margin_misses']} of 18",
                   f"{s['b']['margin_misses']} of {s['b']['cells']}"],
-                 ["largest own/other", "0.737 (C, robot trajectory 2)", f"{s['b']['max_own_other']:.3f}"],
-                 ["largest p", "9.27e-53 (C, robot trajectory 2)", p_text(s["b"]["max_p"])],
+                 ["largest own/other", "0.737 (C, robot trajectory 2)",
+                  f"{worst_ratio['own_other']:.3f} ({worst_ratio['config']}, {worst_ratio['trajectory']})"],
+                 ["largest p", "9.27e-53 (C, robot trajectory 2)",
+                  f"{p_text(worst_p['p'])} ({worst_p['config']}, {worst_p['trajectory']})"],
              ]), "",
              f"![mean errors]({figures[1]})", "", f"![own/other]({figures[3]})", "",
              "### Classifying the test trajectories over a sliding 1 s window (beyond the thesis)", "",
-             R.table(["configuration", "windows right", "windows", *traj_labels], win_rows), "",
+             f"Each row: the share of all {cfg.window_s:g} s windows won by the pair of the trajectory's mover, "
+             "their number, how many trajectories have most of their windows won by it (a trajectory classified "
+             "right by majority), and the share per trajectory. The thesis reports no such classification.", "",
+             R.table(["configuration", "windows right", "windows", "trajectories right (majority)", *traj_labels],
+                     win_rows), "",
              f"![windows]({figures[2]})", "",
              f"Replays: `{rrds[0]}` (the first robot and teacher test trajectories with configuration A's two pairs "
              f"overlaid: predictions, per-frame errors, competition probabilities and winner) and `{rrds[1]}` (the "

@@ -40,6 +40,14 @@ def test_a_t_statistic_recomputed_with_scipy(run, exp):
     assert 150 < len(nao) <= 201 and 150 < len(puma) <= 201
 
 
+def test_report_has_no_unfilled_fields(run):
+    import re
+
+    text = (run / "report.md").read_text()
+    assert re.search(r"\{\w", text) is None  # a missing f-prefix leaves "{name}" in the text
+    assert "(4 rad/s instead of the recorder's 1 rad/s)" in text
+
+
 def test_a_errors_are_the_pairs_own_simulation(run, ds, exp):
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.training import load_pair
@@ -78,12 +86,16 @@ def test_b_cells_recomputed_from_the_per_frame_errors(run, exp):
         cell = cells[("A", table_row)]
         assert ours[4:] == [f"{cell['mean_robot']:.3g}", f"{cell['mean_teacher']:.3g}",
                             f"{cell['t']:.1f} ({cell['df']})", ours[7], f"{cell['own_other']:.3f}"]
-        assert ours[:4] in (["0.000612", "0.00123", "4.4365E-225", "0.50"], ["0.00578", "0.000589", "0", "0.10"])
+        assert ours[:4] in (["0.000612323", "0.001230746", "4.4365E-225", "0.498"],
+                            ["0.005777802", "0.000589336", "0", "0.102"])
     ok = sum(c["own_other"] < 1 and c["p"] < 0.001 for c in b["cells"])
     assert exp.report_row(run, "cells with the self-advantage at p < 0.001") == ["18 of 18", f"{ok} of 18"]
     assert res["verdicts"]["b_self_advantage_all_cells"] == (ok == 18)
     misses = sum(c["own_other"] > 0.5 for c in b["cells"])
     assert exp.report_row(run, "cells missing a 2× own/other margin") == ["5 of 18", f"{misses} of 18"]
+    worst = max(b["cells"], key=lambda c: c["own_other"])
+    assert exp.report_row(run, "largest own/other") == [
+        "0.737 (C, robot trajectory 2)", f"{worst['own_other']:.3f} ({worst['config']}, {worst['trajectory']})"]
 
 
 def test_window_accuracy_recomputed_by_brute_force(run, exp):
@@ -105,7 +117,10 @@ def test_window_accuracy_recomputed_by_brute_force(run, exp):
             right += [p == traj["mover"] for p in mine]
         acc = float(np.mean(right))
         assert b["window_accuracy"][config]["overall"] == pytest.approx(acc, abs=1e-12)
-        assert exp.number(exp.report_row(run, config)[0]) == pytest.approx(100 * acc, abs=0.05)
+        row = exp.report_row(run, config)
+        assert exp.number(row[0]) == pytest.approx(100 * acc, abs=0.05)
+        per = [np.mean([p == r["mover"] for p in r["predicted"]]) for r in b["windows"][config]]
+        assert row[2] == f"{sum(x > 0.5 for x in per)} of 6"
 
 
 def test_test_trajectories_are_held_out_and_their_frames_seen(run, ds, exp):
@@ -170,6 +185,6 @@ def test_resume_reuses_every_stage(run, cli):
     before = (run / "results.json").read_text()
     res = cli("run", NAME, "--quick", "-o", run, "--resume", "--quiet")
     assert res.exit_code == 0, res.output
-    stages = json.loads((run / "run.json").read_text())["stages"]
-    assert stages and all(s["reused"] for s in stages)
+    last = json.loads((run / "run.json").read_text())["runs"][-1]
+    assert last["resume"] and last["stages"] and all(s["reused"] for s in last["stages"])
     assert (run / "results.json").read_text() == before
