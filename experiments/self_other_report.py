@@ -70,6 +70,8 @@ def figure_b(path: Path, b: dict[str, Any]) -> str:
         ax.set_yscale("log")
         ax.set_xticks(xs, [lab.replace(" trajectory ", " ") for lab in labels], rotation=30, fontsize=8)
         ax.set_title(f"configuration {c} (history {CONFIGS[c]}): own/other (thesis)", fontsize=9)
+    top = max(max(x["mean_robot"], x["mean_teacher"]) for x in b["cells"])
+    axes[0].set_ylim(top=top * 2.5)  # room for the ratio labels above the bars (the axes share y)
     axes[0].set_ylabel("mean prediction error (m and rad, Euclidean)")
     axes[0].legend(fontsize=8, loc="lower left")
     return R.save(fig, path)
