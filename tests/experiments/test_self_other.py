@@ -170,6 +170,7 @@ def test_resume_reuses_every_stage(run, cli):
     before = (run / "results.json").read_text()
     res = cli("run", NAME, "--quick", "-o", run, "--resume", "--quiet")
     assert res.exit_code == 0, res.output
-    stages = json.loads((run / "run.json").read_text())["stages"]
-    assert stages and all(s["reused"] for s in stages)
+    runs = json.loads((run / "run.json").read_text())["runs"]
+    assert len(runs) >= 2 and not any(s["reused"] for s in runs[0]["stages"])
+    assert runs[-1]["resume"] and runs[-1]["stages"] and all(s["reused"] for s in runs[-1]["stages"])
     assert (run / "results.json").read_text() == before
