@@ -199,6 +199,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             if progress is not None and (frame + 1) % progress_every == 0:
                 progress(Progress(frame + 1, n_frames, (frame + 1) / cfg.fps, detections,
                                   time.perf_counter() - wall0))
+        if progress is not None and not interrupted and n_frames % progress_every:  # the last frames' report
+            progress(Progress(n_frames, n_frames, n_frames / cfg.fps, detections, time.perf_counter() - wall0))
     except BaseException:
         interrupted = True
         raise

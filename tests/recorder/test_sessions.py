@@ -219,3 +219,13 @@ def test_bad_input_is_one_line_naming_the_choices(tmp_path, args, message):
     lines = [ln for ln in res.output.strip().splitlines() if ln.strip()]
     assert lines == [f"error: {message}"] and "Traceback" not in res.output
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_progress_ends_at_the_last_frame_when_the_count_is_not_a_multiple(tmp_path):
+    from sensorimotor.recorder.session import BabbleConfig, record_session
+
+    seen = []
+    summary = record_session(BabbleConfig(duration=1.16, seed=0), tmp_path / "p.mcap", progress=seen.append,
+                             progress_every=25)
+    assert summary.frames == 29
+    assert [p.frame for p in seen] == [25, 29] and seen[-1].frames == 29
