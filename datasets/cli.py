@@ -65,7 +65,7 @@ def convert_cmd(
 
         def on_file(o: FileOutcome) -> None:
             progress.advance(task)
-            if o.status == "failed":
+            if o.status == "failed" and not fail_fast:  # with --fail-fast the raised error says it, once
                 err_console.print(f"[bold red]error:[/] {safe(o.reason, markup=True)}", markup=True)
 
         report = convert(ConvertConfig(tuple(files), out, jobs=jobs, engine=engine, recover=recover,

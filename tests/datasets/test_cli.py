@@ -104,3 +104,14 @@ def test_convert_refuses_a_foreign_folder(tmp_path: Path) -> None:
     res = runner.invoke(app, ["convert", str(tmp_path / "a.mcap"), "-o", str(tmp_path / "other")])
     assert res.exit_code == 1 and "is not a sensorimotor dataset" in res.stderr
     assert sorted(p.name for p in (tmp_path / "other").iterdir()) == ["notes.txt"]
+
+
+def test_convert_fail_fast_says_the_error_once_and_commits_nothing(tmp_path: Path) -> None:
+    write_log(tmp_path / "a.mcap", n=10)
+    (tmp_path / "b.mcap").write_bytes((tmp_path / "a.mcap").read_bytes()[:3000])
+    res = runner.invoke(app, ["convert", str(tmp_path / "a.mcap"), str(tmp_path / "b.mcap"), "-o",
+                              str(tmp_path / "ds"), "--fail-fast", "--quiet"])
+    assert res.exit_code == 1
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "b.mcap" in lines[0] and "truncated" in lines[0]
+    assert not (tmp_path / "ds").exists()
