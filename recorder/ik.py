@@ -51,13 +51,11 @@ class SiteIK:
         m, d = self.m, self.d
         q = np.clip(np.asarray(q0, float).copy(), self.lower, self.upper)
         target = np.asarray(target, float)
-        err_norm = np.inf
         for _ in range(iters):
             d.qpos[self.qadr] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             e = target - d.site_xpos[self.site]
-            err_norm = float(np.linalg.norm(e))
             mujoco.mj_jacSite(m, d, self._jp, self._jr, self.site)
             J = self._jp[:, self.dof]
             rows, errs = [J], [e]

@@ -9,7 +9,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory as PbDecoders
 from mcap_ros2.decoder import DecoderFactory as Ros2Decoders
