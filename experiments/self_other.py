@@ -58,6 +58,9 @@ THESIS_TABLES = {
 MOVERS = ("robot", "teacher")
 FULL_WINDOW = Count("hand_xyz+arm_joints", "joint_velocity", 4)
 A_SETS = ("hand_xyz", "hand_displacement")
+#: Tried beside (a)'s pair: the motor command of the thesis' preliminary experiment (4.3.3), joint displacements,
+#: which, unlike the hand displacement, does not hold S(t) itself.
+A_JOINT_SETS = ("hand_xyz", "joint_displacement")
 B_SETS = ("hand_xyz+arm_joints", "joint_velocity")
 
 
@@ -266,20 +269,22 @@ def _train(item: tuple[Any, ...]) -> dict[str, Any]:
     return info
 
 
-def a_models(cfg: Config, seed: int) -> dict[str, tuple[str, dict[str, Any], int]]:
-    """(a)'s pairs: name -> (backend, params, seed). The first is the thesis' MLP; the others were tried beside it."""
+def a_models(cfg: Config, seed: int) -> dict[str, tuple[str, dict[str, Any], int, tuple[str, str]]]:
+    """(a)'s pairs: name -> (backend, params, seed, (state, motor)). The first is the thesis' MLP; the others were
+    tried beside it (more seeds, k-NN, and M = joint displacement as in the thesis' 4.3.3)."""
     mlp = {**cfg.mlp, "hidden_layer_size": cfg.a_hidden}
-    out = {"a-mlp": ("mlp", mlp, seed)}
-    out.update({f"a-mlp-seed{seed + i}": ("mlp", mlp, seed + i) for i in range(1, cfg.a_extra_seeds + 1)})
-    out[f"a-knn{cfg.a_knn_k}"] = ("knn", {"n_neighbors": cfg.a_knn_k, "scale_inputs": False}, seed)
+    out = {"a-mlp": ("mlp", mlp, seed, A_SETS)}
+    out.update({f"a-mlp-seed{seed + i}": ("mlp", mlp, seed + i, A_SETS) for i in range(1, cfg.a_extra_seeds + 1)})
+    out[f"a-knn{cfg.a_knn_k}"] = ("knn", {"n_neighbors": cfg.a_knn_k, "scale_inputs": False}, seed, A_SETS)
+    out["a-mlp-joint"] = ("mlp", mlp, seed, A_JOINT_SETS)
     return out
 
 
 def train(run: Run, cfg: Config, dataset: Path, files: dict[str, list[str]]) -> list[dict[str, Any]]:
     """The `models` stage: (a)'s pairs and (b)'s robot and teacher pairs of configurations A, B, C."""
     def items(folder: Path) -> list[tuple[Any, ...]]:
-        out = [(str(dataset), name, *A_SETS, 1, files["robot"], cfg.a_samples, None, backend, params, "euclidean",
-                s, str(folder / name)) for name, (backend, params, s) in a_models(cfg, run.seed).items()]
+        out = [(str(dataset), name, *sets, 1, files["robot"], cfg.a_samples, None, backend, params, "euclidean",
+                s, str(folder / name)) for name, (backend, params, s, sets) in a_models(cfg, run.seed).items()]
         samples = {"robot": cfg.robot_samples, "teacher": cfg.teacher_samples}
         for c, k in CONFIGS.items():
             for m in MOVERS:
@@ -312,6 +317,7 @@ def _simulate(pair: Any, ds: Any, session: str, frames: np.ndarray | None) -> tu
 
 def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -> dict[str, Any]:
     """(a): per trajectory and pair the per-frame errors (mm), and per pair the t-tests Nao vs PUMA."""
+    from sensorimotor.errors import ModelError
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.experiments.stats import t_test
     from sensorimotor.training import load_pair
@@ -323,8 +329,13 @@ def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -
         pair = load_pair(models / name)
         out["errors_mm"][name] = {}
         for label, f in traj_files.items():
-            frames, err = _simulate(pair, ds, ids[f], None)
-            out["frames"][label] = frames.tolist()
+            # the states of (a)'s own sets for every pair: the Nao/PUMA trajectories have no babbling arm, so no
+            # joint feature sets, and simulating needs only S(t-1), S(t)
+            tr = ds.transitions(*A_SETS, 1, where=f"session = '{ids[f]}'")
+            tr = tr.select(np.argsort(tr.frame))
+            frames, err = tr.frame.astype(np.int64), pair.simulate(tr.state_hist, tr.state_next).error
+            if out["frames"].setdefault(label, frames.tolist()) != frames.tolist():
+                raise ModelError(f"pair {name} simulates other frames of the {label} trajectory than the others")
             out["errors_mm"][name][label] = (1000 * err).tolist()
         out["tests"][name] = {nao: t_test(out["errors_mm"][name][nao], out["errors_mm"][name]["puma"])
                               for nao in naos}

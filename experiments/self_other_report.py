@@ -186,7 +186,9 @@ def _a_section(cfg: Config, a: dict[str, Any], trained: list[dict[str, Any]], s:
              "Nao's errors lower, so its sign convention is the other way round (or |t|).", "",
              "What was tried beside the thesis' pair (decided before looking at the test errors; every row is "
              f"reported): {cfg.a_extra_seeds} more MLP seed(s), the thesis' other learner ({cfg.a_knn_k}-NN on the "
-             "raw positions), and the Nao's back and forth at its babbling's servo speed "
+             "raw positions), the motor command of the thesis' preliminary experiment (4.3.3: M = joint "
+             "displacement, `a-mlp-joint`, MLPs 6-10-4 / 7-10-3, which unlike the hand displacement does not hold "
+             "S(t)), and the Nao's back and forth at its babbling's servo speed "
              f"({cfg.nao_speed_tried:g} rad/s instead of the recorder's 1 rad/s). The errors are Euclidean, in mm; t-tests as above.", ""]
     naos = [k for k in a["frames"] if k != "puma"]
     rows = []

@@ -53,16 +53,20 @@ def test_a_errors_are_the_pairs_own_simulation(run, ds, exp):
     from sensorimotor.training import load_pair
 
     res = exp.results(run)
-    pair = load_pair(run / "models" / "a-mlp")
     sid = session_ids(ds)[res["setup"]["sessions"]["tests"]["trajectories"]["puma"]["file"]]
     tr = ds.transitions("hand_xyz", "hand_displacement", 1, where=f"session = '{sid}'")
     tr = tr.select(np.argsort(tr.frame))
-    # oracle: S* = forward(S(t-1), inverse(S(t-1), S(t))) computed here, then the distance in mm
-    m = pair.inverse.predict(np.hstack([tr.state_hist[:, 0], tr.state_next]))
-    s = pair.forward.predict(np.hstack([tr.state_hist[:, 0], m]))
-    np.testing.assert_allclose(1000 * np.linalg.norm(s - tr.state_next, axis=1), res["a"]["errors_mm"]["a-mlp"]["puma"],
-                               rtol=1e-9)
+    for name, motor_dim in (("a-mlp", 3), ("a-mlp-joint", 4)):  # M = hand displacement; joint displacement (4.3.3)
+        pair = load_pair(run / "models" / name)
+        # oracle: S* = forward(S(t-1), inverse(S(t-1), S(t))) computed here, then the distance in mm
+        m = pair.inverse.predict(np.hstack([tr.state_hist[:, 0], tr.state_next]))
+        assert m.shape == (len(tr), motor_dim)
+        s = pair.forward.predict(np.hstack([tr.state_hist[:, 0], m]))
+        np.testing.assert_allclose(1000 * np.linalg.norm(s - tr.state_next, axis=1),
+                                   res["a"]["errors_mm"][name]["puma"], rtol=1e-9)
     assert res["a"]["frames"]["puma"] == tr.frame.tolist()
+    joint = next(x for x in res["setup"]["trained"] if x["name"] == "a-mlp-joint")
+    assert (joint["topology_inverse"], joint["topology_forward"]) == ("6-10-4", "7-10-3")
 
 
 def test_b_cells_recomputed_from_the_per_frame_errors(run, exp):
