@@ -108,9 +108,10 @@ class Babbler:
         if strategy == "pr":
             return self.rng.uniform(r.lower, r.upper)
         u = self.rng.uniform(-self.step, self.step, size=4)
+        # np.minimum(np.maximum(...)): np.clip's values (no NaN here) at a fraction of its overhead
         if strategy == "irw":
-            u = np.clip(u + r.params.inertia * self.prev_step, -self.step, self.step)
-        new = np.clip(self.target + u, r.lower, r.upper)
+            u = np.minimum(np.maximum(u + r.params.inertia * self.prev_step, -self.step), self.step)
+        new = np.minimum(np.maximum(self.target + u, r.lower), r.upper)
         self.prev_step = new - self.target
         return new
 

@@ -30,7 +30,7 @@ from sensorimotor.recorder.parts import RobotPart, compose
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
 from sensorimotor.recorder.urdf import body_names, urdf_from_model
 from sensorimotor.recorder.vision import Camera
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.world import World, _as_slice
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     q0 = np.asarray(setup.q0, float)
     world.set_pose(q0)
     camera = Camera(world, cfg.vision, noise_block=10 * cfg.fps)  # rng_vision is the camera's alone
-    head_idx = np.array([world.index(j) for j in HEAD_JOINTS])
+    head_idx = _as_slice(np.array([world.index(j) for j in HEAD_JOINTS]))  # a slice: a view, not a copy
     gaze = GazeController(camera.intrinsics, world.lower[head_idx], world.upper[head_idx], 1 / cfg.fps, cfg.gaze)
     if setup.effector not in world.marker_ids:
         raise UsageError(f"the world has no marker {setup.effector!r}: markers are {', '.join(world.marker_ids)}")

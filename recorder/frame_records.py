@@ -43,6 +43,15 @@ class _Compiled:
     offsets: tuple[int, ...]  # start of each record in `out`, and its end
 
 
+@dataclass(frozen=True)
+class _Record:
+    """One message record's constant bytes and where its per-frame bytes come from in the pool."""
+
+    data: bytes
+    at: np.ndarray        # intp, positions in `data` of the bytes written per frame
+    source: np.ndarray    # intp, their positions in the pool
+
+
 def _prefixed(piece: _Piece, prefix: str) -> _Piece:
     return _Piece(piece.data, {prefix + g: v for g, v in piece.slots.items()})
 
@@ -66,66 +75,86 @@ class FrameRecords:
         self._cmd = JointStatesEncoder(joints, position_only=True)
         self._mk = MarkerObservationsEncoder(markers, frame_id)
         self._poses = PosesInFrameEncoder(frame_id)
-        nf, nj, self._nm = len(frames), len(joints), len(markers)
-        nm = self._nm
-        # The float64 buffer's layout, in the order the arrays are concatenated per frame.
+        nf, nj, nm = len(frames), len(joints), len(markers)
+        self._nm = nm
+        # The pool's variable part: the float64 arrays in the order they are concatenated per frame, the flags,
+        # then the integers (sequence, time, time stamp varints, frame number varint).
         sizes = (("tf.t", 3 * nf), ("tf.q", 4 * nf), ("js.p", nj), ("js.v", nj), ("js.e", nj), ("cmd.p", nj),
                  ("mk.uv", 2 * nm), ("mk.xyz", 3 * nm), ("mk.true", 3 * nm))
         self._double_at, at = {}, 0
         for name, n in sizes:
             self._double_at[name] = at
             at += 8 * n
-        self._n_doubles = at // 8
+        self._flags_at = at
+        self._ints_at = at + 2 * nm
         self._no_command = np.zeros(nj)
+        self._records: dict[tuple, _Record] = {}
         self._cache: dict[tuple[int, int, bool, bytes], _Compiled] = {}
 
-    def _compile(self, ts_len: int, frame_len: int, command: bool, detected: bytes) -> _Compiled:
-        seen = [i for i, d in enumerate(detected) if d]
-        payloads = [
-            _prefixed(self._tf.piece(ts_len), "tf."),
-            _prefixed(self._js.piece(ts_len), "js."),
-            _prefixed(self._cmd.piece(ts_len) if command else JointStatesEncoder.empty_piece(ts_len), "cmd."),
-            _prefixed(self._mk.piece(ts_len, frame_len), "mk."),
-            _prefixed(self._poses.piece(ts_len, len(seen)), "poses."),
-        ]
-        records, offsets, at = [], [], 0
-        for channel, payload in zip(self.channels, payloads):
-            head = _Piece(_HEAD.pack(_OPCODE_MESSAGE, _RECORD_EXTRA + len(payload.data), channel))
-            record = _join([head, _raw("seq", 4), _raw("time", 8), _raw("time", 8), payload])
-            records.append(record)
-            offsets.append(at)
-            at += len(record.data)
-        offsets.append(at)
-        frame = _join(records)
+    def _sources(self, group: str, n_slots: int, ts_len: int, frame_len: int, seen: Sequence[int]) -> list[int]:
+        """The pool offset of each slot of `group`, in slot order."""
+        ints = self._ints_at
+        if group == "seq":
+            return [ints] * n_slots
+        if group == "time":
+            return [ints + 4] * n_slots
+        if group.endswith(".ts"):
+            return [ints + 12] * n_slots
+        if group == "mk.frame":
+            return [ints + 12 + ts_len] * n_slots
+        if group == "mk.det":
+            return [self._flags_at + i for i in range(self._nm)]
+        if group == "mk.img":
+            return [self._flags_at + self._nm + i for i in range(self._nm)]
+        if group == "poses.xyz":  # the positions of the detected markers
+            return [self._double_at["mk.xyz"] + 8 * (3 * i + c) for i in seen for c in range(3)]
+        return [self._double_at[group] + 8 * k for k in range(n_slots)]  # an array's values, in order
 
-        nm, n_flags, n_ints = self._nm, 2 * self._nm, 12 + ts_len + frame_len
-        flags_at = 8 * self._n_doubles
-        ints_at = flags_at + n_flags
-        const_at = ints_at + n_ints
-        source: dict[str, list[tuple[int, int]]] = {  # group -> (pool offset, width) of each slot, in slot order
-            "seq": [(ints_at, 4)], "time": [(ints_at + 4, 8)], "ts": [(ints_at + 12, ts_len)],
-            "mk.frame": [(ints_at + 12 + ts_len, frame_len)],
-            "mk.det": [(flags_at + i, 1) for i in range(nm)], "mk.img": [(flags_at + nm + i, 1) for i in range(nm)],
-            "poses.xyz": [(self._double_at["mk.xyz"] + 8 * (3 * i + c), 8) for i in seen for c in range(3)],
-        }
-        gather = const_at + np.arange(len(frame.data), dtype=np.intp)
-        for group, slots in frame.slots.items():
-            if group in source:
-                src = source[group]
-            elif group.endswith(".ts"):
-                src = source["ts"]
-            else:  # a double array: its slots take the array's values in order
-                src = [(self._double_at[group] + 8 * k, 8) for k in range(len(slots))]
-            if len(src) == 1:
-                src = src * len(slots)
+    def _record(self, k: int, ts_len: int, frame_len: int, command: bool, detected: bytes) -> _Record:
+        """Record `k` (0-4) of a layout, compiled once per the part of the layout it depends on."""
+        key = (k, ts_len, frame_len if k == 3 else 0, command if k == 2 else False, detected if k == 4 else b"")
+        rec = self._records.get(key)
+        if rec is not None:
+            return rec
+        seen = [i for i, d in enumerate(detected) if d]
+        if k == 0:
+            payload = _prefixed(self._tf.piece(ts_len), "tf.")
+        elif k == 1:
+            payload = _prefixed(self._js.piece(ts_len), "js.")
+        elif k == 2:
+            payload = _prefixed(self._cmd.piece(ts_len) if command else JointStatesEncoder.empty_piece(ts_len), "cmd.")
+        elif k == 3:
+            payload = _prefixed(self._mk.piece(ts_len, frame_len), "mk.")
+        else:
+            payload = _prefixed(self._poses.piece(ts_len, len(seen)), "poses.")
+        head = _Piece(_HEAD.pack(_OPCODE_MESSAGE, _RECORD_EXTRA + len(payload.data), self.channels[k]))
+        piece = _join([head, _raw("seq", 4), _raw("time", 8), _raw("time", 8), payload])
+        width = {"seq": 4, "time": 8, "mk.frame": frame_len, "mk.det": 1, "mk.img": 1}
+        at, source = [], []
+        for group, slots in piece.slots.items():
+            w = width.get(group, ts_len if group.endswith(".ts") else 8)
+            src = self._sources(group, len(slots), ts_len, frame_len, seen)
             assert len(src) == len(slots), group
-            for pos, (s, width) in zip(slots, src):
-                gather[pos:pos + width] = np.arange(s, s + width)
-        pool = np.zeros(const_at + len(frame.data), np.uint8)
-        pool[const_at:] = np.frombuffer(frame.data, np.uint8)
-        compiled = _Compiled(pool=pool, doubles=pool[:flags_at].view(np.float64),
-                             flags=pool[flags_at:ints_at].view(np.bool_), ints=memoryview(pool)[ints_at:const_at],
-                             gather=gather, out=np.empty(len(frame.data), np.uint8), offsets=tuple(offsets))
+            at.append((np.asarray(slots, np.intp)[:, None] + np.arange(w)).ravel())
+            source.append((np.asarray(src, np.intp)[:, None] + np.arange(w)).ravel())
+        rec = self._records[key] = _Record(piece.data, np.concatenate(at), np.concatenate(source))
+        return rec
+
+    def _compile(self, ts_len: int, frame_len: int, command: bool, detected: bytes) -> _Compiled:
+        records = [self._record(k, ts_len, frame_len, command, detected) for k in range(5)]
+        offsets = [0]
+        for r in records:
+            offsets.append(offsets[-1] + len(r.data))
+        const_at = self._ints_at + 12 + ts_len + frame_len
+        gather = const_at + np.arange(offsets[-1], dtype=np.intp)
+        for r, o in zip(records, offsets):
+            gather[o + r.at] = r.source
+        pool = np.zeros(const_at + offsets[-1], np.uint8)
+        pool[const_at:] = np.frombuffer(b"".join(r.data for r in records), np.uint8)
+        compiled = _Compiled(pool=pool, doubles=pool[:self._flags_at].view(np.float64),
+                             flags=pool[self._flags_at:self._ints_at].view(np.bool_),
+                             ints=memoryview(pool)[self._ints_at:const_at], gather=gather,
+                             out=np.empty(offsets[-1], np.uint8), offsets=tuple(offsets))
         self._cache[(ts_len, frame_len, command, detected)] = compiled
         return compiled
 
@@ -147,9 +176,10 @@ class FrameRecords:
         c = self._cache.get(key)
         if c is None:
             c = self._compile(*key)
-        np.concatenate((np.ravel(trans), np.ravel(quat), q, qd, effort, self._no_command if command is None
-                        else command, np.ravel(uv), np.ravel(xyz), np.ravel(xyz_true)), out=c.doubles)
+        # (array methods, not numpy's functions: these wrap them in Python)
+        np.concatenate((trans.ravel(), quat.ravel(), q, qd, effort, self._no_command if command is None
+                        else command, uv.ravel(), xyz.ravel(), xyz_true.ravel()), out=c.doubles)
         np.concatenate((detected, in_image), out=c.flags)
         c.ints[:] = _SEQ_TIME.pack(seq, t_ns) + ts + fr
-        np.take(c.pool, c.gather, out=c.out)
+        c.pool.take(c.gather, out=c.out)
         return c.out, c.offsets

@@ -60,10 +60,16 @@ class _Piece:
 
 
 def _join(pieces: Sequence[_Piece]) -> _Piece:
-    out = _Piece()
+    """The pieces one after the other (in one pass: `+` in a loop would copy the slots again for every piece)."""
+    data: list[bytes] = []
+    slots: dict[str, list[int]] = {}
+    n = 0
     for p in pieces:
-        out = out + p
-    return out
+        for k, v in p.slots.items():
+            slots.setdefault(k, []).extend(o + n for o in v)
+        data.append(p.data)
+        n += len(p.data)
+    return _Piece(b"".join(data), slots)
 
 
 def _double(field: int, group: str) -> _Piece:

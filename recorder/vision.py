@@ -108,6 +108,7 @@ class Camera:
         self._noise_block = max(1, int(noise_block))
         self._noise: list = []
         self._noise_rng: np.random.Generator | None = None
+        self._blocks: list[tuple[np.ndarray, ...]] = []
 
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Camera position (3,) and rotation (3, 3) (columns: image right, image up, backward) in the world."""
@@ -161,8 +162,11 @@ class Camera:
             self._noise = rng.standard_normal((self._noise_block, n, 5)).tolist()[::-1]
             self._noise_rng = rng
         noise = self._noise.pop()
-        detected, in_image = [False] * n, [False] * n
-        uv, xyz = [[math.nan] * 2 for _ in range(n)], [[math.nan] * 3 for _ in range(n)]
+        if not self._blocks:  # each frame's arrays are views of fresh blocks, never reused: observations can be kept
+            blocks = (np.zeros((64, n), np.bool_), np.zeros((64, n), np.bool_), np.full((64, n, 2), math.nan),
+                      np.full((64, n, 3), math.nan))
+            self._blocks = list(zip(*blocks))[::-1]
+        detected, in_image, uv, xyz = self._blocks.pop()
         # A handful of markers: plain floats are several times faster than numpy on arrays this small.
         for i, ((px, py, pz), (nx, ny, nz)) in enumerate(zip(true.tolist(), normals.tolist())):
             dx, dy, dz = px - cx, py - cy, pz - cz
@@ -189,4 +193,4 @@ class Camera:
             uv[i] = [u + c.pixel_noise * e[0], v + c.pixel_noise * e[1]]
             s = c.position_noise * dist
             xyz[i] = [px + s * e[2], py + s * e[3], pz + s * e[4]]
-        return Observation(np.array(detected), np.array(in_image), np.array(uv), np.array(xyz), true)
+        return Observation(detected, in_image, uv, xyz, true)

@@ -24,6 +24,16 @@ from sensorimotor.recorder.transforms import quat_mul, relative_transforms
 ROBOTS: MappingProxyType[str, RobotPart] = MappingProxyType({"nao": NAO, "puma": Puma()})
 
 
+def _runs(index: np.ndarray) -> list[tuple[slice, slice]]:
+    """`index` (k,) int as runs of consecutive values: (slice of the values, slice of their positions in `index`)."""
+    runs, start = [], 0
+    for i in range(1, len(index) + 1):
+        if i == len(index) or index[i] != index[i - 1] + 1:
+            runs.append((slice(int(index[start]), int(index[i - 1]) + 1), slice(start, i)))
+            start = i
+    return runs
+
+
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:
     """A contiguous index array as a slice: a view instead of a copy, several times cheaper per frame."""
     if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
@@ -192,18 +202,30 @@ class _LocalPoses:
         self.mocap, self.mocap_id = np.array(mocap, int), np.array(mocap_id, int)
         self.n = n
         self.trans.flags.writeable = False  # returned as is when nothing moves it (no mocap body)
-        self._r = np.empty((len(self.hinge), 4, 1))
+        k = len(self.hinge)
+        # Per-frame buffers and index forms that avoid copies (slices where the indices are contiguous).
+        self._r, self._rotated = np.empty((k, 4, 1)), np.empty((k, 4, 1))
+        self._half, self._sin = np.empty(k), np.empty((k, 1))
+        self._qadr = _as_slice(self.qadr)
+        self._hinge_runs = _runs(self.hinge)
+        self._d: mujoco.MjData | None = None
 
     def __call__(self, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         if not self.exact:
             return relative_transforms(self.m.body_parentid, d.xpos, d.xquat, d.xmat)
+        if d is not self._d:
+            self._d, self._qpos = d, d.qpos  # a view of MjData's memory, taken once
         trans, quat = self.trans, self.quat.copy()
         if len(self.hinge):
-            half = (d.qpos[self.qadr] - self.qpos0) * 0.5
-            r = self._r
-            r[:, 0, 0] = np.cos(half)
-            np.multiply(self.half_axes, np.sin(half)[:, None], out=r[:, 1:, 0])
-            quat[self.hinge] = np.matmul(self.left, r)[:, :, 0]
+            half, r = self._half, self._r
+            np.subtract(self._qpos[self._qadr], self.qpos0, out=half)
+            half *= 0.5
+            np.cos(half, out=r[:, 0, 0])
+            np.sin(half, out=self._sin[:, 0])
+            np.multiply(self.half_axes, self._sin, out=r[:, 1:, 0])
+            rotated = np.matmul(self.left, r, out=self._rotated)[:, :, 0]
+            for dst, src in self._hinge_runs:
+                quat[dst] = rotated[src]
         if len(self.mocap):
             trans = trans.copy()
             trans[self.mocap] = d.mocap_pos[self.mocap_id]
