@@ -18,7 +18,7 @@ from sensorimotor.errors import UsageError
 from sensorimotor.recorder.nao import CAMERA, NAO
 from sensorimotor.recorder.parts import RobotPart
 from sensorimotor.recorder.puma import Puma
-from sensorimotor.recorder.transforms import quat_mul, relative_transforms
+from sensorimotor.recorder.transforms import relative_transforms
 
 #: The robots the recorder can put in a world, by name (their joints: `schemas.ROBOT_JOINTS`).
 ROBOTS: MappingProxyType[str, RobotPart] = MappingProxyType({"nao": NAO, "puma": Puma()})
