@@ -1,8 +1,10 @@
 """Export to LeRobot dataset v3.0 (reference/LEROBOT_V3.md), one episode per session.
 
-Columns: `observation.state` = measured joint positions (10, rad), `observation.velocity` (rad/s),
+Columns: `observation.state` = the Nao's measured joint positions (10, rad), `observation.velocity` (rad/s),
 `observation.effort` (N.m), `action` = the joint command in force (rad; the measured position where a
-session has no command, i.e. kinesthetic teaching), plus LeRobot's DEFAULT_FEATURES `timestamp`
+session has no command, i.e. kinesthetic teaching); the same four for every other robot in the sessions, named
+`observation.<robot>.state`, `.velocity`, `.effort` and `action.<robot>` (a PUMA trajectory: `observation.puma.state`
+(6, rad) …); plus LeRobot's DEFAULT_FEATURES `timestamp`
 (= frame_index / fps, synthesised as LeRobot does), `frame_index`, `episode_index`, `index`, `task_index`.
 Our own richer tables stay in the dataset; the real log times are in `frames.t`.
 """
@@ -24,6 +26,7 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
 from sensorimotor.errors import UsageError
 from sensorimotor.paths import check_replace
+from sensorimotor.recorder.schemas import ROBOT_JOINTS
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -42,17 +45,46 @@ SCALAR_FEATURES = {"timestamp": "float32", "frame_index": "int64", "episode_inde
                    "task_index": "int64"}
 
 
-def _features() -> dict[str, dict[str, Any]]:
-    out: dict[str, dict[str, Any]] = {k: {"dtype": "float32", "shape": [fmt.N_JOINTS], "names": list(fmt.NAO_JOINTS)}
-                                      for k in VECTOR_FEATURES}
+def _vectors(robots: tuple[str, ...]) -> dict[str, tuple[str, tuple[str, ...]]]:
+    """LeRobot feature -> (frames column, joint names) of the vector features, the Nao's first."""
+    out = {}
+    for robot in robots:
+        for feature, column in VECTOR_FEATURES.items():
+            if robot != "nao":
+                head, _, tail = feature.partition(".")
+                feature = f"{head}.{robot}" + (f".{tail}" if tail else "")
+            out[feature] = (fmt.robot_prefix(robot) + column, tuple(ROBOT_JOINTS[robot]))
+    return out
+
+
+def _features(vectors: dict[str, tuple[str, tuple[str, ...]]]) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {k: {"dtype": "float32", "shape": [len(names)], "names": list(names)}
+                                      for k, (_, names) in vectors.items()}
     out.update({k: {"dtype": v, "shape": [1], "names": None} for k, v in SCALAR_FEATURES.items()})
     return out
 
 
-def _data_schema() -> pa.Schema:
-    fields = [pa.field(k, pa.list_(pa.float32(), fmt.N_JOINTS)) for k in VECTOR_FEATURES]
+def _data_schema(vectors: dict[str, tuple[str, tuple[str, ...]]]) -> pa.Schema:
+    fields = [pa.field(k, pa.list_(pa.float32(), len(names))) for k, (_, names) in vectors.items()]
     fields += [pa.field(k, pa.float32() if v == "float32" else pa.int64()) for k, v in SCALAR_FEATURES.items()]
     return pa.schema(fields)
+
+
+def _robots(rows: list[dict[str, Any]]) -> tuple[str, ...]:
+    """The robots of the sessions (the Nao first), the same in every one: LeRobot has one feature set."""
+    found: dict[tuple[str, ...], str] = {}
+    for r in rows:
+        robots = tuple(sorted(set((r.get("robot") or "nao").split("+")) | {"nao"}, key=lambda x: (x != "nao", x)))
+        unknown = [x for x in robots if x not in ROBOT_JOINTS]
+        if unknown:
+            raise UsageError(f"session {r['session']} has an unknown robot {unknown[0]!r}: known robots are "
+                             + ", ".join(ROBOT_JOINTS))
+        found.setdefault(robots, r["session"])
+    if len(found) > 1:
+        kinds = "; ".join(f"{'+'.join(k)} (e.g. {v})" for k, v in found.items())
+        raise UsageError(f"the sessions have different robots ({kinds}): a LeRobot dataset has one feature set, "
+                         "so export them from separate datasets")
+    return next(iter(found), ("nao",))
 
 
 def _stats(x: np.ndarray) -> dict[str, np.ndarray]:
@@ -148,22 +180,27 @@ def is_lerobot_folder(path: Path) -> bool:
 
 def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[str, Any]:
     tasks: dict[str, int] = {}
-    schema = _data_schema()
-    budget_rows = max(1, DATA_FILE_SIZE_MB * 1024 * 1024 // (4 * fmt.N_JOINTS * 4 + 8 * 4 + 4))
+    robots = _robots(rows)
+    vectors = _vectors(robots)
+    schema = _data_schema(vectors)
+    width = sum(len(names) for _, names in vectors.values())
+    budget_rows = max(1, DATA_FILE_SIZE_MB * 1024 * 1024 // (4 * width + 8 * 4 + 4))
     file_index, rows_in_file, writer = 0, 0, None
     episodes: list[dict[str, Any]] = []
     ep_stats: list[dict[str, dict[str, np.ndarray]]] = []
     index = 0
     try:
         for ep, row in enumerate(rows):
-            f = ds.frames(row["session"], ["frame", *VECTOR_FEATURES.values()]).sort_by("frame")
+            f = ds.frames(row["session"], ["frame", *(c for c, _ in vectors.values())]).sort_by("frame")
             n = f.num_rows
-            vec = {k: fsl_to_numpy(f.column(c), fmt.N_JOINTS) for k, c in VECTOR_FEATURES.items()}
-            if np.isnan(vec["observation.state"]).any():
-                raise UsageError(f"session {row['session']} has frames without joint states: it cannot be exported")
-            act = vec["action"]
-            missing = np.isnan(act).any(axis=1)
-            act[missing] = vec["observation.state"][missing]  # no command (servos off): the measured position
+            vec = {k: fsl_to_numpy(f.column(c), len(names)) for k, (c, names) in vectors.items()}
+            for state in (k for k in vec if k.endswith(".state")):
+                if np.isnan(vec[state]).any():
+                    raise UsageError(f"session {row['session']} has frames without joint states ({state}): it "
+                                     "cannot be exported")
+                act = vec["action" + state[len("observation"):-len(".state")]]
+                missing = np.isnan(act).any(axis=1)
+                act[missing] = vec[state][missing]  # no command (servos off): the measured position
             task = _task(row)
             task_index = tasks.setdefault(task, len(tasks))
             frame_index = np.arange(n, dtype=np.int64)
@@ -171,8 +208,8 @@ def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[st
             cols.update({"timestamp": (frame_index / fps).astype(np.float32), "frame_index": frame_index,
                          "episode_index": np.full(n, ep, np.int64), "index": index + frame_index,
                          "task_index": np.full(n, task_index, np.int64)})
-            arrays = [pa.FixedSizeListArray.from_arrays(pa.array(cols[k].reshape(-1)), fmt.N_JOINTS)
-                      for k in VECTOR_FEATURES]
+            arrays = [pa.FixedSizeListArray.from_arrays(pa.array(cols[k].reshape(-1)), len(names))
+                      for k, (_, names) in vectors.items()]
             arrays += [pa.array(cols[k]) for k in SCALAR_FEATURES]
             if writer is not None and rows_in_file + n > budget_rows and rows_in_file:
                 writer.close()
@@ -183,7 +220,7 @@ def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[st
                 writer = pq.ParquetWriter(path, schema, compression="zstd")
             writer.write_table(pa.Table.from_arrays(arrays, schema=schema))
             rows_in_file += n
-            stats = {k: _stats(cols[k]) for k in [*VECTOR_FEATURES, *SCALAR_FEATURES]}
+            stats = {k: _stats(cols[k]) for k in [*vectors, *SCALAR_FEATURES]}
             ep_stats.append(stats)
             episode = {"episode_index": ep, "tasks": [task], "length": n, "dataset_from_index": index,
                        "dataset_to_index": index + n, "data/chunk_index": file_index // CHUNKS_SIZE,
@@ -207,10 +244,10 @@ def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[st
     pq.write_table(task_table, root / TASKS_PATH)
     global_stats = {feat: _jsonable(_aggregate([s[feat] for s in ep_stats])) for feat in ep_stats[0]} if ep_stats else {}
     fmt.write_json_atomic(root / STATS_PATH, global_stats)
-    info = {"codebase_version": CODEBASE_VERSION, "robot_type": "nao", "total_episodes": len(episodes),
+    info = {"codebase_version": CODEBASE_VERSION, "robot_type": "+".join(robots), "total_episodes": len(episodes),
             "total_frames": index, "total_tasks": len(tasks), "chunks_size": CHUNKS_SIZE,
             "data_files_size_in_mb": DATA_FILE_SIZE_MB, "video_files_size_in_mb": VIDEO_FILE_SIZE_MB, "fps": int(fps),
             "splits": {"train": f"0:{len(episodes)}"}, "data_path": DATA_PATH, "video_path": None,
-            "features": _features()}
+            "features": _features(vectors)}
     fmt.write_json_atomic(root / INFO_PATH, info)
     return info

@@ -87,3 +87,45 @@ def test_rerun_lerobot_loader_opens_it(exported: Path, tmp_path: Path) -> None:
     rows = [line for line in out.splitlines() if "/observation.state" in line and "Scalars" in line]
     assert len(rows) == 2 and all("with 75 rows" in line for line in rows), out[-2000:]
     assert any("/action" in line for line in out.splitlines())
+
+
+@pytest.fixture(scope="module")
+def puma_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from sensorimotor.datasets.convert import ConvertConfig, convert
+    from sensorimotor.recorder.frame_loop import record
+    from sensorimotor.recorder.trajectory import TrajectoryConfig
+
+    tmp = tmp_path_factory.mktemp("puma")
+    record(TrajectoryConfig(robot="puma", cycles=1, seed=2), tmp / "puma.mcap")
+    convert(ConvertConfig((tmp / "puma.mcap",), tmp / "ds"))
+    return tmp / "ds"
+
+
+def test_a_second_robot_is_exported_in_its_own_features(puma_dataset: Path, tmp_path: Path) -> None:
+    from sensorimotor.recorder.schemas import PUMA_JOINTS
+
+    info = export_lerobot(puma_dataset, tmp_path / "lr")
+    assert info["robot_type"] == "nao+puma"
+    assert info["features"]["observation.puma.state"] == {"dtype": "float32", "shape": [6],
+                                                          "names": list(PUMA_JOINTS)}
+    assert {"observation.puma.velocity", "observation.puma.effort", "action.puma"} <= set(info["features"])
+    data = pq.read_table(tmp_path / "lr/data/chunk-000/file-000.parquet")
+    ds = open_dataset(puma_dataset)
+    frames = ds.frames(ds.sessions.column("session")[0].as_py(), ["frame", "puma_joint_position"]).sort_by("frame")
+    expected = np.array(frames.column("puma_joint_position").to_pylist(), np.float32)
+    got = np.array(data.column("observation.puma.state").to_pylist(), np.float32)
+    assert got.shape == (frames.num_rows, 6) and np.array_equal(got, expected) and np.ptp(got[:, 0]) > 0.01
+
+
+def test_sessions_with_different_robots_are_refused_in_one_line(puma_dataset: Path, dataset_path: Path,
+                                                                 tmp_path: Path) -> None:
+    from sensorimotor.datasets import merge_datasets
+    from sensorimotor.errors import UsageError
+
+    both = tmp_path / "both"
+    merge_datasets(dataset_path, puma_dataset, both)
+    with pytest.raises(UsageError, match=r"^the sessions have different robots \(nao \(e\.g\. .+\); nao\+puma "
+                                         r"\(e\.g\. trajectory-[0-9a-f]{12}\)\): a LeRobot dataset has one feature "
+                                         r"set, so export them from separate datasets$"):
+        export_lerobot(both, tmp_path / "lr")
+    assert not (tmp_path / "lr").exists()
