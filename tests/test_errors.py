@@ -270,3 +270,11 @@ def test_a_plain_file_given_as_a_dataset(tmp_path):
     assert res.exit_code == 1 and one_line(res) == f"error: {str(plain)!r} is a file, not a dataset folder"
     res = run("dataset", "info", tmp_path / "nothing")
     assert res.exit_code == 1 and one_line(res) == f"error: dataset {str(tmp_path / 'nothing')!r} does not exist"
+
+
+def test_train_refuses_a_session_log_as_dataset_before_any_progress(trained, tmp_path):
+    mcap, _, _ = trained
+    res = run("train", "--dataset", mcap, "--state", "hand_xyz", "--motor", "arm_joints", "-o", tmp_path / "m")
+    assert res.exit_code == 1 and one_line(res) == (
+        f"error: {str(mcap)!r} is an MCAP session log, not a dataset folder: convert it first "
+        f"(sensorimotor convert {mcap} -o DATASET)")

@@ -116,6 +116,11 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         # Checked again when the artifact is saved; here so that nothing is trained for a refused output.
         check_replace(out, force=force, kind="model folder", is_kind=is_artifact_folder,
                       inputs=[configs[0].dataset], folder=True)
+        if not Path(configs[0].dataset).is_dir():  # said before the progress bar starts, as every usage error
+            from sensorimotor.datasets.format import not_a_dataset_folder
+            from sensorimotor.errors import DatasetError
+
+            raise DatasetError(not_a_dataset_folder(Path(configs[0].dataset)))
     the_engine = get_engine(engine, jobs)
     if not single:
         out.mkdir(parents=True, exist_ok=True)
