@@ -8,7 +8,8 @@ from types import ModuleType
 from typing import Any
 
 from sensorimotor.errors import UsageError
-from sensorimotor.experiments import action_selection, pointing, self_other, strategies, tool_use
+from sensorimotor.experiments import (action_selection, pointing, recognition_self, self_other, strategies,
+                                     tool_use)
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment(action_selection),
     Experiment(tool_use),
     Experiment(self_other),
+    Experiment(recognition_self),
 )}
 
 

@@ -22,7 +22,8 @@ _EXPORTS = {
     **dict.fromkeys(("ForwardModel", "InverseModel"), "sensorimotor.training._estimators"),
     **dict.fromkeys(("Executor", "evaluate_pair", "learning_curve", "write_learning_curve"),
                     "sensorimotor.training._evaluate"),
-    **dict.fromkeys(("ModelPair", "PairSpec", "SimulationResult", "state_covariance"), "sensorimotor.training._pair"),
+    **dict.fromkeys(("ModelPair", "PairSpec", "SimulationResult", "residual_covariance",
+                     "state_covariance"), "sensorimotor.training._pair"),
     **dict.fromkeys(("JobConfig", "JobResult", "load_jobs", "parse_jobs", "run_job", "run_jobs"),
                     "sensorimotor.training.jobs"),
     "evaluate_artifact": "sensorimotor.training.evaluation",
@@ -33,7 +34,8 @@ if TYPE_CHECKING:
     from sensorimotor.training._compete import Competition, compete
     from sensorimotor.training._estimators import ForwardModel, InverseModel
     from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
-    from sensorimotor.training._pair import ModelPair, PairSpec, SimulationResult, state_covariance
+    from sensorimotor.training._pair import (ModelPair, PairSpec, SimulationResult, residual_covariance,
+                                               state_covariance)
     from sensorimotor.training.evaluation import evaluate_artifact
     from sensorimotor.training.jobs import JobConfig, JobResult, load_jobs, parse_jobs, run_job, run_jobs
 
@@ -59,6 +61,7 @@ __all__ = [
     "load_pair",
     "parse_jobs",
     "read_metadata",
+    "residual_covariance",
     "run_job",
     "run_jobs",
     "save_pair",

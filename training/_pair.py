@@ -100,6 +100,17 @@ def state_covariance(states: np.ndarray) -> np.ndarray:
     return np.atleast_2d(np.cov(states, rowvar=False))
 
 
+def residual_covariance(pair: ModelPair, transitions: Transitions) -> np.ndarray:
+    """(ds, ds) covariance of `pair`'s simulation residuals S* - S(t) on `transitions` (normally its training set).
+
+    With it as the pair's covariance, the Mahalanobis error measures a frame's simulation error in units of the
+    pair's own typical error on what it learnt, per state dimension and correlation (thesis 4.3.5), rather than
+    in units of the spread of the states themselves (`state_covariance`).
+    """
+    res = pair.simulate(transitions.state_hist, transitions.state_next)
+    return state_covariance(res.predicted - np.asarray(transitions.state_next, dtype=np.float64))
+
+
 @dataclass
 class ModelPair:
     """A forward and an inverse model of the same spec, with the error used in simulation.

@@ -1,0 +1,327 @@
+"""Behaviour recognition by competing internal simulations (thesis 4.3.5, Figs. 4.25, 4.30): the machinery shared by
+`recognition-self` and `recognition-demo`.
+
+One pair per action (and, with several objects, each pair fed each object's hand–object relation: one candidate
+per action × object) simulates every frame of a test session; the per-frame simulation errors are Mahalanobis
+distances in units of each pair's own residuals on its training set (`training.residual_covariance`), smoothed by
+a trailing mean over the last `window` transitions of the session (it never looks ahead, and does not know where a
+segment begins); the candidate with the least smoothed error wins the frame. Frames are scored where the session
+labels a segment of one of the candidate classes and every candidate has a transition.
+
+Everything the report says is computed from what `results.json` stores per test session: the frames, their labels
+(class, frames since the segment began), every candidate's raw per-frame error and the winner.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sensorimotor.experiments import report as R
+from sensorimotor.experiments.stats import confusion
+
+#: Bins (s since the segment began) of the early-recognition table.
+EARLY_BINS_S = (0.0, 0.2, 0.4, 0.8, 1.2, 2.0, math.inf)
+
+
+def where_sessions(ds: Any, files: Sequence[str]) -> str:
+    """`session IN (...)` for the sessions recorded from `files` (file names)."""
+    from sensorimotor.experiments.sessions import session_ids
+
+    ids = session_ids(ds)
+    return "session IN (" + ", ".join(f"'{ids[f]}'" for f in files) + ")"
+
+
+def concat(parts: Sequence[Any]) -> Any:
+    """One `Transitions` from several of the same sets and history (object None when they differ)."""
+    from sensorimotor.datasets.transitions import Transitions
+
+    first = parts[0]
+    objects = {p.object for p in parts}
+    return Transitions(first.state, first.motor, first.history, first.object if len(objects) == 1 else None,
+                       *[np.concatenate([getattr(p, k) for p in parts]) for k in
+                         ("state_hist", "motor_prev", "state_next", "session", "frame")],
+                       first.state_names, first.motor_names)
+
+
+def training_set(ds: Any, state: str, motor: str, action: str, objects: Sequence[str], files: Sequence[str],
+                 samples: int, *, by_target: bool) -> Any:
+    """The first `samples` transitions of `action`'s segments in `files` (file order, then frame). With
+    `by_target`, each segment's transitions use the relation of the hand to the segment's own target object;
+    otherwise to `objects[0]`.
+
+    Raises:
+        ModelError: fewer transitions were recorded.
+    """
+    from sensorimotor.errors import ModelError
+    from sensorimotor.experiments.sessions import session_ids
+
+    base = f"{where_sessions(ds, files)} AND action = '{action}'"
+    parts = [ds.transitions(state, motor, 1, object=o, where=f"{base} AND target = '{o}'" if by_target else base)
+             for o in (objects if by_target else objects[:1])]
+    tr = concat(parts)
+    rank = {sid: i for i, sid in enumerate(session_ids(ds)[f] for f in files)}
+    r = np.array([rank[s] for s in tr.session], np.int64)
+    tr = tr.select(np.lexsort((tr.frame, r)))
+    if len(tr) < samples:
+        raise ModelError(f"{len(tr)} {action} transitions of {state} -> {motor} were recorded where {samples} are "
+                         "needed: record more sessions")
+    return tr.select(np.arange(samples))
+
+
+def train_pair(item: tuple[Any, ...]) -> dict[str, Any]:
+    """Engine entry point (module level, picklable): fit one action's pair, give it the Mahalanobis error with its
+    residual covariance, save it once per object (the same estimators, `spec.object` set, for the replay).
+
+    `item` = (dataset, action, state, motor, objects, by_target, files, samples, backend, params, seed, out dirs
+    by object, pair name by object)."""
+    from sklearn.exceptions import ConvergenceWarning
+
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.training import ModelPair, residual_covariance, save_pair
+
+    dataset, action, state, motor, objects, by_target, files, samples, backend, params, seed, outs, names = item
+    ds = open_dataset(dataset)
+    tr = training_set(ds, state, motor, action, objects, files, samples, by_target=by_target)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        pair = ModelPair.fit(tr, backend=backend, params=params, error="mahalanobis", random_state=seed)
+    cov = residual_covariance(pair, tr)
+    info: dict[str, Any] = {"action": action, "backend": backend, "samples": samples, "seed": seed,
+                            "sessions": len(set(tr.session.tolist())),
+                            "residual_sd": np.sqrt(np.diag(cov)).tolist(), "state_names": list(tr.state_names)}
+    if backend == "mlp":
+        f, i = pair.forward, pair.inverse
+        info.update(epochs_forward=int(f.n_iter_), epochs_inverse=int(i.n_iter_),
+                    topology_forward=f"{f.n_features_in_}-{int(f.hidden_layer_size_)}-{f.n_outputs_}",
+                    topology_inverse=f"{i.n_features_in_}-{int(i.hidden_layer_size_)}-{i.n_outputs_}")
+    else:
+        info["k"] = int(params["n_neighbors"])
+    for o in objects:
+        one = ModelPair(pair.forward, pair.inverse, replace(pair.spec, object=o), error="mahalanobis",
+                        covariance=cov, name=names[o])
+        one.info.update(dataset=ds.fingerprint, sessions=sorted(set(tr.session.tolist())), samples=samples,
+                        where=f"{where_sessions(ds, files)} AND action = '{action}'", covariance="residuals")
+        save_pair(one, outs[o])
+    return info
+
+
+# -- evaluation ----------------------------------------------------------------------------------------------
+def session_stream(ds: Any, session: str, state: str, motor: str, objects: Sequence[str]) -> dict[str, Any]:
+    """A test session's transitions for each object, on the frames every object has, in frame order, and each
+    frame's label: ``action`` or ``action-target`` of its segment ('' outside segments) and frames since the
+    segment began (-1 outside)."""
+    trs = {o: ds.transitions(state, motor, 1, object=o, where=f"session = '{session}'") for o in objects}
+    common = trs[objects[0]].frame
+    for o in objects[1:]:
+        common = np.intersect1d(common, trs[o].frame)
+    common = np.sort(common)
+    out = {}
+    for o, tr in trs.items():
+        tr = tr.select(np.isin(tr.frame, common))
+        out[o] = tr.select(np.argsort(tr.frame))
+    seg = ds.segments.to_pandas()
+    seg = seg[seg.session == session]
+    action = np.full(len(common), "", dtype=object)
+    target = np.full(len(common), "", dtype=object)
+    since = np.full(len(common), -1, np.int64)
+    for r in seg.itertuples():
+        sel = (common >= r.start_frame) & (common < r.end_frame)
+        action[sel], target[sel], since[sel] = r.action, r.target, common[sel] - r.start_frame
+    return {"transitions": out, "frames": common.astype(np.int64), "action": action, "target": target,
+            "since": since}
+
+
+def smoothed(errors: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean of (n, p) per-frame errors over the last `window` rows of one session (training's
+    `moving_average`: the first rows average what they have)."""
+    from sensorimotor.training._compete import moving_average
+
+    return moving_average(np.asarray(errors, np.float64).reshape(len(errors), -1), int(window))
+
+
+def compete_stream(pairs: dict[str, Any], candidates: Sequence[tuple[str, str, str]], stream: dict[str, Any],
+                   window: int) -> dict[str, Any]:
+    """Every candidate (name, action, object) simulated on its object's transitions of `stream`.
+
+    Returns:
+        errors (n, p) raw Mahalanobis errors, winner (n,) names of the least smoothed error, probabilities (n, p)
+        of the smoothed errors (normalised 1/error, training's `compete`).
+    """
+    from sensorimotor.training._compete import probabilities_from_errors
+
+    errs = np.column_stack([pairs[a].simulate_transitions(stream["transitions"][o]).error
+                            for _, a, o in candidates])
+    sm = smoothed(errs, window)
+    names = np.array([c[0] for c in candidates], dtype=object)
+    return {"errors": errs, "winner": names[np.argmin(sm, axis=1)], "probabilities": probabilities_from_errors(sm)}
+
+
+def score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float,
+          bins_s: Sequence[float] = EARLY_BINS_S) -> dict[str, Any]:
+    """Accuracy, confusion matrix and accuracy against time since the segment began, over the scored frames
+    (those labelled with one of `labels`) of the stored per-session results (`actual`, `predicted`, `since`)."""
+    actual = [a for s in sessions for a in s["actual"]]
+    pred = [p for s in sessions for p in s["predicted"]]
+    since = np.array([x for s in sessions for x in s["since"]], np.int64)
+    keep = np.array([a in labels for a in actual], bool)
+    actual_k = [a for a, k in zip(actual, keep) if k]
+    pred_k = [p for p, k in zip(pred, keep) if k]
+    right = np.array([a == p for a, p in zip(actual_k, pred_k)], bool)
+    t = since[keep] / fps
+    early = []
+    for lo, hi in zip(bins_s[:-1], bins_s[1:]):
+        sel = (t >= lo) & (t < hi)
+        early.append({"from_s": lo, "to_s": hi, "frames": int(sel.sum()),
+                      "accuracy": float(right[sel].mean()) if sel.any() else None})
+    curve_frames = int(round(2.0 * fps))
+    curve = [{"since_frames": f, "frames": int((since[keep] == f).sum()),
+              "accuracy": float(right[since[keep] == f].mean()) if (since[keep] == f).any() else None}
+             for f in range(curve_frames + 1)]
+    return {"confusion": confusion(actual_k, pred_k, labels), "early": early, "curve": curve, "fps": fps}
+
+
+def session_result(label: str, file: str, stream: dict[str, Any], comp: dict[str, Any],
+                   candidates: Sequence[tuple[str, str, str]], classes: str) -> dict[str, Any]:
+    """What results.json keeps of one test session: frames, labels, every candidate's raw errors, the winners."""
+    if classes == "action":
+        actual = [a for a in stream["action"]]
+    else:
+        actual = [f"{a}-{t}" if a else "" for a, t in zip(stream["action"], stream["target"])]
+    return {"label": label, "file": file, "frames": stream["frames"].tolist(), "actual": actual,
+            "since": stream["since"].tolist(), "candidates": [c[0] for c in candidates],
+            "errors": {c[0]: comp["errors"][:, j].tolist() for j, c in enumerate(candidates)},
+            "predicted": comp["winner"].tolist()}
+
+
+def window_accuracy(sessions: Sequence[dict[str, Any]], labels: Sequence[str], windows: Sequence[int]
+                    ) -> dict[int, float | None]:
+    """Accuracy over the scored frames for other smoothing windows (from the stored raw errors)."""
+    out: dict[int, float | None] = {}
+    for w in windows:
+        right, n = 0, 0
+        for s in sessions:
+            errs = np.column_stack([s["errors"][c] for c in s["candidates"]])
+            win = np.asarray(s["candidates"], dtype=object)[np.argmin(smoothed(errs, w), axis=1)]
+            for a, p in zip(s["actual"], win):
+                if a in labels:
+                    n += 1
+                    right += a == p
+        out[int(w)] = right / n if n else None
+    return out
+
+
+# -- report --------------------------------------------------------------------------------------------------
+def confusion_table(conf: dict[str, Any], thesis: dict[str, Sequence[float]] | None, short: dict[str, str]
+                    ) -> str:
+    """Rows: actual class; per predicted class a column "thesis" and "ours" (% of the row; rows sum to 100)."""
+    labels = conf["labels"]
+    headers = ["actual \\ predicted"]
+    for lab in labels:
+        headers += ([f"{short[lab]} (thesis)"] if thesis else []) + [f"{short[lab]} (ours)"]
+    headers.append("frames")
+    rows = []
+    for i, a in enumerate(labels):
+        row: list[Any] = [short[a]]
+        for j in range(len(labels)):
+            if thesis:
+                row.append(f"{thesis[a][j]:.2f} %" if a in thesis else "–")
+            v = conf["percent"][i][j]
+            row.append("–" if v is None or not math.isfinite(v) else f"{v:.2f} %")
+        row.append(f"{sum(conf['counts'][i]):,}")
+        rows.append(row)
+    return R.table(headers, rows)
+
+
+def early_table(early: Sequence[dict[str, Any]]) -> str:
+    rows = [[f"{e['from_s']:g}–{e['to_s']:g} s" if math.isfinite(e["to_s"]) else f"≥ {e['from_s']:g} s",
+             f"{e['frames']:,}", R.pct(e["accuracy"])] for e in early]
+    return R.table(["time since the segment began", "frames", "accuracy"], rows)
+
+
+# -- figures -------------------------------------------------------------------------------------------------
+def probabilities_figure(path: Path, session: dict[str, Any], window: int, fps: float, colors: dict[str, str],
+                         title: str, seconds: float = 60.0) -> str:
+    """Like thesis Fig. 4.30: the actual segments and the winner (top), each candidate's probability (normalised
+    1/smoothed error) over the first `seconds` of a test session (bottom)."""
+    from sensorimotor.training._compete import probabilities_from_errors
+
+    plt = R.pyplot()
+    names = session["candidates"]
+    frames = np.asarray(session["frames"])
+    keep = frames < frames[0] + seconds * fps
+    t = (frames[keep] - frames[0]) / fps
+    errs = np.column_stack([session["errors"][c] for c in names])
+    prob = probabilities_from_errors(smoothed(errs, window))[keep]
+    actual = np.asarray(session["actual"], dtype=object)[keep]
+    pred = np.asarray(session["predicted"], dtype=object)[keep]
+    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(12, 4.8), sharex=True, height_ratios=(1, 2.4),
+                                   layout="constrained")
+    for row, values, what in ((1, actual, "actual"), (0, pred, "winner")):
+        for c in names:
+            sel = values == c
+            ax0.scatter(t[sel], np.full(sel.sum(), row), color=colors[c], marker="s", s=9, linewidths=0)
+        ax0.scatter(t[values == ""], np.full((values == "").sum(), row), color="0.85", marker="s", s=9,
+                    linewidths=0)
+    ax0.set_yticks([0, 1], ["winner", "actual"])
+    ax0.set_ylim(-0.6, 1.6)
+    ok = np.array([a == p for a, p in zip(actual, pred)])
+    scored = np.array([a in names for a in actual])
+    ax0.set_title(f"{title}: {100 * ok[scored].mean():.1f} % of the scored frames shown right "
+                  f"(grey: between segments)", fontsize=9)
+    for j, c in enumerate(names):
+        ax1.plot(t, prob[:, j], color=colors[c], lw=1, label=c)
+    ax1.set_ylabel(f"probability ({window}-frame smoothed error)")
+    ax1.set_xlabel("time in the test session (s)")
+    ax1.set_ylim(0, 1)
+    ax1.legend(fontsize=8, ncol=len(names), loc="upper right")
+    return R.save(fig, path)
+
+
+def confusion_figure(path: Path, panels: Sequence[tuple[str, dict[str, Any]]], short: dict[str, str]) -> str:
+    """Confusion matrices (% of each actual class) as heat maps, one panel per (title, confusion)."""
+    plt = R.pyplot()
+    n = len(panels)
+    k = len(panels[0][1]["labels"])
+    fig, axes = plt.subplots(1, n, figsize=(1.2 + (1.1 + 0.75 * k) * n, 0.9 + 0.75 * k), squeeze=False,
+                             layout="constrained")
+    for ax, (title, conf) in zip(axes[0], panels):
+        m = np.array([[np.nan if v is None else v for v in row] for row in conf["percent"]], float)
+        ax.imshow(m, vmin=0, vmax=100, cmap="Blues")
+        labs = [short[x] for x in conf["labels"]]
+        ax.set_xticks(range(k), labs, rotation=35, ha="right", fontsize=7)
+        ax.set_yticks(range(k), labs, fontsize=7)
+        for i in range(k):
+            for j in range(k):
+                if np.isfinite(m[i, j]):
+                    ax.text(j, i, f"{m[i, j]:.0f}", ha="center", va="center", fontsize=7,
+                            color="white" if m[i, j] > 60 else "black")
+        ax.set_title(f"{title}: {100 * (conf['accuracy'] or 0):.1f} %", fontsize=9)
+        ax.set_xlabel("predicted", fontsize=8)
+    axes[0][0].set_ylabel("actual", fontsize=8)
+    return R.save(fig, path)
+
+
+def early_figure(path: Path, curves: Sequence[tuple[str, dict[str, Any]]], title: str) -> str:
+    """Accuracy against time since the segment began (one line per (label, score)), frame by frame up to 2 s."""
+    plt = R.pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 3.6), layout="constrained")
+    for label, sc in curves:
+        pts = [(c["since_frames"] / sc["fps"], c["accuracy"]) for c in sc["curve"] if c["accuracy"] is not None]
+        if pts:
+            x, y = zip(*pts)
+            ax.plot(x, 100 * np.asarray(y), lw=1.3, marker=".", ms=3,
+                    label=f"{label} (overall {100 * sc['confusion']['accuracy']:.1f} %)")
+    ax.set_xlabel("time since the segment began (s)")
+    ax.set_ylabel("frames recognised right (%)")
+    ax.set_ylim(0, 102)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title, fontsize=9)
+    return R.save(fig, path)
