@@ -188,8 +188,10 @@ def score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float,
 
 
 def session_result(label: str, file: str, stream: dict[str, Any], comp: dict[str, Any],
-                   candidates: Sequence[tuple[str, str, str]], classes: str) -> dict[str, Any]:
-    """What results.json keeps of one test session: frames, labels, every candidate's raw errors, the winners."""
+                   candidates: Sequence[tuple[str, str, str]], classes: str, pairs: dict[str, Any]
+                   ) -> dict[str, Any]:
+    """What results.json keeps of one test session: frames, labels, every candidate's raw errors, the winners,
+    and the log-determinant of each candidate's residual covariance (for the likelihood variant)."""
     if classes == "action":
         actual = [a for a in stream["action"]]
     else:
@@ -197,7 +199,23 @@ def session_result(label: str, file: str, stream: dict[str, Any], comp: dict[str
     return {"label": label, "file": file, "frames": stream["frames"].tolist(), "actual": actual,
             "since": stream["since"].tolist(), "candidates": [c[0] for c in candidates],
             "errors": {c[0]: comp["errors"][:, j].tolist() for j, c in enumerate(candidates)},
-            "predicted": comp["winner"].tolist()}
+            "predicted": comp["winner"].tolist(),
+            "logdet": {c[0]: float(np.linalg.slogdet(pairs[c[1]].covariance)[1]) for c in candidates}}
+
+
+def likelihood_winners(session: dict[str, Any], window: int) -> list[str]:
+    """The variant tried beside the thesis' Mahalanobis error: the least smoothed negative log-likelihood of the
+    residual under each pair's Gaussian residual model, ½ e² + ½ log det Σ (e the stored Mahalanobis error), which
+    also weighs how tight each pair's residuals are."""
+    names = session["candidates"]
+    nll = np.column_stack([0.5 * np.asarray(session["errors"][c]) ** 2 + 0.5 * session["logdet"][c] for c in names])
+    return np.asarray(names, dtype=object)[np.argmin(smoothed(nll, window), axis=1)].tolist()
+
+
+def likelihood_score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float, window: int
+                     ) -> dict[str, Any]:
+    """`score` of the likelihood variant's winners."""
+    return score([{**s, "predicted": likelihood_winners(s, window)} for s in sessions], labels, fps)
 
 
 def window_accuracy(sessions: Sequence[dict[str, Any]], labels: Sequence[str], windows: Sequence[int]

@@ -139,7 +139,7 @@ def evaluate(cfg: Config, ds: Any, models: Path, test_files: list[str]) -> list[
     for i, f in enumerate(test_files):
         stream = G.session_stream(ds, ids[f], STATE, MOTOR, [OBJECT])
         comp = G.compete_stream(pairs, candidates, stream, cfg.window)
-        out.append(G.session_result(f"test session {i + 1}", f, stream, comp, candidates, "action"))
+        out.append(G.session_result(f"test session {i + 1}", f, stream, comp, candidates, "action", pairs))
     return out
 
 
@@ -154,6 +154,7 @@ def run(run: Run, cfg: Config) -> Outcome:
     sessions = evaluate(cfg, ds, run.folder / "models", rec["files"]["test"])
     sc = G.score(sessions, ACTIONS, fps)
     windows = G.window_accuracy(sessions, ACTIONS, cfg.other_windows)
+    lik = G.likelihood_score(sessions, ACTIONS, fps, cfg.window)
     acc = sc["confusion"]["accuracy"]
     short = {a: a for a in ACTIONS}
     figures = [
@@ -172,15 +173,17 @@ def run(run: Run, cfg: Config) -> Outcome:
     results = {"setup": {"sessions": rec["sessions"], "trained": trained, "held_out": held_out, "fps": fps,
                          "window": cfg.window},
                "figures": {"accuracy": acc, "confusion": sc["confusion"], "early": sc["early"],
-                           "window_accuracy": windows, "scored_s": scored_s},
+                           "window_accuracy": windows, "scored_s": scored_s,
+                           "likelihood_accuracy": lik["confusion"]["accuracy"]},
                "thesis": {"accuracy": THESIS_ACCURACY, "confusion": THESIS_CONFUSION, "samples": THESIS_SAMPLES,
                           "test_s": THESIS_TEST_S},
-               "score": sc, "sessions": sessions, "files": {"figures": figures, "replay": rrd}}
-    return Outcome(results, _report(run, cfg, rec, trained, sc, windows, figures, rrd, held_out, fps), verdicts)
+               "score": sc, "likelihood": lik, "sessions": sessions, "files": {"figures": figures, "replay": rrd}}
+    return Outcome(results, _report(run, cfg, rec, trained, sc, windows, lik, figures, rrd, held_out, fps), verdicts)
 
 
 def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, Any]], sc: dict[str, Any],
-            windows: dict[int, float | None], figures: list[str], rrd: str, held_out: str, fps: float) -> str:
+            windows: dict[int, float | None], lik: dict[str, Any], figures: list[str], rrd: str, held_out: str,
+            fps: float) -> str:
     size = "quick" if run.quick else "full"
     conf = sc["confusion"]
     acc = conf["accuracy"]
@@ -215,9 +218,11 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
              ]), "",
              "Confusion matrix (% of each actual action; thesis Table 4.5 read by actual class):", "",
              G.confusion_table(conf, THESIS_CONFUSION, {a: a for a in ACTIONS}), "",
-             "Other smoothing windows (same errors; not used for the verdict):", "",
-             R.table(["window (frames)", "accuracy"], [[f"{w}", R.pct(v, 2)] for w, v in
-                                                      {cfg.window: acc, **windows}.items()]), "",
+             "Tried beside it (same per-frame errors; not used for the verdict): other smoothing windows, and the "
+             "Gaussian log-likelihood of the residual, ½ e² + ½ log det Σ, instead of the Mahalanobis error e:", "",
+             R.table(["variant", "accuracy"], [[f"Mahalanobis, window {w}", R.pct(v, 2)] for w, v in
+                                               {cfg.window: acc, **windows}.items()]
+                     + [[f"log-likelihood, window {cfg.window}", R.pct(lik["confusion"]["accuracy"], 2)]]), "",
              "## Beyond the thesis: how early in a segment the winner is right", "",
              G.early_table(sc["early"]), "",
              f"![probabilities]({figures[0]})", "", f"![confusion]({figures[1]})", "", f"![early]({figures[2]})",

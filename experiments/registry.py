@@ -8,8 +8,8 @@ from types import ModuleType
 from typing import Any
 
 from sensorimotor.errors import UsageError
-from sensorimotor.experiments import (action_selection, pointing, recognition_self, self_other, strategies,
-                                     tool_use)
+from sensorimotor.experiments import (action_selection, pointing, recognition_demo, recognition_self, self_other,
+                                     strategies, tool_use)
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment(tool_use),
     Experiment(self_other),
     Experiment(recognition_self),
+    Experiment(recognition_demo),
 )}
 
 

@@ -103,7 +103,7 @@ def test_list_and_unknown_name(cli):
     res = cli("run", "nope")
     assert res.exit_code == 2
     assert res.output.strip() == ("error: unknown experiment 'nope': valid experiments are strategies, pointing, "
-                                  "action-selection, tool-use, self-other, recognition-self, all")
+                                  "action-selection, tool-use, self-other, recognition-self, recognition-demo, all")
 
 
 def test_bad_engine_and_resume_with_force(cli, tmp_path):
