@@ -180,24 +180,30 @@ def score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float,
         sel = (t >= lo) & (t < hi)
         early.append({"from_s": lo, "to_s": hi, "frames": int(sel.sum()),
                       "accuracy": float(right[sel].mean()) if sel.any() else None})
+    moving = np.array([m for s in sessions for m in s["moving"]], bool)[keep]
+    split = {k: {"frames": int(sel.sum()), "accuracy": float(right[sel].mean()) if sel.any() else None}
+             for k, sel in (("moving", moving), ("at_rest", ~moving))}
     curve_frames = int(round(2.0 * fps))
     curve = [{"since_frames": f, "frames": int((since[keep] == f).sum()),
               "accuracy": float(right[since[keep] == f].mean()) if (since[keep] == f).any() else None}
              for f in range(curve_frames + 1)]
-    return {"confusion": confusion(actual_k, pred_k, labels), "early": early, "curve": curve, "fps": fps}
+    return {"confusion": confusion(actual_k, pred_k, labels), "early": early, "curve": curve, "fps": fps,
+            "motion": split}
 
 
 def session_result(label: str, file: str, stream: dict[str, Any], comp: dict[str, Any],
-                   candidates: Sequence[tuple[str, str, str]], classes: str, pairs: dict[str, Any]
-                   ) -> dict[str, Any]:
-    """What results.json keeps of one test session: frames, labels, every candidate's raw errors, the winners,
-    and the log-determinant of each candidate's residual covariance (for the likelihood variant)."""
+                   candidates: Sequence[tuple[str, str, str]], classes: str, pairs: dict[str, Any],
+                   moving: np.ndarray) -> dict[str, Any]:
+    """What results.json keeps of one test session: frames, labels, whether the effector moves (per frame), every
+    candidate's raw errors, the winners, and the log-determinant of each candidate's residual covariance (for the
+    likelihood variant)."""
     if classes == "action":
         actual = [a for a in stream["action"]]
     else:
         actual = [f"{a}-{t}" if a else "" for a, t in zip(stream["action"], stream["target"])]
     return {"label": label, "file": file, "frames": stream["frames"].tolist(), "actual": actual,
-            "since": stream["since"].tolist(), "candidates": [c[0] for c in candidates],
+            "since": stream["since"].tolist(), "moving": [bool(m) for m in moving],
+            "candidates": [c[0] for c in candidates],
             "errors": {c[0]: comp["errors"][:, j].tolist() for j, c in enumerate(candidates)},
             "predicted": comp["winner"].tolist(),
             "logdet": {c[0]: float(np.linalg.slogdet(pairs[c[1]].covariance)[1]) for c in candidates}}
@@ -255,6 +261,14 @@ def confusion_table(conf: dict[str, Any], thesis: dict[str, Sequence[float]] | N
         row.append(f"{sum(conf['counts'][i]):,}")
         rows.append(row)
     return R.table(headers, rows)
+
+
+def motion_rows(sc: dict[str, Any], what: str) -> list[list[str]]:
+    """Report rows: accuracy on the frames where the effector moves and where it is at rest."""
+    m = sc["motion"]
+    return [[f"accuracy where {what} moves", f"{m['moving']['frames']:,} frames", R.pct(m["moving"]["accuracy"], 2)],
+            [f"accuracy where {what} is at rest", f"{m['at_rest']['frames']:,} frames",
+             R.pct(m["at_rest"]["accuracy"], 2)]]
 
 
 def early_table(early: Sequence[dict[str, Any]]) -> str:

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sensorimotor.experiments import recognition as G
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
@@ -67,16 +69,19 @@ class Config:
     train_episodes: int = 180
     first_seed_train: int = 3000
     test_sessions: int = 3
-    test_episodes: int = 50
+    test_episodes: int = 120
     test_seed: int = 6000
     mlp: dict[str, Any] = field(default_factory=lambda: {"max_iter": 2000, "tol": 1e-6, "n_iter_no_change": 30,
                                                          "batch_size": 64, "learning_rate_init": 3e-3,
                                                          "alpha": 1e-5})
     knn_k: tuple[int, ...] = (5, 11, 55)
-    #: Trailing smoothing of the errors (frames), chosen on validation demonstrations (seed 902, not a test seed).
+    #: Trailing smoothing of the errors (frames), chosen on validation demonstrations (seeds 902, 903; not test
+    #: seeds).
     window: int = 3
     other_windows: tuple[int, ...] = (1, 5, 10)
     target_accuracy: float = 0.95
+    #: A frame is "at rest" when the demonstrator's hand moves slower than this (m/s; results.json's `moving`).
+    rest_m_s: float = 0.02
 
     def seeds_apart(self) -> None:
         from sensorimotor.errors import UsageError
@@ -174,8 +179,9 @@ def evaluate(cfg: Config, ds: Any, models: Path, test_files: list[str]) -> dict[
             sessions = []
             for i, (f, stream) in enumerate(zip(test_files, streams)):
                 comp = G.compete_stream(pairs, candidates, stream, cfg.window)
+                moving = np.linalg.norm(stream["transitions"][OBJECTS[0]].motor_prev, axis=1) >= cfg.rest_m_s
                 sessions.append(G.session_result(f"test session {i + 1}", f, stream, comp, candidates, "target",
-                                                 pairs))
+                                                 pairs, moving))
             out[name][f"{len(classes)}-class"] = {"sessions": sessions}
     return out
 
@@ -253,7 +259,7 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
                  "Error: Mahalanobis distance of S*(t) from S(t) with the covariance of the pair's own simulation "
                  "residuals on its training set; the winner among action × object has the least error averaged "
                  f"over the last {cfg.window} transitions (causal). The window was chosen on validation "
-                 "demonstrations (seed 902), never on the test sessions. k-NN: standardised inputs.",
+                 "demonstrations (seeds 902, 903), never on the test sessions. k-NN: standardised inputs.",
              ]), "",
              "## Thesis | ours", "",
              R.table(["quantity", "thesis", "ours"], [
@@ -310,4 +316,10 @@ def _why(ev: dict[str, Any]) -> str:
     row = conf["percent"][worst]
     other = max((j for j in range(len(row)) if j != worst), key=lambda j: row[j] or 0)
     return (f"The weakest class is {SHORT[conf['labels'][worst]]} ({row[worst]:.1f} % right, "
-            f"{row[other]:.1f} % taken for {SHORT[conf['labels'][other]]}).")
+            f"{row[other]:.1f} % taken for {SHORT[conf['labels'][other]]}). Early in an approach the hand's relation "
+            "to both objects is approach-like (the hand comes from in front of both), and the relation to a carried "
+            "object stays constant whatever the hand does (its velocity is not in the state), as near an "
+            "approach's end: the states alone leave these open. "
+            "Tried on validation demonstrations (seeds 902, 903), none reaching 95 %: smoothing windows of 1–10 "
+            "frames, the Gaussian log-likelihood instead of the Mahalanobis error (the best, see above), and the "
+            "longitude's difference wrapped to ±π in the error.")

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sensorimotor.experiments import recognition as G
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
@@ -60,6 +62,8 @@ class Config:
     window: int = 3
     other_windows: tuple[int, ...] = (1, 5, 10, 25)
     target_accuracy: float = 0.90
+    #: A frame is "at rest" when no joint moved by this much (rad/frame) since the previous one.
+    rest_rad: float = 0.002
 
     def seeds_apart(self) -> None:
         from sensorimotor.errors import UsageError
@@ -139,7 +143,8 @@ def evaluate(cfg: Config, ds: Any, models: Path, test_files: list[str]) -> list[
     for i, f in enumerate(test_files):
         stream = G.session_stream(ds, ids[f], STATE, MOTOR, [OBJECT])
         comp = G.compete_stream(pairs, candidates, stream, cfg.window)
-        out.append(G.session_result(f"test session {i + 1}", f, stream, comp, candidates, "action", pairs))
+        moving = np.abs(stream["transitions"][OBJECT].motor_prev).max(axis=1) >= cfg.rest_rad
+        out.append(G.session_result(f"test session {i + 1}", f, stream, comp, candidates, "action", pairs, moving))
     return out
 
 
@@ -223,6 +228,8 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
              R.table(["variant", "accuracy"], [[f"Mahalanobis, window {w}", R.pct(v, 2)] for w, v in
                                                {cfg.window: acc, **windows}.items()]
                      + [[f"log-likelihood, window {cfg.window}", R.pct(lik["confusion"]["accuracy"], 2)]]), "",
+             f"Where the misses are (at rest: no joint moved by {cfg.rest_rad} rad since the previous frame):", "",
+             R.table(["", "scored", "accuracy"], G.motion_rows(sc, "the arm")), "",
              "## Beyond the thesis: how early in a segment the winner is right", "",
              G.early_table(sc["early"]), "",
              f"![probabilities]({figures[0]})", "", f"![confusion]({figures[1]})", "", f"![early]({figures[2]})",
@@ -230,9 +237,19 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
              "unsmoothed).", "", "## Verdict", "",
              R.verdict(acc is not None and acc >= cfg.target_accuracy, f"accuracy ≥ {cfg.target_accuracy:.0%}",
                        R.pct(acc, 2), "" if acc is not None and acc >= cfg.target_accuracy else
-                       "Most misses are where the arm is at rest — the last frames of a segment and the first "
-                       "of the next, where approach's end and withdraw's start are the same state — and the first "
-                       "frames of a segment, before the smoothed error has seen the new motion (see the early "
-                       "table)."),
+                       _why(sc, cfg)),
              ]
     return "\n".join(lines) + "\n"
+
+
+def _why(sc: dict[str, Any], cfg: Config) -> str:
+    m = sc["motion"]
+    early = sc["early"][0]
+    return (f"Where the arm moves {R.pct(m['moving']['accuracy'], 1)} of the frames are right, at rest "
+            f"{R.pct(m['at_rest']['accuracy'], 1)} ({m['at_rest']['frames']:,} of {sc['confusion']['n']:,} frames): "
+            "every segment starts and ends with the arm settled, and an approach's last configuration is the next "
+            "withdrawal's first, so at rest the state says nothing of the action; in the first "
+            f"{early['to_s']:g} s of a segment {R.pct(early['accuracy'], 1)} are right, before the smoothed error "
+            "has seen the new motion. Tried on the validation exploration (seed 901), none reaching 90 %: "
+            "smoothing windows of 1–25 frames, the Gaussian log-likelihood instead of the Mahalanobis error, "
+            "longer MLP training (100 epochs without improvement before stopping) and a hidden layer of 28.")

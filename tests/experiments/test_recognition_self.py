@@ -76,6 +76,8 @@ def test_errors_are_mahalanobis_in_units_of_the_training_residuals(run, ds, exp)
     tr = tr.select(np.argsort(tr.frame))
     tr = tr.select(np.isin(tr.frame, s["frames"]))
     assert tr.frame.tolist() == s["frames"]
+    moving = np.abs(tr.motor_prev).max(axis=1) >= 0.002
+    assert s["moving"] == moving.tolist()
     for a in ("approach", "withdraw"):
         pair = load_pair(run / "models" / a)
         # oracle: the residual covariance from the pair's training transitions, S* by hand, scipy's distance
@@ -101,6 +103,12 @@ def test_early_table_recomputed_from_the_frames_since_the_segment_began(run, exp
     sel = (since / fps >= 0.2) & (since / fps < 0.4)
     assert exp.report_row(run, "0.2–0.4 s") == [f"{sel.sum():,}", f"{100 * right[sel].mean():.1f} %"]
     assert sum(e["frames"] for e in res["figures"]["early"]) == len(actual)
+    moving = np.array([m for s in res["sessions"] for m, a in zip(s["moving"], s["actual"]) if a in ACTIONS])
+    assert 0 < moving.sum() < len(moving)
+    assert exp.report_row(run, "accuracy where the arm moves") == [f"{moving.sum():,} frames",
+                                                                   f"{100 * right[moving].mean():.2f} %"]
+    assert exp.report_row(run, "accuracy where the arm is at rest") == [f"{(~moving).sum():,} frames",
+                                                                        f"{100 * right[~moving].mean():.2f} %"]
 
 
 def test_test_sessions_are_held_out(run, ds, exp):
