@@ -279,16 +279,20 @@ def early_table(early: Sequence[dict[str, Any]]) -> str:
 
 # -- figures -------------------------------------------------------------------------------------------------
 def probabilities_figure(path: Path, session: dict[str, Any], window: int, fps: float, colors: dict[str, str],
-                         title: str, seconds: float = 60.0) -> str:
+                         title: str, seconds: float = 60.0, compress: bool = False) -> str:
     """Like thesis Fig. 4.30: the actual segments and the winner (top), each candidate's probability (normalised
-    1/smoothed error) over the first `seconds` of a test session (bottom)."""
+    1/smoothed error) over the first `seconds` of a test session (bottom); lines break where frames are missing.
+    With `compress`, the frames that have a transition are drawn one after the other (their time without the
+    gaps), for sessions where most frames lack one."""
     from sensorimotor.training._compete import probabilities_from_errors
 
     plt = R.pyplot()
     names = session["candidates"]
     frames = np.asarray(session["frames"])
-    keep = frames < frames[0] + seconds * fps
-    t = (frames[keep] - frames[0]) / fps
+    steps = np.arange(len(frames)) if compress else frames - frames[0]
+    keep = steps < seconds * fps
+    t = steps[keep] / fps
+    gap = np.r_[np.diff(frames[keep]) > 1, False]
     errs = np.column_stack([session["errors"][c] for c in names])
     prob = probabilities_from_errors(smoothed(errs, window))[keep]
     actual = np.asarray(session["actual"], dtype=object)[keep]
@@ -308,9 +312,12 @@ def probabilities_figure(path: Path, session: dict[str, Any], window: int, fps: 
     ax0.set_title(f"{title}: {100 * ok[scored].mean():.1f} % of the scored frames shown right "
                   f"(grey: between segments)", fontsize=9)
     for j, c in enumerate(names):
-        ax1.plot(t, prob[:, j], color=colors[c], lw=1, label=c)
+        y = prob[:, j].copy()
+        y[gap] = np.nan
+        ax1.plot(t, y, color=colors[c], lw=1, label=c)
     ax1.set_ylabel(f"probability ({window}-frame smoothed error)")
-    ax1.set_xlabel("time in the test session (s)")
+    ax1.set_xlabel("time over the frames with the hand and both objects seen, gaps left out (s)" if compress
+                   else "time in the test session (s)")
     ax1.set_ylim(0, 1)
     ax1.legend(fontsize=8, ncol=len(names), loc="upper right")
     return R.save(fig, path)

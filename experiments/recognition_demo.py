@@ -205,7 +205,8 @@ def run(run: Run, cfg: Config) -> Outcome:
     lik = {n: {k: ev[n][k]["likelihood"]["confusion"]["accuracy"] for k in ("4-class", "6-class")} for n in ev}
     figures = [
         G.probabilities_figure(run.folder / "probabilities.png", ev["mlp"]["4-class"]["sessions"][0], cfg.window,
-                               fps, COLORS, "MLP pairs × both objects on test session 1 (cf. thesis Fig. 4.30)"),
+                               fps, COLORS, "MLP pairs × both objects on test session 1 (cf. thesis Fig. 4.30)",
+                               compress=True),
         G.confusion_figure(run.folder / "confusion.png",
                            [(f"{BACKEND_LABEL[n]} (cf. Table {THESIS_TABLE[n]})", ev[n]["4-class"]["score"]
                              ["confusion"]) for n in ev], SHORT),
@@ -215,7 +216,8 @@ def run(run: Run, cfg: Config) -> Outcome:
         G.early_figure(run.folder / "early.png", [(f"{BACKEND_LABEL[n]}", ev[n]["4-class"]["score"]) for n in ev],
                        "How early in a demonstrated segment action and target are right (4 classes)"),
         G.probabilities_figure(run.folder / "probabilities_6class.png", ev["mlp"]["6-class"]["sessions"][0],
-                               cfg.window, fps, COLORS, "With the withdraw pair (6 classes), test session 1"),
+                               cfg.window, fps, COLORS, "With the withdraw pair (6 classes), test session 1",
+                               compress=True),
     ]
     rrd = write_replay(run, dataset, [rec["files"]["test"][0]],
                        [run.folder / "models" / "mlp" / c for c in CLASSES4], (), deps=["dataset", "models"])
