@@ -145,3 +145,30 @@ def test_same_seed_same_results(run, cli, tmp_path):
     assert res.exit_code == 0, res.output
     assert (out / "results.json").read_text() == (run / "results.json").read_text()
     assert (out / "report.md").read_text() == (run / "report.md").read_text()
+
+
+def test_outputs_and_the_replays_competition(run, ds, exp):
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    from sensorimotor.experiments.sessions import session_ids
+
+    res = exp.results(run)
+    for f in ("report.md", "results.json", "run.json", *res["files"]["figures"], res["files"]["replay"]):
+        assert (run / f).is_file(), f
+    for f in res["files"]["figures"]:
+        assert (run / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    s = res["runs"]["mlp"]["4-class"]["sessions"][0]
+    reader = RrdReader(str(run / res["files"]["replay"]))
+    stores = {r.recording_id: r for r in reader.recordings() if r.kind == "recording"}
+    assert set(stores) == {session_ids(ds)[s["file"]]}
+    chunks = [c for c in reader.stream(store=next(iter(stores.values())))
+              if c.entity_path == "/competition/probability/approach-object_2" and not c.is_static]
+    tbl = pa.Table.from_batches([c.to_record_batch() for c in chunks])
+    col = next(n for n in tbl.column_names if n.endswith("Scalars:scalars"))
+    shown = dict(zip(np.asarray(tbl["frame"]).tolist(), [v[0] for v in tbl[col].to_pylist()]))
+    # the replay's probabilities: the normalised inverse raw (unsmoothed) errors of the 4 candidates
+    assert sorted(shown) == s["frames"]
+    inv = np.column_stack([1 / np.asarray(s["errors"][c]) for c in CLASSES4])
+    expected = inv[:, CLASSES4.index("approach-object_2")] / inv.sum(axis=1)
+    np.testing.assert_allclose([shown[f] for f in s["frames"]], expected, rtol=1e-5)
