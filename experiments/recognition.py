@@ -38,6 +38,39 @@ def where_sessions(ds: Any, files: Sequence[str]) -> str:
     return "session IN (" + ", ".join(f"'{ids[f]}'" for f in files) + ")"
 
 
+def check_seeds_apart(first_seed_train: int, test_seed: int, test_sessions: int) -> None:
+    """Refuse test seeds within 1000 of the first training seed (the training sessions' range)."""
+    from sensorimotor.errors import UsageError
+
+    test = set(range(test_seed, test_seed + test_sessions))
+    if any(first_seed_train <= s < first_seed_train + 1000 for s in test):
+        raise UsageError(f"test seeds {sorted(test)} overlap the training seeds from {first_seed_train}: "
+                         "keep them 1000 apart")
+
+
+def collect_sessions(run: Any, plan: dict[str, list[tuple[Any, str]]], what: str) -> tuple[Path, dict[str, Any]]:
+    """Record each part's sessions (`plan`: part -> [(session config, file name)], a stage `record-<part>` each) and
+    convert them all into one dataset (stage `dataset`); returns the dataset's path and what was recorded."""
+    from sensorimotor.experiments.recording import config_dict, record_configs
+    from sensorimotor.experiments.sessions import convert_sessions
+
+    sessions = {}
+    for part, items in plan.items():
+        def record(folder: Path, items: list[tuple[Any, str]] = items, part: str = part) -> list[dict[str, Any]]:
+            return record_configs(run, [(c, folder / f) for c, f in items], f"{part} {what}")
+
+        sessions[part] = run.stage(f"record-{part}", {"sessions": [config_dict(c) for c, _ in items]}, record)
+    paths = [run.folder / f"record-{p}" / r["file"] for p in plan for r in sessions[p]]
+
+    def convert(folder: Path) -> dict[str, Any]:
+        convert_sessions(run, paths, folder / "ds", "converting")
+        return {"files": [p.name for p in paths]}
+
+    run.stage("dataset", {"files": [p.name for p in paths]}, convert, deps=[f"record-{p}" for p in plan])
+    return run.folder / "dataset" / "ds", {"sessions": sessions,
+                                           "files": {p: [r["file"] for r in sessions[p]] for p in plan}}
+
+
 def concat(parts: Sequence[Any]) -> Any:
     """One `Transitions` from several of the same sets and history (object None when they differ)."""
     from sensorimotor.datasets.transitions import Transitions

@@ -66,12 +66,7 @@ class Config:
     rest_rad: float = 0.002
 
     def seeds_apart(self) -> None:
-        from sensorimotor.errors import UsageError
-
-        test = set(range(self.test_seed, self.test_seed + self.test_sessions))
-        if any(self.first_seed_train <= s < self.first_seed_train + 1000 for s in test):
-            raise UsageError(f"test seeds {sorted(test)} overlap the training seeds from {self.first_seed_train}: "
-                             "keep them 1000 apart")
+        G.check_seeds_apart(self.first_seed_train, self.test_seed, self.test_sessions)
 
 
 def config(quick: bool = False, seed: int = 0) -> Config:
@@ -93,29 +88,12 @@ def _explore(cfg: Config, seed: int, duration: float) -> Any:
 
 def collect(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
     """Record the training and test explorations and convert them into one dataset (stages)."""
-    from sensorimotor.experiments.recording import config_dict, record_configs
-    from sensorimotor.experiments.sessions import convert_sessions
-
     cfg.seeds_apart()
     plan = {"train": [(_explore(cfg, cfg.first_seed_train + i, cfg.train_session_s),
                        f"explore-train-s{cfg.first_seed_train + i}.mcap") for i in range(cfg.train_sessions)],
             "test": [(_explore(cfg, cfg.test_seed + i, cfg.test_session_s), f"explore-test-s{cfg.test_seed + i}.mcap")
                      for i in range(cfg.test_sessions)]}
-    sessions = {}
-    for part, items in plan.items():
-        def record(folder: Path, items: list[tuple[Any, str]] = items, part: str = part) -> list[dict[str, Any]]:
-            return record_configs(run, [(c, folder / f) for c, f in items], f"{part} explorations")
-
-        sessions[part] = run.stage(f"record-{part}", {"sessions": [config_dict(c) for c, _ in items]}, record)
-    paths = [run.folder / f"record-{p}" / r["file"] for p in plan for r in sessions[p]]
-
-    def convert(folder: Path) -> dict[str, Any]:
-        convert_sessions(run, paths, folder / "ds", "converting")
-        return {"files": [p.name for p in paths]}
-
-    run.stage("dataset", {"files": [p.name for p in paths]}, convert, deps=["record-train", "record-test"])
-    return run.folder / "dataset" / "ds", {"sessions": sessions,
-                                           "files": {p: [r["file"] for r in sessions[p]] for p in plan}}
+    return G.collect_sessions(run, plan, "explorations")
 
 
 def train(run: Run, cfg: Config, dataset: Path, files: list[str]) -> list[dict[str, Any]]:
