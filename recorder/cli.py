@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -65,16 +66,14 @@ def babble(
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
     seconds = parse_duration(duration)
-    _check_out(out, force)
-    flag = StopFlag()
-    # Signals are routed before the heavy imports: a Ctrl-C or SIGTERM during the start-up still gives a
-    # complete file (no frames, interrupted=true) instead of none.
-    with stop_on_signals(flag):
+
+    def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.session import BabbleConfig
 
         cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
-        summary = _record(cfg, out, flag, quiet, f"babble {cfg.strategy} {cfg.arm}", round(cfg.duration * cfg.fps))
-    _finish(out, summary)
+        return cfg, f"babble {cfg.strategy} {cfg.arm}", round(cfg.duration * cfg.fps)
+
+    _session(out, force, quiet, build)
 
 
 @record_app.command("teach")
@@ -103,15 +102,15 @@ def teach(
       sensorimotor record teach --arm right --duration 5m --curved 0.6 -o teach-right.mcap
     """
     seconds = parse_duration(duration)
-    _check_out(out, force)
-    flag = StopFlag()
-    with stop_on_signals(flag):
+
+    def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.teaching import TeachConfig, TeachParams
 
         cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps,
                           teach=TeachParams(curved_fraction=curved)).validate()
-        summary = _record(cfg, out, flag, quiet, f"teach {cfg.arm}", round(cfg.duration * cfg.fps))
-    _finish(out, summary)
+        return cfg, f"teach {cfg.arm}", round(cfg.duration * cfg.fps)
+
+    _session(out, force, quiet, build)
 
 
 @record_app.command("trajectory")
@@ -140,14 +139,14 @@ def trajectory(
 
       sensorimotor record trajectory --robot puma --pattern back-and-forth --cycles 3 --seed 1 -o puma.mcap
     """
-    _check_out(out, force)
-    flag = StopFlag()
-    with stop_on_signals(flag):
+
+    def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.trajectory import TrajectoryConfig
 
         cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps).validate()
-        summary = _record(cfg, out, flag, quiet, f"trajectory {cfg.robot}", cfg.frames)
-    _finish(out, summary)
+        return cfg, f"trajectory {cfg.robot}", cfg.frames
+
+    _session(out, force, quiet, build)
 
 
 @record_app.command("demo")
@@ -180,14 +179,14 @@ def demo(
     from sensorimotor.recorder.actions import check_action, check_episodes, check_objects
 
     check_action(action), check_objects(objects), check_episodes(episodes)  # before the output's checks
-    _check_out(out, force)
-    flag = StopFlag()
-    with stop_on_signals(flag):
+
+    def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.demonstration import DemoConfig
 
         cfg = DemoConfig(action=action, objects=objects, episodes=episodes, seed=seed, fps=fps).validate()
-        summary = _record(cfg, out, flag, quiet, f"demo {cfg.action}", None)
-    _finish(out, summary)
+        return cfg, f"demo {cfg.action}", None
+
+    _session(out, force, quiet, build)
 
 
 @record_app.command("explore")
@@ -223,14 +222,28 @@ def explore(
     from sensorimotor.recorder.actions import check_action, check_objects
 
     check_action(action), check_objects(objects)
-    _check_out(out, force)
-    flag = StopFlag()
-    with stop_on_signals(flag):
+
+    def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.exploration import ExploreConfig
 
         cfg = ExploreConfig(action=action, duration=seconds, arm=arm, objects=objects, seed=seed,
                             fps=fps).validate()
-        summary = _record(cfg, out, flag, quiet, f"explore {cfg.action} {cfg.arm}", round(cfg.duration * cfg.fps))
+        return cfg, f"explore {cfg.action} {cfg.arm}", round(cfg.duration * cfg.fps)
+
+    _session(out, force, quiet, build)
+
+
+def _session(out: Path, force: bool, quiet: bool, build: Callable[[], tuple[Any, str, int | None]]) -> None:
+    """Record one session: `build` gives its config, progress label and frame count (None: the behaviour decides).
+
+    Signals are routed before `build` makes the heavy imports: a Ctrl-C or SIGTERM during the start-up still gives
+    a complete file (no frames, interrupted=true) instead of none.
+    """
+    _check_out(out, force)
+    flag = StopFlag()
+    with stop_on_signals(flag):
+        cfg, label, total = build()
+        summary = _record(cfg, out, flag, quiet, label, total)
     _finish(out, summary)
 
 

@@ -12,6 +12,7 @@ import os
 import re
 import sys
 import time
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -266,7 +267,7 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) if "\n" in text else text
 
 
-class LineProgress:
+class LineProgress(ABC):
     """`rich.progress.Progress`'s small interface used here, as whole lines: at most one per task every
     `every_s` seconds and a last one per task on exit. Subclasses say how a line is written."""
 
@@ -309,8 +310,9 @@ class LineProgress:
         t["last"] = time.monotonic()
         self.write(t, final, round(t["last"] - t["start"], 3))
 
+    @abstractmethod
     def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
-        raise NotImplementedError
+        """Write one progress line for `task` (its last one when `final`)."""
 
 
 class JsonProgress(LineProgress):
