@@ -22,7 +22,7 @@ from sensorimotor.datasets import store
 from sensorimotor.datasets.ingest import StagedSession, ingest_file
 from sensorimotor.recorder.log_reader import file_sha256
 from sensorimotor.engine import get_engine
-from sensorimotor.errors import InputFileError, SensorimotorError, UsageError
+from sensorimotor.errors import DatasetError, InputFileError, SensorimotorError, UsageError
 
 
 @dataclass(frozen=True)
@@ -208,7 +208,8 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport,
         # Another converter may have committed the same file since the workers started.
         known = _known_hashes(root)
         change = store.Change(store.read_table(root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA),
-                              store.read_table(root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA))
+                              store.read_table(root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA),
+                              store.dataset_robots(root))
         rows, segs = [], []
         new_models: set[str] = set()
         for res in results:
@@ -219,6 +220,13 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport,
                 o = by_path[res.path]
                 o.status, o.reason, o.session = "skipped", "already in the dataset (same sha256)", None
                 continue
+            try:  # a robot the dataset has not seen yet adds its columns (schema evolution)
+                robots = fmt.union_robots(change.robots, s.robots, str(res.path))
+            except DatasetError as exc:
+                o = by_path[res.path]
+                o.status, o.reason, o.session = "failed", str(exc), None
+                continue
+            change.robots = robots
             known.add(s.row["source_sha256"])
             for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
                 part = fmt.partition_dir(s.staging, table, s.session)

@@ -58,8 +58,13 @@ class Dataset:
 
     @cached_property
     def sessions(self) -> pa.Table:
-        """One row per session (see `format.SESSIONS_SCHEMA`)."""
-        return store.read_table(self.root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA)
+        """One row per session (see `format.SESSIONS_SCHEMA`; `robots` derived for formats 1 and 2)."""
+        table = store.read_table(self.root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA)
+        if self.info.version < 3:
+            from sensorimotor.datasets.legacy import session_robots
+
+            table = session_robots(table, self.info)
+        return table
 
     @cached_property
     def segments(self) -> pa.Table:
@@ -78,7 +83,7 @@ class Dataset:
     @property
     def fingerprint(self) -> str:
         """A stable hash of the contents: the format version and the sorted source sha256s (16 hex)."""
-        h = hashlib.sha256(fmt.FORMAT_VERSION.encode())
+        h = hashlib.sha256(self.info.format_version.encode())
         for sha in sorted(self.sessions.column("source_sha256").to_pylist()):
             h.update(sha.encode())
         return h.hexdigest()[:16]
@@ -98,8 +103,9 @@ class Dataset:
                       "partition file")
 
     def frames(self, session: str, columns: list[str] | None = None) -> pa.Table:
-        """The frames of one session (one row per frame, sorted by frame)."""
-        return _read(self.part_file(fmt.FRAMES_DIR, session), columns=columns, schema=fmt.FRAMES_SCHEMA)
+        """The frames of one session (one row per frame, sorted by frame), in the dataset's schema: the columns of a
+        robot the session does not have are nulls."""
+        return _read(self.part_file(fmt.FRAMES_DIR, session), columns=columns, schema=self.info.frames_schema)
 
     def markers(self, session: str, marker: str | list[str] | None = None) -> pa.Table:
         """The marker observations of one session (one row per frame and marker), optionally of some markers."""
@@ -141,7 +147,8 @@ class Dataset:
         # The filter connection reads no file: the frame index (session, frame, segment) comes in as Arrow.
         parts = []
         for sid in self.session_ids:
-            t = _read(self.part_file(fmt.FRAMES_DIR, sid), columns=["frame", "segment"], schema=fmt.FRAMES_SCHEMA)
+            t = _read(self.part_file(fmt.FRAMES_DIR, sid), columns=["frame", "segment"],
+                      schema=self.info.frames_schema)
             parts.append(t.append_column("session", pa.array([sid] * t.num_rows, pa.string())))
         frames = pa.concat_tables(parts)
         con = sql.connect({"sessions_t": self.sessions, "segments_t": self.segments, "frames_t": frames})
@@ -175,7 +182,12 @@ class Dataset:
     def session_arrays(self, session: str, marker_ids: set[str], *, detected_only: bool = True) -> SessionArrays:
         """The per-frame arrays the feature sets are computed from."""
         row = self.session_row(session)
-        f = self.frames(session, ["frame", "joint_position", "joint_velocity", "joint_command"])
+        robots = self.info.robots
+        moving = row.get("robot") if row.get("robot") in robots else None
+        wanted = {r for r in (fmt.NAO, moving) if r in robots}
+        columns = ["frame"] + [fmt.robot_columns(robots, r)[q] for r in sorted(wanted)
+                               for q in ("joint_position", "joint_velocity", "joint_command")]
+        f = self.frames(session, columns)
         f = f.sort_by("frame")
         frame = f.column("frame").to_numpy()
         xyz: dict[str, np.ndarray] = {}
@@ -197,10 +209,19 @@ class Dataset:
                 a[pos[good]] = mxyz[sel][good]
                 d[pos[good]] = mdet[sel][good]
                 xyz[name], det[name] = a, d
-        return SessionArrays(session, frame, fsl_to_numpy(f.column("joint_position"), fmt.N_JOINTS),
-                             fsl_to_numpy(f.column("joint_velocity"), fmt.N_JOINTS),
-                             fsl_to_numpy(f.column("joint_command"), fmt.N_JOINTS), float(row["fps"] or 25.0),
-                             row["arm"], row["effector"], xyz, det, detected_only)
+
+        def joints(robot: str | None, quantity: str) -> np.ndarray:
+            if robot is None:
+                return np.full((len(frame), 0), np.nan)
+            return fsl_to_numpy(f.column(fmt.robot_columns(robots, robot)[quantity]), len(robots[robot]["joints"]))
+
+        nao = fmt.NAO if fmt.NAO in robots else None
+        return SessionArrays(session, frame, joints(nao, "joint_position"), joints(nao, "joint_velocity"),
+                             joints(nao, "joint_command"), float(row["fps"] or 25.0),
+                             row["arm"], row["effector"], xyz, det, detected_only,
+                             nao_joints=tuple(robots[nao]["joints"]) if nao else (),
+                             robot=moving, robot_joints=tuple(robots[moving]["joints"]) if moving else (),
+                             robot_q=joints(moving, "joint_position"))
 
     def transitions(self, state: str, motor: str, history: int = 1, *, where: str | None = None,
                     object: str | None = None, detected_only: bool = True) -> Transitions:

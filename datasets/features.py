@@ -23,10 +23,10 @@ from types import MappingProxyType
 
 import numpy as np
 
-from sensorimotor.datasets.format import NAO_JOINTS
-from sensorimotor.recorder.schemas import ARM_JOINT_SUFFIXES
 from sensorimotor.errors import FeatureError
 
+#: The Nao arm joints of the arm sets, per side (``L``/``R`` + suffix), as the Nao's joints are named.
+ARM_JOINT_SUFFIXES = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
 
 
 @dataclass(frozen=True)
@@ -36,12 +36,16 @@ class SessionArrays:
     Attributes:
         session: the session id.
         frame: (n,) int64 frame indices.
-        q, qd, cmd: (n, 10) float64 joint position (rad), velocity (rad/s), command (rad); NaN where null.
+        q, qd, cmd: (n, len(nao_joints)) float64 the Nao's joint position (rad), velocity (rad/s), command (rad);
+            NaN where null (width 0 when the dataset has no Nao).
         fps: frames per second.
         arm: "left" / "right" / None.
         markers: marker id -> (n, 3) float64 xyz estimate (torso frame, m), NaN where not detected.
         detected: marker id -> (n,) bool.
         detected_only: whether undetected markers make a row invalid.
+        nao_joints: the Nao's joint names (the columns of q, qd, cmd), from dataset.json.
+        robot: the session's moving robot (whose effector it follows), if the dataset names it.
+        robot_joints: its joint names, from dataset.json; robot_q: (n, len(robot_joints)) its joint positions.
     """
 
     session: str
@@ -55,6 +59,10 @@ class SessionArrays:
     markers: dict[str, np.ndarray]
     detected: dict[str, np.ndarray]
     detected_only: bool = True
+    nao_joints: tuple[str, ...] = ()
+    robot: str | None = None
+    robot_joints: tuple[str, ...] = ()
+    robot_q: np.ndarray | None = None
 
     @property
     def prev_ok(self) -> np.ndarray:
@@ -68,7 +76,12 @@ class SessionArrays:
             raise FeatureError(f"session {self.session} has no babbling arm (arm={self.arm!r}): the arm feature "
                                "sets need a session with arm 'left' or 'right'")
         side = "L" if self.arm == "left" else "R"
-        return np.array([NAO_JOINTS.index(side + s) for s in ARM_JOINT_SUFFIXES])
+        names = [side + s for s in ARM_JOINT_SUFFIXES]
+        missing = [n for n in names if n not in self.nao_joints]
+        if missing:
+            raise FeatureError(f"session {self.session} has no Nao {self.arm} arm joints ({', '.join(missing)} not "
+                               "in the dataset's robots): the arm feature sets are the Nao's; use robot_joints")
+        return np.array([self.nao_joints.index(n) for n in names])
 
     def marker(self, name: str | None, role: str) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3) xyz and (n,) validity of marker `name`."""
@@ -101,6 +114,13 @@ def _hand_xyz(s: SessionArrays, obj: str | None) -> Value:
 
 def _arm_joints(s: SessionArrays, obj: str | None) -> Value:
     q = s.q[:, s.arm_index()]
+    return q, np.isfinite(q).all(axis=1)
+
+
+def _robot_joints(s: SessionArrays, obj: str | None) -> Value:
+    if s.robot is None or s.robot_q is None or not s.robot_joints:
+        raise FeatureError(f"session {s.session} names no moving robot the dataset knows: robot_joints needs one")
+    q = s.robot_q
     return q, np.isfinite(q).all(axis=1)
 
 
@@ -163,10 +183,16 @@ class FeatureSet:
     compute: Callable[[SessionArrays, str | None], Value]
     needs_object: bool = False
     description: str = ""
+    #: the names (and width) come from the session's robot in dataset.json, not from the set (`names_for`)
+    per_robot: bool = False
 
     @property
     def dims(self) -> int:
         return len(self.names)
+
+    def names_for(self, s: SessionArrays) -> tuple[str, ...]:
+        """Per-dimension names for session `s` (a per-robot set: its robot's joint names)."""
+        return s.robot_joints if self.per_robot else self.names
 
 
 _J = ARM_JOINT_SUFFIXES
@@ -178,7 +204,9 @@ FEATURE_SETS: MappingProxyType[str, FeatureSet] = MappingProxyType({fs.name: fs 
     FeatureSet("hand_xyz", _XYZ, ("m",) * 3, _hand_xyz,
                description="effector marker position estimate, torso frame"),
     FeatureSet("arm_joints", _J, ("rad",) * 4, _arm_joints,
-               description="the babbling arm's 4 joints, measured"),
+               description="the Nao babbling arm's 4 joints, measured"),
+    FeatureSet("robot_joints", (), (), _robot_joints, per_robot=True,
+               description="the moving robot's joints, measured (its own width and joint names)"),
     FeatureSet("hand_xyz+arm_joints", _XYZ + _J, ("m",) * 3 + ("rad",) * 4, _hand_xyz_arm_joints,
                description="hand_xyz and arm_joints"),
     FeatureSet("arm_targets", _J, ("rad",) * 4, _arm_targets,

@@ -13,16 +13,24 @@ import os
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
 from sensorimotor.paths import is_sha256, temp_beside
-from sensorimotor.recorder.schemas import MCAP_MAGIC, NAO_JOINTS, ROBOT_JOINTS
+from sensorimotor.recorder.schemas import MCAP_MAGIC
+from sensorimotor.versions import check_version, version_tag
 
-#: 1: the Nao's joints only; 2: every known robot's joints in columns of their own (`ROBOT_COLUMNS`).
-FORMAT_VERSION = "sensorimotor-dataset/2"
+#: 1: the Nao's joints only; 2: every robot the code knew (Nao, PUMA) in columns of their own, in every file;
+#: 3: the dataset's own robots, named in dataset.json, each file holding its session's robots' columns (a new robot
+#: adds columns: earlier files read with nulls for them).
+FORMAT_NAME = "sensorimotor-dataset"
+FORMAT_NUMBER = 3
+FORMAT_VERSION = version_tag(FORMAT_NAME, FORMAT_NUMBER)
+#: The oldest format this code opens (read-only below `FORMAT_NUMBER`; `dataset upgrade` rewrites one).
+OLDEST_NUMBER = 1
 
 INFO_FILE = "dataset.json"
 SESSIONS_FILE = "sessions.parquet"
@@ -37,30 +45,80 @@ LOCK_FILE = ".lock"
 TXN_DIR = ".txn"
 STAGING_DIR = ".staging"
 
-#: Joint vectors follow the log's joint order (`recorder.schemas.NAO_JOINTS`).
-N_JOINTS = len(NAO_JOINTS)
 XYZ = ("x", "y", "z")
 JOINT_QUANTITIES = ("joint_position", "joint_velocity", "joint_effort", "joint_command")
 _UNITS = {"joint_position": "rad", "joint_velocity": "rad/s", "joint_effort": "N.m", "joint_command": "rad"}
 
+#: The robots formats 1 and 2 knew, frozen here (their datasets do not name them, or name exactly these): the
+#: recorder's robots may change without making those datasets unreadable.
+LEGACY_NAO_JOINTS = ("HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll",
+                     "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
+LEGACY_PUMA_JOINTS = ("PumaWaist", "PumaShoulder", "PumaElbow", "PumaWristRoll", "PumaWristPitch", "PumaFlange")
+#: The Nao: the robot that learns; its columns are unprefixed (`joint_position`, ...).
+NAO = "nao"
+
+#: Robot and joint names a dataset may hold (as the session metadata allows them).
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
+MAX_ROBOTS = 64
+MAX_JOINTS = 256
+
+#: robot -> {"joints": [names], "columns": [one column per JOINT_QUANTITIES]}, as in dataset.json.
+Robots = dict[str, dict[str, list[str]]]
+
 
 def robot_prefix(robot: str) -> str:
-    """Column prefix of a robot's joint vectors: none for the Nao (the robot that learns), `<robot>_` otherwise."""
-    return "" if robot == "nao" else f"{robot}_"
+    """Column prefix of a robot's joint vectors: none for the Nao (the robot that learns), `<robot>_` otherwise
+    (lowercase, characters other than letters, digits and ``_`` as ``_``)."""
+    return "" if robot == NAO else re.sub(r"[^a-z0-9_]", "_", robot.lower()) + "_"
 
 
-#: robot -> (column -> quantity) for every robot the project knows (`schemas.ROBOT_JOINTS`): every frames file
-#: has every robot's columns, null where the session has no such robot, so one schema fits every file.
-ROBOT_COLUMNS = {robot: {robot_prefix(robot) + q: q for q in JOINT_QUANTITIES} for robot in ROBOT_JOINTS}
-#: Every joint-vector column of the frames table.
-JOINT_COLUMNS = tuple(c for cols in ROBOT_COLUMNS.values() for c in cols)
+def robot_entry(robot: str, joints: Sequence[str]) -> dict[str, list[str]]:
+    """dataset.json's entry of one robot: its joint names and the columns holding its joint vectors."""
+    return {"joints": list(joints), "columns": [robot_prefix(robot) + q for q in JOINT_QUANTITIES]}
+
+
+def robot_columns(robots: Robots, robot: str) -> dict[str, str]:
+    """quantity (``joint_position`` ...) -> the column holding it for `robot`."""
+    return dict(zip(JOINT_QUANTITIES, robots[robot]["columns"]))
+
+
+def joint_columns(robots: Robots) -> tuple[str, ...]:
+    """Every joint-vector column of a dataset's frames, its robots in order."""
+    return tuple(c for r in robots.values() for c in r["columns"])
+
+
+def _order(robots: Robots) -> Robots:
+    """The canonical robot order: the Nao first, then by name (so merge and convert agree)."""
+    return {r: robots[r] for r in sorted(robots, key=lambda r: (r != NAO, r))}
+
+
+def union_robots(a: Robots, b: Robots, where: str) -> Robots:
+    """The robots of both; a robot in both must have the same joints (else DatasetError naming it and both)."""
+    out = dict(a)
+    prefixes = {robot_prefix(r): r for r in a}
+    for robot, entry in b.items():
+        if robot in out:
+            if out[robot]["joints"] != entry["joints"]:
+                raise DatasetError(f"{where}: robot {robot!r} has joints {', '.join(entry['joints'])}, but the "
+                                   f"dataset's {robot!r} has {', '.join(out[robot]['joints'])}: one name, one robot")
+            continue
+        other = prefixes.get(robot_prefix(robot))
+        if other is not None:
+            raise DatasetError(f"{where}: robots {other!r} and {robot!r} would share the columns "
+                               f"{robot_prefix(robot)}*: rename one")
+        out[robot] = entry
+        prefixes[robot_prefix(robot)] = robot
+    if len(out) > MAX_ROBOTS:
+        raise DatasetError(f"{where}: {len(out)} robots, more than a dataset holds ({MAX_ROBOTS})")
+    return _order(out)
+
 
 _SESSION_ID = re.compile(r"^[a-z]{1,32}-[0-9a-f]{12}$")
 
 
 def session_id(kind: str, sha256: str) -> str:
     """`<kind>-<first 12 hex digits of the source sha256>`, e.g. ``babble-3f2a9c01b7e4`` (never numeric)."""
-    kind = re.sub(r"[^a-z]", "", kind.lower()) or "session"
+    kind = re.sub(r"[^a-z]", "", kind.lower())[:32] or "session"
     return f"{kind}-{sha256[:12]}"
 
 
@@ -73,17 +131,12 @@ def _vec(n: int) -> pa.DataType:
     return pa.list_(pa.float64(), n)
 
 
-#: One row per frame. Each robot's joint vectors are null where the session has no such robot (the PUMA's in a
-#: Nao-only session); `joint_command` is null during kinesthetic teaching (servos off). `sim_qpos` holds every
-#: robot's joint positions in MJCF joint order (names in `sessions.sim_joints`) so replay can recompute forward
-#: kinematics; the mocap/object columns are reserved (nullable) for the sessions that have them.
-FRAMES_SCHEMA = pa.schema([
-    pa.field("t", pa.int64(), nullable=False),
-    pa.field("frame", pa.int64(), nullable=False),
-    pa.field("joint_position", _vec(N_JOINTS)),
-    pa.field("joint_velocity", _vec(N_JOINTS)),
-    pa.field("joint_effort", _vec(N_JOINTS)),
-    pa.field("joint_command", _vec(N_JOINTS)),
+#: The frames columns every file has. Each robot's joint vectors follow (`frames_schema`): the Nao's right after
+#: `frame`, the others' at the end. `joint_command` is null during kinesthetic teaching (servos off). `sim_qpos`
+#: holds every robot's joint positions in MJCF joint order (names in `sessions.sim_joints`) so replay can
+#: recompute forward kinematics; the mocap/object columns are reserved (nullable) for the sessions that have them.
+_FRAMES_HEAD = [pa.field("t", pa.int64(), nullable=False), pa.field("frame", pa.int64(), nullable=False)]
+_FRAMES_BODY = [
     pa.field("sim_qpos", pa.list_(pa.float64())),
     pa.field("mocap_pos", pa.list_(pa.float64())),
     pa.field("mocap_quat", pa.list_(pa.float64())),
@@ -92,9 +145,29 @@ FRAMES_SCHEMA = pa.schema([
     pa.field("action", pa.string()),
     pa.field("target", pa.string()),
     pa.field("episode", pa.int64()),
-    *(pa.field(col, _vec(len(ROBOT_JOINTS[robot]))) for robot, cols in ROBOT_COLUMNS.items() if robot != "nao"
-      for col in cols),
-])
+]
+
+
+def frames_schema(robots: Robots) -> pa.Schema:
+    """The frames schema of a dataset (or one session's file) holding `robots`' joint vectors."""
+    def cols(robot: str) -> list[pa.Field]:
+        return [pa.field(c, _vec(len(robots[robot]["joints"]))) for c in robots[robot]["columns"]]
+
+    nao = cols(NAO) if NAO in robots else []
+    return pa.schema([*_FRAMES_HEAD, *nao, *_FRAMES_BODY, *(f for r in robots if r != NAO for f in cols(r))])
+
+
+def legacy_robots(version: int) -> Robots:
+    """The robots of every format-`version` (1 or 2) dataset: those its code knew."""
+    robots = {NAO: robot_entry(NAO, LEGACY_NAO_JOINTS)}
+    if version >= 2:
+        robots["puma"] = robot_entry("puma", LEGACY_PUMA_JOINTS)
+    return robots
+
+
+#: The frames schema of formats 2 (every file) and 1.
+FRAMES_SCHEMA_V2 = frames_schema(legacy_robots(2))
+FRAMES_SCHEMA_V1 = frames_schema(legacy_robots(1))
 
 #: One row per frame and marker. xyz is NaN when the marker is not detected; u, v are NaN when it is
 #: not in the image.
@@ -118,6 +191,8 @@ SESSIONS_SCHEMA = pa.schema([
     pa.field("params", pa.string()),  # JSON
     pa.field("arm", pa.string()),
     pa.field("robot", pa.string()),
+    # The robots whose joint vectors the session's frames hold (format 3; derived when reading 1 and 2).
+    pa.field("robots", pa.list_(pa.string())),
     pa.field("effector", pa.string()),
     pa.field("tool", pa.bool_()),
     pa.field("seed", pa.int64()),
@@ -198,14 +273,14 @@ def _is_int(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def _declared_features() -> dict[str, Feature]:
-    joints = {col: Feature("float64", (len(ROBOT_JOINTS[robot]),), ROBOT_JOINTS[robot], _UNITS[q], None)
-              for robot, cols in ROBOT_COLUMNS.items() for col, q in cols.items()}
+def declared_features(robots: Robots) -> dict[str, Feature]:
+    """The features a dataset holding `robots` declares (a fresh dict per call)."""
+    joints = {col: Feature("float64", (len(e["joints"]),), tuple(e["joints"]), _UNITS[q], None)
+              for e in robots.values() for q, col in zip(JOINT_QUANTITIES, e["columns"])}
     return {
         "t": Feature("int64", (1,), None, "ns", None),
         "frame": Feature("int64", (1,), None, None, None),
-        **{c: joints[c] for c in ROBOT_COLUMNS["nao"]},
-        **{c: f for c, f in joints.items() if c not in ROBOT_COLUMNS["nao"]},
+        **joints,
         "sim_qpos": Feature("float64", (-1,), None, "rad", "mjcf"),
         "mocap_pos": Feature("float64", (-1,), None, "m", "world"),
         "mocap_quat": Feature("float64", (-1,), None, None, "world"),
@@ -219,30 +294,46 @@ def _declared_features() -> dict[str, Feature]:
     }
 
 
-#: The features every dataset of this format version declares (read-only: build a fresh dict per call).
-def declared_features() -> dict[str, Feature]:
-    return _declared_features()
-
-
-#: Frame columns summarised in stats.json (per dimension).
-STATS_COLUMNS = JOINT_COLUMNS
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 QUANTILE_KEYS = ("q01", "q10", "q50", "q90", "q99")
 
 
 @dataclass
 class DatasetInfo:
-    """The content of `dataset.json`."""
+    """The content of `dataset.json`.
+
+    Attributes:
+        robots: robot -> {"joints": names, "columns": joint-vector columns}: which columns hold which robot's
+            joints (the Nao first, then by name); the frames columns come from here, not from the code.
+        version: the format version number it was read as (datasets of earlier versions open read-only).
+    """
 
     format_version: str = FORMAT_VERSION
-    features: dict[str, Feature] = field(default_factory=declared_features)
+    features: dict[str, Feature] = field(default_factory=dict)
     fps: float | None = None
     counts: dict[str, int] = field(default_factory=lambda: {"sessions": 0, "frames": 0, "markers": 0,
                                                             "segments": 0})
     created_with: str = ""
     commit: str = ""
-    #: robot -> {"joints": names, "columns": joint-vector columns}: which columns hold which robot's joints.
-    robots: dict[str, dict[str, list[str]]] = field(default_factory=lambda: robots_json())
+    robots: Robots = field(default_factory=dict)
+    version: int = FORMAT_NUMBER
+
+    @classmethod
+    def create(cls, robots: Robots, **kwargs: Any) -> DatasetInfo:
+        """A current-format info for a dataset holding `robots` (features declared from them)."""
+        robots = _order(robots)
+        return cls(features=declared_features(robots), robots=robots, **kwargs)
+
+    @property
+    def frames_schema(self) -> pa.Schema:
+        """The schema every frames file reads as (a file without a robot's columns reads them as nulls)."""
+        if self.version == 1:
+            return FRAMES_SCHEMA_V1
+        return frames_schema(self.robots)
+
+    @property
+    def joint_columns(self) -> tuple[str, ...]:
+        return joint_columns(self.robots)
 
     def to_json(self) -> dict[str, Any]:
         return {"format_version": self.format_version,
@@ -251,8 +342,8 @@ class DatasetInfo:
                 "created_with": self.created_with, "commit": self.commit}
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> DatasetInfo:
-        """Parse dataset.json's content; raises DatasetError naming the first bad field."""
+    def from_json(cls, d: dict[str, Any], version: int = FORMAT_NUMBER) -> DatasetInfo:
+        """Parse dataset.json's content (of format `version`); raises DatasetError naming the first bad field."""
         features = d.get("features")
         if not isinstance(features, dict) or not features:
             raise DatasetError(f"{INFO_FILE} has no features (expected an object of declared columns, got "
@@ -268,24 +359,45 @@ class DatasetInfo:
         for key in ("created_with", "commit"):
             if not isinstance(d.get(key, ""), str):
                 raise DatasetError(f"{INFO_FILE}: {key} must be a string, got {_short(d[key])}")
+        if version == 1:
+            robots = legacy_robots(1)  # format 1 named no robots: its frames hold the Nao's joints only
+        else:
+            robots = parse_robots(d.get("robots"))
         return cls(format_version=d["format_version"],
                    features={str(k): Feature.from_json(v, str(k)) for k, v in features.items()},
                    fps=fps, counts=dict(counts), created_with=d.get("created_with", ""), commit=d.get("commit", ""),
-                   robots=_robots(d.get("robots")))
+                   robots=robots, version=version)
 
 
-def robots_json() -> dict[str, dict[str, list[str]]]:
-    """`dataset.json`'s `robots`: every known robot's joint names and the columns that hold them."""
-    return {robot: {"joints": list(ROBOT_JOINTS[robot]), "columns": list(cols)}
-            for robot, cols in ROBOT_COLUMNS.items()}
-
-
-def _robots(value: Any) -> dict[str, dict[str, list[str]]]:
-    """The `robots` of a dataset.json: this version's own (the columns are the format's, not the file's)."""
-    expected = robots_json()
-    if value is not None and value != expected:
-        raise DatasetError(f"{INFO_FILE}: robots must be {_short(expected)}, got {_short(value)}")
-    return expected
+def parse_robots(value: Any) -> Robots:
+    """dataset.json's `robots`, checked entry by entry (each message names the robot and the field)."""
+    where = f"{INFO_FILE}: robots"
+    if not isinstance(value, dict):
+        raise DatasetError(f"{where} must be an object robot -> {{joints, columns}}, got {_short(value)}")
+    if len(value) > MAX_ROBOTS:
+        raise DatasetError(f"{where}: {len(value)} robots, more than a dataset holds ({MAX_ROBOTS})")
+    out: Robots = {}
+    for robot, entry in value.items():
+        if not _NAME.fullmatch(robot):
+            raise DatasetError(f"{where}: robot name {_short(robot)} is not a name (letters, digits, _ . -)")
+        if not isinstance(entry, dict) or set(entry) != {"joints", "columns"}:
+            raise DatasetError(f"{where}: robot {robot!r} must be an object with exactly joints and columns, got "
+                               f"{_short(entry)}")
+        joints = entry["joints"]
+        if not isinstance(joints, list) or not 1 <= len(joints) <= MAX_JOINTS \
+                or not all(isinstance(j, str) and _NAME.fullmatch(j) for j in joints) or len(set(joints)) != len(joints):
+            raise DatasetError(f"{where}: robot {robot!r} joints must be 1 to {MAX_JOINTS} distinct names, got "
+                               f"{_short(joints)}")
+        want = robot_entry(robot, joints)["columns"]
+        if entry["columns"] != want:
+            raise DatasetError(f"{where}: robot {robot!r} columns must be {want}, got {_short(entry['columns'])}")
+        out[robot] = robot_entry(robot, joints)
+    if not out:
+        raise DatasetError(f"{where} is empty: a dataset names the robots whose joints it holds")
+    prefixes = [robot_prefix(r) for r in out]
+    if len(set(prefixes)) != len(prefixes):
+        raise DatasetError(f"{where}: two robots share one column prefix ({', '.join(out)})")
+    return _order(out)
 
 
 def _short(value: Any) -> str:
@@ -330,13 +442,20 @@ def read_info(root: Path) -> DatasetInfo:
     except (OSError, ValueError) as exc:
         raise DatasetError(f"{str(path)!r} cannot be read: {exc}") from None
     found = data.get("format_version") if isinstance(data, dict) else None
-    if found != FORMAT_VERSION:
-        raise FormatVersionError(f"dataset {str(root)!r} has format_version {_short(found)}; this version of "
-                                 f"sensorimotor supports {FORMAT_VERSION!r}")
+    version = check_version(found, name=FORMAT_NAME, current=FORMAT_NUMBER, oldest=OLDEST_NUMBER,
+                            what=f"dataset {str(root)!r}", error=FormatVersionError)
     try:
-        return DatasetInfo.from_json(data)
+        return DatasetInfo.from_json(data, version)
     except DatasetError as exc:
         raise DatasetError(f"dataset {str(root)!r}: {exc}") from None
+
+
+def check_writable(root: Path, info: DatasetInfo) -> None:
+    """Refuse to change a dataset of an earlier format (it opens read-only): one line saying how to upgrade it."""
+    if info.version != FORMAT_NUMBER:
+        raise FormatVersionError(f"dataset {str(root)!r} has format version {info.format_version}, which this version "
+                                 f"of sensorimotor ({FORMAT_VERSION}) opens read-only: rewrite it with `sensorimotor "
+                                 f"dataset upgrade {root} -o NEW` to change it")
 
 
 MAX_INFO_BYTES = 16 << 20

@@ -18,7 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sensorimotor.datasets import format as fmt
-from sensorimotor.errors import InputFileError
+from sensorimotor.errors import DatasetError, InputFileError
 from sensorimotor.paths import is_sha256
 from sensorimotor.recorder import schemas as log
 from sensorimotor.recorder.log_reader import SegmentTracker, check_topics, open_session
@@ -39,6 +39,8 @@ class StagedSession:
     mjcf_sha256: str | None
     frames: int
     marker_rows: int
+    #: the session's robots as dataset.json names them (joints and columns)
+    robots: fmt.Robots
 
 
 def mjcf_mocap_bodies(xml: bytes) -> list[str]:
@@ -74,8 +76,9 @@ class _FrameWriter:
         self.batch = batch_frames
         self.source = ""  # the file converted, for messages
         #: the session's robots and their joints, in the order of the joint vector the writer builds
-        self.robots: dict[str, tuple[str, ...]] = {"nao": fmt.NAO_JOINTS}
-        self.frames = pq.ParquetWriter(folder / "frames.parquet", fmt.FRAMES_SCHEMA, **PARQUET_OPTIONS)
+        self.robots: dict[str, tuple[str, ...]] = {}
+        self.schema: pa.Schema | None = None
+        self._frames: pq.ParquetWriter | None = None  # opened at the first row group, once the robots are known
         self.markers = pq.ParquetWriter(folder / "markers.parquet", fmt.MARKERS_SCHEMA, **PARQUET_OPTIONS)
         self.n_frames = 0
         self.n_markers = 0
@@ -170,23 +173,29 @@ class _FrameWriter:
         out[~mask] = flat[:, perm] if perm is not None else flat[:, :width]
         return out, mask
 
-    def _robot_columns(self, n: int, values: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, pa.Array]:
-        """Every known robot's joint-vector columns: the session's robots' values, nulls for the others."""
+    @property
+    def robot_entries(self) -> fmt.Robots:
+        """The session's robots as dataset.json names them."""
+        return {r: fmt.robot_entry(r, js) for r, js in self.robots.items()}
+
+    def _robot_columns(self, values: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, pa.Array]:
+        """The joint-vector columns of the session's robots (a file holds only its own robots' columns)."""
         out: dict[str, pa.Array] = {}
         start = 0
-        spans = {}
-        for robot, joints in self.robots.items():
-            spans[robot] = slice(start, start + len(joints))
-            start += len(joints)
-        for robot, cols in fmt.ROBOT_COLUMNS.items():
-            width = len(log.ROBOT_JOINTS[robot])
-            for col, quantity in cols.items():
-                if robot in spans:
-                    v, mask = values[quantity]
-                    out[col] = self._fsl(np.ascontiguousarray(v[:, spans[robot]]), mask)
-                else:
-                    out[col] = pa.nulls(n, pa.list_(pa.float64(), width))
+        for robot, entry in self.robot_entries.items():
+            span = slice(start, start + len(entry["joints"]))
+            start = span.stop
+            for quantity, col in fmt.robot_columns(self.robot_entries, robot).items():
+                v, mask = values[quantity]
+                out[col] = self._fsl(np.ascontiguousarray(v[:, span]), mask)
         return out
+
+    @property
+    def frames(self) -> pq.ParquetWriter:
+        if self._frames is None:
+            self.schema = fmt.frames_schema(self.robot_entries)
+            self._frames = pq.ParquetWriter(self.folder / "frames.parquet", self.schema, **PARQUET_OPTIONS)
+        return self._frames
 
     def flush(self) -> None:
         f = self.f
@@ -196,7 +205,7 @@ class _FrameWriter:
             qd, _ = self._joints("js", "velocity")
             eff, _ = self._joints("js", "effort")
             cmd, cmask = self._joints("cmd", "position")
-            joints = self._robot_columns(n, {"joint_position": (q, qmask), "joint_velocity": (qd, qmask),
+            joints = self._robot_columns({"joint_position": (q, qmask), "joint_velocity": (qd, qmask),
                                              "joint_effort": (eff, qmask), "joint_command": (cmd, cmask)})
             if self.sim_order is not None:
                 # sim_qpos: the measured joint positions permuted into MJCF joint order.
@@ -212,8 +221,10 @@ class _FrameWriter:
                        "sim_qpos": sim, "mocap_pos": mocap_pos, "mocap_quat": mocap_quat, "object_pos": null_list,
                        "segment": pa.array(f["segment"], pa.int64()), "action": pa.array(f["action"], pa.string()),
                        "target": pa.array(f["target"], pa.string()), "episode": pa.array(f["episode"], pa.int64())}
-            table = pa.Table.from_arrays([columns[name] for name in fmt.FRAMES_SCHEMA.names], schema=fmt.FRAMES_SCHEMA)
-            self.frames.write_table(table)
+            frames = self.frames
+            assert self.schema is not None
+            table = pa.Table.from_arrays([columns[name] for name in self.schema.names], schema=self.schema)
+            frames.write_table(table)
             self.n_frames += n
             counts = np.fromiter((len(m) if m else 0 for m in f["markers"]), np.int64, n)
             obs = [o for m in f["markers"] if m for o in m]
@@ -236,7 +247,7 @@ class _FrameWriter:
 
     def close(self) -> None:
         self.flush()
-        self.frames.close()
+        self.frames.close()  # a session without frames still leaves a (valid, empty) file
         self.markers.close()
 
 
@@ -307,20 +318,20 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         return joints
 
     def set_robots() -> None:
-        """The session's robots (from its metadata), each one the project knows, before the first joints."""
+        """The session's robots and their joints, from its own metadata, before the first joints: the dataset
+        takes its columns from them (any robot, not only those the code knows)."""
         meta = stream.session
-        if meta is None:
+        if meta is None or writer.robots:
             return
-        unknown = [r for r in meta.robots if r not in log.ROBOT_JOINTS]
-        if unknown:
-            raise InputFileError(f"{path}: robot(s) {', '.join(unknown)} unknown to this version of sensorimotor "
-                                 f"(it knows {', '.join(log.ROBOT_JOINTS)}): their joints would be lost")
-        for robot, joints in meta.robots.items():
-            if tuple(joints) != log.ROBOT_JOINTS[robot]:
-                raise InputFileError(f"{path}: robot {robot} has joints {', '.join(joints)}, expected "
-                                     f"{', '.join(log.ROBOT_JOINTS[robot])}")
-        # the Nao first, then the others in the order the project knows them (the column order)
-        writer.robots = {r: log.ROBOT_JOINTS[r] for r in log.ROBOT_JOINTS if r in meta.robots}
+        robots = {r: tuple(js) for r, js in meta.robots.items() if js}
+        if not robots:
+            raise InputFileError(f"{path}: the session metadata names no robot with joints")
+        try:
+            entries = fmt.union_robots({}, {r: fmt.robot_entry(r, js) for r, js in robots.items()}, str(path))
+        except DatasetError as exc:
+            raise InputFileError(str(exc)) from None
+        # the Nao first, then by name: the order of the dataset's columns
+        writer.robots = {r: robots[r] for r in entries}
 
     def on_attachment(name: str, data: bytes) -> None:
         if name != log.ATTACHMENT_MJCF or writer.sim_order is not None:
@@ -354,6 +365,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
             elif m.topic == log.TOPIC_EVENTS:
                 # Events are logged at their frame's time, before that frame is written.
                 tracker.event(m.msg)
+        set_robots()  # a session without joint messages still names its robots
         emit()
     finally:
         writer.close()
@@ -402,7 +414,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         "session": sid, "kind": kind, "behaviour": behaviour,
         "strategy": behaviour if kind == "babble" else None,
         "params": raw.get("params") or None, "arm": meta.arm,
-        "robot": meta.robot, "effector": meta.effector,
+        "robot": meta.robot, "robots": list(writer.robots), "effector": meta.effector,
         "tool": meta.tool, "seed": meta.seed, "fps": fps,
         "timestep": meta.timestep, "duration": writer.n_frames / fps,
         "duration_requested": meta.duration_requested, "frames": writer.n_frames,
@@ -414,7 +426,8 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         "interrupted": end.interrupted if end is not None else None, "recovered": bool(recovered),
         "frames_salvaged": writer.n_frames if recovered else None,
     }
-    return StagedSession(sid, staging, row, segments, mjcf_sha, writer.n_frames, writer.n_markers)
+    return StagedSession(sid, staging, row, segments, mjcf_sha, writer.n_frames, writer.n_markers,
+                         writer.robot_entries)
 
 
 def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:

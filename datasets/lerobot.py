@@ -26,7 +26,6 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
 from sensorimotor.errors import UsageError
 from sensorimotor.paths import check_replace
-from sensorimotor.recorder.schemas import ROBOT_JOINTS
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -45,15 +44,17 @@ SCALAR_FEATURES = {"timestamp": "float32", "frame_index": "int64", "episode_inde
                    "task_index": "int64"}
 
 
-def _vectors(robots: tuple[str, ...]) -> dict[str, tuple[str, tuple[str, ...]]]:
-    """LeRobot feature -> (frames column, joint names) of the vector features, the Nao's first."""
+def _vectors(robots: tuple[str, ...], named: fmt.Robots) -> dict[str, tuple[str, tuple[str, ...]]]:
+    """LeRobot feature -> (frames column, joint names) of the vector features, the Nao's first; the columns and
+    joint names are the dataset's own (dataset.json)."""
     out = {}
     for robot in robots:
-        for feature, column in VECTOR_FEATURES.items():
-            if robot != "nao":
+        columns = fmt.robot_columns(named, robot)
+        for feature, quantity in VECTOR_FEATURES.items():
+            if robot != fmt.NAO:
                 head, _, tail = feature.partition(".")
                 feature = f"{head}.{robot}" + (f".{tail}" if tail else "")
-            out[feature] = (fmt.robot_prefix(robot) + column, tuple(ROBOT_JOINTS[robot]))
+            out[feature] = (columns[quantity], tuple(named[robot]["joints"]))
     return out
 
 
@@ -70,15 +71,14 @@ def _data_schema(vectors: dict[str, tuple[str, tuple[str, ...]]]) -> pa.Schema:
     return pa.schema(fields)
 
 
-def _robots(rows: list[dict[str, Any]]) -> tuple[str, ...]:
-    """The robots of the sessions (the Nao first), the same in every one: LeRobot has one feature set."""
+def _robots(rows: list[dict[str, Any]], named: fmt.Robots) -> tuple[str, ...]:
+    """The robots of the sessions (the dataset's order), the same in every one: LeRobot has one feature set for
+    every frame and no missing values, so sessions of different robots cannot share one LeRobot dataset."""
     found: dict[tuple[str, ...], str] = {}
     for r in rows:
-        robots = tuple(sorted(set((r.get("robot") or "nao").split("+")) | {"nao"}, key=lambda x: (x != "nao", x)))
-        unknown = [x for x in robots if x not in ROBOT_JOINTS]
-        if unknown:
-            raise UsageError(f"session {r['session']} has an unknown robot {unknown[0]!r}: known robots are "
-                             + ", ".join(ROBOT_JOINTS))
+        robots = tuple(x for x in named if x in (r.get("robots") or []))
+        if not robots:
+            raise UsageError(f"session {r['session']} has no robot joints: it cannot be a LeRobot episode")
         found.setdefault(robots, r["session"])
     if len(found) > 1:
         kinds = "; ".join(f"{'+'.join(k)} (e.g. {v})" for k, v in found.items())
@@ -180,8 +180,8 @@ def is_lerobot_folder(path: Path) -> bool:
 
 def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[str, Any]:
     tasks: dict[str, int] = {}
-    robots = _robots(rows)
-    vectors = _vectors(robots)
+    robots = _robots(rows, ds.info.robots)
+    vectors = _vectors(robots, ds.info.robots)
     schema = _data_schema(vectors)
     width = sum(len(names) for _, names in vectors.values())
     budget_rows = max(1, DATA_FILE_SIZE_MB * 1024 * 1024 // (4 * width + 8 * 4 + 4))

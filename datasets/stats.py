@@ -18,10 +18,6 @@ from sensorimotor.datasets import format as fmt
 STAT_KEYS = ("min", "max", "mean", "std", "count", *fmt.QUANTILE_KEYS)
 
 
-def _dims(feature: str) -> int:
-    return fmt.declared_features()[feature].shape[0]
-
-
 def _clean(v: Any) -> Any:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return None
@@ -34,12 +30,14 @@ def _aggregates(expr: str) -> list[str]:
             f"approx_quantile({expr}, [{q}])"]
 
 
-def compute_stats(frame_files: list[Path], marker_files: list[Path]) -> dict[str, dict[str, list[Any]]]:
+def compute_stats(frame_files: list[Path], marker_files: list[Path],
+                  info: fmt.DatasetInfo) -> dict[str, dict[str, list[Any]]]:
     """Stats of the frames' joint vectors and of the detected markers' xyz.
 
     Args:
         frame_files: every frames Parquet file of the dataset.
         marker_files: every markers Parquet file.
+        info: the dataset's info (its robots' columns; files without a robot's columns read them as nulls).
 
     Returns:
         {feature: {stat: list (one value per dimension)}}; values are None where a dimension has no data.
@@ -47,19 +45,25 @@ def compute_stats(frame_files: list[Path], marker_files: list[Path]) -> dict[str
     out: dict[str, dict[str, list[Any]]] = {}
     con = duckdb.connect()
     try:
-        jobs = [(fmt.STATS_COLUMNS, frame_files, "TRUE"), (("xyz",), marker_files, "detected")]
+        import pyarrow.parquet as pq
+
+        # Only the columns some file holds (a robot whose sessions were all removed has none left).
+        present = {name for p in frame_files for name in pq.read_schema(p).names}
+        joint_columns = tuple(c for c in info.joint_columns if c in present)
+        jobs = [(joint_columns, frame_files, "TRUE"), (("xyz",), marker_files, "detected")]
         for columns, files, where in jobs:
             if not files:
                 continue
             exprs: list[str] = []
             layout: list[tuple[str, int]] = []
             for col in columns:
-                name = col if col in fmt.STATS_COLUMNS else f"markers.{col}"
-                n = _dims(name)
+                name = col if col in joint_columns else f"markers.{col}"
+                n = info.features[name].shape[0]
                 layout.append((name, n))
                 for i in range(1, n + 1):
-                    exprs += _aggregates(f"{col}[{i}]")
-            row = con.execute(f"SELECT {', '.join(exprs)} FROM read_parquet(?) WHERE {where}",
+                    exprs += _aggregates(f'"{col}"[{i}]')
+            # union_by_name: a file written before a robot joined the dataset has no columns of it (nulls)
+            row = con.execute(f"SELECT {', '.join(exprs)} FROM read_parquet(?, union_by_name = true) WHERE {where}",
                               [[str(p) for p in files]]).fetchone()
             assert row is not None
             k = 0

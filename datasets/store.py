@@ -248,12 +248,14 @@ class Change:
     Attributes:
         sessions: the complete new sessions table.
         segments: the complete new segments table.
+        robots: the dataset's robots after the change (dataset.json's `robots`; only ever grows).
         add: (staged path, path relative to the dataset) pairs to rename into place.
         remove: paths relative to the dataset to remove.
     """
 
     sessions: pa.Table
     segments: pa.Table
+    robots: fmt.Robots
     add: list[tuple[Path, str]] = field(default_factory=list)
     remove: list[str] = field(default_factory=list)
 
@@ -264,7 +266,8 @@ def ensure_dataset(root: Path) -> None:
     if root.exists() and not root.is_dir():
         raise DatasetError(f"dataset path {str(root)!r} exists and is not a folder")
     if root.is_dir() and (root / fmt.INFO_FILE).exists():
-        fmt.read_info(root)  # refuses another format version before anything is written
+        # refuses another format version (an earlier one opens read-only) before anything is written
+        fmt.check_writable(root, fmt.read_info(root))
         return
     if root.is_dir() and any(p.name not in (fmt.LOCK_FILE, fmt.STAGING_DIR, fmt.TXN_DIR) for p in root.iterdir()):
         # Never scatter dataset files into an unrelated folder.
@@ -309,7 +312,7 @@ def apply(root: Path, change: Change, *, fail_after_moves: bool = False) -> fmt.
             os.replace(src, dst)
         if fail_after_moves:
             raise DatasetError("simulated failure in the middle of a commit")
-        info = write_tables(root, change.sessions, change.segments)
+        info = write_tables(root, change.sessions, change.segments, change.robots)
     except BaseException:
         rollback(root)
         raise
@@ -317,8 +320,20 @@ def apply(root: Path, change: Change, *, fail_after_moves: bool = False) -> fmt.
     return info
 
 
-def write_tables(root: Path, sessions: pa.Table, segments: pa.Table) -> fmt.DatasetInfo:
-    """Recompute stats and counts from the partitions on disk and (re)write every table, dataset.json last."""
+def dataset_robots(root: Path) -> fmt.Robots:
+    """The robots of the (current-format) dataset at `root`, none before its first commit."""
+    if not (Path(root) / fmt.INFO_FILE).exists():
+        return {}
+    info = fmt.read_info(root)
+    fmt.check_writable(root, info)
+    return info.robots
+
+
+def write_tables(root: Path, sessions: pa.Table, segments: pa.Table, robots: fmt.Robots) -> fmt.DatasetInfo:
+    """Recompute stats and counts from the partitions on disk and (re)write every table, dataset.json last.
+
+    `robots` are the dataset's robots: every session's robots must be among them.
+    """
     root = Path(root)
     sessions = sessions.sort_by("session").cast(fmt.SESSIONS_SCHEMA)
     fmt.check_sessions(sessions, root / fmt.SESSIONS_FILE)  # never write a table that could not be read back
@@ -326,11 +341,16 @@ def write_tables(root: Path, sessions: pa.Table, segments: pa.Table) -> fmt.Data
     ids = sessions.column("session").to_pylist()
     frame_files = [fmt.partition_dir(root, fmt.FRAMES_DIR, s) / fmt.PART_FILE for s in ids]
     marker_files = [fmt.partition_dir(root, fmt.MARKERS_DIR, s) / fmt.PART_FILE for s in ids]
-    stats = compute_stats(frame_files, marker_files)
+    for sid, names in zip(ids, sessions.column("robots").to_pylist()):
+        unknown = [r for r in names or [] if r not in robots]
+        if unknown:
+            raise DatasetError(f"session {sid} has robot(s) {', '.join(unknown)} that the dataset does not name")
+    info = fmt.DatasetInfo.create(robots)
+    stats = compute_stats(frame_files, marker_files, info)
     n_markers = sum(pq.ParquetFile(p).metadata.num_rows for p in marker_files)
     fps_values = sorted(set(v for v in sessions.column("fps").to_pylist() if v is not None))
-    info = fmt.DatasetInfo(
-        fps=fps_values[0] if len(fps_values) == 1 else None,
+    info = fmt.DatasetInfo.create(
+        robots, fps=fps_values[0] if len(fps_values) == 1 else None,
         counts={"sessions": len(ids), "frames": int(pc.sum(sessions.column("frames")).as_py() or 0),
                 "markers": n_markers, "segments": segments.num_rows},
         created_with=f"sensorimotor {__version__}", commit=uuid.uuid4().hex)

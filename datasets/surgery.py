@@ -42,7 +42,9 @@ def remove_sessions(path: str | Path, sessions: list[str], *,
         drop = pa.array(sorted(set(sessions)))
         keep_mask = pc.invert(pc.is_in(table.column("session"), value_set=drop))
         kept = table.filter(keep_mask)
-        change = store.Change(kept, segments.filter(pc.invert(pc.is_in(segments.column("session"), value_set=drop))))
+        # The robots stay: the columns a dataset once had are part of its schema.
+        change = store.Change(kept, segments.filter(pc.invert(pc.is_in(segments.column("session"), value_set=drop))),
+                              store.dataset_robots(root))
         # Ids and hashes were checked when the table was read (store.read_table); apply checks every path again.
         for sid in drop.to_pylist():
             for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
@@ -69,16 +71,16 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
     and renamed into place, so `out` is either absent/unchanged or complete.
 
     Raises:
-        DatasetError: the declared features of `a` and `b` differ (the differing names are listed).
+        DatasetError: a robot of `a` and one of `b` share a name but not their joints; an input of an earlier
+            format (upgrade it first).
         OutputExistsError: `out` exists and not `force`.
         UsageError: `force` and `out` is not a dataset, is an input, a parent of one or the working folder.
     """
     da, db = open_dataset(a), open_dataset(b)
-    fa = {k: v.to_json() for k, v in da.features.items()}
-    fb = {k: v.to_json() for k, v in db.features.items()}
-    if fa != fb:
-        diff = sorted(k for k in set(fa) | set(fb) if fa.get(k) != fb.get(k))
-        raise DatasetError(f"cannot merge {str(a)!r} and {str(b)!r}: their features differ ({', '.join(diff)})")
+    for ds in (da, db):
+        fmt.check_writable(ds.root, ds.info)  # an earlier format's files are not this format's: upgrade it first
+    # The robots of both (one name, one robot): a robot only one of them has adds its columns.
+    robots = fmt.union_robots(da.info.robots, db.info.robots, f"merging {str(b)!r} into {str(a)!r}")
     out = check_replace(out, force=force, kind="dataset", is_kind=fmt.is_dataset_folder, inputs=[a, b],
                         folder=True)
     real = out.resolve()  # "-o ." or "-o x/..": the folder's own name and parent
@@ -104,7 +106,7 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
                         and not (tmp / fmt.MODELS_DIR / model.name).exists():
                     _link_or_copy(model, tmp / fmt.MODELS_DIR / model.name)
         info = store.write_tables(tmp, pa.concat_tables([da.sessions, sess_b]),
-                                  pa.concat_tables([da.segments, segs_b]))
+                                  pa.concat_tables([da.segments, segs_b]), robots)
         if real.exists():
             trash = real.parent / f".{real.name}.old-{uuid.uuid4().hex[:8]}"
             os.replace(real, trash)

@@ -81,12 +81,20 @@ def build_transitions(dataset: Any, state: str, motor: str, history: int = 1, *,
     k = history
     selected = dataset.select(where)
     parts: dict[str, list[np.ndarray]] = {"hist": [], "motor": [], "next": [], "session": [], "frame": []}
+    names: dict[str, tuple[tuple[str, ...], str]] = {}  # set -> (names, first session), the same in every session
     for sid, keep_frames in selected.items():
         row = dataset.session_row(sid)
         needed = marker_ids_needed([state, motor], row["effector"], object)
         arr = dataset.session_arrays(sid, needed, detected_only=detected_only)
         S, vs = s_set.compute(arr, object)
         M, vm = m_set.compute(arr, object)
+        for fs in (s_set, m_set):
+            got = fs.names_for(arr)
+            first = names.setdefault(fs.name, (got, sid))
+            if first[0] != got:
+                raise FeatureError(f"feature set {fs.name} differs between sessions {first[1]} ({len(first[0])}: "
+                                   f"{', '.join(first[0])}) and {sid} ({len(got)}: {', '.join(got)}): select one "
+                                   "robot's sessions, e.g. where \"robot = 'puma'\"")
         ok_state = vs & np.isin(arr.frame, keep_frames)
         n = len(arr.frame)
         if n <= k:
@@ -97,7 +105,7 @@ def build_transitions(dataset: Any, state: str, motor: str, history: int = 1, *,
         contiguous = arr.frame[idx] - arr.frame[idx - k] == k
         keep = idx[(window_bad == 0) & contiguous & vm[idx]]
         parts["hist"].append(np.stack([S[keep - k + j] for j in range(k)], axis=1) if k
-                             else np.empty((len(keep), 0, s_set.dims)))
+                             else np.empty((len(keep), 0, S.shape[1])))
         parts["motor"].append(M[keep])
         parts["next"].append(S[keep])
         parts["session"].append(np.full(len(keep), sid, dtype="O"))
@@ -106,9 +114,11 @@ def build_transitions(dataset: Any, state: str, motor: str, history: int = 1, *,
     def cat(key: str, shape: tuple[int, ...], dtype: Any = np.float64) -> np.ndarray:
         return np.concatenate(parts[key]) if parts[key] else np.empty(shape, dtype)
 
+    s_names = names.get(state, (s_set.names, ""))[0]
+    m_names = names.get(motor, (m_set.names, ""))[0]
     return Transitions(state, motor, k, object,
-                       cat("hist", (0, k, s_set.dims)).astype(np.float64),
-                       cat("motor", (0, m_set.dims)).astype(np.float64),
-                       cat("next", (0, s_set.dims)).astype(np.float64),
+                       cat("hist", (0, k, len(s_names))).astype(np.float64),
+                       cat("motor", (0, len(m_names))).astype(np.float64),
+                       cat("next", (0, len(s_names))).astype(np.float64),
                        cat("session", (0,), "O"), cat("frame", (0,), np.int64),
-                       s_set.names, m_set.names)
+                       s_names, m_names)

@@ -28,7 +28,6 @@ from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import SensorimotorError
 from sensorimotor.paths import inside, is_sha256
 
-_FINITE_COLUMNS = fmt.JOINT_COLUMNS
 
 
 def _one_line(exc: BaseException) -> str:
@@ -69,17 +68,18 @@ def _partitions(root: Path, table: str) -> set[str]:
             if (p.is_dir() or p.is_symlink()) and p.name.startswith("session=")}
 
 
-def _check_file(path: Path, table: str, expected_rows: int | None) -> list[str]:
-    schema = fmt.FRAMES_SCHEMA if table == fmt.FRAMES_DIR else fmt.MARKERS_SCHEMA
+def _check_file(path: Path, table: str, expected_rows: int | None, frames_schema: pa.Schema,
+                finite: tuple[str, ...]) -> list[str]:
+    schema = frames_schema if table == fmt.FRAMES_DIR else fmt.MARKERS_SCHEMA
     if (p := _schema_problem(path, schema)) is not None:
         return [p]
     try:
-        return _check_rows(path, table, expected_rows)
+        return _check_rows(path, table, expected_rows, finite)
     except (pa.ArrowException, OSError) as exc:  # damaged past the footer: one problem, never a traceback
         return [f"{path}: cannot be read ({_one_line(exc)})"]
 
 
-def _check_rows(path: Path, table: str, expected_rows: int | None) -> list[str]:
+def _check_rows(path: Path, table: str, expected_rows: int | None, finite: tuple[str, ...]) -> list[str]:
     problems: list[str] = []
     f = pq.ParquetFile(path)
     if expected_rows is not None and table == fmt.FRAMES_DIR and f.metadata.num_rows != expected_rows:
@@ -100,7 +100,7 @@ def _check_rows(path: Path, table: str, expected_rows: int | None) -> list[str]:
         if len(seq_t):
             last_t, last_frame = seq_t[-1], seq_f[-1]
         if table == fmt.FRAMES_DIR:
-            for col in _FINITE_COLUMNS:
+            for col in finite:
                 arr = batch.column(col)
                 values = pc.list_flatten(arr)
                 if len(values) and not pc.all(pc.is_finite(values)).as_py():
@@ -122,13 +122,13 @@ def _close(a: object, b: object, rel: float) -> bool:
     return math.isclose(float(a), float(b), rel_tol=rel, abs_tol=1e-9)  # type: ignore[arg-type]
 
 
-def _check_stats(root: Path, frame_files: list[Path], marker_files: list[Path]) -> list[str]:
+def _check_stats(root: Path, frame_files: list[Path], marker_files: list[Path], info: fmt.DatasetInfo) -> list[str]:
     path = root / fmt.STATS_FILE
     try:
         stored = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         return [f"{path}: cannot be read ({exc})"]
-    fresh = compute_stats(frame_files, marker_files)
+    fresh = compute_stats(frame_files, marker_files, info)
     problems = []
     for feature, stats in fresh.items():
         if feature not in stored:
@@ -151,7 +151,7 @@ def _check_stats(root: Path, frame_files: list[Path], marker_files: list[Path]) 
 
 
 def _check_features(root: Path, info: fmt.DatasetInfo) -> list[str]:
-    declared = {k: v.to_json() for k, v in fmt.declared_features().items()}
+    declared = {k: v.to_json() for k, v in fmt.declared_features(info.robots).items()}
     found = {k: v.to_json() for k, v in info.features.items()}
     missing = sorted(set(declared) - set(found))
     differ = sorted(k for k in set(declared) & set(found) if declared[k] != found[k])
@@ -192,7 +192,10 @@ def validate_dataset(path: str | Path) -> list[str]:
     except SensorimotorError as exc:
         return [str(exc)]
     problems: list[str] = _check_features(root, info)
-    for name, schema in ((fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA), (fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA)):
+    sessions_schema = fmt.SESSIONS_SCHEMA
+    if info.version < 3:  # formats 1 and 2 have no `robots` column
+        sessions_schema = sessions_schema.remove(sessions_schema.get_field_index("robots"))
+    for name, schema in ((fmt.SESSIONS_FILE, sessions_schema), (fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA)):
         if (p := _escapes(root, name)) is not None:
             problems.append(p)
         elif not (root / name).is_file():
@@ -211,6 +214,15 @@ def validate_dataset(path: str | Path) -> list[str]:
         return problems
     ids = sessions.column("session").to_pylist()
     frames_of = dict(zip(ids, sessions.column("frames").to_pylist()))
+    # Format 3: each frames file holds its session's robots' columns; 1 and 2: one schema for every file.
+    robots_of: dict[str, fmt.Robots] = {}
+    for sid, names in zip(ids, sessions.column("robots").to_pylist() if info.version >= 3 else [None] * len(ids)):
+        unknown = [r for r in names or [] if r not in info.robots]
+        if unknown:
+            problems.append(f"session {sid}: robot(s) {', '.join(unknown)} not named in {fmt.INFO_FILE}")
+        robots_of[sid] = {r: info.robots[r] for r in info.robots if r in (names or [])}
+    if problems:
+        return problems
     if len(set(ids)) != len(ids):
         problems.append(f"{root / fmt.SESSIONS_FILE}: duplicate session ids")
     for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
@@ -231,7 +243,12 @@ def validate_dataset(path: str | Path) -> list[str]:
             if not file.is_file():
                 problems.append(f"{file}: missing")
                 continue
-            problems += _check_file(file, table, frames_of.get(sid))
+            if info.version >= 3:
+                schema = fmt.frames_schema(robots_of[sid])
+                finite = fmt.joint_columns(robots_of[sid])
+            else:
+                schema, finite = info.frames_schema, info.joint_columns
+            problems += _check_file(file, table, frames_of.get(sid), schema, finite)
     for row in segments.to_pylist():
         n = frames_of.get(row["session"])
         if n is None:
@@ -251,7 +268,7 @@ def validate_dataset(path: str | Path) -> list[str]:
         frame_files = [fmt.partition_dir(root, fmt.FRAMES_DIR, s) / fmt.PART_FILE for s in ids]
         marker_files = [fmt.partition_dir(root, fmt.MARKERS_DIR, s) / fmt.PART_FILE for s in ids]
         try:
-            problems += _check_stats(root, frame_files, marker_files)
+            problems += _check_stats(root, frame_files, marker_files, info)
         except Exception as exc:  # noqa: BLE001 - any shape of a hand-edited stats.json is one problem, not a traceback
             problems.append(f"{root / fmt.STATS_FILE}: cannot be checked ({_one_line(exc)})")
     return problems

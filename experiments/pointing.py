@@ -134,7 +134,7 @@ def fixated_pixels(targets: np.ndarray, iterations: int = 12) -> tuple[np.ndarra
 def knowledge_base(ds: Any, cfg: Config, files: list[str]) -> dict[str, np.ndarray]:
     """Every detected sample: hand xyz estimate (n, 3) m, pixel (n, 2), arm joints (n, 4) rad, head (n, 2) rad."""
     from sensorimotor.datasets.dataset import fsl_to_numpy
-    from sensorimotor.datasets.format import NAO_JOINTS
+    from sensorimotor.recorder.schemas import NAO_JOINTS
     from sensorimotor.experiments.sessions import ordered_transitions, session_ids
 
     tr = ordered_transitions(ds, "hand_xyz", "arm_joints", 0, where=f"arm = '{cfg.arm}' AND tool = false",

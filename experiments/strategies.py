@@ -81,7 +81,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
 def session_measures(ds: Any, sid: str, arm: str) -> dict[str, Any]:
     """Detections, jumps, joint distance and torque of one session (degrees, N·m)."""
     from sensorimotor.datasets.dataset import fsl_to_numpy
-    from sensorimotor.datasets.format import NAO_JOINTS
+    from sensorimotor.recorder.schemas import NAO_JOINTS
 
     row = ds.session_row(sid)
     params = json.loads(row["params"])["babble"]
@@ -111,7 +111,7 @@ def diagnostics(ds: Any, sid: str, arm: str, margin_deg: float) -> dict[str, flo
     """Why detections differ: shares of frames with an arm joint within `margin_deg` of its babbling range limit,
     with the effector marker in the image, and detected (of all frames and of those in the image)."""
     from sensorimotor.datasets.dataset import fsl_to_numpy
-    from sensorimotor.datasets.format import NAO_JOINTS
+    from sensorimotor.recorder.schemas import NAO_JOINTS
 
     row = ds.session_row(sid)
     p = json.loads(row["params"])["babble"]
@@ -318,7 +318,7 @@ def figures(run: Run, cfg: Config, s: dict[str, Any], cv: dict[str, Any], measur
 
 def trajectories(ds: Any, sid: str, arm: str, seconds: float) -> dict[str, Any]:
     from sensorimotor.datasets.dataset import fsl_to_numpy
-    from sensorimotor.datasets.format import NAO_JOINTS
+    from sensorimotor.recorder.schemas import NAO_JOINTS
 
     side = "L" if arm == "left" else "R"
     f = ds.frames(sid, ["frame", "t", "joint_position"]).sort_by("frame")

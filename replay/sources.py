@@ -225,19 +225,18 @@ def load_dataset_session(dataset: Any, session: str) -> SessionData:
     mjcf = mjcf_path.read_text()
     from sensorimotor.datasets import format as fmt
 
-    # The session's robots: those whose every joint is in the session's MJCF joints (the Nao's alone for
-    # sessions converted before the PUMA existed).
-    sim = set(row.get("sim_joints") or S.NAO_JOINTS)
-    robots = [r for r in fmt.ROBOT_COLUMNS if set(S.ROBOT_JOINTS[r]) <= sim] or ["nao"]
-    position = {r: fmt.robot_prefix(r) + "joint_position" for r in robots}
-    command = {r: fmt.robot_prefix(r) + "joint_command" for r in robots}
+    # The session's robots and their columns, as the dataset names them (dataset.json; `robots` of the row).
+    named = dataset.info.robots
+    robots = [r for r in named if r in (row.get("robots") or [])] or [r for r in named][:1]
+    position = {r: fmt.robot_columns(named, r)["joint_position"] for r in robots}
+    command = {r: fmt.robot_columns(named, r)["joint_command"] for r in robots}
     f = dataset.frames(session, ["t", "frame", *position.values(), *command.values(), "mocap_pos",
                                  "mocap_quat"]).sort_by("frame")
     frame = f.column("frame").to_numpy().astype(np.int64)
     t_ns = f.column("t").to_numpy().astype(np.int64)
-    joints = tuple(j for r in robots for j in S.ROBOT_JOINTS[r])
-    q = np.hstack([fsl_to_numpy(f.column(position[r]), len(S.ROBOT_JOINTS[r])) for r in robots])
-    c = np.hstack([fsl_to_numpy(f.column(command[r]), len(S.ROBOT_JOINTS[r])) for r in robots])
+    joints = tuple(j for r in robots for j in named[r]["joints"])
+    q = np.hstack([fsl_to_numpy(f.column(position[r]), len(named[r]["joints"])) for r in robots])
+    c = np.hstack([fsl_to_numpy(f.column(command[r]), len(named[r]["joints"])) for r in robots])
     markers = tuple(row.get("markers") or ())
     n, m = len(frame), len(markers)
     det = np.zeros((n, m), bool)
