@@ -25,6 +25,8 @@ Examples:
   sensorimotor dataset export-lerobot ds -o ds-lerobot
 
   sensorimotor dataset merge left-ds right-ds -o both-ds
+
+  sensorimotor dataset upgrade old-ds -o ds3
 """
 
 dataset_app = typer.Typer(help=DATASET_HELP, no_args_is_help=True, cls=CommandGroup)
@@ -194,7 +196,7 @@ def merge_cmd(
     out: Path = typer.Option(..., "-o", "--out", help="Output dataset folder (new)."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output folder."),
 ) -> None:
-    """Merge two datasets into a new one (features must agree; shared sessions taken once).
+    """Merge two datasets into a new one (their robots unified; shared sessions taken once).
 
     Examples:
 
@@ -205,6 +207,30 @@ def merge_cmd(
     check_output(out, force, kind="folder")
     info = merge_datasets(a, b, out, force=force)
     out_console.print(f"wrote {safe(out)}: {info.counts['sessions']} sessions, {info.counts['frames']} frames")
+
+
+@dataset_app.command("upgrade")
+@guarded
+def upgrade_cmd(
+    dataset: Path = typer.Argument(..., help="Dataset folder of any format this version opens (1 to 3)."),
+    out: Path = typer.Option(..., "-o", "--out", help="Output dataset folder (new), in the current format."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output folder (a dataset)."),
+) -> None:
+    """Rewrite a dataset of an earlier format in the current one (the input is left as it is).
+
+    Datasets of earlier formats open read-only (info, validate, train, replay, export); to add or remove
+    sessions, upgrade them first.
+
+    Examples:
+
+      sensorimotor dataset upgrade old-ds -o ds3
+    """
+    from sensorimotor.datasets.legacy import upgrade
+
+    check_output(out, force, kind="folder")
+    info = upgrade(dataset, out, force=force)
+    out_console.print(f"wrote {safe(out)}: {info.format_version}, {info.counts['sessions']} sessions, "
+                      f"{info.counts['frames']} frames")
 
 
 def _seconds(value: float | None) -> str:

@@ -73,16 +73,16 @@ def test_remove_and_merge(dataset_path: Path, tmp_path: Path) -> None:
     assert res.exit_code == 2 and "--force" in res.stderr
 
 
-def test_merge_refuses_different_features(dataset_path: Path, tmp_path: Path) -> None:
+def test_merge_refuses_one_robot_name_with_other_joints(dataset_path: Path, tmp_path: Path) -> None:
     import json
 
     other = tmp_path / "other"
     shutil.copytree(dataset_path, other)
     info = json.loads((other / "dataset.json").read_text())
-    info["features"]["joint_position"]["unit"] = "deg"
+    info["robots"]["nao"]["joints"][0] = "NeckYaw"
     (other / "dataset.json").write_text(json.dumps(info))
     res = runner.invoke(app, ["dataset", "merge", str(dataset_path), str(other), "-o", str(tmp_path / "m")])
-    assert res.exit_code == 1 and "features differ (joint_position)" in res.stderr
+    assert res.exit_code == 1 and "robot 'nao' has joints NeckYaw, HeadPitch" in res.stderr
     assert not (tmp_path / "m").exists()
 
 
