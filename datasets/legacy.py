@@ -9,7 +9,6 @@ robot list, so adding a robot to the recorder leaves them readable.
 
 from __future__ import annotations
 
-import os
 import shutil
 import uuid
 from pathlib import Path
@@ -46,7 +45,7 @@ def upgrade(source: str | Path, out: str | Path, *, force: bool = False) -> fmt.
     """
     from sensorimotor.datasets import store
     from sensorimotor.datasets.dataset import open_dataset
-    from sensorimotor.paths import check_replace
+    from sensorimotor.paths import check_replace, replace_folder
 
     ds = open_dataset(source)
     out = check_replace(out, force=force, kind="dataset", is_kind=fmt.is_dataset_folder, inputs=[source],
@@ -76,13 +75,7 @@ def upgrade(source: str | Path, out: str | Path, *, force: bool = False) -> fmt.
         # Keep every robot the source names (its columns were part of its schema), even one no session has.
         robots = fmt.union_robots(used, ds.info.robots, str(source))
         info = store.write_tables(tmp, sessions, ds.segments, robots)
-        if real.exists():
-            trash = real.parent / f".{real.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(real, trash)
-            os.replace(tmp, real)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, real)
+        replace_folder(tmp, real)  # atomic: the old folder or the new one, never neither
     except OSError as exc:
         raise DatasetError(f"cannot upgrade {str(source)!r} to {str(out)!r}: {exc}") from None
     finally:

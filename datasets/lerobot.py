@@ -12,7 +12,6 @@ Our own richer tables stay in the dataset; the real log times are in `frames.t`.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import uuid
 from pathlib import Path
@@ -25,7 +24,7 @@ import pyarrow.parquet as pq
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
 from sensorimotor.errors import UsageError
-from sensorimotor.paths import check_replace
+from sensorimotor.paths import check_replace, replace_folder
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -154,13 +153,7 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, fps: int = 25, force
     tmp = real.parent / f".{real.name}.tmp-{uuid.uuid4().hex[:8]}"
     try:
         info = _write(ds, rows, tmp, fps)
-        if real.exists():
-            trash = real.parent / f".{real.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(real, trash)
-            os.replace(tmp, real)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, real)
+        replace_folder(tmp, real)  # atomic: the old folder or the new one, never neither
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return info

@@ -15,7 +15,7 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets import store
 from sensorimotor.datasets.dataset import open_dataset
 from sensorimotor.errors import DatasetError, UsageError
-from sensorimotor.paths import check_replace
+from sensorimotor.paths import check_replace, replace_folder
 
 
 def remove_sessions(path: str | Path, sessions: list[str], *,
@@ -107,13 +107,7 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
                     _link_or_copy(model, tmp / fmt.MODELS_DIR / model.name)
         info = store.write_tables(tmp, pa.concat_tables([da.sessions, sess_b]),
                                   pa.concat_tables([da.segments, segs_b]), robots)
-        if real.exists():
-            trash = real.parent / f".{real.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(real, trash)
-            os.replace(tmp, real)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, real)
+        replace_folder(tmp, real)  # atomic: the old folder or the new one, never neither
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return info

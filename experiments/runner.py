@@ -35,7 +35,7 @@ from typing import Any, TypeVar
 
 from sensorimotor import __version__
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
-from sensorimotor.paths import check_replace
+from sensorimotor.paths import check_replace, file_sha256
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -98,14 +98,6 @@ def canonical(value: Any) -> str:
 
 def sha256_text(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def code_version() -> str:

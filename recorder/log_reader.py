@@ -17,7 +17,6 @@ No MuJoCo, no Rerun here (`datasets/` and `replay/` import this module).
 
 from __future__ import annotations
 
-import hashlib
 import io
 import struct
 import zlib
@@ -32,6 +31,7 @@ from mcap.records import Attachment, Channel, Metadata, Schema
 from mcap_protobuf.decoder import DecoderFactory
 
 from sensorimotor.errors import InputFileError
+from sensorimotor.paths import file_sha256  # noqa: F401 - the one file hash, re-exported for older imports
 from sensorimotor.recorder import schemas as S
 from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
 
@@ -53,15 +53,6 @@ class _Damage(Exception):
     def __init__(self, kind: str, reason: str):
         super().__init__(reason)
         self.kind, self.reason = kind, reason
-
-
-def file_sha256(path: Path, block: int = 1 << 20) -> str:
-    """Hex sha256 of a file's content, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(block):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def is_mcap(path: Path) -> bool:

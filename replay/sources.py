@@ -87,14 +87,6 @@ class SessionData:
                                                   "height": float(v.get("height", 240))}
 
 
-def session_id(kind: str, sha256: str) -> str:
-    """The datasets' session id rule (DESIGN §5), so a replayed MCAP and its dataset session share an id."""
-    import re
-
-    kind = re.sub(r"[^a-z]", "", kind.lower()) or "session"
-    return f"{kind}-{sha256[:12]}"
-
-
 def check_mcap(path: Path) -> None:
     """Raise InputFileError (one line) for a missing, empty, unreadable or non-MCAP file."""
     if not path.exists():
@@ -121,7 +113,9 @@ def load_mcap(path: Path | str) -> SessionData:
     Raises:
         InputFileError: not an MCAP, truncated, damaged, foreign (missing our topics), or without the MJCF.
     """
-    from sensorimotor.recorder.log_reader import SegmentTracker, file_sha256, open_session
+    from sensorimotor.datasets.format import session_id  # the datasets' rule: a replayed MCAP and its dataset
+    from sensorimotor.paths import file_sha256           # session share an id
+    from sensorimotor.recorder.log_reader import SegmentTracker, open_session
 
     path = Path(path)
     check_mcap(path)

@@ -160,3 +160,63 @@ def has_magic(path: Path, magic: bytes) -> bool:
             return f.read(len(magic)) == magic
     except OSError:
         return False
+
+
+def file_sha256(path: Path | str, block: int = 1 << 20) -> str:
+    """Hex sha256 of a file's content, read in 1 MiB blocks (the one file hash of the project)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while chunk := f.read(block):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+_RENAME_EXCHANGE = 2  # linux/fs.h
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux `renameat2(RENAME_EXCHANGE)`); False where the system cannot."""
+    import ctypes
+    import errno
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd = -100
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):  # an old kernel, or a file system without it
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def replace_folder(new: Path | str, target: Path | str) -> None:
+    """Put the folder `new` at `target` (same parent), replacing a folder there, and remove the old one.
+
+    Atomic where the system can swap two paths (Linux): at every instant `target` is the old folder or the new
+    one, so a process killed at any point leaves one of them whole (a leftover beside it is the other, under
+    `new`'s hidden temp name). Elsewhere: the old folder is renamed aside, then the new one into place.
+    """
+    new, target = Path(new), Path(target)
+    if not os.path.lexists(target):
+        os.rename(new, target)
+        return
+    if target.is_symlink() or not target.is_dir():
+        raise UsageError(f"{str(target)!r} is not a folder: refusing to replace it with a folder")
+    if _exchange(new, target):
+        import shutil
+
+        shutil.rmtree(new, ignore_errors=True)  # now the old folder
+        return
+    import shutil
+    import uuid
+
+    trash = target.parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
+    os.rename(target, trash)
+    os.rename(new, target)
+    shutil.rmtree(trash, ignore_errors=True)

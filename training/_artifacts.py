@@ -17,10 +17,11 @@ hyperparameters, fitted shapes: `_artifact_checks`), so a trusted type with host
 
 from __future__ import annotations
 
-import hashlib
 import json
+import os
 import shutil
 import tempfile
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,13 +30,18 @@ import skops.io as sio
 
 import sensorimotor
 from sensorimotor.errors import ArtifactError, SensorimotorError
-from sensorimotor.paths import check_replace
+from sensorimotor.paths import check_replace, file_sha256, replace_folder
 from sensorimotor.training._artifact_checks import check_estimator, check_metadata, check_zip
 from sensorimotor.training._estimators import BACKENDS, ForwardModel, InverseModel
 from sensorimotor.training._pair import ERRORS, ModelPair, PairSpec
 
+#: pair.json's format: ``"sensorimotor-pair/<FORMAT_VERSION>"`` (artifacts written before the one version style
+#: hold the bare integer 1, read as the same version).
+PAIR_FORMAT = "sensorimotor-pair"
 FORMAT_VERSION = 1
 PAIR_JSON = "pair.json"
+#: What `train JOB.toml` writes beside its pair folders: one summary row per job.
+METRICS_JSON = "metrics.json"
 FILES = {"forward": "forward.skops", "inverse": "inverse.skops"}
 MAX_PAIR_JSON = 64 << 20  # far above any pair.json we write (the covariance is ds x ds)
 
@@ -47,12 +53,7 @@ TRUSTED_TYPES = (
 )
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+_sha256 = file_sha256  # the one file hash (sensorimotor.paths); the name stays for the tests that use it
 
 
 def _jsonable(value: Any) -> Any:
@@ -67,23 +68,84 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+@dataclass(frozen=True)
+class PairInfo:
+    """The content of `pair.json` (like `SessionMeta` and `DatasetInfo`: `encode`/`decode`, version checked).
+
+    Attributes:
+        spec: the pair's `PairSpec` as a dict (features, history, object, names, dims).
+        backend: the estimators' backend (`BACKENDS`); hyperparameters: {"forward": ..., "inverse": ...}.
+        error: the error kind (`ERRORS`); covariance: the state's ds x ds error covariance, or None.
+        files: file name -> {"sha256": 64 hex} of each skops file.
+        dataset: the training dataset's provenance (fingerprint, path, ...) or None; sessions: those used.
+        metrics: held-out metrics; info: other provenance (split, ...); package_version: who wrote it.
+    """
+
+    spec: dict[str, Any]
+    backend: str
+    error: str
+    files: dict[str, dict[str, str]]
+    name: str = ""
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    covariance: list[list[float]] | None = None
+    dataset: Any = None
+    sessions: list[Any] = field(default_factory=list)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+    package_version: str = ""
+    format_version: str = f"{PAIR_FORMAT}/{FORMAT_VERSION}"
+
+    #: the keys a pair.json must have (the others default)
+    REQUIRED = ("format_version", "spec", "backend", "error", "files")
+
+    def encode(self) -> dict[str, Any]:
+        """The JSON object written to pair.json."""
+        return _jsonable(asdict(self))
+
+    @classmethod
+    def decode(cls, data: Any, path: Path) -> PairInfo:
+        """The record from a pair.json's parsed content, every field checked.
+
+        Raises:
+            ArtifactError: one line naming the file and: the version it holds and the one this code reads, an
+                unknown key (with the valid keys), a missing key, or the first bad field.
+        """
+        from sensorimotor.versions import check_version
+
+        where = repr(str(path))
+        if not isinstance(data, dict):
+            raise ArtifactError(f"{where}: expected a JSON object, got {type(data).__name__} (format_version None)")
+        check_version(data.get("format_version"), name=PAIR_FORMAT, current=FORMAT_VERSION, what=where,
+                      error=ArtifactError, allow_int=True)
+        keys = [f for f in cls.__dataclass_fields__]
+        unknown = sorted(set(data) - set(keys))
+        if unknown:
+            raise ArtifactError(f"{where}: unknown key {unknown[0][:40]!r} (a pair.json holds {', '.join(keys)})")
+        for key in cls.REQUIRED:
+            if key not in data:
+                raise ArtifactError(f"{where}: the required key {key!r} is missing")
+        check_metadata(data, path, FILES, BACKENDS, ERRORS)
+        if not isinstance(data.get("hyperparameters", {}), dict):
+            raise ArtifactError(f"{where}: hyperparameters must be a JSON object")
+        if not isinstance(data.get("package_version", ""), str):
+            raise ArtifactError(f"{where}: package_version must be a string")
+        return cls(**{k: data[k] for k in keys if k in data})
+
+
 def pair_metadata(pair: ModelPair) -> dict[str, Any]:
     """The `pair.json` content of `pair`, without the file hashes."""
+    return _pair_info(pair, {}).encode()
+
+
+def _pair_info(pair: ModelPair, files: dict[str, dict[str, str]]) -> PairInfo:
     info = dict(pair.info)
-    return _jsonable({
-        "format_version": FORMAT_VERSION,
-        "name": pair.name,
-        "spec": pair.spec.to_dict(),
-        "backend": getattr(pair.forward, "backend", type(pair.forward).__name__),
-        "hyperparameters": {"forward": pair.forward.get_params(), "inverse": pair.inverse.get_params()},
-        "error": pair.error,
-        "covariance": None if pair.covariance is None else pair.covariance,
-        "dataset": info.pop("dataset", None),
-        "sessions": info.pop("sessions", []),
-        "metrics": info.pop("metrics", {}),
-        "info": info,
-        "package_version": sensorimotor.__version__,
-    })
+    return PairInfo(
+        name=pair.name, spec=pair.spec.to_dict(),
+        backend=getattr(pair.forward, "backend", type(pair.forward).__name__),
+        hyperparameters={"forward": pair.forward.get_params(), "inverse": pair.inverse.get_params()},
+        error=pair.error, covariance=None if pair.covariance is None else _jsonable(pair.covariance),
+        dataset=info.pop("dataset", None), sessions=info.pop("sessions", []), metrics=info.pop("metrics", {}),
+        info=info, package_version=sensorimotor.__version__, files=files)
 
 
 def is_artifact_folder(path: Path) -> bool:
@@ -102,24 +164,25 @@ def save_pair(pair: ModelPair, directory: str | Path, *, overwrite: bool = False
               inputs: tuple[str | Path, ...] = ()) -> Path:
     """Write `pair` as an artifact directory and return its path.
 
-    The directory is written next to its final place and renamed into it, so a failed save leaves no
-    half-written artifact. An existing directory is replaced only with `overwrite`, and only if it is a
-    model artifact (or empty) and none of `inputs` (`paths.check_replace`).
+    The directory is written next to its final place and swapped into it in one atomic step
+    (`paths.replace_folder`), so a failed or killed save leaves the old artifact or the new one, never a mix
+    or nothing. An existing directory is replaced only with `overwrite`, and only if it is a model artifact
+    (or empty) and none of `inputs` (`paths.check_replace`).
     """
     directory = check_replace(directory, force=overwrite, kind="model folder", is_kind=is_artifact_folder,
                               inputs=inputs, folder=True)
     directory.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", dir=directory.parent))
     try:
-        meta = pair_metadata(pair)
-        meta["files"] = {}
+        files = {}
         for role, fname in FILES.items():
             sio.dump(getattr(pair, role), tmp / fname)
-            meta["files"][fname] = {"sha256": _sha256(tmp / fname)}
-        (tmp / PAIR_JSON).write_text(json.dumps(meta, indent=2, sort_keys=False) + "\n")
-        if directory.exists():
-            shutil.rmtree(directory)
-        tmp.rename(directory)
+            files[fname] = {"sha256": file_sha256(tmp / fname)}
+        with open(tmp / PAIR_JSON, "x") as f:
+            f.write(json.dumps(_pair_info(pair, files).encode(), indent=2, sort_keys=False) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        replace_folder(tmp, directory)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -127,7 +190,16 @@ def save_pair(pair: ModelPair, directory: str | Path, *, overwrite: bool = False
 
 
 def read_metadata(directory: str | Path) -> dict[str, Any]:
-    """The parsed `pair.json` of an artifact directory."""
+    """The parsed and checked `pair.json` of an artifact directory (`PairInfo.decode`), as a dict."""
+    return asdict(read_pair_info(directory))
+
+
+def read_pair_info(directory: str | Path) -> PairInfo:
+    """The `PairInfo` of an artifact directory.
+
+    Raises:
+        ArtifactError: no pair.json, too large, not JSON, or refused by `PairInfo.decode` (one line).
+    """
     path = Path(directory) / PAIR_JSON
     if not path.is_file():
         raise ArtifactError(f"{str(directory)!r} is not a model artifact: {PAIR_JSON} is missing")
@@ -137,17 +209,13 @@ def read_metadata(directory: str | Path) -> dict[str, Any]:
         meta = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise ArtifactError(f"{str(path)!r} is not valid JSON: {' '.join(str(exc).split())}") from None
-    found = meta.get("format_version") if isinstance(meta, dict) else None
-    if found != FORMAT_VERSION:
-        raise ArtifactError(f"{str(path)!r} has format_version {found!r:.40}, this version reads {FORMAT_VERSION}")
-    check_metadata(meta, path, FILES, BACKENDS, ERRORS)
-    return meta
+    return PairInfo.decode(meta, path)
 
 
 def _load_estimator(path: Path, expected_sha: str | None) -> Any:
     if not path.is_file():
         raise ArtifactError(f"model file {str(path)!r} is missing")
-    sha = _sha256(path)
+    sha = file_sha256(path)
     if sha != expected_sha:
         raise ArtifactError(f"model file {str(path)!r} was modified: its sha256 {sha[:12]}… does not match "
                             f"{str(expected_sha)[:12]}… recorded in {PAIR_JSON}")
@@ -240,3 +308,25 @@ def load_pair(directory: str | Path, dataset: Any = None) -> ModelPair:
                          name=meta.get("name", ""), info=info)
     except (KeyError, TypeError, ValueError, SensorimotorError) as exc:
         raise ArtifactError(f"{str(directory / PAIR_JSON)!r} is incomplete or invalid: {exc}") from None
+
+
+def write_metrics(folder: str | Path, rows: list[dict[str, Any]]) -> Path:
+    """Write `metrics.json` (one summary row per training job: name, path, metrics, error) into `folder`,
+    through a fresh temp file renamed over it."""
+    from sensorimotor.paths import temp_beside
+
+    path = Path(folder) / METRICS_JSON
+    fd, tmp = temp_beside(path)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(_jsonable(rows), indent=2) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def is_jobs_folder(path: str | Path) -> bool:
+    """A folder `train JOB.toml` wrote (it holds metrics.json): what `train JOB.toml --force` may replace."""
+    return (Path(path) / METRICS_JSON).is_file()

@@ -133,9 +133,10 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
             for note in result.warnings:
                 warn(note)
     if not single:
-        summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error,
-                    "warnings": list(r.warnings)} for r in results]
-        (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+        from sensorimotor.training._artifacts import write_metrics
+
+        write_metrics(out, [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error,
+                             "warnings": list(r.warnings)} for r in results])
     failed = [r for r in results if r.error]
     if not quiet and (len(results) > 1 or not failed):
         print_table(_metrics_table(results))
@@ -197,8 +198,10 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
 
 
 def _is_models_folder(path: Path) -> bool:
-    """A folder `train JOB.toml` wrote (it holds metrics.json)."""
-    return (Path(path) / "metrics.json").is_file()
+    """A folder `train JOB.toml` wrote (the artifact module's rule: it holds metrics.json)."""
+    from sensorimotor.training._artifacts import is_jobs_folder
+
+    return is_jobs_folder(path)
 
 
 def _is_curve_folder(path: Path) -> bool:

@@ -44,7 +44,7 @@ INFO_CASES = {
     "counts-negative": (lambda d: d["counts"].update(frames=-5), "counts must map names to integers >= 0"),
     "fps-negative": (lambda d: d.update(fps=-1), "fps must be a positive number or null, got -1"),
     "fps-text": (lambda d: d.update(fps="25"), "fps must be a positive number or null"),
-    "not-object": (None, "has format_version None"),
+    "not-object": (None, "has no format version"),
 }
 
 
