@@ -23,7 +23,6 @@ from typing import Any
 from sensorimotor.errors import InputFileError
 from sensorimotor.recorder.schemas import LOG_FORMAT, LOG_FORMAT_NAME, LOG_FORMAT_VERSION, ROBOT_JOINTS
 
-_FORMAT = re.compile(r"^sensorimotor-log/([0-9]{1,6})\Z")
 _KIND = re.compile(r"^[a-z]{1,32}\Z")  # the session id rule `<kind>-<12 hex>` needs letters only
 _LABEL = re.compile(r"^[a-z0-9][a-z0-9_+-]{0,63}\Z")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}\Z")  # markers, joints, robots
@@ -106,18 +105,12 @@ def _text(f: _Field, text: str) -> str:
 
 
 def check_format(source: str, text: str | None) -> int:
-    """The version number of a log format string; refuses a missing, foreign or newer format."""
-    if text is None:
-        raise InputFileError(f"{source}: session metadata lacks the field 'format' (the log format version)")
-    m = _FORMAT.match(text)
-    if not m:
-        raise InputFileError(f"{source}: unknown log format {text!r}: this version of sensorimotor reads "
-                             f"{LOG_FORMAT_NAME}/1 to {LOG_FORMAT!r}")
-    version = int(m.group(1))
-    if version > LOG_FORMAT_VERSION or version < 1:
-        raise InputFileError(f"{source}: log format {text!r} is newer than this version of sensorimotor reads "
-                             f"({LOG_FORMAT!r}); upgrade sensorimotor to read it")
-    return version
+    """The version number of a log format string; refuses a missing, foreign or newer format (one line, by the
+    project's one version helper, `sensorimotor.versions`)."""
+    from sensorimotor.versions import check_version
+
+    return check_version(text, name=LOG_FORMAT_NAME, current=LOG_FORMAT_VERSION, what=f"{source}: the log",
+                         error=InputFileError)
 
 
 @dataclass(frozen=True)

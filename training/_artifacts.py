@@ -265,7 +265,7 @@ def _feature_registry() -> Any:
 
 
 def _dims(entry: Any) -> int | None:
-    if entry is None:
+    if entry is None or getattr(entry, "per_robot", False):  # a per-robot set's width is the dataset's robot's
         return None
     if isinstance(entry, int):
         return entry

@@ -58,7 +58,7 @@ to evaluate on the same selection (and its held-out part).
 
 #: The feature sets of `sensorimotor.datasets.features.FEATURE_SETS`, for the help of --state and --motor (written
 #: out: importing the registry would import PyArrow before `--help` answers; a test keeps the two equal).
-FEATURE_SET_NAMES = ("hand_xyz, arm_joints, hand_xyz+arm_joints, arm_targets, joint_displacement, joint_velocity, "
+FEATURE_SET_NAMES = ("hand_xyz, arm_joints, robot_joints, hand_xyz+arm_joints, arm_targets, joint_displacement, joint_velocity, "
                      "hand_displacement, hand_velocity, hand_object, hand_object_d+arm_joints")
 
 # Flags of the one-job form, as JobConfig keys (None = not given).

@@ -264,3 +264,25 @@ def test_merge_refuses_one_robot_name_with_other_joints(tmp_path: Path) -> None:
         merge_datasets(tmp_path / "a", tmp_path / "b", tmp_path / "m")
     assert "robot 'arm6' has joints HeadPitch, HeadYaw" in str(exc.value) and "\n" not in str(exc.value)
     assert not (tmp_path / "m").exists()
+
+
+def test_upgrade_and_a_future_dataset_on_the_cli(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from sensorimotor.cli import app
+
+    runner = CliRunner()
+    src = _copy("format2/mixed", tmp_path)
+    res = runner.invoke(app, ["dataset", "upgrade", str(src), "-o", str(tmp_path / "ds3")])
+    assert res.exit_code == 0, res.output
+    assert f"{fmt.FORMAT_VERSION}, 3 sessions, 231 frames" in res.output
+    res = runner.invoke(app, ["dataset", "upgrade", str(src), "-o", str(tmp_path / "ds3")])
+    assert res.exit_code == 2 and "--force" in res.output  # never over an existing folder unasked
+    data = json.loads((src / fmt.INFO_FILE).read_text())
+    data["format_version"] = "sensorimotor-dataset/9"
+    (src / fmt.INFO_FILE).write_text(json.dumps(data))
+    for args in (["dataset", "info", str(src)], ["dataset", "upgrade", str(src), "-o", str(tmp_path / "x")]):
+        res = runner.invoke(app, args)
+        lines = [ln for ln in res.output.splitlines() if ln.strip()]
+        assert res.exit_code == 1 and len(lines) == 1 and "Traceback" not in res.output, res.output
+        assert "sensorimotor-dataset/9, newer than" in lines[0] and fmt.FORMAT_VERSION in lines[0]

@@ -104,8 +104,8 @@ def _one_line(res) -> str:
 def test_a_newer_log_format_is_refused_by_inspect_convert_and_replay(tmp_path):
     path = tmp_path / "new.mcap"
     write_log(path, n=10, extra_metadata={"format": "sensorimotor-log/3"})
-    expected = (f"{path}: log format 'sensorimotor-log/3' is newer than this version of sensorimotor reads "
-                f"('{S.LOG_FORMAT}'); upgrade sensorimotor to read it")
+    expected = (f"{path}: the log has format version sensorimotor-log/3, newer than this version of sensorimotor "
+                f"reads (sensorimotor-log/1 to {S.LOG_FORMAT}): upgrade sensorimotor to read it")
     runner = CliRunner()
     for args in (["inspect", str(path)], ["replay", str(path), "-o", str(tmp_path / "r.rrd")]):
         res = runner.invoke(app, args)

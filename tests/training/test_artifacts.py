@@ -85,7 +85,7 @@ def test_missing_or_foreign_directory(tmp_path):
     with pytest.raises(ArtifactError, match="pair.json is missing"):
         load_pair(tmp_path)
     (tmp_path / "pair.json").write_text('{"format_version": 99}')
-    with pytest.raises(ArtifactError, match="has format version 99, which is not a sensorimotor-pair version"):
+    with pytest.raises(ArtifactError, match="has format version sensorimotor-pair/99, newer than"):
         load_pair(tmp_path)
 
 
