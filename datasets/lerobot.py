@@ -1,6 +1,7 @@
 """Export to LeRobot dataset v3.0 (reference/LEROBOT_V3.md), one episode per session.
 
-Columns: `observation.state` = the Nao's measured joint positions (10, rad), `observation.velocity` (rad/s),
+Columns: `observation.state` = the Nao's measured joint positions (10, rad; a dataset without a Nao: its first
+robot's), `observation.velocity` (rad/s),
 `observation.effort` (N.m), `action` = the joint command in force (rad; the measured position where a
 session has no command, i.e. kinesthetic teaching); the same four for every other robot in the sessions, named
 `observation.<robot>.state`, `.velocity`, `.effort` and `action.<robot>` (a PUMA trajectory: `observation.puma.state`
@@ -47,10 +48,13 @@ def _vectors(robots: tuple[str, ...], named: fmt.Robots) -> dict[str, tuple[str,
     """LeRobot feature -> (frames column, joint names) of the vector features, the Nao's first; the columns and
     joint names are the dataset's own (dataset.json)."""
     out = {}
+    # The main robot's vectors are LeRobot's own `observation.state` / `action`: the Nao's, or the first robot's in
+    # a dataset without one (an arm from a URDF file).
+    main = fmt.NAO if fmt.NAO in robots else robots[0]
     for robot in robots:
         columns = fmt.robot_columns(named, robot)
         for feature, quantity in VECTOR_FEATURES.items():
-            if robot != fmt.NAO:
+            if robot != main:
                 head, _, tail = feature.partition(".")
                 feature = f"{head}.{robot}" + (f".{tail}" if tail else "")
             out[feature] = (columns[quantity], tuple(named[robot]["joints"]))

@@ -286,3 +286,17 @@ def test_upgrade_and_a_future_dataset_on_the_cli(tmp_path: Path) -> None:
         lines = [ln for ln in res.output.splitlines() if ln.strip()]
         assert res.exit_code == 1 and len(lines) == 1 and "Traceback" not in res.output, res.output
         assert "sensorimotor-dataset/9, newer than" in lines[0] and fmt.FORMAT_VERSION in lines[0]
+
+
+def test_export_lerobot_takes_any_robot_from_dataset_json(tmp_path: Path) -> None:
+    from sensorimotor.datasets.lerobot import export_lerobot
+
+    _arm6_log(tmp_path / "a.mcap", seed=3)
+    convert(ConvertConfig((tmp_path / "a.mcap",), tmp_path / "ds"))
+    info = export_lerobot(tmp_path / "ds", tmp_path / "lr")
+    assert info["robot_type"] == "arm6"
+    assert info["features"]["observation.state"] == {"dtype": "float32", "shape": [10], "names": list(JOINTS)}
+    data = pq.read_table(tmp_path / "lr" / "data" / "chunk-000" / "file-000.parquet")
+    want = open_dataset(tmp_path / "ds").frames(open_dataset(tmp_path / "ds").session_ids[0])
+    np.testing.assert_array_equal(np.array(data.column("observation.state").to_pylist()),
+                                  np.array(want.column("arm6_joint_position").to_pylist(), np.float32))
