@@ -65,13 +65,19 @@ def convert_cmd(
     with progress:
         task = progress.add_task("convert", total=len(files), info="")
 
+        told: set[Path] = set()
+
         def on_file(o: FileOutcome) -> None:
             progress.advance(task)
             if o.status == "failed" and not fail_fast:  # with --fail-fast the raised error says it, once
                 err_console.print(f"[bold red]error:[/] {safe(o.reason, markup=True)}", markup=True)
+                told.add(o.path)
 
         report = convert(ConvertConfig(tuple(files), out, jobs=jobs, engine=engine, recover=recover,
                                        fail_fast=fail_fast), on_file=on_file, on_wait=note)
+    for o in report.failed:  # refused at the commit (e.g. a robot name the dataset has with other joints)
+        if o.path not in told:
+            err_console.print(f"[bold red]error:[/] {safe(o.reason, markup=True)}", markup=True)
     if not quiet:
         for o in report.files:
             if o.status == "added":

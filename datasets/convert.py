@@ -176,7 +176,7 @@ def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | N
                     on_file(outcome)
                 if res.error and config.fail_fast:
                     raise InputFileError(res.error)
-            _commit(root, results, report, on_wait)
+            _commit(root, results, report, on_wait, fail_fast=config.fail_fast)
     finally:
         if created and not (root / fmt.INFO_FILE).exists():
             # Nothing was committed into a dataset this call created: leave no trace.
@@ -199,7 +199,7 @@ def _known_hashes(root: Path) -> set[str]:
 
 
 def _commit(root: Path, results: list[_Result], report: ConvertReport,
-            on_wait: Callable[[str], None] | None = None) -> None:
+            on_wait: Callable[[str], None] | None = None, *, fail_fast: bool = False) -> None:
     staged = [r.staged for r in results if r.staged is not None]
     if not staged:
         return
@@ -223,6 +223,8 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport,
             try:  # a robot the dataset has not seen yet adds its columns (schema evolution)
                 robots = fmt.union_robots(change.robots, s.robots, str(res.path))
             except DatasetError as exc:
+                if fail_fast:
+                    raise InputFileError(str(exc)) from None
                 o = by_path[res.path]
                 o.status, o.reason, o.session = "failed", str(exc), None
                 continue

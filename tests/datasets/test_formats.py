@@ -300,3 +300,21 @@ def test_export_lerobot_takes_any_robot_from_dataset_json(tmp_path: Path) -> Non
     want = open_dataset(tmp_path / "ds").frames(open_dataset(tmp_path / "ds").session_ids[0])
     np.testing.assert_array_equal(np.array(data.column("observation.state").to_pylist()),
                                   np.array(want.column("arm6_joint_position").to_pylist(), np.float32))
+
+
+def test_convert_refuses_one_robot_name_with_other_joints_in_one_line(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from sensorimotor.cli import app
+
+    renamed = [JOINTS[i] for i in (1, 0, *range(2, 10))]
+    _arm6_log(tmp_path / "a.mcap", seed=1)
+    write_log(tmp_path / "b.mcap", n=20, seed=2, extra_metadata={"robot": "arm6", "joints": json.dumps(renamed),
+                                                                "robots": json.dumps({"arm6": renamed})})
+    res = CliRunner().invoke(app, ["convert", str(tmp_path / "a.mcap"), str(tmp_path / "b.mcap"), "-o",
+                                   str(tmp_path / "ds"), "-q"])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    errors = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+    assert errors[0] == (f"error: {tmp_path / 'b.mcap'}: robot 'arm6' has joints {', '.join(renamed)}, but the "
+                         f"dataset's 'arm6' has {', '.join(JOINTS)}: one name, one robot")
+    assert open_dataset(tmp_path / "ds").info.counts["sessions"] == 1  # the other file landed
