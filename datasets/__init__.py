@@ -21,6 +21,7 @@ _EXPORTS = {
     **dict.fromkeys(("FEATURE_SETS", "FeatureSet", "get_feature_set"), "sensorimotor.datasets.features"),
     "FORMAT_VERSION": "sensorimotor.datasets.format",
     "export_lerobot": "sensorimotor.datasets.lerobot",
+    "upgrade_dataset": "sensorimotor.datasets.legacy",
     **dict.fromkeys(("merge_datasets", "remove_sessions"), "sensorimotor.datasets.surgery"),
     "Transitions": "sensorimotor.datasets.transitions",
     "validate_dataset": "sensorimotor.datasets.validate",
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
     from sensorimotor.datasets.dataset import Dataset, open_dataset
     from sensorimotor.datasets.features import FEATURE_SETS, FeatureSet, get_feature_set
     from sensorimotor.datasets.format import FORMAT_VERSION
+    from sensorimotor.datasets.legacy import upgrade_dataset
     from sensorimotor.datasets.lerobot import export_lerobot
     from sensorimotor.datasets.surgery import merge_datasets, remove_sessions
     from sensorimotor.datasets.transitions import Transitions
@@ -41,5 +43,5 @@ lazy_package(__name__)
 __all__ = [
     "FEATURE_SETS", "FORMAT_VERSION", "ConvertConfig", "ConvertReport", "Dataset", "FeatureSet", "FileOutcome",
     "Transitions", "convert", "export_lerobot", "get_feature_set", "merge_datasets", "open_dataset",
-    "remove_sessions", "validate_dataset",
+    "remove_sessions", "upgrade_dataset", "validate_dataset",
 ]

@@ -231,10 +231,10 @@ def upgrade_cmd(
 
       sensorimotor dataset upgrade old-ds -o ds3
     """
-    from sensorimotor.datasets.legacy import upgrade
+    from sensorimotor.datasets.legacy import upgrade_dataset
 
     check_output(out, force, kind="folder")
-    info = upgrade(dataset, out, force=force)
+    info = upgrade_dataset(dataset, out, force=force)
     out_console.print(f"wrote {safe(out)}: {info.format_version}, {info.counts['sessions']} sessions, "
                       f"{info.counts['frames']} frames")
 

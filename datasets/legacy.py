@@ -33,7 +33,7 @@ def session_robots(table: pa.Table, info: fmt.DatasetInfo) -> pa.Table:
     return table.set_column(i, table.schema.field(i), pa.array(rows, pa.list_(pa.string())))
 
 
-def upgrade(source: str | Path, out: str | Path, *, force: bool = False) -> fmt.DatasetInfo:
+def upgrade_dataset(source: str | Path, out: str | Path, *, force: bool = False) -> fmt.DatasetInfo:
     """Rewrite the dataset `source` (any format this code opens) as a current-format dataset `out`.
 
     Every session keeps its rows; each frames file is rewritten with only its session's robots' columns (the

@@ -26,7 +26,7 @@ from logfactory import JOINTS, write_log  # noqa: E402
 from sensorimotor.datasets import ConvertConfig, convert  # noqa: E402
 from sensorimotor.datasets import format as fmt  # noqa: E402
 from sensorimotor.datasets.dataset import open_dataset  # noqa: E402
-from sensorimotor.datasets.legacy import upgrade  # noqa: E402
+from sensorimotor.datasets.legacy import upgrade_dataset as upgrade  # noqa: E402
 from sensorimotor.datasets.surgery import merge_datasets  # noqa: E402
 from sensorimotor.datasets.validate import validate_dataset  # noqa: E402
 from sensorimotor.errors import FormatVersionError  # noqa: E402
