@@ -14,14 +14,17 @@ import numpy as np
 
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder.behaviour import Action, Setup
-from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts
+from sensorimotor.recorder.nao import CAMERA_FOV_V_DEG, HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts
 from sensorimotor.recorder.parts import ExtensionTool, Part
+from sensorimotor.recorder.robot_file import FileRobot, load_robot_file
+from sensorimotor.recorder.scene import SceneCamera, default_pose
+from sensorimotor.recorder.robots import NAO_RIGHT_BABBLE_DEG, nao_babble_deg
 from sensorimotor.recorder.vision import Observation
 from sensorimotor.recorder.world import World
 
 STRATEGIES = ("pr", "rw", "irw")
 #: Babbling ranges (deg) of the right arm, ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll (thesis App. A).
-RIGHT_RANGES_DEG = ((-120.0, 120.0), (-95.0, 0.0), (-120.0, 120.0), (0.0, 90.0))
+RIGHT_RANGES_DEG = NAO_RIGHT_BABBLE_DEG
 DEFAULT_PERIOD_S = {"pr": 1.0, "rw": 0.1, "irw": 0.1}
 
 
@@ -32,11 +35,8 @@ def check_strategy(strategy: str) -> str:
 
 
 def babbling_ranges(arm: str) -> tuple[tuple[float, float], ...]:
-    """The thesis ranges (deg) mirrored for `arm` (roll joints change sign on the left)."""
-    if arm == "right":
-        return RIGHT_RANGES_DEG
-    mirror = (False, True, False, True)
-    return tuple((-hi, -lo) if m else (lo, hi) for (lo, hi), m in zip(RIGHT_RANGES_DEG, mirror))
+    """The thesis ranges (deg) mirrored for `arm` (roll joints change sign on the left; the Nao's `RobotSpec`)."""
+    return nao_babble_deg(arm)
 
 
 @dataclass(frozen=True)
@@ -61,9 +61,17 @@ class BabbleParams:
     ranges_deg: tuple[tuple[float, float], ...] | None = None
     start: tuple[float, ...] | None = None
 
-    def resolved(self, arm: str, lower: np.ndarray, upper: np.ndarray) -> ResolvedBabble:
+    def resolved(self, arm: str | None, lower: np.ndarray, upper: np.ndarray,
+                 ranges: np.ndarray | None = None) -> ResolvedBabble:
+        """The ranges clipped to the limits `lower`, `upper` (rad): `ranges_deg`, else `ranges` (n, 2) rad, else
+        the thesis ranges of the Nao's `arm`."""
         check_strategy(self.strategy)
-        ranges = np.radians(np.array(self.ranges_deg or babbling_ranges(arm), float))
+        if self.ranges_deg:
+            ranges = np.radians(np.array(self.ranges_deg, float))
+        elif ranges is None:
+            ranges = np.radians(np.array(babbling_ranges(arm or ""), float))
+        if ranges.shape != (len(lower), 2):
+            raise UsageError(f"babbling ranges for {len(ranges)} joints given to {len(lower)} joints")
         lo, hi = np.maximum(ranges[:, 0], lower), np.minimum(ranges[:, 1], upper)
         start = np.array(self.start, float) if self.start is not None else (lo + hi) / 2
         return ResolvedBabble(self, self.period_s or DEFAULT_PERIOD_S[self.strategy], lo, hi, np.clip(start, lo, hi))
@@ -85,13 +93,13 @@ class ResolvedBabble:
 
 
 class Babbler:
-    """Produces the arm's position targets (4,) rad; a new one every `period_s` of simulated time."""
+    """Produces the arm's position targets (n,) rad; a new one every `period_s` of simulated time."""
 
     def __init__(self, resolved: ResolvedBabble, rng: np.random.Generator):
         self.r = resolved
         self.rng = rng
         self.target = resolved.start.copy()
-        self.prev_step = np.zeros(4)
+        self.prev_step = np.zeros(len(self.target))
         self.next_change = 0.0
         self.step = math.radians(resolved.params.step_deg)
 
@@ -107,7 +115,7 @@ class Babbler:
         r, strategy = self.r, self.r.params.strategy
         if strategy == "pr":
             return self.rng.uniform(r.lower, r.upper)
-        u = self.rng.uniform(-self.step, self.step, size=4)
+        u = self.rng.uniform(-self.step, self.step, size=len(self.target))
         # np.minimum(np.maximum(...)): np.clip's values (no NaN here) at a fraction of its overhead
         if strategy == "irw":
             u = np.minimum(np.maximum(u + r.params.inertia * self.prev_step, -self.step), self.step)
@@ -126,12 +134,23 @@ class BabblingBehaviour:
     def __init__(self, cfg: Any):
         self.cfg = cfg
         self.params = BabbleParams(**{**asdict(cfg.babble), "strategy": cfg.strategy})
+        self.robot: FileRobot | None = None
+        self.camera: SceneCamera | None = None
+        if cfg.robot_file is not None:  # a robot from a file, watched by a scene camera
+            self.robot = load_robot_file(cfg.robot_file, cfg.effector_link, face=cfg.camera_pos)
+            pos, target = default_pose(*self.robot.workspace, cfg.camera_fov or CAMERA_FOV_V_DEG)
+            self.camera = SceneCamera(cfg.camera_pos or pos, cfg.camera_target or target,
+                                      cfg.camera_fov or CAMERA_FOV_V_DEG)
 
     def parts(self) -> list[Part]:
+        if self.robot is not None and self.camera is not None:
+            return [self.robot, self.camera]
         return [ExtensionTool(self.cfg.tool_length)] if self.cfg.tool else []
 
     def reset(self, world: World, rng: np.random.Generator) -> Setup:
         cfg = self.cfg
+        if self.robot is not None:
+            return self._reset_file_robot(world, rng)
         arm_idx = np.array([world.index(j) for j in arm_joints(cfg.arm)])
         resolved = self.params.resolved(cfg.arm, world.lower[arm_idx], world.upper[arm_idx])
         self.babbler = Babbler(resolved, rng)
@@ -148,6 +167,29 @@ class BabblingBehaviour:
                      max_speed=max_speed, moving_bodies=arm_parts(cfg.arm),
                      intro=f"babbling: strategy {cfg.strategy}, {cfg.arm} arm, seed {cfg.seed}, "
                            f"effector {cfg.effector}")
+
+    def _reset_file_robot(self, world: World, rng: np.random.Generator) -> Setup:
+        """Every joint of the file's robot babbles over its ranges at its own speed limit."""
+        cfg, robot = self.cfg, self.robot
+        assert robot is not None and self.camera is not None
+        span = world.robot_slice(robot.name)
+        idx = np.arange(span.start, span.stop)
+        resolved = self.params.resolved(None, world.lower[idx], world.upper[idx], np.array(robot.spec.babble_ranges))
+        self.babbler = Babbler(resolved, rng)
+        self.arm_idx = idx
+        q0 = world.rest_pose()
+        q0[idx] = resolved.start
+        self.targets = q0.copy()
+        self.fps = cfg.fps
+        marker = robot.spec.markers[0]
+        babble = resolved.to_dict() | {"max_speed": list(robot.spec.max_speed)}
+        return Setup(label=cfg.strategy, robot=robot.name, effector=marker, arm=None, q0=q0,
+                     frames=max(1, round(cfg.duration * cfg.fps)), duration_requested=float(cfg.duration),
+                     params={"babble": babble, "robot_file": robot.describe(), "scene_camera": self.camera.to_dict()},
+                     max_speed=world.max_speed(), moving_bodies=(), track_effector=False,
+                     vision=self.camera.vision(cfg.vision, robot.workspace),
+                     intro=f"babbling: strategy {cfg.strategy}, robot {robot.name} from {robot.describe()['file']}, "
+                           f"seed {cfg.seed}, effector {marker}")
 
     def step(self, t: float, frame: int, obs: Observation) -> Action:
         # frame / fps, not t: the babbler's period grid is compared on the same floats as always.

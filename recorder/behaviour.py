@@ -20,6 +20,7 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
+from sensorimotor.errors import UsageError
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.parts import Part
 from sensorimotor.recorder.vision import Observation, VisionConfig
@@ -106,6 +107,8 @@ class Setup:
         track_effector: the head keeps the effector marker centred (thesis 3.1).
         duration_requested: simulated s asked for (None: frames / fps).
         intro: the first `/log` line.
+        vision: the detector's parameters when the behaviour's camera needs its own (a scene camera's field of
+            view and range; None: the config's).
     """
 
     label: str
@@ -120,6 +123,17 @@ class Setup:
     track_effector: bool = True
     duration_requested: float | None = None
     intro: str = ""
+    vision: VisionConfig | None = None
+
+
+def check_clock(fps: int, timestep: float) -> int:
+    """Physics steps per frame; raises UsageError when `fps` does not divide into whole steps."""
+    if not 1 <= fps <= 500:
+        raise UsageError(f"invalid fps {fps}: use 1 to 500")
+    steps = round(1 / (fps * timestep))
+    if steps < 1 or abs(steps * fps * timestep - 1) > 1e-9:
+        raise UsageError(f"fps {fps} does not divide into whole physics steps of {timestep} s")
+    return steps
 
 
 class SessionConfig(Protocol):

@@ -32,8 +32,7 @@ from typing import ClassVar
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive
-from sensorimotor.recorder.frame_loop import check_clock
+from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive, check_clock
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.actions import ACTIONS, check_action, check_episodes, check_objects, episode_plan, \
     object_names

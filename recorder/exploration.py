@@ -36,9 +36,8 @@ import numpy as np
 
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder.actions import ACTIONS, check_action, check_objects, object_names
-from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive
+from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive, check_clock
 from sensorimotor.recorder.exploration_plan import ExploreParams, NoPlan, Planner
-from sensorimotor.recorder.frame_loop import check_clock
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.nao import HAND_MARKERS, arm_parts, check_arm
 from sensorimotor.recorder.objects import ObjectScene, Placement, Table, aim_head, box_objects

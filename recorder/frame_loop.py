@@ -9,6 +9,7 @@ servos' speed limits; what the behaviour drives kinematically moves step by step
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -21,12 +22,13 @@ import numpy as np
 
 from sensorimotor import __version__
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.behaviour import Behaviour, SessionConfig, Setup
+from sensorimotor.recorder.behaviour import Behaviour, SessionConfig, Setup, check_clock  # noqa: F401 - re-export
 from sensorimotor.recorder.gaze import GazeController
 from sensorimotor.recorder.log_writer import SessionLog
 from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
-from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, NAO
-from sensorimotor.recorder.parts import RobotPart, compose
+from sensorimotor.recorder.nao import HEAD_MAX_SPEED, NAO
+from sensorimotor.recorder.parts import Arena, RobotPart, compose
+from sensorimotor.recorder.registry import BEHAVIOURS
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
 from sensorimotor.recorder.urdf import body_names, urdf_from_model
 from sensorimotor.recorder.vision import Camera
@@ -63,28 +65,28 @@ class RecordSummary:
         return self.duration / self.wall_time if self.wall_time else math.inf
 
 
-def check_clock(fps: int, timestep: float) -> int:
-    """Physics steps per frame; raises UsageError when `fps` does not divide into whole steps."""
-    if not 1 <= fps <= 500:
-        raise UsageError(f"invalid fps {fps}: use 1 to 500")
-    steps = round(1 / (fps * timestep))
-    if steps < 1 or abs(steps * fps * timestep - 1) > 1e-9:
-        raise UsageError(f"fps {fps} does not divide into whole physics steps of {timestep} s")
-    return steps
-
-
 def build_world(behaviour: Behaviour) -> World:
-    """The world of `behaviour`'s parts (the Nao first, then the robots among the parts)."""
+    """The world of `behaviour`'s parts: on the arena among them (default: the Nao), the other parts added; its
+    robots are the arena's first, then the robots among the parts."""
     parts = tuple(behaviour.parts())
-    return World(compose(parts), [NAO, *(p for p in parts if isinstance(p, RobotPart))])
+    arenas = [p for p in parts if isinstance(p, Arena)]
+    if len(arenas) > 1:
+        raise UsageError(f"a world has one arena; got {', '.join(p.name for p in arenas)}")
+    arena = arenas[0] if arenas else NAO
+    others = tuple(p for p in parts if p is not arena)
+    return World(compose(arena, others), [arena, *(p for p in others if isinstance(p, RobotPart))])
+
+
+def head_joints(world: World) -> tuple[str, ...]:
+    """The head joints the gaze turns: the first robot's with a head (the Nao's), or () when none has one."""
+    return next((r.spec.head for r in world.robots if r.spec.head), ())
 
 
 def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera) -> SessionMeta:
     k = camera.intrinsics
-    vision = cfg.vision.to_dict() | {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
-    params = setup.params | {"gaze": cfg.gaze.to_dict(), "head_max_speed": HEAD_MAX_SPEED}
-    import hashlib
-
+    vision = camera.config.to_dict() | {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
+    params = setup.params | ({"gaze": cfg.gaze.to_dict(), "head_max_speed": HEAD_MAX_SPEED} if head_joints(world)
+                             else {"camera": world.model.camera(world.camera).name})
     return SessionMeta(
         kind=cfg.kind, behaviour=setup.label, params=params, arm=setup.arm, robot=setup.robot,
         effector=setup.effector, tool=bool(getattr(cfg, "tool", False)), seed=cfg.seed, fps=cfg.fps,
@@ -104,13 +106,13 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
 
     Args:
         cfg: the session's config (its kind's dataclass: `BabbleConfig`, `TeachConfig`, `TrajectoryConfig`).
-        registry: kind -> behaviour factory (default: `registry.BEHAVIOURS`).
+        registry: kind -> behaviour factory (default: `registry.BEHAVIOURS`, every kind the recorder knows).
 
     Raises:
         UsageError: invalid config or an unknown kind (the message lists the kinds).
     """
     if registry is None:
-        from sensorimotor.recorder.registry import BEHAVIOURS as registry  # noqa: N811 - the default registry
+        registry = BEHAVIOURS
     cfg = cfg.validate()
     if cfg.kind not in registry:
         raise UsageError(f"unknown session kind {cfg.kind!r}: choose one of {', '.join(registry)}")
@@ -123,9 +125,11 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     setup = behaviour.reset(world, rng_behaviour)
     q0 = np.asarray(setup.q0, float)
     world.set_pose(q0)
-    camera = Camera(world, cfg.vision, noise_block=10 * cfg.fps)  # rng_vision is the camera's alone
-    head_idx = _as_slice(np.array([world.index(j) for j in HEAD_JOINTS]))  # a slice: a view, not a copy
-    gaze = GazeController(camera.intrinsics, world.lower[head_idx], world.upper[head_idx], 1 / cfg.fps, cfg.gaze)
+    camera = Camera(world, setup.vision or cfg.vision, noise_block=10 * cfg.fps)  # rng_vision is the camera's alone
+    head = head_joints(world)  # a robot without a head is watched by a fixed scene camera: no gaze
+    head_idx = _as_slice(np.array([world.index(j) for j in head], dtype=int))  # a slice: a view, not a copy
+    gaze = GazeController(camera.intrinsics, world.lower[head_idx], world.upper[head_idx], 1 / cfg.fps,
+                          cfg.gaze) if head else None
     if setup.effector not in world.marker_ids:
         raise UsageError(f"the world has no marker {setup.effector!r}: markers are {', '.join(world.marker_ids)}")
     effector = world.marker_ids.index(setup.effector)
@@ -152,7 +156,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
     # MjData's arrays as views taken once (each attribute access builds a new array object; the memory is the same)
     qpos, qvel, force, ctrl, xpos = d.qpos, d.qvel, d.actuator_force, d.ctrl, d.xpos
-    track = setup.track_effector
+    track = setup.track_effector and gaze is not None
     try:
         log.log(0, setup.intro or f"{cfg.kind}: {setup.label}, seed {cfg.seed}, effector {setup.effector}")
         for frame in range(n_frames):
@@ -166,14 +170,14 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             detections += seen
             if track:
                 parts_uv, parts_visible = camera.pixels(xpos[parts])
-                head = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible)
+                gaze_to = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible)
             action = behaviour.step(frame / cfg.fps, frame, obs)
             for ev in action.events:
                 log.event(t_ns, frame, ev.event, ev.action, ev.target, ev.episode)
             if action.targets is not None:
                 command[:] = action.targets
             if track:
-                command[head_idx] = head
+                command[head_idx] = gaze_to
             trans, quat = world.local_poses()
             log.write_frame(frame, t_ns, trans=trans, quat=quat, q=q, qd=qvel[dof_adr],
                             effort=force[actuator], command=command if action.targets is not None else None,

@@ -2,7 +2,8 @@
 
 Units: metres, radians. The torso body sits at the world origin, so world coordinates are torso-frame
 coordinates (x forward, y left, z up). The Nao is the world's base part: its MJCF also holds the scene
-(floor, light) that the other parts are added to (`parts.compose`).
+(floor, light) that the other parts are added to (`parts.compose`). Its facts (joints, limits, speeds, rest
+pose, babbling ranges) are its `RobotSpec`, `robots.NAO`.
 """
 
 from __future__ import annotations
@@ -12,15 +13,16 @@ from importlib import resources
 import numpy as np
 
 from sensorimotor.errors import UsageError
+from sensorimotor.recorder import robots
 from sensorimotor.recorder.parts import RobotPart
-from sensorimotor.recorder.schemas import ARM_JOINT_SUFFIXES, HEAD_JOINTS, NAO_JOINTS
+from sensorimotor.recorder.robots import ARM_JOINT_SUFFIXES, HEAD_JOINTS, NAO_JOINTS
 
-MJCF_RESOURCE = "nao_upper_body.xml"
+MJCF_RESOURCE = robots.NAO_MJCF
 ARMS = ("left", "right")
-HAND_MARKERS = {"left": "hand_left", "right": "hand_right"}
-HAND_BODIES = {"left": "LHand", "right": "RHand"}
+HAND_MARKERS = robots.NAO_HAND_MARKERS
+HAND_BODIES = robots.NAO_HAND_BODIES
 TOOL_MARKER = "tool_tip"
-CAMERA = "bottom_camera"
+CAMERA = robots.NAO_CAMERA
 CAMERA_WIDTH, CAMERA_HEIGHT = 320, 240
 CAMERA_FOV_H_DEG, CAMERA_FOV_V_DEG = 60.97, 47.64
 DEFAULT_TOOL_LENGTH = 0.20
@@ -29,10 +31,10 @@ TOOL_MARKER_QUAT = (0.5**0.5, 0.0, -(0.5**0.5), 0.0)
 # Where the hand marker sits in the hand body (DESIGN §3: hand offset x 57.75 mm, z -12.31 mm).
 HAND_POINT = (0.05775, 0.0, -0.01231)
 #: Rest pose of an arm that does not babble (rad): hanging along the body, slightly bent.
-REST_POSE = {"left": (1.40, 0.20, -1.20, -0.50), "right": (1.40, -0.20, 1.20, 0.50)}
-HEAD_START = (0.0, 0.25)  # rad: looking slightly down, towards the hands' workspace
-HEAD_MAX_SPEED = 3.0      # rad/s
-ARM_MAX_SPEED = 4.0       # rad/s, the servos' speed limit (babbling's default)
+REST_POSE = robots.NAO_ARM_REST
+HEAD_START = robots.HEAD_START
+HEAD_MAX_SPEED = robots.HEAD_MAX_SPEED
+ARM_MAX_SPEED = robots.ARM_MAX_SPEED
 
 
 def check_arm(arm: str) -> str:
@@ -60,15 +62,14 @@ def base_mjcf() -> str:
 
 def rest_pose() -> np.ndarray:
     """(10,) rad in `NAO_JOINTS` order: head looking at the hands' workspace, both arms resting."""
-    q = dict(zip(HEAD_JOINTS, HEAD_START))
-    for arm in ARMS:
-        q.update(zip(arm_joints(arm), REST_POSE[arm]))
-    return np.array([q[j] for j in NAO_JOINTS])
+    return np.array(robots.NAO.rest)
 
 
-NAO = RobotPart(
-    name="nao", joints=NAO_JOINTS, markers=(HAND_MARKERS["left"], HAND_MARKERS["right"]), camera=CAMERA,
-    rest=tuple(rest_pose()), max_speed=tuple(HEAD_MAX_SPEED if j in HEAD_JOINTS else ARM_MAX_SPEED
-                                             for j in NAO_JOINTS),
-    moving_bodies=("LElbow", "LForeArm", "LHand", "RElbow", "RForeArm", "RHand"),
-)
+class Nao(RobotPart):
+    """The Nao as the world's base part (an `parts.Arena`): its packaged MJCF holds the scene and its camera."""
+
+    def base_mjcf(self) -> str:
+        return base_mjcf()
+
+
+NAO = Nao(robots.NAO)

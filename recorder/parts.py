@@ -1,10 +1,11 @@
 """A world is composed from parts with `mujoco.MjSpec` (dm_control's physics/task split: parts make the
 physics, a `Behaviour` is the task).
 
-The Nao is the base part: its MJCF holds the scene and the camera that every session looks through. Other
-parts add themselves to its spec: robots (`puma.Puma`), the extension tool, a mocap hand (the teacher's or a
-demonstrator's), objects. `compose` returns the MJCF text of the whole world; a world of the Nao alone is
-the Nao's own file, byte for byte (so its sha256, and every recording of it, stay what they were).
+A world's base is an `Arena`: the Nao (its MJCF holds the scene and the head camera its sessions look
+through) or a robot loaded from a file (`robot_file.FileRobot`, watched by a `SceneCamera`). Other parts add
+themselves to its spec: robots (`puma.Puma`), the extension tool, a mocap hand (the teacher's or a
+demonstrator's), objects, a scene camera. `compose` returns the MJCF text of the whole world; a world of the
+Nao alone is the Nao's own file, byte for byte (so its sha256, and every recording of it, stay what they were).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Protocol, runtime_checkable
 import mujoco
 
 from sensorimotor.errors import UsageError
+from sensorimotor.recorder.robots import RobotSpec
 
 #: Geom group of parts that are drawn but never occlude a marker (the teacher's hand): vision's rays skip it.
 INVISIBLE_GROUP = 3
@@ -31,27 +33,58 @@ class Part(Protocol):
         """Add the part's bodies, joints, actuators, sites and constraints to the world's spec."""
 
 
-@dataclass(frozen=True)
-class RobotPart:
-    """The facts of a robot that the frame loop and the log need.
+@runtime_checkable
+class Arena(Protocol):
+    """The base of a world: the part whose MJCF holds the scene (floor, light) that the other parts are added to.
 
-    Attributes:
-        name: the robot's key in `schemas.ROBOT_JOINTS` ("nao", "puma").
-        joints: its joints, in the order of the joint vectors; each has a position actuator of the same name.
-        markers: its marker sites (effector candidates), in a fixed order.
-        camera: the camera the world sees through (the Nao's), or None.
-        rest: (len(joints),) rad, the pose it starts in and holds when not moved.
-        max_speed: (len(joints),) rad/s, its servos' speed limit.
-        moving_bodies: bodies whose motion the gaze can see when the effector marker is lost.
+    The Nao is an arena (its file holds the scene and its head camera); a robot from a file is one too (its
+    model with a floor and a light added), and is then watched by a `SceneCamera` part.
     """
 
     name: str
-    joints: tuple[str, ...]
-    markers: tuple[str, ...]
-    camera: str | None = None
-    rest: tuple[float, ...] = ()
-    max_speed: tuple[float, ...] = ()
-    moving_bodies: tuple[str, ...] = ()
+
+    def base_mjcf(self) -> str:
+        """The arena's own MJCF text."""
+
+
+@dataclass(frozen=True)
+class RobotPart:
+    """A robot in a world: its `RobotSpec` (the facts the frame loop and the log need) as a part.
+
+    A robot that is an arena (the Nao, a robot from a file) is the world's base and cannot be added to another
+    world; other robots (`puma.Puma`) add their bodies to the arena's spec.
+    """
+
+    spec: RobotSpec
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """Its joints, in the order of the joint vectors; each has a position actuator of the same name."""
+        return self.spec.joint_names
+
+    @property
+    def markers(self) -> tuple[str, ...]:
+        return self.spec.markers
+
+    @property
+    def camera(self) -> str | None:
+        return self.spec.camera
+
+    @property
+    def rest(self) -> tuple[float, ...]:
+        return self.spec.rest
+
+    @property
+    def max_speed(self) -> tuple[float, ...]:
+        return self.spec.max_speed
+
+    @property
+    def moving_bodies(self) -> tuple[str, ...]:
+        return self.spec.moving_bodies
 
     def add_to(self, spec: mujoco.MjSpec) -> None:
         raise UsageError(f"robot {self.name!r} is the world's base: it cannot be added to another world")
@@ -115,13 +148,11 @@ class MocapHand:
                               solref=list(self.solref))
 
 
-def compose(parts: Sequence[Part] = ()) -> str:
-    """MJCF text of the Nao's world with `parts` added (the Nao's own file when there are none)."""
-    from sensorimotor.recorder.nao import base_mjcf
-
+def compose(arena: Arena, parts: Sequence[Part] = ()) -> str:
+    """MJCF text of `arena`'s world with `parts` added (the arena's own file when there are none)."""
     if not parts:
-        return base_mjcf()
-    spec = mujoco.MjSpec.from_string(base_mjcf())
+        return arena.base_mjcf()
+    spec = mujoco.MjSpec.from_string(arena.base_mjcf())
     names = [p.name for p in parts]
     if len(set(names)) != len(names):
         raise UsageError(f"a world holds each part once; got {', '.join(names)}")

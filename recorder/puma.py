@@ -26,18 +26,19 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from sensorimotor.recorder import robots
 from sensorimotor.recorder.parts import RobotPart
-from sensorimotor.recorder.schemas import PUMA_JOINTS
+from sensorimotor.recorder.robots import RobotSpec
 
 #: (d, a, alpha) per joint, m and rad (standard DH).
 DH = ((0.0, 0.0, math.pi / 2), (0.0, 0.4318, 0.0), (0.15005, 0.0203, -math.pi / 2),
       (0.4318, 0.0, math.pi / 2), (0.0, 0.0, -math.pi / 2), (0.0, 0.0, 0.0))
-LIMITS_DEG = ((-160, 160), (-45, 225), (-225, 45), (-110, 170), (-100, 100), (-266, 266))
+LIMITS_DEG = robots.PUMA_LIMITS_DEG
 MASSES = (4.0, 17.4, 4.8, 0.82, 0.34, 0.09)  # kg (link 1's is not published: the column's)
 PEDESTAL = 0.672  # m, floor to the shoulder
 TOOL = 0.06       # m, flange to the effector marker
-MARKER = "puma_effector"
-FLANGE = "PumaFlange"
+MARKER = robots.PUMA_MARKER
+FLANGE = robots.PUMA_FLANGE
 
 
 @dataclass(frozen=True)
@@ -45,18 +46,14 @@ class Puma(RobotPart):
     """The PUMA, placed in the Nao's world.
 
     Attributes:
+        spec: its `RobotSpec` (`robots.PUMA`: joints, limits, speeds, rest pose, marker).
         base: (3,) m, where frame 0 (the shoulder) is, in the Nao's torso frame.
         yaw: rad, the base's turn about the vertical (0: its x axis along the Nao's x).
         scale: length scale of the whole arm (1 = the published size; masses scale with its cube).
         floor_z: m, the floor's height, where the pedestal stands.
     """
 
-    name: str = "puma"
-    joints: tuple[str, ...] = PUMA_JOINTS
-    markers: tuple[str, ...] = (MARKER,)
-    rest: tuple[float, ...] = (0.0, 0.8, -2.4, 0.0, 0.6, 0.0)
-    max_speed: tuple[float, ...] = (3.0,) * 6
-    moving_bodies: tuple[str, ...] = ("PumaLink4", "PumaLink6", FLANGE)
+    spec: RobotSpec = robots.PUMA
     base: tuple[float, float, float] = (0.6, 0.1, 0.32)
     yaw: float = math.pi
     scale: float = 1.0
@@ -72,10 +69,11 @@ class Puma(RobotPart):
                       size=[0.09 * s, height / 2, 0], rgba=dark, contype=0, conaffinity=0, mass=20)
         parent = base
         pos, quat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
-        for i, ((d, a, alpha), (lo, hi), mass, joint) in enumerate(zip(DH, LIMITS_DEG, MASSES, self.joints), 1):
+        for i, ((d, a, alpha), joint, mass) in enumerate(zip(DH, self.spec.joints, MASSES), 1):
+            lo, hi = joint.lower, joint.upper
             link = parent.add_body(name=f"PumaLink{i}", pos=pos, quat=quat, gravcomp=1)
-            link.add_joint(name=joint, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
-                           range=[math.radians(lo), math.radians(hi)], damping=1.0, armature=0.01)
+            link.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(joint.axis),
+                           range=[lo, hi], damping=1.0, armature=0.01)
             end = [a * s, 0.0, d * s]
             radius = (0.07 if i <= 2 else 0.05 if i <= 4 else 0.035) * s
             if np.linalg.norm(end) > 1e-9:
@@ -84,10 +82,10 @@ class Puma(RobotPart):
             else:
                 link.add_geom(name=f"PumaLink{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0],
                               rgba=grey, contype=0, conaffinity=0, mass=mass * s**3)
-            spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            spec.add_actuator(name=joint.name, target=joint.name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
                               gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
                               gainprm=[400] + [0] * 9, biasprm=[0, -400, -20] + [0] * 7,
-                              ctrlrange=[math.radians(lo), math.radians(hi)], ctrllimited=1)
+                              ctrlrange=[lo, hi], ctrllimited=1)
             parent = link
             pos = end
             ca, sa = math.cos(alpha / 2), math.sin(alpha / 2)

@@ -14,6 +14,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf import timestamp_pb2
 
 from sensorimotor.errors import InputFileError
+from sensorimotor.recorder.robots import ARM_JOINT_SUFFIXES, HEAD_JOINTS, NAO_JOINTS, PUMA_JOINTS  # noqa: F401
+from sensorimotor.recorder.robots import ROBOTS as _ROBOTS
 
 # -- topics ---------------------------------------------------------------------------------------
 TOPIC_ROBOT_DESCRIPTION = "/robot_description"
@@ -28,15 +30,13 @@ TOPIC_CAMERA_IMAGE = "/camera/image"
 TOPIC_CAMERA_CALIBRATION = "/camera/calibration"
 
 # -- joints ---------------------------------------------------------------------------------------
-HEAD_JOINTS = ("HeadYaw", "HeadPitch")
-ARM_JOINT_SUFFIXES = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
-#: Every Nao joint in the fixed order of `/robot/joint_states` and `/robot/joint_command`.
-NAO_JOINTS = HEAD_JOINTS + tuple(f"L{s}" for s in ARM_JOINT_SUFFIXES) + tuple(f"R{s}" for s in ARM_JOINT_SUFFIXES)
-#: The PUMA 560-like arm's 6 joints, base to flange (DH joints 1-6).
-PUMA_JOINTS = ("PumaWaist", "PumaShoulder", "PumaElbow", "PumaWristRoll", "PumaWristPitch", "PumaFlange")
-#: The robots the project knows, with their joints in the order of the joint vectors (logs and datasets).
-#: A session's world holds one or more of them; `/robot/joint_states` carries their joints concatenated.
-ROBOT_JOINTS = MappingProxyType({"nao": NAO_JOINTS, "puma": PUMA_JOINTS})
+# The robots and their joints are defined once, in `robots` (the registry of `RobotSpec`s); the joint
+# vectors of the log follow each spec's joint order; their names are re-exported here for the log's readers.
+
+#: Compatibility for `datasets/` (until it reads robots and joints from each session's metadata): the built-in
+#: robots' joints, derived from the registry. A session's world holds one or more robots; `/robot/joint_states`
+#: carries their joints concatenated, and the session metadata names them (`robots`).
+ROBOT_JOINTS = MappingProxyType({name: spec.joint_names for name, spec in _ROBOTS.items()})
 
 #: Topics with exactly one message per frame.
 PER_FRAME_TOPICS = (TOPIC_TF, TOPIC_JOINT_STATES, TOPIC_JOINT_COMMAND, TOPIC_MARKERS, TOPIC_MARKER_POSES)

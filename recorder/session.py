@@ -34,6 +34,13 @@ class BabbleConfig:
         tool_length: m.
         fps: frames per simulated second.
         timestep: physics step (s).
+        robot_file: a URDF or MJCF file of the robot that babbles instead of the Nao (`robot_file`): all its
+            joints babble over their limits (shrunk by `robot_file.BABBLE_MARGIN`), watched by a scene camera.
+        effector_link: the file robot's link that carries the effector marker (None: the last link of the
+            longest chain).
+        camera_pos, camera_target: (3,) m, the scene camera's position and the point it looks at (None: the
+            defaults of `scene.default_pose`, which see the workspace); camera_fov: its vertical field of view
+            (deg; None: the Nao camera's).
     """
 
     kind: ClassVar[str] = "babble"
@@ -48,10 +55,22 @@ class BabbleConfig:
     babble: BabbleParams = field(default_factory=BabbleParams)
     vision: VisionConfig = field(default_factory=VisionConfig)
     gaze: GazeConfig = field(default_factory=GazeConfig)
+    robot_file: str | None = None
+    effector_link: str | None = None
+    camera_pos: tuple[float, float, float] | None = None
+    camera_target: tuple[float, float, float] | None = None
+    camera_fov: float | None = None
 
     def validate(self) -> BabbleConfig:
         check_arm(self.arm)
         check_strategy(self.strategy)
+        if self.robot_file is None:
+            for flag, value in (("--effector", self.effector_link), ("--camera-pos", self.camera_pos),
+                                ("--camera-target", self.camera_target), ("--camera-fov", self.camera_fov)):
+                if value is not None:
+                    raise UsageError(f"{flag} is for a robot from a file: give --robot-file ARM.urdf|ARM.xml too")
+        elif self.tool:
+            raise UsageError("--tool is the Nao's extension tool: it cannot go with --robot-file")
         if self.tool and self.arm != "left":
             raise UsageError(f"the extension tool is on the left hand: --tool needs --arm left, got --arm {self.arm}")
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):

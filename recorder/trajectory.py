@@ -32,10 +32,10 @@ from sensorimotor.recorder.nao import HAND_MARKERS, HEAD_JOINTS, HEAD_MAX_SPEED,
 from sensorimotor.recorder.parts import Part
 from sensorimotor.recorder.puma import MARKER as PUMA_MARKER
 from sensorimotor.recorder.puma import Puma
+from sensorimotor.recorder.robots import builtin
 from sensorimotor.recorder.vision import Observation, VisionConfig
 from sensorimotor.recorder.world import World
 
-ROBOTS = ("nao", "puma")
 PATTERNS = ("back-and-forth",)
 
 
@@ -85,8 +85,7 @@ class TrajectoryConfig:
     gaze: GazeConfig = field(default_factory=GazeConfig)
 
     def validate(self) -> TrajectoryConfig:
-        if self.robot not in ROBOTS:
-            raise UsageError(f"unknown robot {self.robot!r}: choose one of {', '.join(ROBOTS)}")
+        builtin(self.robot)  # one of the registry's robots (the message lists them)
         if self.pattern not in PATTERNS:
             raise UsageError(f"unknown pattern {self.pattern!r}: choose one of {', '.join(PATTERNS)}")
         if isinstance(self.cycles, bool) or not isinstance(self.cycles, int) or self.cycles < 1:

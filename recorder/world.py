@@ -9,19 +9,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import mujoco
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.nao import CAMERA, NAO
+from sensorimotor.recorder.nao import NAO
 from sensorimotor.recorder.parts import RobotPart
-from sensorimotor.recorder.puma import Puma
 from sensorimotor.recorder.transforms import relative_transforms
-
-#: The robots the recorder can put in a world, by name (their joints: `schemas.ROBOT_JOINTS`).
-ROBOTS: MappingProxyType[str, RobotPart] = MappingProxyType({"nao": NAO, "puma": Puma()})
 
 
 def _runs(index: np.ndarray) -> list[tuple[slice, slice]]:
@@ -55,7 +50,9 @@ class World:
 
     Args:
         mjcf: the world's MJCF text (`parts.compose`).
-        robots: the robots in it, the Nao first (default: the Nao alone).
+        robots: the robots in it, the arena's first (default: the Nao alone).
+        camera: the camera the session sees through (default: the first robot's own camera, else the world's
+            first camera, e.g. a `SceneCamera` part's).
 
     Attributes:
         model, data: the MuJoCo model and data.
@@ -68,11 +65,14 @@ class World:
         mocap: mocap body name -> its mocap index (row of `data.mocap_pos`).
     """
 
-    def __init__(self, mjcf: str, robots: Sequence[RobotPart] = (NAO,)):
+    def __init__(self, mjcf: str, robots: Sequence[RobotPart] = (NAO,), camera: str | None = None):
         self.mjcf = mjcf
         self.robots = tuple(robots)
-        if not self.robots or self.robots[0].name != "nao":
-            raise UsageError("a world's first robot is the Nao (its camera is the one the session sees through)")
+        if not self.robots:
+            raise UsageError("a world holds at least one robot")
+        names = [r.name for r in self.robots]
+        if len(set(names)) != len(names):
+            raise UsageError(f"a world holds each robot once; got {', '.join(names)}")
         self.model = mujoco.MjModel.from_xml_string(mjcf)
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -93,7 +93,12 @@ class World:
             if name and name not in robot_sites and m.site_type[s] == mujoco.mjtGeom.mjGEOM_BOX:
                 ids.append(name)
         self.markers = tuple(self._marker(i) for i in ids)
-        self.camera = self._id(mujoco.mjtObj.mjOBJ_CAMERA, CAMERA, "camera")
+        camera = camera or next((r.camera for r in self.robots if r.camera), None)
+        if camera is None:
+            if not m.ncam:
+                raise UsageError("the world has no camera: a robot without a head needs a scene camera part")
+            camera = m.camera(0).name
+        self.camera = self._id(mujoco.mjtObj.mjOBJ_CAMERA, camera, "camera")
         self.camera_body = int(m.cam_bodyid[self.camera])
         self.mocap = {m.body(b).name: int(m.body_mocapid[b]) for b in range(m.nbody) if m.body_mocapid[b] >= 0}
         self._local: _LocalPoses | None = None

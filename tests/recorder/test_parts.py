@@ -18,10 +18,10 @@ from sensorimotor.recorder.world import World
 
 
 def test_a_world_of_the_nao_alone_is_the_naos_file():
-    assert compose() == base_mjcf()
-    world = World(compose())
+    assert compose(NAO) == base_mjcf()
+    world = World(compose(NAO))
     assert world.joints == S.NAO_JOINTS and world.marker_ids == ("hand_left", "hand_right")
-    tool = World(compose([ExtensionTool(0.2)]))
+    tool = World(compose(NAO, [ExtensionTool(0.2)]))
     assert tool.marker_ids == ("hand_left", "hand_right", "tool_tip") and tool.joints == S.NAO_JOINTS
 
 
@@ -29,7 +29,7 @@ def test_a_world_of_the_nao_alone_is_the_naos_file():
 def test_the_pumas_chain_is_its_dh_table(scale):
     """The MJCF chain built from the DH rows puts the effector where the DH product of transforms does."""
     puma = Puma(base=(0.7, 0.2, 0.1), yaw=2.0, scale=scale)
-    world = World(compose([puma]), [NAO, puma])
+    world = World(compose(NAO, [puma]), [NAO, puma])
     assert world.joints == S.NAO_JOINTS + S.PUMA_JOINTS
     assert world.robot_slice("puma") == slice(10, 16)
     m, d = world.model, world.data
@@ -51,7 +51,7 @@ def test_the_pumas_chain_is_its_dh_table(scale):
 
 
 def test_the_teachers_grip_pulls_a_compliant_hand_onto_it():
-    world = World(compose([MocapHand("teacher_hand", weld_body="LHand", anchor=(0.05775, 0, -0.01231))]))
+    world = World(compose(NAO, [MocapHand("teacher_hand", weld_body="LHand", anchor=(0.05775, 0, -0.01231))]))
     world.set_compliant(("LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll"))
     world.set_pose(world.rest_pose())
     target = np.array([0.15, 0.12, 0.05])
@@ -98,7 +98,7 @@ def test_local_poses_from_the_joints_equal_the_world_poses_undone(kind):
     puma = Puma()
     parts, robots = {"nao": ([], [NAO]), "tool+mocap": ([ExtensionTool(0.2), MocapHand("t", pos=(0.1, 0.2, 0.3))],
                                                         [NAO]), "puma": ([puma], [NAO, puma])}[kind]
-    world = World(compose(parts), robots)
+    world = World(compose(NAO, parts), robots)
     m, d = world.model, world.data
     rng = np.random.default_rng(1)
     for _ in range(5):
