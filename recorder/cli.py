@@ -31,6 +31,30 @@ Examples:
 
 record_app = typer.Typer(help=RECORD_HELP, no_args_is_help=True, cls=CommandGroup)
 
+# A robot from a file instead of the Nao, and the scene camera that watches it (babble).
+ROBOT_FILE = typer.Option(None, "--robot-file", metavar="ARM.urdf|ARM.xml",
+                          help="A robot from a URDF or MJCF file instead of the Nao (meshes beside the file, STL/OBJ); "
+                          "a fixed scene camera watches it.")
+EFFECTOR = typer.Option(None, "--effector", metavar="LINK", help="With --robot-file: the link that carries the "
+                        "effector marker (default: the last link of the longest chain).")
+CAMERA_POS = typer.Option(None, "--camera-pos", metavar="X,Y,Z", help="With --robot-file: the scene camera's "
+                          "position in m (default: in front of, right of and above the workspace).")
+CAMERA_TARGET = typer.Option(None, "--camera-target", metavar="X,Y,Z", help="With --robot-file: the point the "
+                             "scene camera looks at, in m (default: the workspace's centre).")
+CAMERA_FOV = typer.Option(None, "--camera-fov", metavar="DEG", help="With --robot-file: the scene camera's "
+                          "vertical field of view (default: 47.64, the Nao camera's).")
+
+
+def _point(flag: str, text: str | None) -> tuple[float, float, float] | None:
+    """`X,Y,Z` as three floats (m), or None."""
+    if text is None:
+        return None
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"invalid {flag} {text!r}: give three numbers X,Y,Z in m, e.g. 0.8,-0.6,0.5") from None
+    return x, y, z
+
 
 def _human_size(n: int) -> str:
     for unit in ("B", "KB", "MB", "GB"):
@@ -54,8 +78,16 @@ def babble(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    robot_file: Path | None = ROBOT_FILE,
+    effector: str | None = EFFECTOR,
+    camera_pos: str | None = CAMERA_POS,
+    camera_target: str | None = CAMERA_TARGET,
+    camera_fov: float | None = CAMERA_FOV,
 ) -> None:
     """Record a motor-babbling session: one arm babbles, the head tracks its hand marker.
+
+    With --robot-file, every joint of that robot babbles over its limits (shrunk by 5% of each range at both
+    ends), at the file's speed limits (2 rad/s where it states none), watched by a fixed scene camera.
 
     Examples:
 
@@ -63,15 +95,21 @@ def babble(
 
       sensorimotor record babble --arm left --strategy pr --duration 10m --tool -o tool.mcap
 
+      sensorimotor record babble --robot-file arm.urdf --effector gripper --duration 60s -o arm.mcap
+
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
     seconds = parse_duration(duration)
+    pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.session import BabbleConfig
 
-        cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
-        return cfg, f"babble {cfg.strategy} {cfg.arm}", round(cfg.duration * cfg.fps)
+        cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps,
+                           robot_file=str(robot_file) if robot_file else None, effector_link=effector,
+                           camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
+        who = robot_file.name if robot_file else cfg.arm
+        return cfg, f"babble {cfg.strategy} {who}", round(cfg.duration * cfg.fps)
 
     _session(out, force, quiet, build)
 

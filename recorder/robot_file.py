@@ -11,8 +11,9 @@ What the recorder makes of the file (each a stated default, recorded in the sess
 - a joint with a position actuator in the file keeps it (renamed after the joint); the others get one, tuned as a
   critically damped `SERVO_HZ` servo on the joint's inertia at rest; the arm's weight is compensated (gravcomp),
   as an industrial controller does, and its links do not collide (a babbling arm would only jam);
-- the effector is `--effector LINK`, by default the last link of the longest chain; its marker site sits at the
-  link's origin, its normal turned toward `face` (the scene camera) at rest;
+- the effector is `--effector LINK`, by default the last link of the longest chain; its marker site sits on the
+  link's far end (the corner of its geometry's bounding box farthest from the link's origin), its normal turned
+  toward `face` (the scene camera) at rest;
 - it babbles over its limits shrunk by `BABBLE_MARGIN` of each range at both ends, and rests at 0 (or the middle
   of its range when 0 is outside it);
 - meshes become boxes (each mesh's bounding box, inertias kept as the file gives or MuJoCo computed them), so the
@@ -31,7 +32,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from sensorimotor.errors import InputFileError
+from sensorimotor.errors import InputFileError, UsageError
 from sensorimotor.recorder.parts import RobotPart
 from sensorimotor.recorder.robots import ROBOTS, JointSpec, RobotSpec
 from sensorimotor.recorder.scene import default_pose
@@ -183,7 +184,7 @@ def _effector(path: Path, m: mujoco.MjModel, effector: str | None) -> str:
         deepest = max(depth[1:])
         return [n for b, n in zip(range(1, m.nbody), links) if depth[b] == deepest][-1]
     if effector not in links:
-        raise _fail(path, f"--effector {effector!r} is not a link: links are {', '.join(links)}")
+        raise UsageError(f"{path}: --effector {effector!r} is not a link: links are {', '.join(links)}")
     return effector
 
 
@@ -198,6 +199,7 @@ def load_robot_file(path: Path | str, effector: str | None = None,
 
     Raises:
         InputFileError: one line naming the file and what is wrong (and the valid choices).
+        UsageError: `effector` is not one of the file's links (the message lists them).
     """
     path = Path(path)
     root = _read(path)
@@ -306,16 +308,17 @@ def _world_mjcf(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel, joints: list
             sj.range, sj.limited = list(DEFAULT_RANGE), 1
     # the marker: at the effector link's origin, its normal toward `face` at rest
     lid = m.body(link).id
-    workspace = _workspace(m, joints, lid)
+    tip = _tip(m, lid)
+    workspace = _workspace(m, joints, lid, tip)
     if face is None:
         face = default_pose(*workspace)[0]
-    toward = np.asarray(face, float) - d.xpos[lid]
+    toward = np.asarray(face, float) - (d.xpos[lid] + d.xmat[lid].reshape(3, 3) @ tip)
     normal = d.xmat[lid].reshape(3, 3).T @ (toward / max(np.linalg.norm(toward), 1e-9))
     quat = np.zeros(4)
     mujoco.mju_quatZ2Vec(quat, normal)
     marker = f"{link}_marker"
     spec.body(link).add_site(name=marker, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(MARKER_SIZE),
-                             quat=quat.tolist(), rgba=[1, 0.2, 0.2, 1])
+                             pos=tip.tolist(), quat=quat.tolist(), rgba=[1, 0.2, 0.2, 1])
     # the scene: a floor under the robot, a light; the integrator the Nao's world uses
     low = float(min(d.xpos[1:, 2].min(), (d.geom_xpos[:, 2] - np.abs(m.geom_aabb[:, 3:]).max(axis=1)).min()
                     if m.ngeom else 0.0))
@@ -329,6 +332,22 @@ def _world_mjcf(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel, joints: list
     return spec.to_xml(), marker, workspace
 
 
+def _tip(m: mujoco.MjModel, body: int) -> np.ndarray:
+    """(3,) m in `body`'s frame: the corner of its geoms' bounding boxes farthest from its origin (a fingertip,
+    a flange's face), where a marker stuck on the link is not buried inside it; the origin when it has no geom."""
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    corners = [np.zeros(3)]
+    for g in np.flatnonzero(m.geom_bodyid == body):
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+            continue
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.geom_quat[g])
+        local = m.geom_aabb[g][:3] + signs * m.geom_aabb[g][3:]
+        corners += list(m.geom_pos[g] + local @ rot.reshape(3, 3).T)
+    pts = np.array(corners)
+    return pts[np.argmax(np.linalg.norm(pts, axis=1))]
+
+
 def _geom_id(m: mujoco.MjModel, g: mujoco.MjsGeom) -> int | None:
     if not g.name:
         return None
@@ -336,8 +355,9 @@ def _geom_id(m: mujoco.MjModel, g: mujoco.MjsGeom) -> int | None:
     return i if i >= 0 else None
 
 
-def _workspace(m: mujoco.MjModel, joints: list[JointSpec], body: int) -> tuple[tuple[float, float, float], float]:
-    """Centre (3,) m and radius m of where `body`'s origin goes over 256 poses drawn with a fixed seed."""
+def _workspace(m: mujoco.MjModel, joints: list[JointSpec], body: int,
+               point: np.ndarray) -> tuple[tuple[float, float, float], float]:
+    """Centre (3,) m and radius m of where `point` (3,) of `body` goes over 256 poses drawn with a fixed seed."""
     d = mujoco.MjData(m)
     qadr = [m.joint(j.name).qposadr[0] for j in joints]
     rng = np.random.default_rng(0)
@@ -346,7 +366,7 @@ def _workspace(m: mujoco.MjModel, joints: list[JointSpec], body: int) -> tuple[t
     for q in rng.uniform(lo, hi, size=(256, len(joints))):
         d.qpos[qadr] = q
         mujoco.mj_kinematics(m, d)
-        points.append(d.xpos[body].copy())
+        points.append(d.xpos[body] + d.xmat[body].reshape(3, 3) @ point)
     p = np.array(points)
     lo3, hi3 = p.min(axis=0), p.max(axis=0)
     return tuple(float(x) for x in (lo3 + hi3) / 2), float(np.linalg.norm(hi3 - lo3) / 2)  # type: ignore[return-value]
