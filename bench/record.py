@@ -12,6 +12,9 @@ RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63), f
 
     .venv/bin/python bench/record.py [--seconds 60] [--rounds 7] [--minutes 8] [--seeds 4]
     .venv/bin/python bench/record.py --minutes 0   # the speed ratio alone
+
+Then the same ratio for a robot from a file (`--robot-file`, default the third-party arm of the tests,
+`tests/data/low_cost_robot/low_cost_robot.urdf`: scene camera, no gaze), printed as `arm_ratio=X.XX`.
 """
 
 from __future__ import annotations
@@ -32,12 +35,22 @@ from sensorimotor.recorder.session import BabbleConfig, record_session
 THESIS = {"pr": 1.04, "rw": 4.63, "irw": 2.63}
 
 
-def bare_physics(seconds: float, per_step: bool = False) -> tuple[float, float]:
+ARM = Path(__file__).resolve().parents[1] / "tests" / "data" / "low_cost_robot" / "low_cost_robot.urdf"
+
+
+def bare_physics(seconds: float, per_step: bool = False, robot_file: Path | None = None) -> tuple[float, float]:
     """Wall and CPU seconds of mj_step alone for `seconds` simulated, the servos tracking a moving target.
 
     `per_step`: one Python call per 2 ms step instead of the recorder's one call of 20 steps per frame.
+    `robot_file`: the world of that robot (as the recorder builds it) instead of the Nao's.
     """
-    world = NaoWorld(build_mjcf())
+    if robot_file is None:
+        world = NaoWorld(build_mjcf())
+    else:
+        from sensorimotor.recorder.babbling import BabblingBehaviour
+        from sensorimotor.recorder.frame_loop import build_world
+
+        world = build_world(BabblingBehaviour(BabbleConfig(robot_file=str(robot_file))))
     m, d = world.model, world.data
     rng = np.random.default_rng(0)
     frames = int(seconds * 25)
@@ -53,10 +66,12 @@ def bare_physics(seconds: float, per_step: bool = False) -> tuple[float, float]:
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def recording(seconds: float, out: Path, strategy: str = "rw", seed: int = 0) -> tuple[float, float, float]:
+def recording(seconds: float, out: Path, strategy: str = "rw", seed: int = 0,
+              robot_file: Path | None = None) -> tuple[float, float, float]:
     """Wall and CPU seconds of recording `seconds` simulated, and detections per simulated second."""
     c0 = time.process_time()
-    s = record_session(BabbleConfig(arm="left", strategy=strategy, duration=seconds, seed=seed), out)
+    s = record_session(BabbleConfig(arm="left", strategy=strategy, duration=seconds, seed=seed,
+                                    robot_file=str(robot_file) if robot_file else None), out)
     return s.wall_time, time.process_time() - c0, s.detections_per_s
 
 
@@ -76,6 +91,18 @@ def speed_rounds(seconds: float, rounds: int, out: Path) -> dict[str, list[tuple
     return times
 
 
+def arm_rounds(seconds: float, rounds: int, out: Path, robot_file: Path) -> dict[str, list[tuple[float, float]]]:
+    """(wall, cpu) seconds per round of recording `robot_file`'s robot and of its bare physics, alternating."""
+    runs = {"record": lambda: recording(seconds, out, robot_file=robot_file)[:2],
+            "bare": lambda: bare_physics(seconds, robot_file=robot_file)}
+    runs["record"](), runs["bare"]()  # warm up
+    times: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
+    for r in range(rounds):
+        for k in (list(runs) if r % 2 == 0 else list(runs)[::-1]):
+            times[k].append(runs[k]())
+    return times
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per speed round")
@@ -83,6 +110,7 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=8.0, help="simulated minutes per strategy for detections "
                                                                 "(0: skip the detection rates)")
     ap.add_argument("--seeds", type=int, default=4, help="seeds per strategy for the detection rates")
+    ap.add_argument("--robot-file", type=Path, default=ARM, help="a robot from a file, measured after the Nao")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.mcap"
@@ -93,6 +121,7 @@ def main() -> None:
                 print(f"detections/s {strategy}: mean {np.mean(rates):.2f} (seeds 0-{args.seeds - 1}: {each}; "
                       f"thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
         times = speed_rounds(args.seconds, args.rounds, out)
+        arm = arm_rounds(args.seconds, args.rounds, out, args.robot_file)
     wall = {k: statistics.median(w for w, _ in v) for k, v in times.items()}
     cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
     frames = args.seconds * 25
@@ -108,6 +137,10 @@ def main() -> None:
     print(f"per-round wall ratios: {' '.join(f'{p:.2f}' for p in pairs)}")
     print(f"cpu_ratio={cpu['bare'] / cpu['record']:.2f}")
     print(f"ratio={wall['bare'] / wall['record']:.2f}")
+    arm_wall = {k: statistics.median(w for w, _ in v) for k, v in arm.items()}
+    print(f"{args.robot_file.name}: record babble {args.seconds / arm_wall['record']:.1f} sim-s/s, bare physics "
+          f"{args.seconds / arm_wall['bare']:.1f} sim-s/s")
+    print(f"arm_ratio={arm_wall['bare'] / arm_wall['record']:.2f}")
 
 
 if __name__ == "__main__":

@@ -14,10 +14,10 @@ import numpy as np
 
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder.behaviour import Action, Setup
-from sensorimotor.recorder.nao import CAMERA_FOV_V_DEG, HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts
+from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts
 from sensorimotor.recorder.parts import ExtensionTool, Part
-from sensorimotor.recorder.robot_file import FileRobot, load_robot_file
-from sensorimotor.recorder.scene import SceneCamera, default_pose
+from sensorimotor.recorder.robot_file import FileRobot, watched_robot
+from sensorimotor.recorder.scene import SceneCamera
 from sensorimotor.recorder.robots import NAO_RIGHT_BABBLE_DEG, nao_babble_deg
 from sensorimotor.recorder.vision import Observation
 from sensorimotor.recorder.world import World
@@ -137,10 +137,7 @@ class BabblingBehaviour:
         self.robot: FileRobot | None = None
         self.camera: SceneCamera | None = None
         if cfg.robot_file is not None:  # a robot from a file, watched by a scene camera
-            self.robot = load_robot_file(cfg.robot_file, cfg.effector_link, face=cfg.camera_pos)
-            pos, target = default_pose(*self.robot.workspace, cfg.camera_fov or CAMERA_FOV_V_DEG)
-            self.camera = SceneCamera(cfg.camera_pos or pos, cfg.camera_target or target,
-                                      cfg.camera_fov or CAMERA_FOV_V_DEG)
+            self.robot, self.camera = watched_robot(cfg)
 
     def parts(self) -> list[Part]:
         if self.robot is not None and self.camera is not None:

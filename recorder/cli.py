@@ -125,6 +125,11 @@ def teach(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    robot_file: Path | None = ROBOT_FILE,
+    effector: str | None = EFFECTOR,
+    camera_pos: str | None = CAMERA_POS,
+    camera_target: str | None = CAMERA_TARGET,
+    camera_fov: float | None = CAMERA_FOV,
 ) -> None:
     """Record kinesthetic teaching: the arm's servos are off and a simulated teacher moves the hand.
 
@@ -138,15 +143,22 @@ def teach(
       sensorimotor record teach --arm left --duration 60s --seed 1 -o teach.mcap
 
       sensorimotor record teach --arm right --duration 5m --curved 0.6 -o teach-right.mcap
+
+      sensorimotor record teach --robot-file arm.urdf --duration 60s -o arm-teach.mcap
+
+    With --robot-file, the teacher holds that robot's effector link (all its joints compliant), its targets
+    drawn from the joints' babbling ranges; a fixed scene camera watches.
     """
     seconds = parse_duration(duration)
+    pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.teaching import TeachConfig, TeachParams
 
-        cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps,
-                          teach=TeachParams(curved_fraction=curved)).validate()
-        return cfg, f"teach {cfg.arm}", round(cfg.duration * cfg.fps)
+        cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps, teach=TeachParams(curved_fraction=curved),
+                          robot_file=str(robot_file) if robot_file else None, effector_link=effector,
+                          camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
+        return cfg, f"teach {robot_file.name if robot_file else cfg.arm}", round(cfg.duration * cfg.fps)
 
     _session(out, force, quiet, build)
 

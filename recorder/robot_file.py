@@ -28,6 +28,7 @@ import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -35,7 +36,7 @@ import numpy as np
 from sensorimotor.errors import InputFileError, UsageError
 from sensorimotor.recorder.parts import RobotPart
 from sensorimotor.recorder.robots import ROBOTS, JointSpec, RobotSpec
-from sensorimotor.recorder.scene import default_pose
+from sensorimotor.recorder.scene import NAO_CAMERA_FOV_V_DEG, SceneCamera, default_pose
 
 MAX_FILE_BYTES = 4 * 2**20       # a robot description is text of a few hundred KB at most
 MAX_MESH_BYTES = 64 * 2**20      # per mesh file
@@ -58,11 +59,13 @@ class FileRobot(RobotPart):
         mjcf: the robot's mesh-free MJCF text (the world's base).
         file_sha256: sha256 of the file it was loaded from.
         workspace: ((3,) centre, radius) m of the effector's reach, from seeded random poses (for a camera).
+        marker_pos: (3,) m, the marker's position in the effector link's frame.
     """
 
     mjcf: str = ""
     file_sha256: str = ""
     workspace: tuple[tuple[float, float, float], float] = ((0.0, 0.0, 0.0), 0.0)
+    marker_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def base_mjcf(self) -> str:
         return self.mjcf
@@ -233,20 +236,42 @@ def load_robot_file(path: Path | str, effector: str | None = None,
         joints.append(JointSpec(n, tuple(float(a) for a in m.jnt_axis[j]), lo, hi,  # type: ignore[arg-type]
                                 speeds.get(n, DEFAULT_MAX_SPEED)))
     rest = tuple(0.0 if j.lower <= 0.0 <= j.upper else (j.lower + j.upper) / 2 for j in joints)
-    mjcf, marker, workspace = _world_mjcf(path, spec, m, joints, rest, link, face)
+    mjcf, marker, workspace, tip = _world_mjcf(path, spec, m, joints, rest, link, face)
     margin = [BABBLE_MARGIN * (j.upper - j.lower) for j in joints]
     robot = RobotSpec(
         name=name, joints=tuple(joints), actuators=tuple(names), effector_links=(link,), markers=(marker,),
         rest=rest, babble_ranges=tuple((j.lower + e, j.upper - e) for j, e in zip(joints, margin)),
         source=str(path), moving_bodies=())
     return FileRobot(robot, mjcf=mjcf, file_sha256=hashlib.sha256(path.read_bytes()).hexdigest(),
-                     workspace=workspace)
+                     workspace=workspace, marker_pos=tuple(float(x) for x in tip))  # type: ignore[arg-type]
+
+
+def check_robot_options(cfg: Any) -> None:
+    """The robot-file options of a session config (`robot_file`, `effector_link`, `camera_*`) agree: the others
+    need `robot_file`, which does not go with the Nao's extension tool. Raises `UsageError`."""
+    if cfg.robot_file is None:
+        for flag, value in (("--effector", cfg.effector_link), ("--camera-pos", cfg.camera_pos),
+                            ("--camera-target", cfg.camera_target), ("--camera-fov", cfg.camera_fov)):
+            if value is not None:
+                raise UsageError(f"{flag} is for a robot from a file: give --robot-file ARM.urdf|ARM.xml too")
+    elif getattr(cfg, "tool", False):
+        raise UsageError("--tool is the Nao's extension tool: it cannot go with --robot-file")
+
+
+def watched_robot(cfg: Any) -> tuple[FileRobot, SceneCamera]:
+    """The robot of `cfg.robot_file` (effector `cfg.effector_link`) and the scene camera that watches it
+    (`cfg.camera_pos`, `camera_target`, `camera_fov`, each None for its default, `scene.default_pose`)."""
+    robot = load_robot_file(cfg.robot_file, cfg.effector_link, face=cfg.camera_pos)
+    fov = cfg.camera_fov or NAO_CAMERA_FOV_V_DEG
+    pos, target = default_pose(*robot.workspace, fov)
+    return robot, SceneCamera(cfg.camera_pos or pos, cfg.camera_target or target, fov)
 
 
 def _world_mjcf(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel, joints: list[JointSpec],
                 rest: tuple[float, ...], link: str, face: tuple[float, float, float] | None,
-                ) -> tuple[str, str, tuple[tuple[float, float, float], float]]:
-    """The robot's mesh-free MJCF with actuators, marker, floor and light; the marker's name; its workspace."""
+                ) -> tuple[str, str, tuple[tuple[float, float, float], float], np.ndarray]:
+    """The robot's mesh-free MJCF with actuators, marker, floor and light; the marker's name, its workspace and
+    its position (3,) in the link."""
     # from here on no geom is discarded: ours collide with nothing, and a URDF's "visual only" rule would drop them
     spec.compiler.discardvisual = False
     d = mujoco.MjData(m)
@@ -329,7 +354,7 @@ def _world_mjcf(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel, joints: list
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.compiler.degree = False
     _compile(path, spec)
-    return spec.to_xml(), marker, workspace
+    return spec.to_xml(), marker, workspace, tip
 
 
 def _tip(m: mujoco.MjModel, body: int) -> np.ndarray:

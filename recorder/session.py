@@ -17,6 +17,7 @@ from sensorimotor.recorder.frame_loop import (  # noqa: F401 - re-exported: the 
 )
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.nao import HAND_MARKERS, TOOL_MARKER, check_arm
+from sensorimotor.recorder.robot_file import check_robot_options
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
 from sensorimotor.recorder.vision import VisionConfig
 
@@ -64,13 +65,7 @@ class BabbleConfig:
     def validate(self) -> BabbleConfig:
         check_arm(self.arm)
         check_strategy(self.strategy)
-        if self.robot_file is None:
-            for flag, value in (("--effector", self.effector_link), ("--camera-pos", self.camera_pos),
-                                ("--camera-target", self.camera_target), ("--camera-fov", self.camera_fov)):
-                if value is not None:
-                    raise UsageError(f"{flag} is for a robot from a file: give --robot-file ARM.urdf|ARM.xml too")
-        elif self.tool:
-            raise UsageError("--tool is the Nao's extension tool: it cannot go with --robot-file")
+        check_robot_options(self)
         if self.tool and self.arm != "left":
             raise UsageError(f"the extension tool is on the left hand: --tool needs --arm left, got --arm {self.arm}")
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):

@@ -27,6 +27,8 @@ from sensorimotor.recorder.minjerk import Path, SampledPath, straight
 from sensorimotor.recorder.minjerk import curved as curved_path
 from sensorimotor.recorder.nao import HAND_BODIES, HAND_MARKERS, HAND_POINT, arm_joints, arm_parts, check_arm
 from sensorimotor.recorder.parts import MocapHand, Part
+from sensorimotor.recorder.robot_file import FileRobot, check_robot_options, watched_robot
+from sensorimotor.recorder.scene import SceneCamera
 from sensorimotor.recorder.vision import Observation, VisionConfig
 from sensorimotor.recorder.world import World
 
@@ -85,6 +87,9 @@ class TeachConfig:
 
     Attributes:
         arm: the arm the teacher moves; duration: simulated s; seed: of every random choice.
+        robot_file, effector_link, camera_pos, camera_target, camera_fov: a robot from a file instead of the
+            Nao, as in `session.BabbleConfig`: the teacher moves its effector link, targets drawn from its
+            babbling ranges, and a scene camera watches.
     """
 
     kind: ClassVar[str] = "teach"
@@ -97,9 +102,15 @@ class TeachConfig:
     teach: TeachParams = field(default_factory=TeachParams)
     vision: VisionConfig = field(default_factory=VisionConfig)
     gaze: GazeConfig = field(default_factory=GazeConfig)
+    robot_file: str | None = None
+    effector_link: str | None = None
+    camera_pos: tuple[float, float, float] | None = None
+    camera_target: tuple[float, float, float] | None = None
+    camera_fov: float | None = None
 
     def validate(self) -> TeachConfig:
         check_arm(self.arm)
+        check_robot_options(self)
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
             raise UsageError(f"invalid duration {self.duration!r}: it must be a positive number of seconds")
         if not 0.0 <= self.teach.curved_fraction <= 1.0:
@@ -125,10 +136,24 @@ class TeachingBehaviour:
     def __init__(self, cfg: TeachConfig):
         self.cfg = cfg
         self.p = cfg.teach
+        self.robot: FileRobot | None = None
+        self.camera: SceneCamera | None = None
+        if cfg.robot_file is not None:
+            self.robot, self.camera = watched_robot(cfg)
 
     def parts(self) -> list[Part]:
+        if self.robot is not None and self.camera is not None:
+            grip = MocapHand(TEACHER, weld_body=self.robot.spec.effector_links[0], anchor=self.robot.marker_pos,
+                             solref=self.p.grip_solref, torquescale=self._file_torquescale())
+            return [self.robot, self.camera, grip]
         return [MocapHand(TEACHER, weld_body=HAND_BODIES[self.cfg.arm], anchor=HAND_POINT,
                           solref=self.p.grip_solref, torquescale=self.p.grip_torquescale)]
+
+    def _file_torquescale(self) -> float:
+        """How firmly the teacher turns a file robot's link: fully when the arm has 6 joints or more (else its
+        null space drifts, unheld, into the joint limits: a compliant arm has nothing else holding it)."""
+        assert self.robot is not None
+        return 1.0 if len(self.robot.spec.joints) >= 6 else self.p.grip_torquescale
 
     # -- planning ---------------------------------------------------------------------------------
     def _solve(self, ik: SiteIK, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
@@ -143,7 +168,7 @@ class TeachingBehaviour:
         side = 1.0 if self.cfg.arm == "left" else -1.0
         quats = np.empty((len(points), 4))
         for i, p in enumerate(points):
-            if p[0] < self.p.min_x or side * p[1] < 0.0:
+            if self.robot is None and (p[0] < self.p.min_x or side * p[1] < 0.0):  # the Nao's: in front, its side
                 return None
             q, err = self._solve(ik, q, p)
             margin = self.p.limit_margin
@@ -154,11 +179,11 @@ class TeachingBehaviour:
 
     def _plan(self, ik: SiteIK, rng: np.random.Generator, frames: int) -> tuple[np.ndarray, np.ndarray, list]:
         p, fps = self.p, self.cfg.fps
-        lo, hi = comfort_ranges(self.cfg.arm).T
+        lo, hi = (comfort_ranges(self.cfg.arm) if self.robot is None else np.array(self.robot.spec.babble_ranges)).T
         for _ in range(1000):  # a start configuration whose hand is in front of the body
             q = rng.uniform(lo, hi)
             a = ik.forward(q)[0]
-            if a[0] >= p.min_x + 0.02:
+            if self.robot is not None or a[0] >= p.min_x + 0.02:
                 break
         else:
             raise UsageError("no reachable start point for the teacher")
@@ -197,12 +222,16 @@ class TeachingBehaviour:
 
     def reset(self, world: World, rng: np.random.Generator) -> Setup:
         cfg = self.cfg
-        joints = arm_joints(cfg.arm)
+        if self.robot is None:
+            joints, marker, link = arm_joints(cfg.arm), HAND_MARKERS[cfg.arm], HAND_BODIES[cfg.arm]
+        else:  # the file robot: all its joints are compliant, the teacher holds its effector link
+            spec = self.robot.spec
+            joints, marker, link = spec.joint_names, spec.markers[0], spec.effector_links[0]
         idx = np.array([world.index(j) for j in joints])
         base = world.model.qpos0.copy()
         base[np.asarray(range(world.model.nq))[world.joint_qpos]] = world.rest_pose()
-        ik = SiteIK(world.model, HAND_MARKERS[cfg.arm], joints, base_q=base)
-        self._hand_body = world.body(HAND_BODIES[cfg.arm])
+        ik = SiteIK(world.model, marker, joints, base_q=base)
+        self._hand_body = world.body(link)
         world.set_pose(world.rest_pose())
         self._camera = world.data.cam_xpos[world.camera].copy()  # where the head looks from, at rest
         frames = max(1, round(cfg.duration * cfg.fps))
@@ -221,6 +250,14 @@ class TeachingBehaviour:
         q0[idx] = q_start
         params = {"teach": asdict(self.p), "movements": len(self.movements),
                   "curved": sum(m.curved for m in self.movements)}
+        if self.robot is not None and self.camera is not None:
+            params |= {"robot_file": self.robot.describe(), "scene_camera": self.camera.to_dict(),
+                       "grip_torquescale": self._file_torquescale()}
+            return Setup(label="min-jerk", robot=self.robot.name, effector=marker, arm=None, q0=q0, frames=frames,
+                         duration_requested=float(cfg.duration), params=params, moving_bodies=(),
+                         track_effector=False, vision=self.camera.vision(cfg.vision, self.robot.workspace),
+                         intro=f"kinesthetic teaching: robot {self.robot.name}, {len(self.movements)} movements "
+                               f"({params['curved']} curved), seed {cfg.seed}")
         return Setup(label="min-jerk", robot="nao", effector=HAND_MARKERS[cfg.arm], arm=cfg.arm, q0=q0,
                      frames=frames, duration_requested=float(cfg.duration), params=params,
                      moving_bodies=arm_parts(cfg.arm),
