@@ -175,6 +175,11 @@ def trajectory(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    robot_file: Path | None = ROBOT_FILE,
+    effector: str | None = EFFECTOR,
+    camera_pos: str | None = CAMERA_POS,
+    camera_target: str | None = CAMERA_TARGET,
+    camera_fov: float | None = CAMERA_FOV,
 ) -> None:
     """Record test trajectories for self-other distinction (thesis 4.3.4): back-and-forth hand movements along x.
 
@@ -188,13 +193,21 @@ def trajectory(
       sensorimotor record trajectory --robot nao --cycles 3 -o nao.mcap
 
       sensorimotor record trajectory --robot puma --pattern back-and-forth --cycles 3 --seed 1 -o puma.mcap
+
+      sensorimotor record trajectory --robot-file arm.urdf --cycles 3 -o arm-trajectory.mcap
+
+    With --robot-file, that robot's own servos move its effector back and forth (the same amplitude and
+    stroke) around a centre in its workspace where a fixed scene camera sees the marker.
     """
+    pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.trajectory import TrajectoryConfig
 
-        cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps).validate()
-        return cfg, f"trajectory {cfg.robot}", cfg.frames
+        cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps,
+                               robot_file=str(robot_file) if robot_file else None, effector_link=effector,
+                               camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
+        return cfg, f"trajectory {robot_file.name if robot_file else cfg.robot}", cfg.frames
 
     _session(out, force, quiet, build)
 

@@ -32,8 +32,10 @@ from sensorimotor.recorder.nao import HAND_MARKERS, HEAD_JOINTS, HEAD_MAX_SPEED,
 from sensorimotor.recorder.parts import Part
 from sensorimotor.recorder.puma import MARKER as PUMA_MARKER
 from sensorimotor.recorder.puma import Puma
+from sensorimotor.recorder.robot_file import FileRobot, check_robot_options, watched_robot
 from sensorimotor.recorder.robots import builtin
-from sensorimotor.recorder.vision import Observation, VisionConfig
+from sensorimotor.recorder.scene import SceneCamera
+from sensorimotor.recorder.vision import Camera, Observation, VisionConfig
 from sensorimotor.recorder.world import World
 
 PATTERNS = ("back-and-forth",)
@@ -69,6 +71,10 @@ class TrajectoryConfig:
     Attributes:
         robot: "nao" or "puma", who moves; pattern: "back-and-forth"; cycles: back-and-forth cycles (>= 1);
         arm: the Nao arm whose path it is (and that moves when robot is "nao").
+        robot_file, effector_link, camera_pos, camera_target, camera_fov: a robot from a file moves instead, as
+            in `session.BabbleConfig`: its own servos take its effector back and forth along x (amplitude and
+            stroke as for the Nao) around a centre found in its workspace (`TrajectoryBehaviour._file_centre`),
+            watched by a scene camera.
     """
 
     kind: ClassVar[str] = "trajectory"
@@ -83,9 +89,17 @@ class TrajectoryConfig:
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
     vision: VisionConfig = field(default_factory=VisionConfig)
     gaze: GazeConfig = field(default_factory=GazeConfig)
+    robot_file: str | None = None
+    effector_link: str | None = None
+    camera_pos: tuple[float, float, float] | None = None
+    camera_target: tuple[float, float, float] | None = None
+    camera_fov: float | None = None
 
     def validate(self) -> TrajectoryConfig:
         builtin(self.robot)  # one of the registry's robots (the message lists them)
+        check_robot_options(self)
+        if self.robot_file is not None and self.robot != "nao":
+            raise UsageError(f"--robot {self.robot} and --robot-file: give one of them (the robot that moves)")
         if self.pattern not in PATTERNS:
             raise UsageError(f"unknown pattern {self.pattern!r}: choose one of {', '.join(PATTERNS)}")
         if isinstance(self.cycles, bool) or not isinstance(self.cycles, int) or self.cycles < 1:
@@ -119,8 +133,14 @@ class TrajectoryBehaviour:
         base = _mirror(self.p.puma_base, cfg.arm)
         aim = _mirror(self.p.centre, cfg.arm) - base
         self.puma = Puma(base=tuple(base), yaw=math.atan2(aim[1], aim[0]), scale=self.p.puma_scale)
+        self.robot: FileRobot | None = None
+        self.camera: SceneCamera | None = None
+        if cfg.robot_file is not None:
+            self.robot, self.camera = watched_robot(cfg)
 
     def parts(self) -> list[Part]:
+        if self.robot is not None and self.camera is not None:
+            return [self.robot, self.camera]
         return [self.puma] if self.cfg.robot == "puma" else []
 
     # -- timeline -----------------------------------------------------------------------------------
@@ -140,6 +160,8 @@ class TrajectoryBehaviour:
     def reset(self, world: World, rng: np.random.Generator) -> Setup:
         cfg, p = self.cfg, self.p
         self._timeline()
+        if self.robot is not None:
+            return self._reset_file_robot(world, rng)
         centre = _mirror(p.centre, cfg.arm)
         self.back = centre - [p.amplitude, 0, 0]
         self.front = centre + [p.amplitude, 0, 0]
@@ -150,7 +172,9 @@ class TrajectoryBehaviour:
                   "ends": {"back": self.back.tolist(), "front": self.front.tolist()}}
         if cfg.robot == "nao":
             self.arm_idx = np.array([world.index(j) for j in arm_joints(cfg.arm)])
-            q_back, q_front, settled = self._calibrate(world)
+            start = np.array([0.3, 0.3, -1.2, -1.0]) * (1.0 if cfg.arm == "left" else np.array([1, -1, -1, -1]))
+            q_back, q_front, settled = self._calibrate(world, HAND_MARKERS[cfg.arm], arm_joints(cfg.arm), start,
+                                                       centre)
             self.q_ends = (q_back, q_front)
             q0[self.arm_idx] = q_back
             params["settled_ends"] = {"back": settled[0].tolist(), "front": settled[1].tolist()}
@@ -178,24 +202,86 @@ class TrajectoryBehaviour:
         q, _ = ik.solve(target, q, axis=toward / np.linalg.norm(toward), iters=80)
         return ik.solve(target, q, iters=60)
 
-    def _calibrate(self, world: World) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-        """Servo targets whose settled hand positions are the two ends (within 1 mm)."""
+    def _reset_file_robot(self, world: World, rng: np.random.Generator) -> Setup:
+        """The file robot's own back and forth: its servos, its effector, a centre in its workspace."""
+        cfg, p, robot = self.cfg, self.p, self.robot
+        assert robot is not None and self.camera is not None
+        spec = robot.spec
+        marker = spec.markers[0]
+        world.set_pose(world.rest_pose())
+        self._camera = world.data.cam_xpos[world.camera].copy()
+        self.arm_idx = np.array([world.index(j) for j in spec.joint_names])
+        start, centre = self._file_centre(world, marker, spec.joint_names, np.array(spec.babble_ranges), rng)
+        self.back, self.front = centre - [p.amplitude, 0, 0], centre + [p.amplitude, 0, 0]
+        q_back, q_front, settled = self._calibrate(world, marker, spec.joint_names, start, centre)
+        self.q_ends = (q_back, q_front)
+        q0 = world.rest_pose()
+        q0[self.arm_idx] = q_back
+        max_speed = np.minimum(world.max_speed(), p.nao_max_speed)
+        params = {"trajectory": asdict(p), "pattern": cfg.pattern, "cycles": cfg.cycles, "centre": centre.tolist(),
+                  "ends": {"back": self.back.tolist(), "front": self.front.tolist()},
+                  "settled_ends": {"back": settled[0].tolist(), "front": settled[1].tolist()},
+                  "robot_file": robot.describe(), "scene_camera": self.camera.to_dict()}
+        self.targets = q0.copy()
+        self.steps = round(1 / (cfg.fps * cfg.timestep))
+        return Setup(label="back-and-forth", robot=robot.name, effector=marker, arm=None, q0=q0, frames=self.frames,
+                     params=params, max_speed=max_speed, moving_bodies=(), track_effector=False,
+                     vision=self.camera.vision(cfg.vision, robot.workspace),
+                     intro=f"test trajectory: {robot.name}, back and forth along x, {cfg.cycles} cycles, "
+                           f"amplitude {p.amplitude * 1000:.0f} mm, seed {cfg.seed}")
+
+    def _file_centre(self, world: World, marker: str, joints: tuple[str, ...], ranges: np.ndarray,
+                     rng: np.random.Generator, candidates: int = 48) -> tuple[np.ndarray, np.ndarray]:
+        """A start configuration and the path centre (3,) m for a file robot: of `candidates` configurations drawn
+        in its babbling ranges, the one whose effector lies nearest the workspace centre with both path ends
+        reachable (within 1 mm) and its marker seen by the scene camera there."""
+        assert self.robot is not None and self.camera is not None
+        camera = Camera(world, self.camera.vision(self.cfg.vision, self.robot.workspace))
+        which = world.marker_ids.index(marker)
+
+        def seen(q: np.ndarray) -> bool:
+            full = world.rest_pose()
+            full[self.arm_idx] = q
+            world.set_pose(full)
+            return bool(camera.observe(np.random.default_rng(0)).detected[which])
+
+        m = world.model
+        base = m.qpos0.copy()
+        base[np.arange(m.nq)[world.joint_qpos]] = world.rest_pose()
+        ik = SiteIK(m, marker, joints, base_q=base)
+        middle = np.asarray(self.robot.workspace[0], float)
+        qs = np.vstack([ranges.mean(axis=1), rng.uniform(ranges[:, 0], ranges[:, 1], (candidates, len(joints)))])
+        points = np.array([ik.forward(q)[0] for q in qs])
+        amp = np.array([self.p.amplitude, 0.0, 0.0])
+        for i in np.argsort(np.linalg.norm(points - middle, axis=1), kind="stable"):
+            q, c = qs[i], points[i]
+            ends = [self._solve_facing(ik, c + sign * amp, q) for sign in (-1.0, 1.0)]
+            if all(err < 1e-3 and seen(qe) for qe, err in ends):
+                world.set_pose(world.rest_pose())
+                return q, c
+        raise UsageError(f"the robot's effector cannot go ±{self.p.amplitude * 1000:.0f} mm along x in view of the "
+                         f"scene camera from any of {candidates + 1} configurations: try another --effector, "
+                         f"--camera-pos or --seed")
+
+    def _calibrate(self, world: World, marker: str, joints: tuple[str, ...], start: np.ndarray,
+                   centre: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Servo targets of `joints` whose settled positions of `marker` are the two ends (within 1 mm), from the
+        configuration `start` near the path's `centre`."""
         m = world.model
         d = mujoco.MjData(m)
         rest = world.rest_pose()
         qadr = np.arange(m.nq)[world.joint_qpos]
         base = m.qpos0.copy()
         base[qadr] = rest
-        marker = HAND_MARKERS[self.cfg.arm]
-        ik = SiteIK(m, marker, arm_joints(self.cfg.arm), base_q=base)
+        ik = SiteIK(m, marker, joints, base_q=base)
         site = m.site(marker).id
-        start = np.array([0.3, 0.3, -1.2, -1.0]) * (1.0 if self.cfg.arm == "left" else np.array([1, -1, -1, -1]))
-        q, _ = self._solve_facing(ik, _mirror(self.p.centre, self.cfg.arm), start)
+        q, _ = self._solve_facing(ik, centre, start)
         out, settled = [], []
         for end in (self.back, self.front):
             q_end, err = self._solve_facing(ik, end, q)
             if err > 1e-3:
-                raise UsageError(f"the Nao's {self.cfg.arm} hand cannot reach the path end {np.round(end, 3)} m")
+                who = f"the Nao's {self.cfg.arm} hand" if self.robot is None else f"{self.robot.name}'s {marker}"
+                raise UsageError(f"{who} cannot reach the path end {np.round(end, 3)} m")
             target = q_end.copy()
             for _ in range(6):
                 full = rest.copy()

@@ -249,3 +249,36 @@ def test_a_third_party_arm_records_inspects_and_replays(lcr_session, tmp_path):
     for chunk in RrdReader(str(out)).stream():
         entities.add(chunk.entity_path)
     assert any(e.endswith("/gripper_moving_1") for e in entities) and any(e.endswith("/link3_1") for e in entities)
+
+
+def test_teach_and_trajectory_run_on_the_third_party_arm(tmp_path):
+    """The teacher's grip holds the arm's marker on its hand (a few mm), the trajectory's strokes are ±30 mm
+    along x, and the scene camera sees the marker."""
+    teach, traj = tmp_path / "teach.mcap", tmp_path / "traj.mcap"
+    res = run("record", "teach", "--robot-file", LCR, "--duration", "20s", "--seed", "1", "-o", teach, "-q")
+    assert res.exit_code == 0, res.output
+    res = run("record", "trajectory", "--robot-file", LCR, "--cycles", "2", "--seed", "1", "-o", traj, "-q")
+    assert res.exit_code == 0, res.output
+    reader = open_session(teach, decode=[S.TOPIC_TF, S.TOPIC_MARKERS, S.TOPIC_JOINT_COMMAND])
+    hand, marker, commands = [], [], 0
+    for msg in reader.messages():
+        if msg.topic == S.TOPIC_TF:
+            t = next(t for t in msg.msg.transforms if t.child_frame_id == "teacher_hand")
+            hand.append([t.translation.x, t.translation.y, t.translation.z])
+        elif msg.topic == S.TOPIC_MARKERS:
+            o = msg.msg.markers[0]
+            marker.append([o.x_true, o.y_true, o.z_true])
+        else:
+            commands += len(msg.msg.joints)
+    error = np.linalg.norm(np.array(hand) - np.array(marker), axis=1)
+    assert commands == 0 and np.median(error) < 0.005 and np.ptp(np.array(marker), axis=0).max() > 0.05
+    assert reader.session.robot == "low_cost_robot" and reader.session.kind == "teach"
+    reader = open_session(traj, decode=[S.TOPIC_MARKERS])
+    seen, x = [], []
+    for msg in reader.messages():
+        o = msg.msg.markers[0]
+        seen.append(o.detected)
+        x.append(o.x_true)
+    centre = reader.session.params["centre"][0]
+    assert max(x) - centre == pytest.approx(0.03, abs=0.002) and centre - min(x) == pytest.approx(0.03, abs=0.002)
+    assert np.mean(seen) > 0.9
