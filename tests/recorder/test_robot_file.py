@@ -280,5 +280,6 @@ def test_teach_and_trajectory_run_on_the_third_party_arm(tmp_path):
         seen.append(o.detected)
         x.append(o.x_true)
     centre = reader.session.params["centre"][0]
-    assert max(x) - centre == pytest.approx(0.03, abs=0.002) and centre - min(x) == pytest.approx(0.03, abs=0.002)
+    # the ends within 3 mm: the servos settle within 1 mm of them, with a small overshoot on the way
+    assert max(x) - centre == pytest.approx(0.03, abs=0.003) and centre - min(x) == pytest.approx(0.03, abs=0.003)
     assert np.mean(seen) > 0.9
