@@ -48,6 +48,8 @@ SERVO_HZ = 5.0                   # bandwidth of the position servos added where 
 BABBLE_MARGIN = 0.05             # share of each joint's range left out at both ends when babbling
 MARKER_SIZE = (0.012, 0.012, 0.001)  # m, half sizes of the effector's marker (as the Nao's)
 _NAME = re.compile(r"[^a-z0-9_]+")
+#: joint and link names go into the log's metadata: the session record's name rule (`metadata`)
+_LOG_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,56}\Z")  # 56: room for the marker's "_marker"
 _PREFIXES = (re.compile(r"^package://[^/]+/"), re.compile(r"^file://\$\(find [^)]+\)/"))
 
 
@@ -229,6 +231,10 @@ def load_robot_file(path: Path | str, effector: str | None = None,
     if any(not n for n in names) or len(set(names)) != len(names):
         raise _fail(path, "every hinge joint needs a unique name")
     link = _effector(path, m, effector)
+    for what, n in [("joint", n) for n in names] + [("link", link)]:
+        if not _LOG_NAME.match(n):
+            raise _fail(path, f"{what} name {n!r} cannot be logged: use a letter, then letters, digits, _ . - "
+                              f"(at most 57 characters)")
     name = _robot_name(path, spec)
     joints = []
     for j, n in zip(hinges, names):

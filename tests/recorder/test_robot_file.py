@@ -102,18 +102,25 @@ def test_a_urdf_becomes_a_robot_with_the_files_facts_and_the_stated_defaults(arm
 
 def test_an_mjcf_keeps_its_position_servos_and_gets_the_missing_ones(tmp_path):
     write_box_stl(tmp_path / "assets" / "l.stl", (0.05, 0.01, 0.01))
+    corners = [(x, y, z) for x in (0, 0.1) for y in (-0.01, 0.01) for z in (-0.01, 0.01)]
+    faces = [(1, 2, 4), (1, 4, 3), (5, 7, 8), (5, 8, 6), (1, 5, 6), (1, 6, 2), (3, 4, 8), (3, 8, 7), (1, 3, 7),
+             (1, 7, 5), (2, 6, 8), (2, 8, 4)]
+    (tmp_path / "assets" / "b.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                               + "".join(f"f {a} {b} {c}\n" for a, b, c in faces))
     path = tmp_path / "arm.xml"
     path.write_text("""<mujoco model="mj_arm"><compiler meshdir="assets"/>
-      <asset><mesh name="l" file="l.stl"/></asset>
+      <asset><mesh name="l" file="l.stl"/><mesh name="b" file="b.obj"/></asset>
       <worldbody><body name="a"><joint name="j1" axis="0 0 1" range="-2 2"/><geom type="mesh" mesh="l"/>
         <body name="b" pos="0.1 0 0"><joint name="j2" axis="0 1 0" range="-1 1"/>
-          <geom type="capsule" fromto="0 0 0 0.1 0 0" size="0.01"/></body></body></worldbody>
+          <geom type="mesh" mesh="b"/></body></body></worldbody>
       <actuator><position name="servo1" joint="j1" kp="50"/><motor name="m2" joint="j2"/></actuator></mujoco>""")
     robot = RF.load_robot_file(path)
     m = mujoco.MjModel.from_xml_string(robot.mjcf)
     assert robot.spec.joint_names == ("j1", "j2") and robot.spec.effector_links == ("b",)
     assert m.nu == 2 and m.actuator_gainprm[m.actuator("j1").id, 0] == 50  # the file's servo, named after j1
     assert m.actuator_biastype[m.actuator("j2").id] == mujoco.mjtBias.mjBIAS_AFFINE  # the motor gave way
+    assert m.nmesh == 0 and m.nbody == 3  # the OBJ mesh became a box too
+    np.testing.assert_allclose(np.abs(robot.marker_pos), (0.1, 0.01, 0.01), atol=1e-6)  # a far corner of link b
 
 
 @pytest.mark.parametrize("case, message", [
@@ -124,6 +131,9 @@ def test_an_mjcf_keeps_its_position_servos_and_gets_the_missing_ones(tmp_path):
     ("dae", r"arm\.urdf: mesh 'meshes/link\.dae' is \.dae: use \.stl, \.obj$"),
     ("no joint", r"arm\.urdf: the robot has no movable joint: a hinge \(revolute/continuous\) is needed, it has "
                  r"mjJNT_SLIDE$"),
+    ("free", r"arm\.urdf: does not compile: Error: free joint can only be used on top level$"),  # MuJoCo's line
+    ("builtin", r"arm\.urdf: its model name 'nao' is a built-in robot's: rename the model \(not nao, puma\)$"),
+    ("bad name", r"arm\.urdf: joint name 'my joint' cannot be logged: use a letter, then letters, digits, _ \. -"),
     ("suffix", r"arm\.dae: not a robot description: use a URDF \(\.urdf\) or MJCF \(\.xml\) file$"),
     ("absent", r"nothere\.urdf: no such file$"),
 ])
@@ -132,7 +142,12 @@ def test_bad_files_are_one_line_naming_the_file_and_the_choices(arm, case, messa
             "missing mesh": urdf(mesh="meshes/gone.stl"), "outside": urdf(mesh="../../etc/x.stl"),
             "dae": urdf(mesh="meshes/link.dae"),
             "no joint": urdf().replace('type="revolute"', 'type="prismatic"')
-                              .replace('<joint name="elbow" type="revolute">', '<joint name="elbow" type="fixed">')}
+                              .replace('<joint name="elbow" type="revolute">', '<joint name="elbow" type="fixed">'),
+            "free": urdf().replace('<robot name="Test Arm">', '<robot name="Test Arm"><link name="ground"/>')
+                          .replace("</robot>", '<joint name="float" type="floating"><parent link="ground"/>'
+                                               '<child link="base"/></joint></robot>'),
+            "builtin": urdf().replace('<robot name="Test Arm">', '<robot name="NAO">'),
+            "bad name": urdf().replace('name="shoulder"', 'name="my joint"')}
     path = arm
     if case == "suffix":
         path = arm.with_suffix(".dae")
@@ -146,6 +161,14 @@ def test_bad_files_are_one_line_naming_the_file_and_the_choices(arm, case, messa
         RF.load_robot_file(path)
     assert "\n" not in str(exc.value) and re.search(message, str(exc.value)), str(exc.value)
     assert str(exc.value).startswith(str(path))
+
+
+def test_a_free_floating_robot_is_refused(tmp_path):
+    path = tmp_path / "float.xml"
+    path.write_text('<mujoco model="f"><worldbody><body name="a"><freejoint/><geom size="0.1"/>'
+                    '<body name="b"><joint name="j" axis="0 0 1"/><geom size="0.05"/></body></body></worldbody></mujoco>')
+    with pytest.raises(InputFileError, match=r"float\.xml: has a free joint: only fixed-base arms can be recorded$"):
+        RF.load_robot_file(path)
 
 
 def test_an_effector_that_is_not_a_link_lists_the_links(arm):
@@ -283,3 +306,30 @@ def test_teach_and_trajectory_run_on_the_third_party_arm(tmp_path):
     # the ends within 3 mm: the servos settle within 1 mm of them, with a small overshoot on the way
     assert max(x) - centre == pytest.approx(0.03, abs=0.003) and centre - min(x) == pytest.approx(0.03, abs=0.003)
     assert np.mean(seen) > 0.9
+
+
+def test_rerun_draws_the_arm_from_the_raw_file(lcr_session, tmp_path):
+    """`/robot_description` (the URDF of the session's world) and `/tf` as Rerun's own MCAP loader reads them."""
+    import shutil
+    import subprocess
+    import sys
+
+    rerun = Path(sys.executable).parent / "rerun"
+    if not rerun.exists():
+        rerun = Path(shutil.which("rerun") or "rerun")
+    out = tmp_path / "raw.rrd"
+    subprocess.run([str(rerun), "mcap", "convert", str(lcr_session), "-o", str(out)], check=True,
+                   capture_output=True, env={"CI": "true", "PATH": ""})
+    from rerun.chunk import RrdReader
+
+    child_frames: set[str] = set()
+    geometry = set()
+    for chunk in RrdReader(out).stream():
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == "/tf" and "Transform3D:child_frame" in batch.schema.names:
+            for row in batch.column("Transform3D:child_frame").to_pylist():
+                child_frames.update(row or [])
+        if "/visual_geometries/" in chunk.entity_path:
+            geometry.add(chunk.entity_path)
+    assert {"base_link", "link1_1", "link4_1", "gripper_moving_1"} <= child_frames
+    assert any("link3_1" in e for e in geometry) and any("gripper_static_1" in e for e in geometry)
