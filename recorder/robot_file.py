@@ -156,6 +156,14 @@ def _mjcf_spec(path: Path, root: ET.Element) -> mujoco.MjSpec:
         if mesh.file:
             mesh.file = str(_mesh_path(path, str(meshdir / mesh.file)))
     spec.meshdir = ""
+    if any(h.file for h in spec.hfields) or any(k.file for k in spec.skins):
+        raise _fail(path, "uses a height field or skin file: an arm's model needs neither (give bodies and meshes)")
+    # textures from files are left out (their materials keep their colours): the session's MJCF names no file
+    files = {t.name for t in spec.textures if t.file or any(t.cubefiles)}
+    for material in spec.materials:
+        material.textures = ["" if t in files else t for t in material.textures]
+    for texture in [t for t in spec.textures if t.name in files or t.file]:
+        spec.delete(texture)
     return spec
 
 

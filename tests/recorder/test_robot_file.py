@@ -163,6 +163,18 @@ def test_bad_files_are_one_line_naming_the_file_and_the_choices(arm, case, messa
     assert str(exc.value).startswith(str(path))
 
 
+def test_an_mjcf_texture_file_is_left_out_and_never_read(tmp_path):
+    path = tmp_path / "tex.xml"
+    path.write_text('<mujoco model="t"><asset><texture name="wood" type="2d" file="/nonexistent/../etc/x.png"/>'
+                    '<material name="m" texture="wood" rgba="0.5 0.4 0.3 1"/></asset><worldbody><body name="a">'
+                    '<joint name="j" axis="0 0 1" range="-1 1"/><geom size="0.05" material="m"/></body>'
+                    '</worldbody></mujoco>')
+    robot = RF.load_robot_file(path)
+    m = mujoco.MjModel.from_xml_string(robot.mjcf)
+    assert m.ntex == 0 and "x.png" not in robot.mjcf
+    np.testing.assert_allclose(m.mat_rgba[0], (0.5, 0.4, 0.3, 1), atol=1e-6)
+
+
 def test_a_free_floating_robot_is_refused(tmp_path):
     path = tmp_path / "float.xml"
     path.write_text('<mujoco model="f"><worldbody><body name="a"><freejoint/><geom size="0.1"/>'
