@@ -15,7 +15,7 @@ import numpy as np
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder import robots
 from sensorimotor.recorder.parts import RobotPart
-from sensorimotor.recorder.robots import ARM_JOINT_SUFFIXES, HEAD_JOINTS, NAO_JOINTS
+from sensorimotor.recorder.robots import ARM_JOINT_SUFFIXES, HEAD_JOINTS, NAO_JOINTS  # noqa: F401 - re-exported
 
 MJCF_RESOURCE = robots.NAO_MJCF
 ARMS = ("left", "right")
