@@ -31,6 +31,30 @@ Examples:
 
 record_app = typer.Typer(help=RECORD_HELP, no_args_is_help=True, cls=CommandGroup)
 
+# A robot from a file instead of the Nao, and the scene camera that watches it (babble).
+ROBOT_FILE = typer.Option(None, "--robot-file", metavar="ARM.urdf|ARM.xml",
+                          help="A robot from a URDF or MJCF file instead of the Nao (meshes beside the file, STL/OBJ); "
+                          "a fixed scene camera watches it.")
+EFFECTOR = typer.Option(None, "--effector", metavar="LINK", help="With --robot-file: the link that carries the "
+                        "effector marker (default: the last link of the longest chain).")
+CAMERA_POS = typer.Option(None, "--camera-pos", metavar="X,Y,Z", help="With --robot-file: the scene camera's "
+                          "position in m (default: in front of, right of and above the workspace).")
+CAMERA_TARGET = typer.Option(None, "--camera-target", metavar="X,Y,Z", help="With --robot-file: the point the "
+                             "scene camera looks at, in m (default: the workspace's centre).")
+CAMERA_FOV = typer.Option(None, "--camera-fov", metavar="DEG", help="With --robot-file: the scene camera's "
+                          "vertical field of view (default: 47.64, the Nao camera's).")
+
+
+def _point(flag: str, text: str | None) -> tuple[float, float, float] | None:
+    """`X,Y,Z` as three floats (m), or None."""
+    if text is None:
+        return None
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"invalid {flag} {text!r}: give three numbers X,Y,Z in m, e.g. 0.8,-0.6,0.5") from None
+    return x, y, z
+
 
 def _human_size(n: int) -> str:
     for unit in ("B", "KB", "MB", "GB"):
@@ -54,8 +78,16 @@ def babble(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    robot_file: Path | None = ROBOT_FILE,
+    effector: str | None = EFFECTOR,
+    camera_pos: str | None = CAMERA_POS,
+    camera_target: str | None = CAMERA_TARGET,
+    camera_fov: float | None = CAMERA_FOV,
 ) -> None:
     """Record a motor-babbling session: one arm babbles, the head tracks its hand marker.
+
+    With --robot-file, every joint of that robot babbles over its limits (shrunk by 5% of each range at both
+    ends), at the file's speed limits (2 rad/s where it states none), watched by a fixed scene camera.
 
     Examples:
 
@@ -63,15 +95,21 @@ def babble(
 
       sensorimotor record babble --arm left --strategy pr --duration 10m --tool -o tool.mcap
 
+      sensorimotor record babble --robot-file arm.urdf --effector gripper --duration 60s -o arm.mcap
+
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
     seconds = parse_duration(duration)
+    pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.session import BabbleConfig
 
-        cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps).validate()
-        return cfg, f"babble {cfg.strategy} {cfg.arm}", round(cfg.duration * cfg.fps)
+        cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps,
+                           robot_file=str(robot_file) if robot_file else None, effector_link=effector,
+                           camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
+        who = robot_file.name if robot_file else cfg.arm
+        return cfg, f"babble {cfg.strategy} {who}", round(cfg.duration * cfg.fps)
 
     _session(out, force, quiet, build)
 
@@ -87,6 +125,11 @@ def teach(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    robot_file: Path | None = ROBOT_FILE,
+    effector: str | None = EFFECTOR,
+    camera_pos: str | None = CAMERA_POS,
+    camera_target: str | None = CAMERA_TARGET,
+    camera_fov: float | None = CAMERA_FOV,
 ) -> None:
     """Record kinesthetic teaching: the arm's servos are off and a simulated teacher moves the hand.
 
@@ -100,15 +143,22 @@ def teach(
       sensorimotor record teach --arm left --duration 60s --seed 1 -o teach.mcap
 
       sensorimotor record teach --arm right --duration 5m --curved 0.6 -o teach-right.mcap
+
+      sensorimotor record teach --robot-file arm.urdf --duration 60s -o arm-teach.mcap
+
+    With --robot-file, the teacher holds that robot's effector link (all its joints compliant), its targets
+    drawn from the joints' babbling ranges; a fixed scene camera watches.
     """
     seconds = parse_duration(duration)
+    pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.teaching import TeachConfig, TeachParams
 
-        cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps,
-                          teach=TeachParams(curved_fraction=curved)).validate()
-        return cfg, f"teach {cfg.arm}", round(cfg.duration * cfg.fps)
+        cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps, teach=TeachParams(curved_fraction=curved),
+                          robot_file=str(robot_file) if robot_file else None, effector_link=effector,
+                          camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
+        return cfg, f"teach {robot_file.name if robot_file else cfg.arm}", round(cfg.duration * cfg.fps)
 
     _session(out, force, quiet, build)
 
@@ -125,6 +175,11 @@ def trajectory(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    robot_file: Path | None = ROBOT_FILE,
+    effector: str | None = EFFECTOR,
+    camera_pos: str | None = CAMERA_POS,
+    camera_target: str | None = CAMERA_TARGET,
+    camera_fov: float | None = CAMERA_FOV,
 ) -> None:
     """Record test trajectories for self-other distinction (thesis 4.3.4): back-and-forth hand movements along x.
 
@@ -138,13 +193,21 @@ def trajectory(
       sensorimotor record trajectory --robot nao --cycles 3 -o nao.mcap
 
       sensorimotor record trajectory --robot puma --pattern back-and-forth --cycles 3 --seed 1 -o puma.mcap
+
+      sensorimotor record trajectory --robot-file arm.urdf --cycles 3 -o arm-trajectory.mcap
+
+    With --robot-file, that robot's own servos move its effector back and forth (the same amplitude and
+    stroke) around a centre in its workspace where a fixed scene camera sees the marker.
     """
+    pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.trajectory import TrajectoryConfig
 
-        cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps).validate()
-        return cfg, f"trajectory {cfg.robot}", cfg.frames
+        cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps,
+                               robot_file=str(robot_file) if robot_file else None, effector_link=effector,
+                               camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
+        return cfg, f"trajectory {robot_file.name if robot_file else cfg.robot}", cfg.frames
 
     _session(out, force, quiet, build)
 
