@@ -318,3 +318,45 @@ def test_convert_refuses_one_robot_name_with_other_joints_in_one_line(tmp_path: 
     assert errors[0] == (f"error: {tmp_path / 'b.mcap'}: robot 'arm6' has joints {', '.join(renamed)}, but the "
                          f"dataset's 'arm6' has {', '.join(JOINTS)}: one name, one robot")
     assert open_dataset(tmp_path / "ds").info.counts["sessions"] == 1  # the other file landed
+
+
+def test_nao_puma_and_a_third_party_arm_in_one_dataset(tmp_path: Path) -> None:
+    """Real recordings: a Nao babbling, a PUMA trajectory and an arm from a URDF file nobody here wrote
+    (tests/data/low_cost_robot); every table read with one glob by DuckDB; merge equals one convert."""
+    import duckdb
+
+    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.trajectory import TrajectoryConfig
+
+    urdf = DATA.parent / "low_cost_robot" / "low_cost_robot.urdf"
+    logs = [tmp_path / "nao.mcap", tmp_path / "puma.mcap", tmp_path / "arm.mcap"]
+    record_session(BabbleConfig(duration=1.0, seed=0), logs[0])
+    record_session(TrajectoryConfig(robot="puma", cycles=1, seed=0), logs[1])
+    record_session(BabbleConfig(duration=2.0, seed=0, robot_file=str(urdf)), logs[2])
+    convert(ConvertConfig(tuple(logs), tmp_path / "all"))
+    ds = open_dataset(tmp_path / "all")
+    assert list(ds.info.robots) == ["nao", "low_cost_robot", "puma"] and validate_dataset(tmp_path / "all") == []
+    arm = ds.info.robots["low_cost_robot"]
+    assert arm["columns"][0] == "low_cost_robot_joint_position" and len(arm["joints"]) >= 4
+    con = duckdb.connect()
+    for table, glob in (("frames", "frames/*/*.parquet"), ("markers", "markers/*/*.parquet"),
+                        ("sessions", "sessions.parquet"), ("segments", "segments.parquet")):
+        n = con.execute(f"SELECT count(*) FROM read_parquet('{tmp_path / 'all' / glob}', union_by_name = true)"
+                        ).fetchone()[0]
+        assert n == (ds.info.counts[table] if table != "sessions" else 3), table
+    rows = con.execute(f"SELECT count(low_cost_robot_joint_position), count(puma_joint_position) FROM read_parquet("
+                       f"'{tmp_path / 'all' / 'frames/*/*.parquet'}', union_by_name = true)").fetchone()
+    con.close()
+    sessions = {r["robot"]: r["frames"] for r in ds.sessions.to_pylist()}
+    assert rows == (sessions["low_cost_robot"], sessions["puma"])
+    sid = next(r["session"] for r in ds.sessions.to_pylist() if r["robot"] == "low_cost_robot")
+    tr = ds.transitions("hand_xyz", "robot_joints", 1, where=f"session = '{sid}'")
+    assert tr.motor_names == tuple(arm["joints"]) and len(tr) > 0
+    # the same dataset built by merging one convert per robot
+    for i, log in enumerate(logs):
+        convert(ConvertConfig((log,), tmp_path / f"d{i}"))
+    merge_datasets(tmp_path / "d0", tmp_path / "d1", tmp_path / "m01")
+    merge_datasets(tmp_path / "m01", tmp_path / "d2", tmp_path / "m")
+    merged, converted = _tables(tmp_path / "m"), _tables(tmp_path / "all")
+    merged.pop("stats"), converted.pop("stats")
+    assert merged == converted
