@@ -42,3 +42,23 @@ def check_single_statement(con: Any, query: str, where: str) -> None:
         raise UsageError(f"invalid where {where!r}: {first}") from None
     if n != 1:
         raise UsageError(f"invalid where {where!r}: it must be one boolean expression, not several statements")
+
+
+def check_where(where: str | None) -> None:
+    """Refuse a `where` that does not parse as one expression, before any work (the user's text is quoted, never
+    the query built around it). Parsing only: nothing runs, so no table is needed."""
+    if not where or not where.strip():
+        return
+    import duckdb
+
+    con = duckdb.connect(config=dict(LOCKED_CONFIG))
+    try:
+        n = len(con.extract_statements(f"SELECT 1 WHERE {where}"))  # no parenthesis of ours in a message
+    except duckdb.Error as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        first = first.removeprefix("Parser Error: ")
+        raise UsageError(f"invalid where {where!r}: {first}") from None
+    finally:
+        con.close()
+    if n != 1:
+        raise UsageError(f"invalid where {where!r}: it must be one boolean expression, not several statements")

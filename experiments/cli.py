@@ -6,9 +6,12 @@ from pathlib import Path
 
 import typer
 
-from sensorimotor.console import CommandGroup, guarded
+from sensorimotor.console import QUIET_HELP, CommandGroup, guarded
 
 DEFAULT_OUT = Path("out/experiments")
+#: Largest experiment seed: each experiment offsets its session seeds by up to 10,000 x seed + 10,000, and every
+#: session seed must stay a valid one (`sensorimotor.seeds.SEED_MAX`).
+MAX_EXPERIMENT_SEED = 10**9
 
 GROUP_HELP = """Reproduce the thesis' experiments end to end: record, convert, train, evaluate, report.
 
@@ -75,11 +78,18 @@ def run_command(name: str, out: Path | None, seed: int, quick: bool, resume: boo
     from sensorimotor.experiments.registry import EXPERIMENTS, get_experiment
     from sensorimotor.experiments.runner import RunOptions, run_experiment
 
+    from sensorimotor.console import check_parent
+    from sensorimotor.seeds import check_seed
+
+    # Every argument is checked before a folder is made: a refused run leaves nothing behind.
     chosen = list(EXPERIMENTS.values()) if name == "all" else [get_experiment(name)]
+    check_seed(seed, high=MAX_EXPERIMENT_SEED)
     if engine not in ENGINE_NAMES:
         raise UsageError(f"unknown engine {engine!r}: valid engines are {', '.join(ENGINE_NAMES)}")
     if resume and force:
         raise UsageError("give either --resume (continue the folder) or --force (start over), not both")
+    if out is not None:
+        check_parent(out)  # like every command: no missing parent folder is created
     summaries = []
     for exp in chosen:
         folder = (out or DEFAULT_OUT) / exp.name if (name == "all" or out is None) else out
@@ -87,12 +97,12 @@ def run_command(name: str, out: Path | None, seed: int, quick: bool, resume: boo
                              engine=engine, quiet=quiet)
         summary = run_experiment(exp, options)
         summaries.append(summary)
-        if not quiet:
-            verdicts = ", ".join(f"{k}: {'met' if v else 'missed' if v is not None else 'not measured'}"
-                                 for k, v in summary["verdicts"].items())
-            reused = f", reused {len(summary['reused'])} stages" if summary["reused"] else ""
-            out_console.print(f"{exp.name}: {verdicts} — {summary['folder']}/report.md "
-                              f"({summary['wall_s']:.0f} s{reused})")
+        # The result: printed with --quiet too (it hides progress only).
+        verdicts = ", ".join(f"{k}: {'met' if v else 'missed' if v is not None else 'not measured'}"
+                             for k, v in summary["verdicts"].items())
+        reused = f", reused {len(summary['reused'])} stages" if summary["reused"] else ""
+        out_console.print(f"{exp.name}: {verdicts} — {summary['folder']}/report.md "
+                          f"({summary['wall_s']:.0f} s{reused})")
     return summaries
 
 
@@ -116,7 +126,7 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="Start over in an existing experiment folder."),
         jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel workers (0 = one per CPU)."),
         engine: str = typer.Option("local", "--engine", help="local or ray."),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or summary."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     ) -> None:
         run_command(name, out, seed, quick, resume, force, jobs, engine, quiet)
 

@@ -35,6 +35,7 @@ from typing import Any, TypeVar
 
 from sensorimotor import __version__
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
+from sensorimotor.console import check_parent
 from sensorimotor.paths import check_replace
 
 T = TypeVar("T")
@@ -168,7 +169,8 @@ def prepare_folder(name: str, options: RunOptions, config: Any) -> dict[str, Any
         # An experiment folder, but never the working folder, a parent of it or a link (docs/security.md).
         check_replace(out, force=True, kind="experiment folder", is_kind=lambda p: True)
         shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_parent(out)  # the rule of every command: a missing parent folder is a typo, not a tree to grow
+    out.mkdir(exist_ok=True)
     write_json(out / EXPERIMENT_FILE, doc)
     return {}
 
@@ -301,11 +303,20 @@ def run_experiment(experiment: Any, options: RunOptions, progress: Any = None) -
 
     engine = get_engine(options.engine, options.jobs)
     config = experiment.config(quick=options.quick, seed=options.seed)
+    fresh = not Path(options.out).exists()
     manifest = prepare_folder(experiment.name, options, config)
     t0 = time.perf_counter()
-    with (nullcontext(progress) if progress is not None else make_progress(options.quiet)) as prog:
-        run = Run(experiment.name, options, Path(options.out), engine, prog, manifest)
-        outcome: Outcome = experiment.run(run, config)
+    run = None
+    try:
+        with (nullcontext(progress) if progress is not None else make_progress(options.quiet)) as prog:
+            run = Run(experiment.name, options, Path(options.out), engine, prog, manifest)
+            outcome: Outcome = experiment.run(run, config)
+    except BaseException:
+        # A folder this call made and no stage finished in: nothing to resume, so nothing is left behind (a
+        # corrected run would otherwise be refused as "exists").
+        if fresh and (run is None or not run.records):
+            shutil.rmtree(options.out, ignore_errors=True)
+        raise
     results = {"experiment": experiment.name, "seed": options.seed, "quick": options.quick,
                "verdicts": outcome.verdicts, **outcome.results}
     write_json(run.folder / "results.json", results)

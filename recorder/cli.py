@@ -8,11 +8,12 @@ from typing import Any
 
 import typer
 
-from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
-                                  parse_duration, print_table, safe)
+from sensorimotor.console import (DURATION_HELP, QUIET_HELP, CommandGroup, check_output, err_console, guarded,
+                                  make_progress, out_console, parse_duration, print_table, safe)
 from sensorimotor.errors import RecordingError, UsageError
 from sensorimotor.paths import check_replace, has_magic
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
+from sensorimotor.seeds import check_seed
 
 # MuJoCo, NumPy and the MCAP writer are imported inside the commands: `--help` must not wait for them.
 
@@ -46,14 +47,13 @@ def babble(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     arm: str = typer.Option("left", "--arm", help="Arm that babbles: left or right."),
     strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
-    duration: str = typer.Option("60s", "--duration", metavar="DURATION",
-                                 help="Simulated duration: 90, 90s, 10m, 1h."),
+    duration: str = typer.Option("60s", "--duration", metavar="DURATION", help=DURATION_HELP),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand "
                               "(needs --arm left)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
 ) -> None:
     """Record a motor-babbling session: one arm babbles, the head tracks its hand marker.
 
@@ -65,7 +65,7 @@ def babble(
 
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
-    seconds = parse_duration(duration)
+    seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.session import BabbleConfig
@@ -81,12 +81,12 @@ def babble(
 def teach(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     arm: str = typer.Option("left", "--arm", help="Arm the teacher moves: left or right."),
-    duration: str = typer.Option("60s", "--duration", help="Simulated duration: 90, 90s, 10m, 1h."),
+    duration: str = typer.Option("60s", "--duration", metavar="DURATION", help=DURATION_HELP),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     curved: float = typer.Option(0.4, "--curved", help="Share of movements curved through a via point (0 to 1)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
 ) -> None:
     """Record kinesthetic teaching: the arm's servos are off and a simulated teacher moves the hand.
 
@@ -101,7 +101,7 @@ def teach(
 
       sensorimotor record teach --arm right --duration 5m --curved 0.6 -o teach-right.mcap
     """
-    seconds = parse_duration(duration)
+    seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.teaching import TeachConfig, TeachParams
@@ -124,7 +124,7 @@ def trajectory(
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
 ) -> None:
     """Record test trajectories for self-other distinction (thesis 4.3.4): back-and-forth hand movements along x.
 
@@ -139,6 +139,7 @@ def trajectory(
 
       sensorimotor record trajectory --robot puma --pattern back-and-forth --cycles 3 --seed 1 -o puma.mcap
     """
+    check_seed(seed)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.trajectory import TrajectoryConfig
@@ -160,7 +161,7 @@ def demo(
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
 ) -> None:
     """Record human demonstrations on objects (thesis 4.3.5): a demonstrator's hand approaches, displaces or
     withdraws from small boxes on a table in front of the robot, which watches (its head tracks the hand).
@@ -178,7 +179,7 @@ def demo(
     """
     from sensorimotor.recorder.actions import check_action, check_episodes, check_objects
 
-    check_action(action), check_objects(objects), check_episodes(episodes)  # before the output's checks
+    check_action(action), check_objects(objects), check_episodes(episodes), check_seed(seed)  # before the output
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.demonstration import DemoConfig
@@ -195,14 +196,13 @@ def explore(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     action: str = typer.Option("mixed", "--action",
                                help="approach, displace, withdraw, or mixed (balanced per episode)."),
-    duration: str = typer.Option("60s", "--duration", metavar="DURATION",
-                                 help="Simulated duration: 90, 90s, 10m, 1h."),
+    duration: str = typer.Option("60s", "--duration", metavar="DURATION", help=DURATION_HELP),
     arm: str = typer.Option("left", "--arm", help="The exploring arm: left or right (objects on its side)."),
     objects: int = typer.Option(1, "--objects", help="Objects on the table: 1 or 2."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
 ) -> None:
     """Record the robot exploring objects itself (thesis 4.3.5): from a starting configuration with the hand
     close to an object, out to a random configuration and back with its own controller, the head gazing at
@@ -218,7 +218,7 @@ def explore(
 
       sensorimotor record explore --action displace --arm right --objects 2 --duration 2m -o displace.mcap
     """
-    seconds = parse_duration(duration)
+    seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     from sensorimotor.recorder.actions import check_action, check_objects
 
     check_action(action), check_objects(objects)

@@ -22,6 +22,7 @@ from typing import Any
 
 from sensorimotor.errors import InputFileError
 from sensorimotor.recorder.schemas import LOG_FORMAT, LOG_FORMAT_NAME, LOG_FORMAT_VERSION, ROBOT_JOINTS
+from sensorimotor.seeds import SEED_MAX, seed_ok
 
 _FORMAT = re.compile(r"^sensorimotor-log/([0-9]{1,6})\Z")
 _KIND = re.compile(r"^[a-z]{1,32}\Z")  # the session id rule `<kind>-<12 hex>` needs letters only
@@ -221,6 +222,8 @@ class SessionMeta:
         tool = _bool(f, text)
         f, text = _get(source, record, "seed")
         seed = _nonneg_int(f, text)
+        if not seed_ok(seed):  # the recorder's own rule: what it writes, this reads
+            raise f.fail(text, f"it must be an integer from 0 to {SEED_MAX}")
         f, text = _get(source, record, "fps")
         fps = _positive(f, text)
         f, text = _get(source, record, "timestep")

@@ -31,7 +31,13 @@ F = TypeVar("F", bound=Callable[..., Any])
 err_console = Console(stderr=True, highlight=False, soft_wrap=True, markup=False)
 out_console = Console(highlight=False, soft_wrap=True, markup=False)
 
-_DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
+_DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?(?:[eE][+-]?\d+)?)\s*(ms|s|m|min|h)?\s*$")
+#: The longest duration any command takes, whatever its spelling (`86400`, `1440m`, `24h`, `8.64e4`).
+MAX_DURATION_S = 24 * 3600.0
+#: The help of every `--quiet` option: it hides progress, never a result or an error.
+QUIET_HELP = "No progress; results and errors still print."
+#: The help of every `--duration` option (metavar DURATION).
+DURATION_HELP = "Simulated duration: 90, 90s, 10m, 1h (more than 0, at most 24h)."
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
 
 
@@ -162,7 +168,7 @@ def safe(value: object, *, markup: bool = False) -> str:
 
 
 def parse_duration(text: str) -> float:
-    """Parse `90`, `90s`, `1.5m`, `10m`, `1h`, `250ms` into seconds (> 0)."""
+    """Parse `90`, `90s`, `1.5m`, `10m`, `1h`, `250ms`, `1e3` into seconds (> 0, at most `MAX_DURATION_S`)."""
     m = _DURATION.match(str(text))
     if not m:
         raise UsageError(f"invalid duration {text!r}: use a positive number with an optional unit ms, s, m or h "
@@ -170,6 +176,8 @@ def parse_duration(text: str) -> float:
     seconds = float(m.group(1)) * _UNIT_S[m.group(2)]
     if seconds <= 0:
         raise UsageError(f"invalid duration {text!r}: it must be greater than 0")
+    if not seconds <= MAX_DURATION_S:  # one bound for every spelling (1e9 and 100000000h alike)
+        raise UsageError(f"invalid duration {text!r}: at most 24h ({MAX_DURATION_S:g} s)")
     return seconds
 
 

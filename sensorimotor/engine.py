@@ -44,7 +44,7 @@ class LocalEngine:
         if jobs is None or jobs == 0:
             jobs = os.cpu_count() or 1
         if jobs < 0:
-            raise UsageError(f"invalid --jobs {jobs}: use a positive number (0 = one per CPU)")
+            raise UsageError(f"invalid --jobs {jobs}: use a positive number of workers, or 0 for one per CPU")
         self.jobs = int(jobs)
 
     def map(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[R]:

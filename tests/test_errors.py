@@ -53,14 +53,14 @@ def log_json(monkeypatch):
 def test_negative_seed_is_one_line(tmp_path):
     res = run("record", "babble", "--seed", "-1", "--duration", "1", "-o", tmp_path / "a.mcap")
     assert res.exit_code == 2
-    assert one_line(res) == "error: invalid seed -1: use an integer >= 0"
+    assert one_line(res) == "error: invalid seed -1: use an integer from 0 to 9223372036854775807"
     assert not (tmp_path / "a.mcap").exists()
 
 
 def test_negative_seed_under_log_json(tmp_path, log_json):
     res = run("--log-json", "record", "babble", "--seed", "-1", "--duration", "1", "-o", tmp_path / "a.mcap")
     assert res.exit_code == 2
-    assert error_record(res)["message"] == "invalid seed -1: use an integer >= 0"
+    assert error_record(res)["message"] == "invalid seed -1: use an integer from 0 to 9223372036854775807"
 
 
 # -- train with a binary file or a folder as the job file --------------------------------------------
@@ -77,12 +77,13 @@ def test_a_session_log_as_job_file_is_one_line(trained, tmp_path):
     assert res.exit_code == 2 and one_line(res).endswith("is binary, not a TOML text file")
 
 
-def test_a_dataset_folder_as_job_file_says_what_it_is(trained, tmp_path):
+def test_a_dataset_folder_alone_asks_for_the_feature_sets(trained, tmp_path):
     _, ds, _ = trained
     res = run("train", ds, "-o", tmp_path / "m")
     assert res.exit_code == 2
-    assert one_line(res) == (f"error: job file {str(ds)!r} is a folder: give a TOML job file "
-                             "(for a dataset folder use --dataset)")
+    # A dataset folder is the one-job form now (`train DATASET --state ... --motor ...`): it asks for the rest.
+    assert one_line(res) == ("error: missing --state, --motor: give a dataset folder with --state and --motor, "
+                             "or a job file (see sensorimotor train --help)")
 
 
 # -- evaluate --learning-curve -o FILE --force: refused before the work ------------------------------

@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from sensorimotor.console import (check_output, err_console, guarded, make_progress, out_console, print_table,
-                                  safe, warn)
+from sensorimotor.console import (QUIET_HELP, check_output, err_console, guarded, make_progress, out_console,
+                                  print_table, safe, warn)
 from sensorimotor.errors import SensorimotorError, UsageError
 from sensorimotor.paths import check_replace
 
@@ -106,21 +106,20 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
     else:
         missing = [k for k in ("dataset", "state", "motor") if k not in given]
         if missing:
-            raise UsageError(f"missing {', '.join('--' + k for k in missing)}: give a job file or "
-                             "--dataset, --state and --motor (see --help)")
+            names = ["DATASET" if k == "dataset" else "--" + k for k in missing]
+            raise UsageError(f"missing {', '.join(names)}: give a dataset folder with --state and --motor, or a "
+                             "job file (see sensorimotor train --help)")
         configs = [config_from_mapping(given, JobConfig(), "").validate()]
         single = True
-        check_output(out, force, kind="model folder")
-        from sensorimotor.training._artifacts import is_artifact_folder
-
+        check_output(out, force, kind="pair folder")
         # Checked again when the artifact is saved; here so that nothing is trained for a refused output.
-        check_replace(out, force=force, kind="model folder", is_kind=is_artifact_folder,
+        check_replace(out, force=force, kind="pair folder", is_kind=_is_pair_folder,
                       inputs=[configs[0].dataset], folder=True)
-        if not Path(configs[0].dataset).is_dir():  # said before the progress bar starts, as every usage error
-            from sensorimotor.datasets.format import not_a_dataset_folder
-            from sensorimotor.errors import DatasetError
+        _check_dataset(Path(configs[0].dataset))
+    from sensorimotor.datasets.sql import check_where
 
-            raise DatasetError(not_a_dataset_folder(Path(configs[0].dataset)))
+    for config in configs:  # a filter that does not parse is refused before anything is trained
+        check_where(config.where)
     the_engine = get_engine(engine, jobs)
     if not single:
         out.mkdir(parents=True, exist_ok=True)
@@ -137,7 +136,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
                     "warnings": list(r.warnings)} for r in results]
         (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     failed = [r for r in results if r.error]
-    if not quiet and (len(results) > 1 or not failed):
+    if len(results) > 1 or not failed:  # a result: printed with --quiet too (it hides progress only)
         print_table(_metrics_table(results))
     if failed:
         if len(results) == 1:
@@ -154,11 +153,10 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
                      out: Path | None, force: bool, quiet: bool,
                      executor_factory: Callable[..., Executor] | None, as_json: bool = False) -> dict[str, Any]:
     """Run the `evaluate` command (importable for tests); returns the metrics (printed as JSON with `as_json`)."""
-    from rich.table import Table
+    from sensorimotor.datasets.sql import check_where
 
-    from sensorimotor.training._artifacts import read_metadata
-    from sensorimotor.training.evaluation import evaluate_artifact
-
+    check_pair_folder(model)  # the usage errors first, before scikit-learn and skops are imported
+    _check_dataset(Path(dataset))
     if curve and out is None:
         raise UsageError("--learning-curve needs -o DIR for learning_curve.csv and learning_curve.png")
     if out is not None and not curve:
@@ -171,6 +169,12 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
             raise UsageError(f"cannot write the learning curve into {str(out)!r}: it is a file, not a folder")
         check_replace(out, force=force, kind="learning-curve folder", is_kind=_is_curve_folder,
                       inputs=[model, dataset], folder=True)
+    check_where(where)
+    from rich.table import Table
+
+    from sensorimotor.training._artifacts import read_metadata
+    from sensorimotor.training.evaluation import evaluate_artifact
+
     factory = executor_factory if execute else None
     with make_progress(quiet or as_json or not curve) as progress:
         metrics = evaluate_artifact(model, dataset, where=where, executor_factory=factory,
@@ -179,7 +183,7 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
     name = meta.get("name", str(model))
     if as_json:
         typer.echo(json.dumps(metrics, indent=2))
-    elif not quiet:
+    else:  # the result, with --quiet too (it hides the progress only)
         table = Table(title=f"{safe(name)} on {metrics['subset']} transitions of {safe(dataset)} "
                             f"(n = {metrics['n']})")
         for col in ("error", "mean", "median", "p95", "unit"):
@@ -194,6 +198,45 @@ def evaluate_command(model: Path, dataset: Path, where: str | None, execute: boo
             lc = metrics["learning_curve"]
             out_console.print(f"learning curve: {safe(lc['csv'])}, {safe(lc['png'])}")
     return metrics
+
+
+def check_pair_folder(path: Path) -> Path:
+    """Refuse what is not a pair folder (from `train`) in one line saying what it is instead; no heavy import."""
+    from sensorimotor.paths import has_magic
+
+    path = Path(path)
+    fix = "give a folder written by `sensorimotor train`"
+    if not path.exists():
+        raise UsageError(f"pair {str(path)!r} does not exist: {fix}")
+    if not path.is_dir():
+        if has_magic(path, b"\x89MCAP0\r\n"):
+            raise UsageError(f"{str(path)!r} is a session log (MCAP), not a pair folder: convert it to a dataset "
+                             "(`sensorimotor convert`) and train a pair on that (`sensorimotor train`)")
+        raise UsageError(f"{str(path)!r} is a file, not a pair folder: {fix}")
+    if not (path / "pair.json").is_file():
+        raise UsageError(f"{str(path)!r} is not a pair folder (it has no pair.json): {fix}")
+    return path
+
+
+def _is_pair_folder(path: Path) -> bool:
+    """A folder `train` wrote (pair.json of ours); skops is imported only when such a folder exists."""
+    if not (Path(path) / "pair.json").is_file():
+        return False
+    from sensorimotor.training._artifacts import is_artifact_folder
+
+    return is_artifact_folder(path)
+
+
+def _check_dataset(path: Path) -> None:
+    """Refuse a dataset that is not a folder, before any heavy import (PyArrow only to say what it is instead)."""
+    from sensorimotor.errors import DatasetError
+
+    if not path.exists():
+        raise DatasetError(f"dataset {str(path)!r} does not exist")
+    if not path.is_dir():
+        from sensorimotor.datasets.format import not_a_dataset_folder
+
+        raise DatasetError(not_a_dataset_folder(path))
 
 
 def _is_models_folder(path: Path) -> bool:
@@ -214,15 +257,17 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     @app.command("train", help=TRAIN_HELP)
     @guarded
     def train(
-        job_file: Path = typer.Argument(None, metavar="JOB.toml", help="TOML job file (top-level keys, "
-                                        "\\[grid] and \\[\\[job]] tables)."),
+        source: Path = typer.Argument(None, metavar="DATASET|JOB.toml", help="A dataset folder (one job from "
+                                      "the flags) or a TOML job file (top-level keys, \\[grid] and \\[\\[job]] "
+                                      "tables)."),
         out: Path = typer.Option(..., "-o", "--out", help="Output: a folder of artifacts (job file) or one "
                                  "artifact folder (flags)."),
         jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel jobs (0 = one per CPU)."),
         engine: str = typer.Option("local", "--engine", help="local or ray."),
         force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
-        dataset: str = typer.Option(None, "--dataset", metavar="PATH", help="Dataset folder."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
+        dataset: str = typer.Option(None, "--dataset", metavar="DATASET", hidden=True,
+                                    help="Old spelling of the DATASET argument (kept for one release)."),
         state: str = typer.Option(None, "--state", metavar="SET", help=f"State feature set: {FEATURE_SET_NAMES}."),
         motor: str = typer.Option(None, "--motor", metavar="SET", help=f"Motor feature set: {FEATURE_SET_NAMES}."),
         history: int = typer.Option(None, "--history", help="Past states k (default 1; 0 = body map)."),
@@ -241,6 +286,11 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
         error: str = typer.Option(None, "--error", help="euclidean (default) or mahalanobis."),
         name: str = typer.Option(None, "--name", help="Pair name (default derived from the settings)."),
     ) -> None:
+        job_file = source
+        if source is not None and Path(source).is_dir():  # `train DATASET --state ... --motor ...`
+            if dataset is not None:
+                raise UsageError(f"the dataset is given twice ({source} and --dataset {dataset}): give it once")
+            job_file, dataset = None, str(source)
         flags = dict(zip(_FLAG_KEYS, (dataset, state, motor, history, where, object, backend, k, weights, hidden,
                                       max_iter, split, test_fraction, seed, error, name)))
         train_command(job_file, out, jobs, engine, force, quiet, flags)
@@ -248,18 +298,25 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
     @app.command("evaluate", help=EVALUATE_HELP)
     @guarded
     def evaluate(
-        model: Path = typer.Argument(..., metavar="MODEL", help="Model artifact folder."),
-        dataset: Path = typer.Option(..., "--dataset", help="Dataset folder."),
+        pair: Path = typer.Argument(..., metavar="PAIR", help="Pair folder (written by `train`)."),
+        dataset: Path = typer.Argument(None, metavar="DATASET", help="Dataset folder to evaluate on."),
+        old_dataset: Path = typer.Option(None, "--dataset", metavar="DATASET", hidden=True,
+                                         help="Old spelling of the DATASET argument (kept for one release)."),
         where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter (a model's stored filter "
                                   "is only shown: pass it again to use it)."),
         execute: bool = typer.Option(False, "--execute", help="Run the simulated commands on the robot."),
         curve: bool = typer.Option(False, "--learning-curve", help="Refit on log-spaced sample counts."),
         out: Path = typer.Option(None, "-o", "--out", help="Folder for the learning curve CSV and PNG."),
         force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
         as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON on stdout (nothing else)."),
     ) -> None:
-        evaluate_command(model, dataset, where, execute, curve, out, force, quiet, executor_factory, as_json)
+        if dataset is not None and old_dataset is not None:
+            raise UsageError(f"the dataset is given twice ({dataset} and --dataset {old_dataset}): give it once")
+        if dataset is None and old_dataset is None:
+            raise UsageError("sensorimotor evaluate: missing argument 'DATASET' (see sensorimotor evaluate --help)")
+        evaluate_command(pair, dataset or old_dataset, where, execute, curve, out, force, quiet, executor_factory,
+                         as_json)
 
 
 __all__ = ["evaluate_command", "register", "train_command"]

@@ -34,11 +34,13 @@ import numpy as np
 
 from sensorimotor.errors import ConfigError, ModelError, SensorimotorError
 from sensorimotor.paths import check_component
-from sensorimotor.training._artifacts import save_pair
-from sensorimotor.training._estimators import BACKENDS
-from sensorimotor.training._evaluate import evaluate_pair
-from sensorimotor.training._knn import WEIGHTS
-from sensorimotor.training._pair import ERRORS, ModelPair
+
+# scikit-learn and skops (seconds to import) are imported by `run_job` only: a job file or the flags of `train` are
+# checked first, so a usage error answers at once. The estimators' choices are therefore written out here
+# (`_estimators.BACKENDS`, `_knn.WEIGHTS`, `_pair.ERRORS`; tests/training/test_jobs.py keeps them equal).
+BACKENDS = ("knn", "mlp")
+WEIGHTS = ("uniform", "distance")
+ERRORS = ("euclidean", "mahalanobis")
 
 SPLITS = ("session", "time")
 
@@ -223,7 +225,7 @@ def load_jobs(path: str | Path) -> list[JobConfig]:
     """`parse_jobs` on a TOML file."""
     path = Path(path)
     if path.is_dir():
-        hint = " (for a dataset folder use --dataset)" if (path / "dataset.json").is_file() else ""
+        hint = " (a dataset folder goes with --state and --motor)" if (path / "dataset.json").is_file() else ""
         raise ConfigError(f"job file {str(path)!r} is a folder: give a TOML job file{hint}")
     if not path.is_file():
         raise ConfigError(f"job file {str(path)!r} does not exist")
@@ -345,6 +347,10 @@ def run_job(cfg: JobConfig, out: str | Path, *, overwrite: bool = False, dataset
         raise ModelError(f"job {cfg.name!r}: k = {cfg.k} needs at least {cfg.k} training transitions, got "
                          f"{len(parts.train)}")
     from sklearn.exceptions import ConvergenceWarning
+
+    from sensorimotor.training._artifacts import save_pair
+    from sensorimotor.training._evaluate import evaluate_pair
+    from sensorimotor.training._pair import ModelPair
 
     with warnings.catch_warnings():
         # Reported as `converged` in the metrics instead of one warning per model.

@@ -70,6 +70,7 @@ def test_session_record_round_trips(seed, fps, timestep, duration, markers, tool
     ("timestep", "inf", "it must be a positive finite number"),
     ("timestep", "fast", "not a number"),
     ("seed", "-1", "it must be a non-negative integer"),
+    ("seed", str(2**63), f"it must be an integer from 0 to {2**63 - 1}"),  # the recorder's own bound
     ("kind", "babble-x", "it must be 1 to 32 lowercase letters"),
     ("arm", "middle", "choose one of left, right (or empty)"),
     ("tool", "yes", "it must be true or false"),
