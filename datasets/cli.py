@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from sensorimotor.console import (CommandGroup, check_output, check_parent, err_console, guarded, make_progress,
-                                  note, out_console, safe)
+                                  note, out_console, plural, safe)
 from sensorimotor.engine import ENGINE_NAMES
 from sensorimotor.errors import DatasetError, InputFileError
 
@@ -39,7 +39,8 @@ def convert_cmd(
     engine: str = typer.Option("local", "--engine", help=f"Execution engine: {', '.join(ENGINE_NAMES)}."),
     recover: bool = typer.Option(False, "--recover", help="Salvage the readable part of damaged/truncated files."),
     fail_fast: bool = typer.Option(False, "--fail-fast", help="Stop at the first bad file and commit nothing."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar and no per-file lines."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bar and per-file lines); the summary "
+                               "and errors still print."),
 ) -> None:
     """Convert session logs (MCAP) into a Parquet dataset.
 
@@ -57,7 +58,10 @@ def convert_cmd(
     """
     from sensorimotor.datasets.convert import ConvertConfig, FileOutcome, convert, expand_inputs
 
+    from sensorimotor.engine import check_jobs
+
     check_parent(out)  # the dataset itself is created or appended to; its parent must exist (every command's rule)
+    check_jobs(jobs)  # before the progress starts: a refused command shows no progress line
     files = expand_inputs(inputs)
     progress = make_progress(quiet)
     with progress:
@@ -80,7 +84,7 @@ def convert_cmd(
     out_console.print(f"{safe(out)}: {len(report.added)} added, {len(report.skipped)} skipped, "
                       f"{len(report.failed)} failed")
     if report.failed:
-        raise InputFileError(f"{len(report.failed)} file(s) failed: " + ", ".join(str(o.path) for o in report.failed))
+        raise InputFileError(f"{plural(len(report.failed), 'file')} failed: " + ", ".join(str(o.path) for o in report.failed))
 
 
 @dataset_app.command("info")
@@ -111,8 +115,8 @@ def info_cmd(
         return
     c = ds.info.counts
     out_console.print(f"{safe(dataset)}: {ds.info.format_version}, fingerprint {ds.fingerprint}, fps {ds.info.fps}")
-    out_console.print(f"{c.get('sessions', 0)} sessions, {c.get('frames', 0)} frames, {c.get('markers', 0)} marker "
-                      f"rows, {c.get('segments', 0)} segments")
+    out_console.print(f"{plural(c.get('sessions', 0), 'session')}, {plural(c.get('frames', 0), 'frame')}, "
+                      f"{plural(c.get('markers', 0), 'marker row')}, {plural(c.get('segments', 0), 'segment')}")
     out_console.print("joints: " + "; ".join(f"{r} ({len(v['joints'])}: {', '.join(v['columns'])})"
                                              for r, v in ds.info.robots.items()))
     for s in sessions:
@@ -189,8 +193,8 @@ def remove_cmd(
 @dataset_app.command("merge")
 @guarded
 def merge_cmd(
-    a: Path = typer.Argument(..., help="First dataset."),
-    b: Path = typer.Argument(..., help="Second dataset."),
+    a: Path = typer.Argument(..., metavar="DATASET", help="First dataset folder."),
+    b: Path = typer.Argument(..., metavar="DATASET2", help="Second dataset folder."),
     out: Path = typer.Option(..., "-o", "--out", help="Output dataset folder (new)."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output folder."),
 ) -> None:
@@ -201,10 +205,13 @@ def merge_cmd(
       sensorimotor dataset merge left-ds right-ds -o both-ds
     """
     from sensorimotor.datasets.surgery import merge_datasets
+    from sensorimotor.paths import check_not_input
 
+    check_not_input(out, [a, b])  # before "exists: pass --force", which would then be refused
     check_output(out, force, kind="folder")
     info = merge_datasets(a, b, out, force=force)
-    out_console.print(f"wrote {safe(out)}: {info.counts['sessions']} sessions, {info.counts['frames']} frames")
+    out_console.print(f"wrote {safe(out)}: {plural(info.counts['sessions'], 'session')}, "
+                      f"{plural(info.counts['frames'], 'frame')}")
 
 
 def _seconds(value: float | None) -> str:

@@ -56,7 +56,7 @@ def list_command() -> list[tuple[str, str, str, str]]:
     """Print the experiments; returns (name, title, thesis, target) rows."""
     from rich.table import Table
 
-    from sensorimotor.console import out_console
+    from sensorimotor.console import print_table
     from sensorimotor.experiments.registry import EXPERIMENTS
 
     rows = [(e.name, e.title, e.thesis, e.target) for e in EXPERIMENTS.values()]
@@ -65,7 +65,7 @@ def list_command() -> list[tuple[str, str, str, str]]:
         table.add_column(col, overflow="fold")
     for row in rows:
         table.add_row(*row)
-    out_console.print(table)
+    print_table(table)  # in a pipe as wide as its rows (rich would wrap every cell at 80 columns)
     return rows
 
 

@@ -262,14 +262,18 @@ class Run:
             return False
         return all(file_sha256(folder / rel) == sha for rel, sha in files.items())
 
-    def map(self, fn: Callable[[T], R], items: list[T], description: str, info: Callable[[R], str] | None = None
-            ) -> list[R]:
-        """`engine.map(fn, items)` with a progress task advancing per finished item (results in input order)."""
-        task = self.progress.add_task(f"{self.name}: {description}", total=len(items), info="")
+    def map(self, fn: Callable[[T], R], items: list[T], description: str, info: Callable[[R], str] | None = None,
+            *, task: Any = None, weight: Callable[[R], float] | None = None) -> list[R]:
+        """`engine.map(fn, items)` with a progress task advancing per finished item (results in input order).
+
+        `task`: a task of `self.progress` to advance instead of a new one (`description` is then unused), by
+        `weight(result)` per item (default 1): e.g. samples, for work counted in samples rather than items."""
+        if task is None:
+            task = self.progress.add_task(f"{self.name}: {description}", total=len(items), info="")
         out = []
         for result in self.engine.map(fn, items):
             out.append(result)
-            self.progress.update(task, advance=1, info=info(result) if info else "")
+            self.progress.update(task, advance=weight(result) if weight else 1, info=info(result) if info else "")
         return out
 
     def task(self, description: str, total: float | None) -> Callable[..., None]:

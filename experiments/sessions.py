@@ -45,11 +45,14 @@ def _record(item: tuple[dict[str, Any], str]) -> dict[str, Any]:
             "duration_recorded": s.duration}
 
 
-def record_sessions(run: Any, specs: list[SessionSpec], folder: Path, description: str) -> list[dict[str, Any]]:
-    """Record `specs` into `folder` in parallel (the run's engine); summaries in the order of `specs`."""
+def record_sessions(run: Any, specs: list[SessionSpec], folder: Path, description: str, *, task: Any = None,
+                    weight: Any = None) -> list[dict[str, Any]]:
+    """Record `specs` into `folder` in parallel (the run's engine); summaries in the order of `specs`.
+    `task`/`weight`: advance an existing progress task by `weight(summary)` per session (see `Run.map`)."""
     folder.mkdir(parents=True, exist_ok=True)
     items = [(asdict(s), str(folder / s.file)) for s in specs]
-    return run.map(_record, items, description, info=lambda r: f"{r['file']}: {r['detections']} detections")
+    return run.map(_record, items, description, info=lambda r: f"{r['file']}: {r['detections']} detections",
+                   task=task, weight=weight)
 
 
 def record_until(run: Any, folder: Path, *, arm: str, strategy: str, tool: bool, samples: int, session_s: float,
@@ -59,8 +62,15 @@ def record_until(run: Any, folder: Path, *, arm: str, strategy: str, tool: bool,
     has no previous command). The rounds depend only on what was recorded, not on the number of workers."""
     done: list[dict[str, Any]] = []
     seed = first_seed
+
+    def samples_of(r: dict[str, Any]) -> int:
+        return max(0, r["detections"] - 1)
+
+    # One task counted in samples across the rounds (a task per round counted sessions, and its label kept the
+    # count from before the round: "0/1,200 samples: done").
+    task = run.progress.add_task(f"{run.name}: {description} (samples)", total=samples, info="")
     while True:
-        have = sum(max(0, r["detections"] - 1) for r in done)
+        have = sum(samples_of(r) for r in done)
         need = samples - have
         if need <= 0:
             return done
@@ -72,7 +82,7 @@ def record_until(run: Any, folder: Path, *, arm: str, strategy: str, tool: bool,
             n = max(1, math.ceil(1.02 * need / (rate * session_s)))
         specs = [SessionSpec(arm, strategy, session_s, seed + i, tool) for i in range(n)]
         seed += n
-        done += record_sessions(run, specs, folder, f"{description} ({have:,}/{samples:,} samples)")
+        done += record_sessions(run, specs, folder, description, task=task, weight=samples_of)
 
 
 def convert_sessions(run: Any, files: list[Path], out: Path, description: str) -> None:

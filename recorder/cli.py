@@ -275,14 +275,17 @@ def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total:
         task = progress.add_task(label, total=total, info="")
 
         def on_progress(p: object) -> None:
-            rate = p.sim_time / p.wall_time if p.wall_time else 0.0
+            rate = p.sim_time / p.wall_time if p.wall_time else 0.0  # wall time since start-up, planning included
             progress.update(task, completed=p.frame, total=p.frames,
                             info=f"{p.sim_time:6.1f} s sim  {rate:5.1f}x real-time  {p.detections} detections")
 
         try:
-            return record(cfg, out, progress=on_progress, stop=flag)
+            summary = record(cfg, out, progress=on_progress, stop=flag)
         except OSError as exc:
             raise RecordingError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from exc
+        if summary.interrupted:  # the last progress line says so, with the frames recorded
+            progress.update(task, completed=summary.frames, outcome="interrupted")
+        return summary
 
 
 @guarded

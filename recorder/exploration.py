@@ -29,6 +29,7 @@ would not end in it are not started.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import ClassVar
 
@@ -111,6 +112,9 @@ class Window:
 
 class ExplorationBehaviour:
     """The exploring robot (see the module docstring)."""
+
+    #: Set by the frame loop to its stop flag: planning ends at once on Ctrl-C/SIGTERM (the session then ends too).
+    stop: Callable[[], bool] | None = None
 
     def __init__(self, cfg: ExploreConfig):
         self.cfg = cfg
@@ -204,7 +208,7 @@ class ExplorationBehaviour:
         self.episodes = 0
         self.replanned = 0
         shortest = round(p.settle * fps) + 1  # frames of the shortest possible episode
-        while frame + shortest <= total:
+        while frame + shortest <= total and not (self.stop is not None and self.stop()):  # Ctrl-C: plan so far
             failed: set = set()
             while True:  # an episode that cannot be planned from here gives way to another
                 for j in range(n):

@@ -109,6 +109,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     Raises:
         UsageError: invalid config or an unknown kind (the message lists the kinds).
     """
+    wall0 = time.perf_counter()  # x real-time counts the world's building and the behaviour's planning too
     if registry is None:
         from sensorimotor.recorder.registry import BEHAVIOURS as registry  # noqa: N811 - the default registry
     cfg = cfg.validate()
@@ -116,6 +117,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
         raise UsageError(f"unknown session kind {cfg.kind!r}: choose one of {', '.join(registry)}")
     steps = check_clock(cfg.fps, cfg.timestep)
     behaviour = registry[cfg.kind](cfg)
+    if stop is not None and hasattr(behaviour, "stop"):  # a behaviour that plans at reset checks it while it plans
+        behaviour.stop = stop
     world = build_world(behaviour)
     m, d = world.model, world.data
     m.opt.timestep = cfg.timestep
@@ -144,7 +147,6 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     setpoint = q0.copy()
     detections = 0
     interrupted = False
-    wall0 = time.perf_counter()
     meta = _metadata(cfg, setup, world, camera)
     robot_name = "+".join(r.name for r in world.robots)
     log = SessionLog(Path(path), metadata=meta.encode(), mjcf=world.mjcf, urdf=urdf_from_model(m, robot_name),

@@ -14,6 +14,7 @@ the head keeps the hand marker centred, as in babbling. Every movement is a labe
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import ClassVar
 
@@ -122,6 +123,9 @@ class Movement:
 class TeachingBehaviour:
     """The simulated teacher (see the module docstring)."""
 
+    #: Set by the frame loop to its stop flag: planning ends at once on Ctrl-C/SIGTERM (the session then ends too).
+    stop: Callable[[], bool] | None = None
+
     def __init__(self, cfg: TeachConfig):
         self.cfg = cfg
         self.p = cfg.teach
@@ -167,7 +171,7 @@ class TeachingBehaviour:
         self._start_quat = ik.d.xquat[self._hand_body].copy()
         movements: list[Movement] = []
         frame = round(p.start_hold * fps)
-        while frame < frames:
+        while frame < frames and not (self.stop is not None and self.stop()):  # Ctrl-C: the plan so far
             for _ in range(200):
                 b = ik.forward(rng.uniform(lo, hi))[0]
                 dist = float(np.linalg.norm(b - a))

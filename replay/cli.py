@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from sensorimotor.console import QUIET_HELP, guarded, out_console, safe
+from sensorimotor.console import QUIET_HELP, guarded, out_console, plural, safe
 from sensorimotor.errors import UsageError
 
 
@@ -37,9 +37,9 @@ def replay_command(input: Path, session: list[str], models: list[Path], out: Pat
 
     result = replay(cfg, on_session=done)
     if mode == "save":
-        out_console.print(f"wrote {safe(result.out)} ({len(result.sessions)} session(s), {_size(result.size)})")
+        out_console.print(f"wrote {safe(result.out)} ({plural(len(result.sessions), 'session')}, {_size(result.size)})")
     elif mode == "serve":
-        out_console.print(f"serving {len(result.sessions)} session(s) on 127.0.0.1 only: open it with\n"
+        out_console.print(f"serving {plural(len(result.sessions), 'session')} on 127.0.0.1 only: open it with\n"
                           f"  rerun {result.url}\nCtrl-C stops the server.")
         try:
             while True:

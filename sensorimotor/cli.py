@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
-import typer
+try:  # A Ctrl-C while the CLI itself loads (before any command routes signals) ends it in one line, exit 130.
+    import typer
 
-from sensorimotor import __version__
-from sensorimotor.console import LOG_JSON_ENV, CommandGroup
+    from sensorimotor.console import LOG_JSON_ENV, CommandGroup
+except KeyboardInterrupt:
+    sys.stderr.write("interrupted\n")
+    raise SystemExit(130) from None
 
 HELP = """Record, convert, train and replay a robot's sensorimotor experience.
 
@@ -39,6 +43,8 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
+        from sensorimotor import __version__
+
         typer.echo(f"sensorimotor {__version__}")
         raise typer.Exit()
 
@@ -78,7 +84,11 @@ def _register() -> None:
     __import__("sensorimotor.experiments.cli", fromlist=["register"]).register(app)
 
 
-_register()
+try:
+    _register()
+except KeyboardInterrupt:
+    sys.stderr.write("interrupted\n")
+    raise SystemExit(130) from None
 
 
 def main() -> None:

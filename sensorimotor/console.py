@@ -142,10 +142,25 @@ class CommandGroup(TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
+def _suggestion(name: str, ctx: Any) -> str:
+    """` (did you mean --seed?)` for an option close to a visible one (click proposes any option, hidden ones
+    too, even `--out` for `--bogus`)."""
+    import difflib
+
+    if ctx is None:
+        return ""
+    visible = [o for p in ctx.command.params if not getattr(p, "hidden", False)
+               for o in (*p.opts, *p.secondary_opts) if o.startswith("--")]
+    close = difflib.get_close_matches(name, visible, n=2, cutoff=0.75)
+    return f" (did you mean {' or '.join(close)}?)" if close else ""
+
+
 def usage_message(exc: Any) -> str:
     """A click usage error as one line naming the command: `sensorimotor train: missing option '-o' / '--out'`."""
     text = _one_line(exc.format_message()).strip().rstrip(".")
     ctx = getattr(exc, "ctx", None)
+    if type(exc).__name__ == "NoSuchOption" and getattr(exc, "option_name", None):
+        text = f"No such option: {exc.option_name}" + _suggestion(exc.option_name, ctx)
     if ctx is None:
         return text
     text = text[:1].lower() + text[1:]
@@ -179,6 +194,11 @@ def parse_duration(text: str) -> float:
     if not seconds <= MAX_DURATION_S:  # one bound for every spelling (1e9 and 100000000h alike)
         raise UsageError(f"invalid duration {text!r}: at most 24h ({MAX_DURATION_S:g} s)")
     return seconds
+
+
+def plural(n: int, word: str, words: str | None = None) -> str:
+    """`1 session`, `2 sessions` (`words`: an irregular plural)."""
+    return f"{n} {word if n == 1 else (words or word + 's')}"
 
 
 def check_output(path: Path, force: bool, *, kind: str = "file") -> Path:
@@ -275,6 +295,22 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) if "\n" in text else text
 
 
+#: The progress field that says how a task ended ("interrupted", "failed", ...), for work that returns normally
+#: without finishing (a recording stopped by Ctrl-C): `progress.update(task, outcome="interrupted")`.
+OUTCOME = "outcome"
+
+
+def outcome(task: dict[str, Any], final: bool) -> str:
+    """How a task's progress line names its state: running, or at the end done/interrupted/failed/refused/stopped
+    (stopped: it ended short of its total with no reason given)."""
+    if not final:
+        return "running"
+    if task["fields"].get(OUTCOME):
+        return str(task["fields"][OUTCOME])
+    total = task["total"]
+    return "done" if total is None or task["completed"] >= total else "stopped"
+
+
 class LineProgress(ABC):
     """`rich.progress.Progress`'s small interface used here, as whole lines: at most one per task every
     `every_s` seconds and a last one per task on exit. Subclasses say how a line is written."""
@@ -286,15 +322,28 @@ class LineProgress(ABC):
     def __enter__(self) -> LineProgress:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        for task_id in self._tasks:
+    def __exit__(self, exc_type: type | None, *exc: object) -> None:
+        # The last line says how the work ended: "done" only for work that finished.
+        if exc_type is None:
+            ended = None
+        elif issubclass(exc_type, KeyboardInterrupt):
+            ended = "interrupted"
+        elif issubclass(exc_type, UsageError):
+            ended = "refused"
+        else:
+            ended = "failed"
+        for task_id, t in self._tasks.items():
+            if t["ended"]:
+                continue  # its last line was written when it finished
+            if ended is not None and not t["fields"].get(OUTCOME):
+                t["fields"][OUTCOME] = ended
             self._emit(task_id, final=True)
 
     def add_task(self, description: str, total: float | None = None, **fields: Any) -> int:
         task_id = len(self._tasks)
         now = time.monotonic()
         self._tasks[task_id] = {"task": description, "total": total, "completed": 0, "fields": fields,
-                                "start": now, "last": now if self.every_s > 1 else 0.0}
+                                "start": now, "last": now if self.every_s > 1 else 0.0, "ended": False}
         return task_id
 
     def update(self, task_id: int, *, completed: float | None = None, advance: float | None = None,
@@ -307,7 +356,14 @@ class LineProgress(ABC):
         if total is not None:
             t["total"] = total
         t["fields"].update(fields)
-        if time.monotonic() - t["last"] >= self.every_s:
+        if t["ended"]:
+            return
+        if t["total"] is not None and t["completed"] >= t["total"] and not fields.get(OUTCOME):
+            # Finished: its last line now, with its own time (not the time until the whole command ends, which
+            # made the stages of an experiment add up to several times its total).
+            self._emit(task_id, final=True)
+            t["ended"] = True
+        elif time.monotonic() - t["last"] >= self.every_s:
             self._emit(task_id)
 
     def advance(self, task_id: int, advance: float = 1) -> None:
@@ -327,9 +383,9 @@ class JsonProgress(LineProgress):
     """Progress as JSON lines on stderr (`--log-json`), at most one per task per second."""
 
     def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
-        emit_json({"level": "info", "event": "done" if final else "progress", "task": task["task"],
-                   "completed": task["completed"], "total": task["total"], "elapsed_s": elapsed_s,
-                   **task["fields"]})
+        fields = {k: v for k, v in task["fields"].items() if k != OUTCOME}
+        emit_json({"level": "info", "event": outcome(task, final) if final else "progress", "task": task["task"],
+                   "completed": task["completed"], "total": task["total"], "elapsed_s": elapsed_s, **fields})
 
 
 class PlainProgress(LineProgress):
@@ -341,8 +397,8 @@ class PlainProgress(LineProgress):
 
     def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
         total = f"/{task['total']:g}" if task["total"] is not None else ""
-        info = " ".join(str(v).strip() for v in task["fields"].values() if str(v).strip())
-        state = "done" if final else "running"
+        info = " ".join(str(v).strip() for k, v in task["fields"].items() if k != OUTCOME and str(v).strip())
+        state = outcome(task, final)
         sys.stderr.write(f"{task['task']}: {state}, {task['completed']:g}{total} in {elapsed_s:.1f} s"
                          + (f"  {' '.join(info.split())}" if info else "") + "\n")
         sys.stderr.flush()

@@ -33,6 +33,12 @@ class Engine(Protocol):
         ...
 
 
+def check_jobs(jobs: int | None) -> None:
+    """Refuse a negative `--jobs` (0 or None: one per CPU)."""
+    if jobs is not None and jobs < 0:
+        raise UsageError(f"invalid --jobs {jobs}: use a positive number of workers, or 0 for one per CPU")
+
+
 class LocalEngine:
     """Local processes (`concurrent.futures.ProcessPoolExecutor`); `jobs=1` runs in this process.
 
@@ -43,8 +49,7 @@ class LocalEngine:
     def __init__(self, jobs: int | None = 1) -> None:
         if jobs is None or jobs == 0:
             jobs = os.cpu_count() or 1
-        if jobs < 0:
-            raise UsageError(f"invalid --jobs {jobs}: use a positive number of workers, or 0 for one per CPU")
+        check_jobs(jobs)
         self.jobs = int(jobs)
 
     def map(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[R]:

@@ -109,6 +109,16 @@ def _overlaps(a: Path, b: Path) -> str | None:
     return None
 
 
+def check_not_input(out: Path | str, inputs: Iterable[Path | str]) -> None:
+    """Refuse an output that is, contains or is inside one of `inputs` (checked before "exists: pass --force",
+    which could not help)."""
+    real = Path(out).resolve()
+    for given in inputs:  # an output never overlaps an input, new or not
+        relation = _overlaps(real, Path(given).resolve())
+        if relation is not None:
+            raise UsageError(f"cannot write {str(out)!r}: it {relation} the input {str(given)!r}")
+
+
 def check_replace(out: Path | str, *, force: bool, kind: str, is_kind: Callable[[Path], bool],
                   inputs: Iterable[Path | str] = (), folder: bool = False) -> Path:
     """Check that `out` may be written by a command that writes a `kind`; returns `out`.
@@ -124,10 +134,7 @@ def check_replace(out: Path | str, *, force: bool, kind: str, is_kind: Callable[
     """
     out = Path(out)
     real = out.resolve()
-    for given in inputs:  # an output never overlaps an input, new or not
-        relation = _overlaps(real, Path(given).resolve())
-        if relation is not None:
-            raise UsageError(f"cannot write {str(out)!r}: it {relation} the input {str(given)!r}")
+    check_not_input(out, inputs)
     if not os.path.lexists(out):
         return out
     if not force:

@@ -79,7 +79,7 @@ def test_the_working_folder_is_never_replaced(command: str, data, tmp_path: Path
 
 
 @pytest.mark.parametrize("command, kind", [
-    ("merge", "dataset"), ("export", "LeRobot folder"), ("train", "model folder"),
+    ("merge", "dataset"), ("export", "LeRobot folder"), ("train", "pair folder"),
     ("train-jobs", "folder of model artifacts"), ("curve", "learning-curve folder"),
     ("record", "session log (MCAP file)"), ("replay", "Rerun recording (.rrd file)"),
 ])

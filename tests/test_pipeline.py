@@ -25,10 +25,10 @@ def test_record_convert_train_evaluate_replay(tmp_path):
     info = json.loads(ok("dataset", "info", ds, "--json"))
     assert info["counts"]["sessions"] == 2 and info["counts"]["frames"] == 1500
     model = tmp_path / "model"
-    ok("train", "--dataset", ds, "--state", "hand_xyz", "--motor", "arm_joints", "--history", "0",
+    ok("train", ds, "--state", "hand_xyz", "--motor", "arm_joints", "--history", "0",
        "--where", "source_file = 'train.mcap'", "--split", "time", "-o", model, "-q")
-    out = ok("evaluate", model, "--dataset", ds, "--where", "source_file = 'test.mcap'", "--execute")
+    out = ok("evaluate", model, ds, "--where", "source_file = 'test.mcap'", "--execute")
     assert "executed" in out and "forward" in out
     rrd = tmp_path / "test.rrd"
-    ok("replay", test, "--models", model, "-o", rrd, "--quiet")
+    ok("replay", test, "--pair", model, "-o", rrd, "--quiet")
     assert rrd.stat().st_size > 10_000

@@ -111,6 +111,9 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
                              "job file (see sensorimotor train --help)")
         configs = [config_from_mapping(given, JobConfig(), "").validate()]
         single = True
+        from sensorimotor.paths import check_not_input
+
+        check_not_input(out, [configs[0].dataset])  # before "exists: pass --force", which would be refused
         check_output(out, force, kind="pair folder")
         # Checked again when the artifact is saved; here so that nothing is trained for a refused output.
         check_replace(out, force=force, kind="pair folder", is_kind=_is_pair_folder,
