@@ -59,9 +59,9 @@ def babble(
 
     Examples:
 
-      sensorimotor record babble --arm left --strategy rw --duration 2m --seed 3 -o a.mcap
+      sensorimotor record babble --arm left --strategy rw --duration 2m -o a.mcap
 
-      sensorimotor record babble --arm left --strategy pr --duration 10m --tool -o tool.mcap
+      sensorimotor record babble --strategy pr --duration 10m --tool -o tool.mcap
 
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
@@ -99,7 +99,7 @@ def teach(
 
       sensorimotor record teach --arm left --duration 60s --seed 1 -o teach.mcap
 
-      sensorimotor record teach --arm right --duration 5m --curved 0.6 -o teach-right.mcap
+      sensorimotor record teach --arm right --duration 5m --curved 0.6 -o t.mcap
     """
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
 
@@ -137,7 +137,7 @@ def trajectory(
 
       sensorimotor record trajectory --robot nao --cycles 3 -o nao.mcap
 
-      sensorimotor record trajectory --robot puma --pattern back-and-forth --cycles 3 --seed 1 -o puma.mcap
+      sensorimotor record trajectory --robot puma --cycles 3 --seed 1 -o puma.mcap
     """
     check_seed(seed)
 
@@ -173,9 +173,9 @@ def demo(
 
     Examples:
 
-      sensorimotor record demo --action mixed --objects 2 --episodes 20 --seed 1 -o demo.mcap
+      sensorimotor record demo --action mixed --objects 2 --episodes 20 -o d.mcap
 
-      sensorimotor record demo --action approach --objects 1 --episodes 30 -o approach.mcap
+      sensorimotor record demo --action approach --episodes 30 -o a.mcap
     """
     from sensorimotor.recorder.actions import check_action, check_episodes, check_objects
 
@@ -214,9 +214,9 @@ def explore(
 
     Examples:
 
-      sensorimotor record explore --action mixed --duration 5m --seed 1 -o explore.mcap
+      sensorimotor record explore --action mixed --duration 5m -o explore.mcap
 
-      sensorimotor record explore --action displace --arm right --objects 2 --duration 2m -o displace.mcap
+      sensorimotor record explore --action displace --arm right -o d.mcap
     """
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     from sensorimotor.recorder.actions import check_action, check_objects

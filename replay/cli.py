@@ -99,6 +99,8 @@ def register(app: typer.Typer) -> None:
 
           sensorimotor replay ds -p left_pair -p right_pair -o compete.rrd --force
 
-          sensorimotor replay a.mcap --serve --port 9877    # then: rerun rerun+http://127.0.0.1:9877/proxy
+          sensorimotor replay a.mcap --serve --port 9877
+
+        then open it with: rerun rerun+http://127.0.0.1:9877/proxy
         """
         replay_command(input, session, [*pairs, *old_models], out, spawn, serve, port, force, quiet, trail)

@@ -18,15 +18,17 @@ HELP = """Record, convert, train and replay a robot's sensorimotor experience.
 
 Examples:
 
-  sensorimotor record babble --arm left --strategy rw --duration 2m --seed 0 -o a.mcap
+  sensorimotor record babble --arm left --duration 2m --seed 0 -o a.mcap
 
   sensorimotor inspect a.mcap
 
   sensorimotor convert a.mcap b.mcap -o ds
 
-  sensorimotor train --dataset ds --state hand_xyz --motor arm_joints -o model
+  sensorimotor train ds --state hand_xyz --motor arm_joints -o pair
 
-  sensorimotor replay a.mcap --models model -o a.rrd
+  sensorimotor replay a.mcap --pair pair -o a.rrd
+
+The words: a session (.mcap log), a dataset (Parquet folder), a pair (forward/inverse model folder).
 """
 
 app = typer.Typer(

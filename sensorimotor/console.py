@@ -66,10 +66,36 @@ def _plain_metavar(annotation: Any) -> str:
     return _METAVARS.get(annotation, "TEXT")
 
 
+def reflow(text: str | None) -> str | None:
+    """Help text with each prose paragraph on one line, for the terminal to wrap: a docstring's own line breaks
+    (made for ~110 columns) would otherwise break the text raggedly at 80. Indented lines (examples), bullets
+    (`- `) and typer's `\b` blocks keep their lines."""
+    if not text:
+        return text
+    import inspect
+
+    paragraphs = []
+    for para in inspect.cleandoc(text).split("\n\n"):
+        if para.startswith("\b"):
+            paragraphs.append(para)
+            continue
+        lines: list[str] = []
+        for line in para.split("\n"):
+            prose = line[:1] not in ("", " ", "\t") and not line.startswith(("- ", "* "))
+            if lines and prose and lines[-1][:1] not in ("", " ", "\t"):
+                lines[-1] += " " + line.strip()
+            else:
+                lines.append(line)
+        paragraphs.append("\n".join(lines))
+    return "\n\n".join(paragraphs)
+
+
 def plain_parameters(command: Any, ctx: Any) -> Any:
-    """Give every parameter of `command` a plain metavar (none for a flag), once; return the command."""
+    """Give every parameter of `command` a plain metavar (none for a flag), once; return the command (its help
+    reflowed, see `reflow`)."""
     if getattr(command, "_plain_parameters", False):
         return command
+    command.help = reflow(command.help)
     for param in command.params:
         if isinstance(param, TyperArgument):
             if param.metavar is None:
@@ -104,6 +130,7 @@ class CommandGroup(TyperGroup):
                 option.default = False
         if not getattr(self, "_plain_parameters", False):
             self._plain_parameters = True
+            self.help = reflow(self.help)
             for param in self.params:
                 if isinstance(param, TyperOption) and param.metavar is None:
                     param.metavar = "" if param.is_flag else _plain_metavar(param.type_descriptor.annotation)

@@ -22,38 +22,38 @@ if TYPE_CHECKING:  # scikit-learn, skops and PyArrow are imported inside the com
     from sensorimotor.training._evaluate import Executor
     from sensorimotor.training.jobs import JobResult
 
-TRAIN_HELP = """Train forward/inverse model pairs from a dataset: a TOML job file, or one job from flags.
+TRAIN_HELP = """Train forward/inverse model pairs: one from a DATASET and flags, or many from a TOML job file.
 
-Each job writes a model artifact folder (pair.json + skops files) and prints its held-out errors.
+Each job writes a pair folder (pair.json + skops files) and prints its held-out errors.
 
 Examples:
 
-  sensorimotor train --dataset ds --state hand_xyz --motor arm_joints --history 1 --backend knn --k 5 -o model
+  sensorimotor train ds --state hand_xyz --motor arm_joints --k 5 -o pair
 
-  sensorimotor train --dataset ds --state hand_xyz --motor arm_targets --where "arm = 'left'" --split time -o left
+  sensorimotor train ds --state hand_xyz --motor arm_targets -o p2
 
-  sensorimotor train jobs.toml -o models --jobs 2
+  sensorimotor train jobs.toml -o pairs --jobs 2
 
-  sensorimotor train jobs.toml -o models --engine ray --force
+  sensorimotor train jobs.toml -o pairs --engine ray --force
 """
 
-EVALUATE_HELP = """Evaluate a model artifact on a dataset: forward error, inverse→forward simulation error.
+EVALUATE_HELP = """Evaluate a PAIR on a DATASET: forward error, inverse→forward simulation error.
 
 On the dataset it was trained on (with its --where passed again), the held-out part of its split is used.
 Position errors are in mm. --execute runs the simulated commands on the simulated robot.
 
 Examples:
 
-  sensorimotor evaluate model --dataset ds
+  sensorimotor evaluate pair ds
 
-  sensorimotor evaluate model --dataset ds --where "arm = 'right'" --execute
+  sensorimotor evaluate pair ds --where "arm = 'right'" --execute
 
-A `where` stored in the model (the one it was trained with) is shown, never run: pass it again with --where
+A `where` stored in the pair (the one it was trained with) is shown, never run: pass it again with --where
 to evaluate on the same selection (and its held-out part).
 
-  sensorimotor evaluate model --dataset ds --learning-curve -o curve
+  sensorimotor evaluate pair ds --learning-curve -o curve
 
-  sensorimotor evaluate model --dataset ds --where "seed = 3" --json | jq .forward.median
+  sensorimotor evaluate pair ds --where "seed = 3" --json | jq .forward.median
 """
 
 #: The feature sets of `sensorimotor.datasets.features.FEATURE_SETS`, for the help of --state and --motor (written
@@ -263,7 +263,7 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
         source: Path = typer.Argument(None, metavar="DATASET|JOB.toml", help="A dataset folder (one job from "
                                       "the flags) or a TOML job file (top-level keys, \\[grid] and \\[\\[job]] "
                                       "tables)."),
-        out: Path = typer.Option(..., "-o", "--out", help="Output: a folder of artifacts (job file) or one "
+        out: Path = typer.Option(..., "-o", "--out", help="Output: a folder of pair folders (job file) or one "
                                  "artifact folder (flags)."),
         jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel jobs (0 = one per CPU)."),
         engine: str = typer.Option("local", "--engine", help="local or ray."),
@@ -305,7 +305,7 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
         dataset: Path = typer.Argument(None, metavar="DATASET", help="Dataset folder to evaluate on."),
         old_dataset: Path = typer.Option(None, "--dataset", metavar="DATASET", hidden=True,
                                          help="Old spelling of the DATASET argument (kept for one release)."),
-        where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter (a model's stored filter "
+        where: str = typer.Option(None, "--where", metavar="SQL", help="DuckDB SQL filter (a pair's stored filter "
                                   "is only shown: pass it again to use it)."),
         execute: bool = typer.Option(False, "--execute", help="Run the simulated commands on the robot."),
         curve: bool = typer.Option(False, "--learning-curve", help="Refit on log-spaced sample counts."),

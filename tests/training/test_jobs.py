@@ -114,3 +114,10 @@ def test_same_seed_same_artifact_predictions(tmp_path, make_transitions):
     b = load_pair(run_job(cfg, tmp_path / "b", dataset=FakeDataset(tr)).path)
     assert a.info["test_sessions"] == b.info["test_sessions"]
     np.testing.assert_array_equal(a.simulate_transitions(tr).predicted, b.simulate_transitions(tr).predicted)
+
+
+def test_the_choices_written_out_in_jobs_equal_the_estimators_own():
+    """jobs.py names them without importing scikit-learn (a usage error answers before it loads)."""
+    from sensorimotor.training import _estimators, _knn, _pair, jobs
+
+    assert (jobs.BACKENDS, jobs.WEIGHTS, jobs.ERRORS) == (_estimators.BACKENDS, _knn.WEIGHTS, _pair.ERRORS)
