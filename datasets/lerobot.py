@@ -1,4 +1,4 @@
-"""Export to LeRobot dataset v3.0 (reference/LEROBOT_V3.md), one episode per session.
+"""Export to LeRobot dataset v3.0 (docs/lerobot.md), one episode per session.
 
 Columns: `observation.state` = the Nao's measured joint positions (10, rad), `observation.velocity` (rad/s),
 `observation.effort` (N.m), `action` = the joint command in force (rad; the measured position where a

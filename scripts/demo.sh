@@ -20,20 +20,20 @@ $SM dataset validate "$OUT/ds"
 $SM dataset info "$OUT/ds"
 
 step "4/6 train a kNN pair on the training session: hand position <-> arm joints (the body map)"
-$SM train --dataset "$OUT/ds" --state hand_xyz --motor arm_joints --history 0 --backend knn --k 5 \
-  --where "source_file = 'train.mcap'" --split time -o "$OUT/model" --force
+$SM train "$OUT/ds" --state hand_xyz --motor arm_joints --history 0 --backend knn --k 5 \
+  --where "source_file = 'train.mcap'" --split time -o "$OUT/pair" --force
 
 step "5/6 evaluate it on the test session (forward, inverse->forward, executed on the robot)"
-$SM evaluate "$OUT/model" --dataset "$OUT/ds" --where "source_file = 'test.mcap'" --execute
+$SM evaluate "$OUT/pair" "$OUT/ds" --where "source_file = 'test.mcap'" --execute
 # The learning curve: forward and simulation error as the knowledge base grows (held-out part of the training set)
-$SM evaluate "$OUT/model" --dataset "$OUT/ds" --where "source_file = 'train.mcap'" --learning-curve -o "$OUT/curve" --force --quiet
+$SM evaluate "$OUT/pair" "$OUT/ds" --where "source_file = 'train.mcap'" --learning-curve -o "$OUT/curve" --force --quiet
 
 step "6/6 replay the test session with the pair's predictions overlaid"
-$SM replay "$OUT/test.mcap" --models "$OUT/model" -o "$OUT/test.rrd" --force
+$SM replay "$OUT/test.mcap" --pair "$OUT/pair" -o "$OUT/test.rrd" --force
 
 printf '\noutputs:\n'
 printf '  recordings  %s\n' "$OUT/train.mcap" "$OUT/test.mcap"
 printf '  dataset     %s\n' "$OUT/ds"
-printf '  model       %s\n' "$OUT/model"
+printf '  pair        %s\n' "$OUT/pair"
 printf '  curve       %s\n' "$OUT/curve/learning_curve.png"
 printf '  replay      %s   (open with: .venv/bin/rerun %s)\n' "$OUT/test.rrd" "$OUT/test.rrd"

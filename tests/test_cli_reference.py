@@ -40,3 +40,25 @@ def test_the_reference_covers_every_command_and_every_visible_option():
             if p.param_type_name == "option" and not p.hidden and p.name != "help":
                 assert f"`{p.opts[0]}`" in text, (path, p.opts)
     assert "`--models`" in text and "hidden from `--help`" in text  # old spellings: named, not documented
+
+
+def test_every_link_of_the_readme_and_the_docs_resolves_inside_the_project():
+    """A page never cites a file the project does not have (docs/datasets.md cited reference/LEROBOT_V3.md)."""
+    import re
+
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    for page in pages:
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text()):
+            if target.startswith(("http://", "https://", "#", "mailto:")):
+                continue
+            path = (page.parent / target.split("#")[0]).resolve()
+            assert path.exists() and ROOT in path.parents, (page.name, target)
+        assert "reference/" not in page.read_text().replace("docs/cli.md", ""), page.name
+
+
+def test_the_readme_leads_with_the_two_commands_and_names_every_session_kind():
+    text = (ROOT / "README.md").read_text()
+    assert len(text) < 8000  # the rest lives in docs/
+    assert text.index("make demo") < text.index("sensorimotor record babble")
+    for kind in ("babble", "teach", "trajectory", "demo", "explore"):
+        assert f"record {kind}" in text, kind

@@ -1,4 +1,4 @@
-"""LeRobot v3.0 export checked against reference/LEROBOT_V3.md, and opened by Rerun's LeRobot loader."""
+"""LeRobot v3.0 export checked against the layout of docs/lerobot.md, and opened by Rerun's LeRobot loader."""
 
 from __future__ import annotations
 
