@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from sensorimotor.console import (QUIET_HELP, check_output, err_console, guarded, make_progress, out_console,
+from sensorimotor.console import (OUTCOME, QUIET_HELP, check_output, err_console, guarded, make_progress, out_console,
                                   print_table, safe, warn)
 from sensorimotor.errors import SensorimotorError, UsageError
 from sensorimotor.paths import check_replace
@@ -131,7 +131,10 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
         task = progress.add_task("training", total=len(configs), info="")
         for result in run_jobs(configs, out, engine=the_engine, overwrite=force, single=single):
             results.append(result)
-            progress.update(task, advance=1, info=result.name)
+            failed = sum(1 for r in results if r.error)
+            # "done" only when every job trained: else the last line says how many failed
+            ended = {} if not failed else {OUTCOME: "failed" if failed == len(results) else f"{failed} failed"}
+            progress.update(task, advance=1, info=result.name, **ended)
             for note in result.warnings:
                 warn(note)
     if not single:
