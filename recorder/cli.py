@@ -21,13 +21,13 @@ RECORD_HELP = """Record sessions of the simulated Nao to MCAP.
 
 Examples:
 
-  sensorimotor record babble --arm left --strategy rw --duration 2m --seed 3 -o a.mcap
+  sensorimotor record babble --arm left --strategy rw --duration 2m -o a.mcap
 
-  sensorimotor record babble --arm right --strategy pr --duration 10m --seed 1 -o right.mcap --quiet
+  sensorimotor record babble --arm right --strategy pr --duration 10m -o r.mcap -q
 
-  sensorimotor record demo --action mixed --objects 2 --episodes 20 --seed 1 -o demo.mcap
+  sensorimotor record demo --action mixed --objects 2 --episodes 20 -o demo.mcap
 
-  sensorimotor record explore --action mixed --duration 5m --seed 1 -o explore.mcap
+  sensorimotor record explore --action mixed --duration 5m -o explore.mcap
 """
 
 record_app = typer.Typer(help=RECORD_HELP, no_args_is_help=True, cls=CommandGroup)

@@ -84,13 +84,21 @@ def test_old_spellings_still_work_for_one_release(tmp_path):
     assert res.exit_code == 2 and "pair" in res.output
 
 
-@pytest.mark.parametrize(("path", "cmd"), [([], ROOT), *COMMANDS], ids=["sensorimotor", *IDS])
+GROUPS = [([name], cmd) for name, cmd in ROOT.commands.items() if getattr(cmd, "commands", None)]
+
+
+@pytest.mark.parametrize(("path", "cmd"), [([], ROOT), *GROUPS, *COMMANDS],
+                         ids=["sensorimotor", *(p[0] for p, _ in GROUPS), *IDS])
 def test_help_wraps_cleanly_at_80_columns(path, cmd):
     text = runner.invoke(app, [*path, "--help"], env={"COLUMNS": "80"}).output
     assert max(len(ln) for ln in text.split("\n")) <= 80, path
     prose = [ln[1:].rstrip() for ln in text.split("╭")[0].split("\n")[3:]]  # between usage and option boxes
     for line, nxt in zip(prose, prose[1:]):
         if not line or not nxt or nxt.startswith(("- ", "* ")):
+            continue
+        if line.lstrip().startswith("sensorimotor "):  # an example (groups show them unindented)
+            assert nxt.lstrip().startswith(("sensorimotor ", "#")) or nxt.startswith("  "), \
+                (path, f"example wrapped at 80 columns: {line!r} / {nxt!r}")
             continue
         if line.startswith("  "):  # an example line: the next line must not be its wrapped tail
             assert nxt.startswith("  "), (path, f"example wrapped at 80 columns: {line!r} / {nxt!r}")
