@@ -23,7 +23,7 @@ Examples:
 
   sensorimotor record babble --arm left --strategy rw --duration 2m -o a.mcap
 
-  sensorimotor record babble --arm right --strategy pr --duration 10m -o r.mcap -q
+  sensorimotor record babble --arm right --strategy pr --duration 10m -o r.mcap
 
   sensorimotor record demo --action mixed --objects 2 --episodes 20 -o demo.mcap
 
