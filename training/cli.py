@@ -109,6 +109,7 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
             names = ["DATASET" if k == "dataset" else "--" + k for k in missing]
             raise UsageError(f"missing {', '.join(names)}: give a dataset folder with --state and --motor, or a "
                              "job file (see sensorimotor train --help)")
+        _check_dataset(Path(given["dataset"]))  # the commonest slip first, before PyArrow (feature sets) loads
         configs = [config_from_mapping(given, JobConfig(), "").validate()]
         single = True
         from sensorimotor.paths import check_not_input
