@@ -17,6 +17,7 @@ from sensorimotor.recorder.frame_loop import (  # noqa: F401 - re-exported: the 
 )
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.nao import HAND_MARKERS, TOOL_MARKER, check_arm
+from sensorimotor.recorder.robot_file import check_robot_options
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
 from sensorimotor.recorder.vision import VisionConfig
 
@@ -34,6 +35,13 @@ class BabbleConfig:
         tool_length: m.
         fps: frames per simulated second.
         timestep: physics step (s).
+        robot_file: a URDF or MJCF file of the robot that babbles instead of the Nao (`robot_file`): all its
+            joints babble over their limits (shrunk by `robot_file.BABBLE_MARGIN`), watched by a scene camera.
+        effector_link: the file robot's link that carries the effector marker (None: the last link of the
+            longest chain).
+        camera_pos, camera_target: (3,) m, the scene camera's position and the point it looks at (None: the
+            defaults of `scene.default_pose`, which see the workspace); camera_fov: its vertical field of view
+            (deg; None: the Nao camera's).
     """
 
     kind: ClassVar[str] = "babble"
@@ -48,10 +56,16 @@ class BabbleConfig:
     babble: BabbleParams = field(default_factory=BabbleParams)
     vision: VisionConfig = field(default_factory=VisionConfig)
     gaze: GazeConfig = field(default_factory=GazeConfig)
+    robot_file: str | None = None
+    effector_link: str | None = None
+    camera_pos: tuple[float, float, float] | None = None
+    camera_target: tuple[float, float, float] | None = None
+    camera_fov: float | None = None
 
     def validate(self) -> BabbleConfig:
         check_arm(self.arm)
         check_strategy(self.strategy)
+        check_robot_options(self)
         if self.tool and self.arm != "left":
             raise UsageError(f"the extension tool is on the left hand: --tool needs --arm left, got --arm {self.arm}")
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
