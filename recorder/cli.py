@@ -95,7 +95,7 @@ def babble(
 
       sensorimotor record babble --strategy pr --duration 10m --tool -o tool.mcap
 
-      sensorimotor record babble --robot-file arm.urdf --effector gripper -o arm.mcap
+      sensorimotor record babble --robot-file arm.urdf --effector tip -o a.mcap
 
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """

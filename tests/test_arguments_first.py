@@ -55,8 +55,8 @@ def test_one_duration_bound_for_every_spelling(tmp_path, text):
 def test_the_bound_is_24_hours_in_each_unit_and_stated_in_help():
     assert [parse_duration(t) for t in ("86400", "1440m", "24h", "8.64e4", "1e3")] == [MAX_DURATION_S] * 4 + [1e3]
     for command in ("babble", "teach", "explore"):
-        res = runner.invoke(app, ["record", command, "--help"], terminal_width=200)
-        assert "at most 24h" in res.output and "DURATION" in res.output
+        text = " ".join(runner.invoke(app, ["record", command, "--help"], env={"COLUMNS": "300"}).output.split())
+        assert "at most 24h" in text and "DURATION" in text
 
 
 _NOT_IMPORTED = """
