@@ -8,11 +8,12 @@ from typing import Any
 
 import typer
 
-from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
-                                  parse_duration, print_table, safe)
+from sensorimotor.console import (DURATION_HELP, QUIET_HELP, CommandGroup, check_output, err_console, guarded,
+                                  make_progress, out_console, parse_duration, print_table, safe)
 from sensorimotor.errors import RecordingError, UsageError
 from sensorimotor.paths import check_replace, has_magic
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
+from sensorimotor.seeds import check_seed
 
 # MuJoCo, NumPy and the MCAP writer are imported inside the commands: `--help` must not wait for them.
 
@@ -20,13 +21,13 @@ RECORD_HELP = """Record sessions of the simulated Nao to MCAP.
 
 Examples:
 
-  sensorimotor record babble --arm left --strategy rw --duration 2m --seed 3 -o a.mcap
+  sensorimotor record babble --arm left --strategy rw --duration 2m -o a.mcap
 
-  sensorimotor record babble --arm right --strategy pr --duration 10m --seed 1 -o right.mcap --quiet
+  sensorimotor record babble --arm right --strategy pr --duration 10m -o r.mcap
 
-  sensorimotor record demo --action mixed --objects 2 --episodes 20 --seed 1 -o demo.mcap
+  sensorimotor record demo --action mixed --objects 2 --episodes 20 -o demo.mcap
 
-  sensorimotor record explore --action mixed --duration 5m --seed 1 -o explore.mcap
+  sensorimotor record explore --action mixed --duration 5m -o explore.mcap
 """
 
 record_app = typer.Typer(help=RECORD_HELP, no_args_is_help=True, cls=CommandGroup)
@@ -70,14 +71,13 @@ def babble(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     arm: str = typer.Option("left", "--arm", help="Arm that babbles: left or right."),
     strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
-    duration: str = typer.Option("60s", "--duration", metavar="DURATION",
-                                 help="Simulated duration: 90, 90s, 10m, 1h."),
+    duration: str = typer.Option("60s", "--duration", metavar="DURATION", help=DURATION_HELP),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand "
                               "(needs --arm left)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -91,15 +91,15 @@ def babble(
 
     Examples:
 
-      sensorimotor record babble --arm left --strategy rw --duration 2m --seed 3 -o a.mcap
+      sensorimotor record babble --arm left --strategy rw --duration 2m -o a.mcap
 
-      sensorimotor record babble --arm left --strategy pr --duration 10m --tool -o tool.mcap
+      sensorimotor record babble --strategy pr --duration 10m --tool -o tool.mcap
 
-      sensorimotor record babble --robot-file arm.urdf --effector gripper --duration 60s -o arm.mcap
+      sensorimotor record babble --robot-file arm.urdf --effector tip -o a.mcap
 
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
-    seconds = parse_duration(duration)
+    seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
@@ -119,12 +119,12 @@ def babble(
 def teach(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     arm: str = typer.Option("left", "--arm", help="Arm the teacher moves: left or right."),
-    duration: str = typer.Option("60s", "--duration", help="Simulated duration: 90, 90s, 10m, 1h."),
+    duration: str = typer.Option("60s", "--duration", metavar="DURATION", help=DURATION_HELP),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     curved: float = typer.Option(0.4, "--curved", help="Share of movements curved through a via point (0 to 1)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -142,14 +142,14 @@ def teach(
 
       sensorimotor record teach --arm left --duration 60s --seed 1 -o teach.mcap
 
-      sensorimotor record teach --arm right --duration 5m --curved 0.6 -o teach-right.mcap
+      sensorimotor record teach --arm right --duration 5m --curved 0.6 -o t.mcap
 
-      sensorimotor record teach --robot-file arm.urdf --duration 60s -o arm-teach.mcap
+      sensorimotor record teach --robot-file arm.urdf --duration 60s -o t.mcap
 
     With --robot-file, the teacher holds that robot's effector link (all its joints compliant), its targets
     drawn from the joints' babbling ranges; a fixed scene camera watches.
     """
-    seconds = parse_duration(duration)
+    seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
@@ -174,7 +174,7 @@ def trajectory(
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -192,13 +192,14 @@ def trajectory(
 
       sensorimotor record trajectory --robot nao --cycles 3 -o nao.mcap
 
-      sensorimotor record trajectory --robot puma --pattern back-and-forth --cycles 3 --seed 1 -o puma.mcap
+      sensorimotor record trajectory --robot puma --cycles 3 --seed 1 -o puma.mcap
 
-      sensorimotor record trajectory --robot-file arm.urdf --cycles 3 -o arm-trajectory.mcap
+      sensorimotor record trajectory --robot-file arm.urdf --cycles 3 -o t.mcap
 
     With --robot-file, that robot's own servos move its effector back and forth (the same amplitude and
     stroke) around a centre in its workspace where a fixed scene camera sees the marker.
     """
+    check_seed(seed)
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
@@ -223,7 +224,7 @@ def demo(
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
 ) -> None:
     """Record human demonstrations on objects (thesis 4.3.5): a demonstrator's hand approaches, displaces or
     withdraws from small boxes on a table in front of the robot, which watches (its head tracks the hand).
@@ -235,13 +236,13 @@ def demo(
 
     Examples:
 
-      sensorimotor record demo --action mixed --objects 2 --episodes 20 --seed 1 -o demo.mcap
+      sensorimotor record demo --action mixed --objects 2 --episodes 20 -o d.mcap
 
-      sensorimotor record demo --action approach --objects 1 --episodes 30 -o approach.mcap
+      sensorimotor record demo --action approach --episodes 30 -o a.mcap
     """
     from sensorimotor.recorder.actions import check_action, check_episodes, check_objects
 
-    check_action(action), check_objects(objects), check_episodes(episodes)  # before the output's checks
+    check_action(action), check_objects(objects), check_episodes(episodes), check_seed(seed)  # before the output
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.demonstration import DemoConfig
@@ -258,14 +259,13 @@ def explore(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     action: str = typer.Option("mixed", "--action",
                                help="approach, displace, withdraw, or mixed (balanced per episode)."),
-    duration: str = typer.Option("60s", "--duration", metavar="DURATION",
-                                 help="Simulated duration: 90, 90s, 10m, 1h."),
+    duration: str = typer.Option("60s", "--duration", metavar="DURATION", help=DURATION_HELP),
     arm: str = typer.Option("left", "--arm", help="The exploring arm: left or right (objects on its side)."),
     objects: int = typer.Option(1, "--objects", help="Objects on the table: 1 or 2."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
 ) -> None:
     """Record the robot exploring objects itself (thesis 4.3.5): from a starting configuration with the hand
     close to an object, out to a random configuration and back with its own controller, the head gazing at
@@ -277,11 +277,11 @@ def explore(
 
     Examples:
 
-      sensorimotor record explore --action mixed --duration 5m --seed 1 -o explore.mcap
+      sensorimotor record explore --action mixed --duration 5m -o explore.mcap
 
-      sensorimotor record explore --action displace --arm right --objects 2 --duration 2m -o displace.mcap
+      sensorimotor record explore --action displace --arm right -o d.mcap
     """
-    seconds = parse_duration(duration)
+    seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     from sensorimotor.recorder.actions import check_action, check_objects
 
     check_action(action), check_objects(objects)
@@ -338,14 +338,17 @@ def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total:
         task = progress.add_task(label, total=total, info="")
 
         def on_progress(p: object) -> None:
-            rate = p.sim_time / p.wall_time if p.wall_time else 0.0
+            rate = p.sim_time / p.wall_time if p.wall_time else 0.0  # wall time since start-up, planning included
             progress.update(task, completed=p.frame, total=p.frames,
                             info=f"{p.sim_time:6.1f} s sim  {rate:5.1f}x real-time  {p.detections} detections")
 
         try:
-            return record(cfg, out, progress=on_progress, stop=flag)
+            summary = record(cfg, out, progress=on_progress, stop=flag)
         except OSError as exc:
             raise RecordingError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from exc
+        if summary.interrupted:  # the last progress line says so, with the frames recorded
+            progress.update(task, completed=summary.frames, outcome="interrupted")
+        return summary
 
 
 @guarded
