@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import Any
 import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
-from sensorimotor.paths import is_sha256, temp_beside
+from sensorimotor.paths import is_sha256, write_text_atomic
 from sensorimotor.recorder.schemas import MCAP_MAGIC, NAO_JOINTS, ROBOT_JOINTS
 
 #: 1: the Nao's joints only; 2: every known robot's joints in columns of their own (`ROBOT_COLUMNS`).
@@ -379,18 +378,8 @@ def check_sessions(table: pa.Table, source: Path | str) -> None:
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON to a fresh temp file beside `path` (unguessable name, O_EXCL), fsync, then rename over it."""
-    fd, tmp = temp_beside(Path(path))
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2, sort_keys=False, allow_nan=False)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write JSON (indented, no NaN) atomically through `paths.write_text_atomic` (O_EXCL temp file, rename)."""
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n")
 
 
 def partition_dir(root: Path, table: str, session: str) -> Path:

@@ -25,7 +25,7 @@ import pyarrow.parquet as pq
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
 from sensorimotor.errors import UsageError
-from sensorimotor.paths import check_replace
+from sensorimotor.paths import check_replace, temp_dir_beside
 from sensorimotor.recorder.schemas import ROBOT_JOINTS
 
 CODEBASE_VERSION = "v3.0"
@@ -151,7 +151,7 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, fps: int = 25, force
             raise UsageError(f"session {r['session']} was recorded at {r['fps']:g} fps, not --fps {fps}: "
                              "export sessions of one rate (LeRobot has one dataset-wide fps)")
     real = out.resolve()  # "-o ." or "-o x/..": the folder's own name and parent
-    tmp = real.parent / f".{real.name}.tmp-{uuid.uuid4().hex[:8]}"
+    tmp = temp_dir_beside(real)  # created exclusively: nothing planted at a guessed name is written into
     try:
         info = _write(ds, rows, tmp, fps)
         if real.exists():

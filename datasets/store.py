@@ -43,7 +43,7 @@ from sensorimotor.datasets import journal
 from sensorimotor.datasets.journal import TABLE_FILES, pending, read_journal, rollback
 from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import DatasetError
-from sensorimotor.paths import inside, temp_beside
+from sensorimotor.paths import inside, write_via_temp
 
 __all__ = ["TABLE_FILES", "Change", "apply", "clean_staging", "ensure_dataset", "lock_holder", "locked", "pending",
            "read_journal", "read_table", "rollback", "staging", "write_tables"]
@@ -231,14 +231,7 @@ def read_table(root: Path, name: str, schema: pa.Schema) -> pa.Table:
 
 def _write_parquet_atomic(table: pa.Table, path: Path) -> None:
     # A fresh, unguessable temp name (O_EXCL): a planted link beside the table cannot redirect the write.
-    fd, tmp = temp_beside(path)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp, compression="zstd")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_via_temp(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
 @dataclass

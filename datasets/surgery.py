@@ -15,7 +15,7 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets import store
 from sensorimotor.datasets.dataset import open_dataset
 from sensorimotor.errors import DatasetError, UsageError
-from sensorimotor.paths import check_replace
+from sensorimotor.paths import check_replace, temp_dir_beside
 
 
 def remove_sessions(path: str | Path, sessions: list[str], *,
@@ -82,8 +82,7 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
     out = check_replace(out, force=force, kind="dataset", is_kind=fmt.is_dataset_folder, inputs=[a, b],
                         folder=True)
     real = out.resolve()  # "-o ." or "-o x/..": the folder's own name and parent
-    tmp = real.parent / f".{real.name}.tmp-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir(parents=True)
+    tmp = temp_dir_beside(real)  # created exclusively: nothing planted at a guessed name is written into
     try:
         seen = set(da.sessions.column("source_sha256").to_pylist())
         mask_b = pc.invert(pc.is_in(db.sessions.column("source_sha256"), value_set=pa.array(sorted(seen), pa.string())))

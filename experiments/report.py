@@ -85,7 +85,11 @@ def pyplot() -> Any:
 
 def save(fig: Any, path: Any) -> str:
     """Save `fig` as a PNG (fixed metadata, so the same figure gives the same bytes) and close it."""
+    from sensorimotor.paths import write_via_temp
+
     plt = pyplot()
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    try:  # an exclusively created temp file beside `path`, renamed over it: never written through a planted link
+        write_via_temp(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None}))
+    finally:
+        plt.close(fig)
     return str(path.name)

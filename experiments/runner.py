@@ -35,7 +35,7 @@ from typing import Any, TypeVar
 
 from sensorimotor import __version__
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
-from sensorimotor.paths import check_replace
+from sensorimotor.paths import check_replace, write_text_atomic
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -120,10 +120,9 @@ def code_version() -> str:
 
 
 def write_json(path: Path, value: Any) -> None:
-    """Write `value` as indented JSON atomically (a temp file in the same folder, then a rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(to_jsonable(value), indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, path)
+    """Write `value` as indented JSON atomically (`paths.write_text_atomic`: an exclusively created temp file
+    beside it, then a rename; a link planted at `path` or at any temp name is never written through)."""
+    write_text_atomic(path, json.dumps(to_jsonable(value), indent=2, sort_keys=False) + "\n")
 
 
 def _describe(doc: dict[str, Any]) -> str:
@@ -241,7 +240,9 @@ class Run:
             return entry["value"]
         # A stage that is redone invalidates everything recorded after it.
         self.manifest.pop(name, None)
-        if folder.exists():
+        if folder.is_symlink():  # a planted link: removed itself, never followed into (rmtree would refuse)
+            folder.unlink()
+        elif folder.exists():
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
         value = to_jsonable(fn(folder))
@@ -309,9 +310,7 @@ def run_experiment(experiment: Any, options: RunOptions, progress: Any = None) -
     results = {"experiment": experiment.name, "seed": options.seed, "quick": options.quick,
                "verdicts": outcome.verdicts, **outcome.results}
     write_json(run.folder / "results.json", results)
-    tmp = run.folder / "report.md.tmp"
-    tmp.write_text(outcome.report)
-    os.replace(tmp, run.folder / "report.md")
+    write_text_atomic(run.folder / "report.md", outcome.report)
     wall = round(time.perf_counter() - t0, 1)
     # One entry per invocation (a resumed run keeps the timings of the runs before it).
     history = []

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from sensorimotor.errors import InputFileError, ReplayError, UsageError
+from sensorimotor.paths import write_via_temp
 from sensorimotor.replay.rerun_env import analytics_off, rerun_env
 from sensorimotor.replay.sources import SessionData, check_mcap, load_dataset_session, load_mcap
 
@@ -265,7 +266,7 @@ def _write(parts: list[Path], out: Path, tmp: Path) -> None:
         if proc.returncode != 0 or not merged.is_file():
             last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
             raise ReplayError(f"cannot merge the session recordings: rerun rrd merge failed ({last})")
-    try:
-        shutil.move(str(merged), str(out))
+    try:  # copied to an exclusively created temp file beside `out`, then renamed: never written through a link
+        write_via_temp(out, lambda dst: shutil.copyfile(merged, dst))
     except OSError as exc:
         raise ReplayError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from None

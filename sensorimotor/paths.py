@@ -73,6 +73,54 @@ def temp_beside(path: Path) -> tuple[int, Path]:
     return fd, Path(tmp)
 
 
+def temp_dir_beside(path: Path) -> Path:
+    """A new folder beside `path` to build an output in before renaming it into place: unguessable name,
+    created exclusively, with the permissions an ordinary new folder gets."""
+    path = Path(path)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp-"))
+    os.chmod(tmp, 0o777 & ~_umask())
+    return tmp
+
+
+def write_bytes_atomic(path: Path | str, data: bytes) -> None:
+    """Write `data` to `path` atomically: a fresh temp file beside it (`temp_beside`: unguessable name,
+    O_EXCL), fsync, then `os.replace`. A link planted at `path` is replaced itself, its target untouched."""
+    path = Path(path)
+    fd, tmp = temp_beside(path)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_text_atomic(path: Path | str, text: str) -> None:
+    """`write_bytes_atomic` for UTF-8 text."""
+    write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_via_temp(path: Path | str, write: Callable[[Path], object]) -> None:
+    """For writers that need a path (matplotlib's savefig, pyarrow, Rerun): `write(tmp)` writes an exclusively
+    created temp file beside `path`, which is then fsynced and renamed over `path` (never written through)."""
+    path = Path(path)
+    fd, tmp = temp_beside(path)
+    os.close(fd)
+    try:
+        write(tmp)
+        if tmp.is_symlink() or not tmp.is_file():  # the writer must have written our file, not replaced it
+            raise OSError(f"{str(tmp)!r} is no longer the file we created")
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def private_tempdir(prefix: str) -> Path:
     """A new folder in the system temp dir that only this user can read (mode 0700, random name)."""
     return Path(tempfile.mkdtemp(prefix=prefix))

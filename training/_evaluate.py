@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -11,6 +12,7 @@ import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 
 from sensorimotor.errors import ModelError
+from sensorimotor.paths import write_text_atomic, write_via_temp
 from sensorimotor.training._pair import ModelPair
 
 if TYPE_CHECKING:
@@ -129,10 +131,13 @@ def write_learning_curve(rows: list[dict[str, Any]], directory: Path, title: str
 
     directory.mkdir(parents=True, exist_ok=True)
     csv_path, png_path = directory / "learning_curve.csv", directory / "learning_curve.png"
-    with open(csv_path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    # Both files go to exclusively created temp names and are renamed into place: a link planted at either
+    # name is replaced, never written through (DESIGN §11).
+    write_text_atomic(csv_path, buf.getvalue())
     fig, ax = plt.subplots(figsize=(6, 4))
     n = [r["n_train"] for r in rows]
     ax.plot(n, [r["forward_mean"] for r in rows], "o-", label="forward error (mean)")
@@ -144,6 +149,8 @@ def write_learning_curve(rows: list[dict[str, Any]], directory: Path, title: str
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(png_path, dpi=100)
-    plt.close(fig)
+    try:
+        write_via_temp(png_path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
+    finally:
+        plt.close(fig)
     return csv_path, png_path

@@ -135,7 +135,9 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
     if not single:
         summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error,
                     "warnings": list(r.warnings)} for r in results]
-        (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+        from sensorimotor.paths import write_text_atomic
+
+        write_text_atomic(out / "metrics.json", json.dumps(summary, indent=2) + "\n")  # never through a link
     failed = [r for r in results if r.error]
     if not quiet and (len(results) > 1 or not failed):
         print_table(_metrics_table(results))
