@@ -59,12 +59,12 @@ class Dataset:
     @cached_property
     def sessions(self) -> pa.Table:
         """One row per session (see `format.SESSIONS_SCHEMA`)."""
-        return store.read_table(self.root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA)
+        return store.read_table(self.root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA, counts=self.info.counts)
 
     @cached_property
     def segments(self) -> pa.Table:
         """Labelled segments: session, segment, start_frame (incl.), end_frame (excl.), action, target, episode."""
-        return store.read_table(self.root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA)
+        return store.read_table(self.root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA, counts=self.info.counts)
 
     @property
     def session_ids(self) -> list[str]:

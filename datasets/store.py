@@ -212,12 +212,26 @@ def clean_staging(root: Path) -> list[str]:
     return removed
 
 
-def read_table(root: Path, name: str, schema: pa.Schema) -> pa.Table:
-    """A dataset table, or an empty one with `schema` if the file does not exist yet."""
+#: table file -> (its key in dataset.json's counts, bytes one row may take uncompressed): what a table may
+#: cost is known from its footer before it is loaded (a 259 KB file of 1 M identical rows once took 3 GB).
+TABLE_BOUNDS = {fmt.SESSIONS_FILE: ("sessions", 1 << 20), fmt.SEGMENTS_FILE: ("segments", 64 << 10)}
+
+
+def read_table(root: Path, name: str, schema: pa.Schema, *, counts: dict[str, int] | None = None) -> pa.Table:
+    """A dataset table, or an empty one with `schema` if the file does not exist yet.
+
+    Before the table is loaded, its footer's row count must equal dataset.json's count for it (`counts`, else
+    read from dataset.json when there is one) and its declared uncompressed size must be within
+    `TABLE_BOUNDS`; the sessions table's ids (read alone first) must be unique.
+
+    Raises:
+        DatasetError: unreadable, a count or size that does not match, duplicated session ids, nulls.
+    """
     path = inside(root, name, "table")
     if not path.exists():
         return schema.empty_table()
     try:
+        _check_footer(root, name, path, counts)
         table = pq.read_table(path, schema=schema)
     except (pa.ArrowException, OSError) as exc:
         raise DatasetError(f"{str(path)!r} cannot be read: {' '.join(str(exc).split())}") from None
@@ -232,6 +246,31 @@ def read_table(root: Path, name: str, schema: pa.Schema) -> pa.Table:
 def _write_parquet_atomic(table: pa.Table, path: Path) -> None:
     # A fresh, unguessable temp name (O_EXCL): a planted link beside the table cannot redirect the write.
     write_via_temp(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+
+
+def _check_footer(root: Path, name: str, path: Path, counts: dict[str, int] | None) -> None:
+    if name not in TABLE_BOUNDS:
+        return
+    key, row_bytes = TABLE_BOUNDS[name]
+    if counts is None and (Path(root) / fmt.INFO_FILE).is_file():
+        counts = fmt.read_info(root).counts
+    meta = pq.ParquetFile(path).metadata
+    rows = meta.num_rows
+    expected = (counts or {}).get(key)
+    if expected is not None and rows != expected:
+        raise DatasetError(f"{str(path)!r} holds {rows:,} rows but {fmt.INFO_FILE} counts {expected:,} {key}: "
+                           "the dataset is damaged (run `sensorimotor dataset validate`)")
+    size = sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
+    if size > (rows + 1) * row_bytes:
+        raise DatasetError(f"{str(path)!r} declares {size:,} bytes uncompressed for {rows:,} rows, more than "
+                           f"{row_bytes:,} bytes a row: the dataset is damaged")
+    if name == fmt.SESSIONS_FILE and rows:
+        ids = pq.read_table(path, columns=["session"]).column("session")
+        if pc.count_distinct(ids, mode="all").as_py() != rows:
+            counted = pc.value_counts(ids)
+            dup = next(v for v in counted.to_pylist() if v["counts"] > 1)
+            raise DatasetError(f"{str(path)!r}: session id {repr(dup['values'])[:80]} appears {dup['counts']:,} "
+                               "times: the dataset is damaged (each session is one row)")
 
 
 @dataclass

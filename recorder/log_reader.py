@@ -6,7 +6,9 @@ One linear pass over the records in file order, one decompressed chunk at a time
 for are decoded; the others are counted and skipped without building record objects. Work is bounded for any
 input (DESIGN §11): a record's declared length is checked against `ReadLimits.record_bytes` and the file size
 before it is read, a chunk's declared uncompressed size against `ReadLimits.chunk_bytes` before it is inflated,
-and inflation itself stops one byte past the declared size. The `session` and `session_end` records are
+and inflation itself stops one byte past the declared size; a message's size is checked before it is decoded
+(`ReadLimits.message_bytes`, and per frame at most one entry per marker or joint of the session record: an
+empty protobuf entry costs 2 bytes on disk but an object in memory). The `session` and `session_end` records are
 decoded and validated (`metadata.SessionMeta`, format version checked) as soon as they are seen.
 
 Damage is one line (`InputFileError`) naming the file and the reason; with `recover=True` the records before
@@ -42,6 +44,17 @@ class ReadLimits:
 
     record_bytes: int = 256 << 20
     chunk_bytes: int = 128 << 20
+    #: any decoded message (ours are a few KB: a frame of transforms, joints or markers)
+    message_bytes: int = 4 << 20
+    #: entries of a per-frame list when the session record does not say how many there are (yet)
+    entries_without_metadata: int = 1024
+
+
+#: Wire bytes one entry of a per-frame list (a marker observation, a joint state) takes at most in a log of
+#: ours: a name of at most 64 characters, eight doubles, two flags and the entry's own tag and length; the
+#: rest of a message (timestamp, frame id, frame number) fits in the header allowance.
+_ENTRY_BYTES = 256
+_HEADER_BYTES = 4096
 
 
 LIMITS = ReadLimits()
@@ -363,7 +376,7 @@ class SessionReader:
                     elif log_time < c[1]:
                         c[1] = log_time
                 if channel_id in decoders:
-                    yield self._decode(channel_id, log_time, bytes(view[body + 22:pos]))
+                    yield self._decode(channel_id, log_time, view[body + 22:pos])
             elif op in _RECORD_TYPES:
                 self._record(op, view[body:pos])
 
@@ -380,12 +393,37 @@ class SessionReader:
             return self._decode(channel_id, log_time, bytes(body[start + 22:end]))
         return None
 
-    def _decode(self, channel_id: int, log_time: int, data: bytes) -> LogMessage:
+    def _entries(self, topic: str) -> tuple[int, str] | None:
+        """How many entries a message of `topic` may hold per frame, and of what (None: not a per-frame list)."""
+        meta = self.session
+        if topic == S.TOPIC_MARKERS:
+            n = len(meta.markers) if meta is not None else 0
+            return (n, "markers") if n else (self.limits.entries_without_metadata, "entries")
+        if topic in (S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND):
+            n = len(meta.joints) if meta is not None else 0
+            return (n, "joints") if n else (self.limits.entries_without_metadata, "entries")
+        return None
+
+    def _decode(self, channel_id: int, log_time: int, data: bytes | memoryview) -> LogMessage:
+        """Decode one message, its size bounded first: protobuf builds an object per entry of a repeated field,
+        and an empty entry costs 2 bytes on disk, so a small file could otherwise cost gigabytes (DESIGN §11)."""
         topic = self._topic[channel_id]
+        entries = self._entries(topic)
+        limit = self.limits.message_bytes
+        if entries is not None:
+            limit = min(limit, _HEADER_BYTES + _ENTRY_BYTES * entries[0])
+        if len(data) > limit:
+            what = f" (a frame holds at most {entries[0]} {entries[1]})" if entries is not None else ""
+            raise _Damage("limit", f"message on {topic} at {log_time} ns is {len(data):,} bytes, over the limit of "
+                                   f"{limit:,} bytes{what}")
         try:
-            return LogMessage(topic, log_time, self._decoders[channel_id](data))
+            msg = self._decoders[channel_id](bytes(data))
         except Exception as exc:  # protobuf DecodeError and friends
             raise _Damage("corrupt", f"message on {topic} at {log_time} ns cannot be decoded ({exc})") from None
+        if topic == S.TOPIC_MARKERS and entries is not None and len(msg.markers) > entries[0]:
+            raise _Damage("corrupt", f"message on {topic} at {log_time} ns holds {len(msg.markers):,} marker "
+                                     f"observations, more than the session's {entries[0]} {entries[1]}")
+        return LogMessage(topic, log_time, msg)
 
     def _record(self, op: int, body: Any) -> None:
         try:

@@ -261,3 +261,95 @@ def test_mutated_pair_json_gives_success_or_one_line(tmp_path: Path, outside) ->
             guard.assert_unchanged()
             shutil.rmtree(work)
     assert "ok" in outcomes and "refused" in outcomes, outcomes
+
+
+# -- amplification: small files that would decode to gigabytes (issue 16 item 3) ------------------------------
+def _empty_markers(n: int) -> bytes:
+    """A `/vision/markers` payload of `n` empty MarkerObservation entries (field 4, length 0: 2 bytes each)."""
+    return b"\x22\x00" * n
+
+
+@pytest.mark.parametrize("entries", [25_000_000, 3])
+def test_a_markers_message_with_more_entries_than_the_session_has_markers_is_refused(entries: int, tmp_path: Path,
+                                                                                     outside) -> None:
+    from typer.testing import CliRunner
+
+    from sensorimotor.cli import app
+    from sensorimotor.recorder.inspect import inspect_file
+
+    path = tmp_path / "bomb.mcap"
+    write_log(path, n=4, raw_markers={2: _empty_markers(entries)})  # the session has 2 markers
+    if entries > 1000:
+        assert path.stat().st_size < 400_000  # 50 MB of entries on the wire, a few hundred KB on disk
+    guard = outside(tmp_path / "ds")
+    res = CliRunner().invoke(app, ["convert", str(path), "-o", str(tmp_path / "ds"), "-q"])
+    if entries > 1000:  # refused on its size, before it is decoded
+        reason = (f"message on /vision/markers at 80000000 ns is {2 * entries:,} bytes, over the limit of "
+                  f"{4096 + 256 * 2:,} bytes (a frame holds at most 2 markers)")
+    else:  # small enough to decode: refused on its count
+        reason = "message on /vision/markers at 80000000 ns holds 3 marker observations, more than the session's 2 markers"
+    # convert names the file and the reason in one line, then (as for any failed file) the count of failures
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert res.stderr.splitlines()[0] == f"error: {path}: {reason}"
+    report = inspect_file(path)
+    assert not report.complete and report.problem == f"damaged: {reason}; the data before it is readable"
+    assert report.frames == 3  # the joint states of frames 0-2 precede the damaged markers message of frame 2
+    guard.assert_unchanged()
+    assert not (tmp_path / "ds").exists()
+
+
+# -- rows: a small table that would load as millions of rows (issue 16 item 4) -------------------------------
+def _repeat_first_row(path: Path, rows: int, per_group: int = 10_000) -> None:
+    """Rewrite the Parquet table at `path` as `rows` copies of its first row, written a row group at a time."""
+    t = pq.read_table(path)
+    block = t.take(pa.array(np.zeros(per_group, np.int64)))
+    with pq.ParquetWriter(path, t.schema, compression="zstd") as w:
+        for _ in range(rows // per_group):
+            w.write_table(block)
+
+
+@pytest.mark.parametrize("counts_too", [False, True])
+def test_a_sessions_table_of_a_million_identical_rows_is_refused_before_it_is_loaded(counts_too: bool, base: Path,
+                                                                                      tmp_path: Path, outside,
+                                                                                      one_line) -> None:
+    from typer.testing import CliRunner
+
+    from sensorimotor.cli import app
+
+    root = tmp_path / "ds"
+    shutil.copytree(base, root)
+    path = root / fmt.SESSIONS_FILE
+    first = pq.read_table(path).column("session")[0].as_py()
+    _repeat_first_row(path, 1_000_000)
+    if counts_too:  # dataset.json edited to agree: the duplicated ids give it away
+        info = json.loads((root / fmt.INFO_FILE).read_text())
+        info["counts"]["sessions"] = 1_000_000
+        (root / fmt.INFO_FILE).write_text(json.dumps(info))
+    guard = outside()
+    res = CliRunner().invoke(app, ["dataset", "info", str(root)])
+    if counts_too:
+        want = f"error: {str(path)!r}: session id {first!r} appears 1,000,000 times: the dataset is damaged (each " \
+               "session is one row)"
+    else:
+        want = f"error: {str(path)!r} holds 1,000,000 rows but dataset.json counts 2 sessions: the dataset is damaged " \
+               "(run `sensorimotor dataset validate`)"
+    assert one_line(res, 1) == want
+    guard.assert_unchanged()
+
+
+def test_duplicated_session_ids_and_a_segments_count_that_differs_are_a_damaged_dataset(base: Path, tmp_path: Path,
+                                                                                       outside) -> None:
+    root = tmp_path / "ds"
+    shutil.copytree(base, root)
+    guard = outside()
+    t = pq.read_table(root / fmt.SESSIONS_FILE)
+    pq.write_table(t.take([0, 0]), root / fmt.SESSIONS_FILE)  # two rows, as dataset.json counts, one id twice
+    with pytest.raises(SensorimotorError, match=r"session id '[a-z]+-[0-9a-f]{12}' appears 2 times"):
+        open_dataset(root).sessions
+    pq.write_table(t, root / fmt.SESSIONS_FILE)
+    seg = pq.read_table(root / fmt.SEGMENTS_FILE)
+    pq.write_table(pa.concat_tables([seg, seg]), root / fmt.SEGMENTS_FILE)
+    n = json.loads((root / fmt.INFO_FILE).read_text())["counts"]["segments"]
+    with pytest.raises(SensorimotorError, match=rf"holds {2 * n:,} rows but dataset.json counts {n:,} segments"):
+        open_dataset(root).segments
+    guard.assert_unchanged()

@@ -67,11 +67,13 @@ def write_log(path: Path, *, n: int = 50, kind: str = "babble", arm: str = "left
               seed: int = 0, markers: tuple[str, ...] = ("hand_left", "hand_right"), effector: str | None = None,
               commands: bool = True, finish: bool = True, flush_every: int = 25, tf: bool = True,
               events: list[tuple[int, str, str, str, int]] | None = None, values: LogValues | None = None,
-              extra_metadata: dict[str, str] | None = None, joint_order: tuple[int, ...] | None = None) -> LogValues:
+              extra_metadata: dict[str, str] | None = None, joint_order: tuple[int, ...] | None = None,
+              raw_markers: dict[int, bytes] | None = None) -> LogValues:
     """Write a session log of `n` frames at 25 fps; `finish=False` leaves it like a killed recorder's.
 
     `events` are (frame, "start"|"end", action, target, episode); `joint_order` permutes the joints inside
-    the joint messages (indices into JOINTS).
+    the joint messages (indices into JOINTS); `raw_markers` replaces the `/vision/markers` payload of the
+    given frames (not frame 0, which registers the channel) by raw bytes, for crafted messages.
     """
     order = joint_order or tuple(range(len(JOINTS)))
     v = values or make_values(n, markers, seed, commands)
@@ -112,7 +114,10 @@ def write_log(path: Path, *, n: int = 50, kind: str = "babble", arm: str = "left
             xt, yt, zt = v.xyz_true[i, k]
             mo.markers.add(id=mid, detected=bool(v.detected[i, k]), in_image=bool(v.detected[i, k]),
                            u=v.uv[i, k, 0], v=v.uv[i, k, 1], x=x, y=y, z=z, x_true=xt, y_true=yt, z_true=zt)
-        w.write_message(log.TOPIC_MARKERS, mo, log_time=t, publish_time=t)
+        if raw_markers and i in raw_markers:
+            w._writer.add_message(w._channels[log.TOPIC_MARKERS], log_time=t, data=raw_markers[i], publish_time=t)
+        else:
+            w.write_message(log.TOPIC_MARKERS, mo, log_time=t, publish_time=t)
         if tf:
             ft = FrameTransforms()
             tr = ft.transforms.add(parent_frame_id="world", child_frame_id="torso")
