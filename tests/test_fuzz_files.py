@@ -341,15 +341,18 @@ def test_duplicated_session_ids_and_a_segments_count_that_differs_are_a_damaged_
                                                                                        outside) -> None:
     root = tmp_path / "ds"
     shutil.copytree(base, root)
-    guard = outside()
+    guard = outside(root)
     t = pq.read_table(root / fmt.SESSIONS_FILE)
     pq.write_table(t.take([0, 0]), root / fmt.SESSIONS_FILE)  # two rows, as dataset.json counts, one id twice
     with pytest.raises(SensorimotorError, match=r"session id '[a-z]+-[0-9a-f]{12}' appears 2 times"):
         open_dataset(root).sessions
     pq.write_table(t, root / fmt.SESSIONS_FILE)
     seg = pq.read_table(root / fmt.SEGMENTS_FILE)
-    pq.write_table(pa.concat_tables([seg, seg]), root / fmt.SEGMENTS_FILE)
+    extra = pa.Table.from_pylist([{"session": t.column("session")[0].as_py(), "segment": 0, "start_frame": 0,
+                                   "end_frame": 1, "action": "reach", "target": None, "episode": 0}] * 3,
+                                 fmt.SEGMENTS_SCHEMA)
+    pq.write_table(pa.concat_tables([seg.cast(fmt.SEGMENTS_SCHEMA), extra]), root / fmt.SEGMENTS_FILE)
     n = json.loads((root / fmt.INFO_FILE).read_text())["counts"]["segments"]
-    with pytest.raises(SensorimotorError, match=rf"holds {2 * n:,} rows but dataset.json counts {n:,} segments"):
+    with pytest.raises(SensorimotorError, match=rf"holds {n + 3:,} rows but dataset.json counts {n:,} segments"):
         open_dataset(root).segments
     guard.assert_unchanged()
