@@ -17,6 +17,7 @@ from typing import Any
 import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
+from sensorimotor.loads import parse_json
 from sensorimotor.paths import is_sha256, write_text_atomic
 from sensorimotor.recorder.schemas import MCAP_MAGIC, NAO_JOINTS, ROBOT_JOINTS
 
@@ -325,7 +326,7 @@ def read_info(root: Path) -> DatasetInfo:
         raise DatasetError(f"{str(path)!r} is {path.stat().st_size} bytes: more than a dataset.json holds "
                            f"({MAX_INFO_BYTES})")
     try:
-        data = json.loads(path.read_text())
+        data = parse_json(path.read_text())
     except (OSError, ValueError) as exc:
         raise DatasetError(f"{str(path)!r} cannot be read: {exc}") from None
     found = data.get("format_version") if isinstance(data, dict) else None
@@ -347,7 +348,7 @@ def is_dataset_folder(path: Path) -> bool:
     if not Path(path).is_dir() or not info.is_file() or info.stat().st_size > MAX_INFO_BYTES:
         return False
     try:
-        data = json.loads(info.read_text())
+        data = parse_json(info.read_text())
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and str(data.get("format_version", "")).startswith("sensorimotor-dataset/")

@@ -11,7 +11,6 @@ can never roll back a committed change, nor find tables without their backups.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import shutil
@@ -20,6 +19,7 @@ from typing import Any
 
 from sensorimotor.datasets import format as fmt
 from sensorimotor.errors import DatasetError
+from sensorimotor.loads import TooDeep, parse_json
 from sensorimotor.paths import inside
 
 TABLE_FILES = (fmt.SESSIONS_FILE, fmt.SEGMENTS_FILE, fmt.STATS_FILE, fmt.INFO_FILE)
@@ -69,7 +69,9 @@ def read_journal(root: Path) -> dict[str, Any] | None:
     if journal.stat().st_size > 16 << 20:
         raise _journal_error(root, f"{journal.stat().st_size} bytes, more than any change writes")
     try:
-        plan = json.loads(journal.read_text())
+        plan = parse_json(journal.read_text())
+    except TooDeep as exc:
+        raise _journal_error(root, f"not JSON of ours: {exc}") from None
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise _journal_error(root, f"not JSON: {' '.join(str(exc).split())}") from None
     if not isinstance(plan, dict) or not isinstance(plan.get("added"), list) \

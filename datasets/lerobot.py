@@ -25,6 +25,7 @@ import pyarrow.parquet as pq
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
 from sensorimotor.errors import UsageError
+from sensorimotor.loads import parse_json
 from sensorimotor.paths import check_replace, temp_dir_beside
 from sensorimotor.recorder.schemas import ROBOT_JOINTS
 
@@ -172,7 +173,7 @@ def is_lerobot_folder(path: Path) -> bool:
     if not info.is_file() or info.stat().st_size > 16 << 20:
         return False
     try:
-        data = json.loads(info.read_text())
+        data = parse_json(info.read_text())
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and isinstance(data.get("codebase_version"), str)

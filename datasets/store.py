@@ -43,6 +43,7 @@ from sensorimotor.datasets import journal
 from sensorimotor.datasets.journal import TABLE_FILES, pending, read_journal, rollback
 from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import DatasetError
+from sensorimotor.loads import parse_json
 from sensorimotor.paths import inside, write_via_temp
 
 __all__ = ["TABLE_FILES", "Change", "apply", "clean_staging", "ensure_dataset", "lock_holder", "locked", "pending",
@@ -71,7 +72,7 @@ def lock_holder(root: Path) -> str:
     except DatasetError:
         return "another process"
     try:
-        data = json.loads(os.read(fd, 4096) or b"{}")
+        data = parse_json(os.read(fd, 4096) or b"{}")
     except ValueError:
         data = None
     finally:

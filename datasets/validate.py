@@ -13,7 +13,6 @@ of the value range of a fresh computation).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -25,7 +24,8 @@ import pyarrow.parquet as pq
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.journal import pending
 from sensorimotor.datasets.stats import compute_stats
-from sensorimotor.errors import SensorimotorError
+from sensorimotor.errors import DatasetError, SensorimotorError
+from sensorimotor.loads import parse_json, read_text
 from sensorimotor.paths import inside, is_sha256
 
 _FINITE_COLUMNS = fmt.JOINT_COLUMNS
@@ -125,8 +125,8 @@ def _close(a: object, b: object, rel: float) -> bool:
 def _check_stats(root: Path, frame_files: list[Path], marker_files: list[Path]) -> list[str]:
     path = root / fmt.STATS_FILE
     try:
-        stored = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
+        stored = parse_json(read_text(path, DatasetError))
+    except (DatasetError, ValueError) as exc:
         return [f"{path}: cannot be read ({exc})"]
     fresh = compute_stats(frame_files, marker_files)
     problems = []

@@ -35,7 +35,8 @@ from typing import Any, TypeVar
 
 from sensorimotor import __version__
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
-from sensorimotor.paths import check_replace, write_text_atomic
+from sensorimotor.loads import parse_json, read_text
+from sensorimotor.paths import check_replace, is_sha256, write_text_atomic
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -43,6 +44,8 @@ R = TypeVar("R")
 EXPERIMENT_FILE = "experiment.json"
 STAGES_FILE = "stages.json"
 RUN_FILE = "run.json"
+#: Bytes an experiment.json, stages.json or run.json may have (ours are a few KB to a few hundred KB).
+MAX_JSON_BYTES = 64 << 20
 FORMAT = "sensorimotor-experiment/1"
 
 
@@ -125,6 +128,31 @@ def write_json(path: Path, value: Any) -> None:
     write_text_atomic(path, json.dumps(to_jsonable(value), indent=2, sort_keys=False) + "\n")
 
 
+def read_manifest(path: Path) -> dict[str, Any]:
+    """The stages of `stages.json` ({} if it does not exist), each checked to be a stage entry of ours.
+
+    Raises:
+        UsageError: not JSON, too large or too deep, or an entry that is not ``{"key": str, "value": ...,
+            "files": {path: sha256}}`` (one line naming the file and the entry).
+    """
+    if not os.path.lexists(path):
+        return {}
+    bad = f"{str(path)!r} is not a stages file of ours"
+    try:
+        manifest = parse_json(read_text(path, UsageError, max_bytes=MAX_JSON_BYTES, what="stages file"))
+    except ValueError as exc:
+        raise UsageError(f"{bad} ({' '.join(str(exc).split())[:120]}): pass --force to start over") from None
+    if not isinstance(manifest, dict):
+        raise UsageError(f"{bad} (expected an object of stages): pass --force to start over")
+    for name, entry in manifest.items():
+        ok = isinstance(entry, dict) and isinstance(entry.get("key"), str) and "value" in entry \
+            and isinstance(entry.get("files"), dict) \
+            and all(isinstance(k, str) and is_sha256(v) for k, v in entry["files"].items())
+        if not ok:
+            raise UsageError(f"{bad} (stage {name[:40]!r} is {repr(entry)[:60]}): pass --force to start over")
+    return manifest
+
+
 def _describe(doc: dict[str, Any]) -> str:
     size = "quick" if doc.get("quick") else "full"
     return f"experiment {doc.get('experiment')!r} with seed {doc.get('seed')} ({size})"
@@ -148,7 +176,7 @@ def prepare_folder(name: str, options: RunOptions, config: Any) -> dict[str, Any
             raise UsageError(f"output folder {str(out)!r} exists and is not an experiment folder (no "
                              f"{EXPERIMENT_FILE}): choose another -o")
         try:
-            found = json.loads(ident.read_text())
+            found = parse_json(read_text(ident, UsageError, max_bytes=MAX_JSON_BYTES, what="experiment file"))
             if not isinstance(found, dict) or found.get("format") != FORMAT:
                 raise ValueError("unknown format")
         except ValueError:
@@ -157,10 +185,9 @@ def prepare_folder(name: str, options: RunOptions, config: Any) -> dict[str, Any
             if (found.get("experiment"), found.get("seed"), bool(found.get("quick"))) != \
                     (name, options.seed, options.quick):
                 raise UsageError(f"cannot resume {str(out)!r}: it holds {_describe(found)}, not {_describe(doc)}")
-            stages = out / STAGES_FILE
-            manifest = json.loads(stages.read_text()) if stages.is_file() else {}
+            manifest = read_manifest(out / STAGES_FILE)
             write_json(ident, doc)
-            return manifest if isinstance(manifest, dict) else {}
+            return manifest
         if not options.force:
             raise OutputExistsError(f"output folder {str(out)!r} holds {_describe(found)}: pass --resume to "
                                     "continue it or --force to start over")
@@ -315,9 +342,10 @@ def run_experiment(experiment: Any, options: RunOptions, progress: Any = None) -
     # One entry per invocation (a resumed run keeps the timings of the runs before it).
     history = []
     if options.resume and (run.folder / RUN_FILE).is_file():
-        try:
-            history = list(json.loads((run.folder / RUN_FILE).read_text()).get("runs", []))
-        except (ValueError, AttributeError):
+        try:  # the earlier runs' timings, if the file is one of ours; else they are dropped, not trusted
+            runs = parse_json(read_text(run.folder / RUN_FILE, UsageError, max_bytes=MAX_JSON_BYTES)).get("runs", [])
+            history = [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
+        except (ValueError, AttributeError, UsageError):
             history = []
     history.append({"wall_s": wall, "resume": options.resume, "jobs": engine.jobs, "engine": options.engine,
                     "cpus": os.cpu_count(), "stages": [asdict(r) for r in run.records]})

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from sensorimotor.errors import InputFileError
+from sensorimotor.loads import TooDeep, parse_json
 from sensorimotor.recorder.schemas import LOG_FORMAT, LOG_FORMAT_NAME, LOG_FORMAT_VERSION, ROBOT_JOINTS
 
 _FORMAT = re.compile(r"^sensorimotor-log/([0-9]{1,6})\Z")
@@ -67,9 +68,15 @@ def _positive(f: _Field, text: str) -> float:
     return x
 
 
+#: The largest integer a log field may hold: a dataset stores seeds and counts as int64.
+MAX_INT = 2**63 - 1
+
+
 def _nonneg_int(f: _Field, text: str) -> int:
     if not re.fullmatch(r"[0-9]{1,19}", text):
         raise f.fail(text, "it must be a non-negative integer")
+    if int(text) > MAX_INT:
+        raise f.fail(text, f"it must be a non-negative integer of at most {MAX_INT} (int64)")
     return int(text)
 
 
@@ -83,7 +90,9 @@ def _json(f: _Field, text: str, kind: type) -> Any:
     if len(text) > 1 << 20:
         raise f.fail(text, "longer than 1 MiB")
     try:
-        value = json.loads(text)
+        value = parse_json(text)
+    except TooDeep as exc:
+        raise f.fail(text, str(exc)) from None
     except ValueError:
         raise f.fail(text, "not JSON") from None
     if not isinstance(value, kind):

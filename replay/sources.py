@@ -13,7 +13,6 @@ No Rerun here.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.errors import InputFileError, UsageError
+from sensorimotor.loads import parse_json
 from sensorimotor.recorder import schemas as S
 
 @dataclass
@@ -77,8 +77,8 @@ class SessionData:
     def intrinsics(self) -> dict[str, float] | None:
         """fx, fy, cx, cy (px), width, height (px) of the camera, from the `vision` metadata."""
         try:
-            v = json.loads(self.meta.get("vision") or "{}")
-        except json.JSONDecodeError:
+            v = parse_json(self.meta.get("vision") or "{}")
+        except ValueError:
             return None
         need = ("fx", "fy", "cx", "cy")
         if not all(k in v for k in need):

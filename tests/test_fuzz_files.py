@@ -356,3 +356,104 @@ def test_duplicated_session_ids_and_a_segments_count_that_differs_are_a_damaged_
     with pytest.raises(SensorimotorError, match=rf"holds {n + 3:,} rows but dataset.json counts {n:,} segments"):
         open_dataset(root).segments
     guard.assert_unchanged()
+
+
+# -- depth: documents nested thousands deep (issue 16 item 5), one line from `sensorimotor.loads` ------------
+DEEP_JSON = '{"a": ' * 5000 + "1" + "}" * 5000
+DEEP = "nested deeper than 64 levels"
+
+
+def _cli(*args: object):
+    from typer.testing import CliRunner
+
+    from sensorimotor.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+@pytest.mark.parametrize("where", ["dataset.json", "txn.json"])
+def test_a_deep_dataset_document_is_one_line(where: str, base: Path, tmp_path: Path, outside, one_line) -> None:
+    root = tmp_path / "ds"
+    shutil.copytree(base, root)
+    if where == "dataset.json":
+        path = root / fmt.INFO_FILE
+        path.write_text(path.read_text().rstrip()[:-1] + ', "deep": ' + DEEP_JSON + "}")
+        want = f"{str(path)!r} cannot be read: {DEEP}"
+    else:
+        (root / fmt.TXN_DIR).mkdir()
+        (root / fmt.TXN_DIR / "txn.json").write_text(DEEP_JSON)
+        want = f"not JSON of ours: {DEEP}"
+    guard = outside()
+    for args in (["dataset", "info", root], ["dataset", "validate", root]):
+        res = _cli(*args)
+        assert res.exit_code != 0 and "Traceback" not in res.output, res.output
+        assert want in res.stderr and "RecursionError" not in res.output, res.stderr
+    assert want in one_line(_cli("dataset", "info", root), 1)
+    guard.assert_unchanged()
+
+
+@pytest.mark.parametrize("field, value, why", [
+    ("params", DEEP_JSON, DEEP), ("vision", DEEP_JSON, DEEP),
+    ("seed", "9999999999999999999", "it must be a non-negative integer of at most 9223372036854775807 (int64)")])
+def test_deep_or_huge_mcap_metadata_is_one_line_on_convert_and_inspect(field: str, value: str, why: str,
+                                                                       tmp_path: Path, outside, one_line) -> None:
+    path = tmp_path / "a.mcap"
+    write_log(path, n=4, extra_metadata={field: value})
+    guard = outside(tmp_path / "ds")
+    shown = value if len(value) <= 80 else value[:77] + "..."
+    want = f"error: {path}: session metadata field {field!r} = {shown!r} is invalid: {why}"
+    res = _cli("convert", path, "-o", tmp_path / "ds", "-q")
+    assert res.exit_code == 1 and "Traceback" not in res.output and res.stderr.splitlines()[0] == want, res.output
+    assert one_line(_cli("inspect", path), 1) == want
+    assert one_line(_cli("inspect", path, "--json"), 1) == want
+    guard.assert_unchanged()
+
+
+def test_a_deep_pair_json_is_one_line(tmp_path: Path, outside) -> None:
+    from sensorimotor.datasets.transitions import Transitions
+    from sensorimotor.training import ModelPair, load_pair, save_pair
+
+    rng = np.random.default_rng(0)
+    n = 60
+    tr = Transitions("hand_xyz", "arm_joints", 1, None, rng.normal(size=(n, 1, 3)), rng.normal(size=(n, 4)),
+                     rng.normal(size=(n, 3)), np.array(["babble-000000000000"] * n, dtype=object),
+                     np.arange(n, dtype=np.int64))
+    work = save_pair(ModelPair.fit(tr, backend="knn", params={"n_neighbors": 3}, random_state=0), tmp_path / "m")
+    meta = work / "pair.json"
+    meta.write_text(meta.read_text().rstrip()[:-1] + ', "deep": ' + DEEP_JSON + "}")
+    guard = outside()
+    with pytest.raises(SensorimotorError) as exc:
+        load_pair(work)
+    assert str(exc.value) == f"{str(meta)!r} is not valid JSON: {DEEP}"
+    guard.assert_unchanged()
+
+
+def test_a_deep_job_file_is_one_line(tmp_path: Path, outside, one_line) -> None:
+    job = tmp_path / "jobs.toml"
+    job.write_text('dataset = "ds"\nstate = "hand_xyz"\nmotor = "arm_joints"\nx = ' + "[" * 5000 + "]" * 5000 + "\n")
+    guard = outside()
+    assert one_line(_cli("train", job, "-o", tmp_path / "mo"), 2) == f"error: job file {str(job)!r} is {DEEP}"
+    guard.assert_unchanged()
+
+
+@pytest.mark.parametrize("file, text, why", [
+    ("stages.json", DEEP_JSON, f"is not a stages file of ours ({DEEP}): pass --force to start over"),
+    ("stages.json", "{garbage", "is not a stages file of ours (Expecting property name enclosed in double quotes: "
+                                "line 1 column 2 (char 1)): pass --force to start over"),
+    ("stages.json", '{"record": [1, 2]}', "is not a stages file of ours (stage 'record' is [1, 2]): pass --force to "
+                                          "start over"),
+    ("experiment.json", DEEP_JSON, "is not a valid experiment file: choose another -o")])
+def test_a_hostile_experiment_folder_is_one_line(file: str, text: str, why: str, tmp_path: Path, outside) -> None:
+    sys.path.insert(0, str(Path(__file__).parent / "experiments"))
+    from test_runner import fake_experiment
+
+    from sensorimotor.experiments.runner import RunOptions, run_experiment
+
+    out = tmp_path / "ex"
+    run_experiment(fake_experiment([]), RunOptions(out=out, seed=1, quiet=True))
+    (out / file).write_text(text)
+    guard = outside()
+    with pytest.raises(SensorimotorError) as exc:
+        run_experiment(fake_experiment([]), RunOptions(out=out, seed=1, resume=True, quiet=True))
+    assert str(exc.value) == f"{str(out / file)!r} {why}"
+    guard.assert_unchanged()

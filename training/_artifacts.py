@@ -29,6 +29,7 @@ import skops.io as sio
 
 import sensorimotor
 from sensorimotor.errors import ArtifactError, SensorimotorError
+from sensorimotor.loads import parse_json
 from sensorimotor.paths import check_replace
 from sensorimotor.training._artifact_checks import check_estimator, check_metadata, check_zip
 from sensorimotor.training._estimators import BACKENDS, ForwardModel, InverseModel
@@ -92,7 +93,7 @@ def is_artifact_folder(path: Path) -> bool:
     if not Path(path).is_dir() or not meta.is_file() or meta.stat().st_size > MAX_PAIR_JSON:
         return False
     try:
-        data = json.loads(meta.read_text())
+        data = parse_json(meta.read_text())
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and "format_version" in data and isinstance(data.get("files"), dict)
@@ -134,7 +135,7 @@ def read_metadata(directory: str | Path) -> dict[str, Any]:
     if path.stat().st_size > MAX_PAIR_JSON:
         raise ArtifactError(f"{str(path)!r} is {path.stat().st_size} bytes, more than a pair.json holds")
     try:
-        meta = json.loads(path.read_text())
+        meta = parse_json(path.read_text())
     except (OSError, ValueError) as exc:
         raise ArtifactError(f"{str(path)!r} is not valid JSON: {' '.join(str(exc).split())}") from None
     found = meta.get("format_version") if isinstance(meta, dict) else None

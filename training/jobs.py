@@ -24,7 +24,6 @@ the file has a `[grid]` or no `[[job]]`; each `[[job]]` overrides the defaults a
 from __future__ import annotations
 
 import itertools
-import tomllib
 import warnings
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.errors import ConfigError, ModelError, SensorimotorError
+from sensorimotor.loads import TooDeep, parse_toml
 from sensorimotor.paths import check_component
 from sensorimotor.training._artifacts import save_pair
 from sensorimotor.training._estimators import BACKENDS
@@ -41,6 +41,8 @@ from sensorimotor.training._knn import WEIGHTS
 from sensorimotor.training._pair import ERRORS, ModelPair
 
 SPLITS = ("session", "time")
+#: Bytes a job file may have (a job file of ours is a few hundred bytes).
+MAX_JOB_FILE_BYTES = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -187,8 +189,10 @@ def _expand(defaults: JobConfig, grid: Any, context: str) -> list[JobConfig]:
 def parse_jobs(text: str, *, base_dir: Path | None = None, source: str = "job file") -> list[JobConfig]:
     """The jobs of a TOML job file's `text` (see the module docstring), validated, with unique names."""
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        doc = parse_toml(text)
+    except TooDeep as exc:
+        raise ConfigError(f"{source} is {exc}") from None
+    except ValueError as exc:  # tomllib.TOMLDecodeError
         raise ConfigError(f"{source} is not valid TOML: {exc}") from None
     grid = doc.pop("grid", None)
     entries = doc.pop("job", None)
@@ -227,6 +231,9 @@ def load_jobs(path: str | Path) -> list[JobConfig]:
         raise ConfigError(f"job file {str(path)!r} is a folder: give a TOML job file{hint}")
     if not path.is_file():
         raise ConfigError(f"job file {str(path)!r} does not exist")
+    if path.stat().st_size > MAX_JOB_FILE_BYTES:
+        raise ConfigError(f"job file {str(path)!r} is {path.stat().st_size:,} bytes, more than a job file holds "
+                          f"({MAX_JOB_FILE_BYTES:,})")
     data = path.read_bytes()
     try:
         text = data.decode("utf-8")

@@ -70,6 +70,7 @@ def test_session_record_round_trips(seed, fps, timestep, duration, markers, tool
     ("timestep", "inf", "it must be a positive finite number"),
     ("timestep", "fast", "not a number"),
     ("seed", "-1", "it must be a non-negative integer"),
+    ("seed", "9999999999999999999", "it must be a non-negative integer of at most 9223372036854775807 (int64)"),
     ("kind", "babble-x", "it must be 1 to 32 lowercase letters"),
     ("arm", "middle", "choose one of left, right (or empty)"),
     ("tool", "yes", "it must be true or false"),
