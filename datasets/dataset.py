@@ -153,6 +153,7 @@ class Dataset:
             cond = where if where and where.strip() else "TRUE"
             query = f"WITH ctx AS ({ctx}) SELECT session, frame FROM ctx WHERE ({cond}) ORDER BY session, frame"
             sql.check_single_statement(con, query, where or "")
+            sql.check_bounded(where or "")
             try:
                 table = con.execute(query).fetchnumpy()
             except duckdb.BinderException as exc:

@@ -8,14 +8,35 @@ run on the robot of the pair's training sessions; with `curve_out`, a learning c
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sensorimotor.errors import ArtifactError, SensorimotorError, UsageError
+import numpy as np
+
+from sensorimotor.errors import ArtifactError, ModelError, SensorimotorError, UsageError
 from sensorimotor.training._artifacts import load_pair
 from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
 from sensorimotor.training.jobs import JobConfig, load_transitions, split_transitions
+
+
+def _non_finite(value: Any, path: str = "") -> tuple[str, float] | None:
+    """The first (dotted key, value) of a non-finite float in nested metrics, or None."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            found = _non_finite(v, f"{path}.{k}" if path else str(k))
+            if found is not None:
+                return found
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            found = _non_finite(v, f"{path}[{i}]")
+            if found is not None:
+                return found
+    elif isinstance(value, (float, np.floating)) and not math.isfinite(float(value)):
+        return path, float(value)
+    return None
 
 
 def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: str | None = None,
@@ -52,7 +73,14 @@ def evaluate_artifact(model: str | Path, dataset: str | Path | Any, *, where: st
     data = parts.test if same and parts is not None else tr
     if executor is None and executor_factory is not None:
         executor = robot_executor(ds, pair, executor_factory)
-    metrics = evaluate_pair(pair, data, executor)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        # A model whose parameters overflow is reported once, below, not as a run of numpy warnings.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        metrics = evaluate_pair(pair, data, executor)
+    bad = _non_finite(metrics)
+    if bad is not None:
+        raise ModelError(f"model {str(model)!r} gives a non-finite {bad[0]} ({bad[1]}): its parameters are out of "
+                         "range or damaged; retrain it")
     metrics["subset"] = "held-out" if same else "all selected"
     # The inverse error is a distance between motor commands, in the motor set's units (rad for joint angles).
     motor_units = set(FEATURE_SETS[spec.motor].units) if spec.motor in FEATURE_SETS else set()
