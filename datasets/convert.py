@@ -120,13 +120,23 @@ def _work(job: _Job) -> _Result:
 def expand_inputs(inputs: Sequence[Path]) -> list[Path]:
     """Files as given, folders replaced by their ``*.mcap`` files (sorted, recursive).
 
+    A file found in a folder is taken only if neither it nor a folder between it and the input folder is a
+    symbolic link: a link could lead to a file anywhere (name a linked file directly to convert it).
+
     Raises:
-        UsageError: an input does not exist, or a folder holds no MCAP file.
+        UsageError: an input does not exist, a folder holds no MCAP file, or a link to one.
     """
     files: list[Path] = []
     for p in map(Path, inputs):
         if p.is_dir():
             found = sorted(q for q in p.rglob("*.mcap") if q.is_file())
+            for q in found:
+                rel = q.relative_to(p)
+                for part in (rel, *rel.parents[:-1]):  # the file, then each folder between it and `p`
+                    if (p / part).is_symlink():
+                        raise UsageError(f"input folder {str(p)!r} holds a symbolic link {str(p / part)!r}: a "
+                                         "folder's files are converted only when they are its own (name a linked "
+                                         "file directly)")
             if not found:
                 raise UsageError(f"input folder {str(p)!r} contains no .mcap file")
             files += found

@@ -25,6 +25,7 @@ import os
 import re
 import shutil
 import socket
+import stat
 import sys
 import time
 import uuid
@@ -55,14 +56,25 @@ def _default_on_wait(message: str) -> None:
     sys.stderr.flush()
 
 
+_KINDS = ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISDIR, "a folder"))
+
+
 def _open_no_follow(path: Path, flags: int) -> int:
-    """os.open that refuses a symbolic link at `path` (a planted link must not redirect our writes)."""
+    """os.open of a regular file that refuses a symbolic link at `path` (a planted link must not redirect our
+    writes) and anything else that is not a regular file (O_NONBLOCK: opening a FIFO does not wait)."""
     try:
-        return os.open(path, flags | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o644)
+        fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0), 0o644)
     except OSError as exc:
         if exc.errno == errno.ELOOP:
             raise DatasetError(f"{str(path)!r} is a symbolic link: refusing to follow it") from None
         raise DatasetError(f"{str(path)!r} cannot be opened: {exc.strerror or exc}") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = next((name for test, name in _KINDS if test(mode)), "not a regular file")
+        raise DatasetError(f"{str(path)!r} is {kind}, not a lock file of ours: remove it")
+    return fd
 
 
 def lock_holder(root: Path) -> str:

@@ -304,7 +304,9 @@ def inspect(
 
     r = inspect_file(file)
     if as_json:
-        out_console.print_json(r.to_json())
+        # json.dumps escapes every non-ASCII and control character (a C1 CSI, a bidi override from a file's
+        # params or topic names becomes \u009b, \u202e); Rich's print_json would print them raw.
+        typer.echo(r.to_json())
         return
     from rich.table import Table
 

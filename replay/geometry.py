@@ -7,6 +7,7 @@ takes) that `scene.py` logs. Body frames follow MuJoCo's body tree; entity paths
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import mujoco
@@ -73,8 +74,37 @@ def _rotate(q_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
     return r @ v
 
 
+def check_mjcf(mjcf: str) -> None:
+    """Refuse an MJCF text that would make MuJoCo open files: an ``<include>``, any ``file*``/``meshdir``/…
+    attribute (a mesh, a texture, ``meshdir``; relative ones resolve against the working folder), and XML
+    declarations (a DOCTYPE could define entities). A session's model is self-contained: ours never names
+    a file, and compiling one that does would tell, by its error, whether the file exists (DESIGN §11).
+
+    Raises:
+        InputFileError: what it names, in one line.
+    """
+    import xml.etree.ElementTree as ET
+
+    if "<!" in re.sub(r"<!--.*?-->", "", mjcf, flags=re.S):
+        raise InputFileError("the session's MJCF is refused: it holds an XML declaration (<!DOCTYPE, <!ENTITY "
+                             "or <![CDATA[); a session's model is plain MJCF")
+    try:
+        root = ET.fromstring(mjcf)
+    except ET.ParseError as exc:
+        raise InputFileError(f"the session's MJCF is not XML: {exc}") from None
+    for el in root.iter():
+        if el.tag == "include":
+            raise InputFileError(f"the session's MJCF is refused: <include file={el.get('file', '')!r:.80}>; a "
+                                 "session's model must be self-contained")
+        for name, value in el.attrib.items():
+            if value.strip() and (name.startswith("file") or name in ("meshdir", "texturedir", "assetdir")):
+                raise InputFileError(f"the session's MJCF is refused: <{el.tag[:40]} {name}={value!r:.80}> names a "
+                                     "file; a session's model must be self-contained")
+
+
 def load_model(mjcf: str) -> mujoco.MjModel:
-    """Compile an MJCF text. Raises InputFileError when it does not compile."""
+    """Compile an MJCF text (checked by `check_mjcf` first). Raises InputFileError when it does not compile."""
+    check_mjcf(mjcf)
     try:
         return mujoco.MjModel.from_xml_string(mjcf)
     except ValueError as exc:

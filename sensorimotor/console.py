@@ -26,10 +26,10 @@ from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-# markup=False: paths, reasons and hints such as `sensorimotor[ray]` print as they are; the few styled lines
-# pass markup=True and escape what they interpolate.
-err_console = Console(stderr=True, highlight=False, soft_wrap=True, markup=False)
-out_console = Console(highlight=False, soft_wrap=True, markup=False)
+# markup=False, emoji=False: paths, reasons, hints such as `sensorimotor[ray]` and a `:warning:` from a file print
+# as they are; the few styled lines pass markup=True and escape what they interpolate.
+err_console = Console(stderr=True, highlight=False, soft_wrap=True, markup=False, emoji=False)
+out_console = Console(highlight=False, soft_wrap=True, markup=False, emoji=False)
 
 _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
@@ -374,7 +374,8 @@ def print_table(table: Any) -> None:
 
     width = Measurement.get(out_console, out_console.options.update(max_width=10_000), table).maximum
     # Console.print(width=) cannot exceed the console's own width: print through one as wide as the table.
-    Console(file=out_console.file, width=max(1, width), highlight=False, markup=False, soft_wrap=True).print(table)
+    Console(file=out_console.file, width=max(1, width), highlight=False, markup=False, emoji=False,
+            soft_wrap=True).print(table)
 
 
 def is_tty() -> bool:

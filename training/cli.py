@@ -88,17 +88,17 @@ def _fmt(s: dict[str, float]) -> str:
 
 
 def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, force: bool, quiet: bool,
-                  flags: dict[str, Any]) -> list[JobResult]:
+                  flags: dict[str, Any], yes: bool = False) -> list[JobResult]:
     """Run the `train` command (importable for tests); returns the job results."""
     from sensorimotor.engine import get_engine
-    from sensorimotor.training.jobs import JobConfig, config_from_mapping, load_jobs, run_jobs
+    from sensorimotor.training.jobs import MAX_JOBS, JobConfig, config_from_mapping, load_jobs, run_jobs
 
     given = {k: v for k, v in flags.items() if v is not None}
     if job_file is not None:
         if given:
             raise UsageError(f"give either a job file or job flags, not both (got {job_file} and "
                              f"{', '.join('--' + k.replace('_', '-') for k in given)})")
-        configs = load_jobs(job_file)
+        configs = load_jobs(job_file, max_jobs=None if yes else MAX_JOBS)
         single = False
         check_output(out, force, kind="folder")
         check_replace(out, force=force, kind="folder of model artifacts", is_kind=_is_models_folder,
@@ -242,10 +242,11 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
         seed: int = typer.Option(None, "--seed", help="Seed of the split and the MLP (default 0)."),
         error: str = typer.Option(None, "--error", help="euclidean (default) or mahalanobis."),
         name: str = typer.Option(None, "--name", help="Pair name (default derived from the settings)."),
+        yes: bool = typer.Option(False, "--yes", help="Train a job file that expands to more than 1,000 jobs."),
     ) -> None:
         flags = dict(zip(_FLAG_KEYS, (dataset, state, motor, history, where, object, backend, k, weights, hidden,
                                       max_iter, split, test_fraction, seed, error, name)))
-        train_command(job_file, out, jobs, engine, force, quiet, flags)
+        train_command(job_file, out, jobs, engine, force, quiet, flags, yes=yes)
 
     @app.command("evaluate", help=EVALUATE_HELP)
     @guarded

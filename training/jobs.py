@@ -43,6 +43,8 @@ from sensorimotor.training._pair import ERRORS, ModelPair
 SPLITS = ("session", "time")
 #: Bytes a job file may have (a job file of ours is a few hundred bytes).
 MAX_JOB_FILE_BYTES = 1 << 20
+#: Jobs a job file may expand to without `--yes` (a 574-byte grid can expand to 810,000).
+MAX_JOBS = 1000
 
 
 @dataclass(frozen=True)
@@ -186,14 +188,39 @@ def _expand(defaults: JobConfig, grid: Any, context: str) -> list[JobConfig]:
     return jobs
 
 
-def parse_jobs(text: str, *, base_dir: Path | None = None, source: str = "job file") -> list[JobConfig]:
-    """The jobs of a TOML job file's `text` (see the module docstring), validated, with unique names."""
+def count_jobs(doc: dict[str, Any]) -> int:
+    """How many jobs a parsed job file expands to, counted before any is built (a grid multiplies)."""
+    def product(grid: Any) -> int:
+        n = 1
+        if isinstance(grid, dict):
+            for values in grid.values():
+                n *= len(values) if isinstance(values, list) and values else 1
+        return n
+
+    grid, entries = doc.get("grid"), doc.get("job")
+    total = product(grid) if grid is not None or entries is None else 0
+    if isinstance(entries, list):
+        total += sum(product(e.get("grid")) if isinstance(e, dict) else 1 for e in entries)
+    return total
+
+
+def parse_jobs(text: str, *, base_dir: Path | None = None, source: str = "job file",
+               max_jobs: int | None = MAX_JOBS) -> list[JobConfig]:
+    """The jobs of a TOML job file's `text` (see the module docstring), validated, with unique names.
+
+    Raises:
+        ConfigError: invalid TOML or values, or more than `max_jobs` jobs (None: no bound), counted first.
+    """
     try:
         doc = parse_toml(text)
     except TooDeep as exc:
         raise ConfigError(f"{source} is {exc}") from None
     except ValueError as exc:  # tomllib.TOMLDecodeError
         raise ConfigError(f"{source} is not valid TOML: {exc}") from None
+    n = count_jobs(doc)
+    if max_jobs is not None and n > max_jobs:
+        raise ConfigError(f"{source} expands to {n:,} jobs, more than {max_jobs:,}: pass --yes to train them all, "
+                          "or make the grid smaller")
     grid = doc.pop("grid", None)
     entries = doc.pop("job", None)
     defaults = config_from_mapping(doc, context=f"{source}: ")
@@ -223,8 +250,8 @@ def parse_jobs(text: str, *, base_dir: Path | None = None, source: str = "job fi
     return jobs
 
 
-def load_jobs(path: str | Path) -> list[JobConfig]:
-    """`parse_jobs` on a TOML file."""
+def load_jobs(path: str | Path, *, max_jobs: int | None = MAX_JOBS) -> list[JobConfig]:
+    """`parse_jobs` on a TOML file (at most `MAX_JOB_FILE_BYTES`)."""
     path = Path(path)
     if path.is_dir():
         hint = " (for a dataset folder use --dataset)" if (path / "dataset.json").is_file() else ""
@@ -241,7 +268,7 @@ def load_jobs(path: str | Path) -> list[JobConfig]:
         what = "an MCAP session log: convert it to a dataset and train with --dataset" \
             if data.startswith(b"\x89MCAP") else "binary, not a TOML text file"
         raise ConfigError(f"job file {str(path)!r} is {what}") from None
-    return parse_jobs(text, base_dir=path.parent, source=f"job file {str(path)!r}")
+    return parse_jobs(text, base_dir=path.parent, source=f"job file {str(path)!r}", max_jobs=max_jobs)
 
 
 @dataclass(frozen=True)
