@@ -178,7 +178,7 @@ def test_a_job_file_over_the_job_limit_states_the_count_and_needs_yes(tmp_path: 
             f"seed = [{values}]\nmax_iter = [{values}]\n")
     job.write_text(text)
     assert len(text) < 1200 and count_jobs(parse_toml(text)) == 90**3 == 729_000 > MAX_JOBS
-    guard = outside()
+    guard = outside(job)
     t0 = time.perf_counter()
     line = one_line(cli("train", job, "-o", tmp_path / "mo"), 2)
     assert line == (f"error: job file {str(job)!r} expands to 729,000 jobs, more than 1,000: pass --yes to train "
