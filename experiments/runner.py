@@ -35,6 +35,7 @@ from typing import Any, TypeVar
 
 from sensorimotor import __version__
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
+from sensorimotor.console import check_parent
 from sensorimotor.loads import parse_json, read_text
 from sensorimotor.paths import check_replace, is_sha256, write_text_atomic
 
@@ -194,7 +195,8 @@ def prepare_folder(name: str, options: RunOptions, config: Any) -> dict[str, Any
         # An experiment folder, but never the working folder, a parent of it or a link (docs/security.md).
         check_replace(out, force=True, kind="experiment folder", is_kind=lambda p: True)
         shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_parent(out)  # the rule of every command: a missing parent folder is a typo, not a tree to grow
+    out.mkdir(exist_ok=True)
     write_json(out / EXPERIMENT_FILE, doc)
     return {}
 
@@ -288,14 +290,18 @@ class Run:
             return False
         return all(file_sha256(folder / rel) == sha for rel, sha in files.items())
 
-    def map(self, fn: Callable[[T], R], items: list[T], description: str, info: Callable[[R], str] | None = None
-            ) -> list[R]:
-        """`engine.map(fn, items)` with a progress task advancing per finished item (results in input order)."""
-        task = self.progress.add_task(f"{self.name}: {description}", total=len(items), info="")
+    def map(self, fn: Callable[[T], R], items: list[T], description: str, info: Callable[[R], str] | None = None,
+            *, task: Any = None, weight: Callable[[R], float] | None = None) -> list[R]:
+        """`engine.map(fn, items)` with a progress task advancing per finished item (results in input order).
+
+        `task`: a task of `self.progress` to advance instead of a new one (`description` is then unused), by
+        `weight(result)` per item (default 1): e.g. samples, for work counted in samples rather than items."""
+        if task is None:
+            task = self.progress.add_task(f"{self.name}: {description}", total=len(items), info="")
         out = []
         for result in self.engine.map(fn, items):
             out.append(result)
-            self.progress.update(task, advance=1, info=info(result) if info else "")
+            self.progress.update(task, advance=weight(result) if weight else 1, info=info(result) if info else "")
         return out
 
     def task(self, description: str, total: float | None) -> Callable[..., None]:
@@ -329,11 +335,20 @@ def run_experiment(experiment: Any, options: RunOptions, progress: Any = None) -
 
     engine = get_engine(options.engine, options.jobs)
     config = experiment.config(quick=options.quick, seed=options.seed)
+    fresh = not Path(options.out).exists()
     manifest = prepare_folder(experiment.name, options, config)
     t0 = time.perf_counter()
-    with (nullcontext(progress) if progress is not None else make_progress(options.quiet)) as prog:
-        run = Run(experiment.name, options, Path(options.out), engine, prog, manifest)
-        outcome: Outcome = experiment.run(run, config)
+    run = None
+    try:
+        with (nullcontext(progress) if progress is not None else make_progress(options.quiet)) as prog:
+            run = Run(experiment.name, options, Path(options.out), engine, prog, manifest)
+            outcome: Outcome = experiment.run(run, config)
+    except BaseException:
+        # A folder this call made and no stage finished in: nothing to resume, so nothing is left behind (a
+        # corrected run would otherwise be refused as "exists").
+        if fresh and (run is None or not run.records):
+            shutil.rmtree(options.out, ignore_errors=True)
+        raise
     results = {"experiment": experiment.name, "seed": options.seed, "quick": options.quick,
                "verdicts": outcome.verdicts, **outcome.results}
     write_json(run.folder / "results.json", results)

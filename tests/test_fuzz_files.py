@@ -394,7 +394,7 @@ def test_a_deep_dataset_document_is_one_line(where: str, base: Path, tmp_path: P
 
 @pytest.mark.parametrize("field, value, why", [
     ("params", DEEP_JSON, DEEP), ("vision", DEEP_JSON, DEEP),
-    ("seed", "9999999999999999999", "it must be a non-negative integer of at most 9223372036854775807 (int64)")])
+    ("seed", "9999999999999999999", "it must be an integer from 0 to 9223372036854775807")])
 def test_deep_or_huge_mcap_metadata_is_one_line_on_convert_and_inspect(field: str, value: str, why: str,
                                                                        tmp_path: Path, outside, one_line) -> None:
     path = tmp_path / "a.mcap"
