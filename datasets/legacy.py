@@ -10,7 +10,6 @@ robot list, so adding a robot to the recorder leaves them readable.
 from __future__ import annotations
 
 import shutil
-import uuid
 from pathlib import Path
 
 import pyarrow as pa
@@ -45,14 +44,13 @@ def upgrade_dataset(source: str | Path, out: str | Path, *, force: bool = False)
     """
     from sensorimotor.datasets import store
     from sensorimotor.datasets.dataset import open_dataset
-    from sensorimotor.paths import check_replace, replace_folder
+    from sensorimotor.paths import check_replace, replace_folder, temp_dir_beside
 
     ds = open_dataset(source)
     out = check_replace(out, force=force, kind="dataset", is_kind=fmt.is_dataset_folder, inputs=[source],
                         folder=True)
     real = out.resolve()
-    tmp = real.parent / f".{real.name}.tmp-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir(parents=True)
+    tmp = temp_dir_beside(real)  # created exclusively: nothing planted at a guessed name is written into
     try:
         sessions = ds.sessions
         used: fmt.Robots = {}

@@ -30,6 +30,7 @@ import skops.io as sio
 
 import sensorimotor
 from sensorimotor.errors import ArtifactError, SensorimotorError
+from sensorimotor.loads import parse_json
 from sensorimotor.paths import check_replace, file_sha256, replace_folder
 from sensorimotor.training._artifact_checks import check_estimator, check_metadata, check_zip
 from sensorimotor.training._estimators import BACKENDS, ForwardModel, InverseModel
@@ -154,7 +155,7 @@ def is_artifact_folder(path: Path) -> bool:
     if not Path(path).is_dir() or not meta.is_file() or meta.stat().st_size > MAX_PAIR_JSON:
         return False
     try:
-        data = json.loads(meta.read_text())
+        data = parse_json(meta.read_text())
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and "format_version" in data and isinstance(data.get("files"), dict)
@@ -206,7 +207,7 @@ def read_pair_info(directory: str | Path) -> PairInfo:
     if path.stat().st_size > MAX_PAIR_JSON:
         raise ArtifactError(f"{str(path)!r} is {path.stat().st_size} bytes, more than a pair.json holds")
     try:
-        meta = json.loads(path.read_text())
+        meta = parse_json(path.read_text())
     except (OSError, ValueError) as exc:
         raise ArtifactError(f"{str(path)!r} is not valid JSON: {' '.join(str(exc).split())}") from None
     return PairInfo.decode(meta, path)
@@ -312,18 +313,11 @@ def load_pair(directory: str | Path, dataset: Any = None) -> ModelPair:
 
 def write_metrics(folder: str | Path, rows: list[dict[str, Any]]) -> Path:
     """Write `metrics.json` (one summary row per training job: name, path, metrics, error) into `folder`,
-    through a fresh temp file renamed over it."""
-    from sensorimotor.paths import temp_beside
+    atomically and never through a link (`paths.write_text_atomic`)."""
+    from sensorimotor.paths import write_text_atomic
 
     path = Path(folder) / METRICS_JSON
-    fd, tmp = temp_beside(path)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(json.dumps(_jsonable(rows), indent=2) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_text_atomic(path, json.dumps(_jsonable(rows), indent=2) + "\n")
     return path
 
 
