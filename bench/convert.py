@@ -107,7 +107,7 @@ def _run_child(kind: str, src: Path, out: Path) -> dict:
 
 
 def _record(path: Path, minutes: float, seed: int) -> None:
-    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
     t = time.perf_counter()
     summary = record_session(BabbleConfig(arm="left", strategy="rw", duration=minutes * 60, seed=seed), path)

@@ -29,8 +29,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from sensorimotor.recorder.model import NaoWorld, build_mjcf
-from sensorimotor.recorder.session import BabbleConfig, record_session
+from sensorimotor.recorder.world.nao import build_mjcf
+from sensorimotor.recorder.world.world import World
+from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
 THESIS = {"pr": 1.04, "rw": 4.63, "irw": 2.63}
 
@@ -45,10 +46,10 @@ def bare_physics(seconds: float, per_step: bool = False, robot_file: Path | None
     `robot_file`: the world of that robot (as the recorder builds it) instead of the Nao's.
     """
     if robot_file is None:
-        world = NaoWorld(build_mjcf())
+        world = World(build_mjcf())
     else:
-        from sensorimotor.recorder.babbling import BabblingBehaviour
-        from sensorimotor.recorder.frame_loop import build_world
+        from sensorimotor.recorder.behaviours.babbling import BabblingBehaviour
+        from sensorimotor.recorder.loop.frame_loop import build_world
 
         world = build_world(BabblingBehaviour(BabbleConfig(robot_file=str(robot_file))))
     m, d = world.model, world.data

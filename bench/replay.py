@@ -26,7 +26,7 @@ import numpy as np
 import rerun as rr
 
 from sensorimotor.datasets import ConvertConfig, convert, open_dataset
-from sensorimotor.recorder.session import BabbleConfig, record_session
+from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 from sensorimotor.replay import overlays as ov
 from sensorimotor.replay import scene
 from sensorimotor.replay.sources import load_dataset_session

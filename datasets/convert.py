@@ -20,7 +20,7 @@ import pyarrow as pa
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets import store
 from sensorimotor.datasets.ingest import StagedSession, ingest_file
-from sensorimotor.recorder.log_reader import file_sha256
+from sensorimotor.recorder.log.log_reader import file_sha256
 from sensorimotor.engine import get_engine
 from sensorimotor.errors import InputFileError, SensorimotorError, UsageError
 

@@ -24,7 +24,7 @@ from types import MappingProxyType
 import numpy as np
 
 from sensorimotor.datasets.format import NAO_JOINTS
-from sensorimotor.recorder.schemas import ARM_JOINT_SUFFIXES
+from sensorimotor.recorder.log.schemas import ARM_JOINT_SUFFIXES
 from sensorimotor.errors import FeatureError
 
 

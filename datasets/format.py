@@ -19,7 +19,7 @@ import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
 from sensorimotor.paths import is_sha256, temp_beside
-from sensorimotor.recorder.schemas import MCAP_MAGIC, NAO_JOINTS, ROBOT_JOINTS
+from sensorimotor.recorder.log.schemas import MCAP_MAGIC, NAO_JOINTS, ROBOT_JOINTS
 
 #: 1: the Nao's joints only; 2: every known robot's joints in columns of their own (`ROBOT_COLUMNS`).
 FORMAT_VERSION = "sensorimotor-dataset/2"

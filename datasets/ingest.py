@@ -20,8 +20,8 @@ import pyarrow.parquet as pq
 from sensorimotor.datasets import format as fmt
 from sensorimotor.errors import InputFileError
 from sensorimotor.paths import is_sha256
-from sensorimotor.recorder import schemas as log
-from sensorimotor.recorder.log_reader import SegmentTracker, check_topics, open_session
+from sensorimotor.recorder.log import schemas as log
+from sensorimotor.recorder.log.log_reader import SegmentTracker, check_topics, open_session
 
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3}
 #: The topics the converter decodes; the others (/tf, poses, images, logs) are skipped undecoded.

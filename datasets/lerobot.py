@@ -26,7 +26,7 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
 from sensorimotor.errors import UsageError
 from sensorimotor.paths import check_replace
-from sensorimotor.recorder.schemas import ROBOT_JOINTS
+from sensorimotor.recorder.log.schemas import ROBOT_JOINTS
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000

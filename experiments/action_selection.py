@@ -142,7 +142,7 @@ def pair_quality(run: Run, cfg: Any, arms: list[A.ArmData], models: dict[str, st
         deps=["record-heldout"])
 
     def evaluate(folder: Path) -> dict[str, Any]:
-        from sensorimotor.recorder.execute import SimExecutor
+        from sensorimotor.recorder.world.execute import SimExecutor
         from sensorimotor.training import evaluate_artifact
 
         out = {}

@@ -86,7 +86,7 @@ def train_pairs(run: Any, dataset: Path, out: Path, arms: list[ArmData], *, stra
 
 def _execute(item: tuple[str, bool, list[list[float]], float]) -> list[list[float]]:
     """Engine entry point: run (n, 4) commands on a fresh simulated Nao, return the reached hands (n, 3)."""
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     arm, tool, motor, settle = item
     return SimExecutor(arm, tool=tool, settle_s=settle).execute(np.asarray(motor), motor_set="arm_targets").tolist()

@@ -66,9 +66,10 @@ def robot_points(arm: str) -> dict[str, np.ndarray]:
     """Fixed points of the robot (torso frame, m): the shoulder of `arm` and the neck (HeadYaw axis)."""
     import mujoco
 
-    from sensorimotor.recorder.model import NaoWorld, build_mjcf
+    from sensorimotor.recorder.world.nao import build_mjcf
+    from sensorimotor.recorder.world.world import World
 
-    w = NaoWorld(build_mjcf())
+    w = World(build_mjcf())
     mujoco.mj_forward(w.model, w.data)
     body = {"left": "LShoulder", "right": "RShoulder"}[arm]
     return {"shoulder": w.data.body(body).xpos.copy(), "neck": w.data.body("HeadYawLink").xpos.copy()}
@@ -100,11 +101,12 @@ def fixated_pixels(targets: np.ndarray, iterations: int = 12) -> tuple[np.ndarra
     limits): pixels (n, 2), in-image flags (n,), head angles (n, 2) rad."""
     import math
 
-    from sensorimotor.recorder.model import HEAD_JOINTS, NAO_JOINTS, REST_POSE, NaoWorld, arm_joints, build_mjcf
-    from sensorimotor.recorder.nao import HEAD_START
-    from sensorimotor.recorder.vision import Camera
+    from sensorimotor.recorder.world.nao import HEAD_JOINTS, NAO_JOINTS, REST_POSE, arm_joints, build_mjcf
+    from sensorimotor.recorder.world.world import World
+    from sensorimotor.recorder.world.nao import HEAD_START
+    from sensorimotor.recorder.perception.vision import Camera
 
-    w = NaoWorld(build_mjcf())
+    w = World(build_mjcf())
     head_idx = [w.index(j) for j in HEAD_JOINTS]
     q0 = np.zeros(len(NAO_JOINTS))
     for arm in ("left", "right"):
@@ -168,7 +170,7 @@ def _spread(joints: np.ndarray) -> dict[str, Any]:
 
 
 def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     arm, motor, settle = item
     return SimExecutor(arm, settle_s=settle).execute(np.asarray(motor), motor_set="arm_joints").tolist()

@@ -104,7 +104,7 @@ def backends(cfg: Config) -> dict[str, tuple[str, dict[str, Any]]]:
 
 
 def _demo(seed: int, episodes: int) -> Any:
-    from sensorimotor.recorder.demonstration import DemoConfig
+    from sensorimotor.recorder.behaviours.demonstration import DemoConfig
 
     return DemoConfig(action="mixed", objects=2, episodes=episodes, seed=seed)
 

@@ -81,7 +81,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
 
 
 def _explore(cfg: Config, seed: int, duration: float) -> Any:
-    from sensorimotor.recorder.exploration import ExploreConfig
+    from sensorimotor.recorder.behaviours.exploration import ExploreConfig
 
     return ExploreConfig(action="mixed", duration=duration, arm=cfg.arm, objects=1, seed=seed)
 

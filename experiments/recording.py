@@ -35,7 +35,7 @@ class Count:
 
 def _record(item: tuple[Any, str]) -> dict[str, Any]:
     """Engine entry point (module level, picklable): record one session of any kind, return its summary."""
-    from sensorimotor.recorder.frame_loop import record
+    from sensorimotor.recorder.loop.frame_loop import record
 
     cfg, path = item
     s = record(cfg, path)

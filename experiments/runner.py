@@ -114,7 +114,7 @@ def code_version() -> str:
     dataset, model artifact), so that a release or a format change redoes the stages, while editing the reports
     does not invalidate recordings."""
     from sensorimotor.datasets.format import FORMAT_VERSION as DATASET_FORMAT
-    from sensorimotor.recorder.schemas import LOG_FORMAT
+    from sensorimotor.recorder.log.schemas import LOG_FORMAT
     from sensorimotor.training._artifacts import FORMAT_VERSION as ARTIFACT_FORMAT
 
     return f"{__version__}|{LOG_FORMAT}|{DATASET_FORMAT}|pair/{ARTIFACT_FORMAT}"

@@ -129,13 +129,13 @@ def config(quick: bool = False, seed: int = 0) -> Config:
 
 # -- sessions ------------------------------------------------------------------------------------------------
 def _babble(cfg: Config) -> Any:
-    from sensorimotor.recorder.session import BabbleConfig
+    from sensorimotor.recorder.loop.session import BabbleConfig
 
     return lambda seed, duration: BabbleConfig(arm=cfg.arm, strategy=cfg.strategy, duration=duration, seed=seed)
 
 
 def _teach(cfg: Config) -> Any:
-    from sensorimotor.recorder.teaching import TeachConfig
+    from sensorimotor.recorder.behaviours.teaching import TeachConfig
 
     return lambda seed, duration: TeachConfig(arm=cfg.arm, duration=duration, seed=seed)
 
@@ -143,7 +143,7 @@ def _teach(cfg: Config) -> Any:
 def trajectory_configs(cfg: Config) -> dict[str, Any]:
     """The (a) test trajectories: label -> TrajectoryConfig (Nao at the recorder's default speed, the PUMA, and
     the Nao at its babbling's servo speed, tried beside)."""
-    from sensorimotor.recorder.trajectory import TrajectoryConfig, TrajectoryParams
+    from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig, TrajectoryParams
 
     def make(robot: str, **p: Any) -> Any:
         return TrajectoryConfig(robot=robot, cycles=cfg.cycles, arm=cfg.arm, seed=cfg.trajectory_seed,

@@ -37,7 +37,7 @@ class SessionSpec:
 
 def _record(item: tuple[dict[str, Any], str]) -> dict[str, Any]:
     """Engine entry point (module level, picklable): record one session, return its summary."""
-    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
     spec, path = item
     s = record_session(BabbleConfig(**spec), path)

@@ -129,7 +129,7 @@ def diagnostics(ds: Any, sid: str, arm: str, margin_deg: float) -> dict[str, flo
 
 
 def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     arm, q, settle = item
     return SimExecutor(arm, settle_s=settle).execute(np.asarray(q), motor_set="arm_joints").tolist()

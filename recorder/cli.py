@@ -12,7 +12,7 @@ from sensorimotor.console import (DURATION_HELP, QUIET_HELP, CommandGroup, check
                                   make_progress, out_console, parse_duration, print_table, safe)
 from sensorimotor.errors import RecordingError, UsageError
 from sensorimotor.paths import check_replace, has_magic
-from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
+from sensorimotor.recorder.loop.stopping import StopFlag, stop_on_signals
 from sensorimotor.seeds import check_seed
 
 # MuJoCo, NumPy and the MCAP writer are imported inside the commands: `--help` must not wait for them.
@@ -103,7 +103,7 @@ def babble(
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.session import BabbleConfig
+        from sensorimotor.recorder.loop.session import BabbleConfig
 
         cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps,
                            robot_file=str(robot_file) if robot_file else None, effector_link=effector,
@@ -153,7 +153,7 @@ def teach(
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.teaching import TeachConfig, TeachParams
+        from sensorimotor.recorder.behaviours.teaching import TeachConfig, TeachParams
 
         cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps, teach=TeachParams(curved_fraction=curved),
                           robot_file=str(robot_file) if robot_file else None, effector_link=effector,
@@ -203,7 +203,7 @@ def trajectory(
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.trajectory import TrajectoryConfig
+        from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig
 
         cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps,
                                robot_file=str(robot_file) if robot_file else None, effector_link=effector,
@@ -240,12 +240,12 @@ def demo(
 
       sensorimotor record demo --action approach --episodes 30 -o a.mcap
     """
-    from sensorimotor.recorder.actions import check_action, check_episodes, check_objects
+    from sensorimotor.recorder.behaviours.actions import check_action, check_episodes, check_objects
 
     check_action(action), check_objects(objects), check_episodes(episodes), check_seed(seed)  # before the output
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.demonstration import DemoConfig
+        from sensorimotor.recorder.behaviours.demonstration import DemoConfig
 
         cfg = DemoConfig(action=action, objects=objects, episodes=episodes, seed=seed, fps=fps).validate()
         return cfg, f"demo {cfg.action}", None
@@ -282,12 +282,12 @@ def explore(
       sensorimotor record explore --action displace --arm right -o d.mcap
     """
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
-    from sensorimotor.recorder.actions import check_action, check_objects
+    from sensorimotor.recorder.behaviours.actions import check_action, check_objects
 
     check_action(action), check_objects(objects)
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.exploration import ExploreConfig
+        from sensorimotor.recorder.behaviours.exploration import ExploreConfig
 
         cfg = ExploreConfig(action=action, duration=seconds, arm=arm, objects=objects, seed=seed,
                             fps=fps).validate()
@@ -314,7 +314,7 @@ def _check_out(out: Path, force: bool) -> None:
     if out.is_dir():
         raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
     check_output(out, force)
-    from sensorimotor.recorder.schemas import MCAP_MAGIC
+    from sensorimotor.recorder.log.schemas import MCAP_MAGIC
 
     check_replace(out, force=force, kind="session log (MCAP file)", is_kind=lambda p: has_magic(p, MCAP_MAGIC))
 
@@ -331,7 +331,7 @@ def _finish(out: Path, summary: Any) -> None:
 def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total: int | None) -> Any:
     """Record `cfg` (any session kind's config) to `out` with a progress bar; returns the `RecordSummary`.
     `total`: frames, or None when the behaviour decides at its start (the bar learns it then)."""
-    from sensorimotor.recorder.frame_loop import record
+    from sensorimotor.recorder.loop.frame_loop import record
 
     progress = make_progress(quiet)
     with progress:
@@ -366,7 +366,7 @@ def inspect(
 
       sensorimotor inspect a.mcap --json | jq .detection_rate
     """
-    from sensorimotor.recorder.inspect import inspect_file
+    from sensorimotor.recorder.log.inspect import inspect_file
 
     r = inspect_file(file)
     if as_json:

@@ -93,7 +93,7 @@ class RobotSpec:
         return tuple((j.lower, j.upper) for j in self.joints)
 
 
-# -- the Nao (DESIGN §3; its model: recorder/models/nao_upper_body.xml) --------------------------------
+# -- the Nao (DESIGN §3; its model: recorder/world/models/nao_upper_body.xml) --------------------------------
 HEAD_JOINTS = ("HeadYaw", "HeadPitch")
 ARM_JOINT_SUFFIXES = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
 #: Every Nao joint in the fixed order of `/robot/joint_states` and `/robot/joint_command`.

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.errors import InputFileError, UsageError
-from sensorimotor.recorder import schemas as S
+from sensorimotor.recorder.log import schemas as S
 
 @dataclass
 class SessionData:
@@ -121,7 +121,7 @@ def load_mcap(path: Path | str) -> SessionData:
     Raises:
         InputFileError: not an MCAP, truncated, damaged, foreign (missing our topics), or without the MJCF.
     """
-    from sensorimotor.recorder.log_reader import SegmentTracker, file_sha256, open_session
+    from sensorimotor.recorder.log.log_reader import SegmentTracker, file_sha256, open_session
 
     path = Path(path)
     check_mcap(path)

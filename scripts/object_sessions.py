@@ -21,9 +21,9 @@ import numpy as np
 
 from sensorimotor.datasets import ConvertConfig, convert, open_dataset
 from sensorimotor.datasets.dataset import fsl_to_numpy
-from sensorimotor.recorder.demonstration import DemoConfig
-from sensorimotor.recorder.exploration import ExploreConfig
-from sensorimotor.recorder.frame_loop import record
+from sensorimotor.recorder.behaviours.demonstration import DemoConfig
+from sensorimotor.recorder.behaviours.exploration import ExploreConfig
+from sensorimotor.recorder.loop.frame_loop import record
 
 ACTIONS = ("approach", "displace", "withdraw")
 SETS = {"demo": ("hand_object", "hand_velocity"), "explore": ("hand_object_d+arm_joints", "joint_displacement")}

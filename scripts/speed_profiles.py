@@ -18,9 +18,9 @@ import numpy as np
 
 from sensorimotor.datasets import ConvertConfig, convert, open_dataset
 from sensorimotor.datasets.profiles import segment_profiles
-from sensorimotor.recorder.frame_loop import record
-from sensorimotor.recorder.teaching import TeachConfig
-from sensorimotor.recorder.trajectory import TrajectoryConfig
+from sensorimotor.recorder.loop.frame_loop import record
+from sensorimotor.recorder.behaviours.teaching import TeachConfig
+from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig
 
 
 def main() -> None:

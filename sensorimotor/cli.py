@@ -65,7 +65,7 @@ def _root(
 
 def _sim_executor(**kwargs: Any) -> Any:
     """The recorder's `SimExecutor`, imported (with MuJoCo) only when `evaluate --execute` runs."""
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     return SimExecutor(**kwargs)
 

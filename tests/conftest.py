@@ -13,7 +13,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 @pytest.fixture(scope="session")
 def record(tmp_path_factory):
     """Factory: record a babbling session (simulated seconds) once per distinct config and return its path."""
-    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
     cache: dict[tuple, Path] = {}
 

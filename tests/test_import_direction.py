@@ -9,13 +9,13 @@ import pytest
 
 CASES = {
     # the log contract and the whole dataset package work without MuJoCo or Rerun
-    "sensorimotor.recorder.schemas": ("mujoco", "rerun", "sensorimotor.datasets", "sensorimotor.training"),
+    "sensorimotor.recorder.log.schemas": ("mujoco", "rerun", "sensorimotor.datasets", "sensorimotor.training"),
     # the one reader of session files, used by datasets and replay
-    "sensorimotor.recorder.log_reader": ("mujoco", "rerun", "sensorimotor.datasets", "sensorimotor.training",
+    "sensorimotor.recorder.log.log_reader": ("mujoco", "rerun", "sensorimotor.datasets", "sensorimotor.training",
                                          "sensorimotor.replay"),
     "sensorimotor.datasets": ("mujoco", "rerun", "sensorimotor.training", "sensorimotor.replay"),
     "sensorimotor.datasets.cli": ("mujoco", "rerun", "sensorimotor.training", "sensorimotor.replay"),
-    "sensorimotor.recorder.session": ("rerun", "sensorimotor.datasets", "sensorimotor.training"),
+    "sensorimotor.recorder.loop.session": ("rerun", "sensorimotor.datasets", "sensorimotor.training"),
 }
 
 

@@ -32,4 +32,4 @@ def test_every_folder_holding_package_data_is_listed_as_a_package():
             if sub.is_dir() and sub.name != "__pycache__" and any(p.is_file() for p in sub.rglob("*")
                                                                  if "__pycache__" not in p.parts):
                 assert f"{name}.{sub.name}" in packages, sub
-    assert (folders["sensorimotor.recorder"] / "models" / "nao_upper_body.xml").is_file()
+    assert (folders["sensorimotor.recorder"] / "world" / "models" / "nao_upper_body.xml").is_file()

@@ -63,8 +63,8 @@ def test_the_package_namespaces_still_export_their_api():
 
 def test_ctrl_c_during_start_up_still_leaves_a_complete_file(tmp_path, monkeypatch):
     from sensorimotor.cli import app
-    from sensorimotor.recorder.inspect import inspect_file
-    from sensorimotor.recorder.session import BabbleConfig
+    from sensorimotor.recorder.log.inspect import inspect_file
+    from sensorimotor.recorder.loop.session import BabbleConfig
 
     validate = BabbleConfig.validate
 

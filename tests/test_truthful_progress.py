@@ -98,8 +98,8 @@ def test_real_time_factor_counts_the_planning(tmp_path):
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from sensorimotor.recorder.frame_loop import record
-    from sensorimotor.recorder.teaching import TeachConfig
+    from sensorimotor.recorder.loop.frame_loop import record
+    from sensorimotor.recorder.behaviours.teaching import TeachConfig
 
     t0 = time.perf_counter()
     summary = record(TeachConfig(duration=2.0, seed=1), tmp_path / "t.mcap")

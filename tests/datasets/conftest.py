@@ -10,7 +10,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))  # the logfactory helper beside this file
 
 from sensorimotor.datasets import ConvertConfig, convert  # noqa: E402
-from sensorimotor.recorder.session import BabbleConfig, record_session  # noqa: E402
+from sensorimotor.recorder.loop.session import BabbleConfig, record_session  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from google.protobuf.timestamp_pb2 import Timestamp
 from mcap_protobuf.writer import Writer
 
-from sensorimotor.recorder import schemas as log
+from sensorimotor.recorder.log import schemas as log
 
 JOINTS = ("HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll",
           "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")

@@ -23,7 +23,7 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets import store
 from sensorimotor.datasets.dataset import fsl_to_numpy
 from sensorimotor.errors import DatasetError, FormatVersionError
-from sensorimotor.recorder import schemas as log
+from sensorimotor.recorder.log import schemas as log
 
 
 def _mcap_count(path: Path, topic: str) -> int:

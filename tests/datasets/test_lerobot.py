@@ -92,8 +92,8 @@ def test_rerun_lerobot_loader_opens_it(exported: Path, tmp_path: Path) -> None:
 @pytest.fixture(scope="module")
 def puma_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from sensorimotor.datasets.convert import ConvertConfig, convert
-    from sensorimotor.recorder.frame_loop import record
-    from sensorimotor.recorder.trajectory import TrajectoryConfig
+    from sensorimotor.recorder.loop.frame_loop import record
+    from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig
 
     tmp = tmp_path_factory.mktemp("puma")
     record(TrajectoryConfig(robot="puma", cycles=1, seed=2), tmp / "puma.mcap")
@@ -102,7 +102,7 @@ def puma_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_a_second_robot_is_exported_in_its_own_features(puma_dataset: Path, tmp_path: Path) -> None:
-    from sensorimotor.recorder.schemas import PUMA_JOINTS
+    from sensorimotor.recorder.log.schemas import PUMA_JOINTS
 
     info = export_lerobot(puma_dataset, tmp_path / "lr")
     assert info["robot_type"] == "nao+puma"

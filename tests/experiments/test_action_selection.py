@@ -34,7 +34,7 @@ def test_agreement_recomputed_from_choices_and_executed_errors(run, exp):
 
 
 def test_targets_are_the_fixed_grid_and_executed_errors_are_real(run, exp):
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     res = exp.results(run)
     rows = res["targets"]["mlp"]
@@ -96,7 +96,7 @@ def test_resume_refuses_another_seed_or_experiment(run, cli):
 
 def test_pair_quality_on_held_out_babbling(run, exp):
     from sensorimotor.datasets import open_dataset
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
     from sensorimotor.training import load_pair
 
     res = exp.results(run)

@@ -49,7 +49,7 @@ def test_targets_are_held_out_and_out_of_reach(run, exp):
 
 
 def test_executed_hands_are_what_the_simulator_reaches(run, exp):
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     rows = exp.results(run)["targets"][::15]
     reached = SimExecutor("left").execute(np.array([r["motor_3d"] for r in rows]), motor_set="arm_joints")

@@ -80,7 +80,7 @@ def test_forward_errors_from_per_sample_errors_on_held_out_sessions(run, exp):
         errs = [np.mean(v) for f, v in res["test_errors_mm"].items() if f.split("-")[1] == s]
         assert exp.number(cells[i]) == pytest.approx(float(np.mean(errs)), rel=5e-3)
     # ground truth is the executed hand: the test hands are where the simulator puts the stored configurations
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     q, hand = np.array(res["test_set"]["q"][:20]), np.array(res["test_set"]["hand"][:20])
     np.testing.assert_allclose(SimExecutor("right").execute(q, motor_set="arm_joints"), hand, atol=1e-9)

@@ -42,7 +42,7 @@ def test_fractions_recomputed_from_per_target_choices(run, exp):
 
 
 def test_agreement_with_execution_and_the_tool_really_on_the_left(run, exp):
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     res = exp.results(run)
     cells = exp.report_row(run, "agreement with execution (differ > 1 cm)")

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.babbling import Babbler, BabbleParams, babbling_ranges
-from sensorimotor.recorder.model import NaoWorld, arm_joints, build_mjcf
+from sensorimotor.recorder.behaviours.babbling import Babbler, BabbleParams, babbling_ranges
+from sensorimotor.recorder.world.nao import arm_joints, build_mjcf
+from sensorimotor.recorder.world.world import World
 
 
 @pytest.fixture(scope="module")
 def limits():
-    w = NaoWorld(build_mjcf())
+    w = World(build_mjcf())
     out = {}
     for arm in ("left", "right"):
         idx = [w.index(j) for j in arm_joints(arm)]

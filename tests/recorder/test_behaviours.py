@@ -12,13 +12,13 @@ import pytest
 from sensorimotor.datasets import ConvertConfig, convert, open_dataset
 from sensorimotor.datasets.dataset import fsl_to_numpy
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.behaviour import Action, Event, Setup
-from sensorimotor.recorder.frame_loop import record
-from sensorimotor.recorder.gaze import GazeConfig
-from sensorimotor.recorder.log_reader import open_session
-from sensorimotor.recorder.registry import BEHAVIOURS
-from sensorimotor.recorder.vision import VisionConfig
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.behaviours.behaviour import Action, Event, Setup
+from sensorimotor.recorder.loop.frame_loop import record
+from sensorimotor.recorder.perception.gaze import GazeConfig
+from sensorimotor.recorder.log.log_reader import open_session
+from sensorimotor.recorder.behaviours.registry import BEHAVIOURS
+from sensorimotor.recorder.perception.vision import VisionConfig
 
 
 @dataclass(frozen=True)

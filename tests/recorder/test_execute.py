@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.execute import SimExecutor
-from sensorimotor.recorder.model import NaoWorld, build_mjcf
+from sensorimotor.recorder.world.execute import SimExecutor
+from sensorimotor.recorder.world.nao import build_mjcf
+from sensorimotor.recorder.world.world import World
 
 
 def test_reached_positions_match_kinematics_within_the_servo_sag():
@@ -18,7 +19,7 @@ def test_reached_positions_match_kinematics_within_the_servo_sag():
     lo[1] = 0.0
     q = rng.uniform(lo, hi, size=(8, 4))
     reached = ex.execute(q, motor_set="arm_targets")
-    w = NaoWorld(build_mjcf())
+    w = World(build_mjcf())
     for qi, r in zip(q, reached):
         full = np.zeros(10)
         full[2:6] = qi

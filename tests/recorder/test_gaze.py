@@ -6,9 +6,10 @@ import inspect
 
 import numpy as np
 
-from sensorimotor.recorder.gaze import GazeController
-from sensorimotor.recorder.model import NaoWorld, build_mjcf
-from sensorimotor.recorder.vision import Camera
+from sensorimotor.recorder.perception.gaze import GazeController
+from sensorimotor.recorder.world.nao import build_mjcf
+from sensorimotor.recorder.world.world import World
+from sensorimotor.recorder.perception.vision import Camera
 
 ARM = np.array([0.6, 0.1, 0.5, -1.0])  # left arm in front of the robot, marker facing up
 REST_RIGHT = np.array([1.4, -0.2, 1.2, 0.5])
@@ -16,7 +17,7 @@ REST_RIGHT = np.array([1.4, -0.2, 1.2, 0.5])
 
 def closed_loop(head0, frames, arm=ARM):
     """Run the gaze loop kinematically (the head reaches each target); return per-frame (detected, uv)."""
-    w = NaoWorld(build_mjcf())
+    w = World(build_mjcf())
     cam = Camera(w)
     gaze = GazeController(cam.intrinsics, w.lower[:2], w.upper[:2], dt=0.04)
     rng = np.random.default_rng(0)
@@ -54,7 +55,7 @@ def test_controller_never_sees_true_positions():
 
 
 def test_motion_is_seen_only_while_the_head_holds_still():
-    from sensorimotor.recorder.vision import Intrinsics
+    from sensorimotor.recorder.perception.vision import Intrinsics
 
     k = Intrinsics.from_fov(320, 240, 47.64)
     lower, upper = np.array([-2.0, -0.6]), np.array([2.0, 0.5])

@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory as PbDecoders
 from mcap_ros2.decoder import DecoderFactory as Ros2Decoders
 
-from sensorimotor.recorder import schemas as S
+from sensorimotor.recorder.log import schemas as S
 
 FRAMES = 100  # 4 s at 25 fps
 
@@ -85,7 +85,7 @@ def test_metadata_and_mjcf_attachment(record):
 
 
 def test_same_seed_same_payloads_different_seed_differs(record, tmp_path):
-    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
     again = tmp_path / "again.mcap"
     record_session(BabbleConfig(arm="left", strategy="rw", duration=4.0, seed=0), again)

@@ -20,10 +20,10 @@ from logfactory import write_log  # noqa: E402
 
 from sensorimotor.cli import app  # noqa: E402
 from sensorimotor.errors import InputFileError  # noqa: E402
-from sensorimotor.recorder import schemas as S  # noqa: E402
-from sensorimotor.recorder.inspect import inspect_file  # noqa: E402
-from sensorimotor.recorder.log_reader import LIMITS, SegmentTracker, SessionReader, open_session  # noqa: E402
-from sensorimotor.recorder.metadata import SessionEnd, SessionMeta  # noqa: E402
+from sensorimotor.recorder.log import schemas as S  # noqa: E402
+from sensorimotor.recorder.log.inspect import inspect_file  # noqa: E402
+from sensorimotor.recorder.log.log_reader import LIMITS, SegmentTracker, SessionReader, open_session  # noqa: E402
+from sensorimotor.recorder.log.metadata import SessionEnd, SessionMeta  # noqa: E402
 
 ROOT = Path(__file__).parents[2]
 PACKAGES = ("sensorimotor", "recorder", "datasets", "training", "replay", "experiments")
@@ -119,7 +119,7 @@ def test_a_newer_log_format_is_refused_by_inspect_convert_and_replay(tmp_path):
 
 
 def test_no_second_mcap_reader_in_the_source_tree():
-    """Every session file is read through recorder/log_reader.py; nothing else opens an MCAP reader."""
+    """Every session file is read through recorder/log/log_reader.py; nothing else opens an MCAP reader."""
     pattern = re.compile(r"\b(make_reader|StreamReader|NonSeekingReader|SeekingReader|McapReader)\b|mcap\.reader")
     offenders = []
     for package in PACKAGES:

@@ -8,8 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from sensorimotor.recorder.model import NAO_JOINTS, NaoWorld, build_mjcf
-from sensorimotor.recorder.vision import Camera
+from sensorimotor.recorder.world.nao import NAO_JOINTS, build_mjcf
+from sensorimotor.recorder.world.world import World
+from sensorimotor.recorder.perception.vision import Camera
 
 MM = 1e-3
 
@@ -32,11 +33,11 @@ def documented_hand(side: str, q: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def world() -> NaoWorld:
-    return NaoWorld(build_mjcf())
+def world() -> World:
+    return World(build_mjcf())
 
 
-def fk(world: NaoWorld, q: np.ndarray) -> None:
+def fk(world: World, q: np.ndarray) -> None:
     world.set_pose(q)
 
 
@@ -111,7 +112,7 @@ def test_camera_projection_is_the_pinhole_of_the_stated_fov(world):
 
 
 def test_tool_tip_extends_the_left_hand():
-    w = NaoWorld(build_mjcf(tool=True))
+    w = World(build_mjcf(tool=True))
     w.set_pose(np.zeros(10))
     assert w.marker_ids == ("hand_left", "hand_right", "tool_tip")
     np.testing.assert_allclose(w.data.site("tool_tip").xpos - w.data.site("hand_left").xpos, [0.2, 0, 0], atol=1e-6)

@@ -10,7 +10,7 @@ from mcap.reader import make_reader
 from typer.testing import CliRunner
 
 from sensorimotor.cli import app
-from sensorimotor.recorder import schemas as S
+from sensorimotor.recorder.log import schemas as S
 
 runner = CliRunner()
 ACTIONS = ("approach", "displace", "withdraw")

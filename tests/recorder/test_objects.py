@@ -11,14 +11,14 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory as Ros2Decoders
 
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.actions import episode_plan
-from sensorimotor.recorder.demonstration import DEMONSTRATOR, DemoConfig, DemonstrationBehaviour
-from sensorimotor.recorder.exploration import ExplorationBehaviour, ExploreConfig
-from sensorimotor.recorder.frame_loop import build_world, record
-from sensorimotor.recorder.log_reader import open_session
-from sensorimotor.recorder.objects import MARKER_TILT, Table, aim_head, quat_z_to
-from sensorimotor.recorder.vision import Camera
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.behaviours.actions import episode_plan
+from sensorimotor.recorder.behaviours.demonstration import DEMONSTRATOR, DemoConfig, DemonstrationBehaviour
+from sensorimotor.recorder.behaviours.exploration import ExplorationBehaviour, ExploreConfig
+from sensorimotor.recorder.loop.frame_loop import build_world, record
+from sensorimotor.recorder.log.log_reader import open_session
+from sensorimotor.recorder.behaviours.objects import MARKER_TILT, Table, aim_head, quat_z_to
+from sensorimotor.recorder.perception.vision import Camera
 
 
 def _distance(m, d, g1: int, g2: int) -> float:

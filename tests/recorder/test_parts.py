@@ -9,12 +9,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.minjerk import curved, straight
-from sensorimotor.recorder.nao import NAO, base_mjcf
-from sensorimotor.recorder.parts import ExtensionTool, MocapHand, compose
-from sensorimotor.recorder.puma import Puma, dh_forward
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.behaviours.minjerk import curved, straight
+from sensorimotor.recorder.world.nao import NAO, base_mjcf
+from sensorimotor.recorder.world.parts import ExtensionTool, MocapHand, compose
+from sensorimotor.recorder.world.puma import Puma, dh_forward
+from sensorimotor.recorder.world.world import World
 
 
 def test_a_world_of_the_nao_alone_is_the_naos_file():
@@ -93,7 +93,7 @@ def test_curved_movements_pass_the_via_point_and_follow_the_two_thirds_power_law
 @pytest.mark.parametrize("kind", ["nao", "tool+mocap", "puma"])
 def test_local_poses_from_the_joints_equal_the_world_poses_undone(kind):
     """/tf's parent-frame poses, computed from qpos and the mocap poses, against undoing MuJoCo's world poses."""
-    from sensorimotor.recorder.transforms import relative_transforms
+    from sensorimotor.recorder.world.transforms import relative_transforms
 
     puma = Puma()
     parts, robots = {"nao": ([], [NAO]), "tool+mocap": ([ExtensionTool(0.2), MocapHand("t", pos=(0.1, 0.2, 0.3))],

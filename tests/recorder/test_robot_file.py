@@ -15,9 +15,9 @@ from typer.testing import CliRunner
 
 from sensorimotor.cli import app
 from sensorimotor.errors import InputFileError, UsageError
-from sensorimotor.recorder import robot_file as RF
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.log_reader import open_session
+from sensorimotor.recorder.world import robot_file as RF
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.log_reader import open_session
 
 LCR = Path(__file__).resolve().parents[1] / "data" / "low_cost_robot" / "low_cost_robot.urdf"
 runner = CliRunner()

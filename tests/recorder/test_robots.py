@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder import robots, schemas
-from sensorimotor.recorder.nao import NAO
-from sensorimotor.recorder.parts import compose
-from sensorimotor.recorder.puma import Puma
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder import robots
+from sensorimotor.recorder.log import schemas
+from sensorimotor.recorder.world.nao import NAO
+from sensorimotor.recorder.world.parts import compose
+from sensorimotor.recorder.world.puma import Puma
+from sensorimotor.recorder.world.world import World
 
 
 def test_the_registry_holds_the_two_built_in_robots_and_the_log_lists_derive_from_it():

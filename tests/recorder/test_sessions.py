@@ -14,8 +14,8 @@ import pytest
 from typer.testing import CliRunner
 
 from sensorimotor.cli import app
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.log_reader import open_session
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.log_reader import open_session
 
 runner = CliRunner()
 AMPLITUDE, STROKE_S = 0.03, 1.2  # the trajectories' defaults (m, s per stroke)
@@ -222,7 +222,7 @@ def test_bad_input_is_one_line_naming_the_choices(tmp_path, args, message):
 
 
 def test_progress_ends_at_the_last_frame_when_the_count_is_not_a_multiple(tmp_path):
-    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
     seen = []
     summary = record_session(BabbleConfig(duration=1.16, seed=0), tmp_path / "p.mcap", progress=seen.append,

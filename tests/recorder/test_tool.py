@@ -10,10 +10,11 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.model import REST_POSE, NaoWorld, build_mjcf
-from sensorimotor.recorder.session import BabbleConfig
-from sensorimotor.recorder.vision import Camera
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.world.nao import REST_POSE, build_mjcf
+from sensorimotor.recorder.world.world import World
+from sensorimotor.recorder.loop.session import BabbleConfig
+from sensorimotor.recorder.perception.vision import Camera
 
 SECONDS = 20.0
 
@@ -44,7 +45,7 @@ def test_tool_session_sees_its_tip_about_as_often_as_a_hand_session_sees_the_han
 
 
 def test_tip_marker_faces_back_along_the_stick_and_is_not_hidden_by_the_tool():
-    world = NaoWorld(build_mjcf(tool=True))
+    world = World(build_mjcf(tool=True))
     # Head looking a little down, left arm forward and down: the stick points away from the camera.
     world.set_pose(np.array([0.0, 0.2, 0.5, 0.2, 0.0, -0.1, *REST_POSE["right"]]))
     d = world.data

@@ -7,8 +7,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from sensorimotor.recorder.model import NaoWorld, build_mjcf
-from sensorimotor.recorder.transforms import quat_mul, quat_to_mat, relative_transforms
+from sensorimotor.recorder.world.nao import build_mjcf
+from sensorimotor.recorder.world.world import World
+from sensorimotor.recorder.world.transforms import quat_mul, quat_to_mat, relative_transforms
 
 
 def wxyz(r: Rotation) -> np.ndarray:
@@ -26,7 +27,7 @@ def test_product_and_matrix_match_scipy(seed):
 
 
 def test_relative_transforms_rebuild_world_poses():
-    w = NaoWorld(build_mjcf(tool=True))
+    w = World(build_mjcf(tool=True))
     rng = np.random.default_rng(3)
     w.set_pose(rng.uniform(w.lower, w.upper))
     d, m = w.data, w.model

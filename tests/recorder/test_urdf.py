@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from sensorimotor.recorder.transforms import quat_to_mat
-from sensorimotor.recorder.urdf import rpy
+from sensorimotor.recorder.world.transforms import quat_to_mat
+from sensorimotor.recorder.world.urdf import rpy
 
 
 def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:

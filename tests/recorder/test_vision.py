@@ -6,14 +6,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from sensorimotor.recorder.model import NaoWorld, build_mjcf
-from sensorimotor.recorder.vision import Camera, VisionConfig
+from sensorimotor.recorder.world.nao import build_mjcf
+from sensorimotor.recorder.world.world import World
+from sensorimotor.recorder.perception.vision import Camera, VisionConfig
 
 # Left arm forward and a little down, head looking at it: the hand marker is in view and faces the camera.
 VISIBLE = np.array([0.3, 0.4, 0.6, 0.1, 0.5, -1.0, 1.4, -0.2, 1.2, 0.5])
 
 
-def detect(world: NaoWorld, q: np.ndarray, config: VisionConfig | None = None, seed: int = 0):
+def detect(world: World, q: np.ndarray, config: VisionConfig | None = None, seed: int = 0):
     world.set_pose(q)
     obs = Camera(world, config).observe(np.random.default_rng(seed))
     return obs, world.marker_ids.index("hand_left")
@@ -21,7 +22,7 @@ def detect(world: NaoWorld, q: np.ndarray, config: VisionConfig | None = None, s
 
 @pytest.fixture(scope="module")
 def world():
-    return NaoWorld(build_mjcf())
+    return World(build_mjcf())
 
 
 def test_visible_marker_is_detected_with_noise_of_the_stated_size(world):
@@ -59,7 +60,7 @@ def test_out_of_range_is_not_detected(world):
 
 
 def test_occluder_between_camera_and_marker_hides_it():
-    clear = NaoWorld(build_mjcf())
+    clear = World(build_mjcf())
     clear.set_pose(VISIBLE)
     cam = clear.data.cam_xpos[clear.camera].copy()
     marker = clear.data.site("hand_left").xpos.copy()
@@ -67,7 +68,7 @@ def test_occluder_between_camera_and_marker_hides_it():
     spec.worldbody.add_geom(name="occluder", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.02, 0.02, 0.002],
                             pos=list((cam + marker) / 2), contype=0, conaffinity=0)
     spec.compile()
-    blocked = NaoWorld(spec.to_xml())
+    blocked = World(spec.to_xml())
     obs, i = detect(blocked, VISIBLE)
     assert obs.in_image[i] and not obs.detected[i]
     obs, i = detect(clear, VISIBLE)

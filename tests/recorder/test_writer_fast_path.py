@@ -15,11 +15,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.frame_records import FrameRecords
-from sensorimotor.recorder.log_writer import SessionLog
-from sensorimotor.recorder.metadata import SessionEnd
-from sensorimotor.recorder.pb_encode import (
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.frame_records import FrameRecords
+from sensorimotor.recorder.log.log_writer import SessionLog
+from sensorimotor.recorder.log.metadata import SessionEnd
+from sensorimotor.recorder.log.pb_encode import (
     FrameTransformsEncoder, JointStatesEncoder, MarkerObservationsEncoder, PosesInFrameEncoder, varint,
 )
 

@@ -57,7 +57,7 @@ def test_unknown_session_lists_ids(app, replay_data, tmp_path):
 def test_model_with_features_the_session_lacks(app, replay_data, tmp_path):
     """A pair on the hand-object set (object `box_1`), replayed on a session without that object."""
     from sensorimotor.datasets import ConvertConfig, convert
-    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
     right = tmp_path / "right.mcap"
     record_session(BabbleConfig(arm="right", duration=1.0, seed=2), right)

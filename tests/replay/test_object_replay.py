@@ -12,8 +12,8 @@ from sensorimotor.replay.recording import ReplayConfig, replay
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
     from sensorimotor.datasets import ConvertConfig, convert, open_dataset
-    from sensorimotor.recorder.demonstration import DemoConfig
-    from sensorimotor.recorder.frame_loop import record
+    from sensorimotor.recorder.behaviours.demonstration import DemoConfig
+    from sensorimotor.recorder.loop.frame_loop import record
 
     root = tmp_path_factory.mktemp("object-replay")
     path = root / "demo.mcap"

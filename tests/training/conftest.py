@@ -40,7 +40,7 @@ def pytest_collection_modifyitems(config, items):
 def small_dataset(tmp_path_factory):
     """A real dataset: three 6 s RW babbling sessions of the left arm and one of the right (do not modify)."""
     from sensorimotor.datasets import ConvertConfig, convert
-    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
     folder = tmp_path_factory.mktemp("training-recordings")
     paths = []

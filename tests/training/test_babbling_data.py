@@ -8,8 +8,8 @@ from scipy.stats import spearmanr
 
 from sensorimotor.datasets import open_dataset
 from sensorimotor.datasets.convert import ConvertConfig, convert
-from sensorimotor.recorder.execute import SimExecutor
-from sensorimotor.recorder.session import BabbleConfig, record_session
+from sensorimotor.recorder.world.execute import SimExecutor
+from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 from sensorimotor.training import ModelPair
 from sensorimotor.training._evaluate import learning_curve
 

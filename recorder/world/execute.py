@@ -13,9 +13,10 @@ import numpy as np
 import mujoco
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.model import (
-    HAND_MARKERS, HEAD_JOINTS, NAO_JOINTS, REST_POSE, TOOL_MARKER, NaoWorld, arm_joints, build_mjcf, check_arm,
+from sensorimotor.recorder.world.nao import (
+    HAND_MARKERS, HEAD_JOINTS, NAO_JOINTS, REST_POSE, TOOL_MARKER, arm_joints, build_mjcf, check_arm,
 )
+from sensorimotor.recorder.world.world import World
 
 CONFIGURATION_SETS = ("arm_joints", "arm_targets")
 STATE_SETS = ("hand_xyz",)
@@ -35,7 +36,7 @@ class SimExecutor:
         self.arm = check_arm(arm)
         if state not in STATE_SETS:
             raise UsageError(f"cannot execute toward state set {state!r}: choose one of {', '.join(STATE_SETS)}")
-        self.world = NaoWorld(build_mjcf(tool=tool))
+        self.world = World(build_mjcf(tool=tool))
         self.marker = self.world.model.site(TOOL_MARKER if (tool and arm == "left") else HAND_MARKERS[arm]).id
         self.arm_idx = np.array([self.world.index(j) for j in arm_joints(arm)])
         other = "right" if arm == "left" else "left"

@@ -36,15 +36,15 @@ from typing import ClassVar
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.actions import ACTIONS, check_action, check_objects, object_names
-from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive, check_clock
-from sensorimotor.recorder.exploration_plan import ExploreParams, NoPlan, Planner
-from sensorimotor.recorder.gaze import GazeConfig
-from sensorimotor.recorder.nao import HAND_MARKERS, arm_parts, check_arm
-from sensorimotor.recorder.objects import ObjectScene, Placement, Table, aim_head, box_objects
-from sensorimotor.recorder.parts import Part
-from sensorimotor.recorder.vision import Observation, VisionConfig
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.behaviours.actions import ACTIONS, check_action, check_objects, object_names
+from sensorimotor.recorder.behaviours.behaviour import Action, Carry, Event, Setup, StepDrive, check_clock
+from sensorimotor.recorder.behaviours.exploration_plan import ExploreParams, NoPlan, Planner
+from sensorimotor.recorder.perception.gaze import GazeConfig
+from sensorimotor.recorder.world.nao import HAND_MARKERS, arm_parts, check_arm
+from sensorimotor.recorder.behaviours.objects import ObjectScene, Placement, Table, aim_head, box_objects
+from sensorimotor.recorder.world.parts import Part
+from sensorimotor.recorder.perception.vision import Observation, VisionConfig
+from sensorimotor.recorder.world.world import World
 
 MAX_DURATION = 24 * 3600.0
 

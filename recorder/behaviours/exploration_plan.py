@@ -13,12 +13,12 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from sensorimotor.recorder.ik import SiteIK
-from sensorimotor.recorder.nao import HAND_MARKERS, arm_joints
-from sensorimotor.recorder.objects import ObjectScene, aim_head, pose, seen
-from sensorimotor.recorder.teaching import comfort_ranges
-from sensorimotor.recorder.vision import Camera
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.world.ik import SiteIK
+from sensorimotor.recorder.world.nao import HAND_MARKERS, arm_joints
+from sensorimotor.recorder.behaviours.objects import ObjectScene, aim_head, pose, seen
+from sensorimotor.recorder.behaviours.teaching import comfort_ranges
+from sensorimotor.recorder.perception.vision import Camera
+from sensorimotor.recorder.world.world import World
 
 
 @dataclass(frozen=True)

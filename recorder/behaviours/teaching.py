@@ -21,17 +21,17 @@ from typing import ClassVar
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.behaviour import Action, Event, Setup, StepDrive
-from sensorimotor.recorder.gaze import GazeConfig
-from sensorimotor.recorder.ik import SiteIK
-from sensorimotor.recorder.minjerk import Path, SampledPath, straight
-from sensorimotor.recorder.minjerk import curved as curved_path
-from sensorimotor.recorder.nao import HAND_BODIES, HAND_MARKERS, HAND_POINT, arm_joints, arm_parts, check_arm
-from sensorimotor.recorder.parts import MocapHand, Part
-from sensorimotor.recorder.robot_file import FileRobot, check_robot_options, watched_robot
-from sensorimotor.recorder.scene import SceneCamera
-from sensorimotor.recorder.vision import Observation, VisionConfig
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.behaviours.behaviour import Action, Event, Setup, StepDrive
+from sensorimotor.recorder.perception.gaze import GazeConfig
+from sensorimotor.recorder.world.ik import SiteIK
+from sensorimotor.recorder.behaviours.minjerk import Path, SampledPath, straight
+from sensorimotor.recorder.behaviours.minjerk import curved as curved_path
+from sensorimotor.recorder.world.nao import HAND_BODIES, HAND_MARKERS, HAND_POINT, arm_joints, arm_parts, check_arm
+from sensorimotor.recorder.world.parts import MocapHand, Part
+from sensorimotor.recorder.world.robot_file import FileRobot, check_robot_options, watched_robot
+from sensorimotor.recorder.world.scene import SceneCamera
+from sensorimotor.recorder.perception.vision import Observation, VisionConfig
+from sensorimotor.recorder.world.world import World
 
 TEACHER = "teacher_hand"
 #: Comfortable arm configurations the teacher's targets are drawn from (deg, right arm; mirrored for the left).

@@ -21,10 +21,10 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.gaze import GazeConfig
-from sensorimotor.recorder.parts import Part
-from sensorimotor.recorder.vision import Observation, VisionConfig
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.perception.gaze import GazeConfig
+from sensorimotor.recorder.world.parts import Part
+from sensorimotor.recorder.perception.vision import Observation, VisionConfig
+from sensorimotor.recorder.world.world import World
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,8 @@ from mcap.records import Attachment, Channel, Metadata, Schema
 from mcap_protobuf.decoder import DecoderFactory
 
 from sensorimotor.errors import InputFileError
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.metadata import SessionEnd, SessionMeta
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from sensorimotor.errors import InputFileError
-from sensorimotor.recorder.schemas import LOG_FORMAT, LOG_FORMAT_NAME, LOG_FORMAT_VERSION, ROBOT_JOINTS
+from sensorimotor.recorder.log.schemas import LOG_FORMAT, LOG_FORMAT_NAME, LOG_FORMAT_VERSION, ROBOT_JOINTS
 from sensorimotor.seeds import SEED_MAX, seed_ok
 
 _FORMAT = re.compile(r"^sensorimotor-log/([0-9]{1,6})\Z")

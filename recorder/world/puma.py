@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from sensorimotor.recorder import robots
-from sensorimotor.recorder.parts import RobotPart
+from sensorimotor.recorder.world.parts import RobotPart
 from sensorimotor.recorder.robots import RobotSpec
 
 #: (d, a, alpha) per joint, m and rad (standard DH).

@@ -13,14 +13,14 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.behaviour import Action, Setup
-from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts
-from sensorimotor.recorder.parts import ExtensionTool, Part
-from sensorimotor.recorder.robot_file import FileRobot, watched_robot
-from sensorimotor.recorder.scene import SceneCamera
+from sensorimotor.recorder.behaviours.behaviour import Action, Setup
+from sensorimotor.recorder.world.nao import HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts
+from sensorimotor.recorder.world.parts import ExtensionTool, Part
+from sensorimotor.recorder.world.robot_file import FileRobot, watched_robot
+from sensorimotor.recorder.world.scene import SceneCamera
 from sensorimotor.recorder.robots import NAO_RIGHT_BABBLE_DEG, nao_babble_deg
-from sensorimotor.recorder.vision import Observation
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.perception.vision import Observation
+from sensorimotor.recorder.world.world import World
 
 STRATEGIES = ("pr", "rw", "irw")
 #: Babbling ranges (deg) of the right arm, ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll (thesis App. A).

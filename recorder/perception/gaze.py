@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from sensorimotor.recorder.vision import Intrinsics
+from sensorimotor.recorder.perception.vision import Intrinsics
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sensorimotor.recorder.pb_encode import (
+from sensorimotor.recorder.log.pb_encode import (
     FrameTransformsEncoder, JointStatesEncoder, MarkerObservationsEncoder, PosesInFrameEncoder, _join, _Piece, _raw,
     timestamp, varint,
 )

@@ -11,15 +11,15 @@ from pathlib import Path
 from typing import ClassVar
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.babbling import BabbleParams, check_strategy
-from sensorimotor.recorder.frame_loop import (  # noqa: F401 - re-exported: the recorder's entry points
+from sensorimotor.recorder.behaviours.babbling import BabbleParams, check_strategy
+from sensorimotor.recorder.loop.frame_loop import (  # noqa: F401 - re-exported: the recorder's entry points
     Progress, RecordSummary, check_clock, record,
 )
-from sensorimotor.recorder.gaze import GazeConfig
-from sensorimotor.recorder.nao import HAND_MARKERS, TOOL_MARKER, check_arm
-from sensorimotor.recorder.robot_file import check_robot_options
-from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
-from sensorimotor.recorder.vision import VisionConfig
+from sensorimotor.recorder.perception.gaze import GazeConfig
+from sensorimotor.recorder.world.nao import HAND_MARKERS, TOOL_MARKER, check_arm
+from sensorimotor.recorder.world.robot_file import check_robot_options
+from sensorimotor.recorder.loop.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
+from sensorimotor.recorder.perception.vision import VisionConfig
 
 
 @dataclass(frozen=True)

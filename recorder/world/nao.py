@@ -14,7 +14,7 @@ import numpy as np
 
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder import robots
-from sensorimotor.recorder.parts import RobotPart
+from sensorimotor.recorder.world.parts import ExtensionTool, RobotPart, compose
 from sensorimotor.recorder.robots import ARM_JOINT_SUFFIXES, HEAD_JOINTS, NAO_JOINTS  # noqa: F401 - re-exported
 
 MJCF_RESOURCE = robots.NAO_MJCF
@@ -57,7 +57,7 @@ def arm_parts(arm: str) -> tuple[str, ...]:
 
 def base_mjcf() -> str:
     """The packaged MJCF text of the Nao upper body (and the scene: floor, light)."""
-    return resources.files("sensorimotor.recorder").joinpath("models", MJCF_RESOURCE).read_text()
+    return resources.files("sensorimotor.recorder.world").joinpath("models", MJCF_RESOURCE).read_text()
 
 
 def rest_pose() -> np.ndarray:
@@ -73,3 +73,8 @@ class Nao(RobotPart):
 
 
 NAO = Nao(robots.NAO)
+
+
+def build_mjcf(*, tool: bool = False, tool_length: float = DEFAULT_TOOL_LENGTH) -> str:
+    """MJCF text of the world: the Nao, plus the extension tool on the left hand when `tool` (thesis 4.3.2)."""
+    return compose(NAO, [ExtensionTool(tool_length)] if tool else [])

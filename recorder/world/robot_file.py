@@ -34,9 +34,9 @@ import mujoco
 import numpy as np
 
 from sensorimotor.errors import InputFileError, UsageError
-from sensorimotor.recorder.parts import RobotPart
+from sensorimotor.recorder.world.parts import RobotPart
 from sensorimotor.recorder.robots import ROBOTS, JointSpec, RobotSpec
-from sensorimotor.recorder.scene import NAO_CAMERA_FOV_V_DEG, SceneCamera, default_pose
+from sensorimotor.recorder.world.scene import NAO_CAMERA_FOV_V_DEG, SceneCamera, default_pose
 
 MAX_FILE_BYTES = 4 * 2**20       # a robot description is text of a few hundred KB at most
 MAX_MESH_BYTES = 64 * 2**20      # per mesh file

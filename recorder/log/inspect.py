@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from sensorimotor.errors import InputFileError
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.log_reader import SessionReader, check_topics
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.log_reader import SessionReader, check_topics
 
 
 @dataclass

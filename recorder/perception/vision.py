@@ -15,9 +15,9 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from sensorimotor.recorder.nao import CAMERA_FOV_V_DEG, CAMERA_HEIGHT, CAMERA_WIDTH
-from sensorimotor.recorder.parts import INVISIBLE_GROUP
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.world.nao import CAMERA_FOV_V_DEG, CAMERA_HEIGHT, CAMERA_WIDTH
+from sensorimotor.recorder.world.parts import INVISIBLE_GROUP
+from sensorimotor.recorder.world.world import World
 
 
 @dataclass(frozen=True)

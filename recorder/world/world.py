@@ -14,9 +14,9 @@ import mujoco
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.nao import NAO
-from sensorimotor.recorder.parts import RobotPart
-from sensorimotor.recorder.transforms import relative_transforms
+from sensorimotor.recorder.world.nao import NAO
+from sensorimotor.recorder.world.parts import RobotPart
+from sensorimotor.recorder.world.transforms import relative_transforms
 
 
 def _runs(index: np.ndarray) -> list[tuple[slice, slice]]:

@@ -25,18 +25,18 @@ import mujoco
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.behaviour import Action, Event, Setup, StepDrive
-from sensorimotor.recorder.gaze import GazeConfig
-from sensorimotor.recorder.ik import SiteIK
-from sensorimotor.recorder.nao import HAND_MARKERS, HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts, check_arm
-from sensorimotor.recorder.parts import Part
-from sensorimotor.recorder.puma import MARKER as PUMA_MARKER
-from sensorimotor.recorder.puma import Puma
-from sensorimotor.recorder.robot_file import FileRobot, check_robot_options, watched_robot
+from sensorimotor.recorder.behaviours.behaviour import Action, Event, Setup, StepDrive
+from sensorimotor.recorder.perception.gaze import GazeConfig
+from sensorimotor.recorder.world.ik import SiteIK
+from sensorimotor.recorder.world.nao import HAND_MARKERS, HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts, check_arm
+from sensorimotor.recorder.world.parts import Part
+from sensorimotor.recorder.world.puma import MARKER as PUMA_MARKER
+from sensorimotor.recorder.world.puma import Puma
+from sensorimotor.recorder.world.robot_file import FileRobot, check_robot_options, watched_robot
 from sensorimotor.recorder.robots import builtin
-from sensorimotor.recorder.scene import SceneCamera
-from sensorimotor.recorder.vision import Camera, Observation, VisionConfig
-from sensorimotor.recorder.world import World
+from sensorimotor.recorder.world.scene import SceneCamera
+from sensorimotor.recorder.perception.vision import Camera, Observation, VisionConfig
+from sensorimotor.recorder.world.world import World
 
 PATTERNS = ("back-and-forth",)
 

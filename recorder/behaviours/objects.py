@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.actions import object_names
+from sensorimotor.recorder.behaviours.actions import object_names
 
 TABLE = "table"
 
@@ -206,7 +206,7 @@ class ObjectScene:
 def aim_head(world, camera, point: np.ndarray, q: np.ndarray, *, iters: int = 8) -> np.ndarray:
     """(J,) rad: `q` with the head turned so that `point` (3,) m projects onto the image centre (within the
     head's limits). Moves `world`'s data (planning only)."""
-    from sensorimotor.recorder.nao import HEAD_JOINTS
+    from sensorimotor.recorder.world.nao import HEAD_JOINTS
 
     idx = [world.index(j) for j in HEAD_JOINTS]
     q = np.array(q, float)

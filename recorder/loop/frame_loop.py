@@ -22,17 +22,17 @@ import numpy as np
 
 from sensorimotor import __version__
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.behaviour import Behaviour, SessionConfig, Setup, check_clock  # noqa: F401 - re-export
-from sensorimotor.recorder.gaze import GazeController
-from sensorimotor.recorder.log_writer import SessionLog
-from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
-from sensorimotor.recorder.nao import HEAD_MAX_SPEED, NAO
-from sensorimotor.recorder.parts import Arena, RobotPart, compose
-from sensorimotor.recorder.registry import BEHAVIOURS
-from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
-from sensorimotor.recorder.urdf import body_names, urdf_from_model
-from sensorimotor.recorder.vision import Camera
-from sensorimotor.recorder.world import World, _as_slice
+from sensorimotor.recorder.behaviours.behaviour import Behaviour, SessionConfig, Setup, check_clock  # noqa: F401 - re-export
+from sensorimotor.recorder.perception.gaze import GazeController
+from sensorimotor.recorder.log.log_writer import SessionLog
+from sensorimotor.recorder.log.metadata import SessionEnd, SessionMeta
+from sensorimotor.recorder.world.nao import HEAD_MAX_SPEED, NAO
+from sensorimotor.recorder.world.parts import Arena, RobotPart, compose
+from sensorimotor.recorder.behaviours.registry import BEHAVIOURS
+from sensorimotor.recorder.loop.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
+from sensorimotor.recorder.world.urdf import body_names, urdf_from_model
+from sensorimotor.recorder.perception.vision import Camera
+from sensorimotor.recorder.world.world import World, _as_slice
 
 
 @dataclass(frozen=True)

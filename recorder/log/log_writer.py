@@ -32,9 +32,9 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from sensorimotor.errors import RecordingError
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.metadata import SessionEnd
-from sensorimotor.recorder.frame_records import FrameRecords
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.metadata import SessionEnd
+from sensorimotor.recorder.log.frame_records import FrameRecords
 
 _FRAME_TOPICS = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
 

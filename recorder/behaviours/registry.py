@@ -10,12 +10,12 @@ from collections.abc import Callable
 from types import MappingProxyType
 from typing import Any
 
-from sensorimotor.recorder.babbling import BabblingBehaviour
-from sensorimotor.recorder.behaviour import Behaviour
-from sensorimotor.recorder.demonstration import DemonstrationBehaviour
-from sensorimotor.recorder.exploration import ExplorationBehaviour
-from sensorimotor.recorder.teaching import TeachingBehaviour
-from sensorimotor.recorder.trajectory import TrajectoryBehaviour
+from sensorimotor.recorder.behaviours.babbling import BabblingBehaviour
+from sensorimotor.recorder.behaviours.behaviour import Behaviour
+from sensorimotor.recorder.behaviours.demonstration import DemonstrationBehaviour
+from sensorimotor.recorder.behaviours.exploration import ExplorationBehaviour
+from sensorimotor.recorder.behaviours.teaching import TeachingBehaviour
+from sensorimotor.recorder.behaviours.trajectory import TrajectoryBehaviour
 
 BEHAVIOURS: MappingProxyType[str, Callable[[Any], Behaviour]] = MappingProxyType({
     "babble": BabblingBehaviour,

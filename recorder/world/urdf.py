@@ -12,8 +12,8 @@ from xml.sax.saxutils import quoteattr
 import mujoco
 import numpy as np
 
-from sensorimotor.recorder.schemas import FRAME_WORLD
-from sensorimotor.recorder.transforms import quat_to_mat
+from sensorimotor.recorder.log.schemas import FRAME_WORLD
+from sensorimotor.recorder.world.transforms import quat_to_mat
 
 
 def body_names(model: mujoco.MjModel) -> list[str]:

@@ -10,13 +10,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.nao import CAMERA_FOV_V_DEG as NAO_CAMERA_FOV_V_DEG
-from sensorimotor.recorder.vision import VisionConfig
+from sensorimotor.recorder.world.nao import CAMERA_FOV_V_DEG as NAO_CAMERA_FOV_V_DEG
+
+if TYPE_CHECKING:  # annotations only: the world comes before perception (the vision config is its caller's)
+    from sensorimotor.recorder.perception.vision import VisionConfig
 
 SCENE_CAMERA = "scene_camera"
 #: Direction from the workspace centre to the default camera: in front (+x), to the right (-y), above (+z).

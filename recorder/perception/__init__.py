@@ -1,0 +1,1 @@
+"""What the robot sees and where it looks: geometric vision and the gaze controller."""
