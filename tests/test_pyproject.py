@@ -27,9 +27,10 @@ def test_every_folder_holding_package_data_is_listed_as_a_package():
         for pattern in patterns:
             assert "/" not in pattern, (name, pattern)  # data in a subfolder would be an unlisted package
     # each subfolder of a listed package that ships files is itself listed (setuptools warns otherwise)
+    # (at every depth: recorder/world/models is a package of its own)
     for name, folder in folders.items():
-        for sub in folder.iterdir():
-            if sub.is_dir() and sub.name != "__pycache__" and any(p.is_file() for p in sub.rglob("*")
-                                                                 if "__pycache__" not in p.parts):
-                assert f"{name}.{sub.name}" in packages, sub
+        for sub in folder.rglob("*"):
+            if sub.is_dir() and "__pycache__" not in sub.parts and any(p.is_file() for p in sub.rglob("*")
+                                                                      if "__pycache__" not in p.parts):
+                assert ".".join((name, *sub.relative_to(folder).parts)) in packages, sub
     assert (folders["sensorimotor.recorder"] / "world" / "models" / "nao_upper_body.xml").is_file()

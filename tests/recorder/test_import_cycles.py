@@ -10,12 +10,20 @@ RECORDER = Path(__file__).resolve().parents[2] / "recorder"
 PREFIX = "sensorimotor.recorder."
 
 
+def _module(path: Path) -> str:
+    """`recorder/loop/frame_loop.py` -> "loop.frame_loop"; a package's `__init__.py` -> the package."""
+    parts = path.relative_to(RECORDER).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
 def _imports() -> tuple[dict[str, set[str]], dict[str, set[str]]]:
-    """module -> recorder modules it imports at top level, and inside functions."""
+    """module -> recorder modules it imports at top level, and inside functions (dotted below `recorder`)."""
+    paths = [p for p in RECORDER.rglob("*.py") if "__pycache__" not in p.parts and p != RECORDER / "__init__.py"]
+    known = {_module(p) for p in paths}
     top: dict[str, set[str]] = {}
     inner: dict[str, set[str]] = {}
-    for path in RECORDER.glob("*.py"):
-        name = path.stem
+    for path in paths:
+        name = _module(path)
         top[name], inner[name] = set(), set()
         tree = ast.parse(path.read_text())
         functions = [n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
@@ -27,9 +35,9 @@ def _imports() -> tuple[dict[str, set[str]], dict[str, set[str]]]:
                 mods = [a.name for a in node.names]
             else:
                 continue
-            found = {m[len(PREFIX):].split(".")[0] for m in mods if m.startswith(PREFIX)}
+            found = {m[len(PREFIX):] for m in mods if m.startswith(PREFIX)} & known
             found |= {a.name for a in getattr(node, "names", []) if node.__class__ is ast.ImportFrom
-                      and node.module == "sensorimotor.recorder"}
+                      and node.module == "sensorimotor.recorder"} & known
             (inner if id(node) in nested else top)[name] |= found - {name}
     return top, inner
 
@@ -48,6 +56,6 @@ def _reaches(top: dict[str, set[str]], start: str, goal: str) -> bool:
 
 def test_no_function_level_import_hides_a_cycle():
     top, inner = _imports()
-    assert "frame_loop" in top and "registry" in top["frame_loop"]  # the scan sees the modules it must
+    assert "behaviours.registry" in top["loop.frame_loop"]  # the scan sees the modules it must
     hidden = sorted(f"{a} -> {b}" for a, bs in inner.items() for b in bs if _reaches(top, b, a))
     assert hidden == []

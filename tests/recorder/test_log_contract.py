@@ -124,7 +124,7 @@ def test_no_second_mcap_reader_in_the_source_tree():
     offenders = []
     for package in PACKAGES:
         for path in sorted((ROOT / package).rglob("*.py")):
-            if path == ROOT / "recorder" / "log_reader.py":
+            if path == ROOT / "recorder" / "log" / "log_reader.py":
                 continue
             for i, line in enumerate(path.read_text().splitlines(), 1):
                 if pattern.search(line):
