@@ -1,1 +1,2 @@
-"""The behaviours that drive a session (babbling, teaching, demonstration, exploration, trajectories) and their registry."""
+"""The behaviours that drive a session (babbling, teaching, demonstration, exploration, trajectories),
+and their registry."""

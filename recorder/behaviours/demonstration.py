@@ -34,9 +34,12 @@ import numpy as np
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder.behaviours.behaviour import Action, Carry, Event, Setup, StepDrive, check_clock
 from sensorimotor.recorder.perception.gaze import GazeConfig
-from sensorimotor.recorder.behaviours.actions import ACTIONS, check_action, check_episodes, check_objects, episode_plan, \
-    object_names
-from sensorimotor.recorder.behaviours.objects import ObjectScene, Placement, Table, aim_head, box_objects, pose, quat_z_to
+from sensorimotor.recorder.behaviours.actions import (
+    ACTIONS, check_action, check_episodes, check_objects, episode_plan, object_names,
+)
+from sensorimotor.recorder.behaviours.objects import (
+    ObjectScene, Placement, Table, aim_head, box_objects, pose, quat_z_to,
+)
 from sensorimotor.recorder.world.parts import MocapHand, Part
 from sensorimotor.recorder.perception.vision import Camera, Observation, VisionConfig
 from sensorimotor.recorder.world.world import World

@@ -22,7 +22,9 @@ import numpy as np
 
 from sensorimotor import __version__
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.behaviours.behaviour import Behaviour, SessionConfig, Setup, check_clock  # noqa: F401 - re-export
+from sensorimotor.recorder.behaviours.behaviour import (  # noqa: F401 - re-export
+    Behaviour, SessionConfig, Setup, check_clock,
+)
 from sensorimotor.recorder.perception.gaze import GazeController
 from sensorimotor.recorder.log.log_writer import SessionLog
 from sensorimotor.recorder.log.metadata import SessionEnd, SessionMeta

@@ -1,1 +1,2 @@
-"""The simulated world: robots' models composed from parts (Nao, PUMA, robot files), the compiled world, transforms, URDF, IK."""
+"""The simulated world: robots' models composed from parts (Nao, PUMA, robot files), the compiled world,
+transforms, URDF, IK."""

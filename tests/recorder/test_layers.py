@@ -79,7 +79,8 @@ def test_a_backward_import_is_found():
         "world.scene": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
                        "    from sensorimotor.recorder.perception.vision import VisionConfig\n",
         "perception.vision": "def f():\n    from sensorimotor.recorder.loop import session\n",
-        "behaviours.teaching": "from sensorimotor.recorder import robots\nfrom sensorimotor.recorder.world import nao\n",
+        "behaviours.teaching": "from sensorimotor.recorder import robots\n"
+                               "from sensorimotor.recorder.world import nao\n",
         "stray": "x = 1\n",
     }
     assert violations(sources) == [
