@@ -12,7 +12,10 @@ CASES = {
     "sensorimotor.recorder.log.schemas": ("mujoco", "rerun", "sensorimotor.datasets", "sensorimotor.training"),
     # the one reader of session files, used by datasets and replay
     "sensorimotor.recorder.log.log_reader": ("mujoco", "rerun", "sensorimotor.datasets", "sensorimotor.training",
-                                         "sensorimotor.replay"),
+                                             "sensorimotor.replay"),
+    # the whole log package (writer, inspect) comes before the world: no MuJoCo, no world modules
+    "sensorimotor.recorder.log.log_writer": ("mujoco", "rerun", "sensorimotor.recorder.world", "sensorimotor.datasets"),
+    "sensorimotor.recorder.log.inspect": ("mujoco", "rerun", "sensorimotor.recorder.world", "sensorimotor.datasets"),
     "sensorimotor.datasets": ("mujoco", "rerun", "sensorimotor.training", "sensorimotor.replay"),
     "sensorimotor.datasets.cli": ("mujoco", "rerun", "sensorimotor.training", "sensorimotor.replay"),
     "sensorimotor.recorder.loop.session": ("rerun", "sensorimotor.datasets", "sensorimotor.training"),
