@@ -25,6 +25,7 @@ import os
 import re
 import shutil
 import socket
+import stat
 import sys
 import time
 import uuid
@@ -43,7 +44,8 @@ from sensorimotor.datasets import journal
 from sensorimotor.datasets.journal import TABLE_FILES, pending, read_journal, rollback
 from sensorimotor.datasets.stats import compute_stats
 from sensorimotor.errors import DatasetError
-from sensorimotor.paths import inside, temp_beside
+from sensorimotor.loads import parse_json
+from sensorimotor.paths import inside, write_via_temp
 
 __all__ = ["TABLE_FILES", "Change", "apply", "clean_staging", "ensure_dataset", "lock_holder", "locked", "pending",
            "read_journal", "read_table", "rollback", "staging", "write_tables"]
@@ -54,14 +56,25 @@ def _default_on_wait(message: str) -> None:
     sys.stderr.flush()
 
 
+_KINDS = ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISDIR, "a folder"))
+
+
 def _open_no_follow(path: Path, flags: int) -> int:
-    """os.open that refuses a symbolic link at `path` (a planted link must not redirect our writes)."""
+    """os.open of a regular file that refuses a symbolic link at `path` (a planted link must not redirect our
+    writes) and anything else that is not a regular file (O_NONBLOCK: opening a FIFO does not wait)."""
     try:
-        return os.open(path, flags | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o644)
+        fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0), 0o644)
     except OSError as exc:
         if exc.errno == errno.ELOOP:
             raise DatasetError(f"{str(path)!r} is a symbolic link: refusing to follow it") from None
         raise DatasetError(f"{str(path)!r} cannot be opened: {exc.strerror or exc}") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = next((name for test, name in _KINDS if test(mode)), "not a regular file")
+        raise DatasetError(f"{str(path)!r} is {kind}, not a lock file of ours: remove it")
+    return fd
 
 
 def lock_holder(root: Path) -> str:
@@ -71,7 +84,7 @@ def lock_holder(root: Path) -> str:
     except DatasetError:
         return "another process"
     try:
-        data = json.loads(os.read(fd, 4096) or b"{}")
+        data = parse_json(os.read(fd, 4096) or b"{}")
     except ValueError:
         data = None
     finally:
@@ -212,12 +225,26 @@ def clean_staging(root: Path) -> list[str]:
     return removed
 
 
-def read_table(root: Path, name: str, schema: pa.Schema) -> pa.Table:
-    """A dataset table, or an empty one with `schema` if the file does not exist yet."""
+#: table file -> (its key in dataset.json's counts, bytes one row may take uncompressed): what a table may
+#: cost is known from its footer before it is loaded (a 259 KB file of 1 M identical rows once took 3 GB).
+TABLE_BOUNDS = {fmt.SESSIONS_FILE: ("sessions", 1 << 20), fmt.SEGMENTS_FILE: ("segments", 64 << 10)}
+
+
+def read_table(root: Path, name: str, schema: pa.Schema, *, counts: dict[str, int] | None = None) -> pa.Table:
+    """A dataset table, or an empty one with `schema` if the file does not exist yet.
+
+    Before the table is loaded, its footer's row count must equal dataset.json's count for it (`counts`, else
+    read from dataset.json when there is one) and its declared uncompressed size must be within
+    `TABLE_BOUNDS`; the sessions table's ids (read alone first) must be unique.
+
+    Raises:
+        DatasetError: unreadable, a count or size that does not match, duplicated session ids, nulls.
+    """
     path = inside(root, name, "table")
     if not path.exists():
         return schema.empty_table()
     try:
+        _check_footer(root, name, path, counts)
         table = pq.read_table(path, schema=schema)
     except (pa.ArrowException, OSError) as exc:
         raise DatasetError(f"{str(path)!r} cannot be read: {' '.join(str(exc).split())}") from None
@@ -231,14 +258,32 @@ def read_table(root: Path, name: str, schema: pa.Schema) -> pa.Table:
 
 def _write_parquet_atomic(table: pa.Table, path: Path) -> None:
     # A fresh, unguessable temp name (O_EXCL): a planted link beside the table cannot redirect the write.
-    fd, tmp = temp_beside(path)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp, compression="zstd")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_via_temp(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+
+
+def _check_footer(root: Path, name: str, path: Path, counts: dict[str, int] | None) -> None:
+    if name not in TABLE_BOUNDS:
+        return
+    key, row_bytes = TABLE_BOUNDS[name]
+    if counts is None and (Path(root) / fmt.INFO_FILE).is_file():
+        counts = fmt.read_info(root).counts
+    meta = pq.ParquetFile(path).metadata
+    rows = meta.num_rows
+    expected = (counts or {}).get(key)
+    if expected is not None and rows != expected:
+        raise DatasetError(f"{str(path)!r} holds {rows:,} rows but {fmt.INFO_FILE} counts {expected:,} {key}: "
+                           "the dataset is damaged (run `sensorimotor dataset validate`)")
+    size = sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
+    if size > (rows + 1) * row_bytes:
+        raise DatasetError(f"{str(path)!r} declares {size:,} bytes uncompressed for {rows:,} rows, more than "
+                           f"{row_bytes:,} bytes a row: the dataset is damaged")
+    if name == fmt.SESSIONS_FILE and rows:
+        ids = pq.read_table(path, columns=["session"]).column("session")
+        if pc.count_distinct(ids, mode="all").as_py() != rows:
+            counted = pc.value_counts(ids)
+            dup = next(v for v in counted.to_pylist() if v["counts"] > 1)
+            raise DatasetError(f"{str(path)!r}: session id {repr(dup['values'])[:80]} appears {dup['counts']:,} "
+                               "times: the dataset is damaged (each session is one row)")
 
 
 @dataclass

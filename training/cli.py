@@ -88,17 +88,17 @@ def _fmt(s: dict[str, float]) -> str:
 
 
 def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, force: bool, quiet: bool,
-                  flags: dict[str, Any]) -> list[JobResult]:
+                  flags: dict[str, Any], yes: bool = False) -> list[JobResult]:
     """Run the `train` command (importable for tests); returns the job results."""
     from sensorimotor.engine import get_engine
-    from sensorimotor.training.jobs import JobConfig, config_from_mapping, load_jobs, run_jobs
+    from sensorimotor.training.jobs import MAX_JOBS, JobConfig, config_from_mapping, load_jobs, run_jobs
 
     given = {k: v for k, v in flags.items() if v is not None}
     if job_file is not None:
         if given:
             raise UsageError(f"give either a job file or job flags, not both (got {job_file} and "
                              f"{', '.join('--' + k.replace('_', '-') for k in given)})")
-        configs = load_jobs(job_file)
+        configs = load_jobs(job_file, max_jobs=None if yes else MAX_JOBS)
         single = False
         check_output(out, force, kind="folder")
         check_replace(out, force=force, kind="folder of model artifacts", is_kind=_is_models_folder,
@@ -141,7 +141,9 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
     if not single:
         summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error,
                     "warnings": list(r.warnings)} for r in results]
-        (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+        from sensorimotor.paths import write_text_atomic
+
+        write_text_atomic(out / "metrics.json", json.dumps(summary, indent=2) + "\n")  # never through a link
     failed = [r for r in results if r.error]
     if len(results) > 1 or not failed:  # a result: printed with --quiet too (it hides progress only)
         print_table(_metrics_table(results))
@@ -292,6 +294,7 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
         seed: int = typer.Option(None, "--seed", help="Seed of the split and the MLP (default 0)."),
         error: str = typer.Option(None, "--error", help="euclidean (default) or mahalanobis."),
         name: str = typer.Option(None, "--name", help="Pair name (default derived from the settings)."),
+        yes: bool = typer.Option(False, "--yes", help="Train a job file that expands to more than 1,000 jobs."),
     ) -> None:
         job_file = source
         if source is not None and Path(source).is_dir():  # `train DATASET --state ... --motor ...`
@@ -300,7 +303,7 @@ def register(app: typer.Typer, executor_factory: Callable[..., Executor] | None 
             job_file, dataset = None, str(source)
         flags = dict(zip(_FLAG_KEYS, (dataset, state, motor, history, where, object, backend, k, weights, hidden,
                                       max_iter, split, test_fraction, seed, error, name)))
-        train_command(job_file, out, jobs, engine, force, quiet, flags)
+        train_command(job_file, out, jobs, engine, force, quiet, flags, yes=yes)
 
     @app.command("evaluate", help=EVALUATE_HELP)
     @guarded

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from sensorimotor.errors import InputFileError
+from sensorimotor.loads import TooDeep, parse_json
 from sensorimotor.recorder.log.schemas import LOG_FORMAT, LOG_FORMAT_NAME, LOG_FORMAT_VERSION, ROBOT_JOINTS
 from sensorimotor.seeds import SEED_MAX, seed_ok
 
@@ -68,9 +69,15 @@ def _positive(f: _Field, text: str) -> float:
     return x
 
 
-def _nonneg_int(f: _Field, text: str) -> int:
+#: The largest integer a log field may hold: a dataset stores seeds and counts as int64.
+MAX_INT = 2**63 - 1
+
+
+def _nonneg_int(f: _Field, text: str, *, bounded: bool = True) -> int:
     if not re.fullmatch(r"[0-9]{1,19}", text):
         raise f.fail(text, "it must be a non-negative integer")
+    if bounded and int(text) > MAX_INT:
+        raise f.fail(text, f"it must be a non-negative integer of at most {MAX_INT} (int64)")
     return int(text)
 
 
@@ -84,7 +91,9 @@ def _json(f: _Field, text: str, kind: type) -> Any:
     if len(text) > 1 << 20:
         raise f.fail(text, "longer than 1 MiB")
     try:
-        value = json.loads(text)
+        value = parse_json(text)
+    except TooDeep as exc:
+        raise f.fail(text, str(exc)) from None
     except ValueError:
         raise f.fail(text, "not JSON") from None
     if not isinstance(value, kind):
@@ -221,7 +230,7 @@ class SessionMeta:
         f, text = _get(source, record, "tool")
         tool = _bool(f, text)
         f, text = _get(source, record, "seed")
-        seed = _nonneg_int(f, text)
+        seed = _nonneg_int(f, text, bounded=False)  # `seed_ok` states the seed's own bound
         if not seed_ok(seed):  # the recorder's own rule: what it writes, this reads
             raise f.fail(text, f"it must be an integer from 0 to {SEED_MAX}")
         f, text = _get(source, record, "fps")
