@@ -24,7 +24,7 @@ from sensorimotor.datasets.robots import (JOINT_QUANTITIES, LEGACY_NAO_JOINTS, L
                                           MAX_ROBOTS, NAO, Robots, joint_columns, legacy_robots, order_robots,
                                           parse_robots, robot_columns, robot_entry, robot_prefix,  # noqa: F401
                                           union_robots)
-from sensorimotor.recorder.schemas import MCAP_MAGIC
+from sensorimotor.recorder.log.schemas import MCAP_MAGIC
 from sensorimotor.versions import check_version, version_tag
 
 #: 1: the Nao's joints only; 2: every robot the code knew (Nao, PUMA) in columns of their own, in every file;

@@ -21,7 +21,7 @@ import numpy as np
 
 from sensorimotor.errors import InputFileError, UsageError
 from sensorimotor.loads import parse_json
-from sensorimotor.recorder import schemas as S
+from sensorimotor.recorder.log import schemas as S
 
 @dataclass
 class SessionData:
@@ -115,7 +115,7 @@ def load_mcap(path: Path | str) -> SessionData:
     """
     from sensorimotor.datasets.format import session_id  # the datasets' rule: a replayed MCAP and its dataset
     from sensorimotor.paths import file_sha256           # session share an id
-    from sensorimotor.recorder.log_reader import SegmentTracker, open_session
+    from sensorimotor.recorder.log.log_reader import SegmentTracker, open_session
 
     path = Path(path)
     check_mcap(path)

@@ -34,8 +34,8 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from sensorimotor.errors import InputFileError
 from sensorimotor.paths import file_sha256  # noqa: F401 - the one file hash, re-exported for older imports
-from sensorimotor.recorder import schemas as S
-from sensorimotor.recorder.metadata import SessionEnd, SessionMeta
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.metadata import SessionEnd, SessionMeta
 
 
 @dataclass(frozen=True)
