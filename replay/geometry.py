@@ -146,7 +146,7 @@ def robot_geometry(model: mujoco.MjModel) -> RobotGeometry:
 
 def relative_poses(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
     """Every body's pose in its parent's frame after kinematics: (nbody-1, 3) m, (nbody-1, 4) wxyz."""
-    from sensorimotor.recorder.world.world.transforms import relative_transforms
+    from sensorimotor.recorder.world.transforms import relative_transforms
 
     return relative_transforms(model.body_parentid, data.xpos, data.xquat, data.xmat)
 
