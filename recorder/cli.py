@@ -8,8 +8,8 @@ from typing import Any
 
 import typer
 
-from sensorimotor.console import (CommandGroup, check_output, err_console, guarded, make_progress, out_console,
-                                  parse_duration, print_table, safe)
+from sensorimotor.console import (CommandGroup, check_output, check_parent, err_console, guarded, make_progress,
+                                  out_console, parse_duration, print_table, safe)
 from sensorimotor.errors import RecordingError, UsageError
 from sensorimotor.paths import check_replace, has_magic
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
@@ -346,6 +346,101 @@ def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total:
             return record(cfg, out, progress=on_progress, stop=flag)
         except OSError as exc:
             raise RecordingError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from exc
+
+@record_app.command("campaign")
+@guarded
+def campaign(
+    file: Path = typer.Argument(..., metavar="CAMPAIGN.toml", help="The campaign: a [grid] of record options "
+                                "as lists and/or [[session]] tables."),
+    out: Path = typer.Option(..., "-o", "--out", help="Campaign folder (created; an existing one is resumed)."),
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Sessions recorded in parallel (0 = one per CPU; with "
+                             "--engine ray and no RAY_ADDRESS, the local runtime's CPUs)."),
+    engine: str = typer.Option("local", "--engine", help="Execution engine: local or ray (RAY_ADDRESS, else a "
+                               "local runtime on 127.0.0.1)."),
+    dataset: Path | None = typer.Option(None, "--dataset", help="Convert each finished session into this "
+                                        "dataset as it lands (created if missing)."),
+    yes: bool = typer.Option(False, "--yes", "-y", help="Record a campaign of more than 100 sessions."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Record a campaign of sessions in parallel: resumable, idempotent, optionally into one dataset.
+
+    Grid keys are the record options (kind, default babble; strategy, arm, robot, robot_file, seed, duration
+    in seconds or as "10m", ...), each a list; every combination is one session. Sessions are named
+    <kind>-<12 hex> from their options and written to OUT/sessions/; OUT/campaign.json lists every session's
+    options, file, sha256 and status. Run the same command again to resume: finished files are checked and
+    skipped, interrupted ones redone from scratch. SOURCE_DATE_EPOCH, when set, stamps every file's start
+    time, so the same campaign gives byte-identical files.
+
+    Examples:
+
+      sensorimotor record campaign strategies.toml -o campaign --jobs 2
+
+      sensorimotor record campaign strategies.toml -o campaign --jobs 2 --dataset ds
+
+      sensorimotor record campaign big.toml -o big --engine ray --jobs 8 --yes
+
+    A campaign file:
+
+      [grid]
+      strategy = ["pr", "rw", "irw"]
+      seed = [1, 2]
+      duration = ["10s"]
+    """
+    from sensorimotor.campaign import CONFIRM_ABOVE, load
+    from sensorimotor.engine import ENGINE_NAMES, get_engine
+
+    if engine not in ENGINE_NAMES:
+        raise UsageError(f"unknown engine {engine!r}: valid engines are {', '.join(ENGINE_NAMES)}")
+    if jobs < 0:
+        raise UsageError(f"invalid --jobs {jobs}: use a positive number (0 = one per CPU)")
+    specs = load(file)
+    if len(specs) > CONFIRM_ABOVE and not yes:
+        raise UsageError(f"the campaign {str(file)!r} has {len(specs):,} sessions, more than {CONFIRM_ABOVE}: "
+                         "pass --yes to record them all")
+    check_parent(out / "x")  # the campaign folder itself is created or resumed; its parent must exist
+    if dataset is not None:
+        check_parent(dataset)
+    from sensorimotor.campaign_run import prepare, run
+
+    prepare(out)  # refuses a folder of another kind before any engine starts
+    eng = get_engine(engine, jobs)
+    progress = make_progress(quiet)
+    with progress:
+        task = progress.add_task(f"campaign {file.name}", total=len(specs), info="")
+
+        def on_outcome(o: Any) -> None:
+            progress.advance(task)
+            if o.status == "failed":
+                err_console.print(f"[bold red]error:[/] session {o.name}: {safe(o.error, markup=True)}", markup=True)
+            elif o.dataset and o.dataset.startswith("failed"):
+                err_console.print(f"[bold red]error:[/] session {o.name} -> {safe(dataset)}: "
+                                  f"{safe(o.dataset, markup=True)}", markup=True)
+
+        report = run(specs, out, engine=eng, dataset=dataset, on_outcome=on_outcome)
+    _campaign_table(report)
+    out_console.print(f"{safe(out)}: {report.count('recorded')} recorded, {report.count('skipped')} skipped, "
+                      f"{report.count('failed')} failed in {report.wall_time:.1f} s"
+                      + (f"; dataset {safe(dataset)}" if dataset is not None else ""))
+    bad = [o for o in report.outcomes if o.status == "failed" or (o.dataset or "").startswith("failed")]
+    if bad:
+        raise RecordingError(f"{len(bad)} session(s) failed: " + ", ".join(o.name for o in bad)
+                             + "; run the same command again to retry them")
+
+
+def _campaign_table(report: Any) -> None:
+    """Sessions, simulated time, wall time, detections/s and failures, per status and in total."""
+    from rich.table import Table
+
+    table = Table(box=None, pad_edge=False)
+    for name in ("sessions", "count", "simulated s", "wall s", "detections/s", "failures"):
+        table.add_column(name, justify="left" if name == "sessions" else "right")
+    groups = [(s, [o for o in report.outcomes if o.status == s]) for s in ("recorded", "skipped", "failed")]
+    for label, group in [*groups, ("total", report.outcomes)]:
+        sim = sum(o.sim_time for o in group)
+        det = sum(o.detections for o in group)
+        table.add_row(label, str(len(group)), f"{sim:.1f}", f"{sum(o.wall_time for o in group):.1f}",
+                      f"{det / sim:.2f}" if sim else "-", str(sum(o.status == "failed" for o in group)))
+    print_table(table)
 
 
 @guarded

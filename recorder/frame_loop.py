@@ -11,6 +11,7 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import math
+import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -82,6 +83,15 @@ def head_joints(world: World) -> tuple[str, ...]:
     return next((r.spec.head for r in world.robots if r.spec.head), ())
 
 
+def wall_clock_start() -> str:
+    """Now (UTC, ISO 8601, to the second), or `SOURCE_DATE_EPOCH` when set (reproducible builds' convention):
+    with it, the same config gives byte-identical files wherever and whenever it runs."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch is not None and epoch.isdigit():
+        return _dt.datetime.fromtimestamp(int(epoch), _dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
 def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera) -> SessionMeta:
     k = camera.intrinsics
     vision = camera.config.to_dict() | {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
@@ -94,7 +104,7 @@ def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera) ->
         duration_requested=setup.duration_requested if setup.duration_requested is not None
         else setup.frames / cfg.fps,
         package_version=__version__, mjcf_sha256=hashlib.sha256(world.mjcf.encode()).hexdigest(),
-        wall_clock_start=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        wall_clock_start=wall_clock_start(),
         markers=world.marker_ids, joints=world.joints, robots={r.name: r.joints for r in world.robots},
         vision=vision)
 
