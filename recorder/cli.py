@@ -397,7 +397,7 @@ def campaign(
     if len(specs) > CONFIRM_ABOVE and not yes:
         raise UsageError(f"the campaign {str(file)!r} has {len(specs):,} sessions, more than {CONFIRM_ABOVE}: "
                          "pass --yes to record them all")
-    check_parent(out / "x")  # the campaign folder itself is created or resumed; its parent must exist
+    check_parent(out)  # the campaign folder itself is created or resumed; its parent must exist
     if dataset is not None:
         check_parent(dataset)
     from sensorimotor.campaign_run import prepare, run

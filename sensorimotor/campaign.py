@@ -143,6 +143,8 @@ def normalise(kind: Any, options: dict[str, Any], where: str, base: Path) -> Ses
 def _grid(grid: Any, base: Path) -> list[SessionSpec]:
     if not isinstance(grid, dict):
         raise ConfigError("[grid] must be a table of option = [values]")
+    if not grid:
+        raise ConfigError("[grid] is empty: give record options as lists, e.g. seed = [1, 2]")
     for key in grid:
         if key not in VALID_KEYS:
             raise ConfigError(f"[grid]: unknown key {key!r}: valid keys are {', '.join(VALID_KEYS)}")

@@ -217,7 +217,10 @@ def prepare(root: Path) -> dict[str, dict[str, Any]]:
     if sessions.is_symlink():
         raise UsageError(f"{str(sessions)!r} is a symbolic link: a campaign writes only into its own folder")
     sessions.mkdir(exist_ok=True)
-    return read_manifest(root)
+    entries = read_manifest(root)
+    if not (root / MANIFEST).exists():
+        write_manifest(root, entries)  # from now on the folder is a campaign's
+    return entries
 
 
 @dataclass
