@@ -8,8 +8,6 @@ return its failures as values rather than raise when the caller wants the other 
 from __future__ import annotations
 
 import os
-import tempfile
-import warnings
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Protocol, TypeVar
@@ -60,16 +58,20 @@ class LocalEngine:
 
 
 class RayEngine:
-    """Ray tasks: connects to `RAY_ADDRESS` if set, else starts a local runtime bound to 127.0.0.1.
+    """Ray tasks: connects to `RAY_ADDRESS` if set, else starts a local runtime (`sensorimotor.ray_runtime`:
+    node address 127.0.0.1, its temp files and token in a private temp folder, its listeners printed once).
 
     Ray is imported only when the engine is created, so it stays an optional extra (`pip install
-    sensorimotor[ray]`).
+    sensorimotor[ray]`). A task whose worker dies is retried by Ray (`max_retries`).
 
     Args:
-        jobs: maximum number of tasks in flight (>= 1); 0 or None means no limit beyond Ray's.
+        jobs: maximum number of tasks in flight (>= 1); with a local runtime also its CPUs. 0 or None: no
+            limit beyond the cluster's, which needs `RAY_ADDRESS` (a local runtime needs a number).
     """
 
-    def __init__(self, jobs: int | None = None) -> None:
+    def __init__(self, jobs: int | None = None, max_retries: int = 3) -> None:
+        if jobs is not None and jobs < 0:
+            raise UsageError(f"invalid --jobs {jobs}: use a positive number")
         try:
             import ray
         except ModuleNotFoundError as exc:
@@ -77,21 +79,21 @@ class RayEngine:
                              "pip install 'sensorimotor[ray]' (or use --engine local)") from exc
         self._ray = ray
         self.jobs = int(jobs) if jobs else 0
+        self.max_retries = max_retries
         if not ray.is_initialized():
             if os.environ.get("RAY_ADDRESS"):
                 ray.init(address=os.environ["RAY_ADDRESS"])
             else:
-                # Measured with Ray 2.60: even with the node address 127.0.0.1, its GCS, raylet and worker gRPC
-                # servers listen on all interfaces and its runtime-env agent on the host's address; Ray offers no
-                # setting to confine them. Say so, since it departs from the project's loopback-only rule.
-                warnings.warn("a local Ray runtime listens beyond 127.0.0.1 (Ray's own services); set RAY_ADDRESS "
-                              "to use an existing cluster, or use --engine local", RuntimeWarning, stacklevel=2)
-                ray.init(_node_ip_address="127.0.0.1", include_dashboard=False,
-                         _temp_dir=os.path.join(tempfile.gettempdir(), "ray"))
+                if not self.jobs:
+                    raise UsageError(f"--jobs {jobs} with --engine ray needs a cluster: set RAY_ADDRESS, or give "
+                                     "--jobs N (>= 1) for a local Ray runtime of N CPUs")
+                from sensorimotor import ray_runtime
+
+                ray_runtime.start(ray, self.jobs)
 
     def map(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[R]:
         ray = self._ray
-        remote = ray.remote(fn)
+        remote = ray.remote(max_retries=self.max_retries)(fn)
         items = list(items)
         limit = self.jobs or len(items) or 1
         refs: list[Any] = []
