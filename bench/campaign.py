@@ -1,6 +1,6 @@
 """Benchmark: campaign throughput, sessions per wall-minute, local --jobs 1 and 2 and Ray with 2 workers.
 
-Run: ``.venv/bin/python bench/campaign.py [--duration 10] [--no-ray]``
+Run: ``.venv/bin/python bench/campaign.py [--duration 60] [--no-ray]``
 
 The same 6-session grid (babble pr/rw/irw x seeds 1, 2, `--duration` simulated seconds each) is recorded:
 
@@ -10,7 +10,8 @@ The same 6-session grid (babble pr/rw/irw x seeds 1, 2, `--duration` simulated s
    and ``--engine ray --jobs 2`` (skipped when Ray is not installed), each from a fresh folder.
 
 For each it prints the wall time, sessions per wall-minute and ``ratio`` = sum of single-session times / the
-campaign's wall time (target >= 1.7 with two workers on two cores). It also times converting one session
+campaign's wall time (target >= 1.7 with two workers on two cores; it includes each command's start-up, which
+a campaign pays once per worker), and the speed-up against the campaign with ``--jobs 1``. It also times converting one session
 into a dataset, for the 10,000-session plan in docs/scale.md. Everything goes to a temp folder, deleted at
 the end.
 """
@@ -41,7 +42,7 @@ def _timed(args: list[str]) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per session")
+    ap.add_argument("--duration", type=float, default=60.0, help="simulated seconds per session")
     ap.add_argument("--no-ray", action="store_true", help="skip the Ray run")
     a = ap.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -65,9 +66,12 @@ def main() -> None:
             runs.append(("campaign --engine ray --jobs 2", ["--engine", "ray", "--jobs", "2"]))
         elif not a.no_ray:
             print("ray is not installed: the Ray run is skipped (pip install 'sensorimotor[ray]')")
+        jobs1 = None
         for i, (label, extra) in enumerate(runs):
             wall = _timed([SM, "record", "campaign", str(grid), "-o", str(tmp / f"c{i}"), "-q", *extra])
-            print(f"{label:32s} {wall:6.1f} s  {n / wall * 60:5.1f} sessions/min  ratio={base / wall:.2f}")
+            jobs1 = jobs1 or wall
+            print(f"{label:32s} {wall:6.1f} s  {n / wall * 60:5.1f} sessions/min  ratio={base / wall:.2f}  "
+                  f"vs --jobs 1: {jobs1 / wall:.2f}")
         t = time.perf_counter()
         from sensorimotor.datasets import ConvertConfig, convert
 

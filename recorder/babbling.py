@@ -14,6 +14,7 @@ import numpy as np
 
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder.behaviour import Action, Setup
+from sensorimotor.recorder.goal import GoalBabbler
 from sensorimotor.recorder.nao import HEAD_JOINTS, HEAD_MAX_SPEED, arm_joints, arm_parts
 from sensorimotor.recorder.parts import ExtensionTool, Part
 from sensorimotor.recorder.robot_file import FileRobot, watched_robot
@@ -22,10 +23,10 @@ from sensorimotor.recorder.robots import NAO_RIGHT_BABBLE_DEG, nao_babble_deg
 from sensorimotor.recorder.vision import Observation
 from sensorimotor.recorder.world import World
 
-STRATEGIES = ("pr", "rw", "irw")
+STRATEGIES = ("pr", "rw", "irw", "goal")  # goal: goal babbling in hand space (`goal.GoalBabbler`)
 #: Babbling ranges (deg) of the right arm, ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll (thesis App. A).
 RIGHT_RANGES_DEG = NAO_RIGHT_BABBLE_DEG
-DEFAULT_PERIOD_S = {"pr": 1.0, "rw": 0.1, "irw": 0.1}
+DEFAULT_PERIOD_S = {"pr": 1.0, "rw": 0.1, "irw": 0.1, "goal": 0.1}
 
 
 def check_strategy(strategy: str) -> str:
@@ -44,7 +45,8 @@ class BabbleParams:
     """Every parameter of a babbling behaviour (recorded in the session metadata).
 
     Attributes:
-        strategy: "pr" (pure random), "rw" (random walk) or "irw" (inertial random walk).
+        strategy: "pr" (pure random), "rw" (random walk), "irw" (inertial random walk) or "goal" (goal
+            babbling: its own parameters are `goal.GoalParams`; period_s and step_deg apply to it too).
         period_s: time between new commands (s); None = the strategy's default (PR 1.0, RW/IRW 0.1).
         step_deg: largest RW/IRW step per joint (deg).
         inertia: IRW fraction of the previous step added to the new one.
@@ -150,7 +152,7 @@ class BabblingBehaviour:
             return self._reset_file_robot(world, rng)
         arm_idx = np.array([world.index(j) for j in arm_joints(cfg.arm)])
         resolved = self.params.resolved(cfg.arm, world.lower[arm_idx], world.upper[arm_idx])
-        self.babbler = Babbler(resolved, rng)
+        self.babbler = self._babbler(resolved, rng, world, cfg.effector)
         self.arm_idx = arm_idx
         q0 = world.rest_pose()
         q0[arm_idx] = resolved.start
@@ -160,7 +162,8 @@ class BabblingBehaviour:
         self.fps = cfg.fps
         return Setup(label=cfg.strategy, robot="nao", effector=cfg.effector, arm=cfg.arm, q0=q0,
                      frames=max(1, round(cfg.duration * cfg.fps)), duration_requested=float(cfg.duration),
-                     params={"babble": resolved.to_dict(), "tool_length": cfg.tool_length if cfg.tool else None},
+                     params={"babble": resolved.to_dict(), "tool_length": cfg.tool_length if cfg.tool else None,
+                             **self._goal_params()},
                      max_speed=max_speed, moving_bodies=arm_parts(cfg.arm),
                      intro=f"babbling: strategy {cfg.strategy}, {cfg.arm} arm, seed {cfg.seed}, "
                            f"effector {cfg.effector}")
@@ -172,7 +175,7 @@ class BabblingBehaviour:
         span = world.robot_slice(robot.name)
         idx = np.arange(span.start, span.stop)
         resolved = self.params.resolved(None, world.lower[idx], world.upper[idx], np.array(robot.spec.babble_ranges))
-        self.babbler = Babbler(resolved, rng)
+        self.babbler = self._babbler(resolved, rng, world, robot.spec.markers[0])
         self.arm_idx = idx
         q0 = world.rest_pose()
         q0[idx] = resolved.start
@@ -182,13 +185,30 @@ class BabblingBehaviour:
         babble = resolved.to_dict() | {"max_speed": list(robot.spec.max_speed)}
         return Setup(label=cfg.strategy, robot=robot.name, effector=marker, arm=None, q0=q0,
                      frames=max(1, round(cfg.duration * cfg.fps)), duration_requested=float(cfg.duration),
-                     params={"babble": babble, "robot_file": robot.describe(), "scene_camera": self.camera.to_dict()},
+                     params={"babble": babble, "robot_file": robot.describe(), "scene_camera": self.camera.to_dict(),
+                             **self._goal_params()},
                      max_speed=world.max_speed(), moving_bodies=(), track_effector=False,
                      vision=self.camera.vision(cfg.vision, robot.workspace),
                      intro=f"babbling: strategy {cfg.strategy}, robot {robot.name} from {robot.describe()['file']}, "
                            f"seed {cfg.seed}, effector {marker}")
 
+    def _babbler(self, resolved: ResolvedBabble, rng: np.random.Generator, world: World,
+                 effector: str) -> Babbler | GoalBabbler:
+        self.effector_row: int | None = None
+        if resolved.params.strategy != "goal":
+            return Babbler(resolved, rng)
+        self.effector_row = world.marker_ids.index(effector)
+        return GoalBabbler(resolved.lower, resolved.upper, resolved.start, resolved.period_s,
+                           resolved.params.step_deg, self.cfg.goal.check(), rng,
+                           capacity=max(1, round(self.cfg.duration * self.cfg.fps)) + 1)
+
+    def _goal_params(self) -> dict:
+        return {"goal": self.cfg.goal.to_dict()} if self.cfg.strategy == "goal" else {}
+
     def step(self, t: float, frame: int, obs: Observation) -> Action:
+        if self.effector_row is not None:  # goal babbling learns from every detection of the effector
+            row = self.effector_row
+            self.babbler.observe(obs.xyz[row] if obs.detected[row] else None)  # type: ignore[union-attr]
         # frame / fps, not t: the babbler's period grid is compared on the same floats as always.
         self.targets[self.arm_idx] = self.babbler.update(frame / self.fps)
         return Action(self.targets)

@@ -69,7 +69,8 @@ def _human_size(n: int) -> str:
 def babble(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     arm: str = typer.Option("left", "--arm", help="Arm that babbles: left or right."),
-    strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
+    strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial), "
+                                 "goal (goal babbling: goals in hand space, inverse from its own detections)."),
     duration: str = typer.Option("60s", "--duration", metavar="DURATION",
                                  help="Simulated duration: 90, 90s, 10m, 1h."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
@@ -94,6 +95,8 @@ def babble(
       sensorimotor record babble --arm left --strategy rw --duration 2m --seed 3 -o a.mcap
 
       sensorimotor record babble --arm left --strategy pr --duration 10m --tool -o tool.mcap
+
+      sensorimotor record babble --arm right --strategy goal --duration 8m --seed 1 -o goal.mcap
 
       sensorimotor record babble --robot-file arm.urdf --effector gripper --duration 60s -o arm.mcap
 

@@ -16,6 +16,7 @@ from sensorimotor.recorder.frame_loop import (  # noqa: F401 - re-exported: the 
     Progress, RecordSummary, check_clock, record,
 )
 from sensorimotor.recorder.gaze import GazeConfig
+from sensorimotor.recorder.goal import GoalParams
 from sensorimotor.recorder.nao import HAND_MARKERS, TOOL_MARKER, check_arm
 from sensorimotor.recorder.robot_file import check_robot_options
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
@@ -28,7 +29,7 @@ class BabbleConfig:
 
     Attributes:
         arm: "left" or "right", the arm that babbles (the other rests).
-        strategy: "pr", "rw" or "irw".
+        strategy: "pr", "rw", "irw" or "goal" (goal babbling, parameters `goal`).
         duration: simulated seconds to record.
         seed: seed of the one generator all random choices come from.
         tool: attach the extension tool to the left hand (its tip is then the left arm's effector).
@@ -54,6 +55,7 @@ class BabbleConfig:
     fps: int = 25
     timestep: float = 0.002
     babble: BabbleParams = field(default_factory=BabbleParams)
+    goal: GoalParams = field(default_factory=GoalParams)
     vision: VisionConfig = field(default_factory=VisionConfig)
     gaze: GazeConfig = field(default_factory=GazeConfig)
     robot_file: str | None = None
