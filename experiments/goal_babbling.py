@@ -6,10 +6,10 @@ Every strategy babbles the `strategies` experiment's arm (right) for the same si
 seeds (`first_seed` + i), recorded as one campaign (`record campaign`) into one dataset. Per session:
 
 - coverage: occupied 1 cm voxels of the hand's detected positions (torso frame; `voxels`);
-- the forward error against samples: a 5-NN forward model (arm joints -> hand, as in `strategies`) fitted on
+- the forward error of the whole session (same duration) and against samples: a 5-NN forward model (arm joints -> hand, as in `strategies`) fitted on
   the session's first n transitions, its mean error on a held-out test set — the detections of one session
-  per strategy with the seed `test_seed` (all four strategies pooled, so no strategy is tested on its own
-  kind only).
+  per strategy with the seed `test_seed`, the same number drawn from each (seeded), pooled — so no strategy is
+  tested on its own kind only, and none dominates the test set.
 
 Mean and spread (sample standard deviation, min-max) over the seeds are printed and written to
 ``DIR/goal_babbling.json``. Not yet a stage of the `strategies` experiment (see docs/experiments.md).
@@ -62,7 +62,7 @@ def compare(out: Path, *, arm: str = "right", duration: float = 120.0, seeds: in
         raise SystemExit(f"sessions failed: {failed}")
     ds = open_dataset(out / "ds")
     by_name = {s.name: s for s in specs}
-    rows = ds.sessions().to_pylist()
+    rows = ds.sessions.to_pylist()
     sid = {}
     for r in rows:  # campaign session name -> dataset session id, through the file name
         name = Path(r["source_file"]).stem
@@ -74,7 +74,12 @@ def compare(out: Path, *, arm: str = "right", duration: float = 120.0, seeds: in
         tr = ds.transitions("hand_xyz", "arm_joints", 0, where=f"session = '{sid[(st, test_seed)]}'")
         test_q.append(tr.motor_prev)
         test_x.append(tr.state_next)
-    tq, tx = np.concatenate(test_q), np.concatenate(test_x)
+    # The same number from each strategy (seeded draw), so that no strategy's reached space dominates the test.
+    n_each = min(len(q) for q in test_q)
+    rng = np.random.default_rng(test_seed)
+    pick = [np.sort(rng.choice(len(q), n_each, replace=False)) for q in test_q]
+    tq = np.concatenate([q[i] for q, i in zip(test_q, pick)])
+    tx = np.concatenate([x[i] for x, i in zip(test_x, pick)])
     per: dict[str, list[dict[str, Any]]] = {st: [] for st in STRATEGIES}
     for st in STRATEGIES:
         for i in range(seeds):
@@ -92,8 +97,11 @@ def compare(out: Path, *, arm: str = "right", duration: float = 120.0, seeds: in
                 m = ForwardModel(n_neighbors=k)
                 m.fit(tr.motor_prev[:n], tr.state_next[:n])
                 curve.append(float(np.linalg.norm(m.predict(tq) - tx, axis=1).mean() * 1000))
+            full = ForwardModel(n_neighbors=k)
+            full.fit(tr.motor_prev, tr.state_next)
             per[st].append({"seed": first_seed + i, "detections": int(row["detections"]),
-                            "voxels_1cm": voxels(xyz), "samples": len(tr), "error_by_samples_mm": curve})
+                            "voxels_1cm": voxels(xyz), "samples": len(tr), "error_by_samples_mm": curve,
+                            "error_full_mm": float(np.linalg.norm(full.predict(tq) - tx, axis=1).mean() * 1000)})
     summary = {}
     for st in STRATEGIES:
         p = per[st]
@@ -103,7 +111,8 @@ def compare(out: Path, *, arm: str = "right", duration: float = 120.0, seeds: in
             curve.append(None if any(v is None for v in vals) else stats(vals))
         summary[st] = {"voxels_1cm": stats([x["voxels_1cm"] for x in p]),
                        "detections_per_s": stats([x["detections"] / duration for x in p]),
-                       "samples": stats([x["samples"] for x in p]), "error_by_samples_mm": curve}
+                       "samples": stats([x["samples"] for x in p]), "error_by_samples_mm": curve,
+                       "error_full_mm": stats([x["error_full_mm"] for x in p])}
     results = {"arm": arm, "duration_s": duration, "seeds": [first_seed + i for i in range(seeds)],
                "test_seed": test_seed, "test_samples": len(tq), "k": k, "sizes": list(sizes),
                "summary": summary, "sessions": per, "wall_s": report.wall_time}
@@ -125,9 +134,11 @@ def main() -> None:
     r = compare(a.out, duration=a.duration, seeds=a.seeds, jobs=a.jobs)
     print(f"{r['arm']} arm, {r['duration_s']:g} s per session, seeds {r['seeds']}, test set {r['test_samples']} "
           f"detections (seed {r['test_seed']}, all strategies)")
-    print("strategy  voxels (1 cm)     detections/s   " + "  ".join(f"err@{n:<5d}" for n in r["sizes"]) + "  (mm)")
+    print("strategy  voxels (1 cm)     detections/s   samples         error, whole session  "
+          + "  ".join(f"err@{n:<5d}" for n in r["sizes"]) + "  (mm)")
     for st, s in r["summary"].items():
         print(f"{st:8s}  {_ms(s['voxels_1cm']):16s}  {_ms(s['detections_per_s'], 2):13s}  "
+              f"{_ms(s['samples'], 0):14s}  {_ms(s['error_full_mm']):20s}  "
               + "  ".join(f"{_ms(c):>9s}" if c else f"{'-':>9s}" for c in s["error_by_samples_mm"]))
 
 
