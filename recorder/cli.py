@@ -403,9 +403,9 @@ def campaign(
     check_parent(out)  # the campaign folder itself is created or resumed; its parent must exist
     if dataset is not None:
         check_parent(dataset)
-    from sensorimotor.campaign_run import prepare, run
+    from sensorimotor.campaign_run import check_folder, run
 
-    prepare(out)  # refuses a folder of another kind before any engine starts
+    check_folder(out)  # refuses a folder of another kind before any engine starts; creates nothing
     eng = get_engine(engine, jobs)
     progress = make_progress(quiet)
     with progress:

@@ -200,8 +200,8 @@ def write_manifest(root: Path, entries: dict[str, dict[str, Any]]) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def prepare(root: Path) -> dict[str, dict[str, Any]]:
-    """Make or reopen the campaign folder `root`; returns its manifest entries.
+def check_folder(root: Path) -> None:
+    """Refuse `root` unless it is missing, empty or a campaign folder (nothing is created).
 
     Raises:
         UsageError: `root` exists and is neither empty nor a campaign folder.
@@ -212,6 +212,12 @@ def prepare(root: Path) -> dict[str, dict[str, Any]]:
     if root.is_dir() and not (root / MANIFEST).exists() and any(root.iterdir()):
         raise UsageError(f"{str(root)!r} exists and is not a campaign folder (no {MANIFEST}): give a new or "
                          "empty folder, or the folder of the campaign to resume")
+
+
+def prepare(root: Path) -> dict[str, dict[str, Any]]:
+    """Make or reopen the campaign folder `root` (`check_folder` first); returns its manifest entries."""
+    root = Path(root)
+    check_folder(root)
     root.mkdir(exist_ok=True)
     sessions = root / SESSIONS_DIR
     if sessions.is_symlink():

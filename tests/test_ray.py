@@ -129,3 +129,13 @@ def test_the_same_campaign_gives_byte_identical_files_on_local_and_ray(engine, t
         a, b = (tmp_path / "local" / s.file).read_bytes(), (tmp_path / "ray" / s.file).read_bytes()
         assert a == b and len(a) > 1000, s.name
     assert len({o.sha256 for o in remote.outcomes}) == 6
+    # `convert --engine ray` on the same runtime gives the dataset `--engine local` gives
+    import pyarrow.parquet as pq
+
+    from sensorimotor.datasets import ConvertConfig, convert
+
+    files = tuple(tmp_path / "ray" / s.file for s in specs)
+    convert(ConvertConfig(files, tmp_path / "ds-ray", jobs=2, engine="ray"))
+    convert(ConvertConfig(files, tmp_path / "ds-local", jobs=2, engine="local"))
+    a, b = (pq.read_table(tmp_path / d / "sessions.parquet") for d in ("ds-ray", "ds-local"))
+    assert a.num_rows == 6 and a.equals(b)

@@ -89,6 +89,22 @@ def test_cli_bad_input_is_one_line(tmp_path, text, args, needle):
     assert not (tmp_path / "out").exists()
 
 
+def test_jobs_0_with_ray_and_no_cluster_is_one_line(tmp_path, monkeypatch):
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    (tmp_path / "c.toml").write_text(SIX)
+    result = runner.invoke(app, ["record", "campaign", str(tmp_path / "c.toml"), "-o", str(tmp_path / "out"),
+                                 "--engine", "ray", "--jobs", "0"])
+    assert result.exit_code == 2, result.output
+    line = one_line_error(result)
+    try:
+        import ray  # noqa: F401
+    except ModuleNotFoundError:
+        assert "needs the optional dependency ray" in line
+    else:
+        assert "--jobs 0 with --engine ray needs a cluster: set RAY_ADDRESS" in line
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_folder_of_another_kind_is_refused(tmp_path):
     (tmp_path / "c.toml").write_text(SIX)
     (tmp_path / "out").mkdir()
