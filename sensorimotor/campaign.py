@@ -80,7 +80,7 @@ def session_name(kind: str, options: dict[str, Any]) -> str:
 
 
 def _duration(value: Any, where: str) -> float:
-    from sensorimotor.console import parse_duration
+    from sensorimotor.console import MAX_DURATION_S, parse_duration
     from sensorimotor.errors import UsageError
 
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
@@ -88,6 +88,8 @@ def _duration(value: Any, where: str) -> float:
     if isinstance(value, (int, float)):
         if not (math.isfinite(value) and value > 0):
             raise ConfigError(f"{where}: invalid duration {value!r}: it must be greater than 0")
+        if value > MAX_DURATION_S:
+            raise ConfigError(f"{where}: invalid duration {value!r}: at most 24h ({MAX_DURATION_S:g} s)")
         return float(value)
     try:
         return parse_duration(value)

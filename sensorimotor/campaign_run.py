@@ -92,6 +92,19 @@ def build_config(kind: str, options: dict[str, Any]) -> Any:
     return ExploreConfig(**o).validate()
 
 
+def validate(specs: list[SessionSpec]) -> None:
+    """Build every session's config before any is recorded, so a bad value is one line, not a failed session.
+
+    Raises:
+        ConfigError: the first invalid session, named with its options.
+    """
+    for s in specs:
+        try:
+            build_config(s.kind, s.options)
+        except (UsageError, TypeError) as exc:
+            raise ConfigError(f"session {s.kind} {json.dumps(s.options)}: {exc}") from None
+
+
 def _stats(path: Path) -> tuple[bool, int, float, int]:
     """(complete and not interrupted, frames, simulated s, effector detections) of a session file."""
     from sensorimotor.recorder.inspect import inspect_file

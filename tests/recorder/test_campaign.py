@@ -77,6 +77,9 @@ def test_bad_campaigns_are_one_line_naming_the_key(tmp_path, doc, needle):
     ("", [], "the campaign has no session"),
     ('[grid]\nduration = ["0"]', [], "invalid duration '0'"),
     (SIX, ["--jobs", "-1"], "invalid --jobs -1"),
+    ('[grid]\nstrategy = ["zz"]', [], "unknown strategy 'zz': choose one of pr, rw, irw, goal"),
+    ('[grid]\nseed = [-1]', [], "invalid seed -1"),
+    ('[grid]\nduration = [1e9]', [], "at most 24h"),
     (SIX, ["--engine", "spark"], "unknown engine 'spark': valid engines are local, ray"),
     (f"[grid]\nseed = {list(range(CONFIRM_ABOVE + 1))}", [], f"has {CONFIRM_ABOVE + 1} sessions, more than "
      f"{CONFIRM_ABOVE}: pass --yes"),
