@@ -6,7 +6,7 @@ The same 6-session grid (babble pr/rw/irw x seeds 1, 2, `--duration` simulated s
 
 1. one session at a time, each by its own ``sensorimotor record babble`` (the sum of these wall times is the
    baseline: what a user running them one after another waits);
-2. as a campaign with ``--jobs 1``, ``--jobs 2``, ``--jobs 2 --dataset`` (each session converted as it lands)
+2. as a campaign with ``--jobs 1``, ``--jobs 2``, ``--jobs 2 --convert-into DS`` (each session converted as it lands)
    and ``--engine ray --jobs 2`` (skipped when Ray is not installed), each from a fresh folder.
 
 For each it prints the wall time, sessions per wall-minute and ``ratio`` = sum of single-session times / the
@@ -61,7 +61,7 @@ def main() -> None:
         print(f"single sessions one after another: {base:.1f} s (each {min(singles):.1f}-{max(singles):.1f} s), "
               f"{n / base * 60:.1f} sessions/min")
         runs = [("campaign --jobs 1", ["--jobs", "1"]), ("campaign --jobs 2", ["--jobs", "2"]),
-                ("campaign --jobs 2 --dataset", ["--jobs", "2", "--dataset", str(tmp / "ds")])]
+                ("campaign --jobs 2 --convert-into", ["--jobs", "2", "--convert-into", str(tmp / "ds")])]
         if not a.no_ray and importlib.util.find_spec("ray") is not None:
             runs.append(("campaign --engine ray --jobs 2", ["--engine", "ray", "--jobs", "2"]))
         elif not a.no_ray:

@@ -96,7 +96,7 @@ def babble(
 
       sensorimotor record babble --strategy pr --duration 10m --tool -o tool.mcap
 
-      sensorimotor record babble --strategy goal --arm right --duration 8m -o goal.mcap
+      sensorimotor record babble --strategy goal --duration 8m -o goal.mcap
 
       sensorimotor record babble --robot-file arm.urdf --effector tip -o a.mcap
 
@@ -363,8 +363,9 @@ def campaign(
                              "--engine ray and no RAY_ADDRESS, the local runtime's CPUs)."),
     engine: str = typer.Option("local", "--engine", help="Execution engine: local or ray (RAY_ADDRESS, else a "
                                "local runtime on 127.0.0.1)."),
-    dataset: Path | None = typer.Option(None, "--dataset", help="Convert each finished session into this "
-                                        "dataset as it lands (created if missing)."),
+    dataset: Path | None = typer.Option(None, "--convert-into", metavar="DATASET", help="Convert each finished "
+                                        "session into this dataset as it lands (created if missing)."),
+    dataset_old: Path | None = typer.Option(None, "--dataset", hidden=True),
     yes: bool = typer.Option(False, "--yes", help="Record a campaign of more than 100 sessions."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
 ) -> None:
@@ -379,9 +380,9 @@ def campaign(
 
     Examples:
 
-      sensorimotor record campaign strategies.toml -o campaign --jobs 2
+      sensorimotor record campaign grid.toml -o campaign --jobs 2
 
-      sensorimotor record campaign strategies.toml -o campaign --jobs 2 --dataset ds
+      sensorimotor record campaign grid.toml -o camp --jobs 2 --convert-into ds
 
       sensorimotor record campaign big.toml -o big --engine ray --jobs 8 --yes
 
@@ -393,6 +394,8 @@ def campaign(
       duration = ["10s"]
     """
     from sensorimotor.campaign import CONFIRM_ABOVE, load
+
+    dataset = dataset if dataset is not None else dataset_old
     from sensorimotor.engine import ENGINE_NAMES, get_engine
 
     if engine not in ENGINE_NAMES:

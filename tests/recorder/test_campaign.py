@@ -123,13 +123,14 @@ def _manifest(root: Path) -> dict:
 
 def test_campaign_killed_and_resumed_lands_in_one_dataset(tmp_path):
     """Six sessions with --jobs 2: SIGKILL of the parent mid-campaign, resume without redoing finished sessions;
-    the dataset built as sessions land equals converting the files afterwards."""
+    the dataset built as sessions land (--convert-into; first run: its hidden old spelling --dataset) equals
+    converting the files afterwards."""
     toml = tmp_path / "six.toml"
     toml.write_text(SIX)
     out, ds = tmp_path / "camp", tmp_path / "ds"
     env = os.environ | {"SOURCE_DATE_EPOCH": "1700000000"}
     proc = subprocess.Popen([SCRIPT, "record", "campaign", str(toml), "-o", str(out), "--jobs", "2",
-                             "--dataset", str(ds), "--quiet"], env=env, start_new_session=True,
+                             "--dataset", str(ds), "--quiet"], env=env, start_new_session=True,  # the old spelling
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and proc.poll() is None:
@@ -144,7 +145,7 @@ def test_campaign_killed_and_resumed_lands_in_one_dataset(tmp_path):
     finished = {n: (out / e["file"]).stat().st_mtime_ns for n, e in before.items() if e["status"] == "recorded"}
     assert 2 <= len(finished) < 6
     res = subprocess.run([SCRIPT, "record", "campaign", str(toml), "-o", str(out), "--jobs", "2",
-                          "--dataset", str(ds)], env=env, capture_output=True, text=True, timeout=300)
+                          "--convert-into", str(ds)], env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     after = _manifest(out)
     assert len(after) == 6 and all(e["status"] in ("recorded", "skipped") for e in after.values())
@@ -176,7 +177,8 @@ def test_campaign_killed_and_resumed_lands_in_one_dataset(tmp_path):
             assert json.dumps(pq.read_table(ds / rel).to_pylist()) == json.dumps(pq.read_table(ds2 / rel).to_pylist())
     # idempotent: a third run records nothing and changes nothing
     mtimes = {p.name: p.stat().st_mtime_ns for p in (out / "sessions").iterdir()}
-    res = subprocess.run([SCRIPT, "record", "campaign", str(toml), "-o", str(out), "--dataset", str(ds)], env=env,
+    res = subprocess.run([SCRIPT, "record", "campaign", str(toml), "-o", str(out), "--convert-into", str(ds)],
+                         env=env,
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0 and "0 recorded, 6 skipped, 0 failed" in res.stdout, res.stdout + res.stderr
     assert {p.name: p.stat().st_mtime_ns for p in (out / "sessions").iterdir()} == mtimes
