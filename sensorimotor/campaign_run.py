@@ -16,6 +16,7 @@ import json
 import os
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -275,11 +276,24 @@ def run(specs: list[SessionSpec], root: Path, *, engine: Any, dataset: Path | No
     report = CampaignReport()
     start = time.perf_counter()
     results: Iterator[Outcome] = engine.map(run_session, jobs)
-    for o in results:
-        report.outcomes.append(o)
-        entries[o.name] = asdict(o)
-        write_manifest(root, entries)
-        if on_outcome:
-            on_outcome(o)
+    try:
+        for o in results:
+            _land_outcome(report, entries, root, o, on_outcome)
+    except BrokenProcessPool:
+        # A local worker was killed (the OS, a user): the pool is gone; the sessions not back yet are failed
+        # here and redone from scratch by the next run (Ray retries such a task itself).
+        for s in specs[len(report.outcomes):]:
+            _land_outcome(report, entries, root, Outcome(s.name, s.kind, s.options, s.file, "failed",
+                                                         error="a worker process died (killed?); run the "
+                                                               "same command again to redo it"), on_outcome)
     report.wall_time = time.perf_counter() - start
     return report
+
+
+def _land_outcome(report: CampaignReport, entries: dict[str, dict[str, Any]], root: Path, o: Outcome,
+                  on_outcome: Callable[[Outcome], None] | None) -> None:
+    report.outcomes.append(o)
+    entries[o.name] = asdict(o)
+    write_manifest(root, entries)
+    if on_outcome:
+        on_outcome(o)

@@ -183,3 +183,30 @@ def test_campaign_killed_and_resumed_lands_in_one_dataset(tmp_path):
     assert res.returncode == 0 and "0 recorded, 6 skipped, 0 failed" in res.stdout, res.stdout + res.stderr
     assert {p.name: p.stat().st_mtime_ns for p in (out / "sessions").iterdir()} == mtimes
     assert pq.read_table(ds / "sessions.parquet").num_rows == 6
+
+
+class _DyingPool:
+    """An engine whose pool breaks after the first session, as when the OS kills a local worker."""
+
+    jobs = 2
+
+    def map(self, fn, items):
+        from concurrent.futures.process import BrokenProcessPool
+
+        items = list(items)
+        yield fn(items[0])
+        raise BrokenProcessPool("A process in the process pool was terminated abruptly")
+
+
+def test_a_killed_local_worker_fails_the_rest_and_the_next_run_redoes_them(tmp_path):
+    from sensorimotor.campaign_run import run
+    from sensorimotor.engine import LocalEngine
+
+    specs = plan({"grid": {"seed": [1, 2, 3], "duration": [0.5]}}, tmp_path)
+    report = run(specs, tmp_path / "c", engine=_DyingPool())
+    assert [o.status for o in report.outcomes] == ["recorded", "failed", "failed"]
+    assert "a worker process died" in report.outcomes[1].error
+    m = _manifest(tmp_path / "c")
+    assert [m[s.name]["status"] for s in specs] == ["recorded", "failed", "failed"]
+    again = run(specs, tmp_path / "c", engine=LocalEngine(1))
+    assert [o.status for o in again.outcomes] == ["skipped", "recorded", "recorded"]
