@@ -91,17 +91,20 @@ def compare(out: Path, *, arm: str = "right", duration: float = 120.0, seeds: in
             tr = ds.transitions("hand_xyz", "arm_joints", 0, where=f"session = '{s}'")
             curve = []
             for n in sizes:
-                if n > len(tr) or n < k:
+                if n > len(tr) or n < k or not len(tq):
                     curve.append(None)
                     continue
                 m = ForwardModel(n_neighbors=k)
                 m.fit(tr.motor_prev[:n], tr.state_next[:n])
                 curve.append(float(np.linalg.norm(m.predict(tq) - tx, axis=1).mean() * 1000))
-            full = ForwardModel(n_neighbors=k)
-            full.fit(tr.motor_prev, tr.state_next)
+            err_full = None  # too few samples (or no test set) for a k-NN: no error, not a made-up one
+            if len(tr) >= k and len(tq):
+                full = ForwardModel(n_neighbors=k)
+                full.fit(tr.motor_prev, tr.state_next)
+                err_full = float(np.linalg.norm(full.predict(tq) - tx, axis=1).mean() * 1000)
             per[st].append({"seed": first_seed + i, "detections": int(row["detections"]),
                             "voxels_1cm": voxels(xyz), "samples": len(tr), "error_by_samples_mm": curve,
-                            "error_full_mm": float(np.linalg.norm(full.predict(tq) - tx, axis=1).mean() * 1000)})
+                            "error_full_mm": err_full})
     summary = {}
     for st in STRATEGIES:
         p = per[st]
@@ -112,7 +115,9 @@ def compare(out: Path, *, arm: str = "right", duration: float = 120.0, seeds: in
         summary[st] = {"voxels_1cm": stats([x["voxels_1cm"] for x in p]),
                        "detections_per_s": stats([x["detections"] / duration for x in p]),
                        "samples": stats([x["samples"] for x in p]), "error_by_samples_mm": curve,
-                       "error_full_mm": stats([x["error_full_mm"] for x in p])}
+                       "error_full_mm": stats(full_errors) if (full_errors := [x["error_full_mm"] for x in p
+                                                                                 if x["error_full_mm"] is not None])
+                       else None}
     results = {"arm": arm, "duration_s": duration, "seeds": [first_seed + i for i in range(seeds)],
                "test_seed": test_seed, "test_samples": len(tq), "k": k, "sizes": list(sizes),
                "summary": summary, "sessions": per, "wall_s": report.wall_time}
