@@ -37,6 +37,24 @@ def check_jobs(jobs: int | None) -> None:
         raise UsageError(f"invalid --jobs {jobs}: use a positive number of workers, or 0 for one per CPU")
 
 
+def _die_with_parent(parent: int) -> None:
+    """Worker initialiser: on Linux, a worker gets SIGKILL when its parent dies (`PR_SET_PDEATHSIG`), so a
+    killed command leaves no orphans that go on writing its outputs."""
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent died before the call: nothing would signal us
+        os._exit(1)
+
+
 class LocalEngine:
     """Local processes (`concurrent.futures.ProcessPoolExecutor`); `jobs=1` runs in this process.
 
@@ -57,7 +75,8 @@ class LocalEngine:
             for item in items:
                 yield fn(item)
             return
-        with ProcessPoolExecutor(max_workers=min(self.jobs, len(items))) as pool:
+        with ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), initializer=_die_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             # Executor.map keeps the input order.
             yield from pool.map(fn, items)
 

@@ -121,6 +121,27 @@ def _manifest(root: Path) -> dict:
     return {e["name"]: e for e in json.loads((root / "campaign.json").read_text())["sessions"]}
 
 
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is `pid` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def test_campaign_killed_and_resumed_lands_in_one_dataset(tmp_path):
     """Six sessions with --jobs 2: SIGKILL of the parent mid-campaign, resume without redoing finished sessions;
     the dataset built as sessions land (--convert-into; first run: its hidden old spelling --dataset) equals
@@ -139,8 +160,14 @@ def test_campaign_killed_and_resumed_lands_in_one_dataset(tmp_path):
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the campaign ended before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)  # the parent and its workers, as a crash would
+    workers = _children(proc.pid)
+    assert workers, "no worker processes found"
+    os.kill(proc.pid, signal.SIGKILL)  # the parent only: its workers must not outlive it (PR_SET_PDEATHSIG)
     proc.wait()
+    deadline = time.monotonic() + 2  # PR_SET_PDEATHSIG: at once; an orphan would finish its session first
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.05)
+    assert not any(_alive(w) for w in workers), "a worker outlived the killed campaign"
     before = _manifest(out)
     finished = {n: (out / e["file"]).stat().st_mtime_ns for n, e in before.items() if e["status"] == "recorded"}
     assert 2 <= len(finished) < 6
