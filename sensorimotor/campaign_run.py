@@ -67,28 +67,28 @@ def build_config(kind: str, options: dict[str, Any]) -> Any:
              "camera_target": tuple(o.pop("camera_target")) if "camera_target" in o else None,
              "camera_fov": o.pop("camera_fov", None)}
     if kind == "babble":
-        from sensorimotor.recorder.session import BabbleConfig
+        from sensorimotor.recorder.loop.session import BabbleConfig
 
         return BabbleConfig(**o, **robot).validate()
     if kind == "teach":
-        from sensorimotor.recorder.teaching import TeachConfig, TeachParams
+        from sensorimotor.recorder.behaviours.teaching import TeachConfig, TeachParams
 
         curved = o.pop("curved", None)
         teach = TeachParams() if curved is None else TeachParams(curved_fraction=float(curved))
         return TeachConfig(**o, teach=teach, **robot).validate()
     if kind == "trajectory":
-        from sensorimotor.recorder.trajectory import TrajectoryConfig
+        from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig
 
         return TrajectoryConfig(**o, **robot).validate()
-    from sensorimotor.recorder.actions import check_action, check_episodes, check_objects
+    from sensorimotor.recorder.behaviours.actions import check_action, check_episodes, check_objects
 
     check_action(o.get("action", "mixed")), check_objects(o.get("objects", 1))
     if kind == "demo":
         check_episodes(o.get("episodes", 10))
-        from sensorimotor.recorder.demonstration import DemoConfig
+        from sensorimotor.recorder.behaviours.demonstration import DemoConfig
 
         return DemoConfig(**o).validate()
-    from sensorimotor.recorder.exploration import ExploreConfig
+    from sensorimotor.recorder.behaviours.exploration import ExploreConfig
 
     return ExploreConfig(**o).validate()
 
@@ -108,7 +108,7 @@ def validate(specs: list[SessionSpec]) -> None:
 
 def _stats(path: Path) -> tuple[bool, int, float, int]:
     """(complete and not interrupted, frames, simulated s, effector detections) of a session file."""
-    from sensorimotor.recorder.inspect import inspect_file
+    from sensorimotor.recorder.log.inspect import inspect_file
 
     r = inspect_file(path)
     end = r.session_end or {}
@@ -139,7 +139,7 @@ def run_session(job: Job) -> Outcome:
     final = root / spec.file
     start = time.perf_counter()
     try:
-        from sensorimotor.recorder.log_reader import file_sha256
+        from sensorimotor.recorder.log.log_reader import file_sha256
 
         if final.is_file() and not final.is_symlink():
             sha = file_sha256(final)
@@ -154,7 +154,7 @@ def run_session(job: Job) -> Outcome:
             cfg = build_config(spec.kind, spec.options)
             if job.source_date_epoch is not None:
                 os.environ["SOURCE_DATE_EPOCH"] = job.source_date_epoch
-            from sensorimotor.recorder.frame_loop import record
+            from sensorimotor.recorder.loop.frame_loop import record
 
             fd, tmp = temp_beside(final)
             os.close(fd)

@@ -181,7 +181,7 @@ def test_campaign_killed_and_resumed_lands_in_one_dataset(tmp_path):
     assert not list((out / "sessions").glob(".*tmp-*"))
     assert sorted(p.name for p in (out / "sessions").iterdir()) == sorted(f"{n}.mcap" for n in after)
     assert "6 skipped" not in res.stdout and "sessions" in res.stdout and "total" in res.stdout
-    from sensorimotor.recorder.log_reader import file_sha256
+    from sensorimotor.recorder.log.log_reader import file_sha256
 
     for e in after.values():
         assert file_sha256(out / e["file"]) == e["sha256"] and e["dataset"] in ("added", "skipped")

@@ -12,7 +12,7 @@ import pytest
 
 from sensorimotor.errors import UsageError
 from sensorimotor.experiments.goal_babbling import voxels
-from sensorimotor.recorder.goal import GoalBabbler, GoalParams
+from sensorimotor.recorder.behaviours.goal import GoalBabbler, GoalParams
 
 
 def _babbler(params=GoalParams(), n=4, seed=0, capacity=2000):
@@ -70,8 +70,8 @@ def test_voxels_counts_occupied_1cm_cells():
 
 
 def test_goal_session_records_with_every_parameter_and_is_deterministic(tmp_path, monkeypatch):
-    from sensorimotor.recorder.inspect import inspect_file
-    from sensorimotor.recorder.session import BabbleConfig, record_session
+    from sensorimotor.recorder.log.inspect import inspect_file
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
     cfg = BabbleConfig(arm="left", strategy="goal", duration=8.0, seed=3, goal=GoalParams(bootstrap_s=2.0))
