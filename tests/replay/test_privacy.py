@@ -34,7 +34,7 @@ def test_replay_writes_no_rerun_analytics_to_the_home_folder(replay_data, tmp_pa
     proc = subprocess.run([sys.executable, "-c", code, "replay", str(ds), "-o", str(out), "-q"],
                           env=_clean_env(home, tmp), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert out.is_file() and "2 session(s)" in proc.stdout
+    assert out.is_file() and "(2 sessions," in proc.stdout
     assert _tree(home) == []  # no ~/.config/rerun, no ~/.local/share/rerun
     assert "Welcome to Rerun" not in proc.stderr and "analytics" not in proc.stderr
     assert _tree(tmp) == []  # the private config folder is removed at exit

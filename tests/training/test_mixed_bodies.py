@@ -46,7 +46,9 @@ def test_train_prints_the_warning_and_still_trains(both_arms, tmp_path, monkeypa
             "--name", "mixed", "-q"]
     res = runner.invoke(app, [*args, "-o", str(tmp_path / "a")])
     assert res.exit_code == 0, res.output
-    assert res.output.strip() == f"warning: {MIXED}"
+    # --quiet hides progress, never results: the warning comes first, then the result table
+    assert res.output.splitlines()[0] == f"warning: {MIXED}"
+    assert res.output.count("warning:") == 1
     assert (tmp_path / "a" / "pair.json").is_file()
     monkeypatch.setenv(LOG_JSON_ENV, "0")
     res = runner.invoke(app, ["--log-json", *args, "-o", str(tmp_path / "b")])
