@@ -229,19 +229,61 @@ def run(run: Run, cfg: Config) -> Outcome:
     rrd = write_replay(run, dataset, first, [run.folder / "models" / f"{a.label}-{primary}" for a in arms],
                        replay_annotations(sel[primary]["targets"], labels), deps=["dataset", "models", "select"])
     summaries = {b: sel[b]["summary"] for b in cfg.backends}
+    baselines = {b: A.baseline_comparison(sel[b]["targets"], labels) for b in cfg.backends}
     verdicts = {f"agreement_{b}": (summaries[b]["agreement"] is not None
                                    and summaries[b]["agreement"] >= cfg.target_agreement) for b in cfg.backends}
+    verdicts.update({f"beats_side_rule_band_{b}": beats_band(baselines[b]) for b in cfg.backends})
     results = {
         "setup": {"samples": {a.label: a.samples for a in arms}, "n_targets": len(targets),
                   "sessions": sessions, "trained": trained,
                   "held_out": "targets are a fixed grid; ground truth is the simulator executing each command"},
         "figures": {b: summaries[b] for b in cfg.backends},
+        "baseline": baselines,
         "thesis": {"samples_left": THESIS_SAMPLES["left"], "samples_right": THESIS_SAMPLES["right"]},
         "targets": {b: sel[b]["targets"] for b in cfg.backends},
         "pair_quality": quality,
         "files": {"figures": figures, "replay": rrd},
     }
-    return Outcome(results, _report(run, cfg, arms, sessions, trained, summaries, figures, rrd, quality), verdicts)
+    report = _report(run, cfg, arms, sessions, trained, summaries, figures, rrd, quality)
+    return Outcome(results, report + baseline_section(baselines), verdicts)
+
+
+def beats_band(c: dict[str, Any]) -> bool | None:
+    """The model beats the side rule in the band where the rule is uninformative (None: no target there)."""
+    if c["model_agreement_band"] is None:
+        return None
+    return c["model_agreement_band"] > c["baseline_agreement_band"]
+
+
+def baseline_section(baselines: dict[str, dict[str, Any]], rule: str = "the side rule (left arm if y > 0, "
+                     "else right)") -> str:
+    """Model vs baseline, per backend, on the targets where the executed errors differ."""
+    bs = list(baselines)
+    lines = ["", "## Model vs baseline", "",
+             f"Baseline: {rule}, on the same targets and the same executed ground truth.", "",
+             R.table(["", *bs], [
+                 ["targets where executed errors differ", *[baselines[b]["n_differ"] for b in bs]],
+                 ["agreement: model", *[R.pct(baselines[b]["model_agreement"]) for b in bs]],
+                 ["agreement: baseline", *[R.pct(baselines[b]["baseline_agreement"]) for b in bs]],
+                 ["targets where the baseline is wrong", *[baselines[b]["n_baseline_wrong"] for b in bs]],
+                 ["model agreement there", *[R.pct(baselines[b]["model_agreement_where_baseline_wrong"])
+                                             for b in bs]],
+                 [f"targets with |y| < {baselines[bs[0]]['band_m'] * 100:g} cm", *[baselines[b]["n_band"]
+                                                                                  for b in bs]],
+                 ["model / baseline agreement there",
+                  *[f"{R.pct(baselines[b]['model_agreement_band'])} / {R.pct(baselines[b]['baseline_agreement_band'])}"
+                    for b in bs]],
+             ]), ""]
+    for b in bs:
+        c = baselines[b]
+        met = beats_band(c)
+        lines.append(R.verdict(met, f"{b}: beats the baseline where it is uninformative (|y| < "
+                                    f"{c['band_m'] * 100:g} cm)",
+                               f"{R.pct(c['model_agreement_band'])} vs {R.pct(c['baseline_agreement_band'])} "
+                               f"({c['n_band']} targets)",
+                               "" if met else "On this grid the side of the target decides the better arm; the "
+                                              "model's agreement says no more than the rule's."))
+    return "\n".join(lines) + "\n"
 
 
 def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, list[dict[str, Any]]],

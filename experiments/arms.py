@@ -147,6 +147,43 @@ def summarise(rows: list[dict[str, Any]], labels: list[str]) -> dict[str, Any]:
     }
 
 
+#: Half-width of the band around the midline where the side rule is uninformative (m).
+SIDE_BAND_M = 0.06
+
+
+def side_rule(target: Any, labels: tuple[str, ...] | list[str]) -> str:
+    """The trivial baseline: the first (left) arm if the target is on the left (y > 0), else the second. With the
+    shoulders symmetric about y = 0 this is also the nearest-shoulder rule."""
+    return labels[0] if float(target[1]) > 0 else labels[1]
+
+
+def baseline_comparison(rows: list[dict[str, Any]], labels: tuple[str, ...] | list[str],
+                        band_m: float = SIDE_BAND_M) -> dict[str, Any]:
+    """The model's choice against the side rule, on the targets where the executed errors differ: both agreements,
+    and the model's agreement where the rule is wrong and in the band |y| < `band_m` where it is uninformative.
+
+    Returns counts and shares (None where a subset is empty); per-target rule choices are in `rule`.
+    """
+    considered = [r for r in rows if r["differ"]]
+    rule = [side_rule(r["target"], labels) for r in rows]
+    rule_c = [side_rule(r["target"], labels) for r in considered]
+
+    def share(sub: list[bool]) -> float | None:
+        return float(np.mean(sub)) if sub else None
+
+    wrong = [r for r, c in zip(considered, rule_c) if c != r["best"]]
+    band = [(r, c) for r, c in zip(considered, rule_c) if abs(float(r["target"][1])) < band_m]
+    return {
+        "rule": rule, "n_differ": len(considered),
+        "baseline_agreement": share([c == r["best"] for r, c in zip(considered, rule_c)]),
+        "model_agreement": share([r["agree"] for r in considered]),
+        "n_baseline_wrong": len(wrong), "model_agreement_where_baseline_wrong": share([r["agree"] for r in wrong]),
+        "band_m": band_m, "n_band": len(band),
+        "model_agreement_band": share([r["agree"] for r, _ in band]),
+        "baseline_agreement_band": share([c == r["best"] for r, c in band]),
+    }
+
+
 def babbling_cloud(ds: Any, a: ArmData, strategy: str, files: list[str], n: int, seed: int) -> np.ndarray:
     """Up to `n` of the arm's training hand positions (m), a seeded subsample (for the figures)."""
     from sensorimotor.experiments.sessions import ordered_transitions
@@ -180,7 +217,7 @@ def selection_map(ax: Any, rows: list[dict[str, Any]], clouds: dict[str, np.ndar
     ax.set_ylabel("x forward (m)", fontsize=8)
     ax.set_aspect("equal")
     ax.set_xlim(-0.36, 0.36)
-    ax.set_ylim(-0.05, 0.32)
+    ax.set_ylim(-0.05, max(0.32, float(t[:, 0].max()) + 0.04))
     ticks = np.array([-0.3, -0.15, 0, 0.15, 0.3])
     ax.set_xticks(ticks, [f"{-v:.2f}" for v in ticks])
     return sc

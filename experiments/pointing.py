@@ -167,6 +167,16 @@ def _spread(joints: np.ndarray) -> dict[str, Any]:
             "rms_deg": float(np.sqrt((d ** 2).sum(axis=1).mean()))}
 
 
+def nearest_direction(shoulder: np.ndarray, hands: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """The baseline: per target (n, 3), the index of the knowledge-base hand position (m, 3) whose direction from
+    the shoulder is nearest (largest cosine) the shoulder→target direction. Its recorded joints are the command."""
+    a = hands - shoulder
+    a = a / np.linalg.norm(a, axis=1, keepdims=True)
+    b = targets - shoulder
+    b = b / np.linalg.norm(b, axis=1, keepdims=True)
+    return np.argmax(b @ a.T, axis=1)
+
+
 def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
     from sensorimotor.recorder.execute import SimExecutor
 
@@ -199,9 +209,12 @@ def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Pat
     motor2d = np.full((len(targets), 4), np.nan)
     if in_image.any():
         motor2d[in_image] = inv2d.predict(uv_t[in_image])
-    reached3d, reached2d, reached_other = (np.asarray(r) for r in run.map(_execute, [
+    base = nearest_direction(shoulder, kb["xyz"], targets)
+    reached3d, reached2d, reached_other, reached_base = (np.asarray(r) for r in run.map(_execute, [
         (cfg.arm, sim.motor.tolist(), cfg.settle_s), (cfg.arm, np.nan_to_num(motor2d).tolist(), cfg.settle_s),
-        (cfg.arm, sim_other.motor.tolist(), cfg.settle_s)], "executing pointing commands"))
+        (cfg.arm, sim_other.motor.tolist(), cfg.settle_s), (cfg.arm, kb["joints"][base].tolist(), cfg.settle_s)],
+        "executing pointing commands"))
+    ang_base = angles_deg(shoulder, reached_base, targets)
     ang3d = angles_deg(shoulder, reached3d, targets)
     ang_other = angles_deg(shoulder, reached_other, targets)
     ang2d = np.where(in_image, angles_deg(shoulder, reached2d, targets), np.nan)
@@ -218,6 +231,8 @@ def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Pat
                      "shoulder_distance_m": float(np.linalg.norm(t - shoulder)),
                      "motor_3d": sim.motor[i], "predicted_3d": sim.predicted[i], "reached_3d": reached3d[i],
                      "angle_3d_deg": float(ang3d[i]), "angle_3d_other_metric_deg": float(ang_other[i]),
+                     "baseline_sample": int(base[i]), "reached_baseline": reached_base[i],
+                     "angle_baseline_deg": float(ang_base[i]),
                      "hand_reach_m": float(np.linalg.norm(reached3d[i] - shoulder)),
                      "pixel": uv_t[i], "in_image": bool(in_image[i]), "head_deg": np.degrees(head_t[i]),
                      "motor_2d": motor2d[i] if in_image[i] else None,
@@ -247,6 +262,9 @@ def summarise(ev: dict[str, Any], cfg: Config) -> dict[str, Any]:
         "n_targets": len(a3), "median_angle_3d_deg": float(np.median(a3)), "mean_angle_3d_deg": float(a3.mean()),
         "median_angle_3d_other_metric_deg": float(np.median([r["angle_3d_other_metric_deg"] for r in ev["targets"]])),
         "p90_angle_3d_deg": float(np.percentile(a3, 90)),
+        "median_angle_baseline_deg": float(np.median([r["angle_baseline_deg"] for r in ev["targets"]])),
+        "model_better_than_baseline": float(np.mean([r["angle_3d_deg"] < r["angle_baseline_deg"]
+                                                     for r in ev["targets"]])),
         "within_target_3d": float(np.mean(a3 <= cfg.target_angle_deg)),
         "n_targets_2d": len(a2), "median_angle_2d_deg": float(np.median(a2)) if len(a2) else None,
         "within_target_2d": float(np.mean(a2 <= cfg.target_angle_deg)) if len(a2) else None,
@@ -361,6 +379,7 @@ def run(run: Run, cfg: Config) -> Outcome:
         run, [run.folder / "record" / f for f in files], folder / "ds", "converting"), deps=["record"])
     ds_path = run.folder / "dataset" / "ds"
     params = {k: v for k, v in vars(cfg).items() if k not in ("babbling_s", "session_s", "first_seed")}
+    params["baseline"] = "nearest knowledge-base direction, executed"
     ev = run.stage("evaluate", params, lambda folder: evaluate(run, cfg, ds_path, files, folder), deps=["dataset"])
     summary = summarise(ev, cfg)
     kb_xyz = knowledge_base(open_dataset(ds_path), cfg, files)["xyz"]
@@ -368,7 +387,8 @@ def run(run: Run, cfg: Config) -> Outcome:
     rrd = write_replay(run, ds_path, files[:1], [run.folder / "evaluate" / "body-map-3d"], replay_annotations(ev),
                        deps=["dataset", "evaluate"])
     met = summary["median_angle_3d_deg"] <= cfg.target_angle_deg
-    verdicts = {"median_angle_3d": met}
+    verdicts = {"median_angle_3d": met,
+                "beats_nearest_direction": summary["median_angle_3d_deg"] < summary["median_angle_baseline_deg"]}
     results = {
         "setup": {"sessions": sessions, "knowledge_base_samples": ev["kb_samples"],
                   "held_out": f"targets drawn with seed {cfg.target_seed} (no training session uses it); ground "
@@ -438,6 +458,10 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  ["median angle with " + ("standardised inputs (the training default)" if not cfg.knn_scale_inputs
                                           else "plain Euclidean inputs") + " (deg)",
                   s["median_angle_3d_other_metric_deg"], "–"],
+                 ["baseline: the knowledge-base sample nearest in direction, executed: median angle (deg)",
+                  s["median_angle_baseline_deg"], "–"],
+                 ["targets where the 5-NN points closer than the baseline", R.pct(s["model_better_than_baseline"]),
+                  "–"],
                  [f"targets within {cfg.target_angle_deg:g}°", R.pct(s["within_target_3d"]),
                   R.pct(s["within_target_2d"])],
                  ["arm-configuration spread for one point (RMS, deg)",
@@ -458,6 +482,12 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                        "" if s["median_angle_3d_deg"] <= cfg.target_angle_deg else
                        "The 5-NN mean of the hull's configurations does not point along the shoulder→target "
                        "direction closely enough."),
+             R.verdict(s["median_angle_3d_deg"] < s["median_angle_baseline_deg"],
+                       "model vs baseline: the 5-NN's median angle below the nearest-direction baseline's",
+                       f"{s['median_angle_3d_deg']:.1f}° vs {s['median_angle_baseline_deg']:.1f}°",
+                       "" if s["median_angle_3d_deg"] < s["median_angle_baseline_deg"] else
+                       "Looking up the babbled hand position nearest in direction points as well or better: the "
+                       "5-NN's reaching adds nothing to pointing here."),
              f"- 2D map's ambiguity: shown — the arm configurations seen at one image point spread "
              f"{R.fmt(s['ambiguity_rms_deg_2d'])}° RMS against {R.fmt(s['ambiguity_rms_deg_3d'])}° for one 3D "
              f"hand position; its 5-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",

@@ -21,110 +21,21 @@ the same frames for A, B and C (those with four seen frames before them), and te
 from __future__ import annotations
 
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sensorimotor.experiments.recording import Count
 from sensorimotor.experiments.runner import Outcome, Run
 
-NAME = "self-other"
-TITLE = "Self–other distinction by internal simulation"
-THESIS = "4.3.3–4.3.4, Figs. 4.15–4.22, Tables 4.1–4.3"
-TARGET = "the self-advantage holds in every comparison — (a) Nao vs PUMA and all 18 cells of (b) — with p < 0.001; " \
-         "fewer than the thesis' 5 of 18 cells miss a 2× own/other margin"
+from sensorimotor.experiments import self_other_report as SR
+from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_SETS, CONFIGS, FULL_WINDOW, MOVERS,
+                                                        NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
+                                                        THESIS_TABLES, THESIS_TOPOLOGY, TITLE, Config, config)
 
-THESIS_A = {"samples": 41502, "hidden": 10, "epochs_forward": 18, "epochs_inverse": 154, "mean_nao_mm": 31.19,
-            "mean_puma_mm": 35.74, "t": 4.55, "df": 563, "p": "< .001"}
-THESIS_B_SAMPLES = {"robot": 43997, "teacher": 43376}
-CONFIGS = {"A": 1, "B": 2, "C": 4}
-#: Thesis topologies (inputs-hidden-outputs) of configurations A/B/C: inverse, forward.
-THESIS_TOPOLOGY = {"A": ("14-19-4", "11-19-7"), "B": ("21-26-4", "18-26-7"), "C": ("35-40-4", "32-40-7")}
-#: Tables 4.1–4.3: per configuration, per trajectory, the mean prediction errors of the robot and the human pair
-#: and the t-test's significance (the thesis gives no unit).
-THESIS_TABLES = {
-    "A": [(0.000612323, 0.001230746, "4.4365E-225"), (0.000871504, 0.001413089, "1.1279E-228"),
-          (0.000374848, 0.000964372, "0"), (0.006669483, 0.000671424, "0"), (0.006376223, 0.000662538, "0"),
-          (0.005777802, 0.000589336, "0")],
-    "B": [(0.000525744, 0.001444192, "8.6764E-227"), (0.000784814, 0.002035539, "0"),
-          (0.000514584, 0.000723721, "2.7669E-111"), (0.005698069, 0.000453421, "0"),
-          (0.00533802, 0.000453857, "1E-323"), (0.005798841, 0.000629191, "0")],
-    "C": [(0.000542368, 0.000962089, "3.5845E-092"), (0.000850665, 0.001154319, "9.2739E-053"),
-          (0.000305658, 0.000577288, "0"), (0.005015112, 0.000550195, "2.0422E-312"),
-          (0.004704619, 0.000576965, "0"), (0.004141911, 0.000473002, "0")],
-}
-MOVERS = ("robot", "teacher")
-FULL_WINDOW = Count("hand_xyz+arm_joints", "joint_velocity", 4)
-A_SETS = ("hand_xyz", "hand_displacement")
-#: Tried beside (a)'s pair: the motor command of the thesis' preliminary experiment (4.3.3), joint displacements,
-#: which, unlike the hand displacement, does not hold S(t) itself.
-A_JOINT_SETS = ("hand_xyz", "joint_displacement")
-B_SETS = ("hand_xyz+arm_joints", "joint_velocity")
-
-
-@dataclass(frozen=True)
-class Config:
-    """Every parameter of the experiment (written to experiment.json and the report).
-
-    Seeds: training sessions start at `first_seed_robot` / `first_seed_teacher` and count up; test sessions use
-    `test_seed_robot + i`, `test_seed_teacher + i` (i < 3) and `trajectory_seed`, none of which training sees.
-    """
-
-    arm: str = "left"
-    strategy: str = "pr"
-    robot_samples: int = THESIS_B_SAMPLES["robot"]
-    teacher_samples: int = THESIS_B_SAMPLES["teacher"]
-    a_samples: int = THESIS_A["samples"]
-    robot_session_s: float = 1800.0
-    teacher_session_s: float = 300.0
-    first_seed_robot: int = 1000
-    first_seed_teacher: int = 2000
-    test_trajectories: int = 3
-    test_frames: int = 750
-    test_robot_s: float = 600.0
-    test_teacher_s: float = 60.0
-    test_seed_robot: int = 5000
-    test_seed_teacher: int = 6000
-    trajectory_seed: int = 7000
-    cycles: int = 3
-    #: Tried beside the recorder's default (1 rad/s): the Nao's back and forth at its babbling's servo speed.
-    nao_speed_tried: float = 4.0
-    a_hidden: int = THESIS_A["hidden"]
-    a_extra_seeds: int = 4
-    a_knn_k: int = 5
-    window_s: float = 1.0
-    error: str = "euclidean"
-    mlp: dict[str, Any] = field(default_factory=lambda: {"max_iter": 1000, "tol": 1e-6, "n_iter_no_change": 20,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-5})
-    target_p: float = 0.001
-    target_margin: float = 2.0
-
-    def seeds_apart(self) -> None:
-        """Raise if a test seed could be a training seed (training seeds count up from the first ones)."""
-        from sensorimotor.errors import UsageError
-
-        test = {self.test_seed_robot + i for i in range(self.test_trajectories)} | \
-               {self.test_seed_teacher + i for i in range(self.test_trajectories)}
-        for first in (self.first_seed_robot, self.first_seed_teacher):
-            if any(first <= s < first + 1000 for s in test):
-                raise UsageError(f"test seeds {sorted(test)} overlap the training seeds from {first}: keep them "
-                                 "1000 apart")
-
-
-def config(quick: bool = False, seed: int = 0) -> Config:
-    """The full run (thesis sizes) or the quick one; every seed is offset by 10,000 × `seed`."""
-    b = 10_000 * seed
-    seeds = {"first_seed_robot": b + 1000, "first_seed_teacher": b + 2000, "test_seed_robot": b + 5000,
-             "test_seed_teacher": b + 6000, "trajectory_seed": b + 7000}
-    if quick:
-        return Config(robot_samples=800, teacher_samples=800, a_samples=800, robot_session_s=200.0,
-                      teacher_session_s=20.0, test_frames=80, test_robot_s=90.0, test_teacher_s=10.0,
-                      a_extra_seeds=1, mlp={**Config().mlp, "max_iter": 60, "tol": 1e-4, "n_iter_no_change": 10},
-                      **seeds)
-    return Config(**seeds)
+__all__ = ["NAME", "TITLE", "THESIS", "TARGET", "Config", "config", "run", "A_SETS", "A_JOINT_SETS", "B_SETS",
+           "CONFIGS", "FULL_WINDOW", "MOVERS", "THESIS_A", "THESIS_B_SAMPLES", "THESIS_TABLES", "THESIS_TOPOLOGY"]
 
 
 # -- sessions ------------------------------------------------------------------------------------------------
@@ -315,19 +226,51 @@ def _simulate(pair: Any, ds: Any, session: str, frames: np.ndarray | None) -> tu
     return tr.frame.astype(np.int64), pair.simulate_transitions(tr).error
 
 
+def one_step(pair: Any, tr2: Any) -> np.ndarray:
+    """(n,) one-step-ahead errors (m) of a history-1 pair on history-2 transitions: the inverse estimates the last
+    command M*(t-1) from S(t-2), S(t-1), the forward model predicts S(t) from S(t-1) and it. Unlike the
+    inverse→forward simulation of S(t) itself, the inputs do not contain the answer."""
+    h = tr2.state_hist
+    motor = np.asarray(pair.inverse.predict(np.hstack([h[:, 0], h[:, 1]]))).reshape(len(h), -1)
+    predicted = pair.predict_forward(h[:, 1:2], motor)
+    return np.linalg.norm(predicted - tr2.state_next, axis=1)
+
+
+def baseline_errors(tr2: Any) -> dict[str, np.ndarray]:
+    """(n,) errors (m) of the trivial predictors of S(t): "no motion" S(t-1), and "constant velocity"
+    2 S(t-1) - S(t-2)."""
+    h, nxt = tr2.state_hist, tr2.state_next
+    return {"no_motion": np.linalg.norm(h[:, 1] - nxt, axis=1),
+            "constant_velocity": np.linalg.norm(2 * h[:, 1] - h[:, 0] - nxt, axis=1)}
+
+
 def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -> dict[str, Any]:
-    """(a): per trajectory and pair the per-frame errors (mm), and per pair the t-tests Nao vs PUMA."""
+    """(a): per trajectory and pair the per-frame errors (mm) of the old posing (simulating S(t) from S(t-1),
+    S(t): a negative control) and of the one-step-ahead prediction, the baselines' errors, the strokes, and per
+    pair the t-tests Nao vs PUMA."""
     from sensorimotor.errors import ModelError
     from sensorimotor.experiments.sessions import session_ids
-    from sensorimotor.experiments.stats import t_test
+    from sensorimotor.experiments.stats import strokes, t_test
     from sensorimotor.training import load_pair
 
     ids = session_ids(ds)
     naos = [k for k in traj_files if k != "puma"]
-    out: dict[str, Any] = {"frames": {}, "errors_mm": {}, "tests": {}}
+    out: dict[str, Any] = {"frames": {}, "errors_mm": {}, "tests": {}, "one_step_frames": {}, "one_step_mm": {},
+                           "baselines_mm": {"no_motion": {}, "constant_velocity": {}}, "strokes": {},
+                           "one_step_tests": {}}
+    tr2s = {}
+    for label, f in traj_files.items():
+        tr2 = ds.transitions(*A_SETS, 2, where=f"session = '{ids[f]}'")
+        tr2 = tr2.select(np.argsort(tr2.frame))
+        tr2s[label] = tr2
+        out["one_step_frames"][label] = tr2.frame.astype(np.int64).tolist()
+        out["strokes"][label] = strokes(tr2.state_next[:, 0]).tolist()
+        for k, e in baseline_errors(tr2).items():
+            out["baselines_mm"][k][label] = (1000 * e).tolist()
     for name in sorted(p.name for p in models.iterdir() if p.name.startswith("a-")):
         pair = load_pair(models / name)
         out["errors_mm"][name] = {}
+        out["one_step_mm"][name] = {}
         for label, f in traj_files.items():
             # the states of (a)'s own sets for every pair: the Nao/PUMA trajectories have no babbling arm, so no
             # joint feature sets, and simulating needs only S(t-1), S(t)
@@ -337,8 +280,34 @@ def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -
             if out["frames"].setdefault(label, frames.tolist()) != frames.tolist():
                 raise ModelError(f"pair {name} simulates other frames of the {label} trajectory than the others")
             out["errors_mm"][name][label] = (1000 * err).tolist()
+            out["one_step_mm"][name][label] = (1000 * one_step(pair, tr2s[label])).tolist()
         out["tests"][name] = {nao: t_test(out["errors_mm"][name][nao], out["errors_mm"][name]["puma"])
                               for nao in naos}
+        out["one_step_tests"][name] = {nao: t_test(out["one_step_mm"][name][nao], out["one_step_mm"][name]["puma"])
+                                       for nao in naos}
+    return out
+
+
+def stroke_means(errors: list[float], ids: list[int]) -> np.ndarray:
+    """(strokes,) mean error per stroke (the independent units of (a)); frames marked -1 are left out."""
+    e, i = np.asarray(errors, np.float64), np.asarray(ids, np.int64)
+    return np.array([e[i == k].mean() for k in np.unique(i[i >= 0])])
+
+
+def a_units(cfg: Config, a: dict[str, Any], seed: int) -> dict[str, Any]:
+    """(a) per stroke: for the one-step pairs and the baselines, the Nao−PUMA difference of stroke-mean errors
+    with a bootstrap CI (seeded) and Cohen's d; negative = the Nao (self) predicted better."""
+    from sensorimotor.experiments.stats import bootstrap_diff
+
+    rng = np.random.default_rng([seed, 18])
+    sources = {f"one-step {n}": v for n, v in a["one_step_mm"].items()}
+    sources.update({k: v for k, v in a["baselines_mm"].items()})
+    out = {}
+    for name, per in sources.items():
+        nao = stroke_means(per["nao"], a["strokes"]["nao"])
+        puma = stroke_means(per["puma"], a["strokes"]["puma"])
+        out[name] = {"nao_strokes_mm": nao.tolist(), "puma_strokes_mm": puma.tolist(),
+                     "diff": bootstrap_diff(nao, puma, rng=rng)}
     return out
 
 
@@ -406,7 +375,6 @@ def summarise(cfg: Config, a: dict[str, Any], b: dict[str, Any]) -> dict[str, An
 
 def run(run: Run, cfg: Config) -> Outcome:
     from sensorimotor.datasets import open_dataset
-    from sensorimotor.experiments import self_other_report as SR
     from sensorimotor.experiments.replays import write_replay
 
     dataset, rec = collect(run, cfg)

@@ -9,8 +9,9 @@ import numpy as np
 
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Run
-from sensorimotor.experiments.self_other import (A_SETS, CONFIGS, MOVERS, NAME, THESIS, THESIS_A, THESIS_B_SAMPLES,
-                                                 THESIS_TABLES, THESIS_TOPOLOGY, TARGET, TITLE, Config)
+from sensorimotor.experiments.self_other_config import (A_SETS, CONFIGS, MOVERS, NAME, THESIS, THESIS_A,
+                                                        THESIS_B_SAMPLES, THESIS_TABLES, THESIS_TOPOLOGY, TARGET,
+                                                        TITLE, Config)
 from sensorimotor.experiments.stats import p_text, window_means
 
 COLORS = {"robot": "tab:blue", "teacher": "tab:orange"}

@@ -17,8 +17,9 @@ import numpy as np
 
 from sensorimotor.experiments import arms as A
 from sensorimotor.experiments import report as R
-from sensorimotor.experiments.action_selection import (GRID_X, GRID_Y, GRID_Z, HELDOUT_OFFSET, QUICK_MLP_EPOCHS,
-                                                       QUICK_SAMPLES, THESIS_SAMPLES, collect, map_figure,
+from sensorimotor.experiments.action_selection import (GRID_Y, GRID_Z, HELDOUT_OFFSET, QUICK_MLP_EPOCHS,
+                                                       QUICK_SAMPLES, THESIS_SAMPLES, baseline_section, collect,
+                                                       map_figure,
                                                        pair_quality, quality_table, replay_annotations,
                                                        train_and_select)
 from sensorimotor.experiments.replays import write_replay
@@ -34,6 +35,9 @@ THESIS_TOOL_SAMPLES = 130151
 QUICK = {"tool": 1600, "left": QUICK_SAMPLES["left"], "right": QUICK_SAMPLES["right"]}
 #: The right shoulder (torso frame, m): far and near are measured from it.
 RIGHT_SHOULDER = (0.0, -0.098, 0.100)
+#: The thesis' grid extended forward to x = 0.40 m ("the same target positions as Fig. 4.10", and the tool tip's
+#: reach beyond the hand's): x = 0.05 … 0.40 m.
+TOOL_GRID_X = tuple(round(0.05 * i, 2) for i in range(1, 9))
 
 
 @dataclass(frozen=True)
@@ -55,7 +59,7 @@ class Config:
     mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
                                                          "alpha": 1e-4})
-    grid_x: tuple[float, ...] = GRID_X
+    grid_x: tuple[float, ...] = TOOL_GRID_X
     grid_y: tuple[float, ...] = GRID_Y
     grid_z: tuple[float, ...] = GRID_Z
     differ_m: float = 0.01
@@ -85,26 +89,49 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     return Config(**seeds)
 
 
-def regions(targets: np.ndarray, cfg: Config) -> dict[str, np.ndarray]:
-    """Boolean masks of the target regions, fixed by geometry before any model was trained:
-    far right = right half (y < 0) and >= `far_from_right_shoulder_m` from the right shoulder (about the right
-    hand's reach, 0.22 m); near chest = right half, x <= `near_chest_x_m`, |y| <= `near_chest_y_m` and nearer than
-    that to the right shoulder."""
+def cloud_distance(targets: np.ndarray, cloud: np.ndarray) -> np.ndarray:
+    """(n,) distance (m) of each target to the nearest point of a training cloud (m, 3)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(np.asarray(cloud, np.float64)).query(targets)[0]
+
+
+def regions(targets: np.ndarray, cfg: Config, tool_cloud: np.ndarray, right_cloud: np.ndarray
+            ) -> dict[str, np.ndarray]:
+    """Boolean masks of the target regions, fixed before any model was trained:
+    tool reach (the scored region) = right half (y < 0) where the tool tip came nearer than the right hand in the
+    training clouds (every training effector position of the two arms); far right (the old, geometric posing, kept
+    for comparison) = right half and >= `far_from_right_shoulder_m` from the right shoulder; near chest = right
+    half, x <= `near_chest_x_m`, |y| <= `near_chest_y_m` and not geometric-far."""
     d = np.linalg.norm(targets - np.array(RIGHT_SHOULDER), axis=1)
     right = targets[:, 1] < -1e-9
     far = right & (d >= cfg.far_from_right_shoulder_m)
     near = right & (targets[:, 0] <= cfg.near_chest_x_m + 1e-9) & (np.abs(targets[:, 1]) <= cfg.near_chest_y_m + 1e-9) \
         & ~far
-    return {"far_right": far, "near_chest": near}
+    reach = right & (cloud_distance(targets, tool_cloud) < cloud_distance(targets, right_cloud))
+    return {"tool_reach": reach, "far_right": far, "near_chest": near}
+
+
+def _share(x: np.ndarray) -> float | None:
+    return float(np.mean(x)) if len(x) else None
 
 
 def fractions(rows: list[dict[str, Any]], masks: dict[str, np.ndarray], left_label: str) -> dict[str, Any]:
-    """Share of far-right targets given to the left arm and of near-chest targets given to the right arm."""
+    """Share of tool-reach and far-right targets given to the left arm, of near-chest targets given to the right
+    arm, and how often the executed better arm agrees; the nearest-shoulder rule gives every one of the right
+    half's targets to the right arm."""
     choice = np.array([r["choice"] for r in rows])
     best = np.array([r["best"] for r in rows])
     y = np.array([r["target"][1] for r in rows])
-    far, near = masks["far_right"], masks["near_chest"]
-    return {"n_far_right": int(far.sum()), "far_right_to_left": float(np.mean(choice[far] == left_label)),
+    far, near, reach = masks["far_right"], masks["near_chest"], masks["tool_reach"]
+    differ = np.array([r["differ"] for r in rows], bool)
+    return {"n_tool_reach": int(reach.sum()), "tool_reach_to_left": _share(choice[reach] == left_label),
+            "tool_reach_left_really_better": _share(best[reach] == left_label),
+            "tool_reach_agreement": _share(choice[reach & differ] == best[reach & differ]),
+            "n_tool_reach_differ": int((reach & differ).sum()),
+            "tool_reach_to_left_baseline": _share(np.array([A.side_rule(r["target"], (left_label, "right"))
+                                                            for r in rows])[reach] == left_label),
+            "n_far_right": int(far.sum()), "far_right_to_left": float(np.mean(choice[far] == left_label)),
             "far_right_left_really_better": float(np.mean(best[far] == left_label)),
             "n_far_right_beside_right_arm": int(np.sum(far & (y <= -0.2 + 1e-9))),
             "n_near_chest": int(near.sum()), "near_chest_to_right": float(np.mean(choice[near] == "right")),
@@ -136,11 +163,13 @@ def run(run: Run, cfg: Config) -> Outcome:
     every = [plain_arms[0], tool_arms[0], plain_arms[1]]
     dataset, files, sessions = collect(run, cfg, every)
     targets = A.grid(cfg.grid_x, cfg.grid_y, cfg.grid_z)
-    masks = regions(targets, cfg)
+    ds = open_dataset(dataset)
+    # every training effector position of the tool arm and the right arm (no subsample: the region's edge)
+    full = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, a.samples, run.seed) for a in tool_arms}
+    masks = regions(targets, cfg, full["left-tool"], full["right"])
     trained_plain, sel_plain = train_and_select(run, cfg, plain_arms, dataset, files, targets)
     trained_tool, sel_tool = train_and_select(run, cfg, tool_arms, dataset, files, targets, suffix="-tool")
     quality = pair_quality(run, cfg, every, {"left": "models", "left-tool": "models-tool", "right": "models"})
-    ds = open_dataset(dataset)
     clouds = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, 6000, run.seed) for a in every}
     figs = [reach_figure(run.folder / "reachable_spaces.png", clouds,
                          "Reachable spaces, with the tool on the left (cf. thesis Fig. 4.11)"),
@@ -162,7 +191,8 @@ def run(run: Run, cfg: Config) -> Outcome:
     verdicts = {}
     for b in cfg.backends:
         t = figures[b]["tool"]
-        verdicts[f"far_right_switch_{b}"] = t["far_right_to_left"] >= cfg.target_far_switch
+        verdicts[f"tool_reach_switch_{b}"] = t["tool_reach_to_left"] is not None and \
+            t["tool_reach_to_left"] >= cfg.target_far_switch
         verdicts[f"near_chest_right_{b}"] = t["near_chest_to_right"] >= cfg.target_near_right
     results = {
         "setup": {"samples": {a.label: a.samples for a in every}, "n_targets": len(targets),
@@ -171,6 +201,9 @@ def run(run: Run, cfg: Config) -> Outcome:
                   "held_out": "targets are the fixed grid of action-selection; ground truth is the simulator "
                               "executing each command"},
         "figures": figures,
+        "baseline": {c: {b: A.baseline_comparison(sel[b]["targets"], labs) for b in cfg.backends}
+                     for c, sel, labs in (("tool", sel_tool, ("left-tool", "right")),
+                                          ("no_tool", sel_plain, ("left", "right")))},
         "thesis": {"samples_tool": THESIS_TOOL_SAMPLES, "samples_right": THESIS_SAMPLES["right"]},
         "targets": {"tool": {b: sel_tool[b]["targets"] for b in cfg.backends},
                     "no_tool": {b: sel_plain[b]["targets"] for b in cfg.backends}},
@@ -179,7 +212,10 @@ def run(run: Run, cfg: Config) -> Outcome:
     }
     reach = {k: float(np.percentile(v[:, 0], 99)) for k, v in clouds.items()}
     results["setup"]["forward_reach_p99_m"] = reach
-    return Outcome(results, _report(run, cfg, every, sessions, figures, masks, figs, rrd, reach, quality), verdicts)
+    report = _report(run, cfg, every, sessions, figures, masks, figs, rrd, reach, quality)
+    report += baseline_section(results["baseline"]["tool"], "the nearest-shoulder rule (the arm whose shoulder is "
+                               "nearer the target: left if y > 0), with the tool on the left")
+    return Outcome(results, report, verdicts)
 
 
 def _report(run: Run, cfg: Config, every: list[A.ArmData], sessions: dict[str, list[dict[str, Any]]],
@@ -199,7 +235,12 @@ def _report(run: Run, cfg: Config, every: list[A.ArmData], sessions: dict[str, l
                  "of the tool sessions (DESIGN §3).",
                  "Pairs, targets, selection and ground truth as in `action-selection` (S = hand_xyz, M = "
                  "arm_targets, history 0; the same grid; both commands executed in the simulator).",
-                 f"Regions, fixed by geometry before training: far right = y < 0 and ≥ "
+                 f"Targets: the grid x ∈ {list(cfg.grid_x)} (the thesis' grid extended forward to "
+                 f"{max(cfg.grid_x):g} m), y ∈ {list(cfg.grid_y)}, z ∈ {list(cfg.grid_z)} m.",
+                 f"Scored region (tool reach): y < 0 where the tool tip came nearer than the right hand in the "
+                 f"training clouds (every training effector position): {int(masks['tool_reach'].sum())} targets. "
+                 "The nearest-shoulder rule gives all of them to the right arm.",
+                 f"Old regions, fixed by geometry (kept for comparison): far right = y < 0 and ≥ "
                  f"{cfg.far_from_right_shoulder_m:g} m from the right shoulder {RIGHT_SHOULDER} m (the right hand "
                  f"reaches ≈ 0.22 m): {int(masks['far_right'].sum())} targets; near chest = y < 0, x ≤ "
                  f"{cfg.near_chest_x_m:g} m, |y| ≤ {cfg.near_chest_y_m:g} m, not far: "
@@ -211,12 +252,21 @@ def _report(run: Run, cfg: Config, every: list[A.ArmData], sessions: dict[str, l
                  ["right-arm training samples", THESIS_SAMPLES["right"], every[2].samples],
                  ["left-arm samples without the tool (Fig. 4.10)", THESIS_SAMPLES["left"], every[0].samples],
                  ["far targets on the right", "go to the tool arm (text, Fig. 4.12; no count given)",
-                  ", ".join(f"{b}: {R.pct(figures[b]['tool']['far_right_to_left'])}" for b in bs)],
+                  ", ".join(f"{b}: {R.pct(figures[b]['tool']['tool_reach_to_left'])}" for b in bs)
+                  + " of the tool-reach targets"],
                  ["targets near the chest", "only the right arm reaches them (text)",
                   ", ".join(f"{b}: {R.pct(figures[b]['tool']['near_chest_to_right'])} right" for b in bs)],
              ]), "",
              "## Results", "",
              R.table(["", *[f"{b} with tool" for b in bs], *[f"{b} without" for b in bs]], [
+                 ["tool-reach targets given to the left arm",
+                  *[R.pct(figures[b][c]["tool_reach_to_left"]) for c in ("tool", "no_tool") for b in bs]],
+                 ["tool-reach targets the left arm really reaches better (executed)",
+                  *[R.pct(figures[b][c]["tool_reach_left_really_better"]) for c in ("tool", "no_tool") for b in bs]],
+                 ["agreement with execution on tool-reach targets (differ > 1 cm)",
+                  *[R.pct(figures[b][c]["tool_reach_agreement"]) for c in ("tool", "no_tool") for b in bs]],
+                 ["tool-reach targets given to the left arm by the nearest-shoulder rule",
+                  *[R.pct(figures[b][c]["tool_reach_to_left_baseline"]) for c in ("tool", "no_tool") for b in bs]],
                  ["far-right targets given to the left arm",
                   *[R.pct(figures[b][c]["far_right_to_left"]) for c in ("tool", "no_tool") for b in bs]],
                  ["far-right targets the left arm really reaches better (executed)",
@@ -246,17 +296,19 @@ def _report(run: Run, cfg: Config, every: list[A.ArmData], sessions: dict[str, l
              "## Verdict", ""]
     for b in bs:
         t = figures[b]["tool"]
-        met = t["far_right_to_left"] >= cfg.target_far_switch
-        lines.append(R.verdict(met, f"{b}: far-right targets to the tool arm ≥ {cfg.target_far_switch:.0%}",
-                               f"{R.pct(t['far_right_to_left'])} of {t['n_far_right']}", "" if met else
-                               f"Even executing both commands, the tool arm really gets closer on only "
-                               f"{R.pct(t['far_right_left_really_better'])} of these targets: "
-                               f"{t['n_far_right_beside_right_arm']} of the {t['n_far_right']} lie at y ≤ −0.20 m, "
-                               "beside the right arm, whose hand gets closer there than the tool tip (see "
-                               "`reachable_spaces.png`). The grid is action-selection's, as in the thesis, and ends "
-                               f"at x = {max(cfg.grid_x):g} m, while the tool tip reaches x = "
-                               f"{reach['left-tool']:.2f} m forward (99th percentile of its babbling; right hand "
-                               f"{reach['right']:.2f} m)."))
+        met = t["tool_reach_to_left"] is not None and t["tool_reach_to_left"] >= cfg.target_far_switch
+        lines.append(R.verdict(met, f"{b}: tool-reach targets to the tool arm ≥ {cfg.target_far_switch:.0%} "
+                                    "(nearest-shoulder rule: 0 %)",
+                               f"{R.pct(t['tool_reach_to_left'])} of {t['n_tool_reach']} (the tool arm really "
+                               f"reaches better on {R.pct(t['tool_reach_left_really_better'])}; agreement with the "
+                               f"executed better arm {R.pct(t['tool_reach_agreement'])} of "
+                               f"{t['n_tool_reach_differ']})",
+                               "" if met else "The pairs' simulated errors rank the right arm first on too many "
+                                              "targets the tool tip reaches better."))
+        lines.append(f"- {b}, the old geometric posing (far right = ≥ {cfg.far_from_right_shoulder_m:g} m from the "
+                     f"right shoulder, x ≤ 0.25 m before the grid was extended; not a target any more): "
+                     f"{R.pct(t['far_right_to_left'])} of {t['n_far_right']} to the tool arm; the tool arm really "
+                     f"reaches better on {R.pct(t['far_right_left_really_better'])} of them.")
         met = t["near_chest_to_right"] >= cfg.target_near_right
         lines.append(R.verdict(met, f"{b}: near-chest targets stay with the right arm (≥ "
                                     f"{cfg.target_near_right:.0%}, our bar: the issue asks that they stay)",
