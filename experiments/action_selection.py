@@ -66,6 +66,10 @@ class Config:
         return [A.ArmData("left", False, self.samples_left, self.first_seed_left),
                 A.ArmData("right", False, self.samples_right, self.first_seed_right)]
 
+    def seed_sets(self) -> dict[str, frozenset[int]]:
+        """Every recording's seed by role: training blocks, validation babbling, held-out (test) babbling."""
+        return A.arm_seed_sets(self.arms())
+
 
 def config(quick: bool = False, seed: int = 0) -> Config:
     """The full run (thesis sizes) or the quick one; session seeds are offset by 10,000 × `seed`."""
@@ -90,7 +94,7 @@ def collect(run: Run, cfg: Any, arms: list[A.ArmData]) -> tuple[Path, list[str],
         def record(folder: Path, a: A.ArmData = a) -> list[dict[str, Any]]:
             return record_until(run, folder, arm=a.arm, strategy=cfg.strategy, tool=a.tool, samples=a.samples,
                                 session_s=cfg.session_s, first_seed=a.first_seed,
-                                description=f"babbling {a.label}")
+                                description=f"babbling {a.label}", seed_block=A.TRAIN_BLOCK)
 
         sessions[a.label] = run.stage(f"record-{a.label}", params, record)
     files = [r["file"] for a in arms for r in sessions[a.label]]
@@ -125,7 +129,7 @@ def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, f
 
 
 #: Held-out babbling: one session per arm with seed first_seed + HELDOUT_OFFSET (no training session reaches it).
-HELDOUT_OFFSET = 900
+HELDOUT_OFFSET = A.HELDOUT_OFFSET
 
 
 def pair_quality(run: Run, cfg: Any, arms: list[A.ArmData], models: dict[str, str]) -> dict[str, dict[str, Any]]:

@@ -36,6 +36,20 @@ class ArmData:
         return f"arm = '{self.arm}' AND tool = {'true' if self.tool else 'false'} AND strategy = '{strategy}'"
 
 
+#: Per arm, seeds first_seed + [0, TRAIN_BLOCK) are for training, first_seed + VALIDATE_OFFSET for the validate
+#: stage's babbling and first_seed + HELDOUT_OFFSET for the held-out (test) babbling.
+TRAIN_BLOCK = 800
+VALIDATE_OFFSET = 800
+HELDOUT_OFFSET = 900
+
+
+def arm_seed_sets(arms: list[ArmData]) -> dict[str, frozenset[int]]:
+    """The seeds of every recording of an arm experiment, by role (train: the reserved blocks)."""
+    return {"train": frozenset(a.first_seed + i for a in arms for i in range(TRAIN_BLOCK)),
+            "validate": frozenset(a.first_seed + VALIDATE_OFFSET for a in arms),
+            "test": frozenset(a.first_seed + HELDOUT_OFFSET for a in arms)}
+
+
 def grid(xs: tuple[float, ...], ys: tuple[float, ...], zs: tuple[float, ...]) -> np.ndarray:
     """(n, 3) targets, m, torso frame: every (x, y, z) of the axes, x slowest."""
     return np.array([(x, y, z) for x in xs for y in ys for z in zs], dtype=np.float64)

@@ -52,14 +52,26 @@ class Config:
     ambiguity_px: float = 10.0
     ambiguity_mm: float = 20.0
     settle_s: float = 1.0
+    #: The validate stage's targets are drawn with this seed (as many as `n_validate`), never a test target's.
+    validate_seed: int = 3998
+    n_validate: int = 100
+    k_candidates: tuple[int, ...] = (1, 3, 5, 10)
+
+    def sessions(self) -> int:
+        return max(1, round(self.babbling_s / self.session_s))
+
+    def seed_sets(self) -> dict[str, frozenset[int]]:
+        """Seeds by role: the babbling sessions (train), the validation and the test targets' draws."""
+        return {"train": frozenset(self.first_seed + i for i in range(self.sessions())),
+                "validate": frozenset({self.validate_seed}), "test": frozenset({self.target_seed})}
 
 
 def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed
     if quick:
         return Config(babbling_s=240.0, session_s=120.0, n_targets=60, first_seed=base + 3000,
-                      target_seed=base + 3999)
-    return Config(first_seed=base + 3000, target_seed=base + 3999)
+                      target_seed=base + 3999, validate_seed=base + 3998, n_validate=40)
+    return Config(first_seed=base + 3000, target_seed=base + 3999, validate_seed=base + 3998)
 
 
 def robot_points(arm: str) -> dict[str, np.ndarray]:
@@ -371,7 +383,7 @@ def run(run: Run, cfg: Config) -> Outcome:
     from sensorimotor.experiments.replays import write_replay
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
 
-    n = max(1, round(cfg.babbling_s / cfg.session_s))
+    n = cfg.sessions()
     specs = [SessionSpec(cfg.arm, cfg.strategy, cfg.session_s, cfg.first_seed + i) for i in range(n)]
     sessions = run.stage("record", {"specs": specs}, lambda folder: record_sessions(run, specs, folder, "babbling"))
     files = [s.file for s in specs]

@@ -85,9 +85,11 @@ def record_configs(run: Any, items: list[tuple[Any, Path]], description: str) ->
 
 
 def record_pool(run: Any, folder: Path, make: Callable[[int, float], Any], *, label: str, count: Count, need: int,
-                session_s: float, first_seed: int, description: str) -> list[dict[str, Any]]:
+                session_s: float, first_seed: int, description: str, seed_block: int | None = None
+                ) -> list[dict[str, Any]]:
     """Record sessions `make(seed, session_s)` with seeds `first_seed`, `first_seed + 1`, ... in rounds until
-    together they hold `need` usable transitions. Summaries (with each file's count) in seed order."""
+    together they hold `need` usable transitions. Summaries (with each file's count) in seed order. With
+    `seed_block`, a RecordingError rather than a seed at or past `first_seed + seed_block`."""
     counter = Counter(run, count)
     done: list[dict[str, Any]] = []
     seed = first_seed
@@ -102,6 +104,11 @@ def record_pool(run: Any, folder: Path, make: Callable[[int, float], Any], *, la
             else:
                 rate = max(have / seconds if seconds else 0.0, 0.05)
                 n = max(1, math.ceil(1.05 * (need - have) / (rate * session_s)))
+            if seed_block is not None and seed + n > first_seed + seed_block:
+                from sensorimotor.errors import RecordingError
+
+                raise RecordingError(f"{description}: {need:,} transitions need seeds past the training block "
+                                     f"{first_seed}–{first_seed + seed_block - 1}")
             items = [(make(seed + i, session_s), folder / f"{label}-s{seed + i}.mcap") for i in range(n)]
             seed += n
             summaries = record_configs(run, items, f"{description} ({have:,}/{need:,} transitions)")

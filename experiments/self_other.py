@@ -27,12 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from sensorimotor.experiments.runner import Outcome, Run
-
 from sensorimotor.experiments import self_other_report as SR
+from sensorimotor.experiments.runner import Outcome, Run
 from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_SETS, CONFIGS, FULL_WINDOW, MOVERS,
                                                         NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
-                                                        THESIS_TABLES, THESIS_TOPOLOGY, TITLE, Config, config)
+                                                        THESIS_TABLES, THESIS_TOPOLOGY, TITLE, TRAIN_BLOCK, Config,
+                                                        config)
 
 __all__ = ["NAME", "TITLE", "THESIS", "TARGET", "Config", "config", "run", "A_SETS", "A_JOINT_SETS", "B_SETS",
            "CONFIGS", "FULL_WINDOW", "MOVERS", "THESIS_A", "THESIS_B_SAMPLES", "THESIS_TABLES", "THESIS_TOPOLOGY"]
@@ -51,20 +51,80 @@ def _teach(cfg: Config) -> Any:
     return lambda seed, duration: TeachConfig(arm=cfg.arm, duration=duration, seed=seed)
 
 
-def trajectory_configs(cfg: Config) -> dict[str, Any]:
+def trajectory_configs(cfg: Config, puma_stroke_s: float | None = None, seed: int | None = None) -> dict[str, Any]:
     """The (a) test trajectories: label -> TrajectoryConfig (Nao at the recorder's default speed, the PUMA, and
-    the Nao at its babbling's servo speed, tried beside)."""
+    the Nao at its babbling's servo speed, tried beside); with `puma_stroke_s`, a PUMA whose strokes last that
+    long is added as "puma-matched" (its mean speed matched to the Nao's by the validate stage)."""
     from sensorimotor.recorder.trajectory import TrajectoryConfig, TrajectoryParams
 
     def make(robot: str, **p: Any) -> Any:
-        return TrajectoryConfig(robot=robot, cycles=cfg.cycles, arm=cfg.arm, seed=cfg.trajectory_seed,
-                                trajectory=TrajectoryParams(**p))
+        return TrajectoryConfig(robot=robot, cycles=cfg.cycles, arm=cfg.arm,
+                                seed=cfg.trajectory_seed if seed is None else seed, trajectory=TrajectoryParams(**p))
 
-    return {"nao": make("nao"), "puma": make("puma"),
-            f"nao-{cfg.nao_speed_tried:g}rad_s": make("nao", nao_max_speed=cfg.nao_speed_tried)}
+    out = {"nao": make("nao"), "puma": make("puma"),
+           f"nao-{cfg.nao_speed_tried:g}rad_s": make("nao", nao_max_speed=cfg.nao_speed_tried)}
+    if puma_stroke_s is not None:
+        out["puma-matched"] = make("puma", stroke=puma_stroke_s)
+    return out
 
 
-def collect(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
+#: Steps (m per frame) above this count as moving when the speeds of (a)'s trajectories are measured.
+MOVING_STEP_M = 2e-4
+
+
+def speeds(ds: Any, session: str) -> dict[str, float]:
+    """Mean and peak (99th percentile) hand step (mm per frame) of a trajectory over its moving frames."""
+    tr = ds.transitions(*A_SETS, 1, where=f"session = '{session}'")
+    step = np.linalg.norm(tr.state_next - tr.state_hist[:, -1], axis=1)
+    moving = step[step > MOVING_STEP_M]
+    if not len(moving):
+        return {"mean_mm": 0.0, "peak_mm": 0.0, "frames": 0}
+    return {"mean_mm": float(1000 * moving.mean()), "peak_mm": float(1000 * np.percentile(moving, 99)),
+            "frames": int(len(moving))}
+
+
+def validate(run: Run, cfg: Config) -> dict[str, Any]:
+    """The `validate` stage of (a), on validation seeds only (`validation_seed`): a Nao and a PUMA back and forth
+    are recorded, their speeds measured, and the PUMA's stroke time that matches the Nao's mean speed chosen
+    (the PUMA's path is the same, so its speed scales with 1 / stroke). It also fixes, before any test
+    trajectory is recorded, the hypotheses and the criterion of (a) and (b)."""
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments.recording import config_dict, record_configs
+    from sensorimotor.experiments.sessions import convert_sessions, session_ids
+    from sensorimotor.recorder.trajectory import TrajectoryParams
+
+    trajs = {k: v for k, v in trajectory_configs(cfg, seed=cfg.validation_seed).items() if k in ("nao", "puma")}
+
+    def fn(folder: Path) -> dict[str, Any]:
+        items = [(c, folder / f"validate-{label}-s{c.seed}.mcap") for label, c in trajs.items()]
+        rec = record_configs(run, items, "validation trajectories")
+        convert_sessions(run, [p for _, p in items], folder / "ds", "converting validation")
+        ds = open_dataset(folder / "ds")
+        ids = session_ids(ds)
+        sp = {label: speeds(ds, ids[r["file"]]) for label, r in zip(trajs, rec)}
+        stroke0 = TrajectoryParams().stroke
+        stroke = round(stroke0 * sp["puma"]["mean_mm"] / sp["nao"]["mean_mm"], 3) if sp["nao"]["mean_mm"] else stroke0
+        return {"seeds": [c.seed for c in trajs.values()], "files": [r["file"] for r in rec], "speeds": sp,
+                "puma_stroke_s": stroke, "puma_stroke_default_s": stroke0,
+                "hypotheses": {
+                    "a": "H1 (a): the babbling pair's one-step-ahead prediction (inverse on S(t-2), S(t-1), forward "
+                         "from S(t-1)) improves on the constant-velocity predictor more on the Nao's strokes than "
+                         "on the speed-matched PUMA's (self-advantage). H0: no difference.",
+                    "b": "H1 (b): in each of the 18 cells the pair trained on the trajectory's mover predicts it "
+                         "better than the other pair, per 1 s block."},
+                "criterion": {
+                    "a": "the 95 % bootstrap CI over strokes (2,000 resamples) of mean_Nao(pair − constant "
+                         "velocity) − mean_PUMA-matched(pair − constant velocity) lies below 0",
+                    "b": "Holm-corrected (18 cells) paired t-test over 1 s blocks, p < 0.001, with the self pair "
+                         "lower, and the 95 % bootstrap CI over blocks of other − own above 0"},
+                "unit": {"a": "stroke (reversal of the motion along x by > 5 mm)", "b": f"{cfg.window_s:g} s block"},
+                "config": {k: config_dict(c) for k, c in trajs.items()}}
+
+    return run.stage("validate", {"trajectories": {k: config_dict(c) for k, c in trajs.items()},
+                                  "moving_step_m": MOVING_STEP_M}, fn)
+
+
+def collect(run: Run, cfg: Config, puma_stroke_s: float) -> tuple[Path, dict[str, Any]]:
     """Record the training pools, the test trajectories, and convert them all into one dataset (stages)."""
     from sensorimotor.experiments.recording import config_dict, record_configs, record_each, record_pool
     from sensorimotor.experiments.sessions import convert_sessions
@@ -79,13 +139,13 @@ def collect(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
         def record(folder: Path, make: Any = make, need: int = need, session_s: float = session_s,
                    first: int = first, mover: str = mover) -> list[dict[str, Any]]:
             return record_pool(run, folder, make, label=mover, count=FULL_WINDOW, need=need, session_s=session_s,
-                               first_seed=first, description=f"{mover} training sessions")
+                               first_seed=first, description=f"{mover} training sessions", seed_block=TRAIN_BLOCK)
 
         sessions[mover] = run.stage(f"record-{mover}", params, record)
 
     tests = {"robot": (_babble(cfg), cfg.test_robot_s, cfg.test_seed_robot),
              "teacher": (_teach(cfg), cfg.test_teacher_s, cfg.test_seed_teacher)}
-    trajectories = trajectory_configs(cfg)
+    trajectories = trajectory_configs(cfg, puma_stroke_s)
 
     def record_tests(folder: Path) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -100,7 +160,8 @@ def collect(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
     params = {"tests": {m: config_dict(make(first, d)) for m, (make, d, first) in tests.items()},
               "n": cfg.test_trajectories, "need": cfg.test_frames,
               "trajectories": {k: config_dict(c) for k, c in trajectories.items()}}
-    sessions["tests"] = run.stage("record-tests", params, record_tests)
+    # the test trajectories come after the validate stage, which chose the matched PUMA's stroke time
+    sessions["tests"] = run.stage("record-tests", params, record_tests, deps=["validate"])
     files = {m: [r["file"] for r in sessions[m]] for m in MOVERS}
     test_files = {m: [r["file"] for r in sessions["tests"][m]] for m in MOVERS}
     traj_files = {k: r["file"] for k, r in sessions["tests"]["trajectories"].items()}
@@ -254,7 +315,7 @@ def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -
     from sensorimotor.training import load_pair
 
     ids = session_ids(ds)
-    naos = [k for k in traj_files if k != "puma"]
+    naos = [k for k in traj_files if k.startswith("nao")]
     out: dict[str, Any] = {"frames": {}, "errors_mm": {}, "tests": {}, "one_step_frames": {}, "one_step_mm": {},
                            "baselines_mm": {"no_motion": {}, "constant_velocity": {}}, "strokes": {},
                            "one_step_tests": {}}
@@ -294,20 +355,28 @@ def stroke_means(errors: list[float], ids: list[int]) -> np.ndarray:
     return np.array([e[i == k].mean() for k in np.unique(i[i >= 0])])
 
 
-def a_units(cfg: Config, a: dict[str, Any], seed: int) -> dict[str, Any]:
-    """(a) per stroke: for the one-step pairs and the baselines, the Nao−PUMA difference of stroke-mean errors
-    with a bootstrap CI (seeded) and Cohen's d; negative = the Nao (self) predicted better."""
+def a_units(cfg: Config, a: dict[str, Any], seed: int, other: str = "puma-matched") -> dict[str, Any]:
+    """(a) per stroke, Nao against `other` (the speed-matched PUMA): for every pair's one-step-ahead errors, the
+    same minus the constant-velocity predictor's (the criterion's quantity), and each baseline, the Nao − other
+    difference of stroke means with a bootstrap CI (seeded) and Cohen's d; negative = the Nao predicted better."""
     from sensorimotor.experiments.stats import bootstrap_diff
 
     rng = np.random.default_rng([seed, 18])
-    sources = {f"one-step {n}": v for n, v in a["one_step_mm"].items()}
-    sources.update({k: v for k, v in a["baselines_mm"].items()})
+    if other not in a["strokes"]:
+        other = "puma"
+    cv = a["baselines_mm"]["constant_velocity"]
+    sources: dict[str, dict[str, list[float]]] = {}
+    for n, v in a["one_step_mm"].items():
+        sources[f"one-step {n}"] = v
+        sources[f"one-step {n} − constant velocity"] = {k: (np.asarray(v[k]) - np.asarray(cv[k])).tolist()
+                                                         for k in v}
+    sources.update(a["baselines_mm"])
     out = {}
     for name, per in sources.items():
         nao = stroke_means(per["nao"], a["strokes"]["nao"])
-        puma = stroke_means(per["puma"], a["strokes"]["puma"])
-        out[name] = {"nao_strokes_mm": nao.tolist(), "puma_strokes_mm": puma.tolist(),
-                     "diff": bootstrap_diff(nao, puma, rng=rng)}
+        oth = stroke_means(per[other], a["strokes"][other])
+        out[name] = {"other": other, "nao_strokes_mm": nao.tolist(), "other_strokes_mm": oth.tolist(),
+                     "diff": bootstrap_diff(nao, oth, rng=rng)}
     return out
 
 
@@ -350,6 +419,40 @@ def evaluate_b(cfg: Config, ds: Any, models: Path, test_files: dict[str, list[st
             "window_frames": window}
 
 
+def b_units(cfg: Config, b: dict[str, Any], seed: int) -> dict[str, Any]:
+    """(b) per independent unit: each cell's frames cut into consecutive `window_s` blocks (by frame number), the
+    own and other pairs' block-mean errors, other − own with a bootstrap CI (seeded) and d_z, a paired t-test over
+    the blocks, and the Holm correction of those 18 p-values (and of the 18 frame-wise ones, beside)."""
+    from scipy import stats
+
+    from sensorimotor.experiments.stats import holm, unit_effect
+
+    rng = np.random.default_rng([seed, 1807])
+    w = int(b["window_frames"])
+    rows = []
+    for traj in b["trajectories"]:
+        frames = np.asarray(traj["frames"], np.int64)
+        block = (frames - frames[0]) // max(w, 1)
+        other = MOVERS[1 - MOVERS.index(traj["mover"])]
+        for c in CONFIGS:
+            e = traj["errors"][c]
+            own = np.array([np.mean(np.asarray(e[traj["mover"]])[block == k]) for k in np.unique(block)])
+            oth = np.array([np.mean(np.asarray(e[other])[block == k]) for k in np.unique(block)])
+            eff = unit_effect(own, oth, rng)
+            p = float(stats.ttest_rel(oth, own).pvalue) if len(own) > 1 else None
+            rows.append({"config": c, "trajectory": traj["label"], "mover": traj["mover"], "blocks": int(len(own)),
+                         **eff, "p_blocks": p})
+    frame_p = [x["p"] for x in b["cells"]]
+    adj_blocks = holm([1.0 if r["p_blocks"] is None else r["p_blocks"] for r in rows], alpha=cfg.target_p)
+    adj_frames = holm(frame_p, alpha=cfg.target_p)
+    for r, pa, pf in zip(rows, adj_blocks["adjusted"], adj_frames["adjusted"]):
+        r["p_blocks_holm"], r["p_frames_holm"] = pa, pf
+        r["self_advantage"] = bool(pa < cfg.target_p and r["mean_diff"] is not None and r["mean_diff"] > 0
+                                   and r["ci"][0] is not None and r["ci"][0] > 0)
+    return {"block_frames": w, "cells": rows,
+            "cells_with_advantage": sum(r["self_advantage"] for r in rows), "n_cells": len(rows)}
+
+
 def _window_accuracy(rows: list[dict[str, Any]]) -> dict[str, Any]:
     per = {r["trajectory"]: float(np.mean([p == r["mover"] for p in r["predicted"]])) for r in rows}
     allp = [p == r["mover"] for r in rows for p in r["predicted"]]
@@ -377,7 +480,8 @@ def run(run: Run, cfg: Config) -> Outcome:
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments.replays import write_replay
 
-    dataset, rec = collect(run, cfg)
+    val = validate(run, cfg)
+    dataset, rec = collect(run, cfg, val["puma_stroke_s"])
     trained = train(run, cfg, dataset, rec["files"])
     ds = open_dataset(dataset)
     models = run.folder / "models"
@@ -389,8 +493,14 @@ def run(run: Run, cfg: Config) -> Outcome:
                          [models / "robot-A", models / "teacher-A"], (), deps=["dataset", "models"])
     rrd_a = write_replay(run, dataset, [rec["trajectory_files"]["nao"], rec["trajectory_files"]["puma"]],
                          [models / "a-mlp"], (), deps=["dataset", "models"], stage="replay-a")
-    verdicts = {"a_self_advantage": s["a"]["self_advantage"],
+    au, bu = a_units(cfg, a, run.seed), b_units(cfg, b, run.seed)
+    crit = au["one-step a-mlp − constant velocity"]["diff"]
+    s["a_one_step"] = {"criterion": crit, "self_advantage": crit["high"] is not None and crit["high"] < 0}
+    s["b_units"] = {"cells_with_advantage": bu["cells_with_advantage"], "cells": bu["n_cells"]}
+    # (a)'s old posing (S* from S(t-1), S(t)) stays in the figures as the negative control, not as a verdict
+    verdicts = {"a_one_step_self_advantage": s["a_one_step"]["self_advantage"],
                 "b_self_advantage_all_cells": s["b"]["cells_with_advantage"] == s["b"]["cells"],
+                "b_units_all_cells_holm": bu["cells_with_advantage"] == bu["n_cells"],
                 "b_margin_beats_thesis": s["b"]["margin_misses"] < s["b"]["thesis_margin_misses"]}
     results = {
         "setup": {"sessions": rec["sessions"], "trained": trained,
@@ -402,7 +512,8 @@ def run(run: Run, cfg: Config) -> Outcome:
         "figures": s,
         "thesis": {"a": THESIS_A, "b_samples": THESIS_B_SAMPLES, "tables": THESIS_TABLES,
                    "topology": THESIS_TOPOLOGY},
-        "a": a, "b": b,
+        "validate": val, "a": a, "b": b, "a_units": au, "b_units": bu,
         "files": {"figures": figures, "replay": rrd_b, "replay_a": rrd_a},
     }
-    return Outcome(results, SR.report(run, cfg, rec, trained, a, b, s, figures, (rrd_b, rrd_a), verdicts), verdicts)
+    report = SR.report(run, cfg, rec, trained, a, b, s, figures, (rrd_b, rrd_a), verdicts)
+    return Outcome(results, report + SR.units_section(cfg, val, au, bu, s), verdicts)

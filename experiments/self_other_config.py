@@ -34,6 +34,8 @@ THESIS_TABLES = {
           (0.004704619, 0.000576965, "0"), (0.004141911, 0.000473002, "0")],
 }
 MOVERS = ("robot", "teacher")
+#: Training pools count up from their first seed within a block this long.
+TRAIN_BLOCK = 1000
 FULL_WINDOW = Count("hand_xyz+arm_joints", "joint_velocity", 4)
 A_SETS = ("hand_xyz", "hand_displacement")
 #: Tried beside (a)'s pair: the motor command of the thesis' preliminary experiment (4.3.3), joint displacements,
@@ -66,6 +68,8 @@ class Config:
     test_seed_robot: int = 5000
     test_seed_teacher: int = 6000
     trajectory_seed: int = 7000
+    #: The validate stage's Nao and PUMA trajectories (a seed no other session uses).
+    validation_seed: int = 7500
     cycles: int = 3
     #: Tried beside the recorder's default (1 rad/s): the Nao's back and forth at its babbling's servo speed.
     nao_speed_tried: float = 4.0
@@ -79,6 +83,16 @@ class Config:
                                                          "alpha": 1e-5})
     target_p: float = 0.001
     target_margin: float = 2.0
+
+    def seed_sets(self) -> dict[str, frozenset[int]]:
+        """Seeds by role: the training pools' blocks (1000 each, the recorder stops before leaving them), the
+        validate stage's trajectories, the test sessions and trajectories."""
+        return {"train": frozenset(f + i for f in (self.first_seed_robot, self.first_seed_teacher)
+                                   for i in range(TRAIN_BLOCK)),
+                "validate": frozenset({self.validation_seed}),
+                "test": frozenset([*(self.test_seed_robot + i for i in range(self.test_trajectories)),
+                                   *(self.test_seed_teacher + i for i in range(self.test_trajectories)),
+                                   self.trajectory_seed])}
 
     def seeds_apart(self) -> None:
         """Raise if a test seed could be a training seed (training seeds count up from the first ones)."""
@@ -96,7 +110,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     """The full run (thesis sizes) or the quick one; every seed is offset by 10,000 × `seed`."""
     b = 10_000 * seed
     seeds = {"first_seed_robot": b + 1000, "first_seed_teacher": b + 2000, "test_seed_robot": b + 5000,
-             "test_seed_teacher": b + 6000, "trajectory_seed": b + 7000}
+             "test_seed_teacher": b + 6000, "trajectory_seed": b + 7000, "validation_seed": b + 7500}
     if quick:
         return Config(robot_samples=800, teacher_samples=800, a_samples=800, robot_session_s=200.0,
                       teacher_session_s=20.0, test_frames=80, test_robot_s=90.0, test_teacher_s=10.0,

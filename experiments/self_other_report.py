@@ -309,7 +309,8 @@ def report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, A
              "Nao and PUMA trajectories with the babbling pair's predictions and errors).", "",
              "## Verdict", ""]
     a_t = a["tests"]["a-mlp"]["nao"]
-    why_a = "" if verdicts["a_self_advantage"] else (
+    old_met = bool(s["a"]["self_advantage"])
+    why_a = "" if old_met else (
         f"The Nao's mean error ({a_t['mean_a']:.2f} mm) is "
         f"{'not lower than' if a_t['mean_a'] >= a_t['mean_b'] else 'lower than, but not significantly below,'} "
         f"the PUMA's ({a_t['mean_b']:.2f} mm), p = {p_text(a_t['p'])}. With M = hand displacement the pair "
@@ -318,7 +319,8 @@ def report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, A
         "sign of the difference changing with the learner and the seed. The thesis' 31 mm errors suggest a pair "
         "far from that identity. (b) gives the pair proprioception and a motor command that does not reveal S(t), "
         "and there the self-advantage is large.")
-    lines.append(R.verdict(verdicts["a_self_advantage"], "(a) Nao error below PUMA error with p < 0.001",
+    lines.append(R.verdict(old_met, "(a), the old posing (a negative control, not a target: the pair's inputs hold "
+                                    "S(t)): Nao error below PUMA error with p < 0.001",
                            f"{a_t['mean_a']:.2f} vs {a_t['mean_b']:.2f} mm, t({a_t['df']}) = {a_t['t']:.2f}, "
                            f"p = {p_text(a_t['p'])}", why_a))
     bad = [x for x in b["cells"] if not (x["self_advantage"] and x["p"] < cfg.target_p)]
@@ -335,4 +337,54 @@ def report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, A
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["NAME", "figures", "report"]
+def _ci(d: dict[str, Any], digits: int = 3) -> str:
+    if d["low"] is None:
+        return f"{R.fmt(d['estimate'], digits)} (no CI: too few units)"
+    return f"{R.fmt(d['estimate'], digits)} [{R.fmt(d['low'], digits)}, {R.fmt(d['high'], digits)}]"
+
+
+def units_section(cfg: Config, val: dict[str, Any], au: dict[str, Any], bu: dict[str, Any], s: dict[str, Any]) -> str:
+    """The validate stage's table, (a) re-posed with its baselines per stroke, and (b) per block with Holm."""
+    sp = val["speeds"]
+    lines = ["", "## Validate stage (validation seeds only, before any test trajectory was recorded)", "",
+             R.table(["validation trajectory", "seed", "mean step (mm/frame)", "peak step, p99 (mm/frame)",
+                      "moving frames"],
+                     [[k, seed, v["mean_mm"], v["peak_mm"], v["frames"]]
+                      for (k, v), seed in zip(sp.items(), val["seeds"])]), "",
+             f"Chosen: the PUMA's stroke time {val['puma_stroke_s']:g} s (default {val['puma_stroke_default_s']:g} s) "
+             "so that its mean speed matches the Nao's; its profile (and so its peak) still differs. The test "
+             "trajectory `puma-matched` uses it.", "",
+             f"- Hypothesis (a): {val['hypotheses']['a']}", f"- Criterion (a): {val['criterion']['a']}.",
+             f"- Hypothesis (b): {val['hypotheses']['b']}", f"- Criterion (b): {val['criterion']['b']}.", "",
+             "## (a) re-posed: one-step-ahead prediction, per stroke", "",
+             "Nao − PUMA difference of the stroke-mean errors (mm; negative: the Nao predicted better), 95 % "
+             "bootstrap CI over strokes, Cohen's d. The baselines predict S(t) without any model: \"no motion\" "
+             "S(t-1), \"constant velocity\" 2 S(t-1) − S(t-2).", "",
+             R.table(["predictor", "against", "Nao strokes", "other strokes", "Nao − other (mm) [95 % CI]",
+                      "Cohen's d"],
+                     [[f"`{k}`", v["other"], len(v["nao_strokes_mm"]), len(v["other_strokes_mm"]), _ci(v["diff"]),
+                       R.fmt(v["diff"]["d"])] for k, v in au.items()]), ""]
+    crit = s["a_one_step"]["criterion"]
+    met = s["a_one_step"]["self_advantage"]
+    lines.append(R.verdict(met, "(a) re-posed: the pair's gain over constant velocity is larger on the Nao's "
+                                "strokes (CI below 0)", _ci(crit) + " mm",
+                           "" if met else "A null: the interval does not lie below 0, so the one-step-ahead "
+                                          "prediction of the self-trained pair gives no self-advantage over the "
+                                          "speed-matched PUMA here."))
+    rows = [[x["config"], x["trajectory"], x["blocks"], _ci({"estimate": x["mean_diff"], "low": x["ci"][0],
+                                                              "high": x["ci"][1]}, 3),
+             R.fmt(x["d_z"]), p_text(x["p_blocks"]), p_text(x["p_blocks_holm"]), p_text(x["p_frames_holm"]),
+             R.fmt(x["self_advantage"])] for x in bu["cells"]]
+    lines += ["", f"## (b) per {bu['block_frames']}-frame block, Holm-corrected over the {bu['n_cells']} cells", "",
+              "Other − own block-mean error (positive: the mover's own pair predicts better), 95 % bootstrap CI "
+              "over blocks, d_z, paired t-test over blocks; Holm over the 18 cells (the frame-wise p-values of "
+              "the tables above, Holm-corrected, beside).", "",
+              R.table(["config", "trajectory", "blocks", "other − own [95 % CI]", "d_z", "p (blocks)",
+                       "p (blocks, Holm)", "p (frames, Holm)", "self-advantage"], rows), "",
+              R.verdict(bu["cells_with_advantage"] == bu["n_cells"],
+                        f"(b) per block, Holm-corrected p < {cfg.target_p:g} and CI above 0 in all cells",
+                        f"{bu['cells_with_advantage']} of {bu['n_cells']}")]
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["NAME", "figures", "report", "units_section"]

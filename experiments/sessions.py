@@ -53,10 +53,15 @@ def record_sessions(run: Any, specs: list[SessionSpec], folder: Path, descriptio
 
 
 def record_until(run: Any, folder: Path, *, arm: str, strategy: str, tool: bool, samples: int, session_s: float,
-                 first_seed: int, description: str) -> list[dict[str, Any]]:
+                 first_seed: int, description: str, seed_block: int | None = None) -> list[dict[str, Any]]:
     """Record sessions with seeds `first_seed`, `first_seed + 1`, ... in rounds until they hold `samples`
     detections of the effector (each a babbling sample; one per session more, since a session's first frame
-    has no previous command). The rounds depend only on what was recorded, not on the number of workers."""
+    has no previous command). The rounds depend only on what was recorded, not on the number of workers.
+
+    Raises:
+        RecordingError: the seeds would leave [first_seed, first_seed + seed_block), the block the experiment
+            reserves for training (its validation and test seeds lie beyond it).
+    """
     done: list[dict[str, Any]] = []
     seed = first_seed
     while True:
@@ -70,6 +75,11 @@ def record_until(run: Any, folder: Path, *, arm: str, strategy: str, tool: bool,
         else:
             rate = max(have / seconds if seconds else 0.0, 0.05)
             n = max(1, math.ceil(1.02 * need / (rate * session_s)))
+        if seed_block is not None and seed + n > first_seed + seed_block:
+            from sensorimotor.errors import RecordingError
+
+            raise RecordingError(f"{description}: {samples:,} samples need seeds beyond {first_seed + seed_block - 1}"
+                                 f", past the training block {first_seed}–{first_seed + seed_block - 1}")
         specs = [SessionSpec(arm, strategy, session_s, seed + i, tool) for i in range(n)]
         seed += n
         done += record_sessions(run, specs, folder, f"{description} ({have:,}/{samples:,} samples)")

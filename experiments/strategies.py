@@ -69,6 +69,17 @@ class Config:
         """Held-out test session seed: first_seed + 100 * strategy index + 50 (no training session uses it)."""
         return self.first_seed + 100 * strategy + 50
 
+    def validate_seed_of(self, strategy: int) -> int:
+        """Validation session seed (the validate stage's): first_seed + 100 * strategy index + 60."""
+        return self.first_seed + 100 * strategy + 60
+
+    def seed_sets(self) -> dict[str, frozenset[int]]:
+        """Seeds by role: training sessions; validation sessions; test sessions and the test sample's draw."""
+        n = range(len(self.strategies))
+        return {"train": frozenset(self.seed_of(j, i) for j in n for i in range(self.seeds)),
+                "validate": frozenset(self.validate_seed_of(j) for j in n),
+                "test": frozenset([*(self.test_seed_of(j) for j in n), self.test_seed])}
+
 
 def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed

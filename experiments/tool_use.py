@@ -79,6 +79,10 @@ class Config:
         return [A.ArmData("left", False, self.samples_left, self.first_seed_left),
                 A.ArmData("right", False, self.samples_right, self.first_seed_right)]
 
+    def seed_sets(self) -> dict[str, frozenset[int]]:
+        """Every recording's seed by role: training blocks, validation babbling, held-out (test) babbling."""
+        return A.arm_seed_sets([self.plain_arms()[0], *self.tool_arms()])
+
 
 def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed
