@@ -49,7 +49,9 @@ class Config:
     motor: str = "arm_targets"
     history: int = 0
     backends: tuple[str, ...] = ("mlp", "knn")
-    knn_k: int = 5
+    #: The validate stage chooses k and the MLPs' hidden width (None: twice the input width) from these.
+    k_candidates: tuple[int, ...] = (3, 5, 10)
+    width_candidates: tuple[int | None, ...] = (None, 16, 32)
     knn_scale_inputs: bool = False
     mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
@@ -108,16 +110,93 @@ def collect(run: Run, cfg: Any, arms: list[A.ArmData]) -> tuple[Path, list[str],
     return run.folder / "dataset" / "ds", files, sessions
 
 
-def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str], targets: np.ndarray,
-                     suffix: str = "") -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
-    """The `models` and `select` stages: fit the pairs, then simulate, choose and execute every target."""
-    models = f"models{suffix}"
+def candidates(cfg: Any, backend: str) -> list[tuple[str, dict[str, Any]]]:
+    """(tag, params) of every candidate the validate stage tries for `backend`."""
+    if backend == "knn":
+        return [(f"k{k}", {"n_neighbors": k, "scale_inputs": cfg.knn_scale_inputs}) for k in cfg.k_candidates]
+    return [(f"h{w or 'auto'}", {**cfg.mlp, "hidden_layer_size": w}) for w in cfg.width_candidates]
+
+
+def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str]) -> dict[str, Any]:
+    """The `record-validate` and `validate` stages: one more babbling session per arm with a validation seed
+    (first_seed + VALIDATE_OFFSET); every candidate pair is fitted on the training samples and scored on it by
+    the median executed error of its inverse→forward command; per arm and backend the lowest wins (ties: the
+    first, the smaller model). Nothing of the test seeds is read here."""
+    from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
+
+    specs = [SessionSpec(a.arm, cfg.strategy, cfg.heldout_s, a.first_seed + A.VALIDATE_OFFSET, a.tool) for a in arms]
+    run.stage("record-validate", {"specs": specs},
+              lambda folder: record_sessions(run, specs, folder, "validation babbling"))
+
+    def fn(folder: Path) -> dict[str, Any]:
+        from sensorimotor.recorder.execute import SimExecutor
+        from sensorimotor.training import evaluate_artifact
+
+        convert_sessions(run, [run.folder / "record-validate" / sp.file for sp in specs], folder / "ds",
+                         "converting validation")
+        items, keys = [], []
+        for b in cfg.backends:
+            for tag, params in candidates(cfg, b):
+                for a in arms:
+                    out = folder / "candidates" / f"{a.label}-{b}-{tag}"
+                    items.append((str(dataset), "hand_xyz", "arm_targets", a.where(cfg.strategy), files, a.samples,
+                                  b, params, run.seed, f"{a.label} arm ({b}, {tag})", str(out)))
+                    keys.append((a, b, tag, out))
+        trained = run.map(A._train, items, "validation candidates", info=lambda r: r["name"])
+        rows = []
+        advance = run.task("validation errors", len(keys))
+        for (a, b, tag, out), info in zip(keys, trained):
+            q = evaluate_artifact(out, folder / "ds", where=a.where(cfg.strategy),
+                                  executor=SimExecutor(a.arm, tool=a.tool, settle_s=cfg.settle_s))
+            rows.append({"arm": a.label, "backend": b, "candidate": tag, "n": q["n"],
+                         "executed_median_mm": q["executed"]["median"], "simulation_median_mm":
+                         q["simulation"]["median"], "forward_median_mm": q["forward"]["median"], "info": info})
+            advance(1, f"{a.label} {b} {tag}")
+        chosen = {}
+        for a in arms:
+            for b in cfg.backends:
+                mine = [r for r in rows if r["arm"] == a.label and r["backend"] == b]
+                chosen[f"{a.label}-{b}"] = min(mine, key=lambda r: r["executed_median_mm"])["candidate"]
+        return {"seeds": [sp.seed for sp in specs], "rows": rows, "chosen": chosen,
+                "rule": "lowest median executed error on the validation babbling"}
+
     params = {"arms": [asdict(a) for a in arms], "strategy": cfg.strategy, "backends": cfg.backends,
-              "k": cfg.knn_k, "scale": cfg.knn_scale_inputs, "mlp": cfg.mlp, "seed": run.seed}
-    trained = run.stage(models, params, lambda folder: A.train_pairs(
-        run, dataset, folder, arms, strategy=cfg.strategy, backends=cfg.backends,
-        knn={"n_neighbors": cfg.knn_k, "scale_inputs": cfg.knn_scale_inputs}, mlp=cfg.mlp,
-        files=files), deps=["dataset"])
+              "candidates": {b: candidates(cfg, b) for b in cfg.backends}, "seed": run.seed, "files": files,
+              "settle_s": cfg.settle_s}
+    return run.stage("validate", params, fn, deps=["dataset", "record-validate"])
+
+
+def validate_table(val: dict[str, Any]) -> str:
+    """The validate stage's table: every candidate's validation errors, the chosen ones marked."""
+    rows = [[r["arm"], r["backend"], r["candidate"] + (" ✓" if val["chosen"][f"{r['arm']}-{r['backend']}"] ==
+                                                      r["candidate"] else ""),
+             r["n"], r["forward_median_mm"], r["simulation_median_mm"], r["executed_median_mm"]] for r in val["rows"]]
+    return R.table(["arm", "backend", "candidate (✓ chosen)", "validation transitions", "forward (mm)",
+                    "inverse→forward simulation (mm)", "executed (mm)"], rows)
+
+
+def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str], targets: np.ndarray,
+                     val: dict[str, Any], suffix: str = "") -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
+    """The `models` and `select` stages: the validate stage's chosen pairs (copied: they were fitted on the
+    training samples), then simulate, choose and execute every target."""
+    import shutil
+
+    models = f"models{suffix}"
+    chosen = {f"{a.label}-{b}": val["chosen"][f"{a.label}-{b}"] for a in arms for b in cfg.backends}
+
+    def copy(folder: Path) -> list[dict[str, Any]]:
+        out = []
+        for a in arms:
+            for b in cfg.backends:
+                tag = chosen[f"{a.label}-{b}"]
+                shutil.copytree(run.folder / "validate" / "candidates" / f"{a.label}-{b}-{tag}",
+                                folder / f"{a.label}-{b}")
+                info = next(r["info"] for r in val["rows"] if (r["arm"], r["backend"], r["candidate"]) ==
+                            (a.label, b, tag))
+                out.append({**info, "name": f"{a.label} arm ({b})", "candidate": tag})
+        return out
+
+    trained = run.stage(models, {"chosen": chosen}, copy, deps=["validate"])
 
     def select(folder: Path) -> dict[str, Any]:
         return {b: A.select_arms(run, run.folder / models, arms, b, targets, settle_s=cfg.settle_s,
@@ -139,8 +218,9 @@ def pair_quality(run: Run, cfg: Any, arms: list[A.ArmData], models: dict[str, st
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
 
     specs = [SessionSpec(a.arm, cfg.strategy, cfg.heldout_s, a.first_seed + HELDOUT_OFFSET, a.tool) for a in arms]
+    # the held-out (test) babbling only once the choices are frozen: the stage depends on the validate stage
     run.stage("record-heldout", {"specs": specs},
-              lambda folder: record_sessions(run, specs, folder, "held-out babbling"))
+              lambda folder: record_sessions(run, specs, folder, "held-out babbling"), deps=["validate"])
     run.stage("heldout", {"files": [sp.file for sp in specs]}, lambda folder: convert_sessions(
         run, [run.folder / "record-heldout" / sp.file for sp in specs], folder / "ds", "converting held-out"),
         deps=["record-heldout"])
@@ -183,7 +263,7 @@ def map_figure(path: Path, sel: dict[str, Any], clouds: dict[str, np.ndarray], l
     for i, b in enumerate(backends):
         for j, z in enumerate(zs):
             sc = A.selection_map(axes[i, j], sel[b]["targets"], clouds, labels, z,
-                                 f"{b.upper() if b == 'mlp' else '5-NN'}: targets at z = {z:.2f} m")
+                                 f"{b.upper() if b == 'mlp' else 'k-NN'}: targets at z = {z:.2f} m")
     from matplotlib.lines import Line2D
 
     shades = {labels[0]: (0.55, 0.85, 0.55), labels[1]: (0.55, 0.75, 0.95)}
@@ -222,7 +302,8 @@ def run(run: Run, cfg: Config) -> Outcome:
     labels = (arms[0].label, arms[1].label)
     dataset, files, sessions = collect(run, cfg, arms)
     targets = A.grid(cfg.grid_x, cfg.grid_y, cfg.grid_z)
-    trained, sel = train_and_select(run, cfg, arms, dataset, files, targets)
+    val = validate(run, cfg, arms, dataset, files)
+    trained, sel = train_and_select(run, cfg, arms, dataset, files, targets, val)
     quality = pair_quality(run, cfg, arms, {a.label: "models" for a in arms})
     ds = open_dataset(dataset)
     clouds = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, 6000, run.seed) for a in arms}
@@ -243,13 +324,21 @@ def run(run: Run, cfg: Config) -> Outcome:
                   "held_out": "targets are a fixed grid; ground truth is the simulator executing each command"},
         "figures": {b: summaries[b] for b in cfg.backends},
         "baseline": baselines,
+        "validate": val,
         "thesis": {"samples_left": THESIS_SAMPLES["left"], "samples_right": THESIS_SAMPLES["right"]},
         "targets": {b: sel[b]["targets"] for b in cfg.backends},
         "pair_quality": quality,
         "files": {"figures": figures, "replay": rrd},
     }
     report = _report(run, cfg, arms, sessions, trained, summaries, figures, rrd, quality)
-    return Outcome(results, report + baseline_section(baselines), verdicts)
+    return Outcome(results, report + validate_section(val) + baseline_section(baselines), verdicts)
+
+
+def validate_section(val: dict[str, Any]) -> str:
+    return "\n".join(["", "## Validate stage (validation seeds only, before any test seed was recorded)", "",
+                      f"Validation babbling: one session per arm, seeds {', '.join(map(str, val['seeds']))}. "
+                      f"Rule: {val['rule']}; every candidate fitted on the training samples.", "",
+                      validate_table(val), ""])
 
 
 def beats_band(c: dict[str, Any]) -> bool | None:
@@ -307,10 +396,11 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  "order are used.",
                  "Pairs: S = hand_xyz (detected marker estimate), M = arm_targets (commanded absolute angles), "
                  "history 0 — a final configuration gives one hand position whatever the start (thesis Fig. 4.8).",
-                 "5-NN: " + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
+                 "k-NN (k chosen by the validate stage): " + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
                              "the forward model), as the thesis' knowledge base" if not cfg.knn_scale_inputs else
                              "standardised inputs")
-                 + ". MLP hidden layer: twice the input width (the thesis gives no topology for this experiment): "
+                 + ". MLP hidden layer: chosen by the validate stage (the thesis gives no topology for this "
+                 "experiment): "
                  + ", ".join(f"{t['name']}: forward {t.get('hidden_forward')}, inverse {t.get('hidden_inverse')} "
                              f"units, {t.get('epochs_forward')}/{t.get('epochs_inverse')} epochs"
                              for t in trained if t["backend"] == "mlp") + ".",
@@ -327,7 +417,7 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  ["left-arm training samples", THESIS_SAMPLES["left"], arms[0].samples],
                  ["right-arm training samples", THESIS_SAMPLES["right"], arms[1].samples],
                  ["learner", "MLP, 1 hidden layer, symmetric sigmoid, back-propagation",
-                  "MLP (tanh, Adam mini-batches) and 5-NN"],
+                  "MLP (tanh, Adam mini-batches) and k-NN, k and width chosen on validation babbling"],
                  ["selection", "least Euclidean error of the simulated hand", "the same (P = normalised 1/error)"],
                  ["test targets", "a number of points (Fig. 4.10, not counted)",
                   summaries[cfg.backends[0]]["n_targets"]],

@@ -196,6 +196,38 @@ def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
     return SimExecutor(arm, settle_s=settle).execute(np.asarray(motor), motor_set="arm_joints").tolist()
 
 
+def validate(run: Run, cfg: Config, ds_path: Path, files: list[str]) -> dict[str, Any]:
+    """The `validate` stage: `n_validate` targets drawn like the test's but with `validate_seed`; the 3D map's
+    k is chosen from `k_candidates` by the lowest median executed pointing angle there (ties: the first)."""
+    from dataclasses import replace
+
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.training import ModelPair
+
+    def fn(folder: Path) -> dict[str, Any]:
+        ds = open_dataset(ds_path)
+        kb = knowledge_base(ds, cfg, files)
+        pts = robot_points(cfg.arm)
+        targets = sample_targets(replace(cfg, target_seed=cfg.validate_seed, n_targets=cfg.n_validate),
+                                 pts["neck"], pts["shoulder"])
+        motors = []
+        for k in cfg.k_candidates:
+            pair = ModelPair.fit(kb["tr"], backend="knn", params={"n_neighbors": k,
+                                                                  "scale_inputs": cfg.knn_scale_inputs})
+            motors.append(pair.simulate(np.empty((len(targets), 0, 3)), targets).motor)
+        reached = run.map(_execute, [(cfg.arm, m.tolist(), cfg.settle_s) for m in motors],
+                          "executing validation commands")
+        rows = [{"k": k, "median_angle_deg": float(np.median(angles_deg(pts["shoulder"], np.asarray(r), targets)))}
+                for k, r in zip(cfg.k_candidates, reached)]
+        best = min(rows, key=lambda r: r["median_angle_deg"])
+        return {"seed": cfg.validate_seed, "n_targets": len(targets), "rows": rows, "k": best["k"],
+                "rule": "lowest median executed pointing angle on the validation targets"}
+
+    params = {"k_candidates": cfg.k_candidates, "validate_seed": cfg.validate_seed, "n_validate": cfg.n_validate,
+              "scale": cfg.knn_scale_inputs, "settle_s": cfg.settle_s, "files": files}
+    return run.stage("validate", params, fn, deps=["dataset"])
+
+
 def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Path) -> dict[str, Any]:
     """Targets, 3D and 2D 5-NN commands, their execution, angles, and the 2D ambiguity (the `evaluate` stage)."""
     from sensorimotor.datasets import open_dataset
@@ -379,6 +411,8 @@ def replay_annotations(ev: dict[str, Any]) -> tuple[Any, ...]:
 
 
 def run(run: Run, cfg: Config) -> Outcome:
+    from dataclasses import replace
+
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments.replays import write_replay
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
@@ -390,9 +424,13 @@ def run(run: Run, cfg: Config) -> Outcome:
     run.stage("dataset", {"files": files}, lambda folder: convert_sessions(
         run, [run.folder / "record" / f for f in files], folder / "ds", "converting"), deps=["record"])
     ds_path = run.folder / "dataset" / "ds"
+    val = validate(run, cfg, ds_path, files)
+    # the test targets only with k frozen: the evaluate stage depends on the validate stage
+    cfg = replace(cfg, k=int(val["k"]))
     params = {k: v for k, v in vars(cfg).items() if k not in ("babbling_s", "session_s", "first_seed")}
     params["baseline"] = "nearest knowledge-base direction, executed"
-    ev = run.stage("evaluate", params, lambda folder: evaluate(run, cfg, ds_path, files, folder), deps=["dataset"])
+    ev = run.stage("evaluate", params, lambda folder: evaluate(run, cfg, ds_path, files, folder),
+                   deps=["dataset", "validate"])
     summary = summarise(ev, cfg)
     kb_xyz = knowledge_base(open_dataset(ds_path), cfg, files)["xyz"]
     figs = figures(run, ev, kb_xyz, cfg)
@@ -410,9 +448,17 @@ def run(run: Run, cfg: Config) -> Outcome:
         "robot": {"shoulder": ev["shoulder"], "neck": ev["neck"], "kb_max_reach_m": ev["kb_max_reach_m"]},
         "targets": ev["targets"],
         "ambiguity": ev["ambiguity"],
+        "validate": val,
         "files": {"figures": figs, "replay": rrd},
     }
-    return Outcome(results, _report(run, cfg, sessions, ev, summary, figs, rrd), verdicts)
+    report = _report(run, cfg, sessions, ev, summary, figs, rrd)
+    report += "\n".join(["", "## Validate stage (validation targets only, before the test targets were drawn)", "",
+                         f"{val['n_targets']} targets drawn like the test's with seed {val['seed']}. Rule: "
+                         f"{val['rule']}.", "",
+                         R.table(["k", "median angle on the validation targets (deg)", "chosen"],
+                                 [[r["k"], r["median_angle_deg"], R.fmt(r["k"] == val["k"])] for r in val["rows"]]),
+                         ""])
+    return Outcome(results, report, verdicts)
 
 
 def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str, Any], s: dict[str, Any],

@@ -191,7 +191,7 @@ def _a_section(cfg: Config, a: dict[str, Any], trained: list[dict[str, Any]], s:
              "displacement, `a-mlp-joint`, MLPs 6-10-4 / 7-10-3, which unlike the hand displacement does not hold "
              "S(t)), and the Nao's back and forth at its babbling's servo speed "
              f"({cfg.nao_speed_tried:g} rad/s instead of the recorder's 1 rad/s). The errors are Euclidean, in mm; t-tests as above.", ""]
-    naos = [k for k in a["frames"] if k != "puma"]
+    naos = [k for k in a["frames"] if k.startswith("nao")]
     rows = []
     for name, tests in a["tests"].items():
         for nao in naos:

@@ -60,6 +60,9 @@ class Config:
     settle_s: float = 1.0
     trajectory_s: float = 20.0
     limit_margin_deg: float = 5.0
+    #: The validate stage: one session per strategy of this length (validation seeds), k chosen from these.
+    validate_s: float = 120.0
+    k_candidates: tuple[int, ...] = (1, 3, 5, 10)
 
     def seed_of(self, strategy: int, i: int) -> int:
         """Training session seed: first_seed + 100 * strategy index + i."""
@@ -85,7 +88,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed
     if quick:
         return Config(seeds=2, duration_s=60.0, n_test=300, curve_points=5, time_checkpoints_s=(15.0, 30.0, 60.0),
-                      first_seed=base + 4000, test_seed=base + 4999)
+                      first_seed=base + 4000, test_seed=base + 4999, validate_s=30.0)
     return Config(first_seed=base + 4000, test_seed=base + 4999)
 
 
@@ -342,7 +345,49 @@ def trajectories(ds: Any, sid: str, arm: str, seconds: float) -> dict[str, Any]:
             "head": q[:, [NAO_JOINTS.index(j) for j in ENERGY_JOINTS[:2]]], "detected": det}
 
 
+def validate(run: Run, cfg: Config, files: dict[str, list[str]]) -> dict[str, Any]:
+    """The `validate` stage: one more session per strategy with a validation seed (`validate_seed_of`); the
+    5-NN body map's k is chosen from `k_candidates` by the lowest mean forward error, on every validation
+    session's detected samples (their recorded hand positions), of the models fitted on each training session
+    (ties: the first). Nothing of the test seeds is read here."""
+    from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
+
+    vspecs = [SessionSpec(cfg.arm, st, cfg.validate_s, cfg.validate_seed_of(j)) for j, st in enumerate(cfg.strategies)]
+
+    def fn(folder: Path) -> dict[str, Any]:
+        from sensorimotor.datasets import open_dataset
+        from sensorimotor.experiments.sessions import session_ids
+        from sensorimotor.training import ForwardModel
+
+        record_sessions(run, vspecs, folder / "record", "validation babbling")
+        train = [f for st in cfg.strategies for f in files[st]]
+        convert_sessions(run, [*(folder / "record" / sp.file for sp in vspecs),
+                               *(run.folder / "record" / f for f in train)], folder / "ds", "converting validation")
+        ds = open_dataset(folder / "ds")
+        ids = session_ids(ds)
+        val = [ds.transitions("hand_xyz", "arm_joints", 0, where=f"session = '{ids[sp.file]}'") for sp in vspecs]
+        q = np.vstack([t.motor_prev for t in val])
+        hand = np.vstack([t.state_next for t in val])
+        rows = []
+        for k in cfg.k_candidates:
+            errs = []
+            for f in train:
+                tr = ds.transitions("hand_xyz", "arm_joints", 0, where=f"session = '{ids[f]}'")
+                model = ForwardModel(n_neighbors=k, scale_inputs=cfg.knn_scale_inputs).fit(tr.motor_prev,
+                                                                                          tr.state_next)
+                errs.append(float(np.linalg.norm(model.predict(q) - hand, axis=1).mean() * 1000))
+            rows.append({"k": k, "forward_mean_mm": float(np.mean(errs))})
+        best = min(rows, key=lambda r: r["forward_mean_mm"])
+        return {"seeds": [sp.seed for sp in vspecs], "n_samples": int(len(q)), "rows": rows, "k": best["k"],
+                "rule": "lowest mean forward error on the validation sessions' detected samples"}
+
+    params = {"specs": vspecs, "k_candidates": cfg.k_candidates, "scale": cfg.knn_scale_inputs, "files": files}
+    return run.stage("validate", params, fn, deps=["record"])
+
+
 def run(run: Run, cfg: Config) -> Outcome:
+    from dataclasses import replace
+
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments.replays import write_replay
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions, session_ids
@@ -350,13 +395,22 @@ def run(run: Run, cfg: Config) -> Outcome:
     specs = [SessionSpec(cfg.arm, st, cfg.duration_s, cfg.seed_of(j, i))
              for j, st in enumerate(cfg.strategies) for i in range(cfg.seeds)]
     test_specs = [SessionSpec(cfg.arm, st, cfg.duration_s, cfg.test_seed_of(j)) for j, st in enumerate(cfg.strategies)]
-    sessions = run.stage("record", {"specs": specs + test_specs},
-                         lambda folder: record_sessions(run, specs + test_specs, folder, "babbling"))
-    all_files = [sp.file for sp in specs + test_specs]
-    run.stage("dataset", {"files": all_files}, lambda folder: convert_sessions(
-        run, [run.folder / "record" / f for f in all_files], folder / "ds", "converting"), deps=["record"])
-    ds_path = run.folder / "dataset" / "ds"
+    train_sessions = run.stage("record", {"specs": specs},
+                               lambda folder: record_sessions(run, specs, folder, "babbling"))
     files = {st: [sp.file for sp in specs if sp.strategy == st] for st in cfg.strategies}
+    val = validate(run, cfg, files)
+    # the test sessions only once k is frozen: the stage depends on the validate stage
+    test_sessions = run.stage("record-test", {"specs": test_specs},
+                              lambda folder: record_sessions(run, test_specs, folder, "held-out babbling"),
+                              deps=["validate"])
+    sessions = train_sessions + test_sessions
+    cfg = replace(cfg, k=int(val["k"]))
+    all_files = [sp.file for sp in specs + test_specs]
+    paths = [run.folder / "record" / sp.file for sp in specs] + [run.folder / "record-test" / sp.file
+                                                                  for sp in test_specs]
+    run.stage("dataset", {"files": all_files}, lambda folder: convert_sessions(
+        run, paths, folder / "ds", "converting"), deps=["record", "record-test"])
+    ds_path = run.folder / "dataset" / "ds"
     test_files = [sp.file for sp in test_specs]
 
     def evaluate(folder: Path) -> dict[str, Any]:
@@ -400,9 +454,17 @@ def run(run: Run, cfg: Config) -> Outcome:
         "test_set": {"q": ev["test"]["q"], "hand": ev["test"]["hand"], "source": ev["test"]["source"]},
         "test_errors_mm": {f: cv["sessions"][f]["test_errors_mm"] for f in cv["sessions"]},
         "curves": {"sizes": cv["sizes"], "times_s": cv["times_s"]},
+        "validate": val,
         "files": {"figures": figs, "replay": rrd},
     }
-    return Outcome(results, _report(run, cfg, s, measures, cv, files, test_specs, figs, rrd, verdicts), verdicts)
+    report = _report(run, cfg, s, measures, cv, files, test_specs, figs, rrd, verdicts)
+    report += "\n".join(["", "## Validate stage (validation seeds only, before the test sessions were recorded)", "",
+                         f"One session per strategy ({cfg.validate_s:g} s, seeds {', '.join(map(str, val['seeds']))}"
+                         f"), {val['n_samples']} detected samples. Rule: {val['rule']}.", "",
+                         R.table(["k", "forward error, mean over training sessions (mm)", "chosen"],
+                                 [[r["k"], r["forward_mean_mm"], R.fmt(r["k"] == val["k"])] for r in val["rows"]]),
+                         ""])
+    return Outcome(results, report, verdicts)
 
 
 def _ms(st: dict[str, float], digits: int = 3) -> str:

@@ -21,7 +21,7 @@ from sensorimotor.experiments.action_selection import (GRID_Y, GRID_Z, HELDOUT_O
                                                        QUICK_SAMPLES, THESIS_SAMPLES, baseline_section, collect,
                                                        map_figure,
                                                        pair_quality, quality_table, replay_annotations,
-                                                       train_and_select)
+                                                       train_and_select, validate, validate_section)
 from sensorimotor.experiments.replays import write_replay
 from sensorimotor.experiments.runner import Outcome, Run
 
@@ -54,7 +54,9 @@ class Config:
     first_seed_right: int = 2000
     tool_length_m: float = 0.20
     backends: tuple[str, ...] = ("mlp", "knn")
-    knn_k: int = 5
+    #: The validate stage chooses k and the MLPs' hidden width (None: twice the input width) from these.
+    k_candidates: tuple[int, ...] = (3, 5, 10)
+    width_candidates: tuple[int | None, ...] = (None, 16, 32)
     knn_scale_inputs: bool = False
     mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
@@ -171,8 +173,9 @@ def run(run: Run, cfg: Config) -> Outcome:
     # every training effector position of the tool arm and the right arm (no subsample: the region's edge)
     full = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, a.samples, run.seed) for a in tool_arms}
     masks = regions(targets, cfg, full["left-tool"], full["right"])
-    trained_plain, sel_plain = train_and_select(run, cfg, plain_arms, dataset, files, targets)
-    trained_tool, sel_tool = train_and_select(run, cfg, tool_arms, dataset, files, targets, suffix="-tool")
+    val = validate(run, cfg, every, dataset, files)
+    trained_plain, sel_plain = train_and_select(run, cfg, plain_arms, dataset, files, targets, val)
+    trained_tool, sel_tool = train_and_select(run, cfg, tool_arms, dataset, files, targets, val, suffix="-tool")
     quality = pair_quality(run, cfg, every, {"left": "models", "left-tool": "models-tool", "right": "models"})
     clouds = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, 6000, run.seed) for a in every}
     figs = [reach_figure(run.folder / "reachable_spaces.png", clouds,
@@ -212,11 +215,13 @@ def run(run: Run, cfg: Config) -> Outcome:
         "targets": {"tool": {b: sel_tool[b]["targets"] for b in cfg.backends},
                     "no_tool": {b: sel_plain[b]["targets"] for b in cfg.backends}},
         "pair_quality": quality,
+        "validate": val,
         "files": {"figures": figs, "replay": rrd},
     }
     reach = {k: float(np.percentile(v[:, 0], 99)) for k, v in clouds.items()}
     results["setup"]["forward_reach_p99_m"] = reach
     report = _report(run, cfg, every, sessions, figures, masks, figs, rrd, reach, quality)
+    report += validate_section(val)
     report += baseline_section(results["baseline"]["tool"], "the nearest-shoulder rule (the arm whose shoulder is "
                                "nearer the target: left if y > 0), with the tool on the left")
     return Outcome(results, report, verdicts)
