@@ -51,7 +51,8 @@ class Config:
     backends: tuple[str, ...] = ("mlp", "knn")
     #: The validate stage chooses k and the MLPs' hidden width (None: twice the input width) from these.
     k_candidates: tuple[int, ...] = (3, 5, 10)
-    width_candidates: tuple[int | None, ...] = (None, 16, 32)
+    width_candidates: tuple[int | None, ...] = (None, 32)
+    n_validate: int = 300
     knn_scale_inputs: bool = False
     mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
@@ -120,8 +121,9 @@ def candidates(cfg: Any, backend: str) -> list[tuple[str, dict[str, Any]]]:
 def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str]) -> dict[str, Any]:
     """The `record-validate` and `validate` stages: one more babbling session per arm with a validation seed
     (first_seed + VALIDATE_OFFSET); every candidate pair is fitted on the training samples and scored on it by
-    the median executed error of its inverse→forward command; per arm and backend the lowest wins (ties: the
-    first, the smaller model). Nothing of the test seeds is read here."""
+    the median executed error of its inverse→forward command (on `n_validate` seeded validation transitions);
+    per arm and backend the lowest wins (ties: the first, the smaller model). Nothing of the test seeds is read
+    here."""
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
 
     specs = [SessionSpec(a.arm, cfg.strategy, cfg.heldout_s, a.first_seed + A.VALIDATE_OFFSET, a.tool) for a in arms]
@@ -129,8 +131,8 @@ def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: li
               lambda folder: record_sessions(run, specs, folder, "validation babbling"))
 
     def fn(folder: Path) -> dict[str, Any]:
-        from sensorimotor.recorder.execute import SimExecutor
-        from sensorimotor.training import evaluate_artifact
+        from sensorimotor.datasets import open_dataset
+        from sensorimotor.training import load_pair
 
         convert_sessions(run, [run.folder / "record-validate" / sp.file for sp in specs], folder / "ds",
                          "converting validation")
@@ -143,15 +145,29 @@ def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: li
                                   b, params, run.seed, f"{a.label} arm ({b}, {tag})", str(out)))
                     keys.append((a, b, tag, out))
         trained = run.map(A._train, items, "validation candidates", info=lambda r: r["name"])
+        vds = open_dataset(folder / "ds")
+        # the executed error on a seeded subsample of each arm's validation transitions (executing is the cost)
+        val = {}
+        for a in arms:
+            tr = vds.transitions("hand_xyz", "arm_targets", 0, where=a.where(cfg.strategy))
+            tr = tr.select(np.lexsort((tr.frame, tr.session)))
+            n = min(cfg.n_validate, len(tr))
+            pick = np.sort(np.random.default_rng([run.seed, A.VALIDATE_OFFSET]).choice(len(tr), n, replace=False))
+            val[a.label] = (tr, pick)
+        sims = []
+        for a, b, tag, out in keys:
+            tr, pick = val[a.label]
+            sims.append(load_pair(out).simulate(tr.state_hist, tr.state_next))
+        reached = run.map(A._execute, [(a.arm, a.tool, sim.motor[val[a.label][1]].tolist(), cfg.settle_s)
+                                       for (a, _, _, _), sim in zip(keys, sims)], "executing validation commands")
         rows = []
-        advance = run.task("validation errors", len(keys))
-        for (a, b, tag, out), info in zip(keys, trained):
-            q = evaluate_artifact(out, folder / "ds", where=a.where(cfg.strategy),
-                                  executor=SimExecutor(a.arm, tool=a.tool, settle_s=cfg.settle_s))
-            rows.append({"arm": a.label, "backend": b, "candidate": tag, "n": q["n"],
-                         "executed_median_mm": q["executed"]["median"], "simulation_median_mm":
-                         q["simulation"]["median"], "forward_median_mm": q["forward"]["median"], "info": info})
-            advance(1, f"{a.label} {b} {tag}")
+        for (a, b, tag, out), info, sim, r in zip(keys, trained, sims, reached):
+            tr, pick = val[a.label]
+            executed = np.linalg.norm(np.asarray(r) - tr.state_next[pick], axis=1)
+            rows.append({"arm": a.label, "backend": b, "candidate": tag, "n": int(len(tr)),
+                         "n_executed": int(len(pick)),
+                         "executed_median_mm": float(np.median(executed) * 1000),
+                         "simulation_median_mm": float(np.median(sim.error) * 1000), "info": info})
         chosen = {}
         for a in arms:
             for b in cfg.backends:
@@ -162,7 +178,7 @@ def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: li
 
     params = {"arms": [asdict(a) for a in arms], "strategy": cfg.strategy, "backends": cfg.backends,
               "candidates": {b: candidates(cfg, b) for b in cfg.backends}, "seed": run.seed, "files": files,
-              "settle_s": cfg.settle_s}
+              "settle_s": cfg.settle_s, "n_validate": cfg.n_validate}
     return run.stage("validate", params, fn, deps=["dataset", "record-validate"])
 
 
@@ -170,9 +186,10 @@ def validate_table(val: dict[str, Any]) -> str:
     """The validate stage's table: every candidate's validation errors, the chosen ones marked."""
     rows = [[r["arm"], r["backend"], r["candidate"] + (" ✓" if val["chosen"][f"{r['arm']}-{r['backend']}"] ==
                                                       r["candidate"] else ""),
-             r["n"], r["forward_median_mm"], r["simulation_median_mm"], r["executed_median_mm"]] for r in val["rows"]]
-    return R.table(["arm", "backend", "candidate (✓ chosen)", "validation transitions", "forward (mm)",
-                    "inverse→forward simulation (mm)", "executed (mm)"], rows)
+             r["n"], r["simulation_median_mm"], r["n_executed"], r["executed_median_mm"]] for r in val["rows"]]
+    return R.table(["arm", "backend", "candidate (✓ chosen)", "validation transitions",
+                    "inverse→forward simulation, median (mm)", "executed (seeded subsample)",
+                    "executed, median (mm)"], rows)
 
 
 def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str], targets: np.ndarray,
@@ -361,8 +378,8 @@ def baseline_section(baselines: dict[str, dict[str, Any]], rule: str = "the side
                  ["targets where the baseline is wrong", *[baselines[b]["n_baseline_wrong"] for b in bs]],
                  ["model agreement there", *[R.pct(baselines[b]["model_agreement_where_baseline_wrong"])
                                              for b in bs]],
-                 [f"targets with |y| < {baselines[bs[0]]['band_m'] * 100:g} cm", *[baselines[b]["n_band"]
-                                                                                  for b in bs]],
+                 [f"targets within {baselines[bs[0]]['band_m'] * 100:g} cm of the midline (y)",
+                  *[baselines[b]["n_band"] for b in bs]],
                  ["model / baseline agreement there",
                   *[f"{R.pct(baselines[b]['model_agreement_band'])} / {R.pct(baselines[b]['baseline_agreement_band'])}"
                     for b in bs]],
@@ -396,7 +413,8 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  "order are used.",
                  "Pairs: S = hand_xyz (detected marker estimate), M = arm_targets (commanded absolute angles), "
                  "history 0 — a final configuration gives one hand position whatever the start (thesis Fig. 4.8).",
-                 "k-NN (k chosen by the validate stage): " + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
+                 "k-NN (k chosen by the validate stage): "
+                 + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
                              "the forward model), as the thesis' knowledge base" if not cfg.knn_scale_inputs else
                              "standardised inputs")
                  + ". MLP hidden layer: chosen by the validate stage (the thesis gives no topology for this "

@@ -56,7 +56,8 @@ class Config:
     backends: tuple[str, ...] = ("mlp", "knn")
     #: The validate stage chooses k and the MLPs' hidden width (None: twice the input width) from these.
     k_candidates: tuple[int, ...] = (3, 5, 10)
-    width_candidates: tuple[int | None, ...] = (None, 16, 32)
+    width_candidates: tuple[int | None, ...] = (None, 32)
+    n_validate: int = 300
     knn_scale_inputs: bool = False
     mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
@@ -315,7 +316,7 @@ def _report(run: Run, cfg: Config, every: list[A.ArmData], sessions: dict[str, l
                                "" if met else "The pairs' simulated errors rank the right arm first on too many "
                                               "targets the tool tip reaches better."))
         lines.append(f"- {b}, the old geometric posing (far right = ≥ {cfg.far_from_right_shoulder_m:g} m from the "
-                     f"right shoulder, x ≤ 0.25 m before the grid was extended; not a target any more): "
+                     f"right shoulder, now on the extended grid; not a target any more): "
                      f"{R.pct(t['far_right_to_left'])} of {t['n_far_right']} to the tool arm; the tool arm really "
                      f"reaches better on {R.pct(t['far_right_left_really_better'])} of them.")
         met = t["near_chest_to_right"] >= cfg.target_near_right

@@ -113,3 +113,47 @@ def test_pair_quality_on_held_out_babbling(run, exp):
     reached = SimExecutor("left").execute(sim.motor, motor_set="arm_targets")
     median = float(np.median(np.linalg.norm(reached - tr.state_next, axis=1)) * 1000)
     assert median == pytest.approx(q["left-knn"]["executed"]["median"], rel=1e-9)
+
+
+def test_side_rule_baseline_recomputed(run, exp):
+    res = exp.results(run)
+    for i, backend in enumerate(("mlp", "knn")):
+        rows = res["targets"][backend]
+        t = np.array([r["target"] for r in rows])
+        rule = np.where(t[:, 1] > 0, "left", "right")
+        best = np.array([r["best"] for r in rows])
+        differ = np.array([r["differ"] for r in rows])
+        agree = np.array([r["agree"] for r in rows])
+        band = differ & (np.abs(t[:, 1]) < 0.06)
+        c = res["baseline"][backend]
+        assert c["rule"] == rule.tolist()
+        assert c["baseline_agreement"] == pytest.approx(np.mean(rule[differ] == best[differ]))
+        wrong = differ & (rule != best)
+        assert c["n_baseline_wrong"] == int(wrong.sum())
+        if wrong.any():
+            assert c["model_agreement_where_baseline_wrong"] == pytest.approx(np.mean(agree[wrong]))
+        assert c["n_band"] == int(band.sum())
+        if band.any():
+            assert c["model_agreement_band"] == pytest.approx(np.mean(agree[band]))
+            assert res["verdicts"][f"beats_side_rule_band_{backend}"] == bool(
+                np.mean(agree[band]) > np.mean(rule[band] == best[band]))
+        assert exp.number(exp.report_row(run, "agreement: baseline")[i]) == pytest.approx(
+            100 * c["baseline_agreement"], abs=0.05)
+
+
+def test_validate_stage_chooses_before_the_test_seeds_are_read(run, exp):
+    import json
+
+    stages = list(json.loads((run / "stages.json").read_text()))
+    v = stages.index("validate")
+    # every stage that reads the grid or the held-out (test) babbling comes after the choices
+    assert all(stages.index(s) > v for s in ("models", "select", "record-heldout", "heldout", "quality"))
+    res = exp.results(run)
+    val = res["validate"]
+    assert val["seeds"] == [1800, 2800]
+    for key, tag in val["chosen"].items():
+        mine = [r for r in val["rows"] if f"{r['arm']}-{r['backend']}" == key]
+        assert tag == min(mine, key=lambda r: r["executed_median_mm"])["candidate"]
+    # the pairs used are the chosen candidates
+    chosen = {t["name"]: t["candidate"] for t in res["setup"]["trained"]}
+    assert chosen["left arm (knn)"] == val["chosen"]["left-knn"]

@@ -75,3 +75,36 @@ def test_same_seed_same_results(run, quick_run, cli, tmp_path):
     assert res.exit_code == 0, res.output
     assert (again / "results.json").read_text() == (run / "results.json").read_text()
     assert (again / "report.md").read_text() == (run / "report.md").read_text()
+
+
+def test_nearest_direction_baseline_recomputed(run, exp):
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments.pointing import angles_deg, config, knowledge_base
+
+    res = exp.results(run)
+    cfg = config(quick=True)
+    kb = knowledge_base(open_dataset(run / "dataset" / "ds"), cfg, [s["file"] for s in res["setup"]["sessions"]])
+    sh = np.asarray(res["robot"]["shoulder"])
+    rows = res["targets"]
+    t = np.array([r["target"] for r in rows])
+    # by hand: the smallest angle between shoulder→sample and shoulder→target, one target at a time
+    for i in range(0, len(t), 7):
+        ang = angles_deg(np.tile(sh, (len(kb["xyz"]), 1)), kb["xyz"], np.tile(t[i], (len(kb["xyz"]), 1)))
+        assert rows[i]["baseline_sample"] == int(np.argmin(ang))
+        np.testing.assert_allclose(angles_deg(sh[None], np.asarray(rows[i]["reached_baseline"])[None], t[i][None]),
+                                   rows[i]["angle_baseline_deg"], rtol=1e-9)
+    med = float(np.median([r["angle_baseline_deg"] for r in rows]))
+    assert res["figures"]["median_angle_baseline_deg"] == pytest.approx(med)
+    assert res["verdicts"]["beats_nearest_direction"] == (res["figures"]["median_angle_3d_deg"] < med)
+
+
+def test_validate_stage_chooses_k_before_the_test_targets(run, exp):
+    import json
+
+    stages = list(json.loads((run / "stages.json").read_text()))
+    assert stages.index("validate") < stages.index("evaluate")
+    res = exp.results(run)
+    val = res["validate"]
+    assert val["seed"] == 3998 != 3999 and val["n_targets"] == 40
+    assert val["k"] == min(val["rows"], key=lambda r: r["median_angle_deg"])["k"]
+    assert [r["k"] for r in val["rows"]] == [1, 3, 5, 10]

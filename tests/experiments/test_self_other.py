@@ -35,7 +35,9 @@ def test_a_t_statistic_recomputed_with_scipy(run, exp):
     assert thesis == "4.55 (563)"
     assert ours == f"{t:.2f} ({len(nao) + len(puma) - 2})"
     assert exp.number(exp.report_row(run, "mean prediction error, Nao (mm)")[1]) == pytest.approx(nao.mean(), rel=5e-3)
-    assert res["verdicts"]["a_self_advantage"] == bool(nao.mean() < puma.mean() and p < 0.001)
+    # the old posing is the negative control: reported, no longer a verdict
+    assert res["figures"]["a"]["self_advantage"] == bool(nao.mean() < puma.mean() and p < 0.001)
+    assert "a_self_advantage" not in res["verdicts"]
     # every frame of both 3-cycle trajectories with the effector seen, 8 simulated seconds each
     assert 150 < len(nao) <= 201 and 150 < len(puma) <= 201
 
@@ -193,3 +195,87 @@ def test_resume_reuses_every_stage(run, cli):
     assert len(runs) >= 2 and not any(s["reused"] for s in runs[0]["stages"])
     assert runs[-1]["resume"] and runs[-1]["stages"] and all(s["reused"] for s in runs[-1]["stages"])
     assert (run / "results.json").read_text() == before
+
+
+def test_validate_stage_runs_before_any_test_trajectory(run):
+    stages = list(json.loads((run / "stages.json").read_text()))
+    assert stages.index("validate") < stages.index("record-tests") < stages.index("dataset")
+    # the test recordings' key depends on the validate stage's: the stage keys prove the order
+    res = json.loads((run / "results.json").read_text())
+    val = res["validate"]
+    assert set(val["seeds"]).isdisjoint(s for m in ("robot", "teacher") for s in
+                                        [r["seed"] for r in res["setup"]["sessions"]["tests"][m]])
+    assert val["criterion"]["a"] and val["hypotheses"]["a"]
+
+
+def test_one_step_and_baselines_recomputed_from_the_positions(run, ds, exp):
+    from sensorimotor.experiments.sessions import session_ids
+    from sensorimotor.experiments.stats import strokes
+    from sensorimotor.training import load_pair
+
+    res = exp.results(run)
+    a = res["a"]
+    ids = session_ids(ds)
+    for label in ("nao", "puma-matched"):
+        f = res["setup"]["sessions"]["tests"]["trajectories"][label]["file"]
+        tr = ds.transitions("hand_xyz", "hand_displacement", 2, where=f"session = '{ids[f]}'")
+        tr = tr.select(np.argsort(tr.frame))
+        s2, s1, s0 = tr.state_hist[:, 0], tr.state_hist[:, 1], tr.state_next
+        assert a["strokes"][label] == strokes(s0[:, 0]).tolist()  # the units: reversals along x
+        np.testing.assert_allclose(a["baselines_mm"]["no_motion"][label], 1000 * np.linalg.norm(s0 - s1, axis=1),
+                                   rtol=1e-9)
+        np.testing.assert_allclose(a["baselines_mm"]["constant_velocity"][label],
+                                   1000 * np.linalg.norm(s0 - (s1 + (s1 - s2)), axis=1), rtol=1e-9)
+        # the pair by hand: the inverse on (S(t-2), S(t-1)) gives the last displacement, the forward model adds
+        # it to S(t-1)
+        pair = load_pair(run / "models" / "a-mlp")
+        m = pair.inverse.predict(np.hstack([s2, s1]))
+        pred = pair.forward.predict(np.hstack([s1, m]))
+        np.testing.assert_allclose(a["one_step_mm"]["a-mlp"][label], 1000 * np.linalg.norm(pred - s0, axis=1),
+                                   rtol=1e-6)
+
+
+def test_a_bootstrap_interval_recomputed_with_its_seed(run, exp):
+    res = exp.results(run)
+    a, au = res["a"], res["a_units"]
+    key = "one-step a-mlp − constant velocity"
+    per = {lab: np.array(a["one_step_mm"]["a-mlp"][lab]) - np.array(a["baselines_mm"]["constant_velocity"][lab])
+           for lab in ("nao", "puma-matched")}
+    means = {}
+    for lab, e in per.items():
+        ids = np.array(a["strokes"][lab])
+        means[lab] = np.array([e[ids == k].mean() for k in np.unique(ids[ids >= 0])])
+    np.testing.assert_allclose(au[key]["nao_strokes_mm"], means["nao"], rtol=1e-9)
+    np.testing.assert_allclose(au[key]["other_strokes_mm"], means["puma-matched"], rtol=1e-9)
+    # the interval by hand: the same generator draws, in the order a_units makes them
+    rng = np.random.default_rng([0, 18])
+    for name in au:
+        x, y = np.array(au[name]["nao_strokes_mm"]), np.array(au[name]["other_strokes_mm"])
+        boots = x[rng.integers(0, len(x), (2000, len(x)))].mean(axis=1) - \
+            y[rng.integers(0, len(y), (2000, len(y)))].mean(axis=1)
+        if name == key:
+            lo, hi = np.percentile(boots, [2.5, 97.5])
+            assert au[key]["diff"]["low"] == pytest.approx(lo) and au[key]["diff"]["high"] == pytest.approx(hi)
+    assert res["verdicts"]["a_one_step_self_advantage"] == (au[key]["diff"]["high"] < 0)
+
+
+def test_b_holm_recomputed_over_the_18_cells(run, exp):
+    res = exp.results(run)
+    cells = res["b_units"]["cells"]
+    assert len(cells) == 18
+    p = np.array([c["p_blocks"] for c in cells])
+    order = np.argsort(p, kind="stable")
+    adj = np.minimum(1, np.maximum.accumulate((18 - np.arange(18)) * p[order]))
+    back = np.empty(18)
+    back[order] = adj
+    np.testing.assert_allclose([c["p_blocks_holm"] for c in cells], back, rtol=1e-12)
+    # one cell's block p-value by scipy, from the per-frame errors
+    b = res["b"]
+    traj = b["trajectories"][0]
+    frames = np.array(traj["frames"])
+    block = (frames - frames[0]) // res["b_units"]["block_frames"]
+    own = np.array([np.mean(np.array(traj["errors"]["A"]["robot"])[block == k]) for k in np.unique(block)])
+    other = np.array([np.mean(np.array(traj["errors"]["A"]["teacher"])[block == k]) for k in np.unique(block)])
+    assert cells[0]["p_blocks"] == pytest.approx(stats.ttest_rel(other, own).pvalue, rel=1e-9)
+    assert cells[0]["mean_diff"] == pytest.approx((other - own).mean(), rel=1e-9)
+    assert res["verdicts"]["b_units_all_cells_holm"] == all(c["self_advantage"] for c in cells)

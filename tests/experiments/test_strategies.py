@@ -95,3 +95,16 @@ def test_ranking_verdicts_follow_the_figures(run, exp):
     assert ("detections ranking: **as in the thesis**" in text) == (det == ["rw", "irw", "pr"])
     for f in ("learning_curves.png", "tables_a1_a2.png", "trajectories.png", "replay/replay.rrd"):
         assert (run / f).is_file()
+
+
+def test_validate_stage_before_the_test_sessions(run, exp):
+    import json
+
+    stages = list(json.loads((run / "stages.json").read_text()))
+    assert stages.index("record") < stages.index("validate") < stages.index("record-test") < stages.index("dataset")
+    res = exp.results(run)
+    val = res["validate"]
+    assert val["seeds"] == [4060, 4160, 4260]
+    assert val["k"] == min(val["rows"], key=lambda r: r["forward_mean_mm"])["k"]
+    test_seeds = {s["seed"] for s in res["setup"]["sessions"] if s["file"] in res["setup"]["test_sessions"]}
+    assert test_seeds == {4050, 4150, 4250} and not test_seeds & set(val["seeds"])

@@ -37,7 +37,7 @@ def test_fractions_recomputed_from_per_target_choices(run, exp):
             assert exp.number(far_cells[c + i]) == pytest.approx(100 * to_left, abs=0.05)
             assert exp.number(near_cells[c + i]) == pytest.approx(100 * to_right, abs=0.05)
             if condition == "tool":
-                assert res["verdicts"][f"far_right_switch_{backend}"] == (to_left >= 0.8)
+                assert f"far_right_switch_{backend}" not in res["verdicts"]  # the old posing, reported only
                 assert res["verdicts"][f"near_chest_right_{backend}"] == (to_right >= 0.8)
 
 
@@ -68,3 +68,46 @@ def test_sizes_and_figures(run, exp):
     assert exp.report_row(run, "right-arm training samples") == ["56,844", "1,000"]
     for f in ("reachable_spaces.png", "selection_map_tool.png", "selection_map_no_tool.png", "replay/replay.rrd"):
         assert (run / f).is_file(), f
+
+
+def test_tool_reach_region_from_the_training_clouds_by_brute_force(run, exp):
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments.sessions import ordered_transitions
+
+    res = exp.results(run)
+    ds = open_dataset(run / "dataset" / "ds")
+    files = [r["file"] for k in ("left", "left-tool", "right") for r in res["setup"]["sessions"][k]]
+    clouds = {}
+    for label, arm, tool in (("left-tool", "left", "true"), ("right", "right", "false")):
+        tr = ordered_transitions(ds, "hand_xyz", "arm_targets", 0,
+                                 where=f"arm = '{arm}' AND tool = {tool} AND strategy = 'rw'", files=files)
+        clouds[label] = tr.state_next[: res["setup"]["samples"][label]]
+    rows = res["targets"]["tool"]["mlp"]
+    t = np.array([r["target"] for r in rows])
+    assert set(np.round(t[:, 0], 3)) == {0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4}  # the grid to x = 0.40 m
+    d = {k: np.sqrt(((t[:, None, :] - c[None]) ** 2).sum(axis=2)).min(axis=1) for k, c in clouds.items()}
+    reach = (t[:, 1] < 0) & (d["left-tool"] < d["right"])
+    assert reach.tolist() == res["setup"]["regions"]["tool_reach"]
+    for backend in ("mlp", "knn"):
+        rows = res["targets"]["tool"][backend]
+        choice = np.array([r["choice"] for r in rows])
+        share = float(np.mean(choice[reach] == "left-tool")) if reach.any() else None
+        fig = res["figures"][backend]["tool"]
+        assert fig["n_tool_reach"] == int(reach.sum())
+        assert fig["tool_reach_to_left"] == pytest.approx(share)
+        assert fig["tool_reach_to_left_baseline"] in (0.0, None)  # the nearest shoulder is the right one there
+        assert res["verdicts"][f"tool_reach_switch_{backend}"] == (share is not None and share >= 0.8)
+        assert exp.number(exp.report_row(run, "tool-reach targets given to the left arm")[
+            ("mlp", "knn").index(backend)]) == pytest.approx(100 * share, abs=0.05)
+
+
+def test_validate_stage_before_the_test_seeds(run, exp):
+    import json
+
+    stages = list(json.loads((run / "stages.json").read_text()))
+    v = stages.index("validate")
+    assert all(stages.index(s) > v for s in ("models", "models-tool", "select", "select-tool", "record-heldout"))
+    res = exp.results(run)
+    assert res["validate"]["seeds"] == [1800, 5800, 2800]
+    assert set(res["validate"]["chosen"]) == {f"{a}-{b}" for a in ("left", "left-tool", "right")
+                                              for b in ("mlp", "knn")}
