@@ -279,3 +279,29 @@ def test_b_holm_recomputed_over_the_18_cells(run, exp):
     assert cells[0]["p_blocks"] == pytest.approx(stats.ttest_rel(other, own).pvalue, rel=1e-9)
     assert cells[0]["mean_diff"] == pytest.approx((other - own).mean(), rel=1e-9)
     assert res["verdicts"]["b_units_all_cells_holm"] == all(c["self_advantage"] for c in cells)
+
+
+def test_no_import_cycle_between_self_other_and_its_report():
+    import ast
+    from pathlib import Path
+
+    import sensorimotor.experiments as pkg
+
+    root = Path(pkg.__file__).parent
+
+    def imports(name):
+        tree = ast.parse((root / f"{name}.py").read_text())
+        top = {id(n) for n in tree.body}
+        out = []
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                mods = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+                out += [(m, id(node) in top) for m in mods]
+        return out
+
+    report = [m for m, _ in imports("self_other_report")]
+    assert "sensorimotor.experiments.self_other" not in report
+    assert "sensorimotor.experiments.self_other_config" in report
+    # self_other imports its report at module level only, never inside a function
+    uses = [(m, top) for m, top in imports("self_other") if m.endswith("self_other_report")]
+    assert uses and all(top for _, top in uses)
