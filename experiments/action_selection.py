@@ -53,6 +53,8 @@ class Config:
     k_candidates: tuple[int, ...] = (3, 5, 10)
     width_candidates: tuple[int | None, ...] = (None, 32)
     n_validate: int = 300
+    #: The validate stage's babbling: one session per arm of this length (only `n_validate` of it is executed).
+    validate_s: float = 300.0
     knn_scale_inputs: bool = False
     mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
@@ -79,7 +81,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed
     if quick:
         return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"], session_s=300.0,
-                      heldout_s=120.0,
+                      heldout_s=120.0, validate_s=120.0,
                       first_seed_left=base + 1000, first_seed_right=base + 2000,
                       mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS})
     return Config(first_seed_left=base + 1000, first_seed_right=base + 2000)
@@ -126,7 +128,7 @@ def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: li
     here."""
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
 
-    specs = [SessionSpec(a.arm, cfg.strategy, cfg.heldout_s, a.first_seed + A.VALIDATE_OFFSET, a.tool) for a in arms]
+    specs = [SessionSpec(a.arm, cfg.strategy, cfg.validate_s, a.first_seed + A.VALIDATE_OFFSET, a.tool) for a in arms]
     run.stage("record-validate", {"specs": specs},
               lambda folder: record_sessions(run, specs, folder, "validation babbling"))
 

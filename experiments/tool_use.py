@@ -58,6 +58,8 @@ class Config:
     k_candidates: tuple[int, ...] = (3, 5, 10)
     width_candidates: tuple[int | None, ...] = (None, 32)
     n_validate: int = 300
+    #: The validate stage's babbling: one session per arm of this length (only `n_validate` of it is executed).
+    validate_s: float = 300.0
     knn_scale_inputs: bool = False
     mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
@@ -92,7 +94,8 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     seeds = {"first_seed_tool": base + 5000, "first_seed_left": base + 1000, "first_seed_right": base + 2000}
     if quick:
         return Config(samples_tool=QUICK["tool"], samples_left=QUICK["left"], samples_right=QUICK["right"],
-                      session_s=300.0, heldout_s=120.0, mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS}, **seeds)
+                      session_s=300.0, heldout_s=120.0, validate_s=120.0,
+                      mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS}, **seeds)
     return Config(**seeds)
 
 
