@@ -377,6 +377,9 @@ def baseline_section(baselines: dict[str, dict[str, Any]], rule: str = "the side
                  ["targets where executed errors differ", *[baselines[b]["n_differ"] for b in bs]],
                  ["agreement: model", *[R.pct(baselines[b]["model_agreement"]) for b in bs]],
                  ["agreement: baseline", *[R.pct(baselines[b]["baseline_agreement"]) for b in bs]],
+                 ["model − baseline, per target [95 % bootstrap CI]",
+                  *[f"{R.pct(baselines[b]['agreement_diff'])} [{R.pct(baselines[b]['agreement_diff_ci'][0])}, "
+                    f"{R.pct(baselines[b]['agreement_diff_ci'][1])}]" for b in bs]],
                  ["targets where the baseline is wrong", *[baselines[b]["n_baseline_wrong"] for b in bs]],
                  ["model agreement there", *[R.pct(baselines[b]["model_agreement_where_baseline_wrong"])
                                              for b in bs]],

@@ -185,9 +185,15 @@ def baseline_comparison(rows: list[dict[str, Any]], labels: tuple[str, ...] | li
     def share(sub: list[bool]) -> float | None:
         return float(np.mean(sub)) if sub else None
 
+    from sensorimotor.experiments.stats import bootstrap_ci
+
     wrong = [r for r, c in zip(considered, rule_c) if c != r["best"]]
     band = [(r, c) for r, c in zip(considered, rule_c) if abs(float(r["target"][1])) < band_m]
+    # per target (the independent unit): model right minus rule right, with a seeded bootstrap CI
+    diff = [float(r["agree"]) - float(c == r["best"]) for r, c in zip(considered, rule_c)]
+    ci = bootstrap_ci(diff, rng=np.random.default_rng(len(rows)))
     return {
+        "agreement_diff": ci["estimate"], "agreement_diff_ci": [ci["low"], ci["high"]],
         "rule": rule, "n_differ": len(considered),
         "baseline_agreement": share([c == r["best"] for r, c in zip(considered, rule_c)]),
         "model_agreement": share([r["agree"] for r in considered]),

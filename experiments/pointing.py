@@ -307,6 +307,7 @@ def summarise(ev: dict[str, Any], cfg: Config) -> dict[str, Any]:
         "median_angle_3d_other_metric_deg": float(np.median([r["angle_3d_other_metric_deg"] for r in ev["targets"]])),
         "p90_angle_3d_deg": float(np.percentile(a3, 90)),
         "median_angle_baseline_deg": float(np.median([r["angle_baseline_deg"] for r in ev["targets"]])),
+        **_angle_cis(ev["targets"]),
         "model_better_than_baseline": float(np.mean([r["angle_3d_deg"] < r["angle_baseline_deg"]
                                                      for r in ev["targets"]])),
         "within_target_3d": float(np.mean(a3 <= cfg.target_angle_deg)),
@@ -318,6 +319,19 @@ def summarise(ev: dict[str, Any], cfg: Config) -> dict[str, Any]:
         "ambiguity_rms_deg_3d": ev["ambiguity"]["contrast"]["rms_deg"],
         "ambiguity_n_3d": ev["ambiguity"]["contrast"]["n"],
     }
+
+
+def _angle_cis(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per target (the independent unit): the 3D map's median angle and its paired difference to the baseline's,
+    each with a seeded bootstrap CI (deg)."""
+    from sensorimotor.experiments.stats import bootstrap_ci
+
+    a = np.array([r["angle_3d_deg"] for r in rows])
+    d = a - np.array([r["angle_baseline_deg"] for r in rows])
+    rng = np.random.default_rng(len(rows))
+    m, dm = bootstrap_ci(a, stat=np.median, rng=rng), bootstrap_ci(d, stat=np.median, rng=rng)
+    return {"median_angle_3d_ci_deg": [m["low"], m["high"]], "median_diff_baseline_deg": dm["estimate"],
+            "median_diff_baseline_ci_deg": [dm["low"], dm["high"]]}
 
 
 def figures(run: Run, ev: dict[str, Any], kb_xyz: np.ndarray, cfg: Config) -> list[str]:
@@ -520,6 +534,11 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                   s["median_angle_baseline_deg"], "–"],
                  ["targets where the 5-NN points closer than the baseline", R.pct(s["model_better_than_baseline"]),
                   "–"],
+                 ["median angle, 95 % bootstrap CI over targets (deg)",
+                  f"[{R.fmt(s['median_angle_3d_ci_deg'][0])}, {R.fmt(s['median_angle_3d_ci_deg'][1])}]", "–"],
+                 ["median of (model − baseline) angle per target [95 % CI] (deg)",
+                  f"{R.fmt(s['median_diff_baseline_deg'])} [{R.fmt(s['median_diff_baseline_ci_deg'][0])}, "
+                  f"{R.fmt(s['median_diff_baseline_ci_deg'][1])}]", "–"],
                  [f"targets within {cfg.target_angle_deg:g}°", R.pct(s["within_target_3d"]),
                   R.pct(s["within_target_2d"])],
                  ["arm-configuration spread for one point (RMS, deg)",

@@ -139,6 +139,11 @@ def test_side_rule_baseline_recomputed(run, exp):
                 np.mean(agree[band]) > np.mean(rule[band] == best[band]))
         assert exp.number(exp.report_row(run, "agreement: baseline")[i]) == pytest.approx(
             100 * c["baseline_agreement"], abs=0.05)
+        # the per-target bootstrap interval, by hand with its seed
+        d = agree[differ].astype(float) - (rule[differ] == best[differ]).astype(float)
+        idx = np.random.default_rng(len(rows)).integers(0, len(d), size=(2000, len(d)))
+        lo, hi = np.percentile(d[idx].mean(axis=1), [2.5, 97.5])
+        assert c["agreement_diff"] == pytest.approx(d.mean()) and c["agreement_diff_ci"] == pytest.approx([lo, hi])
 
 
 def test_validate_stage_chooses_before_the_test_seeds_are_read(run, exp):

@@ -96,6 +96,11 @@ def test_nearest_direction_baseline_recomputed(run, exp):
     med = float(np.median([r["angle_baseline_deg"] for r in rows]))
     assert res["figures"]["median_angle_baseline_deg"] == pytest.approx(med)
     assert res["verdicts"]["beats_nearest_direction"] == (res["figures"]["median_angle_3d_deg"] < med)
+    # the bootstrap interval of the median angle over targets, by hand with its seed
+    a = np.array([r["angle_3d_deg"] for r in rows])
+    idx = np.random.default_rng(len(rows)).integers(0, len(a), size=(2000, len(a)))
+    lo, hi = np.percentile(np.median(a[idx], axis=1), [2.5, 97.5])
+    assert res["figures"]["median_angle_3d_ci_deg"] == pytest.approx([lo, hi])
 
 
 def test_validate_stage_chooses_k_before_the_test_targets(run, exp):
