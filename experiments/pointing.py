@@ -532,8 +532,8 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                   s["median_angle_3d_other_metric_deg"], "–"],
                  ["baseline: the knowledge-base sample nearest in direction, executed: median angle (deg)",
                   s["median_angle_baseline_deg"], "–"],
-                 ["targets where the 5-NN points closer than the baseline", R.pct(s["model_better_than_baseline"]),
-                  "–"],
+                 [f"targets where the {cfg.k}-NN points closer than the baseline",
+                  R.pct(s["model_better_than_baseline"]), "–"],
                  ["median angle, 95 % bootstrap CI over targets (deg)",
                   f"[{R.fmt(s['median_angle_3d_ci_deg'][0])}, {R.fmt(s['median_angle_3d_ci_deg'][1])}]", "–"],
                  ["median of (model − baseline) angle per target [95 % CI] (deg)",
@@ -560,11 +560,12 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                        "The 5-NN mean of the hull's configurations does not point along the shoulder→target "
                        "direction closely enough."),
              R.verdict(s["median_angle_3d_deg"] < s["median_angle_baseline_deg"],
-                       "model vs baseline: the 5-NN's median angle below the nearest-direction baseline's",
+                       f"model vs baseline: the {cfg.k}-NN's median angle below the nearest-direction baseline's",
                        f"{s['median_angle_3d_deg']:.1f}° vs {s['median_angle_baseline_deg']:.1f}°",
                        "" if s["median_angle_3d_deg"] < s["median_angle_baseline_deg"] else
                        "Looking up the babbled hand position nearest in direction points as well or better: the "
-                       "5-NN's reaching adds nothing to pointing here."),
+                       "k-NN's reaching (the mean of the nearest hand positions' configurations) adds nothing to "
+                       "pointing here."),
              f"- 2D map's ambiguity: shown — the arm configurations seen at one image point spread "
              f"{R.fmt(s['ambiguity_rms_deg_2d'])}° RMS against {R.fmt(s['ambiguity_rms_deg_3d'])}° for one 3D "
              f"hand position; its 5-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",

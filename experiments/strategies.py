@@ -60,9 +60,10 @@ class Config:
     settle_s: float = 1.0
     trajectory_s: float = 20.0
     limit_margin_deg: float = 5.0
-    #: The validate stage: one session per strategy of this length (validation seeds), k chosen from these.
+    #: The validate stage: one session per strategy of this length (validation seeds), k chosen from these (at most
+    #: 5: the learning curves start at `curve_min` samples and a quick PR session may hold only a few).
     validate_s: float = 120.0
-    k_candidates: tuple[int, ...] = (1, 3, 5, 10)
+    k_candidates: tuple[int, ...] = (1, 3, 5)
 
     def seed_of(self, strategy: int, i: int) -> int:
         """Training session seed: first_seed + 100 * strategy index + i."""
