@@ -24,7 +24,8 @@ NAME = "action-selection"
 TITLE = "Action selection by internal simulation"
 THESIS = "4.3.1, Figs. 4.8–4.10"
 TARGET = "the chosen arm agrees with the arm that really reaches better on ≥ 95 % of the targets where the two " \
-         "executed errors differ by > 1 cm"
+         "executed errors differ by > 1 cm, and more often than the side rule (left if y > 0) within 6 cm of the " \
+         "midline, where that rule is uninformative"
 
 THESIS_SAMPLES = {"left": 73149, "right": 56844}
 QUICK_SAMPLES = {"left": 1200, "right": 1000}

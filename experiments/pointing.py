@@ -23,8 +23,8 @@ from sensorimotor.experiments.runner import Outcome, Run
 NAME = "pointing"
 TITLE = "Pointing emerging from reaching with a babbled body map"
 THESIS = "3.3, Figs. 3.10–3.12"
-TARGET = "median angle between shoulder→hand and shoulder→target ≤ 10° for out-of-reach targets; the 2D map's " \
-         "ambiguity shown"
+TARGET = "median angle between shoulder→hand and shoulder→target ≤ 10° for out-of-reach targets, and below the " \
+         "nearest knowledge-base direction's; the 2D map's ambiguity shown"
 
 #: The thesis' knowledge bases (Hafner and Schillaci, 2011): 30 min in Webots, 20 min on the real Nao.
 THESIS_POINTS = {"webots_30min": 14068, "real_20min": 7531}
