@@ -357,7 +357,7 @@ def figures(run: Run, ev: dict[str, Any], kb_xyz: np.ndarray, cfg: Config) -> li
     axes[1].axhline(cfg.target_angle_deg, color="k", ls="--", lw=1)
     axes[1].set_xlabel("target distance from the head (m)")
     axes[1].set_ylabel("3D-map pointing angle (deg)")
-    fig.suptitle("Pointing at out-of-reach targets with the 5-NN body map")
+    fig.suptitle(f"Pointing at out-of-reach targets with the {cfg.k}-NN body map")
     out.append(R.save(fig, run.folder / "pointing_angles.png"))
     # 2. scene: top and side views with rays
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), layout="constrained")
@@ -486,10 +486,11 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  f"Babbling: {cfg.strategy.upper()} with the {cfg.arm} arm, {len(sessions)} sessions of "
                  f"{cfg.session_s:g} simulated s (seeds {sessions[0]['seed']}–{sessions[-1]['seed']}); the head "
                  "tracks the hand (thesis 3.1).",
-                 "3D map: detected hand position (torso frame) → the 4 arm joints, 5-NN mean (thesis Fig. 3.7), "
+                 f"3D map: detected hand position (torso frame) → the 4 arm joints, {cfg.k}-NN mean (k chosen by "
+                 "the validate stage; the thesis' 5-NN, Fig. 3.7), "
                  + ("by the plain Euclidean distance in metres, as the thesis' knowledge base searches"
                     if not cfg.knn_scale_inputs else "on standardised inputs")
-                 + ". 2D map: the marker's pixel (u, v) only → the 4 arm joints, 5-NN.",
+                 + f". 2D map: the marker's pixel (u, v) only → the 4 arm joints, {cfg.k}-NN.",
                  f"Targets: {cfg.n_targets} drawn with seed {cfg.target_seed} (held out: no session uses it), "
                  f"uniform in distance {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m from the neck, "
                  f"azimuth {cfg.azimuth_deg[0]:g}…{cfg.azimuth_deg[1]:g}° (+ = left), elevation "
@@ -557,7 +558,7 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
              R.verdict(s["median_angle_3d_deg"] <= cfg.target_angle_deg,
                        f"median pointing angle ≤ {cfg.target_angle_deg:g}°", f"{s['median_angle_3d_deg']:.1f}°",
                        "" if s["median_angle_3d_deg"] <= cfg.target_angle_deg else
-                       "The 5-NN mean of the hull's configurations does not point along the shoulder→target "
+                       "The k-NN mean of the hull's configurations does not point along the shoulder→target "
                        "direction closely enough."),
              R.verdict(s["median_angle_3d_deg"] < s["median_angle_baseline_deg"],
                        f"model vs baseline: the {cfg.k}-NN's median angle below the nearest-direction baseline's",
@@ -568,6 +569,6 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                        "pointing here."),
              f"- 2D map's ambiguity: shown — the arm configurations seen at one image point spread "
              f"{R.fmt(s['ambiguity_rms_deg_2d'])}° RMS against {R.fmt(s['ambiguity_rms_deg_3d'])}° for one 3D "
-             f"hand position; its 5-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",
+             f"hand position; its {cfg.k}-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",
              ]
     return "\n".join(lines) + "\n"
