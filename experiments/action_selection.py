@@ -157,14 +157,12 @@ def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: li
             n = min(cfg.n_validate, len(tr))
             pick = np.sort(np.random.default_rng([run.seed, A.VALIDATE_OFFSET]).choice(len(tr), n, replace=False))
             val[a.label] = (tr, pick)
-        sims = []
-        for a, b, tag, out in keys:
-            tr, pick = val[a.label]
-            sims.append(load_pair(out).simulate(tr.state_hist, tr.state_next))
+        sims = [load_pair(out).simulate(val[a.label][0].state_hist, val[a.label][0].state_next)
+                for a, _, _, out in keys]
         reached = run.map(A._execute, [(a.arm, a.tool, sim.motor[val[a.label][1]].tolist(), cfg.settle_s)
                                        for (a, _, _, _), sim in zip(keys, sims)], "executing validation commands")
         rows = []
-        for (a, b, tag, out), info, sim, r in zip(keys, trained, sims, reached):
+        for (a, b, tag, _), info, sim, r in zip(keys, trained, sims, reached):
             tr, pick = val[a.label]
             executed = np.linalg.norm(np.asarray(r) - tr.state_next[pick], axis=1)
             rows.append({"arm": a.label, "backend": b, "candidate": tag, "n": int(len(tr)),

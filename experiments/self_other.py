@@ -29,6 +29,7 @@ import numpy as np
 
 from sensorimotor.experiments import self_other_report as SR
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.experiments.self_other_a import MOVING_STEP_M, a_units, evaluate_a, speeds
 from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_SETS, CONFIGS, FULL_WINDOW, MOVERS,
                                                         NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
                                                         THESIS_TABLES, THESIS_TOPOLOGY, TITLE, TRAIN_BLOCK, Config,
@@ -66,21 +67,6 @@ def trajectory_configs(cfg: Config, puma_stroke_s: float | None = None, seed: in
     if puma_stroke_s is not None:
         out["puma-matched"] = make("puma", stroke=puma_stroke_s)
     return out
-
-
-#: Steps (m per frame) above this count as moving when the speeds of (a)'s trajectories are measured.
-MOVING_STEP_M = 2e-4
-
-
-def speeds(ds: Any, session: str) -> dict[str, float]:
-    """Mean and peak (99th percentile) hand step (mm per frame) of a trajectory over its moving frames."""
-    tr = ds.transitions(*A_SETS, 1, where=f"session = '{session}'")
-    step = np.linalg.norm(tr.state_next - tr.state_hist[:, -1], axis=1)
-    moving = step[step > MOVING_STEP_M]
-    if not len(moving):
-        return {"mean_mm": 0.0, "peak_mm": 0.0, "frames": 0}
-    return {"mean_mm": float(1000 * moving.mean()), "peak_mm": float(1000 * np.percentile(moving, 99)),
-            "frames": int(len(moving))}
 
 
 def validate(run: Run, cfg: Config) -> dict[str, Any]:
@@ -285,99 +271,6 @@ def _simulate(pair: Any, ds: Any, session: str, frames: np.ndarray | None) -> tu
     order = np.argsort(tr.frame)
     tr = tr.select(order)
     return tr.frame.astype(np.int64), pair.simulate_transitions(tr).error
-
-
-def one_step(pair: Any, tr2: Any) -> np.ndarray:
-    """(n,) one-step-ahead errors (m) of a history-1 pair on history-2 transitions: the inverse estimates the last
-    command M*(t-1) from S(t-2), S(t-1), the forward model predicts S(t) from S(t-1) and it. Unlike the
-    inverse→forward simulation of S(t) itself, the inputs do not contain the answer."""
-    h = tr2.state_hist
-    motor = np.asarray(pair.inverse.predict(np.hstack([h[:, 0], h[:, 1]]))).reshape(len(h), -1)
-    predicted = pair.predict_forward(h[:, 1:2], motor)
-    return np.linalg.norm(predicted - tr2.state_next, axis=1)
-
-
-def baseline_errors(tr2: Any) -> dict[str, np.ndarray]:
-    """(n,) errors (m) of the trivial predictors of S(t): "no motion" S(t-1), and "constant velocity"
-    2 S(t-1) - S(t-2)."""
-    h, nxt = tr2.state_hist, tr2.state_next
-    return {"no_motion": np.linalg.norm(h[:, 1] - nxt, axis=1),
-            "constant_velocity": np.linalg.norm(2 * h[:, 1] - h[:, 0] - nxt, axis=1)}
-
-
-def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -> dict[str, Any]:
-    """(a): per trajectory and pair the per-frame errors (mm) of the old posing (simulating S(t) from S(t-1),
-    S(t): a negative control) and of the one-step-ahead prediction, the baselines' errors, the strokes, and per
-    pair the t-tests Nao vs PUMA."""
-    from sensorimotor.errors import ModelError
-    from sensorimotor.experiments.sessions import session_ids
-    from sensorimotor.experiments.stats import strokes, t_test
-    from sensorimotor.training import load_pair
-
-    ids = session_ids(ds)
-    naos = [k for k in traj_files if k.startswith("nao")]
-    out: dict[str, Any] = {"frames": {}, "errors_mm": {}, "tests": {}, "one_step_frames": {}, "one_step_mm": {},
-                           "baselines_mm": {"no_motion": {}, "constant_velocity": {}}, "strokes": {},
-                           "one_step_tests": {}}
-    tr2s = {}
-    for label, f in traj_files.items():
-        tr2 = ds.transitions(*A_SETS, 2, where=f"session = '{ids[f]}'")
-        tr2 = tr2.select(np.argsort(tr2.frame))
-        tr2s[label] = tr2
-        out["one_step_frames"][label] = tr2.frame.astype(np.int64).tolist()
-        out["strokes"][label] = strokes(tr2.state_next[:, 0]).tolist()
-        for k, e in baseline_errors(tr2).items():
-            out["baselines_mm"][k][label] = (1000 * e).tolist()
-    for name in sorted(p.name for p in models.iterdir() if p.name.startswith("a-")):
-        pair = load_pair(models / name)
-        out["errors_mm"][name] = {}
-        out["one_step_mm"][name] = {}
-        for label, f in traj_files.items():
-            # the states of (a)'s own sets for every pair: the Nao/PUMA trajectories have no babbling arm, so no
-            # joint feature sets, and simulating needs only S(t-1), S(t)
-            tr = ds.transitions(*A_SETS, 1, where=f"session = '{ids[f]}'")
-            tr = tr.select(np.argsort(tr.frame))
-            frames, err = tr.frame.astype(np.int64), pair.simulate(tr.state_hist, tr.state_next).error
-            if out["frames"].setdefault(label, frames.tolist()) != frames.tolist():
-                raise ModelError(f"pair {name} simulates other frames of the {label} trajectory than the others")
-            out["errors_mm"][name][label] = (1000 * err).tolist()
-            out["one_step_mm"][name][label] = (1000 * one_step(pair, tr2s[label])).tolist()
-        out["tests"][name] = {nao: t_test(out["errors_mm"][name][nao], out["errors_mm"][name]["puma"])
-                              for nao in naos}
-        out["one_step_tests"][name] = {nao: t_test(out["one_step_mm"][name][nao], out["one_step_mm"][name]["puma"])
-                                       for nao in naos}
-    return out
-
-
-def stroke_means(errors: list[float], ids: list[int]) -> np.ndarray:
-    """(strokes,) mean error per stroke (the independent units of (a)); frames marked -1 are left out."""
-    e, i = np.asarray(errors, np.float64), np.asarray(ids, np.int64)
-    return np.array([e[i == k].mean() for k in np.unique(i[i >= 0])])
-
-
-def a_units(cfg: Config, a: dict[str, Any], seed: int, other: str = "puma-matched") -> dict[str, Any]:
-    """(a) per stroke, Nao against `other` (the speed-matched PUMA): for every pair's one-step-ahead errors, the
-    same minus the constant-velocity predictor's (the criterion's quantity), and each baseline, the Nao − other
-    difference of stroke means with a bootstrap CI (seeded) and Cohen's d; negative = the Nao predicted better."""
-    from sensorimotor.experiments.stats import bootstrap_diff
-
-    rng = np.random.default_rng([seed, 18])
-    if other not in a["strokes"]:
-        other = "puma"
-    cv = a["baselines_mm"]["constant_velocity"]
-    sources: dict[str, dict[str, list[float]]] = {}
-    for n, v in a["one_step_mm"].items():
-        sources[f"one-step {n}"] = v
-        sources[f"one-step {n} − constant velocity"] = {k: (np.asarray(v[k]) - np.asarray(cv[k])).tolist()
-                                                         for k in v}
-    sources.update(a["baselines_mm"])
-    out = {}
-    for name, per in sources.items():
-        nao = stroke_means(per["nao"], a["strokes"]["nao"])
-        oth = stroke_means(per[other], a["strokes"][other])
-        out[name] = {"other": other, "nao_strokes_mm": nao.tolist(), "other_strokes_mm": oth.tolist(),
-                     "diff": bootstrap_diff(nao, oth, rng=rng)}
-    return out
 
 
 def evaluate_b(cfg: Config, ds: Any, models: Path, test_files: dict[str, list[str]]) -> dict[str, Any]:
