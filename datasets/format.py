@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -18,7 +17,8 @@ from typing import Any
 import pyarrow as pa
 
 from sensorimotor.errors import DatasetError, FormatVersionError
-from sensorimotor.paths import is_sha256, temp_beside
+from sensorimotor.loads import parse_json
+from sensorimotor.paths import is_sha256, write_text_atomic
 from sensorimotor.recorder.schemas import MCAP_MAGIC, NAO_JOINTS, ROBOT_JOINTS
 
 #: 1: the Nao's joints only; 2: every known robot's joints in columns of their own (`ROBOT_COLUMNS`).
@@ -326,7 +326,7 @@ def read_info(root: Path) -> DatasetInfo:
         raise DatasetError(f"{str(path)!r} is {path.stat().st_size} bytes: more than a dataset.json holds "
                            f"({MAX_INFO_BYTES})")
     try:
-        data = json.loads(path.read_text())
+        data = parse_json(path.read_text())
     except (OSError, ValueError) as exc:
         raise DatasetError(f"{str(path)!r} cannot be read: {exc}") from None
     found = data.get("format_version") if isinstance(data, dict) else None
@@ -348,7 +348,7 @@ def is_dataset_folder(path: Path) -> bool:
     if not Path(path).is_dir() or not info.is_file() or info.stat().st_size > MAX_INFO_BYTES:
         return False
     try:
-        data = json.loads(info.read_text())
+        data = parse_json(info.read_text())
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and str(data.get("format_version", "")).startswith("sensorimotor-dataset/")
@@ -379,18 +379,8 @@ def check_sessions(table: pa.Table, source: Path | str) -> None:
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON to a fresh temp file beside `path` (unguessable name, O_EXCL), fsync, then rename over it."""
-    fd, tmp = temp_beside(Path(path))
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2, sort_keys=False, allow_nan=False)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write JSON (indented, no NaN) atomically through `paths.write_text_atomic` (O_EXCL temp file, rename)."""
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n")
 
 
 def partition_dir(root: Path, table: str, session: str) -> Path:

@@ -29,6 +29,7 @@ would not end in it are not started.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import ClassVar
 
@@ -36,9 +37,8 @@ import numpy as np
 
 from sensorimotor.errors import UsageError
 from sensorimotor.recorder.actions import ACTIONS, check_action, check_objects, object_names
-from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive
+from sensorimotor.recorder.behaviour import Action, Carry, Event, Setup, StepDrive, check_clock
 from sensorimotor.recorder.exploration_plan import ExploreParams, NoPlan, Planner
-from sensorimotor.recorder.frame_loop import check_clock
 from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.nao import HAND_MARKERS, arm_parts, check_arm
 from sensorimotor.recorder.objects import ObjectScene, Placement, Table, aim_head, box_objects
@@ -111,6 +111,9 @@ class Window:
 
 class ExplorationBehaviour:
     """The exploring robot (see the module docstring)."""
+
+    #: Set by the frame loop to its stop flag: planning ends at once on Ctrl-C/SIGTERM (the session then ends too).
+    stop: Callable[[], bool] | None = None
 
     def __init__(self, cfg: ExploreConfig):
         self.cfg = cfg
@@ -204,7 +207,7 @@ class ExplorationBehaviour:
         self.episodes = 0
         self.replanned = 0
         shortest = round(p.settle * fps) + 1  # frames of the shortest possible episode
-        while frame + shortest <= total:
+        while frame + shortest <= total and not (self.stop is not None and self.stop()):  # Ctrl-C: plan so far
             failed: set = set()
             while True:  # an episode that cannot be planned from here gives way to another
                 for j in range(n):

@@ -36,7 +36,17 @@ def test_the_training_block_is_enforced_by_the_recorder(tmp_path):
     from sensorimotor.errors import RecordingError
     from sensorimotor.experiments.sessions import record_until
 
+    class Progress:
+        def add_task(self, *a, **k):
+            return 0
+
+    class NoRecording:  # a run whose engine must never be asked to record
+        name, progress = "test", Progress()
+
+        def map(self, *a, **k):
+            raise AssertionError("recorded a session")
+
     # asking for more samples than a 2-seed block can hold fails before anything is recorded
     with pytest.raises(RecordingError, match="training block 10–11"):
-        record_until(None, tmp_path, arm="left", strategy="rw", tool=False, samples=10**9, session_s=1.0,
+        record_until(NoRecording(), tmp_path, arm="left", strategy="rw", tool=False, samples=10**9, session_s=1.0,
                      first_seed=10, description="babbling", seed_block=2)
