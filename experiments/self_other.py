@@ -41,13 +41,13 @@ __all__ = ["NAME", "TITLE", "THESIS", "TARGET", "Config", "config", "run", "A_SE
 
 # -- sessions ------------------------------------------------------------------------------------------------
 def _babble(cfg: Config) -> Any:
-    from sensorimotor.recorder.session import BabbleConfig
+    from sensorimotor.recorder.loop.session import BabbleConfig
 
     return lambda seed, duration: BabbleConfig(arm=cfg.arm, strategy=cfg.strategy, duration=duration, seed=seed)
 
 
 def _teach(cfg: Config) -> Any:
-    from sensorimotor.recorder.teaching import TeachConfig
+    from sensorimotor.recorder.behaviours.teaching import TeachConfig
 
     return lambda seed, duration: TeachConfig(arm=cfg.arm, duration=duration, seed=seed)
 
@@ -56,7 +56,7 @@ def trajectory_configs(cfg: Config, puma_stroke_s: float | None = None, seed: in
     """The (a) test trajectories: label -> TrajectoryConfig (Nao at the recorder's default speed, the PUMA, and
     the Nao at its babbling's servo speed, tried beside); with `puma_stroke_s`, a PUMA whose strokes last that
     long is added as "puma-matched" (its mean speed matched to the Nao's by the validate stage)."""
-    from sensorimotor.recorder.trajectory import TrajectoryConfig, TrajectoryParams
+    from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig, TrajectoryParams
 
     def make(robot: str, **p: Any) -> Any:
         return TrajectoryConfig(robot=robot, cycles=cfg.cycles, arm=cfg.arm,
@@ -77,7 +77,7 @@ def validate(run: Run, cfg: Config) -> dict[str, Any]:
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments.recording import config_dict, record_configs
     from sensorimotor.experiments.sessions import convert_sessions, session_ids
-    from sensorimotor.recorder.trajectory import TrajectoryParams
+    from sensorimotor.recorder.behaviours.trajectory import TrajectoryParams
 
     trajs = {k: v for k, v in trajectory_configs(cfg, seed=cfg.validation_seed).items() if k in ("nao", "puma")}
 

@@ -275,7 +275,7 @@ def test_a_markers_message_with_more_entries_than_the_session_has_markers_is_ref
     from typer.testing import CliRunner
 
     from sensorimotor.cli import app
-    from sensorimotor.recorder.inspect import inspect_file
+    from sensorimotor.recorder.log.inspect import inspect_file
 
     path = tmp_path / "bomb.mcap"
     write_log(path, n=4, raw_markers={2: _empty_markers(entries)})  # the session has 2 markers
