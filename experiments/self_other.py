@@ -21,110 +21,22 @@ the same frames for A, B and C (those with four seen frames before them), and te
 from __future__ import annotations
 
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sensorimotor.experiments.recording import Count
+from sensorimotor.experiments import self_other_report as SR
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.experiments.self_other_a import MOVING_STEP_M, a_units, evaluate_a, speeds
+from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_SETS, CONFIGS, FULL_WINDOW, MOVERS,
+                                                        NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
+                                                        THESIS_TABLES, THESIS_TOPOLOGY, TITLE, TRAIN_BLOCK, Config,
+                                                        config)
 
-NAME = "self-other"
-TITLE = "Self–other distinction by internal simulation"
-THESIS = "4.3.3–4.3.4, Figs. 4.15–4.22, Tables 4.1–4.3"
-TARGET = "the self-advantage holds in every comparison — (a) Nao vs PUMA and all 18 cells of (b) — with p < 0.001; " \
-         "fewer than the thesis' 5 of 18 cells miss a 2× own/other margin"
-
-THESIS_A = {"samples": 41502, "hidden": 10, "epochs_forward": 18, "epochs_inverse": 154, "mean_nao_mm": 31.19,
-            "mean_puma_mm": 35.74, "t": 4.55, "df": 563, "p": "< .001"}
-THESIS_B_SAMPLES = {"robot": 43997, "teacher": 43376}
-CONFIGS = {"A": 1, "B": 2, "C": 4}
-#: Thesis topologies (inputs-hidden-outputs) of configurations A/B/C: inverse, forward.
-THESIS_TOPOLOGY = {"A": ("14-19-4", "11-19-7"), "B": ("21-26-4", "18-26-7"), "C": ("35-40-4", "32-40-7")}
-#: Tables 4.1–4.3: per configuration, per trajectory, the mean prediction errors of the robot and the human pair
-#: and the t-test's significance (the thesis gives no unit).
-THESIS_TABLES = {
-    "A": [(0.000612323, 0.001230746, "4.4365E-225"), (0.000871504, 0.001413089, "1.1279E-228"),
-          (0.000374848, 0.000964372, "0"), (0.006669483, 0.000671424, "0"), (0.006376223, 0.000662538, "0"),
-          (0.005777802, 0.000589336, "0")],
-    "B": [(0.000525744, 0.001444192, "8.6764E-227"), (0.000784814, 0.002035539, "0"),
-          (0.000514584, 0.000723721, "2.7669E-111"), (0.005698069, 0.000453421, "0"),
-          (0.00533802, 0.000453857, "1E-323"), (0.005798841, 0.000629191, "0")],
-    "C": [(0.000542368, 0.000962089, "3.5845E-092"), (0.000850665, 0.001154319, "9.2739E-053"),
-          (0.000305658, 0.000577288, "0"), (0.005015112, 0.000550195, "2.0422E-312"),
-          (0.004704619, 0.000576965, "0"), (0.004141911, 0.000473002, "0")],
-}
-MOVERS = ("robot", "teacher")
-FULL_WINDOW = Count("hand_xyz+arm_joints", "joint_velocity", 4)
-A_SETS = ("hand_xyz", "hand_displacement")
-#: Tried beside (a)'s pair: the motor command of the thesis' preliminary experiment (4.3.3), joint displacements,
-#: which, unlike the hand displacement, does not hold S(t) itself.
-A_JOINT_SETS = ("hand_xyz", "joint_displacement")
-B_SETS = ("hand_xyz+arm_joints", "joint_velocity")
-
-
-@dataclass(frozen=True)
-class Config:
-    """Every parameter of the experiment (written to experiment.json and the report).
-
-    Seeds: training sessions start at `first_seed_robot` / `first_seed_teacher` and count up; test sessions use
-    `test_seed_robot + i`, `test_seed_teacher + i` (i < 3) and `trajectory_seed`, none of which training sees.
-    """
-
-    arm: str = "left"
-    strategy: str = "pr"
-    robot_samples: int = THESIS_B_SAMPLES["robot"]
-    teacher_samples: int = THESIS_B_SAMPLES["teacher"]
-    a_samples: int = THESIS_A["samples"]
-    robot_session_s: float = 1800.0
-    teacher_session_s: float = 300.0
-    first_seed_robot: int = 1000
-    first_seed_teacher: int = 2000
-    test_trajectories: int = 3
-    test_frames: int = 750
-    test_robot_s: float = 600.0
-    test_teacher_s: float = 60.0
-    test_seed_robot: int = 5000
-    test_seed_teacher: int = 6000
-    trajectory_seed: int = 7000
-    cycles: int = 3
-    #: Tried beside the recorder's default (1 rad/s): the Nao's back and forth at its babbling's servo speed.
-    nao_speed_tried: float = 4.0
-    a_hidden: int = THESIS_A["hidden"]
-    a_extra_seeds: int = 4
-    a_knn_k: int = 5
-    window_s: float = 1.0
-    error: str = "euclidean"
-    mlp: dict[str, Any] = field(default_factory=lambda: {"max_iter": 1000, "tol": 1e-6, "n_iter_no_change": 20,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-5})
-    target_p: float = 0.001
-    target_margin: float = 2.0
-
-    def seeds_apart(self) -> None:
-        """Raise if a test seed could be a training seed (training seeds count up from the first ones)."""
-        from sensorimotor.errors import UsageError
-
-        test = {self.test_seed_robot + i for i in range(self.test_trajectories)} | \
-               {self.test_seed_teacher + i for i in range(self.test_trajectories)}
-        for first in (self.first_seed_robot, self.first_seed_teacher):
-            if any(first <= s < first + 1000 for s in test):
-                raise UsageError(f"test seeds {sorted(test)} overlap the training seeds from {first}: keep them "
-                                 "1000 apart")
-
-
-def config(quick: bool = False, seed: int = 0) -> Config:
-    """The full run (thesis sizes) or the quick one; every seed is offset by 10,000 × `seed`."""
-    b = 10_000 * seed
-    seeds = {"first_seed_robot": b + 1000, "first_seed_teacher": b + 2000, "test_seed_robot": b + 5000,
-             "test_seed_teacher": b + 6000, "trajectory_seed": b + 7000}
-    if quick:
-        return Config(robot_samples=800, teacher_samples=800, a_samples=800, robot_session_s=200.0,
-                      teacher_session_s=20.0, test_frames=80, test_robot_s=90.0, test_teacher_s=10.0,
-                      a_extra_seeds=1, mlp={**Config().mlp, "max_iter": 60, "tol": 1e-4, "n_iter_no_change": 10},
-                      **seeds)
-    return Config(**seeds)
+__all__ = ["NAME", "TITLE", "THESIS", "TARGET", "Config", "config", "run", "A_SETS", "A_JOINT_SETS", "B_SETS",
+           "CONFIGS", "FULL_WINDOW", "MOVERS", "THESIS_A", "THESIS_B_SAMPLES", "THESIS_TABLES", "THESIS_TOPOLOGY"]
 
 
 # -- sessions ------------------------------------------------------------------------------------------------
@@ -140,20 +52,65 @@ def _teach(cfg: Config) -> Any:
     return lambda seed, duration: TeachConfig(arm=cfg.arm, duration=duration, seed=seed)
 
 
-def trajectory_configs(cfg: Config) -> dict[str, Any]:
+def trajectory_configs(cfg: Config, puma_stroke_s: float | None = None, seed: int | None = None) -> dict[str, Any]:
     """The (a) test trajectories: label -> TrajectoryConfig (Nao at the recorder's default speed, the PUMA, and
-    the Nao at its babbling's servo speed, tried beside)."""
+    the Nao at its babbling's servo speed, tried beside); with `puma_stroke_s`, a PUMA whose strokes last that
+    long is added as "puma-matched" (its mean speed matched to the Nao's by the validate stage)."""
     from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig, TrajectoryParams
 
     def make(robot: str, **p: Any) -> Any:
-        return TrajectoryConfig(robot=robot, cycles=cfg.cycles, arm=cfg.arm, seed=cfg.trajectory_seed,
-                                trajectory=TrajectoryParams(**p))
+        return TrajectoryConfig(robot=robot, cycles=cfg.cycles, arm=cfg.arm,
+                                seed=cfg.trajectory_seed if seed is None else seed, trajectory=TrajectoryParams(**p))
 
-    return {"nao": make("nao"), "puma": make("puma"),
-            f"nao-{cfg.nao_speed_tried:g}rad_s": make("nao", nao_max_speed=cfg.nao_speed_tried)}
+    out = {"nao": make("nao"), "puma": make("puma"),
+           f"nao-{cfg.nao_speed_tried:g}rad_s": make("nao", nao_max_speed=cfg.nao_speed_tried)}
+    if puma_stroke_s is not None:
+        out["puma-matched"] = make("puma", stroke=puma_stroke_s)
+    return out
 
 
-def collect(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
+def validate(run: Run, cfg: Config) -> dict[str, Any]:
+    """The `validate` stage of (a), on validation seeds only (`validation_seed`): a Nao and a PUMA back and forth
+    are recorded, their speeds measured, and the PUMA's stroke time that matches the Nao's mean speed chosen
+    (the PUMA's path is the same, so its speed scales with 1 / stroke). It also fixes, before any test
+    trajectory is recorded, the hypotheses and the criterion of (a) and (b)."""
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments.recording import config_dict, record_configs
+    from sensorimotor.experiments.sessions import convert_sessions, session_ids
+    from sensorimotor.recorder.behaviours.trajectory import TrajectoryParams
+
+    trajs = {k: v for k, v in trajectory_configs(cfg, seed=cfg.validation_seed).items() if k in ("nao", "puma")}
+
+    def fn(folder: Path) -> dict[str, Any]:
+        items = [(c, folder / f"validate-{label}-s{c.seed}.mcap") for label, c in trajs.items()]
+        rec = record_configs(run, items, "validation trajectories")
+        convert_sessions(run, [p for _, p in items], folder / "ds", "converting validation")
+        ds = open_dataset(folder / "ds")
+        ids = session_ids(ds)
+        sp = {label: speeds(ds, ids[r["file"]]) for label, r in zip(trajs, rec)}
+        stroke0 = TrajectoryParams().stroke
+        stroke = round(stroke0 * sp["puma"]["mean_mm"] / sp["nao"]["mean_mm"], 3) if sp["nao"]["mean_mm"] else stroke0
+        return {"seeds": [c.seed for c in trajs.values()], "files": [r["file"] for r in rec], "speeds": sp,
+                "puma_stroke_s": stroke, "puma_stroke_default_s": stroke0,
+                "hypotheses": {
+                    "a": "H1 (a): the babbling pair's one-step-ahead prediction (inverse on S(t-2), S(t-1), forward "
+                         "from S(t-1)) improves on the constant-velocity predictor more on the Nao's strokes than "
+                         "on the speed-matched PUMA's (self-advantage). H0: no difference.",
+                    "b": "H1 (b): in each of the 18 cells the pair trained on the trajectory's mover predicts it "
+                         "better than the other pair, per 1 s block."},
+                "criterion": {
+                    "a": "the 95 % bootstrap CI over strokes (2,000 resamples) of mean_Nao(pair − constant "
+                         "velocity) − mean_PUMA-matched(pair − constant velocity) lies below 0",
+                    "b": "Holm-corrected (18 cells) paired t-test over 1 s blocks, p < 0.001, with the self pair "
+                         "lower, and the 95 % bootstrap CI over blocks of other − own above 0"},
+                "unit": {"a": "stroke (reversal of the motion along x by > 5 mm)", "b": f"{cfg.window_s:g} s block"},
+                "config": {k: config_dict(c) for k, c in trajs.items()}}
+
+    return run.stage("validate", {"trajectories": {k: config_dict(c) for k, c in trajs.items()},
+                                  "moving_step_m": MOVING_STEP_M}, fn)
+
+
+def collect(run: Run, cfg: Config, puma_stroke_s: float) -> tuple[Path, dict[str, Any]]:
     """Record the training pools, the test trajectories, and convert them all into one dataset (stages)."""
     from sensorimotor.experiments.recording import config_dict, record_configs, record_each, record_pool
     from sensorimotor.experiments.sessions import convert_sessions
@@ -168,13 +125,13 @@ def collect(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
         def record(folder: Path, make: Any = make, need: int = need, session_s: float = session_s,
                    first: int = first, mover: str = mover) -> list[dict[str, Any]]:
             return record_pool(run, folder, make, label=mover, count=FULL_WINDOW, need=need, session_s=session_s,
-                               first_seed=first, description=f"{mover} training sessions")
+                               first_seed=first, description=f"{mover} training sessions", seed_block=TRAIN_BLOCK)
 
         sessions[mover] = run.stage(f"record-{mover}", params, record)
 
     tests = {"robot": (_babble(cfg), cfg.test_robot_s, cfg.test_seed_robot),
              "teacher": (_teach(cfg), cfg.test_teacher_s, cfg.test_seed_teacher)}
-    trajectories = trajectory_configs(cfg)
+    trajectories = trajectory_configs(cfg, puma_stroke_s)
 
     def record_tests(folder: Path) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -189,7 +146,8 @@ def collect(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
     params = {"tests": {m: config_dict(make(first, d)) for m, (make, d, first) in tests.items()},
               "n": cfg.test_trajectories, "need": cfg.test_frames,
               "trajectories": {k: config_dict(c) for k, c in trajectories.items()}}
-    sessions["tests"] = run.stage("record-tests", params, record_tests)
+    # the test trajectories come after the validate stage, which chose the matched PUMA's stroke time
+    sessions["tests"] = run.stage("record-tests", params, record_tests, deps=["validate"])
     files = {m: [r["file"] for r in sessions[m]] for m in MOVERS}
     test_files = {m: [r["file"] for r in sessions["tests"][m]] for m in MOVERS}
     traj_files = {k: r["file"] for k, r in sessions["tests"]["trajectories"].items()}
@@ -315,33 +273,6 @@ def _simulate(pair: Any, ds: Any, session: str, frames: np.ndarray | None) -> tu
     return tr.frame.astype(np.int64), pair.simulate_transitions(tr).error
 
 
-def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -> dict[str, Any]:
-    """(a): per trajectory and pair the per-frame errors (mm), and per pair the t-tests Nao vs PUMA."""
-    from sensorimotor.errors import ModelError
-    from sensorimotor.experiments.sessions import session_ids
-    from sensorimotor.experiments.stats import t_test
-    from sensorimotor.training import load_pair
-
-    ids = session_ids(ds)
-    naos = [k for k in traj_files if k != "puma"]
-    out: dict[str, Any] = {"frames": {}, "errors_mm": {}, "tests": {}}
-    for name in sorted(p.name for p in models.iterdir() if p.name.startswith("a-")):
-        pair = load_pair(models / name)
-        out["errors_mm"][name] = {}
-        for label, f in traj_files.items():
-            # the states of (a)'s own sets for every pair: the Nao/PUMA trajectories have no babbling arm, so no
-            # joint feature sets, and simulating needs only S(t-1), S(t)
-            tr = ds.transitions(*A_SETS, 1, where=f"session = '{ids[f]}'")
-            tr = tr.select(np.argsort(tr.frame))
-            frames, err = tr.frame.astype(np.int64), pair.simulate(tr.state_hist, tr.state_next).error
-            if out["frames"].setdefault(label, frames.tolist()) != frames.tolist():
-                raise ModelError(f"pair {name} simulates other frames of the {label} trajectory than the others")
-            out["errors_mm"][name][label] = (1000 * err).tolist()
-        out["tests"][name] = {nao: t_test(out["errors_mm"][name][nao], out["errors_mm"][name]["puma"])
-                              for nao in naos}
-    return out
-
-
 def evaluate_b(cfg: Config, ds: Any, models: Path, test_files: dict[str, list[str]]) -> dict[str, Any]:
     """(b): per test trajectory its frames and, per configuration, both pairs' per-frame errors; per cell the
     t-test and own/other ratio; per configuration the sliding-window decisions."""
@@ -381,6 +312,40 @@ def evaluate_b(cfg: Config, ds: Any, models: Path, test_files: dict[str, list[st
             "window_frames": window}
 
 
+def b_units(cfg: Config, b: dict[str, Any], seed: int) -> dict[str, Any]:
+    """(b) per independent unit: each cell's frames cut into consecutive `window_s` blocks (by frame number), the
+    own and other pairs' block-mean errors, other − own with a bootstrap CI (seeded) and d_z, a paired t-test over
+    the blocks, and the Holm correction of those 18 p-values (and of the 18 frame-wise ones, beside)."""
+    from scipy import stats
+
+    from sensorimotor.experiments.stats import holm, unit_effect
+
+    rng = np.random.default_rng([seed, 1807])
+    w = int(b["window_frames"])
+    rows = []
+    for traj in b["trajectories"]:
+        frames = np.asarray(traj["frames"], np.int64)
+        block = (frames - frames[0]) // max(w, 1)
+        other = MOVERS[1 - MOVERS.index(traj["mover"])]
+        for c in CONFIGS:
+            e = traj["errors"][c]
+            own = np.array([np.mean(np.asarray(e[traj["mover"]])[block == k]) for k in np.unique(block)])
+            oth = np.array([np.mean(np.asarray(e[other])[block == k]) for k in np.unique(block)])
+            eff = unit_effect(own, oth, rng)
+            p = float(stats.ttest_rel(oth, own).pvalue) if len(own) > 1 else None
+            rows.append({"config": c, "trajectory": traj["label"], "mover": traj["mover"], "blocks": int(len(own)),
+                         **eff, "p_blocks": p})
+    frame_p = [x["p"] for x in b["cells"]]
+    adj_blocks = holm([1.0 if r["p_blocks"] is None else r["p_blocks"] for r in rows], alpha=cfg.target_p)
+    adj_frames = holm(frame_p, alpha=cfg.target_p)
+    for r, pa, pf in zip(rows, adj_blocks["adjusted"], adj_frames["adjusted"]):
+        r["p_blocks_holm"], r["p_frames_holm"] = pa, pf
+        r["self_advantage"] = bool(pa < cfg.target_p and r["mean_diff"] is not None and r["mean_diff"] > 0
+                                   and r["ci"][0] is not None and r["ci"][0] > 0)
+    return {"block_frames": w, "cells": rows,
+            "cells_with_advantage": sum(r["self_advantage"] for r in rows), "n_cells": len(rows)}
+
+
 def _window_accuracy(rows: list[dict[str, Any]]) -> dict[str, Any]:
     per = {r["trajectory"]: float(np.mean([p == r["mover"] for p in r["predicted"]])) for r in rows}
     allp = [p == r["mover"] for r in rows for p in r["predicted"]]
@@ -406,10 +371,10 @@ def summarise(cfg: Config, a: dict[str, Any], b: dict[str, Any]) -> dict[str, An
 
 def run(run: Run, cfg: Config) -> Outcome:
     from sensorimotor.datasets import open_dataset
-    from sensorimotor.experiments import self_other_report as SR
     from sensorimotor.experiments.replays import write_replay
 
-    dataset, rec = collect(run, cfg)
+    val = validate(run, cfg)
+    dataset, rec = collect(run, cfg, val["puma_stroke_s"])
     trained = train(run, cfg, dataset, rec["files"])
     ds = open_dataset(dataset)
     models = run.folder / "models"
@@ -421,8 +386,14 @@ def run(run: Run, cfg: Config) -> Outcome:
                          [models / "robot-A", models / "teacher-A"], (), deps=["dataset", "models"])
     rrd_a = write_replay(run, dataset, [rec["trajectory_files"]["nao"], rec["trajectory_files"]["puma"]],
                          [models / "a-mlp"], (), deps=["dataset", "models"], stage="replay-a")
-    verdicts = {"a_self_advantage": s["a"]["self_advantage"],
+    au, bu = a_units(cfg, a, run.seed), b_units(cfg, b, run.seed)
+    crit = au["one-step a-mlp − constant velocity"]["diff"]
+    s["a_one_step"] = {"criterion": crit, "self_advantage": crit["high"] is not None and crit["high"] < 0}
+    s["b_units"] = {"cells_with_advantage": bu["cells_with_advantage"], "cells": bu["n_cells"]}
+    # (a)'s old posing (S* from S(t-1), S(t)) stays in the figures as the negative control, not as a verdict
+    verdicts = {"a_one_step_self_advantage": s["a_one_step"]["self_advantage"],
                 "b_self_advantage_all_cells": s["b"]["cells_with_advantage"] == s["b"]["cells"],
+                "b_units_all_cells_holm": bu["cells_with_advantage"] == bu["n_cells"],
                 "b_margin_beats_thesis": s["b"]["margin_misses"] < s["b"]["thesis_margin_misses"]}
     results = {
         "setup": {"sessions": rec["sessions"], "trained": trained,
@@ -434,7 +405,8 @@ def run(run: Run, cfg: Config) -> Outcome:
         "figures": s,
         "thesis": {"a": THESIS_A, "b_samples": THESIS_B_SAMPLES, "tables": THESIS_TABLES,
                    "topology": THESIS_TOPOLOGY},
-        "a": a, "b": b,
+        "validate": val, "a": a, "b": b, "a_units": au, "b_units": bu,
         "files": {"figures": figures, "replay": rrd_b, "replay_a": rrd_a},
     }
-    return Outcome(results, SR.report(run, cfg, rec, trained, a, b, s, figures, (rrd_b, rrd_a), verdicts), verdicts)
+    report = SR.report(run, cfg, rec, trained, a, b, s, figures, (rrd_b, rrd_a), verdicts)
+    return Outcome(results, report + SR.units_section(cfg, val, au, bu, s), verdicts)
