@@ -7,7 +7,8 @@ their mean absolute actuator torque (our stand-in for the real robot's "electric
 follows its torque). Then a 5-NN forward model (the body map arm joints → hand, thesis 3.2) is trained on each
 session's samples and tested, as in thesis Fig. 3.9, on held-out configurations: babbled in separate sessions
 (held-out seeds, all three strategies), executed in the simulator, the true hand position compared with the
-prediction — against the number of samples and against babbling time. Goal babbling does not exist yet.
+prediction — against the number of samples and against babbling time. Goal babbling (same arm, duration and
+number of seeds, its own seeds) joins on reachable-space coverage and forward error (`strategies_goal`).
 """
 
 from __future__ import annotations
@@ -20,10 +21,11 @@ import numpy as np
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
 from sensorimotor.experiments.strategies_config import (  # noqa: F401  (the registry reads these here)
-    NAME, STRATEGIES, TARGET, THESIS, THESIS_CURRENT, THESIS_DETECTIONS, THESIS_DISTANCE, THESIS_MAX_JUMP,
+    GOAL, NAME, STRATEGIES, TARGET, THESIS, THESIS_CURRENT, THESIS_DETECTIONS, THESIS_DISTANCE, THESIS_MAX_JUMP,
     THESIS_RANKING, TITLE, Config, config)
 from sensorimotor.experiments.strategies_measures import (curves, diagnostics, held_out_set, session_measures,
                                                           summarise, trajectories)
+from sensorimotor.experiments.strategies_goal import coverage, goal_curves, report_lines, summarise_goal
 from sensorimotor.experiments.strategies_report import _report, figures
 
 
@@ -80,6 +82,12 @@ def run(run: Run, cfg: Config) -> Outcome:
     train_sessions = run.stage("record", {"specs": specs},
                                lambda folder: record_sessions(run, specs, folder, "babbling"))
     files = {st: [sp.file for sp in specs if sp.strategy == st] for st in cfg.strategies}
+    # goal babbling: same arm, duration and number of seeds, its own seeds; a stage of its own so that the three
+    # random strategies' recordings stay cached
+    goal_specs = [SessionSpec(cfg.arm, GOAL, cfg.duration_s, cfg.goal_seed_of(i)) for i in range(cfg.seeds)]
+    goal_sessions = run.stage("record-goal", {"specs": goal_specs},
+                              lambda folder: record_sessions(run, goal_specs, folder, "goal babbling"))
+    goal_files = [sp.file for sp in goal_specs]
     val = validate(run, cfg, files)
     # the test sessions only once k is frozen: the stage depends on the validate stage
     test_sessions = run.stage("record-test", {"specs": test_specs},
@@ -90,8 +98,9 @@ def run(run: Run, cfg: Config) -> Outcome:
     all_files = [sp.file for sp in specs + test_specs]
     paths = [run.folder / "record" / sp.file for sp in specs] + [run.folder / "record-test" / sp.file
                                                                   for sp in test_specs]
-    run.stage("dataset", {"files": all_files}, lambda folder: convert_sessions(
-        run, paths, folder / "ds", "converting"), deps=["record", "record-test"])
+    paths += [run.folder / "record-goal" / f for f in goal_files]
+    run.stage("dataset", {"files": all_files + goal_files}, lambda folder: convert_sessions(
+        run, paths, folder / "ds", "converting"), deps=["record", "record-test", "record-goal"])
     ds_path = run.folder / "dataset" / "ds"
     test_files = [sp.file for sp in test_specs]
 
@@ -113,6 +122,17 @@ def run(run: Run, cfg: Config) -> Outcome:
         ids = session_ids(ds)
         return {f: diagnostics(ds, ids[f], cfg.arm, cfg.limit_margin_deg) for f in all_files}
 
+    def goal(folder: Path) -> dict[str, Any]:
+        ds = open_dataset(ds_path)
+        ids = session_ids(ds)
+        train = [f for st in cfg.strategies for f in files[st]] + goal_files
+        return {"coverage": {f: coverage(ds, ids[f], cfg.voxel_m) for f in train},
+                "errors": goal_curves(cfg, ds, ids, goal_files, ev["curves"]["sizes"], ev["test"])}
+
+    gl = run.stage("goal", {"voxel_m": cfg.voxel_m, "k": cfg.k, "files": goal_files}, goal,
+                   deps=["dataset", "evaluate"])
+    errors = {**{f: v for f, v in ev["curves"]["sessions"].items()}, **gl["errors"]}
+    g = summarise_goal(cfg, {**files, GOAL: goal_files}, gl["coverage"], errors, ev["curves"]["sizes"])
     diag = run.stage("diagnostics", {"margin_deg": cfg.limit_margin_deg}, diagnose, deps=["dataset"])
     measures, cv = ev["measures"], ev["curves"]
     s = summarise(cfg, measures, cv, files)
@@ -137,6 +157,7 @@ def run(run: Run, cfg: Config) -> Outcome:
         "test_errors_mm": {f: cv["sessions"][f]["test_errors_mm"] for f in cv["sessions"]},
         "curves": {"sizes": cv["sizes"], "times_s": cv["times_s"]},
         "validate": val,
+        "goal": {**g, "sessions": goal_sessions, "coverage": gl["coverage"], "errors": gl["errors"]},
         "files": {"figures": figs, "replay": rrd},
     }
     report = _report(run, cfg, s, measures, cv, files, test_specs, figs, rrd, verdicts)
@@ -146,4 +167,5 @@ def run(run: Run, cfg: Config) -> Outcome:
                          R.table(["k", "forward error, mean over training sessions (mm)", "chosen"],
                                  [[r["k"], r["forward_mean_mm"], R.fmt(r["k"] == val["k"])] for r in val["rows"]]),
                          ""])
+    report += "\n".join(["", *report_lines(cfg, g, [sp.seed for sp in goal_specs])])
     return Outcome(results, report, verdicts)

@@ -20,6 +20,8 @@ THESIS_CURRENT = {"pr": {"pr": 1.000, "rw": 0.752, "irw": 0.766}, "rw": {"pr": 1
                   "irw": {"pr": 1.306, "rw": 0.982, "irw": 1.000}}
 #: The thesis' rankings (best first): detections (Table A.1), distance (Table A.2 simulation), current (real).
 THESIS_RANKING = {"detections": ("rw", "irw", "pr"), "distance": ("irw", "rw", "pr"), "current": ("rw", "irw", "pr")}
+#: Goal babbling: recorded beside the three random strategies (its own seeds), compared on coverage and forward error.
+GOAL = "goal"
 ENERGY_JOINTS = ("HeadYaw", "HeadPitch", "ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
 
 
@@ -46,6 +48,8 @@ class Config:
     #: 5: the learning curves start at `curve_min` samples and a quick PR session may hold only a few).
     validate_s: float = 120.0
     k_candidates: tuple[int, ...] = (1, 3, 5)
+    #: Reachable-space coverage: edge (m) of the voxels the detected hand positions occupy.
+    voxel_m: float = 0.01
 
     def seed_of(self, strategy: int, i: int) -> int:
         """Training session seed: first_seed + 100 * strategy index + i."""
@@ -59,10 +63,15 @@ class Config:
         """Validation session seed (the validate stage's): first_seed + 100 * strategy index + 60."""
         return self.first_seed + 100 * strategy + 60
 
+    def goal_seed_of(self, i: int) -> int:
+        """Goal babbling session seed: first_seed + 100 * len(strategies) + i (after the random strategies')."""
+        return self.seed_of(len(self.strategies), i)
+
     def seed_sets(self) -> dict[str, frozenset[int]]:
         """Seeds by role: training sessions; validation sessions; test sessions and the test sample's draw."""
         n = range(len(self.strategies))
-        return {"train": frozenset(self.seed_of(j, i) for j in n for i in range(self.seeds)),
+        return {"train": frozenset(self.seed_of(j, i) for j in n for i in range(self.seeds))
+                           | frozenset(self.goal_seed_of(i) for i in range(self.seeds)),
                 "validate": frozenset(self.validate_seed_of(j) for j in n),
                 "test": frozenset([*(self.test_seed_of(j) for j in n), self.test_seed])}
 

@@ -146,7 +146,7 @@ def _report(run: Run, cfg: Config, s: dict[str, Any], measures: dict[str, Any], 
                  f"{list(cv['times_s'])} s.",
                  "Energy: distance = sum over the 4 arm and 2 neck joints of |Δq| per frame (deg); torque = mean over "
                  "frames of the sum of their |actuator torque| (N·m), our stand-in for the real robot's current.",
-                 "Goal babbling is not part of this run: it does not exist in the recorder yet.",
+                 "Goal babbling: compared on coverage and forward error in its own section below (not in Tables A.1/A.2).",
              ]), "",
              "## Thesis | ours", "",
              "Table A.1 (ours: mean ± std over seeds, (min–max)):", "",
