@@ -108,3 +108,48 @@ def test_validate_stage_before_the_test_sessions(run, exp):
     assert val["k"] == min(val["rows"], key=lambda r: r["forward_mean_mm"])["k"]
     test_seeds = {s["seed"] for s in res["setup"]["sessions"] if s["file"] in res["setup"]["test_sessions"]}
     assert test_seeds == {4050, 4150, 4250} and not test_seeds & set(val["seeds"])
+
+
+def test_goal_babbling_against_the_random_strategies(run, exp):
+    """Goal joins: own seeds (train set), same duration and count; figures recomputed from the per-session
+    values; the report says plainly whether goal wins on forward error."""
+    res = exp.results(run)
+    g = res["goal"]
+    goal_files = [s["file"] for s in g["sessions"]]
+    assert [s["seed"] for s in g["sessions"]] == [4300, 4301]
+    assert {s["duration"] for s in g["sessions"]} == {60.0}
+    test_seeds = {s["seed"] for s in res["setup"]["sessions"] if s["file"] in res["setup"]["test_sessions"]}
+    assert not test_seeds & {4300, 4301}
+    per = _by_strategy(res)
+    for s in (*STRATEGIES, "goal"):
+        fs = goal_files if s == "goal" else [v["file"] for v in per[s]]
+        vox = [g["coverage"][f] for f in fs]
+        assert g["per_strategy"][s]["voxels"]["mean"] == pytest.approx(np.mean(vox), rel=1e-12)
+        errs = [(g["errors"][f] if s == "goal" else res["sessions"][f])["error_mean_mm"] for f in fs]
+        errs = [e for e in errs if e is not None]
+        assert g["per_strategy"][s]["forward_error_mm"]["mean"] == pytest.approx(np.mean(errs), rel=1e-12)
+    fwd = {s: p["forward_error_mm"]["mean"] for s, p in g["per_strategy"].items() if p["forward_error_mm"]}
+    assert g["goal_wins_forward_error"] == (min(fwd, key=fwd.get) == "goal")
+    text = (run / "report.md").read_text()
+    assert ("**Goal babbling does not win on forward error**" in text) == (not g["goal_wins_forward_error"])
+    cells = exp.report_row(run, "coverage (voxels)")
+    assert [exp.number(c.split("±")[0]) for c in cells] == pytest.approx(
+        [g["per_strategy"][s]["voxels"]["mean"] for s in (*STRATEGIES, "goal")], rel=5e-3)
+
+
+def test_goal_coverage_oracle_from_the_dataset(run, exp):
+    """Coverage recomputed from the converted markers with DuckDB (not the experiment's code): distinct 1 cm cells."""
+    import duckdb
+
+    res = exp.results(run)
+    con = duckdb.connect()
+    for f in (res["goal"]["sessions"][0]["file"], sorted(res["sessions"])[0]):
+        sid = con.execute(f"SELECT session FROM read_parquet('{run}/dataset/ds/sessions.parquet') "
+                          "WHERE source_file = ?", [f]).fetchone()[0]
+        eff = con.execute(f"SELECT effector FROM read_parquet('{run}/dataset/ds/sessions.parquet') "
+                          "WHERE session = ?", [sid]).fetchone()[0]
+        files = f"{run}/dataset/ds/markers/session={sid}/*.parquet"
+        n = con.execute(f"SELECT count(*) FROM (SELECT DISTINCT floor(xyz[1] / 0.01), floor(xyz[2] / 0.01), "
+                        f"floor(xyz[3] / 0.01) FROM read_parquet('{files}') WHERE detected AND marker = ?)",
+                        [eff]).fetchone()[0]
+        assert n > 0 and res["goal"]["coverage"][f] == n
