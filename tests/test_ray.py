@@ -139,3 +139,56 @@ def test_the_same_campaign_gives_byte_identical_files_on_local_and_ray(engine, t
     convert(ConvertConfig(files, tmp_path / "ds-local", jobs=2, engine="local"))
     a, b = (pq.read_table(tmp_path / d / "sessions.parquet") for d in ("ds-ray", "ds-local"))
     assert a.num_rows == 6 and a.equals(b)
+
+
+def _cli(*args):
+    """`sensorimotor ARGS` in process (the module's Ray runtime stays the one the engines connect to)."""
+    from typer.testing import CliRunner
+
+    from sensorimotor.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_train_job_grid_on_ray_equals_local(engine, tmp_path):
+    """`train JOB.toml --engine ray`: the same models and metrics as `--engine local` (a 2-job k-NN grid)."""
+    import json
+
+    from sensorimotor.datasets import ConvertConfig, convert
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
+
+    paths = [tmp_path / f"left-{s}.mcap" for s in (0, 1)]
+    for s, p in enumerate(paths):
+        record_session(BabbleConfig(arm="left", strategy="rw", duration=4.0, seed=s), p)
+    convert(ConvertConfig(tuple(paths), tmp_path / "ds"))
+    job = tmp_path / "jobs.toml"
+    job.write_text(f'dataset = "{tmp_path / "ds"}"\nstate = "hand_xyz"\nmotor = "arm_targets"\n'
+                   'test_fraction = 0.5\n[grid]\nk = [1, 3]\n')
+    out = {}
+    for name in ("local", "ray"):
+        res = _cli("train", job, "-o", tmp_path / name, "--jobs", 2, "--engine", name, "--quiet")
+        assert res.exit_code == 0, res.output
+        out[name] = json.loads((tmp_path / name / "metrics.json").read_text())
+    assert [s["name"] for s in out["ray"]] == ["hand_xyz-arm_targets-h1-knn1", "hand_xyz-arm_targets-h1-knn3"]
+    assert [s["metrics"] for s in out["ray"]] == [s["metrics"] for s in out["local"]]
+    assert out["ray"][0]["metrics"] != out["ray"][1]["metrics"]  # the grid's two jobs differ: not one model twice
+    for s in out["ray"]:
+        a, b = (json.loads((tmp_path / d / s["name"] / "pair.json").read_text()) for d in ("local", "ray"))
+        assert {k: v for k, v in a.items() if k not in ("created", "trained_at")} == \
+               {k: v for k, v in b.items() if k not in ("created", "trained_at")}
+
+
+def test_experiment_run_quick_on_ray_equals_local(engine, tmp_path):
+    """`experiment run pointing --quick --engine ray`: the results and verdicts `--engine local` gives."""
+    import json
+
+    out = {}
+    for name in ("local", "ray"):
+        res = _cli("experiment", "run", "pointing", "--quick", "-o", tmp_path / name, "--jobs", 2,
+                   "--engine", name, "--quiet")
+        assert res.exit_code == 0, res.output
+        out[name] = json.loads((tmp_path / name / "results.json").read_text())
+    a, b = out["local"], out["ray"]
+    assert a["verdicts"] == b["verdicts"] and a["verdicts"]
+    drop = {"wall_s", "timing", "engine", "created", "run"}
+    assert {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
