@@ -10,7 +10,7 @@ import numpy as np
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Run
 from sensorimotor.experiments.strategies_config import (TARGET, THESIS, THESIS_CURRENT, THESIS_DETECTIONS,
-                                                        THESIS_DISTANCE, THESIS_MAX_JUMP, THESIS_RANKING, TITLE, Config)
+                                                        THESIS_DISTANCE, THESIS_MAX_JUMP, THESIS_RANKING, TITLE, ENERGY_JOINTS, Config)
 
 
 def figures(run: Run, cfg: Config, s: dict[str, Any], cv: dict[str, Any], measures: dict[str, Any],

@@ -172,10 +172,21 @@ def test_train_job_grid_on_ray_equals_local(engine, tmp_path):
     assert [s["name"] for s in out["ray"]] == ["hand_xyz-arm_targets-h1-knn1", "hand_xyz-arm_targets-h1-knn3"]
     assert [s["metrics"] for s in out["ray"]] == [s["metrics"] for s in out["local"]]
     assert out["ray"][0]["metrics"] != out["ray"][1]["metrics"]  # the grid's two jobs differ: not one model twice
+    import numpy as np
+
+    from sensorimotor.training import load_pair
+
     for s in out["ray"]:
         a, b = (json.loads((tmp_path / d / s["name"] / "pair.json").read_text()) for d in ("local", "ray"))
-        assert {k: v for k, v in a.items() if k not in ("created", "trained_at")} == \
-               {k: v for k, v in b.items() if k not in ("created", "trained_at")}
+        # the .skops files' bytes differ between processes (measured), so their hashes are not compared: the
+        # models' predictions are
+        assert {k: v for k, v in a.items() if k != "files"} == {k: v for k, v in b.items() if k != "files"}
+        pa, pb = (load_pair(tmp_path / d / s["name"]) for d in ("local", "ray"))
+        rng = np.random.default_rng(0)
+        spec = pa.spec
+        hist = rng.normal(size=(20, spec.history, spec.state_dim))
+        motor = rng.normal(size=(20, spec.motor_dim))
+        np.testing.assert_array_equal(pa.predict_forward(hist, motor), pb.predict_forward(hist, motor))
 
 
 def test_experiment_run_quick_on_ray_equals_local(engine, tmp_path):
