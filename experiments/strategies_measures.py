@@ -1,4 +1,5 @@
-"""The `strategies` experiment's measures: per-session energy/detections, the held-out test set, learning curves, the summary over seeds."""
+"""The `strategies` experiment's measures: per-session energy and detections, the held-out test set, the
+learning curves, the summary over seeds."""
 
 from __future__ import annotations
 

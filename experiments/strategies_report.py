@@ -9,8 +9,9 @@ import numpy as np
 
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Run
-from sensorimotor.experiments.strategies_config import (TARGET, THESIS, THESIS_CURRENT, THESIS_DETECTIONS,
-                                                        THESIS_DISTANCE, THESIS_MAX_JUMP, THESIS_RANKING, TITLE, ENERGY_JOINTS, Config)
+from sensorimotor.experiments.strategies_config import (ENERGY_JOINTS, TARGET, THESIS, THESIS_CURRENT,
+                                                        THESIS_DETECTIONS, THESIS_DISTANCE, THESIS_MAX_JUMP,
+                                                        THESIS_RANKING, TITLE, Config)
 
 
 def figures(run: Run, cfg: Config, s: dict[str, Any], cv: dict[str, Any], measures: dict[str, Any],
@@ -146,7 +147,8 @@ def _report(run: Run, cfg: Config, s: dict[str, Any], measures: dict[str, Any], 
                  f"{list(cv['times_s'])} s.",
                  "Energy: distance = sum over the 4 arm and 2 neck joints of |Δq| per frame (deg); torque = mean over "
                  "frames of the sum of their |actuator torque| (N·m), our stand-in for the real robot's current.",
-                 "Goal babbling: compared on coverage and forward error in its own section below (not in Tables A.1/A.2).",
+                 "Goal babbling: compared on coverage and forward error in its own section below (not in Tables "
+                 "A.1/A.2).",
              ]), "",
              "## Thesis | ours", "",
              "Table A.1 (ours: mean ± std over seeds, (min–max)):", "",
