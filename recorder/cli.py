@@ -41,6 +41,10 @@ CAMERA_POS = typer.Option(None, "--camera-pos", metavar="X,Y,Z", help="With --ro
                           "position in m (default: in front of, right of and above the workspace).")
 CAMERA_TARGET = typer.Option(None, "--camera-target", metavar="X,Y,Z", help="With --robot-file: the point the "
                              "scene camera looks at, in m (default: the workspace's centre).")
+# Camera images on /camera/image (every record command).
+CAMERA_RATE = typer.Option(None, "--camera-rate", metavar="HZ", help="Also log the camera's images (JPEG on "
+                           "/camera/image, its calibration on /camera/calibration) at HZ per simulated second, "
+                           "at most the frame rate, e.g. 5. Needs an OpenGL context: MUJOCO_GL=egl (or osmesa).")
 CAMERA_FOV = typer.Option(None, "--camera-fov", metavar="DEG", help="With --robot-file: the scene camera's "
                           "vertical field of view (default: 47.64, the Nao camera's).")
 
@@ -78,6 +82,7 @@ def babble(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    camera_rate: float | None = CAMERA_RATE,
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -111,7 +116,7 @@ def babble(
         who = robot_file.name if robot_file else cfg.arm
         return cfg, f"babble {cfg.strategy} {who}", round(cfg.duration * cfg.fps)
 
-    _session(out, force, quiet, build)
+    _session(out, force, quiet, build, camera_rate, fps)
 
 
 @record_app.command("teach")
@@ -125,6 +130,7 @@ def teach(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    camera_rate: float | None = CAMERA_RATE,
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -160,7 +166,7 @@ def teach(
                           camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
         return cfg, f"teach {robot_file.name if robot_file else cfg.arm}", round(cfg.duration * cfg.fps)
 
-    _session(out, force, quiet, build)
+    _session(out, force, quiet, build, camera_rate, fps)
 
 
 @record_app.command("trajectory")
@@ -175,6 +181,7 @@ def trajectory(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    camera_rate: float | None = CAMERA_RATE,
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -209,7 +216,7 @@ def trajectory(
                                camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
         return cfg, f"trajectory {robot_file.name if robot_file else cfg.robot}", cfg.frames
 
-    _session(out, force, quiet, build)
+    _session(out, force, quiet, build, camera_rate, fps)
 
 
 @record_app.command("demo")
@@ -224,6 +231,7 @@ def demo(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    camera_rate: float | None = CAMERA_RATE,
 ) -> None:
     """Record human demonstrations on objects (thesis 4.3.5): a demonstrator's hand approaches, displaces or
     withdraws from small boxes on a table in front of the robot, which watches (its head tracks the hand).
@@ -249,7 +257,7 @@ def demo(
         cfg = DemoConfig(action=action, objects=objects, episodes=episodes, seed=seed, fps=fps).validate()
         return cfg, f"demo {cfg.action}", None
 
-    _session(out, force, quiet, build)
+    _session(out, force, quiet, build, camera_rate, fps)
 
 
 @record_app.command("explore")
@@ -266,6 +274,7 @@ def explore(
     fps: int = typer.Option(25, "--fps", help="Frames per simulated second."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    camera_rate: float | None = CAMERA_RATE,
 ) -> None:
     """Record the robot exploring objects itself (thesis 4.3.5): from a starting configuration with the hand
     close to an object, out to a random configuration and back with its own controller, the head gazing at
@@ -293,20 +302,25 @@ def explore(
                             fps=fps).validate()
         return cfg, f"explore {cfg.action} {cfg.arm}", round(cfg.duration * cfg.fps)
 
-    _session(out, force, quiet, build)
+    _session(out, force, quiet, build, camera_rate, fps)
 
 
-def _session(out: Path, force: bool, quiet: bool, build: Callable[[], tuple[Any, str, int | None]]) -> None:
-    """Record one session: `build` gives its config, progress label and frame count (None: the behaviour decides).
+def _session(out: Path, force: bool, quiet: bool, build: Callable[[], tuple[Any, str, int | None]],
+             camera_rate: float | None = None, fps: int = 25) -> None:
+    """Record one session: `build` gives its config, progress label and frame count (None: the behaviour decides);
+    camera images at `camera_rate` Hz (None: none).
 
     Signals are routed before `build` makes the heavy imports: a Ctrl-C or SIGTERM during the start-up still gives
     a complete file (no frames, interrupted=true) instead of none.
     """
+    from sensorimotor.recorder.camera import ImageConfig, check_camera_rate
+
+    images = ImageConfig(rate) if (rate := check_camera_rate(camera_rate, fps)) is not None else None
     _check_out(out, force)
     flag = StopFlag()
     with stop_on_signals(flag):
         cfg, label, total = build()
-        summary = _record(cfg, out, flag, quiet, label, total)
+        summary = _record(cfg, out, flag, quiet, label, total, images)
     _finish(out, summary)
 
 
@@ -328,7 +342,8 @@ def _finish(out: Path, summary: Any) -> None:
         raise typer.Exit(130)
 
 
-def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total: int | None) -> Any:
+def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total: int | None,
+            images: Any = None) -> Any:
     """Record `cfg` (any session kind's config) to `out` with a progress bar; returns the `RecordSummary`.
     `total`: frames, or None when the behaviour decides at its start (the bar learns it then)."""
     from sensorimotor.recorder.frame_loop import record
@@ -343,7 +358,7 @@ def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total:
                             info=f"{p.sim_time:6.1f} s sim  {rate:5.1f}x real-time  {p.detections} detections")
 
         try:
-            return record(cfg, out, progress=on_progress, stop=flag)
+            return record(cfg, out, progress=on_progress, stop=flag, images=images)
         except OSError as exc:
             raise RecordingError(f"cannot write {str(out)!r}: {exc.strerror or exc}") from exc
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from sensorimotor import __version__
 from sensorimotor.errors import UsageError
+from sensorimotor.recorder.camera import ImageConfig, check_camera_rate
 from sensorimotor.recorder.behaviour import Behaviour, SessionConfig, Setup, check_clock  # noqa: F401 - re-export
 from sensorimotor.recorder.gaze import GazeController
 from sensorimotor.recorder.log_writer import SessionLog
@@ -82,9 +83,12 @@ def head_joints(world: World) -> tuple[str, ...]:
     return next((r.spec.head for r in world.robots if r.spec.head), ())
 
 
-def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera) -> SessionMeta:
+def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera,
+              images: ImageConfig | None = None) -> SessionMeta:
     k = camera.intrinsics
     vision = camera.config.to_dict() | {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
+    if images is not None:
+        vision["images"] = images.to_dict() | {"camera": world.model.camera(world.camera).name}
     params = setup.params | ({"gaze": cfg.gaze.to_dict(), "head_max_speed": HEAD_MAX_SPEED} if head_joints(world)
                              else {"camera": world.model.camera(world.camera).name})
     return SessionMeta(
@@ -101,12 +105,13 @@ def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera) ->
 
 def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Callable[[Any], Behaviour]] | None = None,
            progress: Callable[[Progress], None] | None = None, stop: Callable[[], bool] | None = None,
-           progress_every: int = 25) -> RecordSummary:
+           progress_every: int = 25, images: ImageConfig | None = None) -> RecordSummary:
     """Record a session of kind `cfg.kind` to `path` (MCAP). Ends early, cleanly, when `stop()` returns True.
 
     Args:
         cfg: the session's config (its kind's dataclass: `BabbleConfig`, `TeachConfig`, `TrajectoryConfig`).
         registry: kind -> behaviour factory (default: `registry.BEHAVIOURS`, every kind the recorder knows).
+        images: camera images on `/camera/image` at `images.rate` Hz (None: none; `camera` module).
 
     Raises:
         UsageError: invalid config or an unknown kind (the message lists the kinds).
@@ -117,6 +122,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     if cfg.kind not in registry:
         raise UsageError(f"unknown session kind {cfg.kind!r}: choose one of {', '.join(registry)}")
     steps = check_clock(cfg.fps, cfg.timestep)
+    if images is not None:
+        check_camera_rate(images.rate, cfg.fps)
     behaviour = registry[cfg.kind](cfg)
     world = build_world(behaviour)
     m, d = world.model, world.data
@@ -149,10 +156,12 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     detections = 0
     interrupted = False
     wall0 = time.perf_counter()
-    meta = _metadata(cfg, setup, world, camera)
+    shoot = _Shooter(world, camera, images, cfg.fps, n_frames) if images is not None else None
+    meta = _metadata(cfg, setup, world, camera, images)
     robot_name = "+".join(r.name for r in world.robots)
     log = SessionLog(Path(path), metadata=meta.encode(), mjcf=world.mjcf, urdf=urdf_from_model(m, robot_name),
-                     frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps)
+                     frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps,
+                     images=shoot is not None)
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
     # MjData's arrays as views taken once (each attribute access builds a new array object; the memory is the same)
     qpos, qvel, force, ctrl, xpos = d.qpos, d.qvel, d.actuator_force, d.ctrl, d.xpos
@@ -183,6 +192,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                             effort=force[actuator], command=command if action.targets is not None else None,
                             detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,
                             xyz_true=obs.xyz_true)
+            if shoot is not None and shoot.due(frame):
+                shoot.take(log, t_ns)
             # The servos move their setpoint toward the command no faster than their speed limit.
             np.subtract(command, setpoint, out=delta)
             np.minimum(delta, max_step, out=delta)
@@ -209,12 +220,38 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
         interrupted = True
         raise
     finally:
+        if shoot is not None:
+            shoot.close()
         recorded = log.frames_written
         log.log(recorded * frame_ns, "session interrupted" if interrupted else "session complete")
         log.close(SessionEnd(interrupted, recorded, recorded / cfg.fps, detections))
     wall = time.perf_counter() - wall0
     return RecordSummary(Path(path), recorded, recorded / cfg.fps, detections, interrupted, wall,
                          Path(path).stat().st_size)
+
+
+class _Shooter:
+    """Takes the session's camera images at their frames (`camera.image_frames`) and logs them."""
+
+    def __init__(self, world: World, camera: Camera, images: ImageConfig, fps: int, n_frames: int):
+        from sensorimotor.recorder.camera import CameraImager, calibration, image_frames
+
+        k = camera.intrinsics
+        self._imager = CameraImager(world, k.width, k.height, camera.config.fov_v_deg)
+        self._cal = calibration(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+        self._frames = set(image_frames(images.rate, fps, n_frames).tolist())
+        self._quality = images.quality
+
+    def due(self, frame: int) -> bool:
+        return frame in self._frames
+
+    def take(self, log: SessionLog, t_ns: int) -> None:
+        from sensorimotor.recorder.camera import encode_jpeg
+
+        log.image(t_ns, self._imager.name, encode_jpeg(self._imager.render(), self._quality), self._cal)
+
+    def close(self) -> None:
+        self._imager.close()
 
 
 def _drive_steps(world: World, drive: Any, steps: int) -> None:

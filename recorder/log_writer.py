@@ -21,6 +21,8 @@ from typing import IO, Any
 import numpy as np
 from collections import defaultdict
 
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.Log_pb2 import Log
@@ -158,13 +160,14 @@ class SessionLog:
         joints: joint names of `/robot/joint_states` and `/robot/joint_command`.
         markers: marker ids of `/vision/markers`, in a fixed order.
         flush_every: frames between chunk flushes (the frame rate: once per simulated second).
+        images: register `/camera/image` and `/camera/calibration` (camera images are on).
         fast: append the per-frame messages to the open chunk directly (False: through `add_message`; the
             file is the same byte for byte).
     """
 
     def __init__(self, path: Path, *, metadata: dict[str, str], mjcf: str, urdf: str,
                  frames: Sequence[tuple[str, str]], joints: Sequence[str], markers: Sequence[str],
-                 flush_every: int, chunk_size: int = 4 << 20, fast: bool = True):
+                 flush_every: int, chunk_size: int = 4 << 20, fast: bool = True, images: bool = False):
         self.path = Path(path)
         self.flush_every = max(1, int(flush_every))
         self.frames_written = 0
@@ -184,6 +187,11 @@ class SessionLog:
                               (S.TOPIC_LOG, pb[Log])):
             encoding = MessageEncoding.CDR if schema == ros else MessageEncoding.Protobuf
             ch[topic] = w.register_channel(topic=topic, message_encoding=encoding, schema_id=schema)
+        if images:
+            for topic, cls in ((S.TOPIC_CAMERA_IMAGE, CompressedImage),
+                               (S.TOPIC_CAMERA_CALIBRATION, CameraCalibration)):
+                ch[topic] = w.register_channel(topic=topic, message_encoding=MessageEncoding.Protobuf,
+                                               schema_id=self._schema(cls))
         self._ch = ch
         self._seq = {topic: 0 for topic in ch}
         w.add_metadata(S.METADATA_SESSION, metadata)
@@ -240,6 +248,16 @@ class SessionLog:
         msg = S.SegmentEvent(frame=frame, event=event, action=action, target=target, episode=episode)
         _set_stamp(msg.timestamp, t_ns)
         self._add(S.TOPIC_EVENTS, t_ns, msg.SerializeToString())
+
+    def image(self, t_ns: int, frame_id: str, jpeg: bytes, calibration: dict) -> None:
+        """A camera image (JPEG bytes) on `/camera/image` and its pinhole model on `/camera/calibration`
+        (`calibration`: the `foxglove.CameraCalibration` fields, `camera.calibration`), both at `t_ns`."""
+        cal = CameraCalibration(frame_id=frame_id, **calibration)
+        _set_stamp(cal.timestamp, t_ns)
+        self._add(S.TOPIC_CAMERA_CALIBRATION, t_ns, cal.SerializeToString())
+        img = CompressedImage(frame_id=frame_id, data=jpeg, format="jpeg")
+        _set_stamp(img.timestamp, t_ns)
+        self._add(S.TOPIC_CAMERA_IMAGE, t_ns, img.SerializeToString())
 
     def log(self, t_ns: int, message: str, level: int = Log.INFO) -> None:
         """A line on `/log`."""

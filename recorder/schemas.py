@@ -48,6 +48,8 @@ SCHEMA_FRAME_TRANSFORMS = "foxglove.FrameTransforms"
 SCHEMA_JOINT_STATES = "foxglove.JointStates"
 SCHEMA_POSES_IN_FRAME = "foxglove.PosesInFrame"
 SCHEMA_LOG = "foxglove.Log"
+SCHEMA_COMPRESSED_IMAGE = "foxglove.CompressedImage"
+SCHEMA_CAMERA_CALIBRATION = "foxglove.CameraCalibration"
 SCHEMA_MARKERS = "sensorimotor.MarkerObservations"
 SCHEMA_EVENT = "sensorimotor.SegmentEvent"
 SCHEMA_ROS_STRING = "std_msgs/msg/String"
@@ -63,6 +65,8 @@ TOPIC_SCHEMAS = {
     TOPIC_MARKER_POSES: SCHEMA_POSES_IN_FRAME,
     TOPIC_EVENTS: SCHEMA_EVENT,
     TOPIC_LOG: SCHEMA_LOG,
+    TOPIC_CAMERA_IMAGE: SCHEMA_COMPRESSED_IMAGE,  # optional (`--camera-rate`)
+    TOPIC_CAMERA_CALIBRATION: SCHEMA_CAMERA_CALIBRATION,  # optional
 }
 
 # -- metadata and attachments ---------------------------------------------------------------------
