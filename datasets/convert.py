@@ -220,9 +220,10 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport,
                 o.status, o.reason, o.session = "skipped", "already in the dataset (same sha256)", None
                 continue
             known.add(s.row["source_sha256"])
-            for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
+            for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR, fmt.CAMERA_DIR):
                 part = fmt.partition_dir(s.staging, table, s.session)
-                change.add.append((part, f"{table}/{part.name}"))
+                if table != fmt.CAMERA_DIR or part.is_dir():  # camera: only sessions with images
+                    change.add.append((part, f"{table}/{part.name}"))
             staged_model = fmt.model_file(s.staging, s.mjcf_sha256) if s.mjcf_sha256 else None
             if staged_model is not None and staged_model.is_file() \
                     and not fmt.model_file(root, s.mjcf_sha256).exists() and s.mjcf_sha256 not in new_models:

@@ -108,6 +108,12 @@ class Dataset:
             filters = [("marker", "in", [marker] if isinstance(marker, str) else list(marker))]
         return _read(self.part_file(fmt.MARKERS_DIR, session), filters=filters, schema=fmt.MARKERS_SCHEMA)
 
+    def camera(self, session: str) -> pa.Table:
+        """The camera images of one session (one row per image, `format.CAMERA_SCHEMA`; empty without images)."""
+        from sensorimotor.datasets.camera import read_camera
+
+        return read_camera(self.part_file(fmt.CAMERA_DIR, session))
+
     def frame_files(self) -> list[Path]:
         return [self.part_file(fmt.FRAMES_DIR, s) for s in self.session_ids]
 

@@ -30,6 +30,8 @@ SEGMENTS_FILE = "segments.parquet"
 STATS_FILE = "stats.json"
 FRAMES_DIR = "frames"
 MARKERS_DIR = "markers"
+#: Camera images, only for sessions recorded with images (`camera` module).
+CAMERA_DIR = "camera"
 MODELS_DIR = "models"
 PARTITION_TEMPLATE = "session={session}"
 PART_FILE = "part-0.parquet"
@@ -108,6 +110,16 @@ MARKERS_SCHEMA = pa.schema([
     pa.field("v", pa.float64()),
     pa.field("xyz", _vec(3)),
     pa.field("xyz_true", _vec(3)),
+])
+
+#: One row per camera image: the compressed bytes as logged on /camera/image (`camera` module).
+CAMERA_SCHEMA = pa.schema([
+    pa.field("t", pa.int64(), nullable=False),
+    pa.field("frame", pa.int64(), nullable=False),
+    pa.field("format", pa.string(), nullable=False),
+    pa.field("width", pa.int32()),
+    pa.field("height", pa.int32()),
+    pa.field("data", pa.binary(), nullable=False),
 ])
 
 SESSIONS_SCHEMA = pa.schema([

@@ -18,6 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sensorimotor.datasets import format as fmt
+from sensorimotor.datasets.camera import CameraWriter
 from sensorimotor.errors import InputFileError
 from sensorimotor.paths import is_sha256
 from sensorimotor.recorder import schemas as log
@@ -25,7 +26,8 @@ from sensorimotor.recorder.log_reader import SegmentTracker, check_topics, open_
 
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3}
 #: The topics the converter decodes; the others (/tf, poses, images, logs) are skipped undecoded.
-DECODED_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS, log.TOPIC_EVENTS)
+DECODED_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS, log.TOPIC_EVENTS,
+                  log.TOPIC_CAMERA_IMAGE, log.TOPIC_CAMERA_CALIBRATION)
 
 
 @dataclass
@@ -261,6 +263,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     tmp.mkdir(parents=True)
     writer = _FrameWriter(tmp, batch_frames)
     writer.source = str(path)
+    camera = CameraWriter(tmp, str(path))
     checked: dict[str, tuple[str, ...]] = {}  # "js"/"cmd" -> joint names of the current layout
     cur_t: int | None = None
     cur: dict[str, Any] = {}
@@ -354,9 +357,15 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
             elif m.topic == log.TOPIC_EVENTS:
                 # Events are logged at their frame's time, before that frame is written.
                 tracker.event(m.msg)
+            elif m.topic == log.TOPIC_CAMERA_CALIBRATION:
+                camera.calibration(m.msg)
+            elif m.topic == log.TOPIC_CAMERA_IMAGE:  # logged after its frame's messages, at the same time
+                markers = cur.get("markers")
+                camera.image(m.log_time, int(markers.frame) if markers is not None else frame_counter, m.msg)
         emit()
     finally:
         writer.close()
+        camera.close()
     segments = [_segment(seg) for seg in tracker.finish(frame_counter)]
 
     meta = stream.session
@@ -378,6 +387,10 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     markers_dir.mkdir(parents=True)
     (tmp / "frames.parquet").rename(frames_dir / fmt.PART_FILE)
     (tmp / "markers.parquet").rename(markers_dir / fmt.PART_FILE)
+    if camera.n_images:
+        camera_dir = fmt.partition_dir(staging, fmt.CAMERA_DIR, sid)
+        camera_dir.mkdir(parents=True)
+        camera.path.rename(camera_dir / fmt.PART_FILE)
 
     mjcf = stream.attachments.get(log.ATTACHMENT_MJCF)
     mjcf_sha = meta.mjcf_sha256

@@ -26,7 +26,7 @@ TABLE_FILES = (fmt.SESSIONS_FILE, fmt.SEGMENTS_FILE, fmt.STATS_FILE, fmt.INFO_FI
 
 
 # The only paths a change adds or removes.
-PARTITION = re.compile(rf"^({fmt.FRAMES_DIR}|{fmt.MARKERS_DIR})/session=[a-z]{{1,32}}-[0-9a-f]{{12}}$")
+PARTITION = re.compile(rf"^({fmt.FRAMES_DIR}|{fmt.MARKERS_DIR}|{fmt.CAMERA_DIR})/session=[a-z]{{1,32}}-[0-9a-f]{{12}}$")
 MODEL = re.compile(rf"^{fmt.MODELS_DIR}/[0-9a-f]{{64}}\.xml$")
 _TRASH = re.compile(r"^trash/[0-9]{1,9}$")
 JOURNAL = "txn.json"
@@ -41,7 +41,7 @@ def _journal_error(root: Path, reason: str) -> DatasetError:
 def _check_entry(root: Path, rel: object) -> str:
     if not isinstance(rel, str) or not (PARTITION.fullmatch(rel) or MODEL.fullmatch(rel)):
         raise _journal_error(root, f"entry {rel!r} is not a path a change writes "
-                                   "(frames/session=<id>, markers/session=<id> or models/<sha256>.xml)")
+                                   "(frames/, markers/ or camera/session=<id>, or models/<sha256>.xml)")
     try:
         inside(root, rel, "journal entry", DatasetError)
     except DatasetError as exc:

@@ -45,7 +45,7 @@ def remove_sessions(path: str | Path, sessions: list[str], *,
         change = store.Change(kept, segments.filter(pc.invert(pc.is_in(segments.column("session"), value_set=drop))))
         # Ids and hashes were checked when the table was read (store.read_table); apply checks every path again.
         for sid in drop.to_pylist():
-            for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
+            for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR, fmt.CAMERA_DIR):  # a missing partition is skipped
                 change.remove.append(f"{t}/{fmt.partition_dir(root, t, sid).name}")
         still_used = set(kept.column("mjcf_sha256").to_pylist())
         for sha in sorted(set(table.column("mjcf_sha256").to_pylist()) - still_used - {None}):
@@ -96,8 +96,10 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
                                                                                              pa.string())))
         for ds, ids in ((da, da.session_ids), (db, sorted(ids_b))):
             for sid in ids:
-                for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR):
-                    _link_or_copy(ds.part_file(t, sid), fmt.partition_dir(tmp, t, sid) / fmt.PART_FILE)
+                for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR, fmt.CAMERA_DIR):
+                    src = ds.part_file(t, sid)
+                    if t != fmt.CAMERA_DIR or (src.is_file() and not src.is_symlink()):
+                        _link_or_copy(src, fmt.partition_dir(tmp, t, sid) / fmt.PART_FILE)
                 # Only the models the sessions name, and only regular files inside the input dataset.
                 model = ds.model_file(sid)
                 if model is not None and model.is_file() and not model.is_symlink() \

@@ -114,3 +114,32 @@ def test_cli_bad_camera_rate_is_one_line(tmp_path, one_line, rate):
                                    "-o", str(tmp_path / "a.mcap")])
     one_line(res, 2, f"invalid --camera-rate {float(rate):g}", "at most 25 Hz")
     assert not (tmp_path / "a.mcap").exists()
+
+
+def test_rerun_mcap_loader_gives_image_rows(tmp_path):
+    """The raw file through Rerun's own MCAP loader (`rerun mcap convert`): the JPEGs as EncodedImage rows."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    path = tmp_path / "cam.mcap"
+    record(BabbleConfig(arm="left", strategy="rw", duration=0.4, seed=1), path, images=ImageConfig(5))
+    rerun = Path(sys.executable).parent / "rerun"
+    if not rerun.exists():
+        rerun = Path(shutil.which("rerun") or "rerun")
+    out = tmp_path / "x.rrd"
+    subprocess.run([str(rerun), "mcap", "convert", str(path), "-o", str(out)], check=True, capture_output=True,
+                   env={"CI": "true", "PATH": ""})
+    from rerun.chunk import RrdReader
+
+    blobs, pinholes = [], 0
+    for chunk in RrdReader(out).stream():
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == "/camera/image" and "EncodedImage:blob" in batch.schema.names:
+            blobs += [bytes(b[0]) for b in batch.column("EncodedImage:blob").to_pylist() if b]
+        if chunk.entity_path == "/camera/calibration":
+            pinholes += sum(1 for n in batch.schema.names if n.startswith("Pinhole:image_from_camera"))
+    assert len(blobs) == 2  # frames 0 and 5 of 10
+    assert all(decode_jpeg(b).shape == (240, 320, 3) for b in blobs)
+    assert pinholes >= 1
