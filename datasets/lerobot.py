@@ -7,6 +7,11 @@ session has no command, i.e. kinesthetic teaching); the same four for every othe
 (6, rad) …); plus LeRobot's DEFAULT_FEATURES `timestamp`
 (= frame_index / fps, synthesised as LeRobot does), `frame_index`, `episode_index`, `index`, `task_index`.
 Our own richer tables stay in the dataset; the real log times are in `frames.t`.
+
+Sessions with camera images add `observation.images.camera`, LeRobot's `image` feature (HF `Image`: a struct of
+the JPEG `bytes` and an empty `path`, shape (H, W, 3)): each frame holds the latest image taken at or before it
+(images come at `--camera-rate`, frames at the frame rate), null in sessions without images. Its stats are per
+channel over the images, in [0, 1], shaped (3, 1, 1) as LeRobot's.
 """
 
 from __future__ import annotations
@@ -178,11 +183,53 @@ def is_lerobot_folder(path: Path) -> bool:
     return isinstance(data, dict) and isinstance(data.get("codebase_version"), str)
 
 
+IMAGE_FEATURE = "observation.images.camera"
+_IMAGE_TYPE = pa.struct([pa.field("bytes", pa.binary()), pa.field("path", pa.string())])
+
+
+def _image_size(ds: Any, rows: list[dict[str, Any]]) -> tuple[int, int] | None:
+    """(height, width) of the sessions' camera images (None: no session has images); one size for all."""
+    sizes = set()
+    for r in rows:
+        cam = ds.camera(r["session"])
+        sizes |= set(zip(cam.column("height").to_pylist(), cam.column("width").to_pylist()))
+    if len(sizes) > 1 or None in {x for s in sizes for x in s}:
+        raise UsageError(f"the sessions' camera images have sizes {sorted(sizes, key=str)}: LeRobot's image feature "
+                         "has one size; export them from separate datasets")
+    return next(iter(sizes), None)
+
+
+def _frame_images(ds: Any, session: str, frames: np.ndarray) -> tuple[pa.Array, dict[str, np.ndarray] | None]:
+    """The image column (n,) for a session's frames (the latest image at or before each; null before the first
+    or without images) and its per-channel stats in [0, 1] (None without images)."""
+    cam = ds.camera(session).sort_by("frame")
+    if cam.num_rows == 0:
+        return pa.nulls(len(frames), _IMAGE_TYPE), None
+    at = np.searchsorted(cam.column("frame").to_numpy(), frames, side="right") - 1
+    data = cam.column("data").to_pylist()
+    values = [None if i < 0 else {"bytes": data[i], "path": ""} for i in at.tolist()]
+    from sensorimotor.recorder.camera import decode_jpeg  # Pillow, only when there are images
+
+    pixels = np.stack([decode_jpeg(b)[::4, ::4].reshape(-1, 3) for b in data]).reshape(-1, 3) / 255.0
+    stats = _stats(pixels) | {"count": np.array([len(frames)])}  # (3,) each: (3, 1, 1) when written
+    return pa.array(values, _IMAGE_TYPE), stats
+
+
+def _shaped(feature: str, stats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Stats as LeRobot stores them: an image feature's per-channel values as (3, 1, 1)."""
+    if feature != IMAGE_FEATURE:
+        return stats
+    return {k: v if k == "count" else v.reshape(3, 1, 1) for k, v in stats.items()}
+
+
 def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[str, Any]:
     tasks: dict[str, int] = {}
     robots = _robots(rows)
     vectors = _vectors(robots)
     schema = _data_schema(vectors)
+    image_size = _image_size(ds, rows)
+    if image_size is not None:
+        schema = schema.append(pa.field(IMAGE_FEATURE, _IMAGE_TYPE))
     width = sum(len(names) for _, names in vectors.values())
     budget_rows = max(1, DATA_FILE_SIZE_MB * 1024 * 1024 // (4 * width + 8 * 4 + 4))
     file_index, rows_in_file, writer = 0, 0, None
@@ -211,6 +258,10 @@ def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[st
             arrays = [pa.FixedSizeListArray.from_arrays(pa.array(cols[k].reshape(-1)), len(names))
                       for k, (_, names) in vectors.items()]
             arrays += [pa.array(cols[k]) for k in SCALAR_FEATURES]
+            image_stats = None
+            if image_size is not None:
+                images, image_stats = _frame_images(ds, row["session"], f.column("frame").to_numpy())
+                arrays.append(images)
             if writer is not None and rows_in_file + n > budget_rows and rows_in_file:
                 writer.close()
                 writer, file_index, rows_in_file = None, file_index + 1, 0
@@ -221,13 +272,15 @@ def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[st
             writer.write_table(pa.Table.from_arrays(arrays, schema=schema))
             rows_in_file += n
             stats = {k: _stats(cols[k]) for k in [*vectors, *SCALAR_FEATURES]}
+            if image_stats is not None:
+                stats[IMAGE_FEATURE] = image_stats
             ep_stats.append(stats)
             episode = {"episode_index": ep, "tasks": [task], "length": n, "dataset_from_index": index,
                        "dataset_to_index": index + n, "data/chunk_index": file_index // CHUNKS_SIZE,
                        "data/file_index": file_index % CHUNKS_SIZE, "meta/episodes/chunk_index": 0,
                        "meta/episodes/file_index": 0}
             for feat, st in stats.items():
-                for key, value in st.items():
+                for key, value in _shaped(feat, st).items():
                     episode[f"stats/{feat}/{key}"] = value.tolist()
             episodes.append(episode)
             index += n
@@ -242,12 +295,16 @@ def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[st
                            "task": pa.array(list(tasks.keys()), pa.string())})
     task_table = task_table.replace_schema_metadata({b"pandas": _pandas_index_metadata("task", "task_index")})
     pq.write_table(task_table, root / TASKS_PATH)
-    global_stats = {feat: _jsonable(_aggregate([s[feat] for s in ep_stats])) for feat in ep_stats[0]} if ep_stats else {}
+    feats = {f for s in ep_stats for f in s}
+    global_stats = {feat: _jsonable(_shaped(feat, _aggregate([s[feat] for s in ep_stats if feat in s])))
+                    for feat in feats}
     fmt.write_json_atomic(root / STATS_PATH, global_stats)
     info = {"codebase_version": CODEBASE_VERSION, "robot_type": "+".join(robots), "total_episodes": len(episodes),
             "total_frames": index, "total_tasks": len(tasks), "chunks_size": CHUNKS_SIZE,
             "data_files_size_in_mb": DATA_FILE_SIZE_MB, "video_files_size_in_mb": VIDEO_FILE_SIZE_MB, "fps": int(fps),
             "splits": {"train": f"0:{len(episodes)}"}, "data_path": DATA_PATH, "video_path": None,
-            "features": _features(vectors)}
+            "features": _features(vectors) | ({IMAGE_FEATURE: {
+                "dtype": "image", "shape": [image_size[0], image_size[1], 3],
+                "names": ["height", "width", "channels"]}} if image_size is not None else {})}
     fmt.write_json_atomic(root / INFO_PATH, info)
     return info

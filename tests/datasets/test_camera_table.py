@@ -79,3 +79,47 @@ def test_remove_and_merge_carry_the_camera_partition(two, tmp_path):
     assert open_dataset(merged).camera(sid).num_rows == 5
     remove_sessions(copy, [sid])
     assert not fmt.partition_dir(copy, fmt.CAMERA_DIR, sid).exists()
+
+
+def test_lerobot_export_has_the_image_feature(two, tmp_path):
+    import json
+
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from sensorimotor.datasets import export_lerobot
+
+    root, with_images, _ = two
+    out = tmp_path / "lr"
+    info = export_lerobot(root, out, fps=25)
+    feat = info["features"]["observation.images.camera"]
+    assert feat == {"dtype": "image", "shape": [240, 320, 3], "names": ["height", "width", "channels"]}
+    data = pq.read_table(out / "data/chunk-000/file-000.parquet")
+    assert set(data.column_names) == set(info["features"])
+    ds = open_dataset(root)
+    order = [r["session"] for r in ds.sessions.to_pylist()]
+    col = data.column("observation.images.camera").to_pylist()
+    ep = data.column("episode_index").to_numpy()
+    fi = data.column("frame_index").to_numpy()
+    logged = [b for _, b in _mcap_images(with_images)]
+    for e, sid in enumerate(order):
+        rows = np.flatnonzero(ep == e)
+        if ds.camera(sid).num_rows:
+            # frame f holds the image of frame 5 * (f // 5): the latest at or before it
+            assert [col[i]["bytes"] for i in rows] == [logged[f // 5] for f in fi[rows]]
+        else:
+            assert all(col[i] is None for i in rows)
+    stats = json.loads((out / "meta/stats.json").read_text())["observation.images.camera"]
+    assert np.array(stats["mean"]).shape == (3, 1, 1)
+    pixels = np.concatenate([decode_jpeg(b)[::4, ::4].reshape(-1, 3) for b in logged]) / 255
+    assert np.allclose(np.array(stats["mean"]).ravel(), pixels.mean(0), atol=1e-6)
+    assert 0 <= np.min(stats["min"]) and np.max(stats["max"]) <= 1
+    # Hugging Face `datasets` (what LeRobot reads with) decodes the column as images with LeRobot's features
+    import datasets as hf
+
+    features = hf.Features({k: hf.Image() if k == "observation.images.camera" else None
+                            for k in data.column_names if k == "observation.images.camera"})
+    loaded = hf.Dataset.from_parquet(str(out / "data/chunk-000/file-000.parquet"), cache_dir=str(tmp_path / "hf"))
+    loaded = loaded.cast_column("observation.images.camera", features["observation.images.camera"])
+    first = next(r for r in loaded if r["observation.images.camera"] is not None)["observation.images.camera"]
+    assert first.size == (320, 240)
