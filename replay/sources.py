@@ -281,5 +281,10 @@ def load_dataset_session(dataset: Any, session: str) -> SessionData:
                              s.get("target") or "", int(s.get("episode") or 0)))
     meta = {k: ("" if v is None else str(v).lower() if isinstance(v, bool) else str(v))
             for k, v in row.items() if not isinstance(v, list)}
+    cam = dataset.camera(session).sort_by("t")
+    images = None
+    if cam.num_rows:
+        images = (cam.column("t").to_numpy().astype(np.int64), cam.column("data").to_pylist(),
+                  f"image/{cam.column('format')[0].as_py()}")
     return SessionData(session, meta, float(row.get("fps") or 25.0), frame, t_ns, joints, q, c, markers, det,
-                       inimg, uv, xyz, xyz_true, bodies, trans, quat, mjcf, sorted(segments), [], None)
+                       inimg, uv, xyz, xyz_true, bodies, trans, quat, mjcf, sorted(segments), [], images)
