@@ -83,6 +83,8 @@ def babble(
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
     camera_rate: float | None = CAMERA_RATE,
+    vision: str = typer.Option("geometric", "--vision", help="Marker detection: geometric (projected marker "
+                               "geometry) or aruco (rendered ArUco plates, OpenCV's detector and solvePnP; slower)."),
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -102,15 +104,23 @@ def babble(
 
       sensorimotor record babble --robot-file arm.urdf --effector gripper --duration 60s -o arm.mcap
 
+      sensorimotor record babble --vision aruco --camera-rate 5 --duration 60s -o aruco.mcap
+
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
     """
     seconds = parse_duration(duration)
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
+    from sensorimotor.recorder.vision import VISION_MODES
+
+    if vision not in VISION_MODES:
+        raise UsageError(f"unknown vision mode {vision!r}: choose one of {', '.join(VISION_MODES)}")
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.session import BabbleConfig
+        from sensorimotor.recorder.vision import VisionConfig
 
         cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps,
+                           vision=VisionConfig(mode=vision),
                            robot_file=str(robot_file) if robot_file else None, effector_link=effector,
                            camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
         who = robot_file.name if robot_file else cfg.arm

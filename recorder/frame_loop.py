@@ -66,10 +66,11 @@ class RecordSummary:
         return self.duration / self.wall_time if self.wall_time else math.inf
 
 
-def build_world(behaviour: Behaviour) -> World:
+def build_world(behaviour: Behaviour, extra: tuple = ()) -> World:
     """The world of `behaviour`'s parts: on the arena among them (default: the Nao), the other parts added; its
-    robots are the arena's first, then the robots among the parts."""
-    parts = tuple(behaviour.parts())
+    robots are the arena's first, then the robots among the parts. `extra` parts are added last (the ArUco
+    plates, which go on every marker the other parts made)."""
+    parts = tuple(behaviour.parts()) + tuple(extra)
     arenas = [p for p in parts if isinstance(p, Arena)]
     if len(arenas) > 1:
         raise UsageError(f"a world has one arena; got {', '.join(p.name for p in arenas)}")
@@ -125,14 +126,18 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     if images is not None:
         check_camera_rate(images.rate, cfg.fps)
     behaviour = registry[cfg.kind](cfg)
-    world = build_world(behaviour)
+    aruco = getattr(cfg.vision, "mode", "geometric") == "aruco"
+    if aruco:
+        from sensorimotor.recorder.aruco import ArucoCamera, ArucoMarkers
+    world = build_world(behaviour, (ArucoMarkers(),) if aruco else ())
     m, d = world.model, world.data
     m.opt.timestep = cfg.timestep
     rng_behaviour, rng_vision = np.random.default_rng(cfg.seed).spawn(2)
     setup = behaviour.reset(world, rng_behaviour)
     q0 = np.asarray(setup.q0, float)
     world.set_pose(q0)
-    camera = Camera(world, setup.vision or cfg.vision, noise_block=10 * cfg.fps)  # rng_vision is the camera's alone
+    camera = (ArucoCamera if aruco else Camera)(world, setup.vision or cfg.vision, noise_block=10 * cfg.fps)
+    # (rng_vision is the camera's alone)
     head = head_joints(world)  # a robot without a head is watched by a fixed scene camera: no gaze
     head_idx = _as_slice(np.array([world.index(j) for j in head], dtype=int))  # a slice: a view, not a copy
     gaze = GazeController(camera.intrinsics, world.lower[head_idx], world.upper[head_idx], 1 / cfg.fps,
@@ -222,6 +227,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     finally:
         if shoot is not None:
             shoot.close()
+        if aruco:
+            camera.close()
         recorded = log.frames_written
         log.log(recorded * frame_ns, "session interrupted" if interrupted else "session complete")
         log.close(SessionEnd(interrupted, recorded, recorded / cfg.fps, detections))

@@ -19,7 +19,7 @@ from sensorimotor.recorder.gaze import GazeConfig
 from sensorimotor.recorder.nao import HAND_MARKERS, TOOL_MARKER, check_arm
 from sensorimotor.recorder.robot_file import check_robot_options
 from sensorimotor.recorder.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
-from sensorimotor.recorder.vision import VisionConfig
+from sensorimotor.recorder.vision import VISION_MODES, VisionConfig
 
 
 @dataclass(frozen=True)
@@ -73,8 +73,8 @@ class BabbleConfig:
         if not isinstance(self.seed, int) or self.seed < 0:
             raise UsageError(f"invalid seed {self.seed!r}: use an integer >= 0")
         check_clock(self.fps, self.timestep)
-        if self.vision.mode != "geometric":
-            raise UsageError(f"unknown vision mode {self.vision.mode!r}: choose geometric")
+        if self.vision.mode not in VISION_MODES:
+            raise UsageError(f"unknown vision mode {self.vision.mode!r}: choose one of {', '.join(VISION_MODES)}")
         return self
 
     @property

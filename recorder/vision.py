@@ -20,6 +20,10 @@ from sensorimotor.recorder.parts import INVISIBLE_GROUP
 from sensorimotor.recorder.world import World
 
 
+#: geometric: projection of the marker geometry (the default); aruco: rendered ArUco plates and OpenCV (`aruco`).
+VISION_MODES = ("geometric", "aruco")
+
+
 @dataclass(frozen=True)
 class VisionConfig:
     """Parameters of the geometric detector (all recorded in the session metadata)."""
