@@ -103,6 +103,21 @@ def arm_rounds(seconds: float, rounds: int, out: Path, robot_file: Path) -> dict
     return times
 
 
+def perception(seconds: float, out: Path) -> dict[str, float]:
+    """Wall seconds of recording `seconds` simulated: geometric vision, with `--camera-rate 5`, `--vision aruco`."""
+    from sensorimotor.recorder.camera import ImageConfig
+    from sensorimotor.recorder.frame_loop import record
+    from sensorimotor.recorder.vision import VisionConfig
+
+    modes = {"geometric": ({}, None), "camera-rate 5": ({}, ImageConfig(5)),
+             "vision aruco": ({"vision": VisionConfig(mode="aruco")}, None)}
+    wall = {}
+    for name, (kw, images) in modes.items():
+        s = record(BabbleConfig(arm="left", strategy="rw", duration=seconds, seed=0, **kw), out, images=images)
+        wall[name] = s.wall_time
+    return wall
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per speed round")
@@ -111,6 +126,8 @@ def main() -> None:
                                                                 "(0: skip the detection rates)")
     ap.add_argument("--seeds", type=int, default=4, help="seeds per strategy for the detection rates")
     ap.add_argument("--robot-file", type=Path, default=ARM, help="a robot from a file, measured after the Nao")
+    ap.add_argument("--perception-seconds", type=float, default=20.0,
+                    help="simulated seconds of the geometric / --camera-rate 5 / --vision aruco comparison (0: skip)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.mcap"
@@ -122,6 +139,10 @@ def main() -> None:
                       f"thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
         times = speed_rounds(args.seconds, args.rounds, out)
         arm = arm_rounds(args.seconds, args.rounds, out, args.robot_file)
+        if args.perception_seconds > 0:
+            os.environ.setdefault("MUJOCO_GL", "egl")
+            seen = perception(args.perception_seconds, out)
+            bare = bare_physics(args.perception_seconds)[0]
     wall = {k: statistics.median(w for w, _ in v) for k, v in times.items()}
     cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
     frames = args.seconds * 25
@@ -141,6 +162,9 @@ def main() -> None:
     print(f"{args.robot_file.name}: record babble {args.seconds / arm_wall['record']:.1f} sim-s/s, bare physics "
           f"{args.seconds / arm_wall['bare']:.1f} sim-s/s")
     print(f"arm_ratio={arm_wall['bare'] / arm_wall['record']:.2f}")
+    if args.perception_seconds > 0:
+        print(f"perception, one round of {args.perception_seconds:g} simulated s (ratio to bare physics): " + ", ".join(
+            f"{k} {args.perception_seconds / w:.1f} sim-s/s ({bare / w:.3f})" for k, w in seen.items()))
 
 
 if __name__ == "__main__":
