@@ -90,6 +90,10 @@ def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera,
     vision = camera.config.to_dict() | {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
     if images is not None:
         vision["images"] = images.to_dict() | {"camera": world.model.camera(world.camera).name}
+        if head_joints(world):
+            from sensorimotor.recorder.motion import MotionConfig
+
+            vision["motion"] = MotionConfig().to_dict()
     params = setup.params | ({"gaze": cfg.gaze.to_dict(), "head_max_speed": HEAD_MAX_SPEED} if head_joints(world)
                              else {"camera": world.model.camera(world.camera).name})
     return SessionMeta(
@@ -184,7 +188,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             detections += seen
             if track:
                 parts_uv, parts_visible = camera.pixels(xpos[parts])
-                gaze_to = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible)
+                gaze_to = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible,
+                                      shoot.take_motion() if shoot is not None else None)
             action = behaviour.step(frame / cfg.fps, frame, obs)
             for ev in action.events:
                 log.event(t_ns, frame, ev.event, ev.action, ev.target, ev.episode)
@@ -198,7 +203,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                             detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,
                             xyz_true=obs.xyz_true)
             if shoot is not None and shoot.due(frame):
-                shoot.take(log, t_ns)
+                shoot.take(log, t_ns, q[head_idx] if track else None)
             # The servos move their setpoint toward the command no faster than their speed limit.
             np.subtract(command, setpoint, out=delta)
             np.minimum(delta, max_step, out=delta)
@@ -248,14 +253,28 @@ class _Shooter:
         self._cal = calibration(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
         self._frames = set(image_frames(images.rate, fps, n_frames).tolist())
         self._quality = images.quality
+        self._motion: list = []
+        self._detector = None
+        if head_joints(world):  # motion detection from the images replaces the gaze's geometric stand-in
+            from sensorimotor.recorder.motion import MotionDetector
+
+            self._detector = MotionDetector((k.width, k.height))
 
     def due(self, frame: int) -> bool:
         return frame in self._frames
 
-    def take(self, log: SessionLog, t_ns: int) -> None:
+    def take(self, log: SessionLog, t_ns: int, head: np.ndarray | None = None) -> None:
         from sensorimotor.recorder.camera import encode_jpeg
 
-        log.image(t_ns, self._imager.name, encode_jpeg(self._imager.render(), self._quality), self._cal)
+        rgb = self._imager.render()
+        log.image(t_ns, self._imager.name, encode_jpeg(rgb, self._quality), self._cal)
+        if self._detector is not None and head is not None:
+            self._motion = self._detector.update(rgb, head)
+
+    def take_motion(self) -> list:
+        """The motion seen in the latest image pair, once (then nothing until the next image)."""
+        motion, self._motion = self._motion, []
+        return motion
 
     def close(self) -> None:
         self._imager.close()

@@ -62,7 +62,8 @@ class GazeController:
         """Angular offset (yaw, pitch) of a pixel from the image centre; +yaw is left, +pitch is down."""
         return -math.atan((u - self.k.cx) / self.k.fx), math.atan((v - self.k.cy) / self.k.fy)
 
-    def update(self, head: np.ndarray, marker_uv: np.ndarray | None, parts_uv: list, parts_visible: list) -> np.ndarray:
+    def update(self, head: np.ndarray, marker_uv: np.ndarray | None, parts_uv: list, parts_visible: list,
+               motion: list | None = None) -> np.ndarray:
         """The next head target (2,) rad.
 
         Args:
@@ -70,6 +71,8 @@ class GazeController:
             marker_uv: (2,) px of the effector marker when detected, else None.
             parts_uv: p pixel positions (u, v) of the arm's parts, None where behind the camera.
             parts_visible: p flags, parts inside the image.
+            motion: pixel positions (u, v) of motion seen in the camera images (`motion.MotionDetector`), which
+                replace the parts' geometric stand-in when given (camera images on).
         """
         c = self.config
         yaw, pitch = float(head[0]), float(head[1])
@@ -83,6 +86,8 @@ class GazeController:
                 if vis and p is not None and q is not None and math.hypot(p[0] - q[0], p[1] - q[1]) > c.motion_px:
                     moving.append(p)
         self._prev_parts = [p if vis else None for p, vis in zip(parts_uv, parts_visible)]
+        if motion is not None:
+            moving = list(motion)
         if marker_uv is not None:
             dyaw, dpitch = self._angles(float(marker_uv[0]), float(marker_uv[1]))
             self.last_seen = (yaw + dyaw, pitch + dpitch)
