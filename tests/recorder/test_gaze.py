@@ -48,9 +48,9 @@ def test_search_reacquires_a_lost_marker():
 
 
 def test_controller_never_sees_true_positions():
-    # The controller's inputs are head angles and pixel positions only.
+    # The controller's inputs are head angles and pixel positions only (motion: pixels of moving image blobs).
     params = list(inspect.signature(GazeController.update).parameters)
-    assert params == ["self", "head", "marker_uv", "parts_uv", "parts_visible"]
+    assert params == ["self", "head", "marker_uv", "parts_uv", "parts_visible", "motion"]
 
 
 def test_motion_is_seen_only_while_the_head_holds_still():
