@@ -20,8 +20,9 @@ venv: $(STAMP)
 demo: $(STAMP)
 	OUT=$(OUT) SENSORIMOTOR=$(BIN)/sensorimotor bash scripts/demo.sh
 
-## The whole test suite (2 workers).
+## The whole test suite (2 workers); installs Debian's chromium for the browser test where it can.
 test: $(STAMP)
+	bash scripts/chromium.sh
 	$(BIN)/pytest -n 2 -q -p no:cacheprovider $(PYTEST_ARGS)
 
 ## Benchmarks: each prints ratios against a baseline measured in the same run.
