@@ -143,3 +143,14 @@ def test_rerun_mcap_loader_gives_image_rows(tmp_path):
     assert len(blobs) == 2  # frames 0 and 5 of 10
     assert all(decode_jpeg(b).shape == (240, 320, 3) for b in blobs)
     assert pinholes >= 1
+
+
+def test_same_seed_same_images_and_gaze(tmp_path):
+    """Determinism with images on: the JPEG payloads and the joint states (the gaze follows the image motion)."""
+    paths = [tmp_path / f"{i}.mcap" for i in range(2)]
+    for p in paths:
+        record(BabbleConfig(arm="left", strategy="pr", duration=1.2, seed=5), p, images=ImageConfig(10))
+    a, b = (_messages(p, "/camera/image") for p in paths)
+    assert [m.data for _, m in a] == [m.data for _, m in b] and len(a) == 12
+    ja, jb = (_messages(p, "/robot/joint_states") for p in paths)
+    assert [m.SerializeToString() for _, m in ja] == [m.SerializeToString() for _, m in jb]
