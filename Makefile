@@ -20,9 +20,8 @@ venv: $(STAMP)
 demo: $(STAMP)
 	OUT=$(OUT) SENSORIMOTOR=$(BIN)/sensorimotor bash scripts/demo.sh
 
-## The whole test suite (2 workers); installs Debian's chromium for the browser test where it can.
+## The whole test suite (2 workers).
 test: $(STAMP)
-	bash scripts/chromium.sh
 	$(BIN)/pytest -n 2 -q -p no:cacheprovider $(PYTEST_ARGS)
 
 ## Benchmarks: each prints ratios against a baseline measured in the same run.

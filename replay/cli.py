@@ -70,6 +70,12 @@ def _web(input: Path, session: list[str], models: list[Path], port: int, web_por
                                      port, False, trail),
                         on_session=None if quiet else lambda sid: out_console.print(f"replayed session {safe(sid)}"))
         server = serve_web(rrd, port, web_port)
+        import signal
+
+        def _stop(signum: int, frame: object) -> None:
+            raise KeyboardInterrupt  # SIGTERM stops the server as Ctrl-C does (and never orphans it)
+
+        previous = signal.signal(signal.SIGTERM, _stop)
         try:
             out_console.print(f"serving {len(result.sessions)} session(s) on 127.0.0.1 only: open\n  {server.url}\n"
                               "in a browser (over SSH: ssh -L {0}:127.0.0.1:{0} -L {1}:127.0.0.1:{1} HOST). "
@@ -81,6 +87,7 @@ def _web(input: Path, session: list[str], models: list[Path], port: int, web_por
             out_console.print("stopped")
         finally:
             server.stop()
+            signal.signal(signal.SIGTERM, previous)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
