@@ -1,4 +1,4 @@
-"""Export to LeRobot dataset v3.0 (reference/LEROBOT_V3.md), one episode per session.
+"""Export to LeRobot dataset v3.0 (docs/lerobot.md), one episode per session.
 
 Columns: `observation.state` = the Nao's measured joint positions (10, rad), `observation.velocity` (rad/s),
 `observation.effort` (N.m), `action` = the joint command in force (rad; the measured position where a
@@ -30,8 +30,9 @@ import pyarrow.parquet as pq
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
 from sensorimotor.errors import UsageError
-from sensorimotor.paths import check_replace
-from sensorimotor.recorder.schemas import ROBOT_JOINTS
+from sensorimotor.loads import parse_json
+from sensorimotor.paths import check_replace, temp_dir_beside
+from sensorimotor.recorder.log.schemas import ROBOT_JOINTS
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -156,7 +157,7 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, fps: int = 25, force
             raise UsageError(f"session {r['session']} was recorded at {r['fps']:g} fps, not --fps {fps}: "
                              "export sessions of one rate (LeRobot has one dataset-wide fps)")
     real = out.resolve()  # "-o ." or "-o x/..": the folder's own name and parent
-    tmp = real.parent / f".{real.name}.tmp-{uuid.uuid4().hex[:8]}"
+    tmp = temp_dir_beside(real)  # created exclusively: nothing planted at a guessed name is written into
     try:
         info = _write(ds, rows, tmp, fps)
         if real.exists():
@@ -177,7 +178,7 @@ def is_lerobot_folder(path: Path) -> bool:
     if not info.is_file() or info.stat().st_size > 16 << 20:
         return False
     try:
-        data = json.loads(info.read_text())
+        data = parse_json(info.read_text())
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and isinstance(data.get("codebase_version"), str)
@@ -208,7 +209,7 @@ def _frame_images(ds: Any, session: str, frames: np.ndarray) -> tuple[pa.Array, 
     at = np.searchsorted(cam.column("frame").to_numpy(), frames, side="right") - 1
     data = cam.column("data").to_pylist()
     values = [None if i < 0 else {"bytes": data[i], "path": ""} for i in at.tolist()]
-    from sensorimotor.recorder.camera import decode_jpeg  # Pillow, only when there are images
+    from sensorimotor.recorder.perception.camera import decode_jpeg  # Pillow, only when there are images
 
     pixels = np.stack([decode_jpeg(b)[::4, ::4].reshape(-1, 3) for b in data]).reshape(-1, 3) / 255.0
     stats = _stats(pixels) | {"count": np.array([len(frames)])}  # (3,) each: (3, 1, 1) when written

@@ -13,7 +13,6 @@ No Rerun here.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.errors import InputFileError, UsageError
-from sensorimotor.recorder import schemas as S
+from sensorimotor.loads import parse_json
+from sensorimotor.recorder.log import schemas as S
 
 @dataclass
 class SessionData:
@@ -77,8 +77,8 @@ class SessionData:
     def intrinsics(self) -> dict[str, float] | None:
         """fx, fy, cx, cy (px), width, height (px) of the camera, from the `vision` metadata."""
         try:
-            v = json.loads(self.meta.get("vision") or "{}")
-        except json.JSONDecodeError:
+            v = parse_json(self.meta.get("vision") or "{}")
+        except ValueError:
             return None
         need = ("fx", "fy", "cx", "cy")
         if not all(k in v for k in need):
@@ -121,7 +121,7 @@ def load_mcap(path: Path | str) -> SessionData:
     Raises:
         InputFileError: not an MCAP, truncated, damaged, foreign (missing our topics), or without the MJCF.
     """
-    from sensorimotor.recorder.log_reader import SegmentTracker, file_sha256, open_session
+    from sensorimotor.recorder.log.log_reader import SegmentTracker, file_sha256, open_session
 
     path = Path(path)
     check_mcap(path)

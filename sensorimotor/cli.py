@@ -3,26 +3,32 @@
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
-import typer
+try:  # A Ctrl-C while the CLI itself loads (before any command routes signals) ends it in one line, exit 130.
+    import typer
 
-from sensorimotor import __version__
-from sensorimotor.console import LOG_JSON_ENV, CommandGroup
+    from sensorimotor.console import LOG_JSON_ENV, CommandGroup
+except KeyboardInterrupt:
+    sys.stderr.write("interrupted\n")
+    raise SystemExit(130) from None
 
 HELP = """Record, convert, train and replay a robot's sensorimotor experience.
 
 Examples:
 
-  sensorimotor record babble --arm left --strategy rw --duration 2m --seed 0 -o a.mcap
+  sensorimotor record babble --arm left --duration 2m --seed 0 -o a.mcap
 
   sensorimotor inspect a.mcap
 
   sensorimotor convert a.mcap b.mcap -o ds
 
-  sensorimotor train --dataset ds --state hand_xyz --motor arm_joints -o model
+  sensorimotor train ds --state hand_xyz --motor arm_joints -o pair
 
-  sensorimotor replay a.mcap --models model -o a.rrd
+  sensorimotor replay a.mcap --pair pair -o a.rrd
+
+The words: a session (.mcap log), a dataset (Parquet folder), a pair (forward/inverse model folder).
 """
 
 app = typer.Typer(
@@ -39,6 +45,8 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
+        from sensorimotor import __version__
+
         typer.echo(f"sensorimotor {__version__}")
         raise typer.Exit()
 
@@ -57,7 +65,7 @@ def _root(
 
 def _sim_executor(**kwargs: Any) -> Any:
     """The recorder's `SimExecutor`, imported (with MuJoCo) only when `evaluate --execute` runs."""
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     return SimExecutor(**kwargs)
 
@@ -78,7 +86,11 @@ def _register() -> None:
     __import__("sensorimotor.experiments.cli", fromlist=["register"]).register(app)
 
 
-_register()
+try:
+    _register()
+except KeyboardInterrupt:
+    sys.stderr.write("interrupted\n")
+    raise SystemExit(130) from None
 
 
 def main() -> None:

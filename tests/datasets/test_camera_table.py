@@ -10,9 +10,9 @@ import pytest
 
 from sensorimotor.datasets import ConvertConfig, convert, merge_datasets, open_dataset, remove_sessions
 from sensorimotor.datasets import format as fmt
-from sensorimotor.recorder.camera import ImageConfig, decode_jpeg
-from sensorimotor.recorder.frame_loop import record
-from sensorimotor.recorder.session import BabbleConfig
+from sensorimotor.recorder.perception.camera import ImageConfig, decode_jpeg
+from sensorimotor.recorder.loop.frame_loop import record
+from sensorimotor.recorder.loop.session import BabbleConfig
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

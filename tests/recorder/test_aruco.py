@@ -10,10 +10,10 @@ import pytest
 from typer.testing import CliRunner
 
 from sensorimotor.cli import app
-from sensorimotor.recorder.aruco import pattern
-from sensorimotor.recorder.frame_loop import record
-from sensorimotor.recorder.session import BabbleConfig
-from sensorimotor.recorder.vision import VisionConfig
+from sensorimotor.recorder.perception.aruco import pattern
+from sensorimotor.recorder.loop.frame_loop import record
+from sensorimotor.recorder.loop.session import BabbleConfig
+from sensorimotor.recorder.perception.vision import VisionConfig
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

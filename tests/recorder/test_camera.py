@@ -14,12 +14,12 @@ from typer.testing import CliRunner
 
 from sensorimotor.cli import app
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.camera import (CameraImager, ImageConfig, check_camera_rate, decode_jpeg,
+from sensorimotor.recorder.perception.camera import (CameraImager, ImageConfig, check_camera_rate, decode_jpeg,
                                           image_frames)
-from sensorimotor.recorder.frame_loop import build_world, record
-from sensorimotor.recorder.registry import BEHAVIOURS
-from sensorimotor.recorder.session import BabbleConfig
-from sensorimotor.recorder.vision import Camera
+from sensorimotor.recorder.loop.frame_loop import build_world, record
+from sensorimotor.recorder.behaviours.registry import BEHAVIOURS
+from sensorimotor.recorder.loop.session import BabbleConfig
+from sensorimotor.recorder.perception.vision import Camera
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sensorimotor.errors import UsageError
-from sensorimotor.recorder.egosphere import AttentionConfig, EgoSphere, icosphere, nearest, projection_error
+from sensorimotor.recorder.perception.egosphere import AttentionConfig, EgoSphere, icosphere, nearest, projection_error
 
 #: depth -> (mean, max) projection error bounds, deg, as stated in docs/perception.md (measured on 20,000
 #: seeded directions; the thesis gives mean 1.15°, max 2.65° at depth 4)

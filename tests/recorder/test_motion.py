@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sensorimotor.recorder.motion import MotionConfig, MotionDetector
+from sensorimotor.recorder.perception.motion import MotionConfig, MotionDetector
 
 
 def _frame(x: int, y: int = 70) -> np.ndarray:

@@ -8,9 +8,9 @@ import os
 import numpy as np
 
 from sensorimotor.datasets import ConvertConfig, convert
-from sensorimotor.recorder.camera import ImageConfig
-from sensorimotor.recorder.frame_loop import record
-from sensorimotor.recorder.session import BabbleConfig
+from sensorimotor.recorder.perception.camera import ImageConfig
+from sensorimotor.recorder.loop.frame_loop import record
+from sensorimotor.recorder.loop.session import BabbleConfig
 from sensorimotor.replay.recording import ReplayConfig, replay
 
 os.environ.setdefault("MUJOCO_GL", "egl")

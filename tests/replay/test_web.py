@@ -17,8 +17,8 @@ import pytest
 from typer.testing import CliRunner
 
 from sensorimotor.cli import app
-from sensorimotor.recorder.frame_loop import record
-from sensorimotor.recorder.session import BabbleConfig
+from sensorimotor.recorder.loop.frame_loop import record
+from sensorimotor.recorder.loop.session import BabbleConfig
 
 SCRIPT = str(Path(sys.executable).parent / "sensorimotor")
 

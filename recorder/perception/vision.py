@@ -1,0 +1,200 @@
+"""Geometric marker detection through the Nao's bottom camera (DESIGN §3).
+
+A marker is detected when it projects inside the image, faces the camera (angle between its normal
+and the ray to the camera below `max_facing_deg`), lies `min_range`..`max_range` from the camera and is
+not occluded (`mj_ray`). The observation is its pixel position (σ = `pixel_noise` px) and a position
+estimate in the torso frame (σ = `position_noise` × distance per axis). Ground truth is returned too,
+for evaluation only: nothing that drives behaviour may read it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import mujoco
+import numpy as np
+
+from sensorimotor.recorder.world.nao import CAMERA_FOV_V_DEG, CAMERA_HEIGHT, CAMERA_WIDTH
+from sensorimotor.recorder.world.parts import INVISIBLE_GROUP
+from sensorimotor.recorder.world.world import World
+
+
+#: geometric: projection of the marker geometry (the default); aruco: rendered ArUco plates and OpenCV (`aruco`).
+VISION_MODES = ("geometric", "aruco")
+
+
+@dataclass(frozen=True)
+class VisionConfig:
+    """Parameters of the geometric detector (all recorded in the session metadata)."""
+
+    mode: str = "geometric"
+    width: int = CAMERA_WIDTH
+    height: int = CAMERA_HEIGHT
+    fov_v_deg: float = CAMERA_FOV_V_DEG
+    max_facing_deg: float = 75.0
+    min_range: float = 0.05
+    max_range: float = 1.5
+    pixel_noise: float = 0.5
+    position_noise: float = 0.005
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics in pixels (square pixels; principal point at the image centre)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def from_fov(cls, width: int, height: int, fov_v_deg: float) -> Intrinsics:
+        fy = (height / 2) / math.tan(math.radians(fov_v_deg) / 2)
+        return cls(width, height, fy, fy, width / 2, height / 2)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(3, 3) camera matrix K."""
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
+
+
+@dataclass
+class Observation:
+    """Markers seen in one frame; arrays have one row per marker of `World.markers`.
+
+    Attributes:
+        detected: (n,) bool.
+        in_image: (n,) bool, projects inside the image in front of the camera (before other tests).
+        uv: (n, 2) px, observed pixel position with noise (NaN where not detected).
+        xyz: (n, 3) m, torso-frame estimate with noise (NaN where not detected).
+        xyz_true: (n, 3) m, ground truth (evaluation only).
+    """
+
+    detected: np.ndarray
+    in_image: np.ndarray
+    uv: np.ndarray
+    xyz: np.ndarray
+    xyz_true: np.ndarray
+
+
+class Camera:
+    """Projection and detection for the camera of a `World` (the Nao's bottom camera).
+
+    Args:
+        noise_block: frames of detection noise drawn from `observe`'s generator at a time (the same numbers as
+            one draw per frame, provided nothing else draws from that generator: the frame loop's vision
+            generator is the camera's alone).
+    """
+
+    def __init__(self, world: World, config: VisionConfig | None = None, *, noise_block: int = 1):
+        self.world = world
+        self.config = config or VisionConfig()
+        c = self.config
+        self.intrinsics = Intrinsics.from_fov(c.width, c.height, c.fov_v_deg)
+        self._cos_facing = math.cos(math.radians(c.max_facing_deg))
+        self._sites = np.array([mk.site for mk in world.markers])
+        self._bodies = [mk.body for mk in world.markers]
+        self._geomid = np.zeros(1, dtype=np.int32)
+        # Rays test every geom group but the one of parts that are drawn and never hide anything.
+        self._groups = np.ones(6, dtype=np.uint8)
+        self._groups[INVISIBLE_GROUP] = 0
+        # Views of MjData's arrays, taken once: MuJoCo writes into the same memory every step, and each attribute
+        # access would build a new array object.
+        d = world.data
+        self._site_xpos, self._site_xmat = d.site_xpos, d.site_xmat
+        self._cam_pos, self._cam_rot = d.cam_xpos[world.camera], d.cam_xmat[world.camera].reshape(3, 3)
+        self._noise_block = max(1, int(noise_block))
+        self._noise: list = []
+        self._noise_rng: np.random.Generator | None = None
+        self._blocks: list[tuple[np.ndarray, ...]] = []
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Camera position (3,) and rotation (3, 3) (columns: image right, image up, backward) in the world."""
+        return self._cam_pos, self._cam_rot
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel positions (n, 2) and depths (n,) m of world points (n, 3); depth <= 0 is behind the camera."""
+        pos, rot = self.pose()
+        pc = (np.asarray(points) - pos) @ rot  # camera coordinates: x right, y up, looking along -z
+        depth = -pc[:, 2]
+        safe = np.where(depth > 1e-9, depth, np.nan)
+        k = self.intrinsics
+        uv = np.column_stack([k.cx + k.fx * pc[:, 0] / safe, k.cy - k.fy * pc[:, 1] / safe])
+        return uv, depth
+
+    def pixels(self, points: np.ndarray) -> tuple[list[tuple[float, float] | None], list[bool]]:
+        """Pixel positions of a few world points (n, 3): (u, v) or None behind the camera, and inside flags."""
+        (cx, cy, cz), r = self._cam_pos.tolist(), self._cam_rot.tolist()
+        k = self.intrinsics
+        out: list[tuple[float, float] | None] = []
+        inside = []
+        for px, py, pz in np.asarray(points).tolist():
+            dx, dy, dz = px - cx, py - cy, pz - cz
+            depth = -(dx * r[0][2] + dy * r[1][2] + dz * r[2][2])
+            if depth <= 1e-9:
+                out.append(None)
+                inside.append(False)
+                continue
+            u = k.cx + k.fx * (dx * r[0][0] + dy * r[1][0] + dz * r[2][0]) / depth
+            v = k.cy - k.fy * (dx * r[0][1] + dy * r[1][1] + dz * r[2][1]) / depth
+            out.append((u, v))
+            inside.append(0 <= u < k.width and 0 <= v < k.height)
+        return out, inside
+
+    def inside(self, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """(n,) bool, in front of the camera and inside the image."""
+        k = self.intrinsics
+        with np.errstate(invalid="ignore"):
+            return (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < k.width) & (uv[:, 1] >= 0) & (uv[:, 1] < k.height)
+
+    def observe(self, rng: np.random.Generator) -> Observation:
+        """Detect every marker in the current state. Draws the same amount of noise every frame."""
+        c, k = self.config, self.intrinsics
+        d, m = self.world.data, self.world.model
+        true = self._site_xpos[self._sites]
+        normals = self._site_xmat[self._sites, 2::3]  # third column of each rotation: the marker's normal
+        cam_pos = self._cam_pos
+        (cx, cy, cz), r = cam_pos.tolist(), self._cam_rot.tolist()
+        n = len(self._sites)
+        if rng is not self._noise_rng or not self._noise:
+            self._noise = rng.standard_normal((self._noise_block, n, 5)).tolist()[::-1]
+            self._noise_rng = rng
+        noise = self._noise.pop()
+        if not self._blocks:  # each frame's arrays are views of fresh blocks, never reused: observations can be kept
+            blocks = (np.zeros((64, n), np.bool_), np.zeros((64, n), np.bool_), np.full((64, n, 2), math.nan),
+                      np.full((64, n, 3), math.nan))
+            self._blocks = list(zip(*blocks))[::-1]
+        detected, in_image, uv, xyz = self._blocks.pop()
+        # A handful of markers: plain floats are several times faster than numpy on arrays this small.
+        for i, ((px, py, pz), (nx, ny, nz)) in enumerate(zip(true.tolist(), normals.tolist())):
+            dx, dy, dz = px - cx, py - cy, pz - cz
+            xc = dx * r[0][0] + dy * r[1][0] + dz * r[2][0]
+            yc = dx * r[0][1] + dy * r[1][1] + dz * r[2][1]
+            depth = -(dx * r[0][2] + dy * r[1][2] + dz * r[2][2])
+            if depth <= 1e-9:
+                continue
+            u, v = k.cx + k.fx * xc / depth, k.cy - k.fy * yc / depth
+            if not (0 <= u < k.width and 0 <= v < k.height):
+                continue
+            in_image[i] = True
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            # facing: angle between the normal and the ray to the camera (-d) below the threshold
+            if -(nx * dx + ny * dy + nz * dz) <= self._cos_facing * dist or not c.min_range <= dist <= c.max_range:
+                continue
+            # A ray from the camera to the marker; the marker's own body is excluded (the marker sits on it).
+            direction = np.array([dx / dist, dy / dist, dz / dist])
+            hit = mujoco.mj_ray(m, d, cam_pos, direction, self._groups, 1, self._bodies[i], self._geomid)
+            if 0 <= hit < dist - 1e-4:
+                continue
+            detected[i] = True
+            e = noise[i]
+            uv[i] = [u + c.pixel_noise * e[0], v + c.pixel_noise * e[1]]
+            s = c.position_noise * dist
+            xyz[i] = [px + s * e[2], py + s * e[3], pz + s * e[4]]
+        return Observation(detected, in_image, uv, xyz, true)
