@@ -25,6 +25,8 @@ Examples:
   sensorimotor dataset export-lerobot ds -o ds-lerobot
 
   sensorimotor dataset merge left-ds right-ds -o both-ds
+
+  sensorimotor dataset upgrade old-ds -o ds3
 """
 
 dataset_app = typer.Typer(help=DATASET_HELP, no_args_is_help=True, cls=CommandGroup)
@@ -67,13 +69,19 @@ def convert_cmd(
     with progress:
         task = progress.add_task("convert", total=len(files), info="")
 
+        told: set[Path] = set()
+
         def on_file(o: FileOutcome) -> None:
             progress.advance(task)
             if o.status == "failed" and not fail_fast:  # with --fail-fast the raised error says it, once
                 err_console.print(f"[bold red]error:[/] {safe(o.reason, markup=True)}", markup=True)
+                told.add(o.path)
 
         report = convert(ConvertConfig(tuple(files), out, jobs=jobs, engine=engine, recover=recover,
                                        fail_fast=fail_fast), on_file=on_file, on_wait=note)
+    for o in report.failed:  # refused at the commit (e.g. a robot name the dataset has with other joints)
+        if o.path not in told:
+            err_console.print(f"[bold red]error:[/] {safe(o.reason, markup=True)}", markup=True)
     if not quiet:
         for o in report.files:
             if o.status == "added":
@@ -198,7 +206,7 @@ def merge_cmd(
     out: Path = typer.Option(..., "-o", "--out", help="Output dataset folder (new)."),
     force: bool = typer.Option(False, "--force", help="Overwrite the output folder."),
 ) -> None:
-    """Merge two datasets into a new one (features must agree; shared sessions taken once).
+    """Merge two datasets into a new one (their robots unified; shared sessions taken once).
 
     Examples:
 
@@ -212,6 +220,30 @@ def merge_cmd(
     info = merge_datasets(a, b, out, force=force)
     out_console.print(f"wrote {safe(out)}: {plural(info.counts['sessions'], 'session')}, "
                       f"{plural(info.counts['frames'], 'frame')}")
+
+
+@dataset_app.command("upgrade")
+@guarded
+def upgrade_cmd(
+    dataset: Path = typer.Argument(..., help="Dataset folder of any format this version opens (1 to 3)."),
+    out: Path = typer.Option(..., "-o", "--out", help="Output dataset folder (new), in the current format."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output folder (a dataset)."),
+) -> None:
+    """Rewrite a dataset of an earlier format in the current one (the input is left as it is).
+
+    Datasets of earlier formats open read-only (info, validate, train, replay, export); to add or remove
+    sessions, upgrade them first.
+
+    Examples:
+
+      sensorimotor dataset upgrade old-ds -o ds3
+    """
+    from sensorimotor.datasets.legacy import upgrade_dataset
+
+    check_output(out, force, kind="folder")
+    info = upgrade_dataset(dataset, out, force=force)
+    out_console.print(f"wrote {safe(out)}: {info.format_version}, {info.counts['sessions']} sessions, "
+                      f"{info.counts['frames']} frames")
 
 
 def _seconds(value: float | None) -> str:

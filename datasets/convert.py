@@ -20,9 +20,9 @@ import pyarrow as pa
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets import store
 from sensorimotor.datasets.ingest import StagedSession, ingest_file
-from sensorimotor.recorder.log.log_reader import file_sha256
+from sensorimotor.paths import file_sha256
 from sensorimotor.engine import get_engine
-from sensorimotor.errors import InputFileError, SensorimotorError, UsageError
+from sensorimotor.errors import DatasetError, InputFileError, SensorimotorError, UsageError
 
 
 @dataclass(frozen=True)
@@ -186,7 +186,7 @@ def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | N
                     on_file(outcome)
                 if res.error and config.fail_fast:
                     raise InputFileError(res.error)
-            _commit(root, results, report, on_wait)
+            _commit(root, results, report, on_wait, fail_fast=config.fail_fast)
     finally:
         if created and not (root / fmt.INFO_FILE).exists():
             # Nothing was committed into a dataset this call created: leave no trace.
@@ -209,7 +209,7 @@ def _known_hashes(root: Path) -> set[str]:
 
 
 def _commit(root: Path, results: list[_Result], report: ConvertReport,
-            on_wait: Callable[[str], None] | None = None) -> None:
+            on_wait: Callable[[str], None] | None = None, *, fail_fast: bool = False) -> None:
     staged = [r.staged for r in results if r.staged is not None]
     if not staged:
         return
@@ -218,7 +218,8 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport,
         # Another converter may have committed the same file since the workers started.
         known = _known_hashes(root)
         change = store.Change(store.read_table(root, fmt.SESSIONS_FILE, fmt.SESSIONS_SCHEMA),
-                              store.read_table(root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA))
+                              store.read_table(root, fmt.SEGMENTS_FILE, fmt.SEGMENTS_SCHEMA),
+                              store.dataset_robots(root))
         rows, segs = [], []
         new_models: set[str] = set()
         for res in results:
@@ -229,6 +230,15 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport,
                 o = by_path[res.path]
                 o.status, o.reason, o.session = "skipped", "already in the dataset (same sha256)", None
                 continue
+            try:  # a robot the dataset has not seen yet adds its columns (schema evolution)
+                robots = fmt.union_robots(change.robots, s.robots, str(res.path))
+            except DatasetError as exc:
+                if fail_fast:
+                    raise InputFileError(str(exc)) from None
+                o = by_path[res.path]
+                o.status, o.reason, o.session = "failed", str(exc), None
+                continue
+            change.robots = robots
             known.add(s.row["source_sha256"])
             for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR, fmt.CAMERA_DIR):
                 part = fmt.partition_dir(s.staging, table, s.session)

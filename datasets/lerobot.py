@@ -1,6 +1,7 @@
 """Export to LeRobot dataset v3.0 (docs/lerobot.md), one episode per session.
 
-Columns: `observation.state` = the Nao's measured joint positions (10, rad), `observation.velocity` (rad/s),
+Columns: `observation.state` = the Nao's measured joint positions (10, rad; a dataset without a Nao: its first
+robot's), `observation.velocity` (rad/s),
 `observation.effort` (N.m), `action` = the joint command in force (rad; the measured position where a
 session has no command, i.e. kinesthetic teaching); the same four for every other robot in the sessions, named
 `observation.<robot>.state`, `.velocity`, `.effort` and `action.<robot>` (a PUMA trajectory: `observation.puma.state`
@@ -17,7 +18,6 @@ channel over the images, in [0, 1], shaped (3, 1, 1) as LeRobot's.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import uuid
 from pathlib import Path
@@ -31,8 +31,7 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.dataset import fsl_to_numpy, open_dataset
 from sensorimotor.errors import UsageError
 from sensorimotor.loads import parse_json
-from sensorimotor.paths import check_replace, temp_dir_beside
-from sensorimotor.recorder.log.schemas import ROBOT_JOINTS
+from sensorimotor.paths import check_replace, replace_folder, temp_dir_beside
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -51,15 +50,20 @@ SCALAR_FEATURES = {"timestamp": "float32", "frame_index": "int64", "episode_inde
                    "task_index": "int64"}
 
 
-def _vectors(robots: tuple[str, ...]) -> dict[str, tuple[str, tuple[str, ...]]]:
-    """LeRobot feature -> (frames column, joint names) of the vector features, the Nao's first."""
+def _vectors(robots: tuple[str, ...], named: fmt.Robots) -> dict[str, tuple[str, tuple[str, ...]]]:
+    """LeRobot feature -> (frames column, joint names) of the vector features, the Nao's first; the columns and
+    joint names are the dataset's own (dataset.json)."""
     out = {}
+    # The main robot's vectors are LeRobot's own `observation.state` / `action`: the Nao's, or the first robot's in
+    # a dataset without one (an arm from a URDF file).
+    main = fmt.NAO if fmt.NAO in robots else robots[0]
     for robot in robots:
-        for feature, column in VECTOR_FEATURES.items():
-            if robot != "nao":
+        columns = fmt.robot_columns(named, robot)
+        for feature, quantity in VECTOR_FEATURES.items():
+            if robot != main:
                 head, _, tail = feature.partition(".")
                 feature = f"{head}.{robot}" + (f".{tail}" if tail else "")
-            out[feature] = (fmt.robot_prefix(robot) + column, tuple(ROBOT_JOINTS[robot]))
+            out[feature] = (columns[quantity], tuple(named[robot]["joints"]))
     return out
 
 
@@ -76,15 +80,14 @@ def _data_schema(vectors: dict[str, tuple[str, tuple[str, ...]]]) -> pa.Schema:
     return pa.schema(fields)
 
 
-def _robots(rows: list[dict[str, Any]]) -> tuple[str, ...]:
-    """The robots of the sessions (the Nao first), the same in every one: LeRobot has one feature set."""
+def _robots(rows: list[dict[str, Any]], named: fmt.Robots) -> tuple[str, ...]:
+    """The robots of the sessions (the dataset's order), the same in every one: LeRobot has one feature set for
+    every frame and no missing values, so sessions of different robots cannot share one LeRobot dataset."""
     found: dict[tuple[str, ...], str] = {}
     for r in rows:
-        robots = tuple(sorted(set((r.get("robot") or "nao").split("+")) | {"nao"}, key=lambda x: (x != "nao", x)))
-        unknown = [x for x in robots if x not in ROBOT_JOINTS]
-        if unknown:
-            raise UsageError(f"session {r['session']} has an unknown robot {unknown[0]!r}: known robots are "
-                             + ", ".join(ROBOT_JOINTS))
+        robots = tuple(x for x in named if x in (r.get("robots") or []))
+        if not robots:
+            raise UsageError(f"session {r['session']} has no robot joints: it cannot be a LeRobot episode")
         found.setdefault(robots, r["session"])
     if len(found) > 1:
         kinds = "; ".join(f"{'+'.join(k)} (e.g. {v})" for k, v in found.items())
@@ -160,13 +163,7 @@ def export_lerobot(dataset: str | Path, out: str | Path, *, fps: int = 25, force
     tmp = temp_dir_beside(real)  # created exclusively: nothing planted at a guessed name is written into
     try:
         info = _write(ds, rows, tmp, fps)
-        if real.exists():
-            trash = real.parent / f".{real.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(real, trash)
-            os.replace(tmp, real)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, real)
+        replace_folder(tmp, real)  # atomic: the old folder or the new one, never neither
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return info
@@ -225,8 +222,8 @@ def _shaped(feature: str, stats: dict[str, np.ndarray]) -> dict[str, np.ndarray]
 
 def _write(ds: Any, rows: list[dict[str, Any]], root: Path, fps: int) -> dict[str, Any]:
     tasks: dict[str, int] = {}
-    robots = _robots(rows)
-    vectors = _vectors(robots)
+    robots = _robots(rows, ds.info.robots)
+    vectors = _vectors(robots, ds.info.robots)
     schema = _data_schema(vectors)
     image_size = _image_size(ds, rows)
     if image_size is not None:

@@ -24,7 +24,8 @@ NAME = "action-selection"
 TITLE = "Action selection by internal simulation"
 THESIS = "4.3.1, Figs. 4.8–4.10"
 TARGET = "the chosen arm agrees with the arm that really reaches better on ≥ 95 % of the targets where the two " \
-         "executed errors differ by > 1 cm"
+         "executed errors differ by > 1 cm, and more often than the side rule (left if y > 0) within 6 cm of the " \
+         "midline, where that rule is uninformative"
 
 THESIS_SAMPLES = {"left": 73149, "right": 56844}
 QUICK_SAMPLES = {"left": 1200, "right": 1000}
@@ -49,7 +50,12 @@ class Config:
     motor: str = "arm_targets"
     history: int = 0
     backends: tuple[str, ...] = ("mlp", "knn")
-    knn_k: int = 5
+    #: The validate stage chooses k and the MLPs' hidden width (None: twice the input width) from these.
+    k_candidates: tuple[int, ...] = (3, 5, 10)
+    width_candidates: tuple[int | None, ...] = (None, 32)
+    n_validate: int = 300
+    #: The validate stage's babbling: one session per arm of this length (only `n_validate` of it is executed).
+    validate_s: float = 300.0
     knn_scale_inputs: bool = False
     mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
@@ -66,13 +72,17 @@ class Config:
         return [A.ArmData("left", False, self.samples_left, self.first_seed_left),
                 A.ArmData("right", False, self.samples_right, self.first_seed_right)]
 
+    def seed_sets(self) -> dict[str, frozenset[int]]:
+        """Every recording's seed by role: training blocks, validation babbling, held-out (test) babbling."""
+        return A.arm_seed_sets(self.arms())
+
 
 def config(quick: bool = False, seed: int = 0) -> Config:
     """The full run (thesis sizes) or the quick one; session seeds are offset by 10,000 × `seed`."""
     base = 10_000 * seed
     if quick:
         return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"], session_s=300.0,
-                      heldout_s=120.0,
+                      heldout_s=120.0, validate_s=120.0,
                       first_seed_left=base + 1000, first_seed_right=base + 2000,
                       mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS})
     return Config(first_seed_left=base + 1000, first_seed_right=base + 2000)
@@ -90,7 +100,7 @@ def collect(run: Run, cfg: Any, arms: list[A.ArmData]) -> tuple[Path, list[str],
         def record(folder: Path, a: A.ArmData = a) -> list[dict[str, Any]]:
             return record_until(run, folder, arm=a.arm, strategy=cfg.strategy, tool=a.tool, samples=a.samples,
                                 session_s=cfg.session_s, first_seed=a.first_seed,
-                                description=f"babbling {a.label}")
+                                description=f"babbling {a.label}", seed_block=A.TRAIN_BLOCK)
 
         sessions[a.label] = run.stage(f"record-{a.label}", params, record)
     files = [r["file"] for a in arms for r in sessions[a.label]]
@@ -104,16 +114,107 @@ def collect(run: Run, cfg: Any, arms: list[A.ArmData]) -> tuple[Path, list[str],
     return run.folder / "dataset" / "ds", files, sessions
 
 
-def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str], targets: np.ndarray,
-                     suffix: str = "") -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
-    """The `models` and `select` stages: fit the pairs, then simulate, choose and execute every target."""
-    models = f"models{suffix}"
+def candidates(cfg: Any, backend: str) -> list[tuple[str, dict[str, Any]]]:
+    """(tag, params) of every candidate the validate stage tries for `backend`."""
+    if backend == "knn":
+        return [(f"k{k}", {"n_neighbors": k, "scale_inputs": cfg.knn_scale_inputs}) for k in cfg.k_candidates]
+    return [(f"h{w or 'auto'}", {**cfg.mlp, "hidden_layer_size": w}) for w in cfg.width_candidates]
+
+
+def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str]) -> dict[str, Any]:
+    """The `record-validate` and `validate` stages: one more babbling session per arm with a validation seed
+    (first_seed + VALIDATE_OFFSET); every candidate pair is fitted on the training samples and scored on it by
+    the median executed error of its inverse→forward command (on `n_validate` seeded validation transitions);
+    per arm and backend the lowest wins (ties: the first, the smaller model). Nothing of the test seeds is read
+    here."""
+    from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
+
+    specs = [SessionSpec(a.arm, cfg.strategy, cfg.validate_s, a.first_seed + A.VALIDATE_OFFSET, a.tool) for a in arms]
+    run.stage("record-validate", {"specs": specs},
+              lambda folder: record_sessions(run, specs, folder, "validation babbling"))
+
+    def fn(folder: Path) -> dict[str, Any]:
+        from sensorimotor.datasets import open_dataset
+        from sensorimotor.training import load_pair
+
+        convert_sessions(run, [run.folder / "record-validate" / sp.file for sp in specs], folder / "ds",
+                         "converting validation")
+        items, keys = [], []
+        for b in cfg.backends:
+            for tag, params in candidates(cfg, b):
+                for a in arms:
+                    out = folder / "candidates" / f"{a.label}-{b}-{tag}"
+                    items.append((str(dataset), "hand_xyz", "arm_targets", a.where(cfg.strategy), files, a.samples,
+                                  b, params, run.seed, f"{a.label} arm ({b}, {tag})", str(out)))
+                    keys.append((a, b, tag, out))
+        trained = run.map(A._train, items, "validation candidates", info=lambda r: r["name"])
+        vds = open_dataset(folder / "ds")
+        # the executed error on a seeded subsample of each arm's validation transitions (executing is the cost)
+        val = {}
+        for a in arms:
+            tr = vds.transitions("hand_xyz", "arm_targets", 0, where=a.where(cfg.strategy))
+            tr = tr.select(np.lexsort((tr.frame, tr.session)))
+            n = min(cfg.n_validate, len(tr))
+            pick = np.sort(np.random.default_rng([run.seed, A.VALIDATE_OFFSET]).choice(len(tr), n, replace=False))
+            val[a.label] = (tr, pick)
+        sims = [load_pair(out).simulate(val[a.label][0].state_hist, val[a.label][0].state_next)
+                for a, _, _, out in keys]
+        reached = run.map(A._execute, [(a.arm, a.tool, sim.motor[val[a.label][1]].tolist(), cfg.settle_s)
+                                       for (a, _, _, _), sim in zip(keys, sims)], "executing validation commands")
+        rows = []
+        for (a, b, tag, _), info, sim, r in zip(keys, trained, sims, reached):
+            tr, pick = val[a.label]
+            executed = np.linalg.norm(np.asarray(r) - tr.state_next[pick], axis=1)
+            rows.append({"arm": a.label, "backend": b, "candidate": tag, "n": int(len(tr)),
+                         "n_executed": int(len(pick)),
+                         "executed_median_mm": float(np.median(executed) * 1000),
+                         "simulation_median_mm": float(np.median(sim.error) * 1000), "info": info})
+        chosen = {}
+        for a in arms:
+            for b in cfg.backends:
+                mine = [r for r in rows if r["arm"] == a.label and r["backend"] == b]
+                chosen[f"{a.label}-{b}"] = min(mine, key=lambda r: r["executed_median_mm"])["candidate"]
+        return {"seeds": [sp.seed for sp in specs], "rows": rows, "chosen": chosen,
+                "rule": "lowest median executed error on the validation babbling"}
+
     params = {"arms": [asdict(a) for a in arms], "strategy": cfg.strategy, "backends": cfg.backends,
-              "k": cfg.knn_k, "scale": cfg.knn_scale_inputs, "mlp": cfg.mlp, "seed": run.seed}
-    trained = run.stage(models, params, lambda folder: A.train_pairs(
-        run, dataset, folder, arms, strategy=cfg.strategy, backends=cfg.backends,
-        knn={"n_neighbors": cfg.knn_k, "scale_inputs": cfg.knn_scale_inputs}, mlp=cfg.mlp,
-        files=files), deps=["dataset"])
+              "candidates": {b: candidates(cfg, b) for b in cfg.backends}, "seed": run.seed, "files": files,
+              "settle_s": cfg.settle_s, "n_validate": cfg.n_validate}
+    return run.stage("validate", params, fn, deps=["dataset", "record-validate"])
+
+
+def validate_table(val: dict[str, Any]) -> str:
+    """The validate stage's table: every candidate's validation errors, the chosen ones marked."""
+    rows = [[r["arm"], r["backend"], r["candidate"] + (" ✓" if val["chosen"][f"{r['arm']}-{r['backend']}"] ==
+                                                      r["candidate"] else ""),
+             r["n"], r["simulation_median_mm"], r["n_executed"], r["executed_median_mm"]] for r in val["rows"]]
+    return R.table(["arm", "backend", "candidate (✓ chosen)", "validation transitions",
+                    "inverse→forward simulation, median (mm)", "executed (seeded subsample)",
+                    "executed, median (mm)"], rows)
+
+
+def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str], targets: np.ndarray,
+                     val: dict[str, Any], suffix: str = "") -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
+    """The `models` and `select` stages: the validate stage's chosen pairs (copied: they were fitted on the
+    training samples), then simulate, choose and execute every target."""
+    import shutil
+
+    models = f"models{suffix}"
+    chosen = {f"{a.label}-{b}": val["chosen"][f"{a.label}-{b}"] for a in arms for b in cfg.backends}
+
+    def copy(folder: Path) -> list[dict[str, Any]]:
+        out = []
+        for a in arms:
+            for b in cfg.backends:
+                tag = chosen[f"{a.label}-{b}"]
+                shutil.copytree(run.folder / "validate" / "candidates" / f"{a.label}-{b}-{tag}",
+                                folder / f"{a.label}-{b}")
+                info = next(r["info"] for r in val["rows"] if (r["arm"], r["backend"], r["candidate"]) ==
+                            (a.label, b, tag))
+                out.append({**info, "name": f"{a.label} arm ({b})", "candidate": tag})
+        return out
+
+    trained = run.stage(models, {"chosen": chosen}, copy, deps=["validate"])
 
     def select(folder: Path) -> dict[str, Any]:
         return {b: A.select_arms(run, run.folder / models, arms, b, targets, settle_s=cfg.settle_s,
@@ -125,7 +226,7 @@ def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, f
 
 
 #: Held-out babbling: one session per arm with seed first_seed + HELDOUT_OFFSET (no training session reaches it).
-HELDOUT_OFFSET = 900
+HELDOUT_OFFSET = A.HELDOUT_OFFSET
 
 
 def pair_quality(run: Run, cfg: Any, arms: list[A.ArmData], models: dict[str, str]) -> dict[str, dict[str, Any]]:
@@ -135,8 +236,9 @@ def pair_quality(run: Run, cfg: Any, arms: list[A.ArmData], models: dict[str, st
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
 
     specs = [SessionSpec(a.arm, cfg.strategy, cfg.heldout_s, a.first_seed + HELDOUT_OFFSET, a.tool) for a in arms]
+    # the held-out (test) babbling only once the choices are frozen: the stage depends on the validate stage
     run.stage("record-heldout", {"specs": specs},
-              lambda folder: record_sessions(run, specs, folder, "held-out babbling"))
+              lambda folder: record_sessions(run, specs, folder, "held-out babbling"), deps=["validate"])
     run.stage("heldout", {"files": [sp.file for sp in specs]}, lambda folder: convert_sessions(
         run, [run.folder / "record-heldout" / sp.file for sp in specs], folder / "ds", "converting held-out"),
         deps=["record-heldout"])
@@ -179,7 +281,7 @@ def map_figure(path: Path, sel: dict[str, Any], clouds: dict[str, np.ndarray], l
     for i, b in enumerate(backends):
         for j, z in enumerate(zs):
             sc = A.selection_map(axes[i, j], sel[b]["targets"], clouds, labels, z,
-                                 f"{b.upper() if b == 'mlp' else '5-NN'}: targets at z = {z:.2f} m")
+                                 f"{b.upper() if b == 'mlp' else 'k-NN'}: targets at z = {z:.2f} m")
     from matplotlib.lines import Line2D
 
     shades = {labels[0]: (0.55, 0.85, 0.55), labels[1]: (0.55, 0.75, 0.95)}
@@ -218,7 +320,8 @@ def run(run: Run, cfg: Config) -> Outcome:
     labels = (arms[0].label, arms[1].label)
     dataset, files, sessions = collect(run, cfg, arms)
     targets = A.grid(cfg.grid_x, cfg.grid_y, cfg.grid_z)
-    trained, sel = train_and_select(run, cfg, arms, dataset, files, targets)
+    val = validate(run, cfg, arms, dataset, files)
+    trained, sel = train_and_select(run, cfg, arms, dataset, files, targets, val)
     quality = pair_quality(run, cfg, arms, {a.label: "models" for a in arms})
     ds = open_dataset(dataset)
     clouds = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, 6000, run.seed) for a in arms}
@@ -229,19 +332,72 @@ def run(run: Run, cfg: Config) -> Outcome:
     rrd = write_replay(run, dataset, first, [run.folder / "models" / f"{a.label}-{primary}" for a in arms],
                        replay_annotations(sel[primary]["targets"], labels), deps=["dataset", "models", "select"])
     summaries = {b: sel[b]["summary"] for b in cfg.backends}
+    baselines = {b: A.baseline_comparison(sel[b]["targets"], labels) for b in cfg.backends}
     verdicts = {f"agreement_{b}": (summaries[b]["agreement"] is not None
                                    and summaries[b]["agreement"] >= cfg.target_agreement) for b in cfg.backends}
+    verdicts.update({f"beats_side_rule_band_{b}": beats_band(baselines[b]) for b in cfg.backends})
     results = {
         "setup": {"samples": {a.label: a.samples for a in arms}, "n_targets": len(targets),
                   "sessions": sessions, "trained": trained,
                   "held_out": "targets are a fixed grid; ground truth is the simulator executing each command"},
         "figures": {b: summaries[b] for b in cfg.backends},
+        "baseline": baselines,
+        "validate": val,
         "thesis": {"samples_left": THESIS_SAMPLES["left"], "samples_right": THESIS_SAMPLES["right"]},
         "targets": {b: sel[b]["targets"] for b in cfg.backends},
         "pair_quality": quality,
         "files": {"figures": figures, "replay": rrd},
     }
-    return Outcome(results, _report(run, cfg, arms, sessions, trained, summaries, figures, rrd, quality), verdicts)
+    report = _report(run, cfg, arms, sessions, trained, summaries, figures, rrd, quality)
+    return Outcome(results, report + validate_section(val) + baseline_section(baselines), verdicts)
+
+
+def validate_section(val: dict[str, Any]) -> str:
+    return "\n".join(["", "## Validate stage (validation seeds only, before any test seed was recorded)", "",
+                      f"Validation babbling: one session per arm, seeds {', '.join(map(str, val['seeds']))}. "
+                      f"Rule: {val['rule']}; every candidate fitted on the training samples.", "",
+                      validate_table(val), ""])
+
+
+def beats_band(c: dict[str, Any]) -> bool | None:
+    """The model beats the side rule in the band where the rule is uninformative (None: no target there)."""
+    if c["model_agreement_band"] is None:
+        return None
+    return c["model_agreement_band"] > c["baseline_agreement_band"]
+
+
+def baseline_section(baselines: dict[str, dict[str, Any]], rule: str = "the side rule (left arm if y > 0, "
+                     "else right)") -> str:
+    """Model vs baseline, per backend, on the targets where the executed errors differ."""
+    bs = list(baselines)
+    lines = ["", "## Model vs baseline", "",
+             f"Baseline: {rule}, on the same targets and the same executed ground truth.", "",
+             R.table(["", *bs], [
+                 ["targets where executed errors differ", *[baselines[b]["n_differ"] for b in bs]],
+                 ["agreement: model", *[R.pct(baselines[b]["model_agreement"]) for b in bs]],
+                 ["agreement: baseline", *[R.pct(baselines[b]["baseline_agreement"]) for b in bs]],
+                 ["model − baseline, per target [95 % bootstrap CI]",
+                  *[f"{R.pct(baselines[b]['agreement_diff'])} [{R.pct(baselines[b]['agreement_diff_ci'][0])}, "
+                    f"{R.pct(baselines[b]['agreement_diff_ci'][1])}]" for b in bs]],
+                 ["targets where the baseline is wrong", *[baselines[b]["n_baseline_wrong"] for b in bs]],
+                 ["model agreement there", *[R.pct(baselines[b]["model_agreement_where_baseline_wrong"])
+                                             for b in bs]],
+                 [f"targets within {baselines[bs[0]]['band_m'] * 100:g} cm of the midline (y)",
+                  *[baselines[b]["n_band"] for b in bs]],
+                 ["model / baseline agreement there",
+                  *[f"{R.pct(baselines[b]['model_agreement_band'])} / {R.pct(baselines[b]['baseline_agreement_band'])}"
+                    for b in bs]],
+             ]), ""]
+    for b in bs:
+        c = baselines[b]
+        met = beats_band(c)
+        lines.append(R.verdict(met, f"{b}: beats the baseline where it is uninformative (|y| < "
+                                    f"{c['band_m'] * 100:g} cm)",
+                               f"{R.pct(c['model_agreement_band'])} vs {R.pct(c['baseline_agreement_band'])} "
+                               f"({c['n_band']} targets)",
+                               "" if met else "On this grid the side of the target decides the better arm; the "
+                                              "model's agreement says no more than the rule's."))
+    return "\n".join(lines) + "\n"
 
 
 def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, list[dict[str, Any]]],
@@ -261,10 +417,12 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  "order are used.",
                  "Pairs: S = hand_xyz (detected marker estimate), M = arm_targets (commanded absolute angles), "
                  "history 0 — a final configuration gives one hand position whatever the start (thesis Fig. 4.8).",
-                 "5-NN: " + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
+                 "k-NN (k chosen by the validate stage): "
+                 + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
                              "the forward model), as the thesis' knowledge base" if not cfg.knn_scale_inputs else
                              "standardised inputs")
-                 + ". MLP hidden layer: twice the input width (the thesis gives no topology for this experiment): "
+                 + ". MLP hidden layer: chosen by the validate stage (the thesis gives no topology for this "
+                 "experiment): "
                  + ", ".join(f"{t['name']}: forward {t.get('hidden_forward')}, inverse {t.get('hidden_inverse')} "
                              f"units, {t.get('epochs_forward')}/{t.get('epochs_inverse')} epochs"
                              for t in trained if t["backend"] == "mlp") + ".",
@@ -281,7 +439,7 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  ["left-arm training samples", THESIS_SAMPLES["left"], arms[0].samples],
                  ["right-arm training samples", THESIS_SAMPLES["right"], arms[1].samples],
                  ["learner", "MLP, 1 hidden layer, symmetric sigmoid, back-propagation",
-                  "MLP (tanh, Adam mini-batches) and 5-NN"],
+                  "MLP (tanh, Adam mini-batches) and k-NN, k and width chosen on validation babbling"],
                  ["selection", "least Euclidean error of the simulated hand", "the same (P = normalised 1/error)"],
                  ["test targets", "a number of points (Fig. 4.10, not counted)",
                   summaries[cfg.backends[0]]["n_targets"]],

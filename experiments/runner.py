@@ -37,7 +37,7 @@ from sensorimotor import __version__
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 from sensorimotor.console import check_parent
 from sensorimotor.loads import parse_json, read_text
-from sensorimotor.paths import check_replace, is_sha256, write_text_atomic
+from sensorimotor.paths import check_replace, file_sha256, is_sha256, write_text_atomic
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -102,14 +102,6 @@ def canonical(value: Any) -> str:
 
 def sha256_text(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def code_version() -> str:

@@ -87,14 +87,6 @@ class SessionData:
                                                   "height": float(v.get("height", 240))}
 
 
-def session_id(kind: str, sha256: str) -> str:
-    """The datasets' session id rule (DESIGN §5), so a replayed MCAP and its dataset session share an id."""
-    import re
-
-    kind = re.sub(r"[^a-z]", "", kind.lower()) or "session"
-    return f"{kind}-{sha256[:12]}"
-
-
 def check_mcap(path: Path) -> None:
     """Raise InputFileError (one line) for a missing, empty, unreadable or non-MCAP file."""
     if not path.exists():
@@ -121,7 +113,9 @@ def load_mcap(path: Path | str) -> SessionData:
     Raises:
         InputFileError: not an MCAP, truncated, damaged, foreign (missing our topics), or without the MJCF.
     """
-    from sensorimotor.recorder.log.log_reader import SegmentTracker, file_sha256, open_session
+    from sensorimotor.datasets.format import session_id  # the datasets' rule: a replayed MCAP and its dataset
+    from sensorimotor.paths import file_sha256           # session share an id
+    from sensorimotor.recorder.log.log_reader import SegmentTracker, open_session
 
     path = Path(path)
     check_mcap(path)
@@ -225,19 +219,18 @@ def load_dataset_session(dataset: Any, session: str) -> SessionData:
     mjcf = mjcf_path.read_text()
     from sensorimotor.datasets import format as fmt
 
-    # The session's robots: those whose every joint is in the session's MJCF joints (the Nao's alone for
-    # sessions converted before the PUMA existed).
-    sim = set(row.get("sim_joints") or S.NAO_JOINTS)
-    robots = [r for r in fmt.ROBOT_COLUMNS if set(S.ROBOT_JOINTS[r]) <= sim] or ["nao"]
-    position = {r: fmt.robot_prefix(r) + "joint_position" for r in robots}
-    command = {r: fmt.robot_prefix(r) + "joint_command" for r in robots}
+    # The session's robots and their columns, as the dataset names them (dataset.json; `robots` of the row).
+    named = dataset.info.robots
+    robots = [r for r in named if r in (row.get("robots") or [])] or [r for r in named][:1]
+    position = {r: fmt.robot_columns(named, r)["joint_position"] for r in robots}
+    command = {r: fmt.robot_columns(named, r)["joint_command"] for r in robots}
     f = dataset.frames(session, ["t", "frame", *position.values(), *command.values(), "mocap_pos",
                                  "mocap_quat"]).sort_by("frame")
     frame = f.column("frame").to_numpy().astype(np.int64)
     t_ns = f.column("t").to_numpy().astype(np.int64)
-    joints = tuple(j for r in robots for j in S.ROBOT_JOINTS[r])
-    q = np.hstack([fsl_to_numpy(f.column(position[r]), len(S.ROBOT_JOINTS[r])) for r in robots])
-    c = np.hstack([fsl_to_numpy(f.column(command[r]), len(S.ROBOT_JOINTS[r])) for r in robots])
+    joints = tuple(j for r in robots for j in named[r]["joints"])
+    q = np.hstack([fsl_to_numpy(f.column(position[r]), len(named[r]["joints"])) for r in robots])
+    c = np.hstack([fsl_to_numpy(f.column(command[r]), len(named[r]["joints"])) for r in robots])
     markers = tuple(row.get("markers") or ())
     n, m = len(frame), len(markers)
     det = np.zeros((n, m), bool)

@@ -58,7 +58,7 @@ to evaluate on the same selection (and its held-out part).
 
 #: The feature sets of `sensorimotor.datasets.features.FEATURE_SETS`, for the help of --state and --motor (written
 #: out: importing the registry would import PyArrow before `--help` answers; a test keeps the two equal).
-FEATURE_SET_NAMES = ("hand_xyz, arm_joints, hand_xyz+arm_joints, arm_targets, joint_displacement, joint_velocity, "
+FEATURE_SET_NAMES = ("hand_xyz, arm_joints, robot_joints, hand_xyz+arm_joints, arm_targets, joint_displacement, joint_velocity, "
                      "hand_displacement, hand_velocity, hand_object, hand_object_d+arm_joints")
 
 # Flags of the one-job form, as JobConfig keys (None = not given).
@@ -139,11 +139,10 @@ def train_command(job_file: Path | None, out: Path, jobs: int, engine: str, forc
             for note in result.warnings:
                 warn(note)
     if not single:
-        summary = [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error,
-                    "warnings": list(r.warnings)} for r in results]
-        from sensorimotor.paths import write_text_atomic
+        from sensorimotor.training._artifacts import write_metrics
 
-        write_text_atomic(out / "metrics.json", json.dumps(summary, indent=2) + "\n")  # never through a link
+        write_metrics(out, [{"name": r.name, "path": r.path, "metrics": r.metrics, "error": r.error,
+                             "warnings": list(r.warnings)} for r in results])
     failed = [r for r in results if r.error]
     if len(results) > 1 or not failed:  # a result: printed with --quiet too (it hides progress only)
         print_table(_metrics_table(results))
@@ -249,8 +248,10 @@ def _check_dataset(path: Path) -> None:
 
 
 def _is_models_folder(path: Path) -> bool:
-    """A folder `train JOB.toml` wrote (it holds metrics.json)."""
-    return (Path(path) / "metrics.json").is_file()
+    """A folder `train JOB.toml` wrote (the artifact module's rule: it holds metrics.json)."""
+    from sensorimotor.training._artifacts import is_jobs_folder
+
+    return is_jobs_folder(path)
 
 
 def _is_curve_folder(path: Path) -> bool:
