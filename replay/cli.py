@@ -17,15 +17,20 @@ def _size(n: int) -> str:
 
 @guarded
 def replay_command(input: Path, session: list[str], models: list[Path], out: Path | None, spawn: bool,
-                   serve: bool, port: int, force: bool, quiet: bool, trail: int) -> None:
-    if sum([out is not None, spawn, serve]) > 1:
-        raise UsageError("choose one of -o/--out, --spawn and --serve")
-    if not 0 < port < 65536:
-        raise UsageError(f"invalid port {port}: use 1 to 65535")
+                   serve: bool, port: int, force: bool, quiet: bool, trail: int, web: bool = False,
+                   web_port: int = 9090) -> None:
+    if sum([out is not None, spawn, serve, web]) > 1:
+        raise UsageError("choose one of -o/--out, --spawn, --serve and --web")
+    for flag, p in (("port", port), ("web port", web_port)):
+        if not 0 < p < 65536:
+            raise UsageError(f"invalid {flag} {p}: use 1 to 65535")
     if trail < 0:
         raise UsageError(f"invalid trail {trail}: use 0 (none) or a number of frames")
     mode = "spawn" if spawn else "serve" if serve else "save"
     _check_paths(Path(input), [Path(m) for m in models])  # before Rerun, PyArrow and skops are imported
+    if web:
+        _web(input, session, models, port, web_port, quiet, trail)
+        return
 
     from sensorimotor.replay.recording import ReplayConfig, replay
 
@@ -48,6 +53,45 @@ def replay_command(input: Path, session: list[str], models: list[Path], out: Pat
             for rec in result.streams:
                 rec.disconnect()
             out_console.print("stopped")
+
+
+def _web(input: Path, session: list[str], models: list[Path], port: int, web_port: int, quiet: bool,
+         trail: int) -> None:
+    """Write the replay to a private temp folder and serve it with the web viewer on 127.0.0.1 until Ctrl-C."""
+    import shutil
+    import signal
+    import tempfile
+
+    from sensorimotor.replay.recording import ReplayConfig, replay
+    from sensorimotor.replay.web import check_port_free, serve_web
+
+    check_port_free(port, "gRPC"), check_port_free(web_port, "web")  # before the replay's work
+    tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-web-"))
+    try:
+        rrd = tmp / "replay.rrd"
+        result = replay(ReplayConfig(Path(input), tuple(session), tuple(Path(m) for m in models), rrd, "save",
+                                     port, False, trail),
+                        on_session=None if quiet else lambda sid: out_console.print(f"replayed session {safe(sid)}"))
+        server = serve_web(rrd, port, web_port)
+
+        def _stop(signum: int, frame: object) -> None:
+            raise KeyboardInterrupt  # SIGTERM stops the server as Ctrl-C does (and never orphans it)
+
+        previous = signal.signal(signal.SIGTERM, _stop)
+        try:
+            out_console.print(f"serving {plural(len(result.sessions), 'session')} on 127.0.0.1 only: open\n"
+                              f"  {server.url}\nin a browser (over SSH: ssh -L {web_port}:127.0.0.1:{web_port} "
+                              f"-L {port}:127.0.0.1:{port} HOST). Ctrl-C stops the server.")
+            while server.process.poll() is None:
+                time.sleep(0.5)
+            raise UsageError(f"the Rerun web server stopped (exit {server.process.returncode})")
+        except KeyboardInterrupt:
+            out_console.print("stopped")
+        finally:
+            server.stop()
+            signal.signal(signal.SIGTERM, previous)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _check_paths(input: Path, pairs: list[Path]) -> None:
@@ -78,7 +122,10 @@ def register(app: typer.Typer) -> None:
                                         help="Output .rrd (default: next to the input, a.mcap -> a.rrd)."),
         spawn: bool = typer.Option(False, "--spawn", help="Open a native Rerun viewer instead of writing a file."),
         serve: bool = typer.Option(False, "--serve", help="Serve over gRPC on 127.0.0.1 and print the URL."),
-        port: int = typer.Option(9876, "--port", help="Port of --serve."),
+        port: int = typer.Option(9876, "--port", help="Port of --serve (the gRPC server of --web)."),
+        web: bool = typer.Option(False, "--web", help="Serve Rerun's web viewer and the replay on 127.0.0.1 only "
+                                 "and print the URL (headless machine, SSH tunnel); Ctrl-C stops it."),
+        web_port: int = typer.Option(9090, "--web-port", help="HTTP port of --web's viewer page."),
         force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
         trail: int = typer.Option(25, "--trail", help="Frames of the effector's fading trail (0 = none)."),
@@ -101,6 +148,9 @@ def register(app: typer.Typer) -> None:
 
           sensorimotor replay a.mcap --serve --port 9877
 
+          sensorimotor replay a.mcap --web --web-port 9090
+
         then open it with: rerun rerun+http://127.0.0.1:9877/proxy
         """
-        replay_command(input, session, [*pairs, *old_models], out, spawn, serve, port, force, quiet, trail)
+        replay_command(input, session, [*pairs, *old_models], out, spawn, serve, port, force, quiet, trail, web,
+                       web_port)

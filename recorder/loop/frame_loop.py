@@ -36,6 +36,7 @@ from sensorimotor.recorder.loop.stopping import StopFlag, stop_on_signals  # noq
 from sensorimotor.recorder.world.urdf import body_names, urdf_from_model
 from sensorimotor.recorder.perception.vision import Camera
 from sensorimotor.recorder.world.world import World, _as_slice
+from sensorimotor.recorder.perception.camera import ImageConfig, check_camera_rate
 
 
 @dataclass(frozen=True)
@@ -68,10 +69,11 @@ class RecordSummary:
         return self.duration / self.wall_time if self.wall_time else math.inf
 
 
-def build_world(behaviour: Behaviour) -> World:
+def build_world(behaviour: Behaviour, extra: tuple = ()) -> World:
     """The world of `behaviour`'s parts: on the arena among them (default: the Nao), the other parts added; its
-    robots are the arena's first, then the robots among the parts."""
-    parts = tuple(behaviour.parts())
+    robots are the arena's first, then the robots among the parts. `extra` parts are added last (the ArUco
+    plates, which go on every marker the other parts made)."""
+    parts = tuple(behaviour.parts()) + tuple(extra)
     arenas = [p for p in parts if isinstance(p, Arena)]
     if len(arenas) > 1:
         raise UsageError(f"a world has one arena; got {', '.join(p.name for p in arenas)}")
@@ -94,9 +96,16 @@ def wall_clock_start() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
-def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera) -> SessionMeta:
+def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera,
+              images: ImageConfig | None = None) -> SessionMeta:
     k = camera.intrinsics
     vision = camera.config.to_dict() | {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
+    if images is not None:
+        vision["images"] = images.to_dict() | {"camera": world.model.camera(world.camera).name}
+        if head_joints(world):
+            from sensorimotor.recorder.perception.motion import MotionConfig
+
+            vision["motion"] = MotionConfig().to_dict()
     params = setup.params | ({"gaze": cfg.gaze.to_dict(), "head_max_speed": HEAD_MAX_SPEED} if head_joints(world)
                              else {"camera": world.model.camera(world.camera).name})
     return SessionMeta(
@@ -113,12 +122,13 @@ def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera) ->
 
 def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Callable[[Any], Behaviour]] | None = None,
            progress: Callable[[Progress], None] | None = None, stop: Callable[[], bool] | None = None,
-           progress_every: int = 25) -> RecordSummary:
+           progress_every: int = 25, images: ImageConfig | None = None) -> RecordSummary:
     """Record a session of kind `cfg.kind` to `path` (MCAP). Ends early, cleanly, when `stop()` returns True.
 
     Args:
         cfg: the session's config (its kind's dataclass: `BabbleConfig`, `TeachConfig`, `TrajectoryConfig`).
         registry: kind -> behaviour factory (default: `registry.BEHAVIOURS`, every kind the recorder knows).
+        images: camera images on `/camera/image` at `images.rate` Hz (None: none; `camera` module).
 
     Raises:
         UsageError: invalid config or an unknown kind (the message lists the kinds).
@@ -130,17 +140,23 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     if cfg.kind not in registry:
         raise UsageError(f"unknown session kind {cfg.kind!r}: choose one of {', '.join(registry)}")
     steps = check_clock(cfg.fps, cfg.timestep)
+    if images is not None:
+        check_camera_rate(images.rate, cfg.fps)
     behaviour = registry[cfg.kind](cfg)
     if stop is not None and hasattr(behaviour, "stop"):  # a behaviour that plans at reset checks it while it plans
         behaviour.stop = stop
-    world = build_world(behaviour)
+    aruco = getattr(cfg.vision, "mode", "geometric") == "aruco"
+    if aruco:
+        from sensorimotor.recorder.perception.aruco import ArucoCamera, ArucoMarkers
+    world = build_world(behaviour, (ArucoMarkers(),) if aruco else ())
     m, d = world.model, world.data
     m.opt.timestep = cfg.timestep
     rng_behaviour, rng_vision = np.random.default_rng(cfg.seed).spawn(2)
     setup = behaviour.reset(world, rng_behaviour)
     q0 = np.asarray(setup.q0, float)
     world.set_pose(q0)
-    camera = Camera(world, setup.vision or cfg.vision, noise_block=10 * cfg.fps)  # rng_vision is the camera's alone
+    camera = (ArucoCamera if aruco else Camera)(world, setup.vision or cfg.vision, noise_block=10 * cfg.fps)
+    # (rng_vision is the camera's alone)
     head = head_joints(world)  # a robot without a head is watched by a fixed scene camera: no gaze
     head_idx = _as_slice(np.array([world.index(j) for j in head], dtype=int))  # a slice: a view, not a copy
     gaze = GazeController(camera.intrinsics, world.lower[head_idx], world.upper[head_idx], 1 / cfg.fps,
@@ -163,10 +179,12 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     setpoint = q0.copy()
     detections = 0
     interrupted = False
-    meta = _metadata(cfg, setup, world, camera)
+    shoot = _Shooter(world, camera, images, cfg.fps, n_frames) if images is not None else None
+    meta = _metadata(cfg, setup, world, camera, images)
     robot_name = "+".join(r.name for r in world.robots)
     log = SessionLog(Path(path), metadata=meta.encode(), mjcf=world.mjcf, urdf=urdf_from_model(m, robot_name),
-                     frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps)
+                     frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps,
+                     images=shoot is not None)
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
     # MjData's arrays as views taken once (each attribute access builds a new array object; the memory is the same)
     qpos, qvel, force, ctrl, xpos = d.qpos, d.qvel, d.actuator_force, d.ctrl, d.xpos
@@ -184,7 +202,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             detections += seen
             if track:
                 parts_uv, parts_visible = camera.pixels(xpos[parts])
-                gaze_to = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible)
+                gaze_to = gaze.update(q[head_idx], obs.uv[effector] if seen else None, parts_uv, parts_visible,
+                                      shoot.take_motion() if shoot is not None else None)
             action = behaviour.step(frame / cfg.fps, frame, obs)
             for ev in action.events:
                 log.event(t_ns, frame, ev.event, ev.action, ev.target, ev.episode)
@@ -197,6 +216,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                             effort=force[actuator], command=command if action.targets is not None else None,
                             detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,
                             xyz_true=obs.xyz_true)
+            if shoot is not None and shoot.due(frame):
+                shoot.take(log, t_ns, q[head_idx] if track else None)
             # The servos move their setpoint toward the command no faster than their speed limit.
             np.subtract(command, setpoint, out=delta)
             np.minimum(delta, max_step, out=delta)
@@ -223,12 +244,54 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
         interrupted = True
         raise
     finally:
+        if shoot is not None:
+            shoot.close()
+        if aruco:
+            camera.close()
         recorded = log.frames_written
         log.log(recorded * frame_ns, "session interrupted" if interrupted else "session complete")
         log.close(SessionEnd(interrupted, recorded, recorded / cfg.fps, detections))
     wall = time.perf_counter() - wall0
     return RecordSummary(Path(path), recorded, recorded / cfg.fps, detections, interrupted, wall,
                          Path(path).stat().st_size)
+
+
+class _Shooter:
+    """Takes the session's camera images at their frames (`camera.image_frames`) and logs them."""
+
+    def __init__(self, world: World, camera: Camera, images: ImageConfig, fps: int, n_frames: int):
+        from sensorimotor.recorder.perception.camera import CameraImager, calibration, image_frames
+
+        k = camera.intrinsics
+        self._imager = CameraImager(world, k.width, k.height, camera.config.fov_v_deg)
+        self._cal = calibration(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+        self._frames = set(image_frames(images.rate, fps, n_frames).tolist())
+        self._quality = images.quality
+        self._motion: list = []
+        self._detector = None
+        if head_joints(world):  # motion detection from the images replaces the gaze's geometric stand-in
+            from sensorimotor.recorder.perception.motion import MotionDetector
+
+            self._detector = MotionDetector((k.width, k.height))
+
+    def due(self, frame: int) -> bool:
+        return frame in self._frames
+
+    def take(self, log: SessionLog, t_ns: int, head: np.ndarray | None = None) -> None:
+        from sensorimotor.recorder.perception.camera import encode_jpeg
+
+        rgb = self._imager.render()
+        log.image(t_ns, self._imager.name, encode_jpeg(rgb, self._quality), self._cal)
+        if self._detector is not None and head is not None:
+            self._motion = self._detector.update(rgb, head)
+
+    def take_motion(self) -> list:
+        """The motion seen in the latest image pair, once (then nothing until the next image)."""
+        motion, self._motion = self._motion, []
+        return motion
+
+    def close(self) -> None:
+        self._imager.close()
 
 
 def _drive_steps(world: World, drive: Any, steps: int) -> None:

@@ -20,7 +20,7 @@ from sensorimotor.recorder.perception.gaze import GazeConfig
 from sensorimotor.recorder.world.nao import HAND_MARKERS, TOOL_MARKER, check_arm
 from sensorimotor.recorder.world.robot_file import check_robot_options
 from sensorimotor.recorder.loop.stopping import StopFlag, stop_on_signals  # noqa: F401 - re-exported
-from sensorimotor.recorder.perception.vision import VisionConfig
+from sensorimotor.recorder.perception.vision import VISION_MODES, VisionConfig
 
 
 @dataclass(frozen=True)
@@ -75,8 +75,8 @@ class BabbleConfig:
         if not isinstance(self.seed, int) or self.seed < 0:
             raise UsageError(f"invalid seed {self.seed!r}: use an integer >= 0")
         check_clock(self.fps, self.timestep)
-        if self.vision.mode != "geometric":
-            raise UsageError(f"unknown vision mode {self.vision.mode!r}: choose geometric")
+        if self.vision.mode not in VISION_MODES:
+            raise UsageError(f"unknown vision mode {self.vision.mode!r}: choose one of {', '.join(VISION_MODES)}")
         return self
 
     @property
