@@ -14,6 +14,7 @@ import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pyarrow as pa
 
@@ -46,6 +47,10 @@ class ConvertConfig:
     recover: bool = False
     fail_fast: bool = False
     batch_frames: int = 4096
+    #: a topic mapping: the inputs are foreign logs (ROS 2 bags / Foxglove MCAP), read through it
+    mapping: Path | None = None
+    #: frames per second of a foreign log's resampling (None: the mapping's, else the joint states' median rate)
+    fps: float | None = None
 
 
 @dataclass
@@ -87,6 +92,8 @@ class _Job:
     known: frozenset[str]
     recover: bool
     batch_frames: int
+    mapping: Any = None
+    fps: float | None = None
 
 
 @dataclass
@@ -99,6 +106,8 @@ class _Result:
 
 def _work(job: _Job) -> _Result:
     """Worker: hash, skip if known, else stage the session. Returns failures instead of raising."""
+    if job.mapping is not None:
+        return _work_foreign(job)
     try:
         sha = file_sha256(job.path)
     except OSError as exc:
@@ -117,7 +126,32 @@ def _work(job: _Job) -> _Result:
     return _Result(job.path, sha, staged)
 
 
-def expand_inputs(inputs: Sequence[Path]) -> list[Path]:
+def _work_foreign(job: _Job) -> _Result:
+    """`_work` for a foreign log read through the mapping (its hash covers the bag's files and the mapping)."""
+    from sensorimotor.datasets.ros_ingest import bag_sha256, ingest_foreign
+
+    try:
+        sha = bag_sha256(job.path, job.mapping)
+    except SensorimotorError as exc:
+        return _Result(job.path, error=str(exc))
+    except OSError as exc:
+        return _Result(job.path, error=f"{job.path}: cannot be read ({exc.strerror or exc})")
+    if sha in job.known:
+        return _Result(job.path, sha)
+    job.staging.mkdir(parents=True)
+    try:
+        staged = ingest_foreign(job.path, sha, job.staging, job.mapping, recover=job.recover,
+                                batch_frames=job.batch_frames, fps=job.fps)
+    except SensorimotorError as exc:
+        shutil.rmtree(job.staging, ignore_errors=True)
+        return _Result(job.path, sha, error=str(exc))
+    except Exception as exc:  # an unexpected reader error still names the file, never a traceback
+        shutil.rmtree(job.staging, ignore_errors=True)
+        return _Result(job.path, sha, error=f"{job.path}: cannot be converted ({type(exc).__name__}: {exc})")
+    return _Result(job.path, sha, staged)
+
+
+def expand_inputs(inputs: Sequence[Path], *, bags: bool = False) -> list[Path]:
     """Files as given, folders replaced by their ``*.mcap`` files (sorted, recursive).
 
     A file found in a folder is taken only if neither it nor a folder between it and the input folder is a
@@ -128,7 +162,9 @@ def expand_inputs(inputs: Sequence[Path]) -> list[Path]:
     """
     files: list[Path] = []
     for p in map(Path, inputs):
-        if p.is_dir():
+        if bags and p.is_dir() and (p / "metadata.yaml").is_file():
+            files.append(p)  # a rosbag2 folder is one session (its split files, in metadata.yaml's order)
+        elif p.is_dir():
             found = sorted(q for q in p.rglob("*.mcap") if q.is_file())
             for q in found:
                 rel = q.relative_to(p)
@@ -164,7 +200,12 @@ def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | N
         InputFileError: with `fail_fast`, the first bad file (nothing is committed).
         DatasetError / FormatVersionError: the output is not a dataset of this format.
     """
-    files = expand_inputs(config.inputs)
+    mapping = None
+    if config.mapping is not None:
+        from sensorimotor.datasets.ros_mapping import load_mapping
+
+        mapping = load_mapping(config.mapping)
+    files = expand_inputs(config.inputs, bags=mapping is not None)
     if not files:
         raise UsageError("no input files given")
     root = Path(config.out)
@@ -175,8 +216,8 @@ def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | N
         store.clean_staging(root)  # what killed converts left behind
         with store.staging(root) as staging_root:
             known = frozenset(_known_hashes(root))
-            jobs = [_Job(f, staging_root / str(i), known, config.recover, config.batch_frames)
-                    for i, f in enumerate(files)]
+            jobs = [_Job(f, staging_root / str(i), known, config.recover, config.batch_frames, mapping,
+                         config.fps) for i, f in enumerate(files)]
             results: list[_Result] = []
             for res in get_engine(config.engine, config.jobs).map(_work, jobs):
                 results.append(res)

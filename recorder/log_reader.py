@@ -48,6 +48,8 @@ class ReadLimits:
     message_bytes: int = 4 << 20
     #: entries of a per-frame list when the session record does not say how many there are (yet)
     entries_without_metadata: int = 1024
+    #: an embedded message definition (ROS 2 msgdef text, protobuf descriptor set): the standard ones are a few KB
+    schema_bytes: int = 1 << 20
 
 
 #: Wire bytes one entry of a per-frame list (a marker observation, a joint state) takes at most in a log of
@@ -175,7 +177,11 @@ class SessionReader:
     """
 
     def __init__(self, path: Path | str, *, decode: Iterable[str] = (), recover: bool = False,
-                 require_finished: bool = False, unfinished_hint: str = "", limits: ReadLimits = LIMITS):
+                 require_finished: bool = False, unfinished_hint: str = "", limits: ReadLimits = LIMITS,
+                 foreign: bool = False):
+        #: a file not written by us (a ROS 2 bag, a Foxglove MCAP): our topics' schemas are not enforced and ROS 2
+        #: CDR and JSON channels are decoded too (with the file's own embedded message definitions)
+        self.foreign = foreign
         self.path = S.check_mcap_file(path)
         self.size = self.path.stat().st_size
         self.recover = recover
@@ -236,8 +242,24 @@ class SessionReader:
                 self._add_decoder(ch)
 
     def _add_decoder(self, rec: Channel) -> None:
+        schema = self._schemas.get(rec.schema_id)
+        if schema is not None and len(schema.data) > self.limits.schema_bytes:
+            raise _Damage("limit", f"the message definition of topic {rec.topic} ({schema.name}) is "
+                                   f"{len(schema.data):,} bytes, over the limit of {self.limits.schema_bytes:,} bytes")
+        if self.foreign:
+            from sensorimotor.recorder.foreign_decode import decoder_for
+
+            try:
+                decoder = decoder_for(rec.message_encoding, schema, self._factory)
+            except Exception as exc:  # a malformed message definition
+                raise _Damage("corrupt", f"the message definition of topic {rec.topic} "
+                                         f"({schema.name if schema else 'no schema'}) cannot be read "
+                                         f"({type(exc).__name__}: {str(exc)[:120]})") from None
+            if decoder is not None:
+                self._decoders[rec.id] = decoder
+            return
         try:
-            decoder = self._factory.decoder_for(rec.message_encoding, self._schemas.get(rec.schema_id))
+            decoder = self._factory.decoder_for(rec.message_encoding, schema)
         except Exception as exc:  # a schema whose descriptor does not parse
             raise _Damage("corrupt", f"the schema of topic {rec.topic} cannot be read "
                                      f"({type(exc).__name__})") from None
@@ -433,7 +455,7 @@ class SessionReader:
             name = schema.name if schema else ""
             self.topics[rec.topic] = name
             self.encodings[rec.topic] = rec.message_encoding
-            expected = S.TOPIC_SCHEMAS.get(rec.topic)
+            expected = None if self.foreign else S.TOPIC_SCHEMAS.get(rec.topic)
             if expected is not None and name != expected:
                 raise InputFileError(f"{self.path}: topic {rec.topic} has schema {name!r}, expected {expected!r}")
             if rec.topic in self.wanted:

@@ -1,0 +1,217 @@
+"""Read a foreign log (a rosbag2 folder with `metadata.yaml` and split MCAP files, or one MCAP file) through a
+mapping into numeric sample streams: joint positions per joint, transforms per tf edge.
+
+Every file goes through the project's one bounded MCAP reader (`recorder.log_reader.SessionReader`, `foreign=True`):
+record, chunk, message and message-definition sizes are bounded as for our own logs (DESIGN §11). Messages are
+decoded from the bag's embedded definitions (`recorder.foreign_decode`). What is kept per message is numbers only
+(8 bytes per joint or transform component), never the decoded objects.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sensorimotor.datasets.ros_mapping import Mapping
+from sensorimotor.errors import InputFileError
+
+MAX_METADATA_BYTES = 1 << 20
+_FILE_LINE = re.compile(r"^\s*-\s*['\"]?([A-Za-z0-9_.\-]+\.mcap)['\"]?\s*$")
+
+
+def bag_files(path: Path) -> list[Path]:
+    """The MCAP files of a bag: a file as given; a rosbag2 folder's split files in `metadata.yaml` order.
+
+    `metadata.yaml`'s `relative_file_paths` are taken only as plain file names inside the folder (no folder
+    part, no link): a file never supplies a path component unchecked (DESIGN §11).
+    """
+    path = Path(path)
+    if path.is_file():
+        return [path]
+    meta = path / "metadata.yaml"
+    if not meta.is_file():
+        raise InputFileError(f"{path}: not a rosbag2 folder (no metadata.yaml) nor an MCAP file")
+    if meta.stat().st_size > MAX_METADATA_BYTES:
+        raise InputFileError(f"{meta}: {meta.stat().st_size:,} bytes, over the limit of {MAX_METADATA_BYTES:,}")
+    names: list[str] = []
+    inside = False
+    for line in meta.read_text("utf-8", errors="replace").splitlines():
+        if line.strip().startswith("relative_file_paths:"):
+            inside = True
+            continue
+        if inside:
+            m = _FILE_LINE.match(line)
+            if m:
+                names.append(m.group(1))
+            elif line.strip():
+                inside = False
+    if not names:
+        names = sorted(p.name for p in path.glob("*.mcap"))
+    files = []
+    for name in names:
+        f = path / name
+        if "/" in name or name.startswith(".") or f.is_symlink() or not f.is_file():
+            raise InputFileError(f"{meta}: split file {name!r} is not a plain file of the folder")
+        files.append(f)
+    if not files:
+        raise InputFileError(f"{path}: the rosbag2 folder holds no .mcap file")
+    return files
+
+
+@dataclass
+class TopicStats:
+    """Per topic: messages, rate (Hz, median), jitter (s, std of intervals), gaps (intervals > the gap bound)."""
+
+    topic: str
+    schema: str
+    messages: int = 0
+    rate: float = 0.0
+    jitter: float = 0.0
+    gaps: int = 0
+
+
+@dataclass
+class Samples:
+    """What a bag holds for the mapping. Times are int64 ns (the mapping's time source)."""
+
+    joints: tuple[str, ...] = ()
+    js_t: list[int] = field(default_factory=list)
+    js_q: list[np.ndarray] = field(default_factory=list)
+    #: (parent, child) -> [times], [xyz + quat xyzw]; static edges hold one sample at t = -1
+    tf: dict[tuple[str, str], tuple[list[int], list[np.ndarray]]] = field(default_factory=dict)
+    static: set[tuple[str, str]] = field(default_factory=set)
+    description: str | None = None
+    topics: dict[str, str] = field(default_factory=dict)
+    stats: dict[str, TopicStats] = field(default_factory=dict)
+    times: dict[str, list[int]] = field(default_factory=dict)
+    damage: str | None = None
+
+
+def _stamp(msg: Any) -> int | None:
+    """ns of a message's header stamp / foxglove timestamp, or None."""
+    h = getattr(msg, "header", None)
+    st = getattr(h, "stamp", None) if h is not None else getattr(msg, "timestamp", None)
+    if st is None:
+        return None
+    sec = getattr(st, "sec", None)
+    if sec is None:
+        sec = getattr(st, "seconds", 0)
+        nsec = getattr(st, "nanos", 0)
+    else:
+        nsec = getattr(st, "nanosec", getattr(st, "nanos", 0))
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def _joint_arrays(msg: Any) -> tuple[list[str], list[float]]:
+    """(names, positions) of a JointState (ROS 2), foxglove.JointStates or a JSON object of either shape."""
+    if isinstance(msg, dict):
+        if "joints" in msg:
+            return [str(j.get("name")) for j in msg["joints"]], [float(j.get("position")) for j in msg["joints"]]
+        return [str(n) for n in msg.get("name", [])], [float(p) for p in msg.get("position", [])]
+    if hasattr(msg, "joints"):
+        return [j.name for j in msg.joints], [j.position for j in msg.joints]
+    return list(msg.name), list(msg.position)
+
+
+def _transforms(msg: Any) -> list[tuple[str, str, int | None, list[float]]]:
+    """(parent, child, stamp ns, [x y z qx qy qz qw]) of a TFMessage or foxglove.FrameTransforms."""
+    out = []
+    for tr in msg.transforms:
+        if hasattr(tr, "transform"):  # geometry_msgs/TransformStamped
+            t, r = tr.transform.translation, tr.transform.rotation
+            out.append((tr.header.frame_id, tr.child_frame_id, _stamp(tr), [t.x, t.y, t.z, r.x, r.y, r.z, r.w]))
+        else:  # foxglove.FrameTransform
+            t, r = tr.translation, tr.rotation
+            out.append((tr.parent_frame_id, tr.child_frame_id, _stamp(tr), [t.x, t.y, t.z, r.x, r.y, r.z, r.w]))
+    return out
+
+
+def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: bool = False) -> Samples:
+    """The mapped streams of the bag at `path` (a file or rosbag2 folder).
+
+    Args:
+        joints: the joints to keep, in this order (from the URDF / mapping).
+        recover: keep what precedes damage in a truncated or damaged file (reason in `Samples.damage`).
+
+    Raises:
+        InputFileError: damage (unless `recover`), an undecodable mapped type, the mapped joint topic absent
+            (naming the topics the bag has), a joint absent from its messages.
+    """
+    from sensorimotor.recorder.log_reader import SessionReader
+
+    out = Samples(joints=joints)
+    wanted = set(mapping.topics)
+    header = mapping.time_source == "header"
+    index: list[int] | None = None
+    last_names: list[str] | None = None
+    for f in bag_files(path):
+        reader = SessionReader(f, decode=wanted, recover=recover, foreign=True)
+        for m in reader.messages():
+            t = m.log_time
+            if m.topic == mapping.joint_states:
+                names, pos = _joint_arrays(m.msg)
+                if header:
+                    t = _stamp(m.msg) if not isinstance(m.msg, dict) else t
+                if names != last_names:
+                    missing = [j for j in joints if j not in names]
+                    if missing:
+                        raise InputFileError(f"{f}: {mapping.joint_states} lacks joint(s) {', '.join(missing)}; "
+                                             f"it has {', '.join(names[:20]) or 'none'}")
+                    index, last_names = [names.index(j) for j in joints], names
+                if len(pos) != len(names):
+                    raise InputFileError(f"{f}: {mapping.joint_states} at {m.log_time} ns has {len(names)} names "
+                                         f"but {len(pos)} positions")
+                out.js_t.append(int(t))
+                out.js_q.append(np.asarray(pos, np.float64)[index])
+                out.times.setdefault(m.topic, []).append(int(t))
+            elif m.topic in mapping.transforms:
+                static = m.topic.endswith("_static")
+                for parent, child, stamp, v in _transforms(m.msg):
+                    key = (parent.lstrip("/"), child.lstrip("/"))
+                    ts, vs = out.tf.setdefault(key, ([], []))
+                    if static:
+                        out.static.add(key)
+                        ts[:], vs[:] = [-1], [np.asarray(v)]
+                        continue
+                    tt = stamp if header and stamp is not None else m.log_time
+                    ts.append(int(tt))
+                    vs.append(np.asarray(v, np.float64))
+                out.times.setdefault(m.topic, []).append(int(m.log_time))
+            elif m.topic == mapping.description_topic and out.description is None:
+                msg = m.msg
+                out.description = msg.get("data") if isinstance(msg, dict) else msg.data
+        for topic, schema in reader.topics.items():
+            out.topics[topic] = schema
+        undecodable = [t for t in wanted if t in reader.topics and
+                       not any(reader._topic[c] == t for c in reader._decoders)]
+        if undecodable:
+            t = undecodable[0]
+            raise InputFileError(f"{f}: cannot decode {t} of type {reader.topics[t]!r} "
+                                 f"(encoding {reader.encodings.get(t)!r})")
+        if reader.damage:
+            out.damage = reader.damage
+            break
+    if mapping.joint_states not in out.topics:
+        raise InputFileError(f"{path}: has no topic {mapping.joint_states} (the mapping's joint states); its topics: "
+                             f"{', '.join(f'{t} ({s})' for t, s in sorted(out.topics.items())) or 'none'}")
+    return out
+
+
+def topic_stats(samples: Samples, gap_s: float) -> dict[str, TopicStats]:
+    """Rate (median), jitter (std of the intervals) and gaps (intervals over `gap_s`) of each read topic."""
+    out = {}
+    for topic, ts in samples.times.items():
+        s = TopicStats(topic, samples.topics.get(topic, ""), len(ts))
+        if len(ts) > 1:
+            dt = np.diff(np.sort(np.asarray(ts, np.int64))) / 1e9
+            dt = dt[dt > 0]
+            if len(dt):
+                s.rate = float(1.0 / np.median(dt))
+                s.jitter = float(np.std(dt))
+                s.gaps = int((dt > gap_s).sum())
+        out[topic] = s
+    return out

@@ -1,0 +1,132 @@
+"""ROS 2 bags of a known trajectory of a small URDF arm, written with the standard message definitions.
+
+The arm: base_link -joint1 (z, at 0.1 m height)-> link1 -joint2 (z, 0.3 m along x)-> link2 -fixed 0.25 m-> tool0.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+T0 = 1_700_000_000_000_000_000  # header stamps: Unix time (ns)
+L1, L2, H = 0.3, 0.25, 0.1
+
+URDF = """<?xml version="1.0"?>
+<robot name="twolink">
+  <link name="base_link"/><link name="link1"/><link name="link2"/><link name="tool0"/>
+  <joint name="joint1" type="revolute"><parent link="base_link"/><child link="link1"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-1.5" upper="1.5" effort="1" velocity="2"/></joint>
+  <joint name="joint2" type="revolute"><parent link="link1"/><child link="link2"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="2"/></joint>
+  <joint name="tool" type="fixed"><parent link="link2"/><child link="tool0"/><origin xyz="0.25 0 0"/></joint>
+</robot>
+"""
+
+_TIME = "================================================================================\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+_HEADER = ("================================================================================\nMSG: std_msgs/Header\n"
+           "builtin_interfaces/Time stamp\nstring frame_id\n" + _TIME)
+JOINT_STATE = ("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n"
+               + _HEADER)
+TF_MESSAGE = (
+    "geometry_msgs/TransformStamped[] transforms\n"
+    "================================================================================\nMSG: geometry_msgs/TransformStamped\n"
+    "std_msgs/Header header\nstring child_frame_id\nTransform transform\n"
+    "================================================================================\nMSG: geometry_msgs/Transform\n"
+    "Vector3 translation\nQuaternion rotation\n"
+    "================================================================================\nMSG: geometry_msgs/Vector3\n"
+    "float64 x\nfloat64 y\nfloat64 z\n"
+    "================================================================================\nMSG: geometry_msgs/Quaternion\n"
+    "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n" + _HEADER)
+STRING = "string data\n"
+
+
+def q_true(t: np.ndarray) -> np.ndarray:
+    """(n, 2) joint positions (rad) at t (s from the start)."""
+    return np.column_stack([0.8 * np.sin(2 * np.pi * 0.3 * t), 0.6 * np.sin(2 * np.pi * 0.5 * t + 0.4)])
+
+
+def hand_true(t: np.ndarray) -> np.ndarray:
+    """(n, 3) tool0 position in base_link (m): forward kinematics of `q_true`."""
+    q = q_true(t)
+    a = q[:, 0] + q[:, 1]
+    return np.column_stack([L1 * np.cos(q[:, 0]) + L2 * np.cos(a), L1 * np.sin(q[:, 0]) + L2 * np.sin(a),
+                            np.full(len(t), H)])
+
+
+def _stamp(ns: int) -> dict:
+    return {"sec": int(ns // 1_000_000_000), "nanosec": int(ns % 1_000_000_000)}
+
+
+def _tf(ns: int, parent: str, child: str, xyz, yaw: float) -> dict:
+    return {"header": {"stamp": _stamp(ns), "frame_id": parent}, "child_frame_id": child,
+            "transform": {"translation": dict(zip("xyz", map(float, xyz))),
+                          "rotation": {"x": 0.0, "y": 0.0, "z": float(np.sin(yaw / 2)), "w": float(np.cos(yaw / 2))}}}
+
+
+def joint_times(duration: float, seed: int, gap: tuple[float, float] | None = (2.0, 2.2),
+                drop: float = 0.03) -> np.ndarray:
+    """Sample times (s): intervals uniform in [1/105, 1/95] s, a fraction `drop` of single messages dropped and
+    the messages in `gap` missing."""
+    rng = np.random.default_rng(seed)
+    dt = rng.uniform(1 / 105, 1 / 95, int(duration * 110))
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    t = t[t <= duration]
+    keep = rng.random(len(t)) >= drop
+    keep[0] = keep[-1] = True
+    if gap is not None:
+        keep &= ~((t > gap[0]) & (t < gap[1]))
+    return t[keep]
+
+
+def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[float, float] | None = (2.0, 2.2),
+              description: bool = True, log_offset_ns: int = 4_000_000) -> Path:
+    """One MCAP file: /joint_states (~100 Hz), /tf (30 Hz), /tf_static, /robot_description; log times
+    `log_offset_ns` (plus up to 1 ms) after the header stamps."""
+    from mcap_ros2.writer import Writer
+
+    rng = np.random.default_rng(seed + 1)
+    tj = joint_times(duration, seed, gap)
+    tt = np.arange(0, duration + 1e-9, 1 / 30)
+    events = [(t, "js") for t in tj] + [(t, "tf") for t in tt]
+    events.sort(key=lambda e: e[0])
+    with open(path, "wb") as f:
+        w = Writer(f)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
+        tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF_MESSAGE)
+        st = w.register_msgdef("std_msgs/msg/String", STRING)
+        if description:
+            w.write_message("/robot_description", st, {"data": URDF}, log_time=T0)
+        w.write_message("/tf_static", tf, {"transforms": [_tf(T0, "link2", "tool0", (L2, 0, 0), 0.0)]},
+                        log_time=T0)
+        for t, kind in events:
+            ns = T0 + int(round(t * 1e9))
+            log = ns + log_offset_ns + int(rng.integers(0, 1_000_000))
+            q = q_true(np.array([t]))[0]
+            if kind == "js":
+                w.write_message("/joint_states", js, {
+                    "header": {"stamp": _stamp(ns), "frame_id": ""}, "name": ["joint2", "joint1"],
+                    "position": [float(q[1]), float(q[0])], "velocity": [0.0, 0.0], "effort": [0.0, 0.0]},
+                    log_time=log)
+            else:
+                w.write_message("/tf", tf, {"transforms": [_tf(ns, "base_link", "link1", (0, 0, H), q[0]),
+                                                           _tf(ns, "link1", "link2", (L1, 0, 0), q[1])]},
+                                log_time=log)
+        w.finish()
+    return path
+
+
+MAPPING = """
+[joint_states]
+topic = "/joint_states"
+[transforms]
+topics = ["/tf", "/tf_static"]
+[effector]
+frame = "tool0"
+base = "base_link"
+[robot]
+name = "twolink"
+description_topic = "/robot_description"
+[time]
+source = "header"
+"""
