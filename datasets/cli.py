@@ -43,6 +43,10 @@ def convert_cmd(
     fail_fast: bool = typer.Option(False, "--fail-fast", help="Stop at the first bad file and commit nothing."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bar and per-file lines); the summary "
                                "and errors still print."),
+    mapping: Path | None = typer.Option(None, "--mapping", help="A topic mapping (TOML, see `import-mapping`): the "
+                                        "inputs are ROS 2 bags (folders with metadata.yaml) or foreign MCAP files."),
+    fps: float | None = typer.Option(None, "--fps", min=0.1, max=10000.0, help="Frame rate a foreign log is "
+                                     "resampled onto (default: the mapping's, else the joint states' median rate)."),
 ) -> None:
     """Convert session logs (MCAP) into a Parquet dataset.
 
@@ -57,6 +61,8 @@ def convert_cmd(
       sensorimotor convert sessions/ -o ds --jobs 2
 
       sensorimotor convert killed.mcap -o ds --recover
+
+      sensorimotor convert my_bag/ -o ds --mapping arm.toml --fps 50
     """
     from sensorimotor.datasets.convert import ConvertConfig, FileOutcome, convert, expand_inputs
 
@@ -64,7 +70,7 @@ def convert_cmd(
 
     check_parent(out)  # the dataset itself is created or appended to; its parent must exist (every command's rule)
     check_jobs(jobs)  # before the progress starts: a refused command shows no progress line
-    files = expand_inputs(inputs)
+    files = expand_inputs(inputs, bags=mapping is not None)
     progress = make_progress(quiet)
     with progress:
         task = progress.add_task("convert", total=len(files), info="")
@@ -78,7 +84,7 @@ def convert_cmd(
                 told.add(o.path)
 
         report = convert(ConvertConfig(tuple(files), out, jobs=jobs, engine=engine, recover=recover,
-                                       fail_fast=fail_fast), on_file=on_file, on_wait=note)
+                                       fail_fast=fail_fast, mapping=mapping, fps=fps), on_file=on_file, on_wait=note)
     for o in report.failed:  # refused at the commit (e.g. a robot name the dataset has with other joints)
         if o.path not in told:
             err_console.print(f"[bold red]error:[/] {safe(o.reason, markup=True)}", markup=True)
@@ -252,5 +258,8 @@ def _seconds(value: float | None) -> str:
 
 def register(app: typer.Typer) -> None:
     """Add `convert` and the `dataset` commands to the root CLI."""
+    from sensorimotor.datasets import ros_cli
+
     app.command("convert")(convert_cmd)
+    ros_cli.register(app)
     app.add_typer(dataset_app, name="dataset")

@@ -131,7 +131,7 @@ def _work_foreign(job: _Job) -> _Result:
     from sensorimotor.datasets.ros_ingest import bag_sha256, ingest_foreign
 
     try:
-        sha = bag_sha256(job.path, job.mapping)
+        sha = bag_sha256(job.path, job.mapping, job.fps)
     except SensorimotorError as exc:
         return _Result(job.path, error=str(exc))
     except OSError as exc:

@@ -27,7 +27,7 @@ MAX_URDF_BYTES = 8 << 20
 MAX_FRAMES = 50_000_000  # 5.8 days at 100 Hz: a grid beyond it is a bad stamp, not a session
 
 
-def bag_sha256(path: Path, mapping: Mapping) -> str:
+def bag_sha256(path: Path, mapping: Mapping, fps: float | None = None) -> str:
     """The content hash of a bag as converted: its files' bytes and the mapping's text (another mapping makes
     another session)."""
     from sensorimotor.paths import file_sha256
@@ -36,6 +36,8 @@ def bag_sha256(path: Path, mapping: Mapping) -> str:
     for f in bag_files(path):
         h.update(bytes.fromhex(file_sha256(f)))
     h.update(mapping.text.encode())
+    if fps:  # another rate makes another session
+        h.update(f"\0fps={float(fps)!r}".encode())
     return h.hexdigest()
 
 

@@ -353,8 +353,10 @@ def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total:
 
 @guarded
 def inspect(
-    file: Path = typer.Argument(..., help="An MCAP session file."),
+    file: Path = typer.Argument(..., help="An MCAP session file (or, with --mapping, a ROS 2 bag folder or foreign MCAP file)."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
+    mapping: Path | None = typer.Option(None, "--mapping", help="A topic mapping (TOML): read FILE as a foreign log "
+                                        "(ROS 2 bag file or folder) and report per topic its rate, jitter and gaps."),
 ) -> None:
     """Show what a session file holds: duration, topics, rates, session metadata, detection rate.
 
@@ -365,7 +367,14 @@ def inspect(
       sensorimotor inspect a.mcap
 
       sensorimotor inspect a.mcap --json | jq .detection_rate
+
+      sensorimotor inspect my_bag/ --mapping arm.toml
     """
+    if mapping is not None:
+        if _FOREIGN_INSPECT is None:
+            raise RuntimeError("inspect --mapping: no foreign-log reader registered")
+        _FOREIGN_INSPECT(file, mapping, as_json)
+        return
     from sensorimotor.recorder.inspect import inspect_file
 
     r = inspect_file(file)
@@ -404,7 +413,14 @@ def inspect(
         err_console.print("note: `sensorimotor convert --recover` converts the readable part")
 
 
-def register(app: typer.Typer) -> None:
+#: `inspect FILE --mapping MAP`: handed in by the root CLI (the foreign-log reader lives in datasets/, which the
+#: recorder never imports)
+_FOREIGN_INSPECT: Any = None
+
+
+def register(app: typer.Typer, foreign_inspect: Any = None) -> None:
     """Add the recorder's commands to the root CLI."""
+    global _FOREIGN_INSPECT
+    _FOREIGN_INSPECT = foreign_inspect
     app.add_typer(record_app, name="record")
     app.command("inspect")(inspect)

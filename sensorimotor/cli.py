@@ -70,6 +70,13 @@ def _sim_executor(**kwargs: Any) -> Any:
     return SimExecutor(**kwargs)
 
 
+def _foreign_inspect(*args: Any) -> None:
+    """`inspect BAG --mapping MAP`: the datasets' foreign-log reader, handed to the recorder's `inspect`."""
+    from sensorimotor.datasets.ros_cli import foreign_inspect
+
+    foreign_inspect(*args)
+
+
 def _register() -> None:
     # An explicit list (no registration by import side effect): each package adds its own commands.
     # The cli modules import no heavy library at module level, so `--help` and `--version` answer at once.
@@ -78,7 +85,7 @@ def _register() -> None:
     from sensorimotor.replay import cli as replay_cli
     from sensorimotor.training import cli as training_cli
 
-    recorder_cli.register(app)
+    recorder_cli.register(app, foreign_inspect=_foreign_inspect)
     datasets_cli.register(app)
     # training never imports MuJoCo: the recorder's executor is handed to it here, for `evaluate --execute`.
     training_cli.register(app, executor_factory=_sim_executor)
