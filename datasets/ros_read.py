@@ -20,7 +20,8 @@ from sensorimotor.datasets.ros_mapping import Mapping
 from sensorimotor.errors import InputFileError
 
 MAX_METADATA_BYTES = 1 << 20
-_FILE_LINE = re.compile(r"^\s*-\s*['\"]?([A-Za-z0-9_.\-]+\.mcap)['\"]?\s*$")
+_FILE_LINE = re.compile(r"^\s*-\s*['\"]?(.*?)['\"]?\s*$")
+_PLAIN_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]{0,200}\.mcap$")
 
 
 def bag_files(path: Path) -> list[Path]:
@@ -54,7 +55,7 @@ def bag_files(path: Path) -> list[Path]:
     files = []
     for name in names:
         f = path / name
-        if "/" in name or name.startswith(".") or f.is_symlink() or not f.is_file():
+        if not _PLAIN_NAME.match(name) or f.is_symlink() or not f.is_file():
             raise InputFileError(f"{meta}: split file {name!r} is not a plain file of the folder")
         files.append(f)
     if not files:

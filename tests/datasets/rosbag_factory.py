@@ -91,7 +91,7 @@ def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[fl
     events = [(t, "js") for t in tj] + [(t, "tf") for t in tt]
     events.sort(key=lambda e: e[0])
     with open(path, "wb") as f:
-        w = Writer(f)
+        w = Writer(f, chunk_size=8 << 10)  # small chunks: a cut file keeps most of its data
         js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
         tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF_MESSAGE)
         st = w.register_msgdef("std_msgs/msg/String", STRING)

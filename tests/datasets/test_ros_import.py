@@ -1,0 +1,202 @@
+"""Foreign logs (issue 19): ROS 2 bags of a known trajectory, read through a mapping into the dataset."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import rosbag_factory as rf  # noqa: E402
+
+from sensorimotor.datasets.convert import ConvertConfig, convert  # noqa: E402
+from sensorimotor.datasets.ros_mapping import parse_mapping  # noqa: E402
+from sensorimotor.errors import ConfigError, InputFileError  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory) -> Path:
+    return rf.write_bag(tmp_path_factory.mktemp("bag") / "arm.mcap")
+
+
+def _convert(bag: Path, tmp: Path, mapping: str = rf.MAPPING, name: str = "ds", **kw):
+    (tmp / "map.toml").write_text(mapping)
+    return convert(ConvertConfig((bag,), tmp / name, mapping=tmp / "map.toml", **kw))
+
+
+def _tables(ds: Path):
+    frames = pq.read_table(next((ds / "frames").glob("*/*.parquet"))).to_pydict()
+    markers = pq.read_table(next((ds / "markers").glob("*/*.parquet"))).to_pydict()
+    sessions = pq.read_table(ds / "sessions.parquet").to_pylist()
+    return frames, markers, sessions
+
+
+def test_positions_and_effector_match_the_known_trajectory(bag, tmp_path):
+    rep = _convert(bag, tmp_path)
+    assert [o.status for o in rep.files] == ["added"], rep.files[0].reason
+    frames, markers, sessions = _tables(tmp_path / "ds")
+    t = (np.asarray(frames["t"]) - rf.T0) / 1e9
+    q = frames["twolink_joint_position"]
+    ok = np.array([v is not None for v in q])
+    # Linear interpolation's error is at most h^2/8 * max|q''| for the longest interval h interpolated over
+    # (single drops make h up to ~3 intervals of 1/95 s); max|q''| = 0.6 (2 pi 0.5)^2 for joint2.
+    ts = rf.joint_times(4.0, 0)
+    dt = np.diff(ts)
+    h = dt[dt < 0.05].max()
+    bound = h ** 2 / 8 * 0.6 * (2 * np.pi * 0.5) ** 2
+    err = np.abs(np.array([v for v in q if v is not None]) - rf.q_true(t[ok]))
+    assert err.max() <= bound * 1.001
+    assert err.max() > 0  # it did interpolate (the grid is not the sample times)
+    # The effector: tf at 30 Hz, slerp + linear translation; chord error of the two links' arcs bounded by
+    # (l1 + l2) * (h w)^2 / 8 with h = 1/30 s and w the largest joint speed sum (0.8*0.6pi + 0.6*pi rad/s).
+    det = np.asarray(markers["detected"])
+    xyz = np.array(markers["xyz"])[det]
+    w = 0.8 * 2 * np.pi * 0.3 + 0.6 * 2 * np.pi * 0.5
+    hbound = (rf.L1 + rf.L2) * (w / 30) ** 2 / 8
+    herr = np.linalg.norm(xyz - rf.hand_true(t[det]), axis=1)
+    assert herr.max() <= hbound
+    assert det.all()  # tf never gaps (33 ms < the 50 ms gap bound)
+    assert set(markers["marker"]) == {"tool0"}
+    s = sessions[0]
+    assert s["robot"] == "twolink" and s["effector"] == "tool0" and s["kind"] == "rosbag"
+    assert 95 < s["fps"] < 105  # the joint states' median rate
+    assert s["frames"] == len(t)
+
+
+def test_gap_frames_are_marked_and_reported(bag, tmp_path):
+    _convert(bag, tmp_path)
+    frames, _, sessions = _tables(tmp_path / "ds")
+    t = (np.asarray(frames["t"]) - rf.T0) / 1e9
+    gap = np.array([v is None for v in frames["twolink_joint_position"]])
+    ts = rf.joint_times(4.0, 0)
+    # oracle: a grid time is a gap iff the samples around it are more than 50 ms apart
+    i = np.searchsorted(ts, t, side="right")
+    expect = np.array([not (ts[k - 1] == x) and (ts[min(k, len(ts) - 1)] - ts[k - 1] > 0.05) for k, x in zip(i, t)])
+    assert np.array_equal(gap, expect)
+    assert gap.sum() >= 15 and (t[gap] > 1.99).all() and (t[gap] < 2.21).all()
+    assert frames["frame"] == list(range(len(t)))
+    params = json.loads(sessions[0]["params"])
+    assert params["gap_frames"] == int(gap.sum())
+    js = params["topics"]["/joint_states"]
+    assert 95 < js["rate_hz"] < 105 and js["gaps"] == 1 and js["messages"] == len(ts)
+    assert 29.5 < params["topics"]["/tf"]["rate_hz"] < 30.5
+
+
+def test_fps_log_time_and_idempotence(bag, tmp_path):
+    rep = _convert(bag, tmp_path, fps=50.0)
+    ts = rf.joint_times(4.0, 0)
+    assert rep.files[0].frames == int(np.floor((ts[-1] - ts[0]) * 50)) + 1  # the samples' span at 50 Hz
+    again = convert(ConvertConfig((bag,), tmp_path / "ds", mapping=tmp_path / "map.toml", fps=50.0))
+    assert [o.status for o in again.files] == ["skipped"]
+    # log time: the stamps' 4-5 ms offset shifts the grid; positions then lag the trajectory by that much
+    rep = _convert(bag, tmp_path, rf.MAPPING.replace('source = "header"', 'source = "log"'), "ds_log")
+    frames, _, _ = _tables(tmp_path / "ds_log")
+    t = (np.asarray(frames["t"]) - rf.T0) / 1e9
+    assert 0.004 <= t[0] <= 0.005
+
+
+def test_a_truncated_bag_needs_recover(bag, tmp_path):
+    cut = tmp_path / "cut.mcap"
+    data = bag.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    rep = _convert(cut, tmp_path)
+    assert rep.files[0].status == "failed" and "truncated" in rep.files[0].reason
+    assert not (tmp_path / "ds").exists()  # nothing written
+    rep = _convert(cut, tmp_path, recover=True)
+    assert rep.files[0].status == "added" and rep.files[0].recovered
+    assert 0 < rep.files[0].frames < 396
+
+
+def test_a_rosbag2_folder_with_split_files(tmp_path):
+    folder = tmp_path / "bag"
+    folder.mkdir()
+    rf.write_bag(folder / "bag_0.mcap", duration=2.0)
+    (folder / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n"
+                                          "  relative_file_paths:\n    - bag_0.mcap\n  duration: {}\n")
+    rep = _convert(folder, tmp_path)
+    assert rep.files[0].status == "added", rep.files[0].reason
+    (folder / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  relative_file_paths:\n    - ../x.mcap\n")
+    rep = _convert(folder, tmp_path, name="ds2")
+    assert rep.files[0].status == "failed" and not (tmp_path / "ds2").exists()
+
+
+def test_an_unknown_mapping_key_is_one_line_with_the_valid_keys():
+    with pytest.raises(ConfigError) as e:
+        parse_mapping(rf.MAPPING.replace("frame = ", "frme = "))
+    assert str(e.value) == "mapping key effector.frme does not exist; valid keys of [effector]: frame, base, pose_topic"
+    with pytest.raises(ConfigError, match="section 'efector' does not exist; valid sections: joint_states"):
+        parse_mapping(rf.MAPPING.replace("[effector]", "[efector]"))
+
+
+@pytest.mark.parametrize("change, message", [
+    (('topic = "/joint_states"', 'topic = "/js"'), "has no topic /js (the mapping's joint states); its topics: "
+                                                   "/joint_states (sensor_msgs/msg/JointState)"),
+    (('frame = "tool0"', 'frame = "hand"'), "the tf chain from 'base_link' to the effector 'hand' is never "
+                                            "complete"),
+    (('topic = "/joint_states"', 'topic = "/joint_states"\njoints = ["joint1", "elbow"]'),
+     "the mapping's joint(s) elbow are not in the URDF"),
+])
+def test_bad_mappings_are_one_line_and_write_nothing(bag, tmp_path, change, message):
+    rep = _convert(bag, tmp_path, rf.MAPPING.replace(*change))
+    o = rep.files[0]
+    assert o.status == "failed" and message in o.reason and "\n" not in o.reason
+    assert not (tmp_path / "ds").exists()
+
+
+def test_huge_or_malformed_definitions_and_outside_meshes(tmp_path):
+    from mcap_ros2.writer import Writer
+
+    huge = tmp_path / "huge.mcap"
+    with open(huge, "wb") as f:
+        w = Writer(f)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", rf.JOINT_STATE + "#" * (2 << 20) + "\n")
+        w.write_message("/joint_states", js, {"name": [], "position": [], "velocity": [], "effort": []}, log_time=1)
+        w.finish()
+    rep = _convert(huge, tmp_path)
+    assert "over the limit of 1,048,576 bytes" in rep.files[0].reason
+    bad = tmp_path / "bad.mcap"
+    from mcap.writer import Writer as McapWriter
+
+    with open(bad, "wb") as f:
+        w = McapWriter(f)
+        w.start("ros2", "test")
+        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", b"no_such/Type header\nfloat64[ x\n")
+        cid = w.register_channel("/joint_states", "cdr", sid)
+        w.add_message(cid, 1, b"\0\1\0\0", 1)
+        w.finish()
+    rep = _convert(bad, tmp_path, name="ds2")
+    # a definition mcap_ros2 cannot parse, or (it parses leniently) messages it cannot decode: one line, the topic
+    reason = rep.files[0].reason
+    assert "/joint_states" in reason and "cannot be" in reason and "\n" not in reason
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(rf.URDF.replace('<link name="link1"/>', '<link name="link1"><visual><geometry><mesh '
+                                    'filename="../../etc/passwd.stl"/></geometry></visual></link>'))
+    rep = _convert(rf.write_bag(tmp_path / "b.mcap", 1.0), tmp_path,
+                   rf.MAPPING.replace('description_topic = "/robot_description"', 'urdf = "arm.urdf"'), "ds3")
+    assert "points outside the URDF's folder" in rep.files[0].reason
+    assert not any((tmp_path / n).exists() for n in ("ds", "ds2", "ds3"))
+
+
+def test_import_mapping_gives_a_working_mapping(bag, tmp_path):
+    from sensorimotor.datasets.ros_template import starting_mapping
+
+    text = starting_mapping([bag])
+    m = parse_mapping(text)
+    assert (m.joint_states, m.effector_frame, m.effector_base, m.description_topic) == \
+        ("/joint_states", "tool0", "base_link", "/robot_description")
+    rep = _convert(bag, tmp_path, text)
+    assert rep.files[0].status == "added"
+    none = tmp_path / "none.mcap"
+    from mcap_ros2.writer import Writer
+
+    with open(none, "wb") as f:
+        w = Writer(f)
+        st = w.register_msgdef("std_msgs/msg/String", rf.STRING)
+        w.write_message("/chatter", st, {"data": "hi"}, log_time=1)
+        w.finish()
+    with pytest.raises(InputFileError, match=r"no joint states .*; its topics: /chatter \(std_msgs/msg/String\)"):
+        starting_mapping([none])
