@@ -200,3 +200,39 @@ def test_import_mapping_gives_a_working_mapping(bag, tmp_path):
         w.finish()
     with pytest.raises(InputFileError, match=r"no joint states .*; its topics: /chatter \(std_msgs/msg/String\)"):
         starting_mapping([none])
+
+
+OWN_LOG_MAPPING = """
+[joint_states]
+topic = "/robot/joint_states"   # foxglove.JointStates (protobuf)
+[transforms]
+topics = ["/tf"]                # foxglove.FrameTransforms
+[effector]
+frame = "LHand"
+base = "torso"
+[robot]
+name = "nao"
+description_topic = "/robot_description"
+[time]
+source = "log"
+"""
+
+
+def test_our_own_log_read_as_foreign_gives_the_same_frames(record, tmp_path):
+    """A Foxglove-protobuf MCAP (our session log) through a mapping: the same times and joint positions as
+    `convert` without a mapping (its rate is the joint states' median rate = the session's fps)."""
+    log = record(duration=2.0)
+    native = convert(ConvertConfig((log,), tmp_path / "native"))
+    assert native.files[0].status == "added"
+    rep = _convert(log, tmp_path, OWN_LOG_MAPPING, "foreign")
+    assert rep.files[0].status == "added", rep.files[0].reason
+    fa, _, sa = _tables(tmp_path / "native")
+    fb, mb, sb = _tables(tmp_path / "foreign")
+    ja = json.loads((tmp_path / "native" / "dataset.json").read_text())["robots"]["nao"]["joints"]
+    jb = json.loads((tmp_path / "foreign" / "dataset.json").read_text())["robots"]["nao"]["joints"]
+    assert sorted(ja) == sorted(jb)
+    assert fa["t"] == fb["t"] and fa["frame"] == fb["frame"]
+    qa = np.array(fa["joint_position"])[:, [ja.index(n) for n in jb]]
+    np.testing.assert_allclose(np.array(fb["joint_position"]), qa, atol=1e-12)
+    assert sb[0]["fps"] == pytest.approx(sa[0]["fps"])
+    assert all(mb["detected"])  # the hand from /tf at every frame
