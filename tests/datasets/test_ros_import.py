@@ -236,3 +236,48 @@ def test_our_own_log_read_as_foreign_gives_the_same_frames(record, tmp_path):
     np.testing.assert_allclose(np.array(fb["joint_position"]), qa, atol=1e-12)
     assert sb[0]["fps"] == pytest.approx(sa[0]["fps"])
     assert all(mb["detected"])  # the hand from /tf at every frame
+
+
+def test_a_bag_written_by_rosbags(tmp_path):
+    """A rosbag2 folder written by another library (`rosbags`, pure Python, its own CDR serializer and message
+    definitions): import-mapping finds its parts and convert reads the joint positions exactly."""
+    pytest.importorskip("rosbags")
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from sensorimotor.datasets.ros_template import starting_mapping
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    folder = tmp_path / "rb"
+    times = np.arange(0, 1.0, 0.01)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(rf.URDF)
+    with Writer(folder, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+        js = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        tf = w.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=ts)
+        for t in times:
+            ns = rf.T0 + int(round(t * 1e9))
+            q = rf.q_true(np.array([t]))[0]
+            head = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9,
+                                                                                  nanosec=ns % 10**9), frame_id="")
+            msg = T["sensor_msgs/msg/JointState"](header=head, name=["joint1", "joint2"], position=q,
+                                                  velocity=np.zeros(2), effort=np.zeros(2))
+            w.write(js, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+            trs = []
+            for parent, child, xyz, yaw in (("base_link", "link1", (0, 0, rf.H), q[0]),
+                                            ("link1", "tool0", (rf.L1, 0, 0), q[1])):
+                h = T["std_msgs/msg/Header"](stamp=head.stamp, frame_id=parent)
+                tr = T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2]),
+                    rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=np.sin(yaw / 2), w=np.cos(yaw / 2)))
+                trs.append(T["geometry_msgs/msg/TransformStamped"](header=h, child_frame_id=child, transform=tr))
+            w.write(tf, ns, ts.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=trs), "tf2_msgs/msg/TFMessage"))
+    text = starting_mapping([folder])
+    assert 'topic = "/joint_states"' in text and 'frame = "tool0"' in text and 'urdf = "ROBOT.urdf"' in text
+    rep = _convert(folder, tmp_path, text.replace("ROBOT.urdf", "arm.urdf"))
+    assert rep.files[0].status == "added", rep.files[0].reason
+    frames, markers, _ = _tables(tmp_path / "ds")
+    t = (np.asarray(frames["t"]) - rf.T0) / 1e9
+    np.testing.assert_allclose(np.array(frames["robot_joint_position"]), rf.q_true(t), atol=1e-6)
+    assert len(t) == len(times)
