@@ -26,7 +26,7 @@ test: $(STAMP)
 
 ## Benchmarks: each prints ratios against a baseline measured in the same run.
 bench: $(STAMP)
-	for b in startup record convert simulate replay; do [ -f bench/$$b.py ] && $(BIN)/python bench/$$b.py; done
+	for b in startup record convert import simulate replay; do [ -f bench/$$b.py ] && $(BIN)/python bench/$$b.py; done
 
 ## A headless screenshot of the demo's replay (installs xvfb and Mesa's Vulkan with apt when missing).
 screenshot: $(STAMP)
