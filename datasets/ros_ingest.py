@@ -134,7 +134,11 @@ def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str)
     q, qgap = rs.linear(ts, qs, at, gap_ns)
     qd = np.gradient(q, at / 1e9, axis=0) if len(at) > 1 else np.zeros_like(q)
     hand = hgap = None
-    if mapping.effector_frame is not None:
+    if mapping.effector_frame is None and mapping.effector_pose_topic is not None:
+        if not samples.pose_t:
+            raise InputFileError(f"{source}: no {mapping.effector_pose_topic} message (the mapping's effector pose)")
+        hand, hgap = rs.linear(np.asarray(samples.pose_t, np.int64), np.vstack(samples.pose_v), at, gap_ns)
+    elif mapping.effector_frame is not None:
         edges = _tf_path(samples, mapping.effector_base, mapping.effector_frame, source)
         poses = [rs.poses(np.asarray(samples.tf[e][0]), np.vstack(samples.tf[e][1]), at, gap_ns) for e in edges]
         hand = rs.chain(poses)
@@ -176,7 +180,7 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     frames_dir.mkdir(parents=True)
     markers_dir.mkdir(parents=True)
     width = len(joints)
-    effector = mapping.effector_frame
+    effector = mapping.effector_frame or ("effector" if mapping.effector_pose_topic else None)
     fw = pq.ParquetWriter(frames_dir / fmt.PART_FILE, schema, **PARQUET_OPTIONS)
     mw = pq.ParquetWriter(markers_dir / fmt.PART_FILE, fmt.MARKERS_SCHEMA, **PARQUET_OPTIONS)
 

@@ -86,6 +86,9 @@ class Samples:
     tf: dict[tuple[str, str], tuple[list[int], list[np.ndarray]]] = field(default_factory=dict)
     static: set[tuple[str, str]] = field(default_factory=set)
     description: str | None = None
+    #: the effector's pose topic (PoseStamped): times and positions (its frame is the message's)
+    pose_t: list[int] = field(default_factory=list)
+    pose_v: list[np.ndarray] = field(default_factory=list)
     topics: dict[str, str] = field(default_factory=dict)
     stats: dict[str, TopicStats] = field(default_factory=dict)
     times: dict[str, list[int]] = field(default_factory=dict)
@@ -181,6 +184,15 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                     tt = stamp if header and stamp is not None else m.log_time
                     ts.append(int(tt))
                     vs.append(np.asarray(v, np.float64))
+                out.times.setdefault(m.topic, []).append(int(m.log_time))
+            elif m.topic == mapping.effector_pose_topic:  # geometry_msgs/msg/PoseStamped: the hand's pose
+                pose = m.msg["pose"] if isinstance(m.msg, dict) else m.msg.pose
+                p, o = (pose["position"], pose["orientation"]) if isinstance(pose, dict) else \
+                    (pose.position, pose.orientation)
+                get = (lambda d, k: d[k]) if isinstance(p, dict) else getattr
+                stamp = _stamp(m.msg) if header and not isinstance(m.msg, dict) else None
+                out.pose_t.append(int(stamp if stamp is not None else m.log_time))
+                out.pose_v.append(np.array([float(get(p, "x")), float(get(p, "y")), float(get(p, "z"))]))
                 out.times.setdefault(m.topic, []).append(int(m.log_time))
             elif m.topic == mapping.description_topic and out.description is None:
                 msg = m.msg

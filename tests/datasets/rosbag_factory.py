@@ -39,6 +39,14 @@ TF_MESSAGE = (
     "================================================================================\nMSG: geometry_msgs/Quaternion\n"
     "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n" + _HEADER)
 STRING = "string data\n"
+POSE_STAMPED = (
+    "std_msgs/Header header\nPose pose\n"
+    "================================================================================\nMSG: geometry_msgs/Pose\n"
+    "Point position\nQuaternion orientation\n"
+    "================================================================================\nMSG: geometry_msgs/Point\n"
+    "float64 x\nfloat64 y\nfloat64 z\n"
+    "================================================================================\nMSG: geometry_msgs/Quaternion\n"
+    "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n" + _HEADER)
 
 
 def q_true(t: np.ndarray) -> np.ndarray:
@@ -80,7 +88,7 @@ def joint_times(duration: float, seed: int, gap: tuple[float, float] | None = (2
 
 
 def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[float, float] | None = (2.0, 2.2),
-              description: bool = True, log_offset_ns: int = 4_000_000) -> Path:
+              description: bool = True, log_offset_ns: int = 4_000_000, pose: bool = False) -> Path:
     """One MCAP file: /joint_states (~100 Hz), /tf (30 Hz), /tf_static, /robot_description; log times
     `log_offset_ns` (plus up to 1 ms) after the header stamps."""
     from mcap_ros2.writer import Writer
@@ -95,6 +103,7 @@ def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[fl
         js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
         tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF_MESSAGE)
         st = w.register_msgdef("std_msgs/msg/String", STRING)
+        ps = w.register_msgdef("geometry_msgs/msg/PoseStamped", POSE_STAMPED)
         if description:
             w.write_message("/robot_description", st, {"data": URDF}, log_time=T0)
         w.write_message("/tf_static", tf, {"transforms": [_tf(T0, "link2", "tool0", (L2, 0, 0), 0.0)]},
@@ -112,6 +121,12 @@ def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[fl
                 w.write_message("/tf", tf, {"transforms": [_tf(ns, "base_link", "link1", (0, 0, H), q[0]),
                                                            _tf(ns, "link1", "link2", (L1, 0, 0), q[1])]},
                                 log_time=log)
+                if pose:  # the hand's pose as a PoseStamped topic, at the tf's rate
+                    x = hand_true(np.array([t]))[0]
+                    w.write_message("/hand_pose", ps, {
+                        "header": {"stamp": _stamp(ns), "frame_id": "base_link"},
+                        "pose": {"position": dict(zip("xyz", map(float, x))),
+                                 "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}, log_time=log)
         w.finish()
     return path
 

@@ -281,3 +281,17 @@ def test_a_bag_written_by_rosbags(tmp_path):
     t = (np.asarray(frames["t"]) - rf.T0) / 1e9
     np.testing.assert_allclose(np.array(frames["robot_joint_position"]), rf.q_true(t), atol=1e-6)
     assert len(t) == len(times)
+
+
+def test_the_effector_from_a_pose_stamped_topic(tmp_path):
+    bag = rf.write_bag(tmp_path / "pose.mcap", 2.0, gap=None, pose=True)
+    mapping = rf.MAPPING.replace('frame = "tool0"\nbase = "base_link"', 'pose_topic = "/hand_pose"')
+    rep = _convert(bag, tmp_path, mapping)
+    assert rep.files[0].status == "added", rep.files[0].reason
+    frames, markers, sessions = _tables(tmp_path / "ds")
+    t = (np.asarray(frames["t"]) - rf.T0) / 1e9
+    assert set(markers["marker"]) == {"effector"} and sessions[0]["effector"] == "effector"
+    # linear interpolation of the hand's 30 Hz positions: the chord error of its arcs (as for tf, without slerp)
+    w = 0.8 * 2 * np.pi * 0.3 + 0.6 * 2 * np.pi * 0.5
+    err = np.linalg.norm(np.array(markers["xyz"]) - rf.hand_true(t), axis=1)
+    assert err.max() <= (rf.L1 + rf.L2) * (w / 30) ** 2 / 8 and all(markers["detected"])
