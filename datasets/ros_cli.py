@@ -45,12 +45,12 @@ def foreign_inspect(bag: Path, mapping_path: Path, as_json: bool) -> None:
     """`inspect BAG --mapping MAP`: per mapped topic the rate, jitter and gaps, and the resampled frames."""
     from sensorimotor.datasets.ros_ingest import _robot_joints, resample
     from sensorimotor.datasets.ros_mapping import load_mapping
-    from sensorimotor.datasets.ros_read import read_bag, topic_stats
+    from sensorimotor.datasets.ros_read import read_bag, read_description, topic_stats
 
     mapping = load_mapping(mapping_path)
     description = None
     if mapping.urdf is None:
-        description = read_bag(bag, mapping, joints=()).description
+        description = read_description(bag, mapping)
     joints = _robot_joints(mapping, description, str(bag))
     samples = read_bag(bag, mapping, joints=joints)
     stats = topic_stats(samples, mapping.gap)

@@ -19,7 +19,7 @@ import numpy as np
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.ingest import PARQUET_OPTIONS, StagedSession
 from sensorimotor.datasets.ros_mapping import Mapping
-from sensorimotor.datasets.ros_read import Samples, bag_files, read_bag, topic_stats
+from sensorimotor.datasets.ros_read import Samples, bag_files, read_bag, read_description, topic_stats
 from sensorimotor.datasets import ros_resample as rs
 from sensorimotor.errors import InputFileError
 
@@ -123,6 +123,9 @@ def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str)
         raise InputFileError(f"{source}: no {mapping.joint_states} message could be read")
     ts = np.asarray(samples.js_t, np.int64)
     qs = np.vstack(samples.js_q)
+    if len(ts) > 1 and ts.min() == ts.max():
+        raise InputFileError(f"{source}: every {mapping.joint_states} message has the same time {int(ts[0])} ns "
+                             f"(time.source = {mapping.time_source!r}; unset header stamps? try time.source = \"log\")")
     rate = fps or mapping.fps or rs.median_rate(ts)
     if not rate or not np.isfinite(rate):
         raise InputFileError(f"{source}: one {mapping.joint_states} message only: pass --fps")
@@ -164,8 +167,7 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     # The joints come from the URDF, which may itself be in the bag: read the description first when it is.
     description = None
     if mapping.urdf is None:
-        pre = read_bag(path, mapping, joints=(), recover=recover)
-        description = pre.description
+        description = read_description(path, mapping, recover=recover)
     joints = _robot_joints(mapping, description, source)
     samples = read_bag(path, mapping, joints=joints, recover=recover)
     r = resample(samples, mapping, fps, source)

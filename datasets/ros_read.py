@@ -134,6 +134,20 @@ def _transforms(msg: Any) -> list[tuple[str, str, int | None, list[float]]]:
     return out
 
 
+MAX_TF_EDGES = 10_000
+
+
+def read_description(path: Path, mapping: Mapping, *, recover: bool = False) -> str | None:
+    """The first `mapping.description_topic` message's text (the URDF), reading only that topic, or None."""
+    from sensorimotor.recorder.log_reader import SessionReader
+
+    for f in bag_files(path):
+        reader = SessionReader(f, decode=[mapping.description_topic], recover=recover, foreign=True)
+        for m in reader.messages():
+            return m.msg.get("data") if isinstance(m.msg, dict) else m.msg.data
+    return None
+
+
 def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: bool = False) -> Samples:
     """The mapped streams of the bag at `path` (a file or rosbag2 folder).
 
@@ -176,6 +190,8 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                 static = m.topic.endswith("_static")
                 for parent, child, stamp, v in _transforms(m.msg):
                     key = (parent.lstrip("/"), child.lstrip("/"))
+                    if key not in out.tf and len(out.tf) >= MAX_TF_EDGES:
+                        raise InputFileError(f"{f}: more than {MAX_TF_EDGES:,} distinct tf edges (refused)")
                     ts, vs = out.tf.setdefault(key, ([], []))
                     if static:
                         out.static.add(key)

@@ -13,24 +13,30 @@ from typing import Any
 
 from mcap.records import Schema
 
-_ROS2 = None
 
 
 def _json_decode(data: bytes) -> Any:
     return json.loads(bytes(data))
 
 
-def decoder_for(encoding: str, schema: Schema | None, protobuf_factory: Any) -> Callable[[bytes], Any] | None:
-    """A decoder of the channel's messages, or None when its encoding is not one we read."""
-    global _ROS2
+def ros2_factory() -> Any:
+    """A new ROS 2 decoder factory: one per file, since it caches decoders by schema id (ids are per file)."""
+    from mcap_ros2.decoder import DecoderFactory
+
+    return DecoderFactory()
+
+
+def decoder_for(encoding: str, schema: Schema | None, protobuf_factory: Any,
+                ros2: Any) -> Callable[[bytes], Any] | None:
+    """A decoder of the channel's messages, or None when its encoding is not one we read.
+
+    Args:
+        protobuf_factory, ros2: the reader's own factories (`ros2_factory()`), never shared between files.
+    """
     if encoding == "cdr":
         if schema is None or schema.encoding != "ros2msg":
             return None
-        if _ROS2 is None:
-            from mcap_ros2.decoder import DecoderFactory
-
-            _ROS2 = DecoderFactory()
-        return _ROS2.decoder_for(encoding, schema)
+        return ros2.decoder_for(encoding, schema)
     if encoding == "json":
         return _json_decode
     if encoding == "protobuf":

@@ -203,6 +203,7 @@ class SessionReader:
         #: called with (name, data) for each attachment as it is read (before the messages that follow it)
         self.on_attachment: Callable[[str, bytes], None] | None = None
         self._factory = DecoderFactory()
+        self._ros2: Any = None  # the ROS 2 decoder factory of a foreign file (its own: it caches by schema id)
         self._topic: dict[int, str] = {}
         self._decoders: dict[int, Callable[[bytes], Any]] = {}
         self._schemas: dict[int, Schema] = {}
@@ -247,10 +248,12 @@ class SessionReader:
             raise _Damage("limit", f"the message definition of topic {rec.topic} ({schema.name}) is "
                                    f"{len(schema.data):,} bytes, over the limit of {self.limits.schema_bytes:,} bytes")
         if self.foreign:
-            from sensorimotor.recorder.foreign_decode import decoder_for
+            from sensorimotor.recorder.foreign_decode import decoder_for, ros2_factory
 
+            if self._ros2 is None:
+                self._ros2 = ros2_factory()
             try:
-                decoder = decoder_for(rec.message_encoding, schema, self._factory)
+                decoder = decoder_for(rec.message_encoding, schema, self._factory, self._ros2)
             except Exception as exc:  # a malformed message definition
                 raise _Damage("corrupt", f"the message definition of topic {rec.topic} "
                                          f"({schema.name if schema else 'no schema'}) cannot be read "

@@ -154,6 +154,8 @@ def test_huge_or_malformed_definitions_and_outside_meshes(tmp_path):
     with open(huge, "wb") as f:
         w = Writer(f)
         js = w.register_msgdef("sensor_msgs/msg/JointState", rf.JOINT_STATE + "#" * (2 << 20) + "\n")
+        st = w.register_msgdef("std_msgs/msg/String", rf.STRING)
+        w.write_message("/robot_description", st, {"data": rf.URDF}, log_time=1)
         w.write_message("/joint_states", js, {"name": [], "position": [], "velocity": [], "effort": []}, log_time=1)
         w.finish()
     rep = _convert(huge, tmp_path)
@@ -164,6 +166,11 @@ def test_huge_or_malformed_definitions_and_outside_meshes(tmp_path):
     with open(bad, "wb") as f:
         w = McapWriter(f)
         w.start("ros2", "test")
+        did = w.register_schema("std_msgs/msg/String", "ros2msg", rf.STRING.encode())
+        from mcap_ros2._dynamic import serialize_dynamic
+
+        enc = serialize_dynamic("std_msgs/msg/String", rf.STRING)["std_msgs/msg/String"]
+        w.add_message(w.register_channel("/robot_description", "cdr", did), 1, enc({"data": rf.URDF}), 1)
         sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", b"no_such/Type header\nfloat64[ x\n")
         cid = w.register_channel("/joint_states", "cdr", sid)
         w.add_message(cid, 1, b"\0\1\0\0", 1)
@@ -295,3 +302,25 @@ def test_the_effector_from_a_pose_stamped_topic(tmp_path):
     w = 0.8 * 2 * np.pi * 0.3 + 0.6 * 2 * np.pi * 0.5
     err = np.linalg.norm(np.array(markers["xyz"]) - rf.hand_true(t), axis=1)
     assert err.max() <= (rf.L1 + rf.L2) * (w / 30) ** 2 / 8 and all(markers["detected"])
+
+
+def test_constant_header_stamps_say_to_use_log_time(tmp_path):
+    from mcap_ros2.writer import Writer
+
+    bag = tmp_path / "zero.mcap"
+    with open(bag, "wb") as f:
+        w = Writer(f)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", rf.JOINT_STATE)
+        st = w.register_msgdef("std_msgs/msg/String", rf.STRING)
+        w.write_message("/robot_description", st, {"data": rf.URDF}, log_time=1)
+        for i in range(5):
+            w.write_message("/joint_states", js, {"name": ["joint1", "joint2"], "position": [0.1 * i, 0.0],
+                                                  "velocity": [], "effort": []}, log_time=10_000_000 * (i + 1))
+        w.finish()
+    mapping = rf.MAPPING.replace('[effector]\nframe = "tool0"\nbase = "base_link"\n', "")
+    rep = _convert(bag, tmp_path, mapping)
+    assert "has the same time 0 ns" in rep.files[0].reason and 'time.source = "log"' in rep.files[0].reason
+    rep = _convert(bag, tmp_path, mapping.replace('source = "header"', 'source = "log"'))
+    frames, _, sessions = _tables(tmp_path / "ds")
+    assert sessions[0]["fps"] == pytest.approx(100.0)
+    np.testing.assert_allclose(np.array(frames["twolink_joint_position"])[:, 0], [0, 0.1, 0.2, 0.3, 0.4])
