@@ -324,3 +324,24 @@ def test_constant_header_stamps_say_to_use_log_time(tmp_path):
     frames, _, sessions = _tables(tmp_path / "ds")
     assert sessions[0]["fps"] == pytest.approx(100.0)
     np.testing.assert_allclose(np.array(frames["twolink_joint_position"])[:, 0], [0, 0.1, 0.2, 0.3, 0.4])
+
+
+def test_each_file_decodes_with_its_own_definitions(bag, tmp_path):
+    """Schema ids are per file: a second bag whose ids name other types decodes with its own definitions."""
+    from mcap_ros2.writer import Writer
+
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as f:
+        w = Writer(f)
+        st = w.register_msgdef("std_msgs/msg/String", rf.STRING)  # id 1: JointState's id in `bag`
+        js = w.register_msgdef("sensor_msgs/msg/JointState", rf.JOINT_STATE)
+        w.write_message("/robot_description", st, {"data": rf.URDF}, log_time=1)
+        for i in range(5):
+            ns = rf.T0 + 10_000_000 * i
+            w.write_message("/joint_states", js, {"header": {"stamp": rf._stamp(ns), "frame_id": ""},
+                                                  "name": ["joint1", "joint2"], "position": [0.1 * i, 0.0],
+                                                  "velocity": [], "effort": []}, log_time=ns)
+        w.finish()
+    (tmp_path / "map.toml").write_text(rf.MAPPING.replace('[effector]\nframe = "tool0"\nbase = "base_link"\n', ""))
+    rep = convert(ConvertConfig((bag, other), tmp_path / "ds", mapping=tmp_path / "map.toml"))
+    assert [o.status for o in rep.files] == ["added", "added"], [o.reason for o in rep.files]
