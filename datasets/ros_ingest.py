@@ -149,7 +149,8 @@ def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str)
         if hgap.all():
             raise InputFileError(f"{source}: the tf chain from {mapping.effector_base!r} to the effector "
                                  f"{mapping.effector_frame!r} is never complete at any frame")
-    return {"t": at, "fps": rate, "q": q, "qd": qd, "qgap": qgap, "hand": hand, "hgap": hgap}
+    cmd = rs.hold(np.asarray(samples.cmd_t), np.vstack(samples.cmd_q), at) if samples.cmd_t else None
+    return {"t": at, "fps": rate, "q": q, "qd": qd, "qgap": qgap, "hand": hand, "hgap": hgap, "cmd": cmd}
 
 
 def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, recover: bool = False,
@@ -199,7 +200,8 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
             nulls = pa.nulls(k, pa.list_(pa.float64()))
             values = {"joint_position": fsl(q, gap), "joint_velocity": fsl(qd, gap),
                       "joint_effort": fsl(np.zeros((k, width)), np.ones(k, bool)),
-                      "joint_command": fsl(np.zeros((k, width)), np.ones(k, bool))}
+                      "joint_command": fsl(np.zeros((k, width)), np.ones(k, bool)) if r["cmd"] is None else
+                      fsl(np.nan_to_num(r["cmd"][sl]), ~np.isfinite(r["cmd"][sl]).all(axis=1))}
             columns = {"t": pa.array(r["t"][sl], pa.int64()), "frame": pa.array(np.arange(sl.start, sl.stop)),
                        "sim_qpos": nulls, "mocap_pos": nulls, "mocap_quat": nulls, "object_pos": nulls,
                        "segment": pa.nulls(k, pa.int64()), "action": pa.nulls(k, pa.string()),

@@ -86,6 +86,9 @@ class Samples:
     tf: dict[tuple[str, str], tuple[list[int], list[np.ndarray]]] = field(default_factory=dict)
     static: set[tuple[str, str]] = field(default_factory=set)
     description: str | None = None
+    #: joint commands (targets in force from each message on), in `joints` order; NaN for a joint not commanded
+    cmd_t: list[int] = field(default_factory=list)
+    cmd_q: list[np.ndarray] = field(default_factory=list)
     #: the effector's pose topic (PoseStamped): times and positions (its frame is the message's)
     pose_t: list[int] = field(default_factory=list)
     pose_v: list[np.ndarray] = field(default_factory=list)
@@ -119,6 +122,22 @@ def _joint_arrays(msg: Any) -> tuple[list[str], list[float]]:
     if hasattr(msg, "joints"):
         return [j.name for j in msg.joints], [j.position for j in msg.joints]
     return list(msg.name), list(msg.position)
+
+
+def _command(msg: Any, joints: tuple[str, ...]) -> np.ndarray:
+    """Targets of a JointState / foxglove.JointStates / JointTrajectory (its first point) / Float64MultiArray
+    (values in `joints` order) as a vector in `joints` order (NaN where a joint is not named)."""
+    out = np.full(len(joints), np.nan)
+    if hasattr(msg, "joint_names"):  # trajectory_msgs/msg/JointTrajectory
+        names, pos = list(msg.joint_names), list(msg.points[0].positions) if msg.points else []
+    elif hasattr(msg, "data") and not isinstance(msg, dict):  # std_msgs/msg/Float64MultiArray
+        names, pos = list(joints[:len(msg.data)]), list(msg.data)[:len(joints)]
+    else:
+        names, pos = _joint_arrays(msg)
+    for n, v in zip(names, pos):
+        if n in joints:
+            out[joints.index(n)] = float(v)
+    return out
 
 
 def _transforms(msg: Any) -> list[tuple[str, str, int | None, list[float]]]:
@@ -200,6 +219,11 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                     tt = stamp if header and stamp is not None else m.log_time
                     ts.append(int(tt))
                     vs.append(np.asarray(v, np.float64))
+                out.times.setdefault(m.topic, []).append(int(m.log_time))
+            elif m.topic == mapping.joint_commands:
+                stamp = _stamp(m.msg) if header and not isinstance(m.msg, dict) else None
+                out.cmd_t.append(int(stamp if stamp else m.log_time))
+                out.cmd_q.append(_command(m.msg, joints))
                 out.times.setdefault(m.topic, []).append(int(m.log_time))
             elif m.topic == mapping.effector_pose_topic:  # geometry_msgs/msg/PoseStamped: the hand's pose
                 pose = m.msg["pose"] if isinstance(m.msg, dict) else m.msg.pose

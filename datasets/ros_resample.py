@@ -94,3 +94,13 @@ def chain(edges: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         p = Rotation.from_quat(q).apply(p) + np.where(bad[:, None], 0, pose[:, :3])
     p[bad] = np.nan
     return p
+
+
+def hold(ts: np.ndarray, vs: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """(n, d) the last sample at or before each time of `at` (a command stays in force until the next); NaN
+    before the first."""
+    ts, vs = _sorted(np.asarray(ts, np.int64), np.asarray(vs, np.float64))
+    i = np.searchsorted(ts, at, side="right") - 1
+    out = vs[np.clip(i, 0, len(ts) - 1)].copy()
+    out[i < 0] = np.nan
+    return out

@@ -71,11 +71,10 @@ def starting_mapping(bags: list[Path]) -> str:
              "# joints = [\"joint1\", \"joint2\"]  # default: every moving joint of the URDF", ""]
     cmds = _pick(topics, COMMAND_TYPES + JOINT_TYPES, "command")
     cmds = [c for c in cmds if c != joints[0]]
-    lines += ["[joint_commands]" if cmds else "# [joint_commands]  # no command topic found",
-              f"topic = {_q(cmds[0])}  # {_c(topics[cmds[0]])} (optional: not yet converted)" if cmds else "", ""]
     if cmds:
-        lines[-3] = "# [joint_commands]  # found, but commands are not converted yet"
-        lines[-2] = "# " + lines[-2]
+        lines += ["[joint_commands]", f"topic = {_q(cmds[0])}  # {_c(topics[cmds[0]])}: the targets in force", ""]
+    else:
+        lines += ["# [joint_commands]  # no command topic found (optional)", ""]
     tfs = _pick(topics, TF_TYPES, "/tf")
     lines += ["[transforms]", "topics = [" + ", ".join(_q(t) for t in tfs) + "]"
               + ("  # every tf topic found" if tfs else "  # no tf topic found: the effector needs one"), ""]

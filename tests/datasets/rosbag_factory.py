@@ -88,7 +88,8 @@ def joint_times(duration: float, seed: int, gap: tuple[float, float] | None = (2
 
 
 def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[float, float] | None = (2.0, 2.2),
-              description: bool = True, log_offset_ns: int = 4_000_000, pose: bool = False) -> Path:
+              description: bool = True, log_offset_ns: int = 4_000_000, pose: bool = False,
+              command: bool = False) -> Path:
     """One MCAP file: /joint_states (~100 Hz), /tf (30 Hz), /tf_static, /robot_description; log times
     `log_offset_ns` (plus up to 1 ms) after the header stamps."""
     from mcap_ros2.writer import Writer
@@ -121,6 +122,11 @@ def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[fl
                 w.write_message("/tf", tf, {"transforms": [_tf(ns, "base_link", "link1", (0, 0, H), q[0]),
                                                            _tf(ns, "link1", "link2", (L1, 0, 0), q[1])]},
                                 log_time=log)
+                if command:  # the target in force: the trajectory 20 ms ahead, at the tf's rate
+                    c = q_true(np.array([t + 0.02]))[0]
+                    w.write_message("/joint_command", js, {
+                        "header": {"stamp": _stamp(ns), "frame_id": ""}, "name": ["joint1", "joint2"],
+                        "position": [float(c[0]), float(c[1])], "velocity": [], "effort": []}, log_time=log)
                 if pose:  # the hand's pose as a PoseStamped topic, at the tf's rate
                     x = hand_true(np.array([t]))[0]
                     w.write_message("/hand_pose", ps, {

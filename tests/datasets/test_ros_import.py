@@ -345,3 +345,15 @@ def test_each_file_decodes_with_its_own_definitions(bag, tmp_path):
     (tmp_path / "map.toml").write_text(rf.MAPPING.replace('[effector]\nframe = "tool0"\nbase = "base_link"\n', ""))
     rep = convert(ConvertConfig((bag, other), tmp_path / "ds", mapping=tmp_path / "map.toml"))
     assert [o.status for o in rep.files] == ["added", "added"], [o.reason for o in rep.files]
+
+
+def test_joint_commands_are_held_until_the_next(tmp_path):
+    bag = rf.write_bag(tmp_path / "cmd.mcap", 1.0, gap=None, command=True)
+    rep = _convert(bag, tmp_path, rf.MAPPING + '[joint_commands]\ntopic = "/joint_command"\n')
+    assert rep.files[0].status == "added", rep.files[0].reason
+    frames, _, _ = _tables(tmp_path / "ds")
+    t = (np.asarray(frames["t"]) - rf.T0) / 1e9
+    sent = np.arange(0, 1.0 + 1e-9, 1 / 30)
+    # oracle: the last command sent at or before each frame time
+    last = sent[np.searchsorted(sent, t + 1e-12, side="right") - 1]
+    np.testing.assert_allclose(np.array(frames["twolink_joint_command"]), rf.q_true(last + 0.02), atol=1e-12)
