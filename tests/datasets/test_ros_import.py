@@ -212,6 +212,8 @@ def test_import_mapping_gives_a_working_mapping(bag, tmp_path):
 OWN_LOG_MAPPING = """
 [joint_states]
 topic = "/robot/joint_states"   # foxglove.JointStates (protobuf)
+[joint_commands]
+topic = "/robot/joint_command"
 [transforms]
 topics = ["/tf"]                # foxglove.FrameTransforms
 [effector]
@@ -222,6 +224,8 @@ name = "nao"
 description_topic = "/robot_description"
 [time]
 source = "log"
+[session]
+arm = "left"
 """
 
 
@@ -243,6 +247,19 @@ def test_our_own_log_read_as_foreign_gives_the_same_frames(record, tmp_path):
     np.testing.assert_allclose(np.array(fb["joint_position"]), qa, atol=1e-12)
     assert sb[0]["fps"] == pytest.approx(sa[0]["fps"])
     assert all(mb["detected"])  # the hand from /tf at every frame
+    np.testing.assert_allclose(np.array(fb["joint_command"]),
+                               np.array(fa["joint_command"])[:, [ja.index(n) for n in jb]], atol=1e-12)
+    # a pair trained on the import reaches the forward error of one trained on the same recording converted
+    # as our own log (within 10 %; the frames are the same, so it is the same error)
+    from sensorimotor.training.jobs import JobConfig, run_job
+
+    errors = []
+    for name in ("native", "foreign"):
+        r = run_job(JobConfig(dataset=str(tmp_path / name), state="arm_joints", motor="arm_targets", split="time"),
+                    tmp_path / f"pair-{name}")
+        assert r.error is None, r.error
+        errors.append(r.metrics["forward"]["mean"])
+    assert errors[0] > 0 and abs(errors[1] - errors[0]) <= 0.10 * errors[0]
 
 
 def test_a_bag_written_by_rosbags(tmp_path):
