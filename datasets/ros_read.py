@@ -1,9 +1,9 @@
 """Read a foreign log (a rosbag2 folder with `metadata.yaml` and split MCAP files, or one MCAP file) through a
 mapping into numeric sample streams: joint positions per joint, transforms per tf edge.
 
-Every file goes through the project's one bounded MCAP reader (`recorder.log_reader.SessionReader`, `foreign=True`):
+Every file goes through the project's one bounded MCAP reader (`recorder.log.log_reader.SessionReader`, `foreign=True`):
 record, chunk, message and message-definition sizes are bounded as for our own logs (DESIGN §11). Messages are
-decoded from the bag's embedded definitions (`recorder.foreign_decode`). What is kept per message is numbers only
+decoded from the bag's embedded definitions (`recorder.log.foreign_decode`). What is kept per message is numbers only
 (8 bytes per joint or transform component), never the decoded objects.
 """
 
@@ -158,7 +158,7 @@ MAX_TF_EDGES = 10_000
 
 def read_description(path: Path, mapping: Mapping, *, recover: bool = False) -> str | None:
     """The first `mapping.description_topic` message's text (the URDF), reading only that topic, or None."""
-    from sensorimotor.recorder.log_reader import SessionReader
+    from sensorimotor.recorder.log.log_reader import SessionReader
 
     for f in bag_files(path):
         reader = SessionReader(f, decode=[mapping.description_topic], recover=recover, foreign=True)
@@ -178,7 +178,7 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
         InputFileError: damage (unless `recover`), an undecodable mapped type, the mapped joint topic absent
             (naming the topics the bag has), a joint absent from its messages.
     """
-    from sensorimotor.recorder.log_reader import SessionReader
+    from sensorimotor.recorder.log.log_reader import SessionReader
 
     out = Samples(joints=joints)
     wanted = set(mapping.topics)

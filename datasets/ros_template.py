@@ -17,7 +17,7 @@ STRING_TYPES = ("std_msgs/msg/String",)
 
 def _scan(bags: list[Path]) -> tuple[dict[str, str], dict[str, str]]:
     """topic -> schema of every bag, and child -> parent of every tf frame seen."""
-    from sensorimotor.recorder.log_reader import SessionReader
+    from sensorimotor.recorder.log.log_reader import SessionReader
 
     topics: dict[str, str] = {}
     parents: dict[str, str] = {}

@@ -36,6 +36,20 @@ class ArmData:
         return f"arm = '{self.arm}' AND tool = {'true' if self.tool else 'false'} AND strategy = '{strategy}'"
 
 
+#: Per arm, seeds first_seed + [0, TRAIN_BLOCK) are for training, first_seed + VALIDATE_OFFSET for the validate
+#: stage's babbling and first_seed + HELDOUT_OFFSET for the held-out (test) babbling.
+TRAIN_BLOCK = 800
+VALIDATE_OFFSET = 800
+HELDOUT_OFFSET = 900
+
+
+def arm_seed_sets(arms: list[ArmData]) -> dict[str, frozenset[int]]:
+    """The seeds of every recording of an arm experiment, by role (train: the reserved blocks)."""
+    return {"train": frozenset(a.first_seed + i for a in arms for i in range(TRAIN_BLOCK)),
+            "validate": frozenset(a.first_seed + VALIDATE_OFFSET for a in arms),
+            "test": frozenset(a.first_seed + HELDOUT_OFFSET for a in arms)}
+
+
 def grid(xs: tuple[float, ...], ys: tuple[float, ...], zs: tuple[float, ...]) -> np.ndarray:
     """(n, 3) targets, m, torso frame: every (x, y, z) of the axes, x slowest."""
     return np.array([(x, y, z) for x in xs for y in ys for z in zs], dtype=np.float64)
@@ -86,7 +100,7 @@ def train_pairs(run: Any, dataset: Path, out: Path, arms: list[ArmData], *, stra
 
 def _execute(item: tuple[str, bool, list[list[float]], float]) -> list[list[float]]:
     """Engine entry point: run (n, 4) commands on a fresh simulated Nao, return the reached hands (n, 3)."""
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     arm, tool, motor, settle = item
     return SimExecutor(arm, tool=tool, settle_s=settle).execute(np.asarray(motor), motor_set="arm_targets").tolist()
@@ -147,6 +161,49 @@ def summarise(rows: list[dict[str, Any]], labels: list[str]) -> dict[str, Any]:
     }
 
 
+#: Half-width of the band around the midline where the side rule is uninformative (m).
+SIDE_BAND_M = 0.06
+
+
+def side_rule(target: Any, labels: tuple[str, ...] | list[str]) -> str:
+    """The trivial baseline: the first (left) arm if the target is on the left (y > 0), else the second. With the
+    shoulders symmetric about y = 0 this is also the nearest-shoulder rule."""
+    return labels[0] if float(target[1]) > 0 else labels[1]
+
+
+def baseline_comparison(rows: list[dict[str, Any]], labels: tuple[str, ...] | list[str],
+                        band_m: float = SIDE_BAND_M) -> dict[str, Any]:
+    """The model's choice against the side rule, on the targets where the executed errors differ: both agreements,
+    and the model's agreement where the rule is wrong and in the band |y| < `band_m` where it is uninformative.
+
+    Returns counts and shares (None where a subset is empty); per-target rule choices are in `rule`.
+    """
+    considered = [r for r in rows if r["differ"]]
+    rule = [side_rule(r["target"], labels) for r in rows]
+    rule_c = [side_rule(r["target"], labels) for r in considered]
+
+    def share(sub: list[bool]) -> float | None:
+        return float(np.mean(sub)) if sub else None
+
+    from sensorimotor.experiments.stats import bootstrap_ci
+
+    wrong = [r for r, c in zip(considered, rule_c) if c != r["best"]]
+    band = [(r, c) for r, c in zip(considered, rule_c) if abs(float(r["target"][1])) < band_m]
+    # per target (the independent unit): model right minus rule right, with a seeded bootstrap CI
+    diff = [float(r["agree"]) - float(c == r["best"]) for r, c in zip(considered, rule_c)]
+    ci = bootstrap_ci(diff, rng=np.random.default_rng(len(rows)))
+    return {
+        "agreement_diff": ci["estimate"], "agreement_diff_ci": [ci["low"], ci["high"]],
+        "rule": rule, "n_differ": len(considered),
+        "baseline_agreement": share([c == r["best"] for r, c in zip(considered, rule_c)]),
+        "model_agreement": share([r["agree"] for r in considered]),
+        "n_baseline_wrong": len(wrong), "model_agreement_where_baseline_wrong": share([r["agree"] for r in wrong]),
+        "band_m": band_m, "n_band": len(band),
+        "model_agreement_band": share([r["agree"] for r, _ in band]),
+        "baseline_agreement_band": share([c == r["best"] for r, c in band]),
+    }
+
+
 def babbling_cloud(ds: Any, a: ArmData, strategy: str, files: list[str], n: int, seed: int) -> np.ndarray:
     """Up to `n` of the arm's training hand positions (m), a seeded subsample (for the figures)."""
     from sensorimotor.experiments.sessions import ordered_transitions
@@ -180,7 +237,7 @@ def selection_map(ax: Any, rows: list[dict[str, Any]], clouds: dict[str, np.ndar
     ax.set_ylabel("x forward (m)", fontsize=8)
     ax.set_aspect("equal")
     ax.set_xlim(-0.36, 0.36)
-    ax.set_ylim(-0.05, 0.32)
+    ax.set_ylim(-0.05, max(0.32, float(t[:, 0].max()) + 0.04))
     ticks = np.array([-0.3, -0.15, 0, 0.15, 0.3])
     ax.set_xticks(ticks, [f"{-v:.2f}" for v in ticks])
     return sc

@@ -17,14 +17,15 @@ from typing import Any
 
 import numpy as np
 
+from sensorimotor.experiments import pointing_figures as PF
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
 
 NAME = "pointing"
 TITLE = "Pointing emerging from reaching with a babbled body map"
 THESIS = "3.3, Figs. 3.10–3.12"
-TARGET = "median angle between shoulder→hand and shoulder→target ≤ 10° for out-of-reach targets; the 2D map's " \
-         "ambiguity shown"
+TARGET = "median angle between shoulder→hand and shoulder→target ≤ 10° for out-of-reach targets, and below the " \
+         "nearest knowledge-base direction's; the 2D map's ambiguity shown"
 
 #: The thesis' knowledge bases (Hafner and Schillaci, 2011): 30 min in Webots, 20 min on the real Nao.
 THESIS_POINTS = {"webots_30min": 14068, "real_20min": 7531}
@@ -52,23 +53,36 @@ class Config:
     ambiguity_px: float = 10.0
     ambiguity_mm: float = 20.0
     settle_s: float = 1.0
+    #: The validate stage's targets are drawn with this seed (as many as `n_validate`), never a test target's.
+    validate_seed: int = 3998
+    n_validate: int = 100
+    k_candidates: tuple[int, ...] = (1, 3, 5, 10)
+
+    def sessions(self) -> int:
+        return max(1, round(self.babbling_s / self.session_s))
+
+    def seed_sets(self) -> dict[str, frozenset[int]]:
+        """Seeds by role: the babbling sessions (train), the validation and the test targets' draws."""
+        return {"train": frozenset(self.first_seed + i for i in range(self.sessions())),
+                "validate": frozenset({self.validate_seed}), "test": frozenset({self.target_seed})}
 
 
 def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed
     if quick:
         return Config(babbling_s=240.0, session_s=120.0, n_targets=60, first_seed=base + 3000,
-                      target_seed=base + 3999)
-    return Config(first_seed=base + 3000, target_seed=base + 3999)
+                      target_seed=base + 3999, validate_seed=base + 3998, n_validate=40)
+    return Config(first_seed=base + 3000, target_seed=base + 3999, validate_seed=base + 3998)
 
 
 def robot_points(arm: str) -> dict[str, np.ndarray]:
     """Fixed points of the robot (torso frame, m): the shoulder of `arm` and the neck (HeadYaw axis)."""
     import mujoco
 
-    from sensorimotor.recorder.model import NaoWorld, build_mjcf
+    from sensorimotor.recorder.world.nao import build_mjcf
+    from sensorimotor.recorder.world.world import World
 
-    w = NaoWorld(build_mjcf())
+    w = World(build_mjcf())
     mujoco.mj_forward(w.model, w.data)
     body = {"left": "LShoulder", "right": "RShoulder"}[arm]
     return {"shoulder": w.data.body(body).xpos.copy(), "neck": w.data.body("HeadYawLink").xpos.copy()}
@@ -100,11 +114,12 @@ def fixated_pixels(targets: np.ndarray, iterations: int = 12) -> tuple[np.ndarra
     limits): pixels (n, 2), in-image flags (n,), head angles (n, 2) rad."""
     import math
 
-    from sensorimotor.recorder.model import HEAD_JOINTS, NAO_JOINTS, REST_POSE, NaoWorld, arm_joints, build_mjcf
-    from sensorimotor.recorder.nao import HEAD_START
-    from sensorimotor.recorder.vision import Camera
+    from sensorimotor.recorder.world.nao import HEAD_JOINTS, NAO_JOINTS, REST_POSE, arm_joints, build_mjcf
+    from sensorimotor.recorder.world.world import World
+    from sensorimotor.recorder.world.nao import HEAD_START
+    from sensorimotor.recorder.perception.vision import Camera
 
-    w = NaoWorld(build_mjcf())
+    w = World(build_mjcf())
     head_idx = [w.index(j) for j in HEAD_JOINTS]
     q0 = np.zeros(len(NAO_JOINTS))
     for arm in ("left", "right"):
@@ -134,7 +149,7 @@ def fixated_pixels(targets: np.ndarray, iterations: int = 12) -> tuple[np.ndarra
 def knowledge_base(ds: Any, cfg: Config, files: list[str]) -> dict[str, np.ndarray]:
     """Every detected sample: hand xyz estimate (n, 3) m, pixel (n, 2), arm joints (n, 4) rad, head (n, 2) rad."""
     from sensorimotor.datasets.dataset import fsl_to_numpy
-    from sensorimotor.recorder.schemas import NAO_JOINTS
+    from sensorimotor.recorder.log.schemas import NAO_JOINTS
     from sensorimotor.experiments.sessions import ordered_transitions, session_ids
 
     tr = ordered_transitions(ds, "hand_xyz", "arm_joints", 0, where=f"arm = '{cfg.arm}' AND tool = false",
@@ -167,11 +182,53 @@ def _spread(joints: np.ndarray) -> dict[str, Any]:
             "rms_deg": float(np.sqrt((d ** 2).sum(axis=1).mean()))}
 
 
+def nearest_direction(shoulder: np.ndarray, hands: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """The baseline: per target (n, 3), the index of the knowledge-base hand position (m, 3) whose direction from
+    the shoulder is nearest (largest cosine) the shoulder→target direction. Its recorded joints are the command."""
+    a = hands - shoulder
+    a = a / np.linalg.norm(a, axis=1, keepdims=True)
+    b = targets - shoulder
+    b = b / np.linalg.norm(b, axis=1, keepdims=True)
+    return np.argmax(b @ a.T, axis=1)
+
+
 def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
-    from sensorimotor.recorder.execute import SimExecutor
+    from sensorimotor.recorder.world.execute import SimExecutor
 
     arm, motor, settle = item
     return SimExecutor(arm, settle_s=settle).execute(np.asarray(motor), motor_set="arm_joints").tolist()
+
+
+def validate(run: Run, cfg: Config, ds_path: Path, files: list[str]) -> dict[str, Any]:
+    """The `validate` stage: `n_validate` targets drawn like the test's but with `validate_seed`; the 3D map's
+    k is chosen from `k_candidates` by the lowest median executed pointing angle there (ties: the first)."""
+    from dataclasses import replace
+
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.training import ModelPair
+
+    def fn(folder: Path) -> dict[str, Any]:
+        ds = open_dataset(ds_path)
+        kb = knowledge_base(ds, cfg, files)
+        pts = robot_points(cfg.arm)
+        targets = sample_targets(replace(cfg, target_seed=cfg.validate_seed, n_targets=cfg.n_validate),
+                                 pts["neck"], pts["shoulder"])
+        motors = []
+        for k in cfg.k_candidates:
+            pair = ModelPair.fit(kb["tr"], backend="knn", params={"n_neighbors": k,
+                                                                  "scale_inputs": cfg.knn_scale_inputs})
+            motors.append(pair.simulate(np.empty((len(targets), 0, 3)), targets).motor)
+        reached = run.map(_execute, [(cfg.arm, m.tolist(), cfg.settle_s) for m in motors],
+                          "executing validation commands")
+        rows = [{"k": k, "median_angle_deg": float(np.median(angles_deg(pts["shoulder"], np.asarray(r), targets)))}
+                for k, r in zip(cfg.k_candidates, reached)]
+        best = min(rows, key=lambda r: r["median_angle_deg"])
+        return {"seed": cfg.validate_seed, "n_targets": len(targets), "rows": rows, "k": best["k"],
+                "rule": "lowest median executed pointing angle on the validation targets"}
+
+    params = {"k_candidates": cfg.k_candidates, "validate_seed": cfg.validate_seed, "n_validate": cfg.n_validate,
+              "scale": cfg.knn_scale_inputs, "settle_s": cfg.settle_s, "files": files}
+    return run.stage("validate", params, fn, deps=["dataset"])
 
 
 def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Path) -> dict[str, Any]:
@@ -199,9 +256,12 @@ def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Pat
     motor2d = np.full((len(targets), 4), np.nan)
     if in_image.any():
         motor2d[in_image] = inv2d.predict(uv_t[in_image])
-    reached3d, reached2d, reached_other = (np.asarray(r) for r in run.map(_execute, [
+    base = nearest_direction(shoulder, kb["xyz"], targets)
+    reached3d, reached2d, reached_other, reached_base = (np.asarray(r) for r in run.map(_execute, [
         (cfg.arm, sim.motor.tolist(), cfg.settle_s), (cfg.arm, np.nan_to_num(motor2d).tolist(), cfg.settle_s),
-        (cfg.arm, sim_other.motor.tolist(), cfg.settle_s)], "executing pointing commands"))
+        (cfg.arm, sim_other.motor.tolist(), cfg.settle_s), (cfg.arm, kb["joints"][base].tolist(), cfg.settle_s)],
+        "executing pointing commands"))
+    ang_base = angles_deg(shoulder, reached_base, targets)
     ang3d = angles_deg(shoulder, reached3d, targets)
     ang_other = angles_deg(shoulder, reached_other, targets)
     ang2d = np.where(in_image, angles_deg(shoulder, reached2d, targets), np.nan)
@@ -218,6 +278,8 @@ def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Pat
                      "shoulder_distance_m": float(np.linalg.norm(t - shoulder)),
                      "motor_3d": sim.motor[i], "predicted_3d": sim.predicted[i], "reached_3d": reached3d[i],
                      "angle_3d_deg": float(ang3d[i]), "angle_3d_other_metric_deg": float(ang_other[i]),
+                     "baseline_sample": int(base[i]), "reached_baseline": reached_base[i],
+                     "angle_baseline_deg": float(ang_base[i]),
                      "hand_reach_m": float(np.linalg.norm(reached3d[i] - shoulder)),
                      "pixel": uv_t[i], "in_image": bool(in_image[i]), "head_deg": np.degrees(head_t[i]),
                      "motor_2d": motor2d[i] if in_image[i] else None,
@@ -247,6 +309,10 @@ def summarise(ev: dict[str, Any], cfg: Config) -> dict[str, Any]:
         "n_targets": len(a3), "median_angle_3d_deg": float(np.median(a3)), "mean_angle_3d_deg": float(a3.mean()),
         "median_angle_3d_other_metric_deg": float(np.median([r["angle_3d_other_metric_deg"] for r in ev["targets"]])),
         "p90_angle_3d_deg": float(np.percentile(a3, 90)),
+        "median_angle_baseline_deg": float(np.median([r["angle_baseline_deg"] for r in ev["targets"]])),
+        **_angle_cis(ev["targets"]),
+        "model_better_than_baseline": float(np.mean([r["angle_3d_deg"] < r["angle_baseline_deg"]
+                                                     for r in ev["targets"]])),
         "within_target_3d": float(np.mean(a3 <= cfg.target_angle_deg)),
         "n_targets_2d": len(a2), "median_angle_2d_deg": float(np.median(a2)) if len(a2) else None,
         "within_target_2d": float(np.mean(a2 <= cfg.target_angle_deg)) if len(a2) else None,
@@ -258,117 +324,48 @@ def summarise(ev: dict[str, Any], cfg: Config) -> dict[str, Any]:
     }
 
 
-def figures(run: Run, ev: dict[str, Any], kb_xyz: np.ndarray, cfg: Config) -> list[str]:
-    plt = R.pyplot()
-    rows = ev["targets"]
-    sh = np.asarray(ev["shoulder"])
-    t = np.array([r["target"] for r in rows])
-    h = np.array([r["reached_3d"] for r in rows])
-    a3 = np.array([r["angle_3d_deg"] for r in rows])
-    a2 = np.array([r["angle_2d_deg"] for r in rows if r["angle_2d_deg"] is not None])
-    out = []
-    # 1. angles
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
-    bins = np.linspace(0, 180, 37)
-    axes[0].hist(a3, bins=bins, alpha=0.8, label=f"3D map (median {np.median(a3):.1f}°)")
-    if len(a2):
-        axes[0].hist(a2, bins=bins, alpha=0.6, label=f"2D image-only map (median {np.median(a2):.1f}°)")
-    axes[0].axvline(cfg.target_angle_deg, color="k", ls="--", lw=1, label=f"target {cfg.target_angle_deg:g}°")
-    axes[0].set_xlabel("angle shoulder→hand vs shoulder→target (deg)")
-    axes[0].set_ylabel("targets")
-    axes[0].legend(fontsize=8)
-    axes[1].scatter([r["head_distance_m"] for r in rows], a3, s=10)
-    axes[1].axhline(cfg.target_angle_deg, color="k", ls="--", lw=1)
-    axes[1].set_xlabel("target distance from the head (m)")
-    axes[1].set_ylabel("3D-map pointing angle (deg)")
-    fig.suptitle("Pointing at out-of-reach targets with the 5-NN body map")
-    out.append(R.save(fig, run.folder / "pointing_angles.png"))
-    # 2. scene: top and side views with rays
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), layout="constrained")
-    show = np.arange(0, len(rows), max(1, len(rows) // 25))
-    for ax, (i, j, xl, yl) in zip(axes, ((1, 0, "y left (m)", "x forward (m)"), (0, 2, "x forward (m)", "z up (m)"))):
-        ax.scatter(kb_xyz[:, i], kb_xyz[:, j], s=1, color=(0.6, 0.8, 0.6), alpha=0.3, rasterized=True,
-                   label="babbled hand positions")
-        ax.scatter(t[:, i], t[:, j], s=12, color="tab:red", label="targets")
-        for k in show:
-            ax.plot([sh[i], t[k, i]], [sh[j], t[k, j]], color="0.7", lw=0.6, ls="--")
-            ax.plot([sh[i], h[k, i]], [sh[j], h[k, j]], color="tab:blue", lw=1.2)
-        ax.scatter(h[:, i], h[:, j], s=8, color="tab:blue", label="hand, executed")
-        ax.set_xlabel(xl)
-        ax.set_ylabel(yl)
-        ax.set_aspect("equal")
-    axes[0].invert_xaxis()
-    axes[0].legend(fontsize=7, loc="lower right")
-    fig.suptitle("Pointing gestures: shoulder→target (dashed) and shoulder→hand (blue)")
-    out.append(R.save(fig, run.folder / "pointing_scene.png"))
-    # 3. the 2D map's ambiguity
-    amb = ev["ambiguity"]
-    xyz, joints, head = np.asarray(amb["hand_xyz"]), np.degrees(np.asarray(amb["joints"])), np.asarray(amb["head_deg"])
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
-    if len(xyz):
-        sc = axes[0].scatter(xyz[:, 1], xyz[:, 0], c=head[:, 0], cmap="viridis", s=14)
-        fig.colorbar(sc, ax=axes[0], label="HeadYaw (deg)")
-        axes[1].scatter(joints[:, 0], joints[:, 1], c=head[:, 0], cmap="viridis", s=14)
-    axes[0].scatter(kb_xyz[:, 1], kb_xyz[:, 0], s=1, color="0.85", zorder=0, rasterized=True)
-    axes[0].invert_xaxis()
-    axes[0].set_xlabel("y left (m)")
-    axes[0].set_ylabel("x forward (m)")
-    axes[0].set_title(f"hand positions of the {amb['samples']['n']} samples seen within {amb['radius_px']:g} px "
-                      "of the image centre", fontsize=8)
-    axes[1].set_xlabel("ShoulderPitch (deg)")
-    axes[1].set_ylabel("ShoulderRoll (deg)")
-    rms = amb["samples"]["rms_deg"]
-    axes[1].set_title(f"their arm configurations: RMS spread {R.fmt(rms)}° (one 3D point: "
-                      f"{R.fmt(amb['contrast']['rms_deg'])}°)", fontsize=8)
-    fig.suptitle("One image point, many arm configurations: the 2D map's ambiguity (cf. thesis Fig. 3.10)")
-    out.append(R.save(fig, run.folder / "ambiguity_2d.png"))
-    return out
+def _angle_cis(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per target (the independent unit): the 3D map's median angle and its paired difference to the baseline's,
+    each with a seeded bootstrap CI (deg)."""
+    from sensorimotor.experiments.stats import bootstrap_ci
 
-
-def replay_annotations(ev: dict[str, Any]) -> tuple[Any, ...]:
-    from sensorimotor.replay import Annotation
-
-    rows = ev["targets"]
-    sh = np.asarray(ev["shoulder"])
-    t = np.array([r["target"] for r in rows])
-    h = np.array([r["reached_3d"] for r in rows])
     a = np.array([r["angle_3d_deg"] for r in rows])
-    good = np.clip(a / 30.0, 0, 1)
-    colors = np.column_stack([255 * good, 255 * (1 - good), 60 * np.ones_like(good)]).astype(np.uint8)
-    shoulders = np.tile(sh, (len(t), 1))
-    ann = [Annotation("targets", points=t, colors=(230, 60, 60), radius=0.01,
-                      labels=[f"angle {x:.1f}°" for x in a]),
-           Annotation("shoulder_to_target", segments=np.stack([shoulders, t], axis=1), colors=(170, 170, 170),
-                      radius=0.001),
-           Annotation("shoulder_to_hand", segments=np.stack([shoulders, h], axis=1), colors=colors, radius=0.002),
-           Annotation("hand_reached", points=h, colors=colors, radius=0.006)]
-    amb = np.asarray(ev["ambiguity"]["hand_xyz"])
-    if len(amb):
-        ann.append(Annotation("ambiguity_2d/hands_at_image_centre", points=amb, colors=(240, 200, 40), radius=0.004))
-    return tuple(ann)
+    d = a - np.array([r["angle_baseline_deg"] for r in rows])
+    rng = np.random.default_rng(len(rows))
+    m, dm = bootstrap_ci(a, stat=np.median, rng=rng), bootstrap_ci(d, stat=np.median, rng=rng)
+    return {"median_angle_3d_ci_deg": [m["low"], m["high"]], "median_diff_baseline_deg": dm["estimate"],
+            "median_diff_baseline_ci_deg": [dm["low"], dm["high"]]}
 
 
 def run(run: Run, cfg: Config) -> Outcome:
+    from dataclasses import replace
+
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments.replays import write_replay
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
 
-    n = max(1, round(cfg.babbling_s / cfg.session_s))
+    n = cfg.sessions()
     specs = [SessionSpec(cfg.arm, cfg.strategy, cfg.session_s, cfg.first_seed + i) for i in range(n)]
     sessions = run.stage("record", {"specs": specs}, lambda folder: record_sessions(run, specs, folder, "babbling"))
     files = [s.file for s in specs]
     run.stage("dataset", {"files": files}, lambda folder: convert_sessions(
         run, [run.folder / "record" / f for f in files], folder / "ds", "converting"), deps=["record"])
     ds_path = run.folder / "dataset" / "ds"
+    val = validate(run, cfg, ds_path, files)
+    # the test targets only with k frozen: the evaluate stage depends on the validate stage
+    cfg = replace(cfg, k=int(val["k"]))
     params = {k: v for k, v in vars(cfg).items() if k not in ("babbling_s", "session_s", "first_seed")}
-    ev = run.stage("evaluate", params, lambda folder: evaluate(run, cfg, ds_path, files, folder), deps=["dataset"])
+    params["baseline"] = "nearest knowledge-base direction, executed"
+    ev = run.stage("evaluate", params, lambda folder: evaluate(run, cfg, ds_path, files, folder),
+                   deps=["dataset", "validate"])
     summary = summarise(ev, cfg)
     kb_xyz = knowledge_base(open_dataset(ds_path), cfg, files)["xyz"]
-    figs = figures(run, ev, kb_xyz, cfg)
-    rrd = write_replay(run, ds_path, files[:1], [run.folder / "evaluate" / "body-map-3d"], replay_annotations(ev),
+    figs = PF.figures(run, ev, kb_xyz, cfg)
+    rrd = write_replay(run, ds_path, files[:1], [run.folder / "evaluate" / "body-map-3d"], PF.replay_annotations(ev),
                        deps=["dataset", "evaluate"])
     met = summary["median_angle_3d_deg"] <= cfg.target_angle_deg
-    verdicts = {"median_angle_3d": met}
+    verdicts = {"median_angle_3d": met,
+                "beats_nearest_direction": summary["median_angle_3d_deg"] < summary["median_angle_baseline_deg"]}
     results = {
         "setup": {"sessions": sessions, "knowledge_base_samples": ev["kb_samples"],
                   "held_out": f"targets drawn with seed {cfg.target_seed} (no training session uses it); ground "
@@ -378,9 +375,17 @@ def run(run: Run, cfg: Config) -> Outcome:
         "robot": {"shoulder": ev["shoulder"], "neck": ev["neck"], "kb_max_reach_m": ev["kb_max_reach_m"]},
         "targets": ev["targets"],
         "ambiguity": ev["ambiguity"],
+        "validate": val,
         "files": {"figures": figs, "replay": rrd},
     }
-    return Outcome(results, _report(run, cfg, sessions, ev, summary, figs, rrd), verdicts)
+    report = _report(run, cfg, sessions, ev, summary, figs, rrd)
+    report += "\n".join(["", "## Validate stage (validation targets only, before the test targets were drawn)", "",
+                         f"{val['n_targets']} targets drawn like the test's with seed {val['seed']}. Rule: "
+                         f"{val['rule']}.", "",
+                         R.table(["k", "median angle on the validation targets (deg)", "chosen"],
+                                 [[r["k"], r["median_angle_deg"], R.fmt(r["k"] == val["k"])] for r in val["rows"]]),
+                         ""])
+    return Outcome(results, report, verdicts)
 
 
 def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str, Any], s: dict[str, Any],
@@ -394,10 +399,11 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  f"Babbling: {cfg.strategy.upper()} with the {cfg.arm} arm, {len(sessions)} sessions of "
                  f"{cfg.session_s:g} simulated s (seeds {sessions[0]['seed']}–{sessions[-1]['seed']}); the head "
                  "tracks the hand (thesis 3.1).",
-                 "3D map: detected hand position (torso frame) → the 4 arm joints, 5-NN mean (thesis Fig. 3.7), "
+                 f"3D map: detected hand position (torso frame) → the 4 arm joints, {cfg.k}-NN mean (k chosen by "
+                 "the validate stage; the thesis' 5-NN, Fig. 3.7), "
                  + ("by the plain Euclidean distance in metres, as the thesis' knowledge base searches"
                     if not cfg.knn_scale_inputs else "on standardised inputs")
-                 + ". 2D map: the marker's pixel (u, v) only → the 4 arm joints, 5-NN.",
+                 + f". 2D map: the marker's pixel (u, v) only → the 4 arm joints, {cfg.k}-NN.",
                  f"Targets: {cfg.n_targets} drawn with seed {cfg.target_seed} (held out: no session uses it), "
                  f"uniform in distance {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m from the neck, "
                  f"azimuth {cfg.azimuth_deg[0]:g}…{cfg.azimuth_deg[1]:g}° (+ = left), elevation "
@@ -438,6 +444,15 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  ["median angle with " + ("standardised inputs (the training default)" if not cfg.knn_scale_inputs
                                           else "plain Euclidean inputs") + " (deg)",
                   s["median_angle_3d_other_metric_deg"], "–"],
+                 ["baseline: the knowledge-base sample nearest in direction, executed: median angle (deg)",
+                  s["median_angle_baseline_deg"], "–"],
+                 [f"targets where the {cfg.k}-NN points closer than the baseline",
+                  R.pct(s["model_better_than_baseline"]), "–"],
+                 ["median angle, 95 % bootstrap CI over targets (deg)",
+                  f"[{R.fmt(s['median_angle_3d_ci_deg'][0])}, {R.fmt(s['median_angle_3d_ci_deg'][1])}]", "–"],
+                 ["median of (model − baseline) angle per target [95 % CI] (deg)",
+                  f"{R.fmt(s['median_diff_baseline_deg'])} [{R.fmt(s['median_diff_baseline_ci_deg'][0])}, "
+                  f"{R.fmt(s['median_diff_baseline_ci_deg'][1])}]", "–"],
                  [f"targets within {cfg.target_angle_deg:g}°", R.pct(s["within_target_3d"]),
                   R.pct(s["within_target_2d"])],
                  ["arm-configuration spread for one point (RMS, deg)",
@@ -456,10 +471,17 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
              R.verdict(s["median_angle_3d_deg"] <= cfg.target_angle_deg,
                        f"median pointing angle ≤ {cfg.target_angle_deg:g}°", f"{s['median_angle_3d_deg']:.1f}°",
                        "" if s["median_angle_3d_deg"] <= cfg.target_angle_deg else
-                       "The 5-NN mean of the hull's configurations does not point along the shoulder→target "
+                       "The k-NN mean of the hull's configurations does not point along the shoulder→target "
                        "direction closely enough."),
+             R.verdict(s["median_angle_3d_deg"] < s["median_angle_baseline_deg"],
+                       f"model vs baseline: the {cfg.k}-NN's median angle below the nearest-direction baseline's",
+                       f"{s['median_angle_3d_deg']:.1f}° vs {s['median_angle_baseline_deg']:.1f}°",
+                       "" if s["median_angle_3d_deg"] < s["median_angle_baseline_deg"] else
+                       "Looking up the babbled hand position nearest in direction points as well or better: the "
+                       "k-NN's reaching (the mean of the nearest hand positions' configurations) adds nothing to "
+                       "pointing here."),
              f"- 2D map's ambiguity: shown — the arm configurations seen at one image point spread "
              f"{R.fmt(s['ambiguity_rms_deg_2d'])}° RMS against {R.fmt(s['ambiguity_rms_deg_3d'])}° for one 3D "
-             f"hand position; its 5-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",
+             f"hand position; its {cfg.k}-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",
              ]
     return "\n".join(lines) + "\n"

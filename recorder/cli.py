@@ -8,11 +8,11 @@ from typing import Any
 
 import typer
 
-from sensorimotor.console import (DURATION_HELP, QUIET_HELP, CommandGroup, check_output, err_console, guarded,
-                                  make_progress, out_console, parse_duration, print_table, safe)
+from sensorimotor.console import (DURATION_HELP, QUIET_HELP, CommandGroup, check_output, check_parent, err_console,
+                                  guarded, make_progress, out_console, parse_duration, print_table, safe)
 from sensorimotor.errors import RecordingError, UsageError
 from sensorimotor.paths import check_replace, has_magic
-from sensorimotor.recorder.stopping import StopFlag, stop_on_signals
+from sensorimotor.recorder.loop.stopping import StopFlag, stop_on_signals
 from sensorimotor.seeds import check_seed
 
 # MuJoCo, NumPy and the MCAP writer are imported inside the commands: `--help` must not wait for them.
@@ -70,7 +70,8 @@ def _human_size(n: int) -> str:
 def babble(
     out: Path = typer.Option(..., "-o", "--out", help="Output MCAP file."),
     arm: str = typer.Option("left", "--arm", help="Arm that babbles: left or right."),
-    strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial)."),
+    strategy: str = typer.Option("rw", "--strategy", help="pr (pure random), rw (random walk), irw (inertial), "
+                                 "goal (goal babbling: goals in hand space, inverse from its own detections)."),
     duration: str = typer.Option("60s", "--duration", metavar="DURATION", help=DURATION_HELP),
     seed: int = typer.Option(0, "--seed", help="Seed of every random choice (stored in the file)."),
     tool: bool = typer.Option(False, "--tool", help="Attach the 20 cm extension tool to the left hand "
@@ -95,6 +96,8 @@ def babble(
 
       sensorimotor record babble --strategy pr --duration 10m --tool -o tool.mcap
 
+      sensorimotor record babble --strategy goal --duration 8m -o goal.mcap
+
       sensorimotor record babble --robot-file arm.urdf --effector tip -o a.mcap
 
     Ctrl-C or SIGTERM ends the file properly (interrupted=true in its metadata) and exits 130.
@@ -103,7 +106,7 @@ def babble(
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.session import BabbleConfig
+        from sensorimotor.recorder.loop.session import BabbleConfig
 
         cfg = BabbleConfig(arm=arm, strategy=strategy, duration=seconds, seed=seed, tool=tool, fps=fps,
                            robot_file=str(robot_file) if robot_file else None, effector_link=effector,
@@ -153,7 +156,7 @@ def teach(
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.teaching import TeachConfig, TeachParams
+        from sensorimotor.recorder.behaviours.teaching import TeachConfig, TeachParams
 
         cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps, teach=TeachParams(curved_fraction=curved),
                           robot_file=str(robot_file) if robot_file else None, effector_link=effector,
@@ -203,7 +206,7 @@ def trajectory(
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.trajectory import TrajectoryConfig
+        from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig
 
         cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps,
                                robot_file=str(robot_file) if robot_file else None, effector_link=effector,
@@ -240,12 +243,12 @@ def demo(
 
       sensorimotor record demo --action approach --episodes 30 -o a.mcap
     """
-    from sensorimotor.recorder.actions import check_action, check_episodes, check_objects
+    from sensorimotor.recorder.behaviours.actions import check_action, check_episodes, check_objects
 
     check_action(action), check_objects(objects), check_episodes(episodes), check_seed(seed)  # before the output
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.demonstration import DemoConfig
+        from sensorimotor.recorder.behaviours.demonstration import DemoConfig
 
         cfg = DemoConfig(action=action, objects=objects, episodes=episodes, seed=seed, fps=fps).validate()
         return cfg, f"demo {cfg.action}", None
@@ -282,12 +285,12 @@ def explore(
       sensorimotor record explore --action displace --arm right -o d.mcap
     """
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
-    from sensorimotor.recorder.actions import check_action, check_objects
+    from sensorimotor.recorder.behaviours.actions import check_action, check_objects
 
     check_action(action), check_objects(objects)
 
     def build() -> tuple[Any, str, int | None]:
-        from sensorimotor.recorder.exploration import ExploreConfig
+        from sensorimotor.recorder.behaviours.exploration import ExploreConfig
 
         cfg = ExploreConfig(action=action, duration=seconds, arm=arm, objects=objects, seed=seed,
                             fps=fps).validate()
@@ -314,7 +317,7 @@ def _check_out(out: Path, force: bool) -> None:
     if out.is_dir():
         raise UsageError(f"cannot write {str(out)!r}: it is a folder; give a file name such as session.mcap")
     check_output(out, force)
-    from sensorimotor.recorder.schemas import MCAP_MAGIC
+    from sensorimotor.recorder.log.schemas import MCAP_MAGIC
 
     check_replace(out, force=force, kind="session log (MCAP file)", is_kind=lambda p: has_magic(p, MCAP_MAGIC))
 
@@ -331,7 +334,7 @@ def _finish(out: Path, summary: Any) -> None:
 def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total: int | None) -> Any:
     """Record `cfg` (any session kind's config) to `out` with a progress bar; returns the `RecordSummary`.
     `total`: frames, or None when the behaviour decides at its start (the bar learns it then)."""
-    from sensorimotor.recorder.frame_loop import record
+    from sensorimotor.recorder.loop.frame_loop import record
 
     progress = make_progress(quiet)
     with progress:
@@ -349,6 +352,105 @@ def _record(cfg: Any, out: Path, flag: StopFlag, quiet: bool, label: str, total:
         if summary.interrupted:  # the last progress line says so, with the frames recorded
             progress.update(task, completed=summary.frames, outcome="interrupted")
         return summary
+
+@record_app.command("campaign")
+@guarded
+def campaign(
+    file: Path = typer.Argument(..., metavar="CAMPAIGN.toml", help="The campaign: a [grid] of record options "
+                                "as lists and/or [[session]] tables."),
+    out: Path = typer.Option(..., "-o", "--out", help="Campaign folder (created; an existing one is resumed)."),
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Sessions recorded in parallel (0 = one per CPU; with "
+                             "--engine ray and no RAY_ADDRESS, the local runtime's CPUs)."),
+    engine: str = typer.Option("local", "--engine", help="Execution engine: local or ray (RAY_ADDRESS, else a "
+                               "local runtime on 127.0.0.1)."),
+    dataset: Path | None = typer.Option(None, "--convert-into", metavar="DATASET", help="Convert each finished "
+                                        "session into this dataset as it lands (created if missing)."),
+    dataset_old: Path | None = typer.Option(None, "--dataset", hidden=True),
+    yes: bool = typer.Option(False, "--yes", help="Record a campaign of more than 100 sessions."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
+) -> None:
+    """Record a campaign of sessions in parallel: resumable, idempotent, optionally into one dataset.
+
+    Grid keys are the record options (kind, default babble; strategy, arm, robot, robot_file, seed, duration
+    in seconds or as "10m", ...), each a list; every combination is one session. Sessions are named
+    <kind>-<12 hex> from their options and written to OUT/sessions/; OUT/campaign.json lists every session's
+    options, file, sha256 and status. Run the same command again to resume: finished files are checked and
+    skipped, interrupted ones redone from scratch. SOURCE_DATE_EPOCH, when set, stamps every file's start
+    time, so the same campaign gives byte-identical files.
+
+    Examples:
+
+      sensorimotor record campaign grid.toml -o campaign --jobs 2
+
+      sensorimotor record campaign grid.toml -o camp --jobs 2 --convert-into ds
+
+      sensorimotor record campaign big.toml -o big --engine ray --jobs 8 --yes
+
+    A campaign file:
+
+      [grid]
+      strategy = ["pr", "rw", "irw"]
+      seed = [1, 2]
+      duration = ["10s"]
+    """
+    from sensorimotor.campaign import CONFIRM_ABOVE, load
+
+    dataset = dataset if dataset is not None else dataset_old
+    from sensorimotor.engine import ENGINE_NAMES, get_engine
+
+    if engine not in ENGINE_NAMES:
+        raise UsageError(f"unknown engine {engine!r}: valid engines are {', '.join(ENGINE_NAMES)}")
+    if jobs < 0:
+        raise UsageError(f"invalid --jobs {jobs}: use a positive number (0 = one per CPU)")
+    specs = load(file)
+    if len(specs) > CONFIRM_ABOVE and not yes:
+        raise UsageError(f"the campaign {str(file)!r} has {len(specs):,} sessions, more than {CONFIRM_ABOVE}: "
+                         "pass --yes to record them all")
+    check_parent(out)  # the campaign folder itself is created or resumed; its parent must exist
+    if dataset is not None:
+        check_parent(dataset)
+    from sensorimotor.campaign_run import check_folder, run, validate
+
+    validate(specs)  # every session's values, before anything is made
+    check_folder(out)  # refuses a folder of another kind before any engine starts; creates nothing
+    eng = get_engine(engine, jobs)
+    progress = make_progress(quiet)
+    with progress:
+        task = progress.add_task(f"campaign {file.name}", total=len(specs), info="")
+
+        def on_outcome(o: Any) -> None:
+            progress.advance(task)
+            if o.status == "failed":
+                err_console.print(f"[bold red]error:[/] session {o.name}: {safe(o.error, markup=True)}", markup=True)
+            elif o.dataset and o.dataset.startswith("failed"):
+                err_console.print(f"[bold red]error:[/] session {o.name} -> {safe(dataset)}: "
+                                  f"{safe(o.dataset, markup=True)}", markup=True)
+
+        report = run(specs, out, engine=eng, dataset=dataset, on_outcome=on_outcome)
+    _campaign_table(report)
+    out_console.print(f"{safe(out)}: {report.count('recorded')} recorded, {report.count('skipped')} skipped, "
+                      f"{report.count('failed')} failed in {report.wall_time:.1f} s"
+                      + (f"; dataset {safe(dataset)}" if dataset is not None else ""))
+    bad = [o for o in report.outcomes if o.status == "failed" or (o.dataset or "").startswith("failed")]
+    if bad:
+        raise RecordingError(f"{len(bad)} session(s) failed: " + ", ".join(o.name for o in bad)
+                             + "; run the same command again to retry them")
+
+
+def _campaign_table(report: Any) -> None:
+    """Sessions, simulated time, wall time, detections/s and failures, per status and in total."""
+    from rich.table import Table
+
+    table = Table(box=None, pad_edge=False)
+    for name in ("sessions", "count", "simulated s", "wall s", "detections/s", "failures"):
+        table.add_column(name, justify="left" if name == "sessions" else "right")
+    groups = [(s, [o for o in report.outcomes if o.status == s]) for s in ("recorded", "skipped", "failed")]
+    for label, group in [*groups, ("total", report.outcomes)]:
+        sim = sum(o.sim_time for o in group)
+        det = sum(o.detections for o in group)
+        table.add_row(label, str(len(group)), f"{sim:.1f}", f"{sum(o.wall_time for o in group):.1f}",
+                      f"{det / sim:.2f}" if sim else "-", str(sum(o.status == "failed" for o in group)))
+    print_table(table)
 
 
 @guarded
@@ -375,7 +477,7 @@ def inspect(
             raise RuntimeError("inspect --mapping: no foreign-log reader registered")
         _FOREIGN_INSPECT(file, mapping, as_json)
         return
-    from sensorimotor.recorder.inspect import inspect_file
+    from sensorimotor.recorder.log.inspect import inspect_file
 
     r = inspect_file(file)
     if as_json:

@@ -136,7 +136,7 @@ def test_a_robot_added_to_the_code_leaves_old_datasets_readable(tmp_path: Path, 
     """The measured bug: one more robot in the code made every dataset unreadable ("robots must be ...")."""
     from types import MappingProxyType
 
-    from sensorimotor.recorder import schemas
+    from sensorimotor.recorder.log import schemas
 
     monkeypatch.setattr(schemas, "ROBOT_JOINTS", MappingProxyType({**schemas.ROBOT_JOINTS, "ur5": ("a", "b")}))
     root = _copy("format2/mixed", tmp_path)
@@ -325,8 +325,8 @@ def test_nao_puma_and_a_third_party_arm_in_one_dataset(tmp_path: Path) -> None:
     (tests/data/low_cost_robot); every table read with one glob by DuckDB; merge equals one convert."""
     import duckdb
 
-    from sensorimotor.recorder.session import BabbleConfig, record_session
-    from sensorimotor.recorder.trajectory import TrajectoryConfig
+    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
+    from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig
 
     urdf = DATA.parent / "low_cost_robot" / "low_cost_robot.urdf"
     logs = [tmp_path / "nao.mcap", tmp_path / "puma.mcap", tmp_path / "arm.mcap"]

@@ -1,0 +1,262 @@
+"""The MCAP writer of one session (DESIGN §4): schemas embedded, metadata first, chunks flushed every second.
+
+`SessionLog.close` (called in the frame loop's `finally`) always writes the `session_end` record and the
+summary, so a file is complete unless the process is killed outright; a killed recorder's file keeps every
+frame up to the last flush.
+
+The per-frame path is the recording's hot loop: a frame's five message records (payloads and MCAP heads) are
+gathered from one byte template (`frame_records`, over `pb_encode`'s payload templates) and go straight into the
+writer's open chunk with one write (`_ChunkAppender`), which does what `mcap.writer.Writer.add_message` does for
+each message without building a record object per message.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from itertools import chain
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from collections import defaultdict
+
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from sensorimotor.errors import RecordingError
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.metadata import SessionEnd
+from sensorimotor.recorder.log.frame_records import FrameRecords
+
+_FRAME_TOPICS = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
+
+_MESSAGE_HEAD = 31  # bytes before a message record's payload: opcode, length, channel, sequence, two times
+
+
+def ros2_string_cdr(text: str) -> bytes:
+    """A ROS 2 `std_msgs/msg/String` in CDR (little-endian encapsulation, length including the NUL)."""
+    data = text.encode()
+    return b"\x00\x01\x00\x00" + struct.pack("<I", len(data) + 1) + data + b"\x00"
+
+
+def _set_stamp(stamp: Any, t_ns: int) -> None:
+    stamp.seconds, stamp.nanos = divmod(t_ns, 1_000_000_000)
+
+
+class _FastIndex(MessageIndex):
+    """A chunk's message index of one channel that writes itself with one `struct.pack` (the bytes of
+    `MessageIndex.write`: opcode, record length, channel id, records length, (time, offset) pairs)."""
+
+    def write(self, stream: Any) -> None:
+        n = len(self.records)
+        stream.write(struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, self.channel_id, 16 * n,
+                                 *chain.from_iterable(self.records)))
+
+
+class _ChunkAppender:
+    """Appends message records to a `mcap.writer.Writer`'s open chunk exactly as its `add_message` does (message
+    record, message index entry, chunk and file statistics, chunk finalised when full), without the record
+    objects; a whole frame's records with one write when the chunk cannot fill up inside the frame.
+
+    It reaches into the writer of mcap 1.6.0 (pinned); when those internals are not there it is `None`, and the
+    public `add_message` is used. A test writes one file each way and compares them byte for byte.
+    """
+
+    def __init__(self, w: Writer):
+        self._w = w
+        self._cb = w._Writer__chunk_builder  # type: ignore[attr-defined]
+        self._stats = w._Writer__statistics  # type: ignore[attr-defined]
+        self._finalize = w._Writer__maybe_finalize_chunk  # type: ignore[attr-defined]
+        self._chunk_size = w._Writer__chunk_size  # type: ignore[attr-defined]
+        if self._cb is None or not isinstance(self._stats.channel_message_counts, defaultdict) \
+                or not isinstance(self._chunk_size, int):
+            raise AttributeError("unchunked writer")
+        self._first: MessageIndex | None = None
+        self._records: list[list[tuple[int, int]]] = []
+
+    @classmethod
+    def attach(cls, w: Writer) -> _ChunkAppender | None:
+        try:
+            return cls(w)
+        except AttributeError:
+            return None
+
+    def _index(self, channel: int) -> MessageIndex:
+        indices = self._cb.message_indices
+        index = indices.get(channel)
+        if not index:
+            index = indices[channel] = _FastIndex(channel_id=channel, records=[])
+        return index
+
+    def add(self, t: int, items: Sequence[tuple[int, bytes | memoryview]]) -> None:
+        """Whole message records (channel id, record bytes), all at log time = publish time `t` (ns), one by one."""
+        stats, counts = self._stats, self._stats.channel_message_counts
+        for channel, record in items:
+            if stats.message_count == 0:
+                stats.message_start_time = t
+            else:
+                stats.message_start_time = min(t, stats.message_start_time)
+            stats.message_end_time = max(t, stats.message_end_time)
+            counts[channel] += 1
+            stats.message_count += 1
+            cb = self._cb  # the finaliser may have started a new chunk
+            if cb.num_messages == 0:
+                cb.message_start_time = t
+            else:
+                cb.message_start_time = min(cb.message_start_time, t)
+            cb.message_end_time = max(cb.message_end_time, t)
+            buf = cb.record_writer._buffer
+            self._index(channel).records.append((t, buf.tell()))
+            cb.num_messages += 1
+            buf.write(record)
+            self._finalize()
+            self._cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
+
+    def add_frame(self, t: int, data: Any, offsets: Sequence[int], channels: Sequence[int]) -> None:
+        """A frame's records: `data` (bytes-like) holds record k at offsets[k]:offsets[k + 1], on channels[k]."""
+        cb = self._cb
+        buf = cb.record_writer._buffer
+        start = buf.tell()
+        if start + offsets[-1] > self._chunk_size:  # the finaliser would run inside the frame: one by one
+            view = memoryview(data)
+            self.add(t, [(ch, view[a:b]) for ch, a, b in zip(channels, offsets, offsets[1:])])
+            return
+        first = cb.message_indices.get(channels[0])
+        if first is None or first is not self._first:  # a new chunk (or one begun record by record)
+            self._records = [self._index(ch).records for ch in channels]
+            self._first = cb.message_indices[channels[0]]
+        stats, counts = self._stats, self._stats.channel_message_counts
+        stats.message_start_time = t if stats.message_count == 0 else min(t, stats.message_start_time)
+        stats.message_end_time = max(t, stats.message_end_time)
+        for channel, records, offset in zip(channels, self._records, offsets):
+            counts[channel] += 1
+            records.append((t, start + offset))
+        stats.message_count += len(channels)
+        cb.message_start_time = t if cb.num_messages == 0 else min(cb.message_start_time, t)
+        cb.message_end_time = max(cb.message_end_time, t)
+        cb.num_messages += len(channels)
+        buf.write(data)
+
+
+class SessionLog:
+    """Writes one session file.
+
+    Args:
+        path: output file (created; the caller has checked overwrite rules).
+        metadata: the `session` record (str -> str).
+        mjcf: the world's MJCF text (attached as `model.xml`).
+        urdf: the robot description for `/robot_description`.
+        frames: (parent, child) frame ids of every `/tf` transform, in a fixed order.
+        joints: joint names of `/robot/joint_states` and `/robot/joint_command`.
+        markers: marker ids of `/vision/markers`, in a fixed order.
+        flush_every: frames between chunk flushes (the frame rate: once per simulated second).
+        fast: append the per-frame messages to the open chunk directly (False: through `add_message`; the
+            file is the same byte for byte).
+    """
+
+    def __init__(self, path: Path, *, metadata: dict[str, str], mjcf: str, urdf: str,
+                 frames: Sequence[tuple[str, str]], joints: Sequence[str], markers: Sequence[str],
+                 flush_every: int, chunk_size: int = 4 << 20, fast: bool = True):
+        self.path = Path(path)
+        self.flush_every = max(1, int(flush_every))
+        self.frames_written = 0
+        self._stream: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        w = self._w = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD,
+                             enable_crcs=True)
+        w.start(profile="", library=f"sensorimotor/{metadata.get('package_version', '?')}")
+        pb = {cls: self._schema(cls) for cls in (FrameTransforms, JointStates, PosesInFrame, Log,
+                                                  S.MarkerObservations, S.SegmentEvent)}
+        ros = w.register_schema(name=S.SCHEMA_ROS_STRING, encoding=SchemaEncoding.ROS2,
+                                data=S.ROS_STRING_MSGDEF.encode())
+        ch = {}
+        for topic, schema in ((S.TOPIC_ROBOT_DESCRIPTION, ros), (S.TOPIC_TF, pb[FrameTransforms]),
+                              (S.TOPIC_JOINT_STATES, pb[JointStates]), (S.TOPIC_JOINT_COMMAND, pb[JointStates]),
+                              (S.TOPIC_MARKERS, pb[S.MarkerObservations]),
+                              (S.TOPIC_MARKER_POSES, pb[PosesInFrame]), (S.TOPIC_EVENTS, pb[S.SegmentEvent]),
+                              (S.TOPIC_LOG, pb[Log])):
+            encoding = MessageEncoding.CDR if schema == ros else MessageEncoding.Protobuf
+            ch[topic] = w.register_channel(topic=topic, message_encoding=encoding, schema_id=schema)
+        self._ch = ch
+        self._seq = {topic: 0 for topic in ch}
+        w.add_metadata(S.METADATA_SESSION, metadata)
+        w.add_attachment(create_time=0, log_time=0, name=S.ATTACHMENT_MJCF, media_type=S.MJCF_MEDIA_TYPE,
+                         data=mjcf.encode())
+        self._add(S.TOPIC_ROBOT_DESCRIPTION, 0, ros2_string_cdr(urdf))
+        self._marker_ids = tuple(markers)
+        self._frame_channels = [ch[t] for t in _FRAME_TOPICS]
+        self._records = FrameRecords(frames, joints, markers, S.FRAME_TORSO, self._frame_channels)
+        self._closed = False
+        w.flush()
+        self._append = _ChunkAppender.attach(w) if fast else None
+
+    def _schema(self, cls: Any) -> int:
+        return self._w.register_schema(name=cls.DESCRIPTOR.full_name, encoding=SchemaEncoding.Protobuf,
+                                       data=build_file_descriptor_set(cls).SerializeToString())
+
+    def _add(self, topic: str, t_ns: int, data: bytes) -> None:
+        seq = self._seq[topic]
+        self._seq[topic] = seq + 1
+        self._w.add_message(channel_id=self._ch[topic], log_time=t_ns, publish_time=t_ns, sequence=seq, data=data)
+
+    def write_frame(self, frame: int, t_ns: int, *, trans: np.ndarray, quat: np.ndarray, q: np.ndarray,
+                    qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None, detected: np.ndarray,
+                    in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray, xyz_true: np.ndarray) -> None:
+        """Write one frame on the five per-frame topics.
+
+        Args:
+            trans, quat: (n_frames, 3) m and (n_frames, 4) wxyz, every body in its parent's frame.
+            q, qd, effort: (n_joints,) measured position (rad), velocity (rad/s), effort (N·m).
+            command: (n_joints,) targets in force (rad), or None when no joint is commanded.
+            detected, in_image: (n_markers,) bool; uv (n_markers, 2) px; xyz, xyz_true (n_markers, 3) m.
+        """
+        # Each per-frame topic has had one message per frame: its sequence number is the frame count.
+        seq = self.frames_written
+        data, offsets = self._records.encode(seq, t_ns, frame, trans, quat, q, qd, effort, command, detected,
+                                             in_image, uv, xyz, xyz_true)
+        if self._append is not None:
+            self._append.add_frame(t_ns, data, offsets, self._frame_channels)
+        else:
+            for channel, a, b in zip(self._frame_channels, offsets, offsets[1:]):
+                self._w.add_message(channel_id=channel, log_time=t_ns, publish_time=t_ns, sequence=seq,
+                                    data=data[a + _MESSAGE_HEAD:b].tobytes())
+        self.frames_written += 1
+        if self.frames_written % self.flush_every == 0:
+            self._w.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk and flush it to the file."""
+        self._w.flush()
+
+    def event(self, t_ns: int, frame: int, event: str, action: str, target: str = "", episode: int = 0) -> None:
+        """A segment start or end on `/session/events`."""
+        msg = S.SegmentEvent(frame=frame, event=event, action=action, target=target, episode=episode)
+        _set_stamp(msg.timestamp, t_ns)
+        self._add(S.TOPIC_EVENTS, t_ns, msg.SerializeToString())
+
+    def log(self, t_ns: int, message: str, level: int = Log.INFO) -> None:
+        """A line on `/log`."""
+        msg = Log(level=level, message=message, name="sensorimotor")
+        _set_stamp(msg.timestamp, t_ns)
+        self._add(S.TOPIC_LOG, t_ns, msg.SerializeToString())
+
+    def close(self, session_end: SessionEnd) -> None:
+        """Write `session_end` and the summary, and close the file. Safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._w.add_metadata(S.METADATA_SESSION_END, session_end.encode())
+            self._w.finish()
+        except OSError as exc:
+            raise RecordingError(f"cannot finish {str(self.path)!r}: {exc.strerror or exc}") from exc
+        finally:
+            self._stream.close()
+
