@@ -70,6 +70,10 @@ def convert_cmd(
 
     check_parent(out)  # the dataset itself is created or appended to; its parent must exist (every command's rule)
     check_jobs(jobs)  # before the progress starts: a refused command shows no progress line
+    if mapping is not None:  # a bad mapping is refused before the progress starts, in one line
+        from sensorimotor.datasets.ros_mapping import load_mapping
+
+        load_mapping(mapping)
     files = expand_inputs(inputs, bags=mapping is not None)
     progress = make_progress(quiet)
     with progress:

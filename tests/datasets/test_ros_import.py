@@ -374,3 +374,28 @@ def test_joint_commands_are_held_until_the_next(tmp_path):
     # oracle: the last command sent at or before each frame time
     last = sent[np.searchsorted(sent, t + 1e-12, side="right") - 1]
     np.testing.assert_allclose(np.array(frames["twolink_joint_command"]), rf.q_true(last + 0.02), atol=1e-12)
+
+
+def test_the_cli_path_and_its_one_line_errors(bag, tmp_path):
+    from typer.testing import CliRunner
+
+    from sensorimotor.cli import app
+
+    run = CliRunner().invoke
+    m = tmp_path / "m.toml"
+    res = run(app, ["import-mapping", str(bag), "-o", str(m)])
+    assert res.exit_code == 0 and m.is_file(), res.output
+    res = run(app, ["import-mapping", str(bag), "-o", str(m)])
+    assert res.exit_code == 2 and "pass --force" in res.output
+    res = run(app, ["inspect", str(bag), "--mapping", str(m), "--json"])
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.output)
+    assert report["gap_frames"] > 0 and 95 < report["topics"]["/joint_states"]["rate_hz"] < 105
+    res = run(app, ["convert", str(bag), "-o", str(tmp_path / "ds"), "--mapping", str(m), "-q"])
+    assert res.exit_code == 0 and (tmp_path / "ds" / "dataset.json").is_file(), res.output
+    bad = tmp_path / "bad.toml"
+    bad.write_text(m.read_text().replace("[resample]", "[resampling]"))
+    res = run(app, ["convert", str(bag), "-o", str(tmp_path / "ds2"), "--mapping", str(bad)])
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1 and "section 'resampling' does not exist" in lines[0]
+    assert not (tmp_path / "ds2").exists()
