@@ -117,7 +117,8 @@ def _tf_path(samples: Samples, base: str, frame: str, source: str) -> list[tuple
     return path[::-1]
 
 
-def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str) -> dict[str, Any]:
+def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str,
+             urdf: str | bytes | None = None) -> dict[str, Any]:
     """Frame times, joint positions/velocities, effector xyz and gap masks on the fixed-rate grid."""
     if not samples.js_t:
         raise InputFileError(f"{source}: no {mapping.joint_states} message could be read")
@@ -137,7 +138,14 @@ def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str)
     q, qgap = rs.linear(ts, qs, at, gap_ns)
     qd = np.gradient(q, at / 1e9, axis=0) if len(at) > 1 else np.zeros_like(q)
     hand = hgap = None
-    if mapping.effector_frame is None and mapping.effector_pose_topic is not None:
+    if mapping.effector_link is not None and mapping.effector_frame is None:
+        from sensorimotor.datasets.ros_fk import fk_positions
+
+        if urdf is None:
+            raise InputFileError(f"{source}: effector.link needs the URDF (robot.urdf or robot.description_topic)")
+        hand = fk_positions(urdf, mapping.effector_base, mapping.effector_link, samples.joints, q, source)
+        hgap = ~np.isfinite(hand).all(axis=1)
+    elif mapping.effector_frame is None and mapping.effector_pose_topic is not None:
         if not samples.pose_t:
             raise InputFileError(f"{source}: no {mapping.effector_pose_topic} message (the mapping's effector pose)")
         hand, hgap = rs.linear(np.asarray(samples.pose_t, np.int64), np.vstack(samples.pose_v), at, gap_ns)
@@ -171,7 +179,8 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
         description = read_description(path, mapping, recover=recover)
     joints = _robot_joints(mapping, description, source)
     samples = read_bag(path, mapping, joints=joints, recover=recover)
-    r = resample(samples, mapping, fps, source)
+    urdf = Path(mapping.urdf).read_bytes() if mapping.urdf is not None else description
+    r = resample(samples, mapping, fps, source, urdf)
     n = len(r["t"])
     robot = mapping.robot
     entries = {robot: fmt.robot_entry(robot, joints)}
@@ -183,7 +192,7 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     frames_dir.mkdir(parents=True)
     markers_dir.mkdir(parents=True)
     width = len(joints)
-    effector = mapping.effector_frame or ("effector" if mapping.effector_pose_topic else None)
+    effector = mapping.effector_frame or mapping.effector_link or ("effector" if mapping.effector_pose_topic else None)
     fw = pq.ParquetWriter(frames_dir / fmt.PART_FILE, schema, **PARQUET_OPTIONS)
     mw = pq.ParquetWriter(markers_dir / fmt.PART_FILE, fmt.MARKERS_SCHEMA, **PARQUET_OPTIONS)
 

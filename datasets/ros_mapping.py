@@ -33,7 +33,7 @@ SECTIONS: dict[str, tuple[str, ...]] = {
     "joint_states": ("topic", "joints"),
     "joint_commands": ("topic",),
     "transforms": ("topics",),
-    "effector": ("frame", "base", "pose_topic"),
+    "effector": ("frame", "base", "pose_topic", "link"),
     "robot": ("name", "urdf", "description_topic"),
     "time": ("source",),
     "resample": ("fps", "gap"),
@@ -55,6 +55,7 @@ class Mapping:
     effector_frame: str | None = None
     effector_base: str | None = None
     effector_pose_topic: str | None = None
+    effector_link: str | None = None  # a URDF link: its position in `effector_base` by forward kinematics
     robot: str = "robot"
     urdf: Path | None = None
     description_topic: str | None = None
@@ -128,10 +129,12 @@ def parse_mapping(text: str, folder: Path = Path(".")) -> Mapping:
         kw["joint_commands"] = _str("joint_commands.topic", get("joint_commands", "topic"))
     if get("transforms", "topics") is not None:
         kw["transforms"] = _strs("transforms.topics", get("transforms", "topics"))
-    for key in ("frame", "base", "pose_topic"):
+    for key in ("frame", "base", "pose_topic", "link"):
         if get("effector", key) is not None:
             kw[f"effector_{key}"] = _str(f"effector.{key}", get("effector", key))
-    if (kw.get("effector_frame") is None) != (kw.get("effector_base") is None):
+    if kw.get("effector_link") is not None and kw.get("effector_base") is None:
+        raise ConfigError("mapping key effector.link needs effector.base (the URDF link its position is taken in)")
+    if kw.get("effector_link") is None and (kw.get("effector_frame") is None) != (kw.get("effector_base") is None):
         raise ConfigError("mapping keys effector.frame and effector.base go together (the hand frame and the base "
                           "frame its position is taken in)")
     if get("robot", "name") is not None:

@@ -127,7 +127,7 @@ def test_a_rosbag2_folder_with_split_files(tmp_path):
 def test_an_unknown_mapping_key_is_one_line_with_the_valid_keys():
     with pytest.raises(ConfigError) as e:
         parse_mapping(rf.MAPPING.replace("frame = ", "frme = "))
-    assert str(e.value) == "mapping key effector.frme does not exist; valid keys of [effector]: frame, base, pose_topic"
+    assert str(e.value) == "mapping key effector.frme does not exist; valid keys of [effector]: frame, base, pose_topic, link"
     with pytest.raises(ConfigError, match="section 'efector' does not exist; valid sections: joint_states"):
         parse_mapping(rf.MAPPING.replace("[effector]", "[efector]"))
 
@@ -399,3 +399,25 @@ def test_the_cli_path_and_its_one_line_errors(bag, tmp_path):
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert res.exit_code == 2 and len(lines) == 1 and "section 'resampling' does not exist" in lines[0]
     assert not (tmp_path / "ds2").exists()
+
+
+def test_the_effector_by_forward_kinematics_of_the_urdf(tmp_path):
+    bag = rf.write_bag(tmp_path / "fk.mcap", 2.0)
+    mapping = rf.MAPPING.replace('frame = "tool0"', 'link = "tool0"')
+    rep = _convert(bag, tmp_path, mapping)
+    assert rep.files[0].status == "added", rep.files[0].reason
+    frames, markers, _ = _tables(tmp_path / "ds")
+    q = frames["twolink_joint_position"]
+    ok = np.array([v is not None for v in q])
+    det = np.asarray(markers["detected"])
+    assert np.array_equal(det, ok)  # the hand gaps where the joints do
+    t = (np.asarray(frames["t"]) - rf.T0) / 1e9
+    qv = np.array([v for v in q if v is not None])
+    # oracle: the arm's closed-form kinematics of the stored joint positions
+    a = qv[:, 0] + qv[:, 1]
+    expect = np.column_stack([rf.L1 * np.cos(qv[:, 0]) + rf.L2 * np.cos(a), rf.L1 * np.sin(qv[:, 0]) +
+                              rf.L2 * np.sin(a), np.full(len(a), rf.H)])
+    np.testing.assert_allclose(np.array(markers["xyz"])[det], expect, atol=1e-12)
+    assert np.abs(np.array(markers["xyz"])[det] - rf.hand_true(t[ok])).max() < 1e-3
+    rep = _convert(bag, tmp_path, mapping.replace('link = "tool0"', 'link = "nowhere"'), "ds2")
+    assert "no chain from 'base_link' to the effector link 'nowhere'" in rep.files[0].reason
