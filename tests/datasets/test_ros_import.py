@@ -421,3 +421,29 @@ def test_the_effector_by_forward_kinematics_of_the_urdf(tmp_path):
     assert np.abs(np.array(markers["xyz"])[det] - rf.hand_true(t[ok])).max() < 1e-3
     rep = _convert(bag, tmp_path, mapping.replace('link = "tool0"', 'link = "nowhere"'), "ds2")
     assert "no chain from 'base_link' to the effector link 'nowhere'" in rep.files[0].reason
+
+
+def test_json_joint_states(tmp_path):
+    """A Foxglove JSON channel (foxglove.JointStates shape) with the URDF from a file."""
+    from mcap.writer import Writer as McapWriter
+
+    bag = tmp_path / "json.mcap"
+    with open(bag, "wb") as f:
+        w = McapWriter(f)
+        w.start("", "test")
+        sid = w.register_schema("foxglove.JointStates", "jsonschema", b'{"type": "object"}')
+        cid = w.register_channel("/joints", "json", sid)
+        for i in range(11):
+            msg = {"joints": [{"name": "joint2", "position": -0.05 * i}, {"name": "joint1", "position": 0.1 * i}]}
+            w.add_message(cid, 20_000_000 * i, json.dumps(msg).encode(), 20_000_000 * i)
+        w.finish()
+    (tmp_path / "arm.urdf").write_text(rf.URDF)
+    mapping = ('[joint_states]\ntopic = "/joints"\n[robot]\nname = "twolink"\nurdf = "arm.urdf"\n'
+               '[time]\nsource = "log"\n[resample]\nfps = 100\n')
+    rep = _convert(bag, tmp_path, mapping)
+    assert rep.files[0].status == "added", rep.files[0].reason
+    frames, _, sessions = _tables(tmp_path / "ds")
+    q = np.array(frames["twolink_joint_position"])
+    assert len(q) == 21 and sessions[0]["fps"] == 100.0
+    np.testing.assert_allclose(q[:, 0], 0.05 * np.arange(21), atol=1e-12)  # halfway samples interpolated
+    np.testing.assert_allclose(q[:, 1], -0.025 * np.arange(21), atol=1e-12)
