@@ -3,13 +3,17 @@
 
 One pair per action (and, with several objects, each pair fed each object's hand–object relation: one candidate
 per action × object) simulates every frame of a test session; the per-frame simulation errors are Mahalanobis
-distances in units of each pair's own residuals on its training set (`training.residual_covariance`), smoothed by
-a trailing mean over the last `window` transitions of the session (it never looks ahead, and does not know where a
-segment begins); the candidate with the least smoothed error wins the frame. Frames are scored where the session
-labels a segment of one of the candidate classes and every candidate has a transition.
+distances in units of each pair's own residuals on its training set (`training.residual_covariance`); a rule of
+`recognition_scoring` (smoothed error, smoothed log-likelihood, HMM filter; all causal, none knows where a segment
+begins) chosen on validation sessions decides each frame's winner. Frames are scored where the session labels a
+segment of one of the candidate classes and every candidate has a transition.
+
+Stages: record-train, record-validate -> dataset -> models -> validate -> record-test -> dataset-test: the test
+sessions are recorded (and read) only after the validate stage has frozen every choice.
 
 Everything the report says is computed from what `results.json` stores per test session: the frames, their labels
-(class, frames since the segment began), every candidate's raw per-frame error and the winner.
+(class, frames since the segment began, segment index), every candidate's raw per-frame error, the log-determinants
+and the winner.
 """
 
 from __future__ import annotations
@@ -38,19 +42,37 @@ def where_sessions(ds: Any, files: Sequence[str]) -> str:
     return "session IN (" + ", ".join(f"'{ids[f]}'" for f in files) + ")"
 
 
-def check_seeds_apart(first_seed_train: int, test_seed: int, test_sessions: int) -> None:
-    """Refuse test seeds within 1000 of the first training seed (the training sessions' range)."""
+def session_id(ds: Any, file: str) -> str:
+    """The session id of the session recorded from `file` (a file name)."""
+    from sensorimotor.experiments.sessions import session_ids
+
+    return session_ids(ds)[file]
+
+
+def seed_sets(train: range, validate: range, test: range) -> dict[str, frozenset[int]]:
+    """The seeds of every recording a run makes, by role (`Config.seed_sets`)."""
+    return {"train": frozenset(train), "validate": frozenset(validate), "test": frozenset(test)}
+
+
+def check_seed_sets(sets: dict[str, frozenset[int]]) -> None:
+    """Refuse a config whose training, validation and test seeds overlap (naming the role pair and the seeds)."""
     from sensorimotor.errors import UsageError
 
-    test = set(range(test_seed, test_seed + test_sessions))
-    if any(first_seed_train <= s < first_seed_train + 1000 for s in test):
-        raise UsageError(f"test seeds {sorted(test)} overlap the training seeds from {first_seed_train}: "
-                         "keep them 1000 apart")
+    roles = list(sets)
+    for i, a in enumerate(roles):
+        if not sets[a]:
+            raise UsageError(f"no {a} seeds: give at least one {a} session")
+        for b in roles[i + 1:]:
+            both = sets[a] & sets[b]
+            if both:
+                raise UsageError(f"{a} seeds and {b} seeds overlap at {sorted(both)}: choose disjoint seeds")
 
 
-def collect_sessions(run: Any, plan: dict[str, list[tuple[Any, str]]], what: str) -> tuple[Path, dict[str, Any]]:
+def collect_sessions(run: Any, plan: dict[str, list[tuple[Any, str]]], what: str, dataset: str = "dataset",
+                     deps: Sequence[str] = ()) -> tuple[Path, dict[str, Any]]:
     """Record each part's sessions (`plan`: part -> [(session config, file name)], a stage `record-<part>` each) and
-    convert them all into one dataset (stage `dataset`); returns the dataset's path and what was recorded."""
+    convert them all into one dataset (stage `dataset`); returns the dataset's path and what was recorded.
+    Every stage depends on `deps` as well (the test sessions are recorded only after the `validate` stage)."""
     from sensorimotor.experiments.recording import config_dict, record_configs
     from sensorimotor.experiments.sessions import convert_sessions
 
@@ -59,15 +81,16 @@ def collect_sessions(run: Any, plan: dict[str, list[tuple[Any, str]]], what: str
         def record(folder: Path, items: list[tuple[Any, str]] = items, part: str = part) -> list[dict[str, Any]]:
             return record_configs(run, [(c, folder / f) for c, f in items], f"{part} {what}")
 
-        sessions[part] = run.stage(f"record-{part}", {"sessions": [config_dict(c) for c, _ in items]}, record)
+        sessions[part] = run.stage(f"record-{part}", {"sessions": [config_dict(c) for c, _ in items]}, record,
+                                   deps=list(deps))
     paths = [run.folder / f"record-{p}" / r["file"] for p in plan for r in sessions[p]]
 
     def convert(folder: Path) -> dict[str, Any]:
         convert_sessions(run, paths, folder / "ds", "converting")
         return {"files": [p.name for p in paths]}
 
-    run.stage("dataset", {"files": [p.name for p in paths]}, convert, deps=[f"record-{p}" for p in plan])
-    return run.folder / "dataset" / "ds", {"sessions": sessions,
+    run.stage(dataset, {"files": [p.name for p in paths]}, convert, deps=[*deps, *[f"record-{p}" for p in plan]])
+    return run.folder / dataset / "ds", {"sessions": sessions,
                                            "files": {p: [r["file"] for r in sessions[p]] for p in plan}}
 
 
@@ -148,8 +171,8 @@ def train_pair(item: tuple[Any, ...]) -> dict[str, Any]:
 # -- evaluation ----------------------------------------------------------------------------------------------
 def session_stream(ds: Any, session: str, state: str, motor: str, objects: Sequence[str]) -> dict[str, Any]:
     """A test session's transitions for each object, on the frames every object has, in frame order, and each
-    frame's label: ``action`` or ``action-target`` of its segment ('' outside segments) and frames since the
-    segment began (-1 outside)."""
+    frame's label: ``action`` or ``action-target`` of its segment ('' outside segments), frames since the
+    segment began (-1 outside) and the segment's index in the session (-1 outside)."""
     trs = {o: ds.transitions(state, motor, 1, object=o, where=f"session = '{session}'") for o in objects}
     common = trs[objects[0]].frame
     for o in objects[1:]:
@@ -164,11 +187,12 @@ def session_stream(ds: Any, session: str, state: str, motor: str, objects: Seque
     action = np.full(len(common), "", dtype=object)
     target = np.full(len(common), "", dtype=object)
     since = np.full(len(common), -1, np.int64)
-    for r in seg.itertuples():
+    index = np.full(len(common), -1, np.int64)
+    for i, r in enumerate(seg.sort_values("start_frame").itertuples()):
         sel = (common >= r.start_frame) & (common < r.end_frame)
-        action[sel], target[sel], since[sel] = r.action, r.target, common[sel] - r.start_frame
+        action[sel], target[sel], since[sel], index[sel] = r.action, r.target, common[sel] - r.start_frame, i
     return {"transitions": out, "frames": common.astype(np.int64), "action": action, "target": target,
-            "since": since}
+            "since": since, "segment": index}
 
 
 def smoothed(errors: np.ndarray, window: int) -> np.ndarray:
@@ -179,21 +203,11 @@ def smoothed(errors: np.ndarray, window: int) -> np.ndarray:
     return moving_average(np.asarray(errors, np.float64).reshape(len(errors), -1), int(window))
 
 
-def compete_stream(pairs: dict[str, Any], candidates: Sequence[tuple[str, str, str]], stream: dict[str, Any],
-                   window: int) -> dict[str, Any]:
-    """Every candidate (name, action, object) simulated on its object's transitions of `stream`.
-
-    Returns:
-        errors (n, p) raw Mahalanobis errors, winner (n,) names of the least smoothed error, probabilities (n, p)
-        of the smoothed errors (normalised 1/error, training's `compete`).
-    """
-    from sensorimotor.training._compete import probabilities_from_errors
-
-    errs = np.column_stack([pairs[a].simulate_transitions(stream["transitions"][o]).error
-                            for _, a, o in candidates])
-    sm = smoothed(errs, window)
-    names = np.array([c[0] for c in candidates], dtype=object)
-    return {"errors": errs, "winner": names[np.argmin(sm, axis=1)], "probabilities": probabilities_from_errors(sm)}
+def compete_stream(pairs: dict[str, Any], candidates: Sequence[tuple[str, str, str]], stream: dict[str, Any]
+                   ) -> np.ndarray:
+    """(n, p) raw Mahalanobis errors of every candidate (name, action, object) simulated on its object's transitions
+    of `stream`."""
+    return np.column_stack([pairs[a].simulate_transitions(stream["transitions"][o]).error for _, a, o in candidates])
 
 
 def score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float,
@@ -224,54 +238,45 @@ def score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float,
             "motion": split}
 
 
-def session_result(label: str, file: str, stream: dict[str, Any], comp: dict[str, Any],
+def session_result(label: str, file: str, stream: dict[str, Any], errors: np.ndarray,
                    candidates: Sequence[tuple[str, str, str]], classes: str, pairs: dict[str, Any],
                    moving: np.ndarray) -> dict[str, Any]:
-    """What results.json keeps of one test session: frames, labels, whether the effector moves (per frame), every
-    candidate's raw errors, the winners, and the log-determinant of each candidate's residual covariance (for the
-    likelihood variant)."""
+    """What results.json keeps of one session: frames, labels, segment index, whether the effector moves (per
+    frame), every candidate's raw errors and the log-determinant of each candidate's residual covariance (the
+    winners of a rule are added as `predicted`)."""
     if classes == "action":
         actual = [a for a in stream["action"]]
     else:
         actual = [f"{a}-{t}" if a else "" for a, t in zip(stream["action"], stream["target"])]
     return {"label": label, "file": file, "frames": stream["frames"].tolist(), "actual": actual,
-            "since": stream["since"].tolist(), "moving": [bool(m) for m in moving],
-            "candidates": [c[0] for c in candidates],
-            "errors": {c[0]: comp["errors"][:, j].tolist() for j, c in enumerate(candidates)},
-            "predicted": comp["winner"].tolist(),
+            "since": stream["since"].tolist(), "segment": stream["segment"].tolist(),
+            "moving": [bool(m) for m in moving], "candidates": [c[0] for c in candidates],
+            "errors": {c[0]: errors[:, j].tolist() for j, c in enumerate(candidates)},
             "logdet": {c[0]: float(np.linalg.slogdet(pairs[c[1]].covariance)[1]) for c in candidates}}
 
 
-def likelihood_winners(session: dict[str, Any], window: int) -> list[str]:
-    """The variant tried beside the thesis' Mahalanobis error: the least smoothed negative log-likelihood of the
-    residual under each pair's Gaussian residual model, ½ e² + ½ log det Σ (e the stored Mahalanobis error), which
-    also weighs how tight each pair's residuals are."""
-    names = session["candidates"]
-    nll = np.column_stack([0.5 * np.asarray(session["errors"][c]) ** 2 + 0.5 * session["logdet"][c] for c in names])
-    return np.asarray(names, dtype=object)[np.argmin(smoothed(nll, window), axis=1)].tolist()
+def switch_rate(ds: Any, files: Sequence[str], classes: Sequence[str], by_target: bool) -> dict[str, float]:
+    """The HMM's switching rate per frame: 1 / the mean duration (frames) of the candidate classes' segments in
+    the training sessions `files`."""
+    from sensorimotor.experiments.sessions import session_ids
+
+    ids = session_ids(ds)
+    seg = ds.segments.to_pandas()
+    seg = seg[seg.session.isin([ids[f] for f in files])]
+    lab = [f"{a}-{t}" if by_target else a for a, t in zip(seg.action, seg.target)]
+    d = (seg.end_frame - seg.start_frame).to_numpy()[np.isin(lab, list(classes))]
+    mean = float(d.mean()) if len(d) else 1.0
+    return {"segments": int(len(d)), "mean_frames": mean, "switch": 1.0 / max(mean, 1.0)}
 
 
-def likelihood_score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float, window: int
-                     ) -> dict[str, Any]:
-    """`score` of the likelihood variant's winners."""
-    return score([{**s, "predicted": likelihood_winners(s, window)} for s in sessions], labels, fps)
+def validation_rows(sessions: Sequence[dict[str, Any]], labels: Sequence[str], grid: Sequence[Sequence[Any]],
+                    switch: float, **extra: Any) -> list[dict[str, Any]]:
+    """The validate table: every (rule, parameter) of `grid` with its accuracy on the validation sessions."""
+    from sensorimotor.experiments import recognition_scoring as S
 
-
-def window_accuracy(sessions: Sequence[dict[str, Any]], labels: Sequence[str], windows: Sequence[int]
-                    ) -> dict[int, float | None]:
-    """Accuracy over the scored frames for other smoothing windows (from the stored raw errors)."""
-    out: dict[int, float | None] = {}
-    for w in windows:
-        right, n = 0, 0
-        for s in sessions:
-            errs = np.column_stack([s["errors"][c] for c in s["candidates"]])
-            win = np.asarray(s["candidates"], dtype=object)[np.argmin(smoothed(errs, w), axis=1)]
-            for a, p in zip(s["actual"], win):
-                if a in labels:
-                    n += 1
-                    right += a == p
-        out[int(w)] = right / n if n else None
-    return out
+    return [{**extra, "rule": r, "param": v,
+             "accuracy": S.accuracy(sessions, labels, [S.winners(s, (r, v), switch) for s in sessions])}
+            for r, v in grid]
 
 
 # -- report --------------------------------------------------------------------------------------------------
@@ -311,14 +316,12 @@ def early_table(early: Sequence[dict[str, Any]]) -> str:
 
 
 # -- figures -------------------------------------------------------------------------------------------------
-def probabilities_figure(path: Path, session: dict[str, Any], window: int, fps: float, colors: dict[str, str],
-                         title: str, seconds: float = 60.0, compress: bool = False) -> str:
-    """Like thesis Fig. 4.30: the actual segments and the winner (top), each candidate's probability (normalised
-    1/smoothed error) over the first `seconds` of a test session (bottom); lines break where frames are missing.
+def probabilities_figure(path: Path, session: dict[str, Any], prob: np.ndarray, rule: str, fps: float,
+                         colors: dict[str, str], title: str, seconds: float = 60.0, compress: bool = False) -> str:
+    """Like thesis Fig. 4.30: the actual segments and the winner (top), each candidate's probability (n, p) under
+    the rule named `rule` over the first `seconds` of a test session (bottom); lines break where frames are missing.
     With `compress`, the frames that have a transition are drawn one after the other (their time without the
     gaps), for sessions where most frames lack one."""
-    from sensorimotor.training._compete import probabilities_from_errors
-
     plt = R.pyplot()
     names = session["candidates"]
     frames = np.asarray(session["frames"])
@@ -326,8 +329,7 @@ def probabilities_figure(path: Path, session: dict[str, Any], window: int, fps: 
     keep = steps < seconds * fps
     t = steps[keep] / fps
     gap = np.r_[np.diff(frames[keep]) > 1, False]
-    errs = np.column_stack([session["errors"][c] for c in names])
-    prob = probabilities_from_errors(smoothed(errs, window))[keep]
+    prob = np.asarray(prob)[keep]
     actual = np.asarray(session["actual"], dtype=object)[keep]
     pred = np.asarray(session["predicted"], dtype=object)[keep]
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(12, 4.8), sharex=True, height_ratios=(1, 2.4),
@@ -348,7 +350,7 @@ def probabilities_figure(path: Path, session: dict[str, Any], window: int, fps: 
         y = prob[:, j].copy()
         y[gap] = np.nan
         ax1.plot(t, y, color=colors[c], lw=1, label=c)
-    ax1.set_ylabel(f"probability ({window}-frame smoothed error)")
+    ax1.set_ylabel(f"probability ({rule})")
     ax1.set_xlabel("time over the frames with the hand and both objects seen, gaps left out (s)" if compress
                    else "time in the test session (s)")
     ax1.set_ylim(0, 1)

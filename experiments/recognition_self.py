@@ -6,8 +6,10 @@ starting configuration, withdraw = the way out, displace = the object carried); 
 hand_object_d+arm_joints = d, δd and four arm joints, M = joint_displacement; MLPs 10-14-6 / 12-14-4 as the
 thesis) learns the first 15,227 / 12,951 / 15,679 labelled transitions (the thesis' counts). New exploration
 sessions from seeds training never saw, ~150 s of labelled, alternating actions, are the test: every frame, the
-three pairs simulate it (Mahalanobis error in units of each pair's training residuals), and the pair with the
-least error, smoothed over the last few frames, wins (see `recognition`).
+three pairs simulate it (Mahalanobis error in units of each pair's training residuals), and a rule chosen on a
+validation exploration decides the winner: the least smoothed error, the least smoothed negative log-likelihood, or
+an HMM forward filter over the actions with the pairs' log-likelihoods as emissions and the switching rate from the
+training segments' durations (see `recognition_scoring`). Baselines: the majority class and the per-action prior.
 """
 
 from __future__ import annotations
@@ -43,7 +45,8 @@ COLORS = {"approach": "tab:blue", "displace": "tab:green", "withdraw": "tab:red"
 class Config:
     """Every parameter of the experiment (written to experiment.json and the report).
 
-    Seeds: training sessions `first_seed_train + i`, test sessions `test_seed + i` (kept 1000 apart).
+    Seeds: training sessions `first_seed_train + i`, validation `validate_seed + i`, test `test_seed + i`
+    (pairwise disjoint, `seed_sets`).
     """
 
     arm: str = "left"
@@ -51,6 +54,9 @@ class Config:
     train_sessions: int = 4
     train_session_s: float = 720.0
     first_seed_train: int = 1000
+    validate_sessions: int = 1
+    validate_session_s: float = 90.0
+    validate_seed: int = 8000
     test_sessions: int = 2
     test_session_s: float = 90.0
     test_seed: int = 5000
@@ -58,25 +64,28 @@ class Config:
     mlp: dict[str, Any] = field(default_factory=lambda: {"max_iter": 1000, "tol": 1e-6, "n_iter_no_change": 20,
                                                          "batch_size": 128, "learning_rate_init": 3e-3,
                                                          "alpha": 1e-5})
-    #: Trailing smoothing of the errors (frames), chosen on a validation session (seed 901, not a test seed).
-    window: int = 3
-    other_windows: tuple[int, ...] = (1, 5, 10, 25)
+    #: The rules tried on validation: windows (frames) of the smoothed rules, tempering β of the HMM's emissions.
+    windows: tuple[int, ...] = (1, 3, 5, 10, 25)
+    betas: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3, 1.0)
     target_accuracy: float = 0.90
     #: A frame is "at rest" when no joint moved by this much (rad/frame) since the previous one.
     rest_rad: float = 0.002
+    bootstrap: int = 2000
 
-    def seeds_apart(self) -> None:
-        G.check_seeds_apart(self.first_seed_train, self.test_seed, self.test_sessions)
+    def seed_sets(self) -> dict[str, frozenset[int]]:
+        return G.seed_sets(range(self.first_seed_train, self.first_seed_train + self.train_sessions),
+                           range(self.validate_seed, self.validate_seed + self.validate_sessions),
+                           range(self.test_seed, self.test_seed + self.test_sessions))
 
 
 def config(quick: bool = False, seed: int = 0) -> Config:
     """The full run (thesis sizes) or the quick one; every seed is offset by 10,000 × `seed`."""
     b = 10_000 * seed
-    seeds = {"first_seed_train": b + 1000, "test_seed": b + 5000}
+    seeds = {"first_seed_train": b + 1000, "validate_seed": b + 8000, "test_seed": b + 5000}
     if quick:
         return Config(samples={a: 400 for a in ACTIONS}, train_sessions=2, train_session_s=150.0, test_sessions=1,
-                      test_session_s=40.0, mlp={**Config().mlp, "max_iter": 80, "tol": 1e-4, "n_iter_no_change": 10},
-                      **seeds)
+                      test_session_s=40.0, validate_session_s=40.0,
+                      mlp={**Config().mlp, "max_iter": 80, "tol": 1e-4, "n_iter_no_change": 10}, **seeds)
     return Config(**seeds)
 
 
@@ -86,14 +95,22 @@ def _explore(cfg: Config, seed: int, duration: float) -> Any:
     return ExploreConfig(action="mixed", duration=duration, arm=cfg.arm, objects=1, seed=seed)
 
 
+def _plan(cfg: Config, part: str, first: int, n: int, duration: float) -> list[tuple[Any, str]]:
+    return [(_explore(cfg, first + i, duration), f"explore-{part}-s{first + i}.mcap") for i in range(n)]
+
+
 def collect(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
-    """Record the training and test explorations and convert them into one dataset (stages)."""
-    cfg.seeds_apart()
-    plan = {"train": [(_explore(cfg, cfg.first_seed_train + i, cfg.train_session_s),
-                       f"explore-train-s{cfg.first_seed_train + i}.mcap") for i in range(cfg.train_sessions)],
-            "test": [(_explore(cfg, cfg.test_seed + i, cfg.test_session_s), f"explore-test-s{cfg.test_seed + i}.mcap")
-                     for i in range(cfg.test_sessions)]}
+    """Record the training and validation explorations and convert them into one dataset (stages)."""
+    G.check_seed_sets(cfg.seed_sets())
+    plan = {"train": _plan(cfg, "train", cfg.first_seed_train, cfg.train_sessions, cfg.train_session_s),
+            "validate": _plan(cfg, "validate", cfg.validate_seed, cfg.validate_sessions, cfg.validate_session_s)}
     return G.collect_sessions(run, plan, "explorations")
+
+
+def collect_test(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
+    """Record the test explorations into their own dataset, after the validate stage (its key is a dependency)."""
+    plan = {"test": _plan(cfg, "test", cfg.test_seed, cfg.test_sessions, cfg.test_session_s)}
+    return G.collect_sessions(run, plan, "explorations", dataset="dataset-test", deps=["validate"])
 
 
 def train(run: Run, cfg: Config, dataset: Path, files: list[str]) -> list[dict[str, Any]]:
@@ -109,8 +126,8 @@ def train(run: Run, cfg: Config, dataset: Path, files: list[str]) -> list[dict[s
                                                                  info=lambda r: r["action"]), deps=["dataset"])
 
 
-def evaluate(cfg: Config, ds: Any, models: Path, test_files: list[str]) -> list[dict[str, Any]]:
-    """Per test session: every frame's raw errors of the three pairs and the winner."""
+def simulate(cfg: Config, ds: Any, models: Path, files: list[str], what: str) -> list[dict[str, Any]]:
+    """Per session of `files`: every frame's raw errors of the three pairs (no winner yet)."""
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.training import load_pair
 
@@ -118,76 +135,156 @@ def evaluate(cfg: Config, ds: Any, models: Path, test_files: list[str]) -> list[
     pairs = {a: load_pair(models / a) for a in ACTIONS}
     candidates = [(a, a, OBJECT) for a in ACTIONS]
     out = []
-    for i, f in enumerate(test_files):
+    for i, f in enumerate(files):
         stream = G.session_stream(ds, ids[f], STATE, MOTOR, [OBJECT])
-        comp = G.compete_stream(pairs, candidates, stream, cfg.window)
+        errors = G.compete_stream(pairs, candidates, stream)
         moving = np.abs(stream["transitions"][OBJECT].motor_prev).max(axis=1) >= cfg.rest_rad
-        out.append(G.session_result(f"test session {i + 1}", f, stream, comp, candidates, "action", pairs, moving))
+        out.append(G.session_result(f"{what} session {i + 1}", f, stream, errors, candidates, "action", pairs,
+                                    moving))
     return out
+
+
+def validate(run: Run, cfg: Config, dataset: Path, rec: dict[str, Any]) -> dict[str, Any]:
+    """The `validate` stage: every rule of the grid scored on the validation explorations; the best is frozen
+    (and, beside it, the best of each rule), with the switching rate from the training segments."""
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments import recognition_scoring as S
+
+    params = {"files": rec["files"], "windows": cfg.windows, "betas": cfg.betas}
+
+    def make(folder: Path) -> dict[str, Any]:
+        ds = open_dataset(dataset)
+        sw = G.switch_rate(ds, rec["files"]["train"], ACTIONS, by_target=False)
+        sessions = simulate(cfg, ds, run.folder / "models", rec["files"]["validate"], "validation")
+        rows = G.validation_rows(sessions, ACTIONS, S.rule_grid(cfg.windows, cfg.betas), sw["switch"])
+        chosen = S.choose(rows, lambda r: True)
+        best = {r: S.choose(rows, lambda x, r=r: x["rule"] == r) for r in S.RULES}
+        frames = sum(sum(a in ACTIONS for a in s["actual"]) for s in sessions)
+        return {"switch": sw, "table": rows, "chosen": chosen, "best_of_rule": best, "frames": frames}
+
+    return run.stage("validate", params, make, deps=["dataset", "models"])
 
 
 def run(run: Run, cfg: Config) -> Outcome:
     from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments import recognition_scoring as S
     from sensorimotor.experiments.replays import write_replay
 
     dataset, rec = collect(run, cfg)
     trained = train(run, cfg, dataset, rec["files"]["train"])
-    ds = open_dataset(dataset)
+    val = validate(run, cfg, dataset, rec)
+    test_dataset, test_rec = collect_test(run, cfg)
+    rec["sessions"]["test"], rec["files"]["test"] = test_rec["sessions"]["test"], test_rec["files"]["test"]
+    ds, ds_test = open_dataset(dataset), open_dataset(test_dataset)
     fps = float(ds.session_row(ds.sessions.column("session")[0].as_py())["fps"] or 25)
-    sessions = evaluate(cfg, ds, run.folder / "models", rec["files"]["test"])
+    sessions = simulate(cfg, ds_test, run.folder / "models", rec["files"]["test"], "test")
+    q = val["switch"]["switch"]
+    rule = (val["chosen"]["rule"], val["chosen"]["param"])
+    for s in sessions:
+        s["predicted"] = S.winners(s, rule, q)
     sc = G.score(sessions, ACTIONS, fps)
-    windows = G.window_accuracy(sessions, ACTIONS, cfg.other_windows)
-    lik = G.likelihood_score(sessions, ACTIONS, fps, cfg.window)
     acc = sc["confusion"]["accuracy"]
+    beside = {r: {"param": b["param"], "validation": b["accuracy"],
+                  "test": S.accuracy(sessions, ACTIONS, [S.winners(s, (r, b["param"]), q) for s in sessions])}
+              for r, b in val["best_of_rule"].items()}
+    train_frames = S.class_frames(ds.segments.to_pandas(), [G.session_id(ds, f) for f in rec["files"]["train"]],
+                                  ACTIONS, by_target=False)
+    base = S.baselines(train_frames, sessions, ACTIONS)
+    units = S.segment_units(sessions, ACTIONS, [s["predicted"] for s in sessions], base)
+    eff = S.effects(units, run.seed, cfg.bootstrap)
     short = {a: a for a in ACTIONS}
     figures = [
-        G.probabilities_figure(run.folder / "probabilities.png", sessions[0], cfg.window, fps, COLORS,
+        G.probabilities_figure(run.folder / "probabilities.png", sessions[0], S.probabilities(sessions[0], rule, q),
+                               _rule_text(rule), fps, COLORS,
                                "Self-exploration pairs on test session 1 (cf. thesis Fig. 4.30)"),
         G.confusion_figure(run.folder / "confusion.png", [("ours (cf. Table 4.5)", sc["confusion"])], short),
         G.early_figure(run.folder / "early.png", [("MLP pairs", sc)],
                        "How early in a segment the winner is right (self-exploration)"),
     ]
-    rrd = write_replay(run, dataset, [rec["files"]["test"][0]], [run.folder / "models" / a for a in ACTIONS], (),
-                       deps=["dataset", "models"])
-    verdicts = {"accuracy": acc is not None and acc >= cfg.target_accuracy}
+    rrd = write_replay(run, test_dataset, [rec["files"]["test"][0]], [run.folder / "models" / a for a in ACTIONS],
+                       (), deps=["dataset-test", "models"])
+    best_base = max(base["majority"]["accuracy"] or 0.0, base["prior"]["accuracy"] or 0.0)
+    verdicts = {"accuracy": acc is not None and acc >= cfg.target_accuracy,
+                "beats_baselines": acc is not None and acc > best_base}
     scored_s = sc["confusion"]["n"] / fps
-    held_out = (f"test sessions are separate explorations from seeds {[r['seed'] for r in rec['sessions']['test']]}; "
-                f"training used seeds {[r['seed'] for r in rec['sessions']['train']]}")
+    held_out = (f"test sessions are separate explorations from seeds {[r['seed'] for r in rec['sessions']['test']]}, "
+                "recorded after the validate stage; validation used seeds "
+                f"{[r['seed'] for r in rec['sessions']['validate']]}, training seeds "
+                f"{[r['seed'] for r in rec['sessions']['train']]}")
     results = {"setup": {"sessions": rec["sessions"], "trained": trained, "held_out": held_out, "fps": fps,
-                         "window": cfg.window},
+                         "rule": list(rule), "switch": val["switch"],
+                         "seed_sets": {k: sorted(v) for k, v in cfg.seed_sets().items()}},
+               "validate": val,
                "figures": {"accuracy": acc, "confusion": sc["confusion"], "early": sc["early"],
-                           "window_accuracy": windows, "scored_s": scored_s,
-                           "likelihood_accuracy": lik["confusion"]["accuracy"]},
+                           "beside": beside, "scored_s": scored_s, "baselines": base, "effects": eff},
                "thesis": {"accuracy": THESIS_ACCURACY, "confusion": THESIS_CONFUSION, "samples": THESIS_SAMPLES,
                           "test_s": THESIS_TEST_S},
-               "score": sc, "likelihood": lik, "sessions": sessions, "files": {"figures": figures, "replay": rrd}}
-    return Outcome(results, _report(run, cfg, rec, trained, sc, windows, lik, figures, rrd, held_out, fps), verdicts)
+               "score": sc, "sessions": sessions, "files": {"figures": figures, "replay": rrd}}
+    return Outcome(results, _report(run, cfg, rec, trained, sc, val, beside, base, eff, figures, rrd, held_out,
+                                    fps), verdicts)
+
+
+def _rule_text(rule: tuple[str, Any] | list[Any]) -> str:
+    name, p = rule
+    return {"mahalanobis": f"Mahalanobis error, {p}-frame mean", "loglik": f"log-likelihood, {p}-frame mean",
+            "hmm": f"HMM filter, β = {p:g}"}[name]
 
 
 def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, Any]], sc: dict[str, Any],
-            windows: dict[int, float | None], lik: dict[str, Any], figures: list[str], rrd: str, held_out: str,
-            fps: float) -> str:
+            val: dict[str, Any], beside: dict[str, Any], base: dict[str, Any], eff: dict[str, Any],
+            figures: list[str], rrd: str, held_out: str, fps: float) -> str:
     size = "quick" if run.quick else "full"
     conf = sc["confusion"]
     acc = conf["accuracy"]
     by = {t["action"]: t for t in trained}
+    rule = (val["chosen"]["rule"], val["chosen"]["param"])
     test_s = sum(r["duration_recorded"] for r in rec["sessions"]["test"])
     train_s = sum(r["duration_recorded"] for r in rec["sessions"]["train"])
-    lines = [f"# {TITLE} ({size} run, seed {run.seed})", "", f"Thesis {THESIS}. Target: {TARGET}.", "",
+    best_base = max(base["majority"]["accuracy"] or 0.0, base["prior"]["accuracy"] or 0.0)
+    met = acc is not None and acc >= cfg.target_accuracy
+    lines = [f"# {TITLE} ({size} run, seed {run.seed})", "", f"Thesis {THESIS}. Target: {TARGET}, and above "
+             "both baselines (majority class, per-action prior).", "",
              "## Setup", "",
              R.setup(cfg, [
                  f"Training: {len(rec['sessions']['train'])} explorations (`record explore --action mixed`, "
                  f"{cfg.arm} arm, one object) of {cfg.train_session_s:g} simulated s ({train_s / 60:.1f} min), "
                  "the first transitions of each action's labelled segments in seed and frame order.",
+                 f"Validation: {cfg.validate_sessions} exploration(s) of {cfg.validate_session_s:g} s (seeds "
+                 f"{[r['seed'] for r in rec['sessions']['validate']]}, {val['frames']:,} scored frames): every "
+                 "rule below is scored there and the best is frozen by the `validate` stage.",
                  f"Test: {held_out}; {test_s:g} simulated s recorded, {conf['n']:,} scored frames "
                  f"({conf['n'] / fps:.1f} s: labelled frames with a transition; thesis {THESIS_TEST_S} s).",
                  "S = (d, δd, shoulder pitch, shoulder roll, elbow yaw, elbow roll) of the hand and object_1's "
                  "markers (estimates) and the measured joints; M = the joints' displacement per frame (Table 4.4).",
-                 "Error: Mahalanobis distance of S*(t) from S(t) with the covariance of the pair's own simulation "
-                 "residuals on its training set; the winner has the least error averaged over the last "
-                 f"{cfg.window} transitions of the session (causal; it does not know where a segment begins). "
-                 "The window was chosen on a validation exploration (seed 901), never on the test sessions.",
+                 "Per-frame evidence: the Mahalanobis error e of S*(t) from S(t) with the covariance Σ of the pair's "
+                 "own simulation residuals on its training set, or its negative Gaussian log-likelihood "
+                 "½ e² + ½ log det Σ. Rules: the least error (or negative log-likelihood) averaged over the last w "
+                 "transitions, or an HMM forward filter over the three actions (emissions: the log-likelihoods × β; "
+                 f"switching rate {val['switch']['switch']:.4f} per frame = 1 / the mean duration of the "
+                 f"{val['switch']['segments']} training segments, {val['switch']['mean_frames']:.1f} frames). "
+                 "All causal: none knows where a segment begins.",
              ]), "",
+             "## Model vs baseline (test sessions)", "",
+             R.table(["rule", "validation", "test accuracy", "per segment: mean [95 % CI]"], [
+                 [f"**chosen: {_rule_text(rule)}**", R.pct(val["chosen"]["accuracy"], 2), R.pct(acc, 2),
+                  _ci(eff.get("model"))],
+                 *[[f"best {r} rule: {_rule_text((r, b['param']))}", R.pct(b["validation"], 2),
+                    R.pct(b["test"], 2), ""] for r, b in beside.items()],
+                 [f"majority class ({base['majority']['class']}, most training frames)", "",
+                  R.pct(base["majority"]["accuracy"], 2), _ci(eff.get("majority"))],
+                 ["per-action prior (a guess drawn from the training frequencies, expected)", "",
+                  R.pct(base["prior"]["accuracy"], 2), _ci(eff.get("prior"))],
+             ]), "",
+             f"Per segment (the independent unit: {eff['segments']} scored test segments; a frame is not "
+             "independent of the next): the chosen rule's advantage over the majority class "
+             f"{_ci(eff.get('model_minus_majority'))} (d_z {R.fmt(eff.get('model_minus_majority', {}).get('d_z'))}), "
+             f"over the prior {_ci(eff.get('model_minus_prior'))} "
+             f"(d_z {R.fmt(eff.get('model_minus_prior', {}).get('d_z'))}); percentile bootstrap, "
+             f"{cfg.bootstrap} resamples of the segments, seeded by the run seed.", "",
+             "## Validate table (validation exploration; the test sessions were recorded after it)", "",
+             R.table(["rule", "parameter", "validation accuracy", ""],
+                     [[r["rule"], r["param"], R.pct(r["accuracy"], 2), "chosen" if r == val["chosen"] else ""]
+                      for r in val["table"]]), "",
              "## Thesis | ours", "",
              R.table(["quantity", "thesis", "ours"], [
                  *[[f"{a} training samples", THESIS_SAMPLES[a], by[a]["samples"]] for a in ACTIONS],
@@ -199,35 +296,36 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
                  ["test length (s)", f"{THESIS_TEST_S}", f"{conf['n'] / fps:.2f}"],
                  ["accuracy", R.pct(THESIS_ACCURACY, 2), R.pct(acc, 2)],
              ]), "",
-             "Confusion matrix (% of each actual action; thesis Table 4.5 read by actual class):", "",
+             "Confusion matrix of the chosen rule (% of each actual action; thesis Table 4.5 read by actual "
+             "class):", "",
              G.confusion_table(conf, THESIS_CONFUSION, {a: a for a in ACTIONS}), "",
-             "Tried beside it (same per-frame errors; not used for the verdict): other smoothing windows, and the "
-             "Gaussian log-likelihood of the residual, ½ e² + ½ log det Σ, instead of the Mahalanobis error e:", "",
-             R.table(["variant", "accuracy"], [[f"Mahalanobis, window {w}", R.pct(v, 2)] for w, v in
-                                               {cfg.window: acc, **windows}.items()]
-                     + [[f"log-likelihood, window {cfg.window}", R.pct(lik["confusion"]["accuracy"], 2)]]), "",
              f"Where the misses are (at rest: no joint moved by {cfg.rest_rad} rad since the previous frame):", "",
              R.table(["", "scored", "accuracy"], G.motion_rows(sc, "the arm")), "",
-             "## Beyond the thesis: how early in a segment the winner is right", "",
+             "## Early recognition: how early in a segment the winner is right", "",
              G.early_table(sc["early"]), "",
              f"![probabilities]({figures[0]})", "", f"![confusion]({figures[1]})", "", f"![early]({figures[2]})",
              "", f"Replay: `{rrd}` (test session 1 with the three pairs' errors, probabilities and winner, "
              "unsmoothed).", "", "## Verdict", "",
-             R.verdict(acc is not None and acc >= cfg.target_accuracy, f"accuracy ≥ {cfg.target_accuracy:.0%}",
-                       R.pct(acc, 2), "" if acc is not None and acc >= cfg.target_accuracy else
-                       _why(sc, cfg)),
+             R.verdict(met, f"accuracy ≥ {cfg.target_accuracy:.0%}", R.pct(acc, 2), "" if met else _why(sc, cfg)),
+             R.verdict(acc is not None and acc > best_base, "above both baselines",
+                       f"{R.pct(acc, 2)} vs majority {R.pct(base['majority']['accuracy'], 2)}, prior "
+                       f"{R.pct(base['prior']['accuracy'], 2)}"),
              ]
     return "\n".join(lines) + "\n"
+
+
+def _ci(e: dict[str, Any] | None) -> str:
+    if not e:
+        return "–"
+    lo, hi = e["ci95"]
+    return f"{100 * e['mean']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
 def _why(sc: dict[str, Any], cfg: Config) -> str:
     m = sc["motion"]
     early = sc["early"][0]
     return (f"Where the arm moves {R.pct(m['moving']['accuracy'], 1)} of the frames are right, at rest "
-            f"{R.pct(m['at_rest']['accuracy'], 1)} ({m['at_rest']['frames']:,} of {sc['confusion']['n']:,} frames): "
-            "every segment starts and ends with the arm settled, and an approach's last configuration is the next "
-            "withdrawal's first, so at rest the state says nothing of the action; in the first "
-            f"{early['to_s']:g} s of a segment {R.pct(early['accuracy'], 1)} are right, before the smoothed error "
-            "has seen the new motion. Tried on the validation exploration (seed 901), none reaching 90 %: "
-            "smoothing windows of 1–25 frames, the Gaussian log-likelihood instead of the Mahalanobis error, "
-            "longer MLP training (100 epochs without improvement before stopping) and a hidden layer of 28.")
+            f"{R.pct(m['at_rest']['accuracy'], 1)} ({m['at_rest']['frames']:,} of {sc['confusion']['n']:,} frames); "
+            f"in the first {early['to_s']:g} s of a segment {R.pct(early['accuracy'], 1)} are right. Every segment "
+            "starts and ends with the arm settled, and an approach's last configuration is the next withdrawal's "
+            "first, so at rest the state says nothing of the action.")
