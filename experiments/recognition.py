@@ -255,27 +255,47 @@ def session_result(label: str, file: str, stream: dict[str, Any], errors: np.nda
             "logdet": {c[0]: float(np.linalg.slogdet(pairs[c[1]].covariance)[1]) for c in candidates}}
 
 
-def switch_rate(ds: Any, files: Sequence[str], classes: Sequence[str], by_target: bool) -> dict[str, float]:
-    """The HMM's switching rate per frame: 1 / the mean duration (frames) of the candidate classes' segments in
-    the training sessions `files`."""
+def transitions(ds: Any, files: Sequence[str], classes: Sequence[str], by_target: bool) -> dict[str, Any]:
+    """What the HMM rules learn from the training sessions `files`: per class its segments' mean duration (frames)
+    and which class followed it how often (consecutive segments of a session, other classes only), and the
+    per-frame transition matrix (`recognition_scoring.transition_matrix`, rows and columns in `classes` order)."""
+    from sensorimotor.experiments.recognition_scoring import transition_matrix
     from sensorimotor.experiments.sessions import session_ids
 
     ids = session_ids(ds)
     seg = ds.segments.to_pandas()
-    seg = seg[seg.session.isin([ids[f] for f in files])]
-    lab = [f"{a}-{t}" if by_target else a for a, t in zip(seg.action, seg.target)]
-    d = (seg.end_frame - seg.start_frame).to_numpy()[np.isin(lab, list(classes))]
-    mean = float(d.mean()) if len(d) else 1.0
-    return {"segments": int(len(d)), "mean_frames": mean, "switch": 1.0 / max(mean, 1.0)}
+    seg = seg[seg.session.isin([ids[f] for f in files])].sort_values(["session", "start_frame"])
+    seg = seg.assign(label=[f"{a}-{t}" if by_target else a for a, t in zip(seg.action, seg.target)])
+    seg = seg[seg.label.isin(list(classes))]
+    dur = (seg.end_frame - seg.start_frame).to_numpy()
+    mean = {c: float(dur[(seg.label == c).to_numpy()].mean()) if (seg.label == c).any() else None for c in classes}
+    succ: dict[str, dict[str, int]] = {c: {d: 0 for d in classes if d != c} for c in classes}
+    for _, g in seg.groupby("session", sort=True):
+        lab = g.label.tolist()
+        for a, b in zip(lab, lab[1:]):
+            if a != b:
+                succ[a][b] += 1
+    A = transition_matrix(classes, mean, succ)
+    return {"classes": list(classes), "segments": int(len(seg)), "mean_frames": mean, "successors": succ,
+            "matrix": A.tolist()}
+
+
+def rule_text(rule: Sequence[Any]) -> str:
+    """A rule in words for the report."""
+    name, p = rule
+    if name in ("mahalanobis", "loglik"):
+        return f"{'Mahalanobis error' if name == 'mahalanobis' else 'log-likelihood'}, {p}-frame mean"
+    what = "log-likelihood" if "loglik" in name else "Mahalanobis"
+    return f"HMM filter of the {what}{', moving frames only' if name.endswith('-moving') else ''}, β = {p:g}"
 
 
 def validation_rows(sessions: Sequence[dict[str, Any]], labels: Sequence[str], grid: Sequence[Sequence[Any]],
-                    switch: float, **extra: Any) -> list[dict[str, Any]]:
+                    A: Any, **extra: Any) -> list[dict[str, Any]]:
     """The validate table: every (rule, parameter) of `grid` with its accuracy on the validation sessions."""
     from sensorimotor.experiments import recognition_scoring as S
 
     return [{**extra, "rule": r, "param": v,
-             "accuracy": S.accuracy(sessions, labels, [S.winners(s, (r, v), switch) for s in sessions])}
+             "accuracy": S.accuracy(sessions, labels, [S.winners(s, (r, v), A) for s in sessions])}
             for r, v in grid]
 
 

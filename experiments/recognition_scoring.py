@@ -2,15 +2,19 @@
 Mahalanobis errors e (n, p) and the log-determinants of the pairs' residual covariances; the baselines; per-segment
 effects with bootstrap intervals.
 
-Rules (a rule is ``(name, parameter)``):
+Rules (a rule is ``(name, parameter)``; all causal, none knows where a segment begins):
 
 - ``("mahalanobis", w)``: the least e averaged over the last w frames (the thesis' error, smoothed).
 - ``("loglik", w)``: the least negative Gaussian log-likelihood ½ e² + ½ log det Σ averaged over the last w frames
   (the right comparison of models with different residual covariances: a loose pair no longer wins by being loose).
-- ``("hmm", β)``: an HMM forward filter over the candidates: emissions exp(−β (½ e² + ½ log det Σ)) (β < 1 tempers
-  the likelihood of autocorrelated frames), transitions "stay, or switch to any other candidate" with the switching
-  rate q per frame from the training segments' mean duration (q = 1 / frames); a gap of g frames between stored
-  rows is g steps of the chain. The winner is the candidate of highest filtered probability (causal).
+- ``("hmm-loglik", β)``, ``("hmm-mahalanobis", β)``: an HMM forward filter over the candidates, emissions
+  exp(−β (½ e² + ½ log det Σ)) or exp(−β ½ e²) (β < 1 tempers the likelihood of autocorrelated frames; the second
+  assumes equal residual volumes); transitions from the training segments (`transition_matrix`): candidate c stays
+  with probability 1 − 1 / (its mean segment duration in frames), else moves to the others in proportion to how
+  often they followed it; a gap of g frames between stored rows is g steps of the chain. The winner is the
+  candidate of highest filtered probability.
+- the same with ``-moving`` (``"hmm-loglik-moving"``...): a frame where the effector is at rest (`moving` false) is
+  no evidence (every pair predicts "no change" there); the chain carries the belief over it.
 
 Every choice (rule, parameter, backend) is made by `choose` on validation sessions; ties go to the first row.
 """
@@ -22,7 +26,9 @@ from typing import Any
 
 import numpy as np
 
-RULES = ("mahalanobis", "loglik", "hmm")
+WINDOW_RULES = ("mahalanobis", "loglik")
+HMM_RULES = ("hmm-loglik", "hmm-mahalanobis", "hmm-loglik-moving", "hmm-mahalanobis-moving")
+RULES = WINDOW_RULES + HMM_RULES
 
 
 def nll(errors: np.ndarray, logdet: np.ndarray) -> np.ndarray:
@@ -30,60 +36,80 @@ def nll(errors: np.ndarray, logdet: np.ndarray) -> np.ndarray:
     return 0.5 * np.asarray(errors, np.float64) ** 2 + 0.5 * np.asarray(logdet, np.float64)[None, :]
 
 
-def hmm_filter(nll_: np.ndarray, frames: np.ndarray, switch: float, beta: float) -> np.ndarray:
-    """(n, p) filtered probabilities P(candidate at row t | rows ≤ t) of the switching chain described above,
-    starting uniform; `frames` (n,) sorted frame numbers (gaps are several steps)."""
+def transition_matrix(classes: Sequence[str], mean_frames: dict[str, float],
+                      successors: dict[str, dict[str, int]]) -> np.ndarray:
+    """(p, p) per-frame transition probabilities (rows: from): stay 1 − 1/duration, the rest shared by the
+    successor counts (+1 each, so that no switch is impossible)."""
+    p = len(classes)
+    A = np.zeros((p, p))
+    for i, c in enumerate(classes):
+        q = 1.0 / max(float(mean_frames.get(c) or 1.0), 1.0) if p > 1 else 0.0
+        counts = np.array([successors.get(c, {}).get(d, 0) + 1.0 if j != i else 0.0 for j, d in enumerate(classes)])
+        A[i] = q * counts / counts.sum() if p > 1 else 0.0
+        A[i, i] = 1.0 - q
+    return A
+
+
+def hmm_filter(nll_: np.ndarray, frames: np.ndarray, A: np.ndarray, beta: float) -> np.ndarray:
+    """(n, p) filtered probabilities P(candidate at row t | rows ≤ t) of the chain `A` (p, p) with emissions
+    exp(−β nll), starting uniform; `frames` (n,) sorted frame numbers (a gap of g frames is A^g)."""
     n, p = nll_.shape
     out = np.empty((n, p))
     alpha = np.full(p, 1.0 / p)
-    lam = 1.0 - switch * p / (p - 1) if p > 1 else 1.0
     gaps = np.r_[1, np.diff(np.asarray(frames, np.int64))] if n else np.empty(0, np.int64)
-    loglik = -beta * nll_
+    powers: dict[int, np.ndarray] = {}
+    loglik = -beta * np.asarray(nll_, np.float64)
     for t in range(n):
-        stay = 1.0 / p + (1.0 - 1.0 / p) * lam ** max(int(gaps[t]), 1)
-        move = (1.0 - stay) / (p - 1) if p > 1 else 0.0
-        prior = move + (stay - move) * alpha
-        a = np.log(np.maximum(prior, 1e-300)) + loglik[t]
+        g = max(int(gaps[t]), 1)
+        if g not in powers:
+            powers[g] = np.linalg.matrix_power(A, g)
+        a = np.log(np.maximum(alpha @ powers[g], 1e-300)) + loglik[t]
         a = np.exp(a - a.max())
         alpha = a / a.sum()
         out[t] = alpha
     return out
 
 
-def probabilities(session: dict[str, Any], rule: Sequence[Any], switch: float) -> np.ndarray:
+def _evidence(session: dict[str, Any], name: str) -> np.ndarray:
+    names = session["candidates"]
+    e = np.column_stack([session["errors"][c] for c in names])
+    if "mahalanobis" in name and name != "loglik":
+        v = 0.5 * e ** 2 if name.startswith("hmm") else e
+    else:
+        v = nll(e, np.array([session["logdet"][c] for c in names]))
+    if name.endswith("-moving"):
+        v = np.where(np.asarray(session["moving"], bool)[:, None], v, 0.0)
+    return v
+
+
+def probabilities(session: dict[str, Any], rule: Sequence[Any], A: np.ndarray) -> np.ndarray:
     """(n, p) per-frame probabilities of `session`'s candidates under `rule` (window rules: normalised inverse
     smoothed error, or softmax of the smoothed negative log-likelihood; HMM: the filtered probabilities)."""
     from sensorimotor.experiments.recognition import smoothed
     from sensorimotor.training._compete import probabilities_from_errors
 
-    names = session["candidates"]
-    e = np.column_stack([session["errors"][c] for c in names])
     name, param = rule
+    v = _evidence(session, name)
     if name == "mahalanobis":
-        return probabilities_from_errors(smoothed(e, int(param)))
-    v = nll(e, np.array([session["logdet"][c] for c in names]))
+        return probabilities_from_errors(smoothed(v, int(param)))
     if name == "loglik":
         s = -smoothed(v, int(param))
         s = np.exp(s - s.max(axis=1, keepdims=True))
         return s / s.sum(axis=1, keepdims=True)
-    return hmm_filter(v, np.asarray(session["frames"]), switch, float(param))
+    return hmm_filter(v, np.asarray(session["frames"]), A, float(param))
 
 
-def winners(session: dict[str, Any], rule: Sequence[Any], switch: float) -> list[str]:
+def winners(session: dict[str, Any], rule: Sequence[Any], A: np.ndarray) -> list[str]:
     """Each frame's winner under `rule`: the least smoothed error / negative log-likelihood, or the HMM's most
     probable candidate."""
     from sensorimotor.experiments.recognition import smoothed
 
-    names = session["candidates"]
-    e = np.column_stack([session["errors"][c] for c in names])
     name, param = rule
-    if name == "mahalanobis":
-        score = smoothed(e, int(param))
-    elif name == "loglik":
-        score = smoothed(nll(e, np.array([session["logdet"][c] for c in names])), int(param))
+    if name in WINDOW_RULES:
+        score = smoothed(_evidence(session, name), int(param))
     else:
-        score = -probabilities(session, rule, switch)
-    return np.asarray(names, dtype=object)[np.argmin(score, axis=1)].tolist()
+        score = -probabilities(session, rule, A)
+    return np.asarray(session["candidates"], dtype=object)[np.argmin(score, axis=1)].tolist()
 
 
 def accuracy(sessions: Sequence[dict[str, Any]], labels: Sequence[str], predicted: Sequence[Sequence[str]]
@@ -102,7 +128,7 @@ def rule_grid(windows: Sequence[int], betas: Sequence[float], rules: Sequence[st
     """Every (rule, parameter) tried on validation, in table order."""
     grid: list[list[Any]] = []
     for r in rules:
-        grid += [[r, float(b)] for b in betas] if r == "hmm" else [[r, int(w)] for w in windows]
+        grid += [[r, float(b)] for b in betas] if r in HMM_RULES else [[r, int(w)] for w in windows]
     return grid
 
 

@@ -8,8 +8,8 @@ thesis) learns the first 15,227 / 12,951 / 15,679 labelled transitions (the thes
 sessions from seeds training never saw, ~150 s of labelled, alternating actions, are the test: every frame, the
 three pairs simulate it (Mahalanobis error in units of each pair's training residuals), and a rule chosen on a
 validation exploration decides the winner: the least smoothed error, the least smoothed negative log-likelihood, or
-an HMM forward filter over the actions with the pairs' log-likelihoods as emissions and the switching rate from the
-training segments' durations (see `recognition_scoring`). Baselines: the majority class and the per-action prior.
+an HMM forward filter over the actions with the pairs' log-likelihoods (or Mahalanobis errors) as emissions and the
+switching rates from the training segments' durations and order (see `recognition_scoring`). Baselines: the majority class and the per-action prior.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ class Config:
                                                          "alpha": 1e-5})
     #: The rules tried on validation: windows (frames) of the smoothed rules, tempering β of the HMM's emissions.
     windows: tuple[int, ...] = (1, 3, 5, 10, 25)
-    betas: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3, 1.0)
+    betas: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0)
     target_accuracy: float = 0.90
     #: A frame is "at rest" when no joint moved by this much (rad/frame) since the previous one.
     rest_rad: float = 0.002
@@ -146,7 +146,7 @@ def simulate(cfg: Config, ds: Any, models: Path, files: list[str], what: str) ->
 
 def validate(run: Run, cfg: Config, dataset: Path, rec: dict[str, Any]) -> dict[str, Any]:
     """The `validate` stage: every rule of the grid scored on the validation explorations; the best is frozen
-    (and, beside it, the best of each rule), with the switching rate from the training segments."""
+    (and, beside it, the best of each rule), with the HMM's transitions from the training segments."""
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments import recognition_scoring as S
 
@@ -154,13 +154,13 @@ def validate(run: Run, cfg: Config, dataset: Path, rec: dict[str, Any]) -> dict[
 
     def make(folder: Path) -> dict[str, Any]:
         ds = open_dataset(dataset)
-        sw = G.switch_rate(ds, rec["files"]["train"], ACTIONS, by_target=False)
+        sw = G.transitions(ds, rec["files"]["train"], ACTIONS, by_target=False)
         sessions = simulate(cfg, ds, run.folder / "models", rec["files"]["validate"], "validation")
-        rows = G.validation_rows(sessions, ACTIONS, S.rule_grid(cfg.windows, cfg.betas), sw["switch"])
+        rows = G.validation_rows(sessions, ACTIONS, S.rule_grid(cfg.windows, cfg.betas), np.array(sw["matrix"]))
         chosen = S.choose(rows, lambda r: True)
         best = {r: S.choose(rows, lambda x, r=r: x["rule"] == r) for r in S.RULES}
         frames = sum(sum(a in ACTIONS for a in s["actual"]) for s in sessions)
-        return {"switch": sw, "table": rows, "chosen": chosen, "best_of_rule": best, "frames": frames}
+        return {"transitions": sw, "table": rows, "chosen": chosen, "best_of_rule": best, "frames": frames}
 
     return run.stage("validate", params, make, deps=["dataset", "models"])
 
@@ -178,7 +178,7 @@ def run(run: Run, cfg: Config) -> Outcome:
     ds, ds_test = open_dataset(dataset), open_dataset(test_dataset)
     fps = float(ds.session_row(ds.sessions.column("session")[0].as_py())["fps"] or 25)
     sessions = simulate(cfg, ds_test, run.folder / "models", rec["files"]["test"], "test")
-    q = val["switch"]["switch"]
+    q = np.array(val["transitions"]["matrix"])
     rule = (val["chosen"]["rule"], val["chosen"]["param"])
     for s in sessions:
         s["predicted"] = S.winners(s, rule, q)
@@ -212,7 +212,7 @@ def run(run: Run, cfg: Config) -> Outcome:
                 f"{[r['seed'] for r in rec['sessions']['validate']]}, training seeds "
                 f"{[r['seed'] for r in rec['sessions']['train']]}")
     results = {"setup": {"sessions": rec["sessions"], "trained": trained, "held_out": held_out, "fps": fps,
-                         "rule": list(rule), "switch": val["switch"],
+                         "rule": list(rule), "transitions": val["transitions"],
                          "seed_sets": {k: sorted(v) for k, v in cfg.seed_sets().items()}},
                "validate": val,
                "figures": {"accuracy": acc, "confusion": sc["confusion"], "early": sc["early"],
@@ -226,8 +226,7 @@ def run(run: Run, cfg: Config) -> Outcome:
 
 def _rule_text(rule: tuple[str, Any] | list[Any]) -> str:
     name, p = rule
-    return {"mahalanobis": f"Mahalanobis error, {p}-frame mean", "loglik": f"log-likelihood, {p}-frame mean",
-            "hmm": f"HMM filter, β = {p:g}"}[name]
+    return G.rule_text(rule)
 
 
 def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, Any]], sc: dict[str, Any],
@@ -259,10 +258,12 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
                  "Per-frame evidence: the Mahalanobis error e of S*(t) from S(t) with the covariance Σ of the pair's "
                  "own simulation residuals on its training set, or its negative Gaussian log-likelihood "
                  "½ e² + ½ log det Σ. Rules: the least error (or negative log-likelihood) averaged over the last w "
-                 "transitions, or an HMM forward filter over the three actions (emissions: the log-likelihoods × β; "
-                 f"switching rate {val['switch']['switch']:.4f} per frame = 1 / the mean duration of the "
-                 f"{val['switch']['segments']} training segments, {val['switch']['mean_frames']:.1f} frames). "
-                 "All causal: none knows where a segment begins.",
+                 "transitions, or an HMM forward filter over the three actions (emissions: exp(−β × the negative "
+                 "log-likelihood or ½ e²), optionally no evidence where the arm is at rest; per action the chance "
+                 "to stay 1 − 1 / its mean training segment duration ("
+                 + ", ".join(f"{a} {val['transitions']['mean_frames'][a]:.1f}" for a in ACTIONS) + " frames, "
+                 f"{val['transitions']['segments']} segments), a switch going to the others as often as they "
+                 "followed it in training). All causal: none knows where a segment begins.",
              ]), "",
              "## Model vs baseline (test sessions)", "",
              R.table(["rule", "validation", "test accuracy", "per segment: mean [95 % CI]"], [
