@@ -9,7 +9,6 @@ refused here, before any prediction allocates or indexes with those values.
 
 from __future__ import annotations
 
-import numbers
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,6 @@ from sensorimotor.paths import is_sha256
 
 MAX_DIM = 1024  # state/motor dimensions: ours have at most 10
 MAX_HISTORY = 64  # past states: the thesis uses up to 4
-MAX_HIDDEN = 1 << 16
 MAX_INFLATE_RATIO = 100  # skops stores its members uncompressed: a legitimate file inflates to ~1x
 MAX_INFLATED_BYTES = 4 << 30
 MAX_MEMBERS = 10_000
@@ -155,36 +153,7 @@ def check_estimator(model: Any, expected_type: type, path: Path, n_in: int, n_ou
     elif scaler.with_mean or scaler.with_std or scaler.mean_ is not None or scaler.scale_ is not None:
         # scale_inputs=False fits a pass-through scaler (no mean, no scale): anything else is not ours.
         raise _fail(where, "x_scaler_ must pass inputs through unchanged when scale_inputs is False")
-    if backend == "knn":
-        base = _array(model, "base_X_", (None, n_in), where)
-        _array(model, "base_y_", (len(base), n_out), where)
-        k = model.n_neighbors
-        if not 1 <= k <= len(base):  # the query would allocate k neighbours per row, and index past the base
-            raise _fail(where, f"n_neighbors={k} needs at least as many training samples, got n_samples = "
-                               f"{len(base)}")
-        return
-    mlp = getattr(model, "mlp_", None)
-    if type(mlp).__name__ != "MLPRegressor":
-        raise _fail(where, f"mlp_ must be an MLPRegressor, got {type(mlp).__name__}")
-    h = getattr(model, "hidden_layer_size_", None)
-    if not _int(h, 1, MAX_HIDDEN):
-        raise _fail(where, f"hidden_layer_size_ must be an integer from 1 to {MAX_HIDDEN}, got {_short(h)}")
-    if mlp.activation != "tanh" or getattr(mlp, "out_activation_", None) != "identity":
-        raise _fail(where, f"the MLP must use tanh hidden units and an identity output, got "
-                           f"{_short(mlp.activation)} / {_short(getattr(mlp, 'out_activation_', None))}")
-    coefs, intercepts = getattr(mlp, "coefs_", None), getattr(mlp, "intercepts_", None)
-    if not (isinstance(coefs, list) and isinstance(intercepts, list) and len(coefs) == len(intercepts) == 2):
-        raise _fail(where, "the MLP must have one hidden layer (two weight matrices)")
-    for i, (want_w, want_b) in enumerate((((n_in, h), (h,)), ((h, n_out), (n_out,)))):
-        for arrays, want, name in ((coefs, want_w, "coefs_"), (intercepts, want_b, "intercepts_")):
-            a = arrays[i]
-            if not isinstance(a, np.ndarray) or a.shape != want or a.dtype.kind != "f" or not np.isfinite(a).all():
-                got = a.shape if isinstance(a, np.ndarray) else type(a).__name__
-                raise _fail(where, f"mlp_.{name}[{i}] must be a finite float array of shape {want}, got {got}")
-    if not isinstance(mlp.n_outputs_, numbers.Integral) or mlp.n_outputs_ != n_out:
-        raise _fail(where, f"mlp_.n_outputs_ must be {n_out}, got {_short(mlp.n_outputs_)}")
-    scaler = getattr(model, "y_scaler_", None)
-    if type(scaler).__name__ != "StandardScaler":
-        raise _fail(where, f"y_scaler_ must be a StandardScaler, got {type(scaler).__name__}")
-    _array(scaler, "mean_", (n_out,), where)
-    _array(scaler, "scale_", (n_out,), where)
+    # The backend's own fitted state (k-NN base, MLP weights): its check lives in the backend registry.
+    from sensorimotor.training.backends import get_backend
+
+    get_backend(backend).check_fitted(model, n_in, n_out, where)

@@ -32,6 +32,7 @@ from sensorimotor.errors import ArtifactError, SensorimotorError
 from sensorimotor.paths import check_replace
 from sensorimotor.training._artifact_checks import check_estimator, check_metadata, check_zip
 from sensorimotor.training._estimators import BACKENDS, ForwardModel, InverseModel
+from sensorimotor.training.backends import trusted_types
 from sensorimotor.training._pair import ERRORS, ModelPair, PairSpec
 
 FORMAT_VERSION = 1
@@ -39,12 +40,9 @@ PAIR_JSON = "pair.json"
 FILES = {"forward": "forward.skops", "inverse": "inverse.skops"}
 MAX_PAIR_JSON = 64 << 20  # far above any pair.json we write (the covariance is ds x ds)
 
-# Types skops does not trust by default that our estimators contain. Anything else in a file is refused.
-TRUSTED_TYPES = (
-    "sensorimotor.training._estimators.ForwardModel",
-    "sensorimotor.training._estimators.InverseModel",
-    "sklearn.neural_network._stochastic_optimizers.AdamOptimizer",
-)
+# Types skops does not trust by default that our estimators contain (per backend: `backends`). Anything else in a
+# file is refused.
+TRUSTED_TYPES = trusted_types()
 
 
 def _sha256(path: Path) -> str:

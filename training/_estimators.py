@@ -21,8 +21,9 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from sensorimotor.errors import ConfigError
 from sensorimotor.training._knn import WEIGHTS, build_index, knn_predict
+from sensorimotor.training.backends import BACKENDS as _REGISTRY
 
-BACKENDS = ("knn", "mlp")
+BACKENDS = tuple(_REGISTRY)
 MAX_JOBS = 1024  # threads of a k-NN query
 
 

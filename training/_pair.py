@@ -151,23 +151,32 @@ class ModelPair:
         self._precision = None if self.covariance is None else np.linalg.pinv(self.covariance, hermitian=True)
 
     @classmethod
-    def fit(cls, transitions: Transitions, *, backend: str = "knn", params: dict[str, Any] | None = None,
+    def fit(cls, transitions: Transitions, *, backend: str | None = None, params: Any = None,
             error: str = "euclidean", name: str = "", random_state: int | None = None,
             forward: Any = None, inverse: Any = None) -> ModelPair:
         """Fit both models on `transitions` and estimate the state covariance.
 
         Args:
             transitions: the training transitions (n ≥ 1 rows).
-            backend: ``"knn"`` or ``"mlp"`` (ignored when `forward`/`inverse` estimators are given).
-            params: estimator hyperparameters shared by both models (e.g. ``{"n_neighbors": 11}``);
+            backend: ``"knn"`` or ``"mlp"`` (default: the backend of typed `params`, else ``"knn"``; ignored
+                when `forward`/`inverse` estimators are given).
+            params: the backend's hyperparameters shared by both models: `KnnParams`/`MlpParams`
+                (`training.backends`, checked), or a mapping of estimator keywords (e.g. ``{"n_neighbors": 11}``);
                 an MLP without ``hidden_layer_size`` gets the thesis topology or twice the input width.
             error: ``"euclidean"`` or ``"mahalanobis"``.
             name: label of the pair.
             random_state: seed of the MLPs (unless `params` sets one).
             forward / inverse: unfitted estimators to clone instead of building them from `backend`.
         """
+        from sensorimotor.training.backends import KnnParams, MlpParams, estimator_kwargs, make_params
+
+        backend = backend or getattr(params, "backend", None) or "knn"
         if backend not in BACKENDS:
             raise ConfigError(f"backend {backend!r} is unknown: use one of {', '.join(map(repr, BACKENDS))}")
+        if isinstance(params, (KnnParams, MlpParams)):
+            kwargs = estimator_kwargs(make_params(backend, params))
+        else:  # a mapping of estimator keywords, checked by the estimator's fit
+            kwargs = {**(params or {}), "backend": backend}
         if len(transitions) == 0:
             raise ModelError(f"no transitions to train on ({transitions.state} -> {transitions.motor}, "
                              f"history {transitions.history}): the selection is empty")
@@ -179,7 +188,7 @@ class ModelPair:
             if template is not None:
                 models.append(clone(template))
                 continue
-            p = {"random_state": random_state, **(params or {}), "backend": backend}
+            p = {"random_state": random_state, **kwargs}
             if backend == "mlp" and p.get("hidden_layer_size") is None:
                 p["hidden_layer_size"] = default_hidden(spec.state, spec.motor, spec.history, role, X.shape[1])
             models.append((ForwardModel if role == "forward" else InverseModel)(**p))

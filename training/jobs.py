@@ -39,6 +39,7 @@ from sensorimotor.training._estimators import BACKENDS
 from sensorimotor.training._evaluate import evaluate_pair
 from sensorimotor.training._knn import WEIGHTS
 from sensorimotor.training._pair import ERRORS, ModelPair
+from sensorimotor.training.backends import KnnParams, MlpParams, make_params
 
 SPLITS = ("session", "time")
 
@@ -105,6 +106,7 @@ class JobConfig:
             raise ConfigError(f"{where}k must be >= 1, got {self.k}")
         if self.hidden is not None and self.hidden < 1:
             raise ConfigError(f"{where}hidden must be >= 1, got {self.hidden}")
+        self.backend_params()  # every other hyperparameter, checked by the backend registry
         if self.seed < 0:
             raise ConfigError(f"{where}seed must be >= 0, got {self.seed}")
         if not 0.0 < self.test_fraction < 1.0:
@@ -116,13 +118,15 @@ class JobConfig:
         obj = f"-{self.object}" if self.object else ""
         return f"{self.state}-{self.motor}-h{self.history}{obj}-{learner}"
 
-    def estimator_params(self) -> dict[str, Any]:
-        """Keyword arguments for `ForwardModel`/`InverseModel`."""
+    def backend_params(self) -> KnnParams | MlpParams:
+        """The typed, checked hyperparameters of the job's backend (`training.backends`): the job file's and the
+        flags' short names (k, hidden, learning_rate) map onto the one vocabulary there."""
+        where = f"job {self.name!r}: " if self.name else ""
         if self.backend == "knn":
-            return {"n_neighbors": self.k, "weights": self.weights}
-        return {"hidden_layer_size": self.hidden, "max_iter": self.max_iter, "tol": self.tol,
-                "early_stopping": self.early_stopping, "batch_size": self.batch_size,
-                "learning_rate_init": self.learning_rate, "alpha": self.alpha, "random_state": self.seed}
+            return make_params("knn", {"n_neighbors": self.k, "weights": self.weights}, where)
+        return make_params("mlp", {"hidden_layer_size": self.hidden, "max_iter": self.max_iter, "tol": self.tol,
+                                   "early_stopping": self.early_stopping, "batch_size": self.batch_size,
+                                   "learning_rate_init": self.learning_rate, "alpha": self.alpha}, where)
 
 
 _EXAMPLE = {"dataset": "ds", "state": "hand_xyz", "motor": "arm_targets"}
@@ -349,7 +353,7 @@ def run_job(cfg: JobConfig, out: str | Path, *, overwrite: bool = False, dataset
     with warnings.catch_warnings():
         # Reported as `converged` in the metrics instead of one warning per model.
         warnings.simplefilter("ignore", ConvergenceWarning)
-        pair = ModelPair.fit(parts.train, backend=cfg.backend, params=cfg.estimator_params(), error=cfg.error,
+        pair = ModelPair.fit(parts.train, backend=cfg.backend, params=cfg.backend_params(), error=cfg.error,
                              name=cfg.name, random_state=cfg.seed)
     metrics = evaluate_pair(pair, parts.test)
     metrics.update(n_train=len(parts.train), n_test=len(parts.test))
