@@ -158,7 +158,7 @@ def train_pair(item: tuple[Any, ...]) -> dict[str, Any]:
                     topology_forward=f"{f.n_features_in_}-{int(f.hidden_layer_size_)}-{f.n_outputs_}",
                     topology_inverse=f"{i.n_features_in_}-{int(i.hidden_layer_size_)}-{i.n_outputs_}")
     else:
-        info["k"] = int(params["n_neighbors"])
+        info["k"] = int(params.n_neighbors)
     for o in objects:
         one = ModelPair(pair.forward, pair.inverse, replace(pair.spec, object=o), error="mahalanobis",
                         covariance=cov, name=names[o])

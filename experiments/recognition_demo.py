@@ -14,7 +14,7 @@ the best model are chosen on validation demonstrations (the `validate` stage). W
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +23,7 @@ import numpy as np
 from sensorimotor.experiments import recognition as G
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams, MlpParams
 
 NAME = "recognition-demo"
 TITLE = "Behaviour and target recognition after demonstrations"
@@ -78,10 +79,11 @@ class Config:
     test_sessions: int = 3
     test_episodes: int = 120
     test_seed: int = 6000
-    mlp: dict[str, Any] = field(default_factory=lambda: {"max_iter": 2000, "tol": 1e-6, "n_iter_no_change": 30,
-                                                         "batch_size": 64, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-5})
-    knn_k: tuple[int, ...] = (5, 11, 55)
+    #: The thesis topologies (hidden None: 7-12-4 / 8-16-3, `training`'s defaults for these sets).
+    mlp: MlpParams = MlpParams(max_iter=2000, tol=1e-6, n_iter_no_change=30, batch_size=64, learning_rate_init=3e-3,
+                               alpha=1e-5)
+    #: The thesis' k-NN settings (inputs standardised).
+    knn: tuple[KnnParams, ...] = (KnnParams(5), KnnParams(11), KnnParams(55))
     #: The rules tried on validation: windows (frames) of the smoothed rules, tempering β of the HMM's emissions.
     windows: tuple[int, ...] = (1, 3, 5, 10, 25)
     betas: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0)
@@ -103,14 +105,14 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     if quick:
         return Config(samples={"approach": 150, "displace": 250, EXTENSION: 150}, train_sessions=2,
                       train_episodes=36, validate_sessions=1, validate_episodes=30, test_sessions=1,
-                      test_episodes=30, mlp={**Config().mlp, "max_iter": 100, "tol": 1e-4, "n_iter_no_change": 10},
+                      test_episodes=30, mlp=replace(Config().mlp, max_iter=100, tol=1e-4, n_iter_no_change=10),
                       **seeds)
     return Config(**seeds)
 
 
-def backends(cfg: Config) -> dict[str, tuple[str, dict[str, Any]]]:
-    """name -> (backend, params): the MLP (thesis topologies, `training`'s defaults for these sets) and k-NN."""
-    return {"mlp": ("mlp", dict(cfg.mlp)), **{f"knn{k}": ("knn", {"n_neighbors": k}) for k in cfg.knn_k}}
+def backends(cfg: Config) -> dict[str, tuple[str, MlpParams | KnnParams]]:
+    """name -> (backend, params): the MLP and every k-NN setting."""
+    return {"mlp": ("mlp", cfg.mlp), **{f"knn{p.n_neighbors}": ("knn", p) for p in cfg.knn}}
 
 
 def _demo(seed: int, episodes: int) -> Any:

@@ -14,7 +14,7 @@ switching rates from the training segments' durations and order (see `recognitio
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +23,7 @@ import numpy as np
 from sensorimotor.experiments import recognition as G
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import MlpParams
 
 NAME = "recognition-self"
 TITLE = "Behaviour recognition after self-exploration"
@@ -60,10 +61,8 @@ class Config:
     test_sessions: int = 2
     test_session_s: float = 90.0
     test_seed: int = 5000
-    hidden: int = 14
-    mlp: dict[str, Any] = field(default_factory=lambda: {"max_iter": 1000, "tol": 1e-6, "n_iter_no_change": 20,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-5})
+    mlp: MlpParams = MlpParams(hidden_layer_size=14, max_iter=1000, tol=1e-6, n_iter_no_change=20, batch_size=128,
+                               learning_rate_init=3e-3, alpha=1e-5)
     #: The rules tried on validation: windows (frames) of the smoothed rules, tempering β of the HMM's emissions.
     windows: tuple[int, ...] = (1, 3, 5, 10, 25)
     betas: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0)
@@ -85,7 +84,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     if quick:
         return Config(samples={a: 400 for a in ACTIONS}, train_sessions=2, train_session_s=150.0, test_sessions=1,
                       test_session_s=40.0, validate_session_s=40.0,
-                      mlp={**Config().mlp, "max_iter": 80, "tol": 1e-4, "n_iter_no_change": 10}, **seeds)
+                      mlp=replace(Config().mlp, max_iter=80, tol=1e-4, n_iter_no_change=10), **seeds)
     return Config(**seeds)
 
 
@@ -115,13 +114,11 @@ def collect_test(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
 
 def train(run: Run, cfg: Config, dataset: Path, files: list[str]) -> list[dict[str, Any]]:
     """The `models` stage: one MLP pair per action, saved as ``models/<action>``."""
-    mlp = {**cfg.mlp, "hidden_layer_size": cfg.hidden}
-
     def items(folder: Path) -> list[tuple[Any, ...]]:
-        return [(str(dataset), a, STATE, MOTOR, [OBJECT], False, files, cfg.samples[a], "mlp", mlp, run.seed,
+        return [(str(dataset), a, STATE, MOTOR, [OBJECT], False, files, cfg.samples[a], "mlp", cfg.mlp, run.seed,
                  {OBJECT: str(folder / a)}, {OBJECT: a}) for a in ACTIONS]
 
-    params = {"samples": cfg.samples, "mlp": mlp, "files": files, "state": STATE, "motor": MOTOR}
+    params = {"samples": cfg.samples, "mlp": cfg.mlp, "files": files, "state": STATE, "motor": MOTOR}
     return run.stage("models", params, lambda folder: run.map(G.train_pair, items(folder), "training pairs",
                                                                  info=lambda r: r["action"]), deps=["dataset"])
 

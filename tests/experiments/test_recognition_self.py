@@ -1,16 +1,21 @@
-"""`experiment run recognition-self --quick`: accuracy, confusion matrix, winners and early table recomputed from
-results.json's per-frame values equal the report's; the errors are the pairs' own Mahalanobis simulation."""
+"""`experiment run recognition-self --quick`: accuracy, confusion matrix, winners, baselines, the per-segment
+bootstrap and the early table recomputed from results.json's per-frame values equal the report's; the errors are
+the pairs' own Mahalanobis simulation; the validate stage's choice recomputed on the validation session; the test
+sessions are recorded and read only after the validate stage."""
 
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
+from scipy.special import logsumexp
 from scipy.spatial.distance import mahalanobis
 
 NAME = "recognition-self"
 ACTIONS = ("approach", "displace", "withdraw")
+STATE, MOTOR = "hand_object_d+arm_joints", "joint_displacement"
 
 
 @pytest.fixture(scope="module")
@@ -25,11 +30,66 @@ def ds(run):
     return open_dataset(run / "dataset" / "ds")
 
 
-def scored(res, labels):
+@pytest.fixture(scope="module")
+def ds_test(run):
+    from sensorimotor.datasets import open_dataset
+
+    return open_dataset(run / "dataset-test" / "ds")
+
+
+def scored(res, labels, key="predicted"):
     actual = [a for s in res["sessions"] for a in s["actual"]]
-    pred = [p for s in res["sessions"] for p in s["predicted"]]
+    pred = [p for s in res["sessions"] for p in s[key]]
     keep = [a in labels for a in actual]
     return [a for a, k in zip(actual, keep) if k], [p for p, k in zip(pred, keep) if k]
+
+
+def oracle_matrix(ds, files, classes):
+    """The HMM's transitions by hand from the training segments: stay 1 - 1/mean duration, switch by successors."""
+    from sensorimotor.experiments.sessions import session_ids
+
+    ids = session_ids(ds)
+    seg = ds.segments.to_pandas()
+    durations = {c: [] for c in classes}
+    succ = {(a, b): 0 for a in classes for b in classes}
+    for f in files:
+        rows = seg[seg.session == ids[f]].sort_values("start_frame")
+        labs = [a for a in rows.action if a in classes]
+        for r in rows.itertuples():
+            if r.action in classes:
+                durations[r.action].append(r.end_frame - r.start_frame)
+        for a, b in zip(labs, labs[1:]):
+            succ[a, b] += a != b
+    A = np.zeros((len(classes), len(classes)))
+    for i, a in enumerate(classes):
+        q = 1 / np.mean(durations[a])
+        w = np.array([0.0 if a == b else succ[a, b] + 1 for b in classes])
+        A[i] = q * w / w.sum()
+        A[i, i] = 1 - q
+    return A
+
+
+def oracle_winners(s, rule, A):
+    """Winners of `rule` on a stored session, by loops (and the HMM in log space with logsumexp)."""
+    names = s["candidates"]
+    e = np.column_stack([s["errors"][c] for c in names])
+    logdet = np.array([s["logdet"][c] for c in names])
+    name, p = rule
+    if name in ("mahalanobis", "loglik"):
+        v = e if name == "mahalanobis" else 0.5 * e ** 2 + 0.5 * logdet
+        return [names[int(np.argmin(v[max(0, i - p + 1): i + 1].mean(axis=0)))] for i in range(len(v))]
+    v = 0.5 * e ** 2 + (0.5 * logdet if "loglik" in name else 0.0)
+    if name.endswith("-moving"):
+        v[~np.asarray(s["moving"])] = 0.0
+    log_alpha = np.full(len(names), -np.log(len(names)))
+    out, prev = [], s["frames"][0] - 1
+    for t, f in enumerate(s["frames"]):
+        T = np.linalg.matrix_power(A, f - prev)
+        prev = f
+        log_alpha = logsumexp(log_alpha[:, None] + np.log(T), axis=0) - p * v[t]
+        log_alpha -= logsumexp(log_alpha)
+        out.append(names[int(np.argmax(log_alpha))])
+    return out
 
 
 def test_accuracy_and_confusion_recomputed_from_the_per_frame_predictions(run, exp):
@@ -51,28 +111,90 @@ def test_accuracy_and_confusion_recomputed_from_the_per_frame_predictions(run, e
     assert exp.report_row(run, "withdraw")[0::2][:3] == ["27.26 %", "0.00 %", "72.74 %"]
 
 
-def test_winners_are_the_least_trailing_mean_error(run, exp):
+def test_winners_of_the_chosen_rule_and_of_every_best_rule_recomputed(run, ds, exp):
     res = exp.results(run)
-    w = res["setup"]["window"]
-    assert w == 3
+    val = res["validate"]
+    files = [r["file"] for r in res["setup"]["sessions"]["train"]]
+    A = oracle_matrix(ds, files, ACTIONS)
+    np.testing.assert_allclose(val["transitions"]["matrix"], A, rtol=1e-12)
+    rule = (val["chosen"]["rule"], val["chosen"]["param"])
+    assert res["setup"]["rule"] == list(rule)
     for s in res["sessions"]:
-        e = np.column_stack([s["errors"][c] for c in s["candidates"]])
-        assert s["candidates"] == list(ACTIONS) and e.shape[0] == len(s["frames"]) == len(s["predicted"])
-        mine = [s["candidates"][int(np.argmin(e[max(0, i - w + 1): i + 1].mean(axis=0)))] for i in range(len(e))]
-        assert mine == s["predicted"]
+        assert s["candidates"] == list(ACTIONS) and len(s["frames"]) == len(s["predicted"])
+        assert oracle_winners(s, rule, A) == s["predicted"]
+    for r, b in res["figures"]["beside"].items():
+        for s in res["sessions"]:
+            s["mine"] = oracle_winners(s, (r, b["param"]), A)
+        actual, pred = scored(res, ACTIONS, "mine")
+        assert b["test"] == pytest.approx(np.mean([a == p for a, p in zip(actual, pred)]), abs=1e-12)
 
 
-def test_errors_are_mahalanobis_in_units_of_the_training_residuals(run, ds, exp):
+def test_the_choice_is_the_best_validation_row_recomputed_on_the_validation_session(run, ds, exp):
+    from sensorimotor.experiments import recognition_self as M
+
+    res = exp.results(run)
+    val = res["validate"]
+    table = val["table"]
+    assert len({(r["rule"], r["param"]) for r in table}) == len(table) >= 20
+    best = max(r["accuracy"] for r in table)
+    assert val["chosen"] == next(r for r in table if r["accuracy"] == best)
+    assert exp.report_row(run, val["chosen"]["rule"]) is not None
+    # the validation session simulated again, the chosen rule by the oracle: the table's accuracy
+    files = [r["file"] for r in res["setup"]["sessions"]["validate"]]
+    assert files == ["explore-validate-s8000.mcap"]
+    sessions = M.simulate(M.config(quick=True), ds, run / "models", files, "validation")
+    A = np.array(val["transitions"]["matrix"])
+    right = n = 0
+    for s in sessions:
+        for a, p in zip(s["actual"], oracle_winners(s, (val["chosen"]["rule"], val["chosen"]["param"]), A)):
+            if a in ACTIONS:
+                n += 1
+                right += a == p
+    assert n == val["frames"] and right / n == pytest.approx(val["chosen"]["accuracy"], abs=1e-12)
+
+
+def test_baselines_and_one_bootstrap_interval_recomputed(run, ds, exp):
+    from sensorimotor.experiments.sessions import session_ids
+
+    res = exp.results(run)
+    ids = session_ids(ds)
+    seg = ds.segments.to_pandas()
+    train = seg[seg.session.isin([ids[r["file"]] for r in res["setup"]["sessions"]["train"]])]
+    frames = {a: int((train.end_frame - train.start_frame)[train.action == a].sum()) for a in ACTIONS}
+    actual, pred = scored(res, ACTIONS)
+    major = max(ACTIONS, key=lambda a: frames[a])
+    base = res["figures"]["baselines"]
+    assert base["majority"]["class"] == major
+    assert base["majority"]["accuracy"] == pytest.approx(np.mean([a == major for a in actual]), abs=1e-12)
+    prior = sum(frames[a] / sum(frames.values()) * np.mean([x == a for x in actual]) for a in ACTIONS)
+    assert base["prior"]["accuracy"] == pytest.approx(prior, abs=1e-12)
+    row = exp.report_row(run, f"majority class ({major}, most training frames)")
+    assert row[1] == f"{100 * base['majority']['accuracy']:.2f} %"
+    # per segment: the model's share of right frames, the bootstrap of their mean with the run's seed
+    units = []
+    for s in res["sessions"]:
+        for g in sorted({g for g, a in zip(s["segment"], s["actual"]) if g >= 0 and a in ACTIONS}):
+            units.append(np.mean([a == p for a, p, h in zip(s["actual"], s["predicted"], s["segment"]) if h == g]))
+    eff = res["figures"]["effects"]
+    assert eff["segments"] == len(units) > 5
+    assert eff["model"]["mean"] == pytest.approx(np.mean(units), abs=1e-12)
+    idx = np.random.default_rng([0, 0]).integers(0, len(units), size=(2000, len(units)))
+    means = np.asarray(units)[idx].mean(axis=1)
+    np.testing.assert_allclose(eff["model"]["ci95"], np.quantile(means, [0.025, 0.975]), rtol=1e-12)
+    assert res["verdicts"]["beats_baselines"] == bool(res["figures"]["accuracy"] > max(
+        base["majority"]["accuracy"], base["prior"]["accuracy"]))
+
+
+def test_errors_are_mahalanobis_in_units_of_the_training_residuals(run, ds, ds_test, exp):
     from sensorimotor.experiments.recognition import training_set
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.training import load_pair
 
     res = exp.results(run)
     s = res["sessions"][0]
-    sid = session_ids(ds)[s["file"]]
+    sid = session_ids(ds_test)[s["file"]]
     files = [r["file"] for r in res["setup"]["sessions"]["train"]]
-    tr = ds.transitions("hand_object_d+arm_joints", "joint_displacement", 1, object="object_1",
-                        where=f"session = '{sid}'")
+    tr = ds_test.transitions(STATE, MOTOR, 1, object="object_1", where=f"session = '{sid}'")
     tr = tr.select(np.argsort(tr.frame))
     tr = tr.select(np.isin(tr.frame, s["frames"]))
     assert tr.frame.tolist() == s["frames"]
@@ -81,13 +203,15 @@ def test_errors_are_mahalanobis_in_units_of_the_training_residuals(run, ds, exp)
     for a in ("approach", "withdraw"):
         pair = load_pair(run / "models" / a)
         # oracle: the residual covariance from the pair's training transitions, S* by hand, scipy's distance
-        train = training_set(ds, "hand_object_d+arm_joints", "joint_displacement", a, ["object_1"], files, 400,
-                             by_target=False)
+        train = training_set(ds, STATE, MOTOR, a, ["object_1"], files, 400, by_target=False)
+
         def sim(t):
             m = pair.inverse.predict(np.hstack([t.state_hist[:, 0], t.state_next]))
             return pair.forward.predict(np.hstack([t.state_hist[:, 0], m]))
+
         cov = np.cov(sim(train) - train.state_next, rowvar=False)
         np.testing.assert_allclose(pair.covariance, cov, rtol=1e-9, atol=1e-15)
+        assert s["logdet"][a] == pytest.approx(np.linalg.slogdet(cov)[1], rel=1e-9)
         VI = np.linalg.inv(cov)
         expected = [mahalanobis(p, t, VI) for p, t in zip(sim(tr), tr.state_next)]
         np.testing.assert_allclose(s["errors"][a], expected, rtol=1e-6)
@@ -111,22 +235,82 @@ def test_early_table_recomputed_from_the_frames_since_the_segment_began(run, exp
                                                                         f"{100 * right[~moving].mean():.2f} %"]
 
 
-def test_test_sessions_are_held_out(run, ds, exp):
+def test_seed_sets_are_disjoint_and_the_test_sessions_held_out(run, ds, ds_test, exp):
+    from sensorimotor.experiments import recognition_self as M
     from sensorimotor.experiments.sessions import session_ids
 
     res = exp.results(run)
     ses = res["setup"]["sessions"]
-    train, test = {r["seed"] for r in ses["train"]}, {r["seed"] for r in ses["test"]}
-    assert train == {1000, 1001} and test == {5000}
-    ids = session_ids(ds)
-    for s in res["sessions"]:
-        row = ds.session_row(ids[s["file"]])
-        assert row["kind"] == "explore" and s["file"] == "explore-test-s5000.mcap"
-    train_ids = {ids[f"explore-train-s{s}.mcap"] for s in train}
+    seeds = {k: {r["seed"] for r in ses[k]} for k in ("train", "validate", "test")}
+    assert seeds == {"train": {1000, 1001}, "validate": {8000}, "test": {5000}}
+    assert {k: set(v) for k, v in res["setup"]["seed_sets"].items()} == seeds
+    for quick in (True, False):
+        for seed in (0, 1):
+            sets = M.config(quick=quick, seed=seed).seed_sets()
+            assert set(sets) == {"train", "validate", "test"} and all(sets.values())
+            assert not (sets["train"] & sets["validate"] or sets["train"] & sets["test"]
+                        or sets["validate"] & sets["test"])
+    ids, test_ids = session_ids(ds), session_ids(ds_test)
+    assert set(ids) == {f"explore-train-s{s}.mcap" for s in (1000, 1001)} | {"explore-validate-s8000.mcap"}
+    assert set(test_ids) == {"explore-test-s5000.mcap"}
+    assert ds_test.session_row(test_ids["explore-test-s5000.mcap"])["kind"] == "explore"
+    train_ids = {ids[f"explore-train-s{s}.mcap"] for s in seeds["train"]}
     for a in ACTIONS:
         meta = json.loads((run / "models" / a / "pair.json").read_text())
         assert meta["sessions"] and set(meta["sessions"]) <= train_ids
-        assert ids["explore-test-s5000.mcap"] not in json.dumps(meta)
+
+
+def test_bad_seed_sets_are_refused_in_one_line(cli, tmp_path):
+    from dataclasses import replace
+
+    from sensorimotor.errors import UsageError
+    from sensorimotor.experiments import recognition as G
+    from sensorimotor.experiments import recognition_self as M
+
+    cfg = replace(M.config(quick=True), validate_seed=1001)
+    with pytest.raises(UsageError, match=r"^train seeds and validate seeds overlap at \[1001\]"):
+        G.check_seed_sets(cfg.seed_sets())
+
+
+def test_test_sessions_are_recorded_and_read_only_after_the_validate_stage(run, cli, tmp_path, monkeypatch, exp):
+    """Resume a copy without the validate stage and what follows it: every use of a test-seed file (recording,
+    simulation) must find the validate stage's key already written to stages.json."""
+    from sensorimotor.experiments import recognition as G
+    from sensorimotor.experiments import recording
+
+    out = tmp_path / "again"
+    shutil.copytree(run, out)
+    stages = json.loads((out / "stages.json").read_text())
+    names = list(stages)
+    assert names[:names.index("validate") + 1] == ["record-train", "record-validate", "dataset", "models",
+                                                   "validate"]
+    assert names.index("validate") < names.index("record-test") < names.index("dataset-test")
+    keep = dict(list(stages.items())[:names.index("validate")])
+    (out / "stages.json").write_text(json.dumps(keep))
+    events = []
+
+    def validated():
+        return "validate" in json.loads((out / "stages.json").read_text())
+
+    real_record, real_stream = recording.record_configs, G.session_stream
+
+    def record(run_, items, *a, **k):
+        events.append(("record", [p.name for _, p in items], validated()))
+        return real_record(run_, items, *a, **k)
+
+    def stream(ds_, session, *a, **k):
+        events.append(("read", ds_.session_row(session)["source_file"], validated()))
+        return real_stream(ds_, session, *a, **k)
+
+    monkeypatch.setattr(recording, "record_configs", record)
+    monkeypatch.setattr(G, "session_stream", stream)
+    res = cli("run", NAME, "--quick", "-o", out, "--jobs", "1", "--quiet", "--resume")
+    assert res.exit_code == 0, res.output
+    reads = [(f, ok) for kind, f, ok in events if kind == "read"]
+    assert ("explore-validate-s8000.mcap", False) in reads
+    test_uses = [ok for kind, f, ok in events if "test" in str(f)]
+    assert test_uses and all(test_uses)
+    assert (out / "results.json").read_text() == (run / "results.json").read_text()
 
 
 def test_training_is_deterministic(run, tmp_path):
@@ -137,9 +321,9 @@ def test_training_is_deterministic(run, tmp_path):
 
     cfg = S.config(quick=True)
     files = [f"explore-train-s{s}.mcap" for s in (1000, 1001)]
-    mlp = {**cfg.mlp, "hidden_layer_size": cfg.hidden}
     train_pair((str(run / "dataset" / "ds"), "displace", S.STATE, S.MOTOR, ["object_1"], False, files, 400, "mlp",
-                mlp, 0, {"object_1": str(tmp_path / "d")}, {"object_1": "displace"}))
+                cfg.mlp, 0, {"object_1": str(tmp_path / "d")}, {"object_1": "displace"}))
     again, stored = load_pair(tmp_path / "d"), load_pair(run / "models" / "displace")
+    assert again.forward.hidden_layer_size_ == 14
     tr = open_dataset(run / "dataset" / "ds").transitions(S.STATE, S.MOTOR, 1, object="object_1")
     np.testing.assert_array_equal(again.simulate_transitions(tr).error, stored.simulate_transitions(tr).error)

@@ -1,0 +1,97 @@
+"""The recognition rules, baselines and per-segment statistics against independent computations: the HMM filter
+against the sum over every state path, the transition matrix's rows, the baselines by counting, the bootstrap
+interval by its definition."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sensorimotor.experiments import recognition_scoring as S
+
+
+def test_hmm_filter_equals_the_sum_over_every_state_path():
+    rng = np.random.default_rng(3)
+    n, p, beta = 5, 3, 0.7
+    nll = rng.normal(0, 2, size=(n, p))
+    frames = np.array([0, 1, 3, 4, 7])  # gaps of 2 and 3 frames are A^2, A^3
+    A = S.transition_matrix(["a", "b", "c"], {"a": 4.0, "b": 10.0, "c": 2.5},
+                            {"a": {"b": 5, "c": 1}, "b": {"a": 2, "c": 0}, "c": {"a": 1, "b": 1}})
+    got = S.hmm_filter(nll, frames, A, beta)
+    steps = [1, *np.diff(frames)]
+    for t in range(n):
+        post = np.zeros(p)
+        for path in itertools.product(range(p), repeat=t + 1):
+            w = 1.0 / p  # the uniform start, one step before the first row
+            prev = None
+            for i, s in enumerate(path):
+                T = np.linalg.matrix_power(A, steps[i])
+                w *= (T[:, s].mean() if prev is None else T[prev, s]) * np.exp(-beta * nll[i, s])
+                prev = s
+            post[path[-1]] += w
+        np.testing.assert_allclose(got[t], post / post.sum(), rtol=1e-9)
+
+
+def test_transition_matrix_rows_stay_by_duration_and_switch_by_successors():
+    A = S.transition_matrix(["a", "b", "c"], {"a": 4.0, "b": 10.0, "c": 2.0},
+                            {"a": {"b": 3, "c": 1}, "b": {"a": 0, "c": 0}, "c": {"a": 9, "b": 0}})
+    np.testing.assert_allclose(A.sum(axis=1), 1.0)
+    np.testing.assert_allclose(np.diag(A), [0.75, 0.9, 0.5])
+    # a -> b : a -> c = (3 + 1) : (1 + 1); b's successors never seen: shared equally
+    assert A[0, 1] == pytest.approx(0.25 * 4 / 6) and A[0, 2] == pytest.approx(0.25 * 2 / 6)
+    assert A[1, 0] == pytest.approx(A[1, 2]) == pytest.approx(0.05)
+    assert A[2, 0] == pytest.approx(0.5 * 10 / 11)
+
+
+def _session(errors, logdet, moving, actual, frames=None):
+    names = list(logdet)
+    e = np.asarray(errors, float)
+    return {"candidates": names, "errors": {c: e[:, j].tolist() for j, c in enumerate(names)}, "logdet": logdet,
+            "moving": moving, "actual": actual, "frames": frames or list(range(len(e))),
+            "segment": [0] * len(e)}
+
+
+def test_window_rules_and_the_moving_gate():
+    # "b" has larger errors but a much tighter residual covariance: Mahalanobis picks a, the likelihood b
+    s = _session([[1.0, 1.5]] * 4, {"a": 4.0, "b": -4.0}, [True] * 4, ["a"] * 4)
+    A = np.eye(2)
+    assert S.winners(s, ("mahalanobis", 1), A) == ["a"] * 4
+    assert S.winners(s, ("loglik", 3), A) == ["b"] * 4
+    # at rest the gated HMM takes no evidence: the uniform start stays, the first candidate wins the tie
+    s = _session([[5.0, 0.0], [0.0, 7.0]], {"a": 0.0, "b": 0.0}, [True, False], ["b", "b"])
+    A = S.transition_matrix(["a", "b"], {"a": 1e6, "b": 1e6}, {})
+    assert S.winners(s, ("hmm-mahalanobis-moving", 1.0), A) == ["b", "b"]
+    assert S.winners(s, ("hmm-mahalanobis", 1.0), A) == ["b", "a"]
+
+
+def test_baselines_by_counting():
+    seg = pd.DataFrame({"session": ["s1", "s1", "s2", "s3"], "action": ["x", "y", "x", "y"],
+                        "target": ["o", "o", "o", "o"], "start_frame": [0, 10, 0, 0], "end_frame": [10, 40, 5, 99]})
+    frames = S.class_frames(seg, ["s1", "s2"], ["x", "y"], by_target=False)
+    assert frames == {"x": 15, "y": 30}
+    sessions = [{"actual": ["x", "x", "x", "", "y"]}]
+    b = S.baselines(frames, sessions, ["x", "y"])
+    assert b["majority"] == {"class": "y", "accuracy": 0.25}
+    assert b["prior"]["accuracy"] == pytest.approx(15 / 45 * 0.75 + 30 / 45 * 0.25)
+
+
+def test_bootstrap_interval_by_its_definition():
+    v = np.random.default_rng(1).normal(size=30)
+    lo, hi = S.bootstrap_ci(v, n=500, rng=np.random.default_rng(7))
+    idx = np.random.default_rng(7).integers(0, 30, size=(500, 30))
+    means = v[idx].mean(axis=1)
+    assert (lo, hi) == (pytest.approx(np.quantile(means, 0.025)), pytest.approx(np.quantile(means, 0.975)))
+    assert lo < v.mean() < hi
+
+
+def test_choose_takes_the_first_of_the_best_and_refuses_nothing_scored():
+    rows = [{"rule": "a", "accuracy": 0.5}, {"rule": "b", "accuracy": 0.7}, {"rule": "c", "accuracy": 0.7}]
+    assert S.choose(rows, lambda r: True)["rule"] == "b"
+    assert S.choose(rows, lambda r: r["rule"] != "b")["rule"] == "c"
+    from sensorimotor.errors import SensorimotorError
+
+    with pytest.raises(SensorimotorError, match="no validation frame"):
+        S.choose([{"rule": "a", "accuracy": None}], lambda r: True)
