@@ -1,6 +1,7 @@
 """`experiment run recognition-demo --quick`: accuracies and confusion matrices of every inference tool recomputed
 from results.json's per-frame predictions equal the report's; each candidate is its action's pair fed its object's
-relation; the likelihood variant recomputed; same seed, same results."""
+relation; the chosen rules' winners, the Mahalanobis rule beside, the validate stage's choices, the baselines and a
+bootstrap interval recomputed; the seed sets disjoint; same seed, same results."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy.special import logsumexp
 
 NAME = "recognition-demo"
 CLASSES4 = ("approach-object_1", "displace-object_1", "approach-object_2", "displace-object_2")
@@ -26,6 +28,61 @@ def ds(run):
     from sensorimotor.datasets import open_dataset
 
     return open_dataset(run / "dataset" / "ds")
+
+
+@pytest.fixture(scope="module")
+def ds_test(run):
+    from sensorimotor.datasets import open_dataset
+
+    return open_dataset(run / "dataset-test" / "ds")
+
+
+def oracle_matrix(ds, files, classes):
+    """The HMM's transitions by hand from the training segments (class = action-target)."""
+    from sensorimotor.experiments.sessions import session_ids
+
+    ids = session_ids(ds)
+    seg = ds.segments.to_pandas()
+    durations = {c: [] for c in classes}
+    succ = {(a, b): 0 for a in classes for b in classes}
+    for f in files:
+        rows = seg[seg.session == ids[f]].sort_values("start_frame")
+        labs = [f"{r.action}-{r.target}" for r in rows.itertuples() if f"{r.action}-{r.target}" in classes]
+        for r in rows.itertuples():
+            if f"{r.action}-{r.target}" in classes:
+                durations[f"{r.action}-{r.target}"].append(r.end_frame - r.start_frame)
+        for a, b in zip(labs, labs[1:]):
+            succ[a, b] += a != b
+    A = np.zeros((len(classes), len(classes)))
+    for i, a in enumerate(classes):
+        q = 1 / np.mean(durations[a])
+        w = np.array([0.0 if a == b else succ[a, b] + 1 for b in classes])
+        A[i] = q * w / w.sum()
+        A[i, i] = 1 - q
+    return A
+
+
+def oracle_winners(s, rule, A):
+    """Winners of `rule` on a stored session, by loops (and the HMM in log space with logsumexp)."""
+    names = s["candidates"]
+    e = np.column_stack([s["errors"][c] for c in names])
+    logdet = np.array([s["logdet"][c] for c in names])
+    name, p = rule
+    if name in ("mahalanobis", "loglik"):
+        v = e if name == "mahalanobis" else 0.5 * e ** 2 + 0.5 * logdet
+        return [names[int(np.argmin(v[max(0, i - p + 1): i + 1].mean(axis=0)))] for i in range(len(v))]
+    v = 0.5 * e ** 2 + (0.5 * logdet if "loglik" in name else 0.0)
+    if name.endswith("-moving"):
+        v[~np.asarray(s["moving"])] = 0.0
+    log_alpha = np.full(len(names), -np.log(len(names)))
+    out, prev = [], s["frames"][0] - 1
+    for t, f in enumerate(s["frames"]):
+        T = np.linalg.matrix_power(A, f - prev)
+        prev = f
+        log_alpha = logsumexp(log_alpha[:, None] + np.log(T), axis=0) - p * v[t]
+        log_alpha -= logsumexp(log_alpha)
+        out.append(names[int(np.argmax(log_alpha))])
+    return out
 
 
 def scored(sessions, labels, key="predicted"):
@@ -55,7 +112,8 @@ def test_accuracy_of_every_tool_recomputed_from_the_per_frame_predictions(run, e
         assert len(actual6) > len(actual) and set(actual6) - set(actual) <= {"withdraw-object_1", "withdraw-object_2"}
         assert res["figures"]["accuracy_6class"][name] == pytest.approx(
             np.mean([a == p for a, p in zip(actual6, pred6)]), abs=1e-12)
-    assert res["verdicts"]["mlp_accuracy"] == bool(res["figures"]["accuracy"]["mlp"] >= 0.95)
+    best = res["figures"]["best"]
+    assert res["verdicts"]["best_accuracy"] == bool(res["figures"]["accuracy"][best] >= 0.92)
 
 
 def test_mlp_confusion_matrix_recomputed_rows_sum_to_100(run, exp):
@@ -75,10 +133,11 @@ def test_mlp_confusion_matrix_recomputed_rows_sum_to_100(run, exp):
     assert exp.report_row(run, "approach-obj2")[0:8:2] == ["24.45 %", "0.00 %", "73.33 %", "2.22 %"]
 
 
-def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds, exp):
+def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds_test, exp):
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.training import load_pair
 
+    ds = ds_test
     res = exp.results(run)
     s = res["runs"]["mlp"]["6-class"]["sessions"][0]
     sid = session_ids(ds)[s["file"]]
@@ -103,40 +162,99 @@ def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds, exp)
         assert a == (f"{hit.action.iloc[0]}-{hit.target.iloc[0]}" if len(hit) else "")
 
 
-def test_winners_and_the_likelihood_variant_recomputed_from_the_stored_errors(run, exp):
+def test_winners_of_the_chosen_rules_and_the_mahalanobis_beside_recomputed(run, ds, exp):
     res = exp.results(run)
-    w = res["setup"]["window"]
-    for name in ("mlp", "knn55"):
-        for key, labels in (("4-class", CLASSES4), ("6-class", CLASSES6)):
-            sessions = res["runs"][name][key]["sessions"]
-            for s in sessions:
-                e = np.column_stack([s["errors"][c] for c in s["candidates"]])
-                nll = 0.5 * e ** 2 + 0.5 * np.array([s["logdet"][c] for c in s["candidates"]])
-                for values, stored in ((e, s["predicted"]), (nll, None)):
-                    mine = [s["candidates"][int(np.argmin(values[max(0, i - w + 1): i + 1].mean(axis=0)))]
-                            for i in range(len(values))]
-                    if stored is not None:
-                        assert mine == stored
-                    else:
-                        s["mine_lik"] = mine
-            actual, pred = scored(sessions, labels, "mine_lik")
-            acc = np.mean([a == p for a, p in zip(actual, pred)])
-            assert res["figures"]["likelihood_accuracy"][name][key] == pytest.approx(acc, abs=1e-12)
+    val = res["validate"]
+    files = [r["file"] for r in res["setup"]["sessions"]["train"]]
+    for key, labels in (("4-class", CLASSES4), ("6-class", CLASSES6)):
+        A = oracle_matrix(ds, files, labels)
+        np.testing.assert_allclose(val["transitions"][key]["matrix"], A, rtol=1e-12)
+        for name in ("mlp", "knn55"):
+            sets, ch = res["runs"][name][key], val["chosen"][key][name]
+            rule = (ch["primary"]["rule"], ch["primary"]["param"])
+            assert sets["rule"] == list(rule) and rule[0] in ("loglik", "hmm-loglik", "hmm-loglik-moving")
+            for s in sets["sessions"]:
+                assert oracle_winners(s, rule, A) == s["predicted"]
+                s["mine"] = oracle_winners(s, ("mahalanobis", ch["mahalanobis"]["param"]), A)
+            actual, pred = scored(sets["sessions"], labels, "mine")
+            assert res["figures"]["mahalanobis_accuracy"][name][key] == pytest.approx(
+                np.mean([a == p for a, p in zip(actual, pred)]), abs=1e-12)
 
 
-def test_test_demonstrations_are_held_out(run, ds, exp):
+def test_the_validate_stage_choices_are_the_best_rows(run, exp):
+    res = exp.results(run)
+    val = res["validate"]
+    for key in ("4-class", "6-class"):
+        rows = [r for r in val["table"] if r["classes"] == key]
+        assert {r["backend"] for r in rows} == set(LABEL)
+        for name in LABEL:
+            mine = [r for r in rows if r["backend"] == name]
+            primary = [r for r in mine if r["rule"] in ("loglik", "hmm-loglik", "hmm-loglik-moving")]
+            top = max(r["accuracy"] for r in primary)
+            assert val["chosen"][key][name]["primary"] == next(r for r in primary if r["accuracy"] == top)
+            maha = [r for r in mine if r["rule"] == "mahalanobis"]
+            assert val["chosen"][key][name]["mahalanobis"]["accuracy"] == max(r["accuracy"] for r in maha)
+        best = max(val["chosen"][key][n]["primary"]["accuracy"] for n in LABEL)
+        assert val["chosen"][key]["best"]["backend"] == next(n for n in LABEL
+                                                             if val["chosen"][key][n]["primary"]["accuracy"] == best)
+    assert res["figures"]["best"] == val["chosen"]["4-class"]["best"]["backend"]
+
+
+def test_baselines_and_one_bootstrap_interval_recomputed(run, ds, exp):
+    from sensorimotor.experiments.sessions import session_ids
+
+    res = exp.results(run)
+    ids = session_ids(ds)
+    seg = ds.segments.to_pandas()
+    train = seg[seg.session.isin([ids[r["file"]] for r in res["setup"]["sessions"]["train"]])]
+    label = train.action + "-" + train.target
+    frames = {c: int((train.end_frame - train.start_frame)[label == c].sum()) for c in CLASSES4}
+    major = max(CLASSES4, key=lambda c: (frames[c], -CLASSES4.index(c)))
+    best = res["figures"]["best"]
+    sessions = res["runs"][best]["4-class"]["sessions"]
+    actual, pred = scored(sessions, CLASSES4)
+    base = res["figures"]["baselines"]["4-class"]
+    assert base["majority"]["class"] == major
+    assert base["majority"]["accuracy"] == pytest.approx(np.mean([a == major for a in actual]), abs=1e-12)
+    prior = sum(frames[c] / sum(frames.values()) * np.mean([x == c for x in actual]) for c in CLASSES4)
+    assert base["prior"]["accuracy"] == pytest.approx(prior, abs=1e-12)
+    units = []
+    for s in sessions:
+        for g in sorted({g for g, a in zip(s["segment"], s["actual"]) if g >= 0 and a in CLASSES4}):
+            units.append(np.mean([a == p for a, p, h in zip(s["actual"], s["predicted"], s["segment"]) if h == g]))
+    eff = res["figures"]["effects"][best]["4-class"]
+    assert eff["segments"] == len(units) > 3
+    idx = np.random.default_rng([0, 0]).integers(0, len(units), size=(2000, len(units)))
+    np.testing.assert_allclose(eff["model"]["ci95"], np.quantile(np.asarray(units)[idx].mean(axis=1),
+                                                                  [0.025, 0.975]), rtol=1e-12)
+    assert res["verdicts"]["beats_baselines"] == bool(res["figures"]["accuracy"][best] > max(
+        base["majority"]["accuracy"], base["prior"]["accuracy"]))
+
+
+def test_seed_sets_are_disjoint_and_the_test_demonstrations_held_out(run, ds, ds_test, exp):
+    from sensorimotor.experiments import recognition_demo as M
     from sensorimotor.experiments.sessions import session_ids
 
     res = exp.results(run)
     ses = res["setup"]["sessions"]
-    assert {r["seed"] for r in ses["train"]} == {3000, 3001} and {r["seed"] for r in ses["test"]} == {6000}
+    seeds = {k: {r["seed"] for r in ses[k]} for k in ("train", "validate", "test")}
+    assert seeds == {"train": {3000, 3001}, "validate": {8500}, "test": {6000}}
+    for quick in (True, False):
+        for seed in (0, 1):
+            sets = M.config(quick=quick, seed=seed).seed_sets()
+            assert set(sets) == {"train", "validate", "test"} and all(sets.values())
+            assert not (sets["train"] & sets["validate"] or sets["train"] & sets["test"]
+                        or sets["validate"] & sets["test"])
+    assert set(session_ids(ds_test)) == {"demo-test-s6000.mcap"}
+    assert "demo-test-s6000.mcap" not in session_ids(ds)
     ids = session_ids(ds)
     train_ids = {ids[r["file"]] for r in ses["train"]}
     for name in LABEL:
         for c in CLASSES6:
             meta = json.loads((run / "models" / name / c / "pair.json").read_text())
             assert meta["sessions"] and set(meta["sessions"]) <= train_ids
-    assert ds.session_row(ids["demo-test-s6000.mcap"])["kind"] == "demo"
+    test_ids = session_ids(ds_test)
+    assert ds_test.session_row(test_ids["demo-test-s6000.mcap"])["kind"] == "demo"
 
 
 def test_same_seed_same_results(run, cli, tmp_path):
@@ -147,7 +265,7 @@ def test_same_seed_same_results(run, cli, tmp_path):
     assert (out / "report.md").read_text() == (run / "report.md").read_text()
 
 
-def test_outputs_and_the_replays_competition(run, ds, exp):
+def test_outputs_and_the_replays_competition(run, ds_test, exp):
     import pyarrow as pa
     from rerun.chunk import RrdReader
 
@@ -161,7 +279,7 @@ def test_outputs_and_the_replays_competition(run, ds, exp):
     s = res["runs"]["mlp"]["4-class"]["sessions"][0]
     reader = RrdReader(str(run / res["files"]["replay"]))
     stores = {r.recording_id: r for r in reader.recordings() if r.kind == "recording"}
-    assert set(stores) == {session_ids(ds)[s["file"]]}
+    assert set(stores) == {session_ids(ds_test)[s["file"]]}
     chunks = [c for c in reader.stream(store=next(iter(stores.values())))
               if c.entity_path == "/competition/probability/approach-object_2" and not c.is_static]
     tbl = pa.Table.from_batches([c.to_record_batch() for c in chunks])
@@ -172,3 +290,43 @@ def test_outputs_and_the_replays_competition(run, ds, exp):
     inv = np.column_stack([1 / np.asarray(s["errors"][c]) for c in CLASSES4])
     expected = inv[:, CLASSES4.index("approach-object_2")] / inv.sum(axis=1)
     np.testing.assert_allclose([shown[f] for f in s["frames"]], expected, rtol=1e-5)
+
+
+def test_test_demonstrations_are_recorded_and_read_only_after_the_validate_stage(run, cli, tmp_path, monkeypatch):
+    """Resume a copy without the validate stage and what follows it: every use of a test-seed file (recording,
+    simulation) must find the validate stage's key already in stages.json."""
+    import shutil
+
+    from sensorimotor.experiments import recognition as G
+    from sensorimotor.experiments import recording
+
+    out = tmp_path / "again"
+    shutil.copytree(run, out)
+    stages = json.loads((out / "stages.json").read_text())
+    names = list(stages)
+    assert names.index("models") < names.index("validate") < names.index("record-test") < names.index(
+        "dataset-test")
+    (out / "stages.json").write_text(json.dumps(dict(list(stages.items())[:names.index("validate")])))
+    events = []
+
+    def validated():
+        return "validate" in json.loads((out / "stages.json").read_text())
+
+    real_record, real_stream = recording.record_configs, G.session_stream
+
+    def record(run_, items, *a, **k):
+        events.extend(("record", p.name, validated()) for _, p in items)
+        return real_record(run_, items, *a, **k)
+
+    def stream(ds_, session, *a, **k):
+        events.append(("read", ds_.session_row(session)["source_file"], validated()))
+        return real_stream(ds_, session, *a, **k)
+
+    monkeypatch.setattr(recording, "record_configs", record)
+    monkeypatch.setattr(G, "session_stream", stream)
+    res = cli("run", NAME, "--quick", "-o", out, "--jobs", "1", "--quiet", "--resume")
+    assert res.exit_code == 0, res.output
+    assert ("read", "demo-validate-s8500.mcap", False) in events
+    test_uses = [ok for _, f, ok in events if "-test-" in f]
+    assert len(test_uses) >= 2 and all(test_uses)
+    assert (out / "results.json").read_text() == (run / "results.json").read_text()

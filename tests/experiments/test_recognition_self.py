@@ -295,7 +295,7 @@ def test_test_sessions_are_recorded_and_read_only_after_the_validate_stage(run, 
     real_record, real_stream = recording.record_configs, G.session_stream
 
     def record(run_, items, *a, **k):
-        events.append(("record", [p.name for _, p in items], validated()))
+        events.extend(("record", p.name, validated()) for _, p in items)
         return real_record(run_, items, *a, **k)
 
     def stream(ds_, session, *a, **k):
@@ -308,7 +308,7 @@ def test_test_sessions_are_recorded_and_read_only_after_the_validate_stage(run, 
     assert res.exit_code == 0, res.output
     reads = [(f, ok) for kind, f, ok in events if kind == "read"]
     assert ("explore-validate-s8000.mcap", False) in reads
-    test_uses = [ok for kind, f, ok in events if "test" in str(f)]
+    test_uses = [ok for _, f, ok in events if "-test-" in f]
     assert test_uses and all(test_uses)
     assert (out / "results.json").read_text() == (run / "results.json").read_text()
 
