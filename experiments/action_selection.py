@@ -9,7 +9,7 @@ really gets closer on >= 95 % of the targets where the two differ by more than 1
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ from sensorimotor.experiments import arms as A
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.replays import write_replay
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams, MlpParams
 
 NAME = "action-selection"
 TITLE = "Action selection by internal simulation"
@@ -49,11 +50,10 @@ class Config:
     motor: str = "arm_targets"
     history: int = 0
     backends: tuple[str, ...] = ("mlp", "knn")
-    knn_k: int = 5
-    knn_scale_inputs: bool = False
-    mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-4})
+    #: k-NN on the inputs' own units (plain Euclidean), as the thesis' knowledge base.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
+    mlp: MlpParams = MlpParams(hidden_layer_size=None, max_iter=500, tol=1e-4, batch_size=128, learning_rate_init=3e-3,
+                               alpha=1e-4)
     grid_x: tuple[float, ...] = GRID_X
     grid_y: tuple[float, ...] = GRID_Y
     grid_z: tuple[float, ...] = GRID_Z
@@ -74,7 +74,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
         return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"], session_s=300.0,
                       heldout_s=120.0,
                       first_seed_left=base + 1000, first_seed_right=base + 2000,
-                      mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS})
+                      mlp=replace(Config().mlp, max_iter=QUICK_MLP_EPOCHS))
     return Config(first_seed_left=base + 1000, first_seed_right=base + 2000)
 
 
@@ -109,10 +109,10 @@ def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, f
     """The `models` and `select` stages: fit the pairs, then simulate, choose and execute every target."""
     models = f"models{suffix}"
     params = {"arms": [asdict(a) for a in arms], "strategy": cfg.strategy, "backends": cfg.backends,
-              "k": cfg.knn_k, "scale": cfg.knn_scale_inputs, "mlp": cfg.mlp, "seed": run.seed}
+              "knn": cfg.knn, "mlp": cfg.mlp, "seed": run.seed}
     trained = run.stage(models, params, lambda folder: A.train_pairs(
         run, dataset, folder, arms, strategy=cfg.strategy, backends=cfg.backends,
-        knn={"n_neighbors": cfg.knn_k, "scale_inputs": cfg.knn_scale_inputs}, mlp=cfg.mlp,
+        knn=cfg.knn, mlp=cfg.mlp,
         files=files), deps=["dataset"])
 
     def select(folder: Path) -> dict[str, Any]:
@@ -262,7 +262,7 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  "Pairs: S = hand_xyz (detected marker estimate), M = arm_targets (commanded absolute angles), "
                  "history 0 — a final configuration gives one hand position whatever the start (thesis Fig. 4.8).",
                  "5-NN: " + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
-                             "the forward model), as the thesis' knowledge base" if not cfg.knn_scale_inputs else
+                             "the forward model), as the thesis' knowledge base" if not cfg.knn.scale_inputs else
                              "standardised inputs")
                  + ". MLP hidden layer: twice the input width (the thesis gives no topology for this experiment): "
                  + ", ".join(f"{t['name']}: forward {t.get('hidden_forward')}, inverse {t.get('hidden_inverse')} "

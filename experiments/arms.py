@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from sensorimotor.training.backends import KnnParams, MlpParams
+
 ARMS = ("left", "right")
 
 
@@ -72,11 +74,11 @@ def _train(item: tuple[str, str, str, str, list[str], int, str, dict[str, Any], 
 
 
 def train_pairs(run: Any, dataset: Path, out: Path, arms: list[ArmData], *, strategy: str, backends: tuple[str, ...],
-                knn: dict[str, Any], mlp: dict[str, Any], files: list[str]) -> list[dict[str, Any]]:
+                knn: KnnParams, mlp: MlpParams, files: list[str]) -> list[dict[str, Any]]:
     """Fit one pair per arm and backend (in parallel) into ``out/<arm>-<backend>/``."""
     items = []
     for backend in backends:
-        params = dict(knn) if backend == "knn" else dict(mlp)
+        params = knn if backend == "knn" else mlp
         for a in arms:
             name = f"{a.label} arm ({backend})"
             items.append((str(dataset), "hand_xyz", "arm_targets", a.where(strategy), files, a.samples, backend,

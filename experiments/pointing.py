@@ -11,7 +11,7 @@ spread and by the angles its 5-NN commands give.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ import numpy as np
 
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams
 
 NAME = "pointing"
 TITLE = "Pointing emerging from reaching with a babbled body map"
@@ -39,8 +40,8 @@ class Config:
     babbling_s: float = 1800.0
     session_s: float = 600.0
     first_seed: int = 3000
-    k: int = 5
-    knn_scale_inputs: bool = False
+    #: The body map's k-NN, on the inputs' own units (plain Euclidean), as the thesis' knowledge base.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
     n_targets: int = 200
     target_seed: int = 3999
     head_distance_m: tuple[float, float] = (0.30, 1.00)
@@ -184,18 +185,18 @@ def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Pat
     pts = robot_points(cfg.arm)
     shoulder, neck = pts["shoulder"], pts["neck"]
     targets = sample_targets(cfg, neck, shoulder)
-    knn = {"n_neighbors": cfg.k, "scale_inputs": cfg.knn_scale_inputs}
+    knn = cfg.knn
     pair = ModelPair.fit(kb["tr"], backend="knn", params=knn, name=f"{cfg.arm} body map (3D)")
     pair.info.update(dataset=ds.fingerprint, sessions=sorted(set(kb["tr"].session.tolist())))
     save_pair(pair, folder / "body-map-3d")
     sim = pair.simulate(np.empty((len(targets), 0, 3)), targets)
     # The same 5-NN with the other input metric, for the report: standardised inputs if the main map has plain
     # metres, and the other way round.
-    other = ModelPair.fit(kb["tr"], backend="knn", params={**knn, "scale_inputs": not cfg.knn_scale_inputs})
+    other = ModelPair.fit(kb["tr"], backend="knn", params=replace(knn, scale_inputs=not knn.scale_inputs))
     sim_other = other.simulate(np.empty((len(targets), 0, 3)), targets)
     uv_t, in_image, head_t = fixated_pixels(targets)
     good_uv = np.isfinite(kb["uv"]).all(axis=1)
-    inv2d = InverseModel(**knn).fit(kb["uv"][good_uv], kb["joints"][good_uv])
+    inv2d = InverseModel(**asdict(knn)).fit(kb["uv"][good_uv], kb["joints"][good_uv])
     motor2d = np.full((len(targets), 4), np.nan)
     if in_image.any():
         motor2d[in_image] = inv2d.predict(uv_t[in_image])
@@ -396,7 +397,7 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  "tracks the hand (thesis 3.1).",
                  "3D map: detected hand position (torso frame) → the 4 arm joints, 5-NN mean (thesis Fig. 3.7), "
                  + ("by the plain Euclidean distance in metres, as the thesis' knowledge base searches"
-                    if not cfg.knn_scale_inputs else "on standardised inputs")
+                    if not cfg.knn.scale_inputs else "on standardised inputs")
                  + ". 2D map: the marker's pixel (u, v) only → the 4 arm joints, 5-NN.",
                  f"Targets: {cfg.n_targets} drawn with seed {cfg.target_seed} (held out: no session uses it), "
                  f"uniform in distance {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m from the neck, "
@@ -417,7 +418,7 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                   f"{minutes:.0f} min (MuJoCo)"],
                  ["knowledge-base samples", f"{THESIS_POINTS['webots_30min']:,} (Webots), "
                                             f"{THESIS_POINTS['real_20min']:,} (real)", ev["kb_samples"]],
-                 ["inverse", "5-NN", f"{cfg.k}-NN"],
+                 ["inverse", "5-NN", f"{cfg.knn.n_neighbors}-NN"],
                  ["targets", "out of reach, in view, up to 1 m from the head",
                   f"{s['n_targets']} out of reach, {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m"],
                  ["3D map: pointing", "the hand on the hull of the reachable space: pointing (Figs. 3.11, 3.12; "
@@ -435,7 +436,7 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  ["median pointing angle (deg)", s["median_angle_3d_deg"], s["median_angle_2d_deg"]],
                  ["mean / 90th percentile (deg)", f"{s['mean_angle_3d_deg']:.1f} / {s['p90_angle_3d_deg']:.1f}",
                   "–"],
-                 ["median angle with " + ("standardised inputs (the training default)" if not cfg.knn_scale_inputs
+                 ["median angle with " + ("standardised inputs (the training default)" if not cfg.knn.scale_inputs
                                           else "plain Euclidean inputs") + " (deg)",
                   s["median_angle_3d_other_metric_deg"], "–"],
                  [f"targets within {cfg.target_angle_deg:g}°", R.pct(s["within_target_3d"]),

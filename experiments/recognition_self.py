@@ -9,7 +9,8 @@ sessions from seeds training never saw, ~150 s of labelled, alternating actions,
 three pairs simulate it (Mahalanobis error in units of each pair's training residuals), and a rule chosen on a
 validation exploration decides the winner: the least smoothed error, the least smoothed negative log-likelihood, or
 an HMM forward filter over the actions with the pairs' log-likelihoods (or Mahalanobis errors) as emissions and the
-switching rates from the training segments' durations and order (see `recognition_scoring`). Baselines: the majority class and the per-action prior.
+switching rates from the training segments' durations and order (see `recognition_scoring`). Baselines: the
+majority class and the per-action prior.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ the same frames for A, B and C (those with four seen frames before them), and te
 from __future__ import annotations
 
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,7 @@ import numpy as np
 
 from sensorimotor.experiments.recording import Count
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams, MlpParams
 
 NAME = "self-other"
 TITLE = "Self–other distinction by internal simulation"
@@ -93,12 +94,11 @@ class Config:
     nao_speed_tried: float = 4.0
     a_hidden: int = THESIS_A["hidden"]
     a_extra_seeds: int = 4
-    a_knn_k: int = 5
+    a_knn: KnnParams = KnnParams(5, scale_inputs=False)
     window_s: float = 1.0
     error: str = "euclidean"
-    mlp: dict[str, Any] = field(default_factory=lambda: {"max_iter": 1000, "tol": 1e-6, "n_iter_no_change": 20,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-5})
+    mlp: MlpParams = MlpParams(max_iter=1000, tol=1e-6, n_iter_no_change=20, batch_size=128, learning_rate_init=3e-3,
+                               alpha=1e-5)
     target_p: float = 0.001
     target_margin: float = 2.0
 
@@ -122,7 +122,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     if quick:
         return Config(robot_samples=800, teacher_samples=800, a_samples=800, robot_session_s=200.0,
                       teacher_session_s=20.0, test_frames=80, test_robot_s=90.0, test_teacher_s=10.0,
-                      a_extra_seeds=1, mlp={**Config().mlp, "max_iter": 60, "tol": 1e-4, "n_iter_no_change": 10},
+                      a_extra_seeds=1, mlp=replace(Config().mlp, max_iter=60, tol=1e-4, n_iter_no_change=10),
                       **seeds)
     return Config(**seeds)
 
@@ -265,17 +265,17 @@ def _train(item: tuple[Any, ...]) -> dict[str, Any]:
                     topology_forward=f"{nf}-{hf}-{pair.forward.n_outputs_}",
                     topology_inverse=f"{ni}-{hi}-{pair.inverse.n_outputs_}")
     else:
-        info["k"] = int(params["n_neighbors"])
+        info["k"] = int(params.n_neighbors)
     return info
 
 
-def a_models(cfg: Config, seed: int) -> dict[str, tuple[str, dict[str, Any], int, tuple[str, str]]]:
+def a_models(cfg: Config, seed: int) -> dict[str, tuple[str, KnnParams | MlpParams, int, tuple[str, str]]]:
     """(a)'s pairs: name -> (backend, params, seed, (state, motor)). The first is the thesis' MLP; the others were
     tried beside it (more seeds, k-NN, and M = joint displacement as in the thesis' 4.3.3)."""
-    mlp = {**cfg.mlp, "hidden_layer_size": cfg.a_hidden}
+    mlp = replace(cfg.mlp, hidden_layer_size=cfg.a_hidden)
     out = {"a-mlp": ("mlp", mlp, seed, A_SETS)}
     out.update({f"a-mlp-seed{seed + i}": ("mlp", mlp, seed + i, A_SETS) for i in range(1, cfg.a_extra_seeds + 1)})
-    out[f"a-knn{cfg.a_knn_k}"] = ("knn", {"n_neighbors": cfg.a_knn_k, "scale_inputs": False}, seed, A_SETS)
+    out[f"a-knn{cfg.a_knn.n_neighbors}"] = ("knn", cfg.a_knn, seed, A_SETS)
     out["a-mlp-joint"] = ("mlp", mlp, seed, A_JOINT_SETS)
     return out
 

@@ -185,7 +185,8 @@ def _a_section(cfg: Config, a: dict[str, Any], trained: list[dict[str, Any]], s:
              "Our t is Nao minus PUMA (negative: the Nao's errors are lower); the thesis prints t = 4.55 with the "
              "Nao's errors lower, so its sign convention is the other way round (or |t|).", "",
              "What was tried beside the thesis' pair (decided before looking at the test errors; every row is "
-             f"reported): {cfg.a_extra_seeds} more MLP seed(s), the thesis' other learner ({cfg.a_knn_k}-NN on the "
+             f"reported): {cfg.a_extra_seeds} more MLP seed(s), the thesis' other learner "
+             f"({cfg.a_knn.n_neighbors}-NN on the "
              "raw positions), the motor command of the thesis' preliminary experiment (4.3.3: M = joint "
              "displacement, `a-mlp-joint`, MLPs 6-10-4 / 7-10-3, which unlike the hand displacement does not hold "
              "S(t)), and the Nao's back and forth at its babbling's servo speed "
@@ -257,8 +258,8 @@ def report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, A
         "frames implies), scipy.stats.ttest_ind; p below 1e-300 underflows to 0 (the thesis prints those as 0).",
         f"Sliding windows: each test trajectory is classified at every frame from its {b['window_frames']}th "
         f"on by the pair with the lower mean error over the last {cfg.window_s:g} s of frames.",
-        f"MLPs: tanh, Adam mini-batches of {cfg.mlp['batch_size']}, stopping when the loss improves by less than "
-        f"{cfg.mlp['tol']:g} for {cfg.mlp['n_iter_no_change']} epochs (at most {cfg.mlp['max_iter']}); inputs and "
+        f"MLPs: tanh, Adam mini-batches of {cfg.mlp.batch_size}, stopping when the loss improves by less than "
+        f"{cfg.mlp.tol:g} for {cfg.mlp.n_iter_no_change} epochs (at most {cfg.mlp.max_iter}); inputs and "
         "outputs standardised.",
     ]
     train_rows = []

@@ -21,6 +21,7 @@ import numpy as np
 
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams
 
 NAME = "strategies"
 TITLE = "Random babbling strategies: PR, RW, IRW"
@@ -50,8 +51,8 @@ class Config:
     seeds: int = 4
     duration_s: float = 480.0
     first_seed: int = 4000
-    k: int = 5
-    knn_scale_inputs: bool = False
+    #: The forward model's k-NN, on the inputs' own units (plain Euclidean), as the thesis' knowledge base.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
     n_test: int = 1500
     test_seed: int = 4999
     curve_points: int = 8
@@ -171,7 +172,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
         order = rng.permutation(len(tr))
 
         def error(sel: np.ndarray) -> np.ndarray:
-            model = ForwardModel(n_neighbors=cfg.k, scale_inputs=cfg.knn_scale_inputs)
+            model = ForwardModel(n_neighbors=cfg.knn.n_neighbors, scale_inputs=cfg.knn.scale_inputs)
             model.fit(tr.motor_prev[sel], tr.state_next[sel])
             return np.linalg.norm(model.predict(test["q"]) - test["hand"], axis=1)
 
@@ -179,7 +180,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
         by_t = []
         for t in cfg.time_checkpoints_s:
             sel = np.flatnonzero(tr.frame < t * 25)
-            by_t.append(float(error(sel).mean() * 1000) if len(sel) >= cfg.k else None)
+            by_t.append(float(error(sel).mean() * 1000) if len(sel) >= cfg.knn.n_neighbors else None)
         full = error(np.arange(len(tr)))
         out["sessions"][f] = {"samples": len(tr), "error_by_samples_mm": by_n, "error_by_time_mm": by_t,
                               "test_errors_mm": full * 1000, "error_mean_mm": float(full.mean() * 1000)}
@@ -187,7 +188,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
     # One pair per strategy (its first seed) for the replay's overlays.
     for s in cfg.strategies:
         f = files[s][0]
-        knn = {"n_neighbors": cfg.k, "scale_inputs": cfg.knn_scale_inputs}
+        knn = cfg.knn
         pair = ModelPair.fit(data[f], backend="knn", params=knn, name=f"{s.upper()} body map")
         pair.info.update(dataset=ds.fingerprint, sessions=[ids[f]])
         save_pair(pair, folder / f"body-map-{s}")
@@ -448,7 +449,8 @@ def _report(run: Run, cfg: Config, s: dict[str, Any], measures: dict[str, Any], 
                  f"detected samples of one more session per strategy (seeds "
                  f"{', '.join(str(t.seed) for t in test_specs)}), executed in the simulator: the true hand position "
                  "is the ground truth (thesis Fig. 3.9).",
-                 f"Forward model: {cfg.k}-NN, arm joints (measured) → hand position (detected estimate); learning "
+                 f"Forward model: {cfg.knn.n_neighbors}-NN, arm joints (measured) → hand position (detected "
+                 "estimate); learning "
                  f"curve sizes {cv['sizes']} (random seeded subsets) and babbling-time prefixes "
                  f"{list(cv['times_s'])} s.",
                  "Energy: distance = sum over the 4 arm and 2 neck joints of |Δq| per frame (deg); torque = mean over "

@@ -10,7 +10,7 @@ against both commands executed in the simulator.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -23,6 +23,7 @@ from sensorimotor.experiments.action_selection import (GRID_X, GRID_Y, GRID_Z, H
                                                        train_and_select)
 from sensorimotor.experiments.replays import write_replay
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams, MlpParams
 
 NAME = "tool-use"
 TITLE = "Action selection and tool use"
@@ -50,11 +51,10 @@ class Config:
     first_seed_right: int = 2000
     tool_length_m: float = 0.20
     backends: tuple[str, ...] = ("mlp", "knn")
-    knn_k: int = 5
-    knn_scale_inputs: bool = False
-    mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-4})
+    #: k-NN on the inputs' own units (plain Euclidean), as the thesis' knowledge base.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
+    mlp: MlpParams = MlpParams(hidden_layer_size=None, max_iter=500, tol=1e-4, batch_size=128, learning_rate_init=3e-3,
+                               alpha=1e-4)
     grid_x: tuple[float, ...] = GRID_X
     grid_y: tuple[float, ...] = GRID_Y
     grid_z: tuple[float, ...] = GRID_Z
@@ -81,7 +81,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     seeds = {"first_seed_tool": base + 5000, "first_seed_left": base + 1000, "first_seed_right": base + 2000}
     if quick:
         return Config(samples_tool=QUICK["tool"], samples_left=QUICK["left"], samples_right=QUICK["right"],
-                      session_s=300.0, heldout_s=120.0, mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS}, **seeds)
+                      session_s=300.0, heldout_s=120.0, mlp=replace(Config().mlp, max_iter=QUICK_MLP_EPOCHS), **seeds)
     return Config(**seeds)
 
 
