@@ -27,6 +27,7 @@ _EXPORTS = {
     **dict.fromkeys(("JobConfig", "JobResult", "load_jobs", "parse_jobs", "run_job", "run_jobs"),
                     "sensorimotor.training.jobs"),
     "evaluate_artifact": "sensorimotor.training.evaluation",
+    **dict.fromkeys(("KnnParams", "MlpParams"), "sensorimotor.training.backends"),
 }
 
 if TYPE_CHECKING:
@@ -36,6 +37,7 @@ if TYPE_CHECKING:
     from sensorimotor.training._evaluate import Executor, evaluate_pair, learning_curve, write_learning_curve
     from sensorimotor.training._pair import (ModelPair, PairSpec, SimulationResult, residual_covariance,
                                                state_covariance)
+    from sensorimotor.training.backends import KnnParams, MlpParams
     from sensorimotor.training.evaluation import evaluate_artifact
     from sensorimotor.training.jobs import JobConfig, JobResult, load_jobs, parse_jobs, run_job, run_jobs
 
@@ -50,6 +52,8 @@ __all__ = [
     "InverseModel",
     "JobConfig",
     "JobResult",
+    "KnnParams",
+    "MlpParams",
     "ModelPair",
     "PairSpec",
     "SimulationResult",
