@@ -35,7 +35,9 @@ from typing import Any, TypeVar
 
 from sensorimotor import __version__
 from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
-from sensorimotor.paths import check_replace
+from sensorimotor.console import check_parent
+from sensorimotor.loads import parse_json, read_text
+from sensorimotor.paths import check_replace, is_sha256, write_text_atomic
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -43,6 +45,8 @@ R = TypeVar("R")
 EXPERIMENT_FILE = "experiment.json"
 STAGES_FILE = "stages.json"
 RUN_FILE = "run.json"
+#: Bytes an experiment.json, stages.json or run.json may have (ours are a few KB to a few hundred KB).
+MAX_JSON_BYTES = 64 << 20
 FORMAT = "sensorimotor-experiment/1"
 
 
@@ -120,10 +124,34 @@ def code_version() -> str:
 
 
 def write_json(path: Path, value: Any) -> None:
-    """Write `value` as indented JSON atomically (a temp file in the same folder, then a rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(to_jsonable(value), indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, path)
+    """Write `value` as indented JSON atomically (`paths.write_text_atomic`: an exclusively created temp file
+    beside it, then a rename; a link planted at `path` or at any temp name is never written through)."""
+    write_text_atomic(path, json.dumps(to_jsonable(value), indent=2, sort_keys=False) + "\n")
+
+
+def read_manifest(path: Path) -> dict[str, Any]:
+    """The stages of `stages.json` ({} if it does not exist), each checked to be a stage entry of ours.
+
+    Raises:
+        UsageError: not JSON, too large or too deep, or an entry that is not ``{"key": str, "value": ...,
+            "files": {path: sha256}}`` (one line naming the file and the entry).
+    """
+    if not os.path.lexists(path):
+        return {}
+    bad = f"{str(path)!r} is not a stages file of ours"
+    try:
+        manifest = parse_json(read_text(path, UsageError, max_bytes=MAX_JSON_BYTES, what="stages file"))
+    except ValueError as exc:
+        raise UsageError(f"{bad} ({' '.join(str(exc).split())[:120]}): pass --force to start over") from None
+    if not isinstance(manifest, dict):
+        raise UsageError(f"{bad} (expected an object of stages): pass --force to start over")
+    for name, entry in manifest.items():
+        ok = isinstance(entry, dict) and isinstance(entry.get("key"), str) and "value" in entry \
+            and isinstance(entry.get("files"), dict) \
+            and all(isinstance(k, str) and is_sha256(v) for k, v in entry["files"].items())
+        if not ok:
+            raise UsageError(f"{bad} (stage {name[:40]!r} is {repr(entry)[:60]}): pass --force to start over")
+    return manifest
 
 
 def _describe(doc: dict[str, Any]) -> str:
@@ -149,7 +177,7 @@ def prepare_folder(name: str, options: RunOptions, config: Any) -> dict[str, Any
             raise UsageError(f"output folder {str(out)!r} exists and is not an experiment folder (no "
                              f"{EXPERIMENT_FILE}): choose another -o")
         try:
-            found = json.loads(ident.read_text())
+            found = parse_json(read_text(ident, UsageError, max_bytes=MAX_JSON_BYTES, what="experiment file"))
             if not isinstance(found, dict) or found.get("format") != FORMAT:
                 raise ValueError("unknown format")
         except ValueError:
@@ -158,17 +186,17 @@ def prepare_folder(name: str, options: RunOptions, config: Any) -> dict[str, Any
             if (found.get("experiment"), found.get("seed"), bool(found.get("quick"))) != \
                     (name, options.seed, options.quick):
                 raise UsageError(f"cannot resume {str(out)!r}: it holds {_describe(found)}, not {_describe(doc)}")
-            stages = out / STAGES_FILE
-            manifest = json.loads(stages.read_text()) if stages.is_file() else {}
+            manifest = read_manifest(out / STAGES_FILE)
             write_json(ident, doc)
-            return manifest if isinstance(manifest, dict) else {}
+            return manifest
         if not options.force:
             raise OutputExistsError(f"output folder {str(out)!r} holds {_describe(found)}: pass --resume to "
                                     "continue it or --force to start over")
         # An experiment folder, but never the working folder, a parent of it or a link (docs/security.md).
         check_replace(out, force=True, kind="experiment folder", is_kind=lambda p: True)
         shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_parent(out)  # the rule of every command: a missing parent folder is a typo, not a tree to grow
+    out.mkdir(exist_ok=True)
     write_json(out / EXPERIMENT_FILE, doc)
     return {}
 
@@ -241,7 +269,9 @@ class Run:
             return entry["value"]
         # A stage that is redone invalidates everything recorded after it.
         self.manifest.pop(name, None)
-        if folder.exists():
+        if folder.is_symlink():  # a planted link: removed itself, never followed into (rmtree would refuse)
+            folder.unlink()
+        elif folder.exists():
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
         value = to_jsonable(fn(folder))
@@ -260,14 +290,18 @@ class Run:
             return False
         return all(file_sha256(folder / rel) == sha for rel, sha in files.items())
 
-    def map(self, fn: Callable[[T], R], items: list[T], description: str, info: Callable[[R], str] | None = None
-            ) -> list[R]:
-        """`engine.map(fn, items)` with a progress task advancing per finished item (results in input order)."""
-        task = self.progress.add_task(f"{self.name}: {description}", total=len(items), info="")
+    def map(self, fn: Callable[[T], R], items: list[T], description: str, info: Callable[[R], str] | None = None,
+            *, task: Any = None, weight: Callable[[R], float] | None = None) -> list[R]:
+        """`engine.map(fn, items)` with a progress task advancing per finished item (results in input order).
+
+        `task`: a task of `self.progress` to advance instead of a new one (`description` is then unused), by
+        `weight(result)` per item (default 1): e.g. samples, for work counted in samples rather than items."""
+        if task is None:
+            task = self.progress.add_task(f"{self.name}: {description}", total=len(items), info="")
         out = []
         for result in self.engine.map(fn, items):
             out.append(result)
-            self.progress.update(task, advance=1, info=info(result) if info else "")
+            self.progress.update(task, advance=weight(result) if weight else 1, info=info(result) if info else "")
         return out
 
     def task(self, description: str, total: float | None) -> Callable[..., None]:
@@ -301,24 +335,32 @@ def run_experiment(experiment: Any, options: RunOptions, progress: Any = None) -
 
     engine = get_engine(options.engine, options.jobs)
     config = experiment.config(quick=options.quick, seed=options.seed)
+    fresh = not Path(options.out).exists()
     manifest = prepare_folder(experiment.name, options, config)
     t0 = time.perf_counter()
-    with (nullcontext(progress) if progress is not None else make_progress(options.quiet)) as prog:
-        run = Run(experiment.name, options, Path(options.out), engine, prog, manifest)
-        outcome: Outcome = experiment.run(run, config)
+    run = None
+    try:
+        with (nullcontext(progress) if progress is not None else make_progress(options.quiet)) as prog:
+            run = Run(experiment.name, options, Path(options.out), engine, prog, manifest)
+            outcome: Outcome = experiment.run(run, config)
+    except BaseException:
+        # A folder this call made and no stage finished in: nothing to resume, so nothing is left behind (a
+        # corrected run would otherwise be refused as "exists").
+        if fresh and (run is None or not run.records):
+            shutil.rmtree(options.out, ignore_errors=True)
+        raise
     results = {"experiment": experiment.name, "seed": options.seed, "quick": options.quick,
                "verdicts": outcome.verdicts, **outcome.results}
     write_json(run.folder / "results.json", results)
-    tmp = run.folder / "report.md.tmp"
-    tmp.write_text(outcome.report)
-    os.replace(tmp, run.folder / "report.md")
+    write_text_atomic(run.folder / "report.md", outcome.report)
     wall = round(time.perf_counter() - t0, 1)
     # One entry per invocation (a resumed run keeps the timings of the runs before it).
     history = []
     if options.resume and (run.folder / RUN_FILE).is_file():
-        try:
-            history = list(json.loads((run.folder / RUN_FILE).read_text()).get("runs", []))
-        except (ValueError, AttributeError):
+        try:  # the earlier runs' timings, if the file is one of ours; else they are dropped, not trusted
+            runs = parse_json(read_text(run.folder / RUN_FILE, UsageError, max_bytes=MAX_JSON_BYTES)).get("runs", [])
+            history = [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
+        except (ValueError, AttributeError, UsageError):
             history = []
     history.append({"wall_s": wall, "resume": options.resume, "jobs": engine.jobs, "engine": options.engine,
                     "cpus": os.cpu_count(), "stages": [asdict(r) for r in run.records]})

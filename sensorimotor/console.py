@@ -26,12 +26,18 @@ from sensorimotor.errors import OutputExistsError, SensorimotorError, UsageError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-# markup=False: paths, reasons and hints such as `sensorimotor[ray]` print as they are; the few styled lines
-# pass markup=True and escape what they interpolate.
-err_console = Console(stderr=True, highlight=False, soft_wrap=True, markup=False)
-out_console = Console(highlight=False, soft_wrap=True, markup=False)
+# markup=False, emoji=False: paths, reasons, hints such as `sensorimotor[ray]` and a `:warning:` from a file print
+# as they are; the few styled lines pass markup=True and escape what they interpolate.
+err_console = Console(stderr=True, highlight=False, soft_wrap=True, markup=False, emoji=False)
+out_console = Console(highlight=False, soft_wrap=True, markup=False, emoji=False)
 
-_DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(ms|s|m|min|h)?\s*$")
+_DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?(?:[eE][+-]?\d+)?)\s*(ms|s|m|min|h)?\s*$")
+#: The longest duration any command takes, whatever its spelling (`86400`, `1440m`, `24h`, `8.64e4`).
+MAX_DURATION_S = 24 * 3600.0
+#: The help of every `--quiet` option: it hides progress, never a result or an error.
+QUIET_HELP = "No progress; results and errors still print."
+#: The help of every `--duration` option (metavar DURATION).
+DURATION_HELP = "Simulated duration: 90, 90s, 10m, 1h (more than 0, at most 24h)."
 _UNIT_S = {None: 1.0, "s": 1.0, "ms": 1e-3, "m": 60.0, "min": 60.0, "h": 3600.0}
 
 
@@ -60,10 +66,36 @@ def _plain_metavar(annotation: Any) -> str:
     return _METAVARS.get(annotation, "TEXT")
 
 
+def reflow(text: str | None) -> str | None:
+    """Help text with each prose paragraph on one line, for the terminal to wrap: a docstring's own line breaks
+    (made for ~110 columns) would otherwise break the text raggedly at 80. Indented lines (examples), bullets
+    (`- `) and typer's `\b` blocks keep their lines."""
+    if not text:
+        return text
+    import inspect
+
+    paragraphs = []
+    for para in inspect.cleandoc(text).split("\n\n"):
+        if para.startswith("\b"):
+            paragraphs.append(para)
+            continue
+        lines: list[str] = []
+        for line in para.split("\n"):
+            prose = line[:1] not in ("", " ", "\t") and not line.startswith(("- ", "* "))
+            if lines and prose and lines[-1][:1] not in ("", " ", "\t"):
+                lines[-1] += " " + line.strip()
+            else:
+                lines.append(line)
+        paragraphs.append("\n".join(lines))
+    return "\n\n".join(paragraphs)
+
+
 def plain_parameters(command: Any, ctx: Any) -> Any:
-    """Give every parameter of `command` a plain metavar (none for a flag), once; return the command."""
+    """Give every parameter of `command` a plain metavar (none for a flag), once; return the command (its help
+    reflowed, see `reflow`)."""
     if getattr(command, "_plain_parameters", False):
         return command
+    command.help = reflow(command.help)
     for param in command.params:
         if isinstance(param, TyperArgument):
             if param.metavar is None:
@@ -98,6 +130,7 @@ class CommandGroup(TyperGroup):
                 option.default = False
         if not getattr(self, "_plain_parameters", False):
             self._plain_parameters = True
+            self.help = reflow(self.help)
             for param in self.params:
                 if isinstance(param, TyperOption) and param.metavar is None:
                     param.metavar = "" if param.is_flag else _plain_metavar(param.type_descriptor.annotation)
@@ -136,10 +169,25 @@ class CommandGroup(TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
+def _suggestion(name: str, ctx: Any) -> str:
+    """` (did you mean --seed?)` for an option close to a visible one (click proposes any option, hidden ones
+    too, even `--out` for `--bogus`)."""
+    import difflib
+
+    if ctx is None:
+        return ""
+    visible = [o for p in ctx.command.params if not getattr(p, "hidden", False)
+               for o in (*p.opts, *p.secondary_opts) if o.startswith("--")]
+    close = difflib.get_close_matches(name, visible, n=2, cutoff=0.75)
+    return f" (did you mean {' or '.join(close)}?)" if close else ""
+
+
 def usage_message(exc: Any) -> str:
     """A click usage error as one line naming the command: `sensorimotor train: missing option '-o' / '--out'`."""
     text = _one_line(exc.format_message()).strip().rstrip(".")
     ctx = getattr(exc, "ctx", None)
+    if type(exc).__name__ == "NoSuchOption" and getattr(exc, "option_name", None):
+        text = f"No such option: {exc.option_name}" + _suggestion(exc.option_name, ctx)
     if ctx is None:
         return text
     text = text[:1].lower() + text[1:]
@@ -162,7 +210,7 @@ def safe(value: object, *, markup: bool = False) -> str:
 
 
 def parse_duration(text: str) -> float:
-    """Parse `90`, `90s`, `1.5m`, `10m`, `1h`, `250ms` into seconds (> 0)."""
+    """Parse `90`, `90s`, `1.5m`, `10m`, `1h`, `250ms`, `1e3` into seconds (> 0, at most `MAX_DURATION_S`)."""
     m = _DURATION.match(str(text))
     if not m:
         raise UsageError(f"invalid duration {text!r}: use a positive number with an optional unit ms, s, m or h "
@@ -170,7 +218,14 @@ def parse_duration(text: str) -> float:
     seconds = float(m.group(1)) * _UNIT_S[m.group(2)]
     if seconds <= 0:
         raise UsageError(f"invalid duration {text!r}: it must be greater than 0")
+    if not seconds <= MAX_DURATION_S:  # one bound for every spelling (1e9 and 100000000h alike)
+        raise UsageError(f"invalid duration {text!r}: at most 24h ({MAX_DURATION_S:g} s)")
     return seconds
+
+
+def plural(n: int, word: str, words: str | None = None) -> str:
+    """`1 session`, `2 sessions` (`words`: an irregular plural)."""
+    return f"{n} {word if n == 1 else (words or word + 's')}"
 
 
 def check_output(path: Path, force: bool, *, kind: str = "file") -> Path:
@@ -267,6 +322,22 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) if "\n" in text else text
 
 
+#: The progress field that says how a task ended ("interrupted", "failed", ...), for work that returns normally
+#: without finishing (a recording stopped by Ctrl-C): `progress.update(task, outcome="interrupted")`.
+OUTCOME = "outcome"
+
+
+def outcome(task: dict[str, Any], final: bool) -> str:
+    """How a task's progress line names its state: running, or at the end done/interrupted/failed/refused/stopped
+    (stopped: it ended short of its total with no reason given)."""
+    if not final:
+        return "running"
+    if task["fields"].get(OUTCOME):
+        return str(task["fields"][OUTCOME])
+    total = task["total"]
+    return "done" if total is None or task["completed"] >= total else "stopped"
+
+
 class LineProgress(ABC):
     """`rich.progress.Progress`'s small interface used here, as whole lines: at most one per task every
     `every_s` seconds and a last one per task on exit. Subclasses say how a line is written."""
@@ -278,15 +349,28 @@ class LineProgress(ABC):
     def __enter__(self) -> LineProgress:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        for task_id in self._tasks:
+    def __exit__(self, exc_type: type | None, *exc: object) -> None:
+        # The last line says how the work ended: "done" only for work that finished.
+        if exc_type is None:
+            ended = None
+        elif issubclass(exc_type, KeyboardInterrupt):
+            ended = "interrupted"
+        elif issubclass(exc_type, UsageError):
+            ended = "refused"
+        else:
+            ended = "failed"
+        for task_id, t in self._tasks.items():
+            if t["ended"]:
+                continue  # its last line was written when it finished
+            if ended is not None and not t["fields"].get(OUTCOME):
+                t["fields"][OUTCOME] = ended
             self._emit(task_id, final=True)
 
     def add_task(self, description: str, total: float | None = None, **fields: Any) -> int:
         task_id = len(self._tasks)
         now = time.monotonic()
         self._tasks[task_id] = {"task": description, "total": total, "completed": 0, "fields": fields,
-                                "start": now, "last": now if self.every_s > 1 else 0.0}
+                                "start": now, "last": now if self.every_s > 1 else 0.0, "ended": False}
         return task_id
 
     def update(self, task_id: int, *, completed: float | None = None, advance: float | None = None,
@@ -299,7 +383,14 @@ class LineProgress(ABC):
         if total is not None:
             t["total"] = total
         t["fields"].update(fields)
-        if time.monotonic() - t["last"] >= self.every_s:
+        if t["ended"]:
+            return
+        if t["total"] is not None and t["completed"] >= t["total"] and not fields.get(OUTCOME):
+            # Finished: its last line now, with its own time (not the time until the whole command ends, which
+            # made the stages of an experiment add up to several times its total).
+            self._emit(task_id, final=True)
+            t["ended"] = True
+        elif time.monotonic() - t["last"] >= self.every_s:
             self._emit(task_id)
 
     def advance(self, task_id: int, advance: float = 1) -> None:
@@ -319,9 +410,9 @@ class JsonProgress(LineProgress):
     """Progress as JSON lines on stderr (`--log-json`), at most one per task per second."""
 
     def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
-        emit_json({"level": "info", "event": "done" if final else "progress", "task": task["task"],
-                   "completed": task["completed"], "total": task["total"], "elapsed_s": elapsed_s,
-                   **task["fields"]})
+        fields = {k: v for k, v in task["fields"].items() if k != OUTCOME}
+        emit_json({"level": "info", "event": outcome(task, final) if final else "progress", "task": task["task"],
+                   "completed": task["completed"], "total": task["total"], "elapsed_s": elapsed_s, **fields})
 
 
 class PlainProgress(LineProgress):
@@ -333,8 +424,8 @@ class PlainProgress(LineProgress):
 
     def write(self, task: dict[str, Any], final: bool, elapsed_s: float) -> None:
         total = f"/{task['total']:g}" if task["total"] is not None else ""
-        info = " ".join(str(v).strip() for v in task["fields"].values() if str(v).strip())
-        state = "done" if final else "running"
+        info = " ".join(str(v).strip() for k, v in task["fields"].items() if k != OUTCOME and str(v).strip())
+        state = outcome(task, final)
         sys.stderr.write(f"{task['task']}: {state}, {task['completed']:g}{total} in {elapsed_s:.1f} s"
                          + (f"  {' '.join(info.split())}" if info else "") + "\n")
         sys.stderr.flush()
@@ -374,7 +465,8 @@ def print_table(table: Any) -> None:
 
     width = Measurement.get(out_console, out_console.options.update(max_width=10_000), table).maximum
     # Console.print(width=) cannot exceed the console's own width: print through one as wide as the table.
-    Console(file=out_console.file, width=max(1, width), highlight=False, markup=False, soft_wrap=True).print(table)
+    Console(file=out_console.file, width=max(1, width), highlight=False, markup=False, emoji=False,
+            soft_wrap=True).print(table)
 
 
 def is_tty() -> bool:
