@@ -11,7 +11,7 @@ spread and by the angles its 5-NN commands give.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ import numpy as np
 from sensorimotor.experiments import pointing_figures as PF
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams
 
 NAME = "pointing"
 TITLE = "Pointing emerging from reaching with a babbled body map"
@@ -40,8 +41,9 @@ class Config:
     babbling_s: float = 1800.0
     session_s: float = 600.0
     first_seed: int = 3000
-    k: int = 5
-    knn_scale_inputs: bool = False
+    #: The body map's k-NN, on the inputs' own units (plain Euclidean), as the thesis' knowledge base; the validate
+    #: stage replaces its k (n_neighbors) by the best of `k_candidates`.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
     n_targets: int = 200
     target_seed: int = 3999
     head_distance_m: tuple[float, float] = (0.30, 1.00)
@@ -202,8 +204,6 @@ def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
 def validate(run: Run, cfg: Config, ds_path: Path, files: list[str]) -> dict[str, Any]:
     """The `validate` stage: `n_validate` targets drawn like the test's but with `validate_seed`; the 3D map's
     k is chosen from `k_candidates` by the lowest median executed pointing angle there (ties: the first)."""
-    from dataclasses import replace
-
     from sensorimotor.datasets import open_dataset
     from sensorimotor.training import ModelPair
 
@@ -215,8 +215,7 @@ def validate(run: Run, cfg: Config, ds_path: Path, files: list[str]) -> dict[str
                                  pts["neck"], pts["shoulder"])
         motors = []
         for k in cfg.k_candidates:
-            pair = ModelPair.fit(kb["tr"], backend="knn", params={"n_neighbors": k,
-                                                                  "scale_inputs": cfg.knn_scale_inputs})
+            pair = ModelPair.fit(kb["tr"], backend="knn", params=replace(cfg.knn, n_neighbors=k))
             motors.append(pair.simulate(np.empty((len(targets), 0, 3)), targets).motor)
         reached = run.map(_execute, [(cfg.arm, m.tolist(), cfg.settle_s) for m in motors],
                           "executing validation commands")
@@ -227,7 +226,7 @@ def validate(run: Run, cfg: Config, ds_path: Path, files: list[str]) -> dict[str
                 "rule": "lowest median executed pointing angle on the validation targets"}
 
     params = {"k_candidates": cfg.k_candidates, "validate_seed": cfg.validate_seed, "n_validate": cfg.n_validate,
-              "scale": cfg.knn_scale_inputs, "settle_s": cfg.settle_s, "files": files}
+              "knn": cfg.knn, "settle_s": cfg.settle_s, "files": files}
     return run.stage("validate", params, fn, deps=["dataset"])
 
 
@@ -241,18 +240,18 @@ def evaluate(run: Run, cfg: Config, ds_path: Path, files: list[str], folder: Pat
     pts = robot_points(cfg.arm)
     shoulder, neck = pts["shoulder"], pts["neck"]
     targets = sample_targets(cfg, neck, shoulder)
-    knn = {"n_neighbors": cfg.k, "scale_inputs": cfg.knn_scale_inputs}
+    knn = cfg.knn
     pair = ModelPair.fit(kb["tr"], backend="knn", params=knn, name=f"{cfg.arm} body map (3D)")
     pair.info.update(dataset=ds.fingerprint, sessions=sorted(set(kb["tr"].session.tolist())))
     save_pair(pair, folder / "body-map-3d")
     sim = pair.simulate(np.empty((len(targets), 0, 3)), targets)
     # The same 5-NN with the other input metric, for the report: standardised inputs if the main map has plain
     # metres, and the other way round.
-    other = ModelPair.fit(kb["tr"], backend="knn", params={**knn, "scale_inputs": not cfg.knn_scale_inputs})
+    other = ModelPair.fit(kb["tr"], backend="knn", params=replace(knn, scale_inputs=not knn.scale_inputs))
     sim_other = other.simulate(np.empty((len(targets), 0, 3)), targets)
     uv_t, in_image, head_t = fixated_pixels(targets)
     good_uv = np.isfinite(kb["uv"]).all(axis=1)
-    inv2d = InverseModel(**knn).fit(kb["uv"][good_uv], kb["joints"][good_uv])
+    inv2d = InverseModel(**asdict(knn)).fit(kb["uv"][good_uv], kb["joints"][good_uv])
     motor2d = np.full((len(targets), 4), np.nan)
     if in_image.any():
         motor2d[in_image] = inv2d.predict(uv_t[in_image])
@@ -338,8 +337,6 @@ def _angle_cis(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def run(run: Run, cfg: Config) -> Outcome:
-    from dataclasses import replace
-
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments.replays import write_replay
     from sensorimotor.experiments.sessions import SessionSpec, convert_sessions, record_sessions
@@ -353,7 +350,7 @@ def run(run: Run, cfg: Config) -> Outcome:
     ds_path = run.folder / "dataset" / "ds"
     val = validate(run, cfg, ds_path, files)
     # the test targets only with k frozen: the evaluate stage depends on the validate stage
-    cfg = replace(cfg, k=int(val["k"]))
+    cfg = replace(cfg, knn=replace(cfg.knn, n_neighbors=int(val["k"])))
     params = {k: v for k, v in vars(cfg).items() if k not in ("babbling_s", "session_s", "first_seed")}
     params["baseline"] = "nearest knowledge-base direction, executed"
     ev = run.stage("evaluate", params, lambda folder: evaluate(run, cfg, ds_path, files, folder),
@@ -399,11 +396,11 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  f"Babbling: {cfg.strategy.upper()} with the {cfg.arm} arm, {len(sessions)} sessions of "
                  f"{cfg.session_s:g} simulated s (seeds {sessions[0]['seed']}–{sessions[-1]['seed']}); the head "
                  "tracks the hand (thesis 3.1).",
-                 f"3D map: detected hand position (torso frame) → the 4 arm joints, {cfg.k}-NN mean (k chosen by "
+                 f"3D map: detected hand position (torso frame) → the 4 arm joints, {cfg.knn.n_neighbors}-NN mean (k chosen by "
                  "the validate stage; the thesis' 5-NN, Fig. 3.7), "
                  + ("by the plain Euclidean distance in metres, as the thesis' knowledge base searches"
-                    if not cfg.knn_scale_inputs else "on standardised inputs")
-                 + f". 2D map: the marker's pixel (u, v) only → the 4 arm joints, {cfg.k}-NN.",
+                    if not cfg.knn.scale_inputs else "on standardised inputs")
+                 + f". 2D map: the marker's pixel (u, v) only → the 4 arm joints, {cfg.knn.n_neighbors}-NN.",
                  f"Targets: {cfg.n_targets} drawn with seed {cfg.target_seed} (held out: no session uses it), "
                  f"uniform in distance {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m from the neck, "
                  f"azimuth {cfg.azimuth_deg[0]:g}…{cfg.azimuth_deg[1]:g}° (+ = left), elevation "
@@ -423,7 +420,7 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                   f"{minutes:.0f} min (MuJoCo)"],
                  ["knowledge-base samples", f"{THESIS_POINTS['webots_30min']:,} (Webots), "
                                             f"{THESIS_POINTS['real_20min']:,} (real)", ev["kb_samples"]],
-                 ["inverse", "5-NN", f"{cfg.k}-NN"],
+                 ["inverse", "5-NN", f"{cfg.knn.n_neighbors}-NN"],
                  ["targets", "out of reach, in view, up to 1 m from the head",
                   f"{s['n_targets']} out of reach, {cfg.head_distance_m[0]:g}–{cfg.head_distance_m[1]:g} m"],
                  ["3D map: pointing", "the hand on the hull of the reachable space: pointing (Figs. 3.11, 3.12; "
@@ -441,12 +438,12 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                  ["median pointing angle (deg)", s["median_angle_3d_deg"], s["median_angle_2d_deg"]],
                  ["mean / 90th percentile (deg)", f"{s['mean_angle_3d_deg']:.1f} / {s['p90_angle_3d_deg']:.1f}",
                   "–"],
-                 ["median angle with " + ("standardised inputs (the training default)" if not cfg.knn_scale_inputs
+                 ["median angle with " + ("standardised inputs (the training default)" if not cfg.knn.scale_inputs
                                           else "plain Euclidean inputs") + " (deg)",
                   s["median_angle_3d_other_metric_deg"], "–"],
                  ["baseline: the knowledge-base sample nearest in direction, executed: median angle (deg)",
                   s["median_angle_baseline_deg"], "–"],
-                 [f"targets where the {cfg.k}-NN points closer than the baseline",
+                 [f"targets where the {cfg.knn.n_neighbors}-NN points closer than the baseline",
                   R.pct(s["model_better_than_baseline"]), "–"],
                  ["median angle, 95 % bootstrap CI over targets (deg)",
                   f"[{R.fmt(s['median_angle_3d_ci_deg'][0])}, {R.fmt(s['median_angle_3d_ci_deg'][1])}]", "–"],
@@ -474,7 +471,7 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                        "The k-NN mean of the hull's configurations does not point along the shoulder→target "
                        "direction closely enough."),
              R.verdict(s["median_angle_3d_deg"] < s["median_angle_baseline_deg"],
-                       f"model vs baseline: the {cfg.k}-NN's median angle below the nearest-direction baseline's",
+                       f"model vs baseline: the {cfg.knn.n_neighbors}-NN's median angle below the nearest-direction baseline's",
                        f"{s['median_angle_3d_deg']:.1f}° vs {s['median_angle_baseline_deg']:.1f}°",
                        "" if s["median_angle_3d_deg"] < s["median_angle_baseline_deg"] else
                        "Looking up the babbled hand position nearest in direction points as well or better: the "
@@ -482,6 +479,6 @@ def _report(run: Run, cfg: Config, sessions: list[dict[str, Any]], ev: dict[str,
                        "pointing here."),
              f"- 2D map's ambiguity: shown — the arm configurations seen at one image point spread "
              f"{R.fmt(s['ambiguity_rms_deg_2d'])}° RMS against {R.fmt(s['ambiguity_rms_deg_3d'])}° for one 3D "
-             f"hand position; its {cfg.k}-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",
+             f"hand position; its {cfg.knn.n_neighbors}-NN commands point with a median angle of {R.fmt(s['median_angle_2d_deg'])}°.",
              ]
     return "\n".join(lines) + "\n"

@@ -36,7 +36,7 @@ def figures(run: Run, ev: dict[str, Any], kb_xyz: np.ndarray, cfg: Config) -> li
     axes[1].axhline(cfg.target_angle_deg, color="k", ls="--", lw=1)
     axes[1].set_xlabel("target distance from the head (m)")
     axes[1].set_ylabel("3D-map pointing angle (deg)")
-    fig.suptitle(f"Pointing at out-of-reach targets with the {cfg.k}-NN body map")
+    fig.suptitle(f"Pointing at out-of-reach targets with the {cfg.knn.n_neighbors}-NN body map")
     out.append(R.save(fig, run.folder / "pointing_angles.png"))
     # 2. scene: top and side views with rays
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), layout="constrained")

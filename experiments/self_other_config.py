@@ -3,10 +3,10 @@ which import it and never each other at function level)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, replace
 
 from sensorimotor.experiments.recording import Count
+from sensorimotor.training.backends import KnnParams, MlpParams
 
 NAME = "self-other"
 TITLE = "Self–other distinction by internal simulation"
@@ -77,12 +77,11 @@ class Config:
     nao_speed_tried: float = 4.0
     a_hidden: int = THESIS_A["hidden"]
     a_extra_seeds: int = 4
-    a_knn_k: int = 5
+    a_knn: KnnParams = KnnParams(5, scale_inputs=False)
     window_s: float = 1.0
     error: str = "euclidean"
-    mlp: dict[str, Any] = field(default_factory=lambda: {"max_iter": 1000, "tol": 1e-6, "n_iter_no_change": 20,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-5})
+    mlp: MlpParams = MlpParams(max_iter=1000, tol=1e-6, n_iter_no_change=20, batch_size=128, learning_rate_init=3e-3,
+                               alpha=1e-5)
     target_p: float = 0.001
     target_margin: float = 2.0
 
@@ -116,7 +115,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     if quick:
         return Config(robot_samples=800, teacher_samples=800, a_samples=800, robot_session_s=200.0,
                       teacher_session_s=20.0, test_frames=80, test_robot_s=90.0, test_teacher_s=10.0,
-                      a_extra_seeds=1, mlp={**Config().mlp, "max_iter": 60, "tol": 1e-4, "n_iter_no_change": 10},
+                      a_extra_seeds=1, mlp=replace(Config().mlp, max_iter=60, tol=1e-4, n_iter_no_change=10),
                       **seeds)
     return Config(**seeds)
 

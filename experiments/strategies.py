@@ -21,6 +21,7 @@ import numpy as np
 
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams
 
 NAME = "strategies"
 TITLE = "Random babbling strategies: PR, RW, IRW"
@@ -50,8 +51,8 @@ class Config:
     seeds: int = 4
     duration_s: float = 480.0
     first_seed: int = 4000
-    k: int = 5
-    knn_scale_inputs: bool = False
+    #: The forward model's k-NN, on the inputs' own units (plain Euclidean), as the thesis' knowledge base.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
     n_test: int = 1500
     test_seed: int = 4999
     curve_points: int = 8
@@ -186,7 +187,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
         order = rng.permutation(len(tr))
 
         def error(sel: np.ndarray) -> np.ndarray:
-            model = ForwardModel(n_neighbors=cfg.k, scale_inputs=cfg.knn_scale_inputs)
+            model = ForwardModel(n_neighbors=cfg.knn.n_neighbors, scale_inputs=cfg.knn.scale_inputs)
             model.fit(tr.motor_prev[sel], tr.state_next[sel])
             return np.linalg.norm(model.predict(test["q"]) - test["hand"], axis=1)
 
@@ -194,7 +195,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
         by_t = []
         for t in cfg.time_checkpoints_s:
             sel = np.flatnonzero(tr.frame < t * 25)
-            by_t.append(float(error(sel).mean() * 1000) if len(sel) >= cfg.k else None)
+            by_t.append(float(error(sel).mean() * 1000) if len(sel) >= cfg.knn.n_neighbors else None)
         full = error(np.arange(len(tr)))
         out["sessions"][f] = {"samples": len(tr), "error_by_samples_mm": by_n, "error_by_time_mm": by_t,
                               "test_errors_mm": full * 1000, "error_mean_mm": float(full.mean() * 1000)}
@@ -202,7 +203,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
     # One pair per strategy (its first seed) for the replay's overlays.
     for s in cfg.strategies:
         f = files[s][0]
-        knn = {"n_neighbors": cfg.k, "scale_inputs": cfg.knn_scale_inputs}
+        knn = cfg.knn
         pair = ModelPair.fit(data[f], backend="knn", params=knn, name=f"{s.upper()} body map")
         pair.info.update(dataset=ds.fingerprint, sessions=[ids[f]])
         save_pair(pair, folder / f"body-map-{s}")
@@ -374,7 +375,7 @@ def validate(run: Run, cfg: Config, files: dict[str, list[str]]) -> dict[str, An
             errs = []
             for f in train:
                 tr = ds.transitions("hand_xyz", "arm_joints", 0, where=f"session = '{ids[f]}'")
-                model = ForwardModel(n_neighbors=k, scale_inputs=cfg.knn_scale_inputs).fit(tr.motor_prev,
+                model = ForwardModel(n_neighbors=k, scale_inputs=cfg.knn.scale_inputs).fit(tr.motor_prev,
                                                                                           tr.state_next)
                 errs.append(float(np.linalg.norm(model.predict(q) - hand, axis=1).mean() * 1000))
             rows.append({"k": k, "forward_mean_mm": float(np.mean(errs))})
@@ -382,7 +383,7 @@ def validate(run: Run, cfg: Config, files: dict[str, list[str]]) -> dict[str, An
         return {"seeds": [sp.seed for sp in vspecs], "n_samples": int(len(q)), "rows": rows, "k": best["k"],
                 "rule": "lowest mean forward error on the validation sessions' detected samples"}
 
-    params = {"specs": vspecs, "k_candidates": cfg.k_candidates, "scale": cfg.knn_scale_inputs, "files": files}
+    params = {"specs": vspecs, "k_candidates": cfg.k_candidates, "knn": cfg.knn, "files": files}
     return run.stage("validate", params, fn, deps=["record"])
 
 
@@ -405,7 +406,7 @@ def run(run: Run, cfg: Config) -> Outcome:
                               lambda folder: record_sessions(run, test_specs, folder, "held-out babbling"),
                               deps=["validate"])
     sessions = train_sessions + test_sessions
-    cfg = replace(cfg, k=int(val["k"]))
+    cfg = replace(cfg, knn=replace(cfg.knn, n_neighbors=int(val["k"])))
     all_files = [sp.file for sp in specs + test_specs]
     paths = [run.folder / "record" / sp.file for sp in specs] + [run.folder / "record-test" / sp.file
                                                                   for sp in test_specs]
@@ -522,7 +523,8 @@ def _report(run: Run, cfg: Config, s: dict[str, Any], measures: dict[str, Any], 
                  f"detected samples of one more session per strategy (seeds "
                  f"{', '.join(str(t.seed) for t in test_specs)}), executed in the simulator: the true hand position "
                  "is the ground truth (thesis Fig. 3.9).",
-                 f"Forward model: {cfg.k}-NN, arm joints (measured) → hand position (detected estimate); learning "
+                 f"Forward model: {cfg.knn.n_neighbors}-NN, arm joints (measured) → hand position (detected "
+                 "estimate); learning "
                  f"curve sizes {cv['sizes']} (random seeded subsets) and babbling-time prefixes "
                  f"{list(cv['times_s'])} s.",
                  "Energy: distance = sum over the 4 arm and 2 neck joints of |Δq| per frame (deg); torque = mean over "

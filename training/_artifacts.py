@@ -34,6 +34,7 @@ from sensorimotor.loads import parse_json
 from sensorimotor.paths import check_replace, file_sha256, replace_folder
 from sensorimotor.training._artifact_checks import check_estimator, check_metadata, check_zip
 from sensorimotor.training._estimators import BACKENDS, ForwardModel, InverseModel
+from sensorimotor.training.backends import trusted_types
 from sensorimotor.training._pair import ERRORS, ModelPair, PairSpec
 
 #: pair.json's format: ``"sensorimotor-pair/<FORMAT_VERSION>"`` (artifacts written before the one version style
@@ -46,12 +47,9 @@ METRICS_JSON = "metrics.json"
 FILES = {"forward": "forward.skops", "inverse": "inverse.skops"}
 MAX_PAIR_JSON = 64 << 20  # far above any pair.json we write (the covariance is ds x ds)
 
-# Types skops does not trust by default that our estimators contain. Anything else in a file is refused.
-TRUSTED_TYPES = (
-    "sensorimotor.training._estimators.ForwardModel",
-    "sensorimotor.training._estimators.InverseModel",
-    "sklearn.neural_network._stochastic_optimizers.AdamOptimizer",
-)
+# Types skops does not trust by default that our estimators contain (per backend: `backends`). Anything else in a
+# file is refused.
+TRUSTED_TYPES = trusted_types()
 
 
 _sha256 = file_sha256  # the one file hash (sensorimotor.paths); the name stays for the tests that use it
