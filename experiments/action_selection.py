@@ -9,7 +9,7 @@ really gets closer on >= 95 % of the targets where the two differ by more than 1
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ from sensorimotor.experiments import arms as A
 from sensorimotor.experiments import report as R
 from sensorimotor.experiments.replays import write_replay
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams, MlpParams
 
 NAME = "action-selection"
 TITLE = "Action selection by internal simulation"
@@ -56,10 +57,11 @@ class Config:
     n_validate: int = 300
     #: The validate stage's babbling: one session per arm of this length (only `n_validate` of it is executed).
     validate_s: float = 300.0
-    knn_scale_inputs: bool = False
-    mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-4})
+    #: k-NN on the inputs' own units (plain Euclidean), as the thesis' knowledge base; the validate stage replaces
+    #: its k (n_neighbors) by each of `k_candidates`, and the MLP's hidden_layer_size by each of `width_candidates`.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
+    mlp: MlpParams = MlpParams(hidden_layer_size=None, max_iter=500, tol=1e-4, batch_size=128, learning_rate_init=3e-3,
+                               alpha=1e-4)
     grid_x: tuple[float, ...] = GRID_X
     grid_y: tuple[float, ...] = GRID_Y
     grid_z: tuple[float, ...] = GRID_Z
@@ -84,7 +86,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
         return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"], session_s=300.0,
                       heldout_s=120.0, validate_s=120.0,
                       first_seed_left=base + 1000, first_seed_right=base + 2000,
-                      mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS})
+                      mlp=replace(Config().mlp, max_iter=QUICK_MLP_EPOCHS))
     return Config(first_seed_left=base + 1000, first_seed_right=base + 2000)
 
 
@@ -114,11 +116,12 @@ def collect(run: Run, cfg: Any, arms: list[A.ArmData]) -> tuple[Path, list[str],
     return run.folder / "dataset" / "ds", files, sessions
 
 
-def candidates(cfg: Any, backend: str) -> list[tuple[str, dict[str, Any]]]:
-    """(tag, params) of every candidate the validate stage tries for `backend`."""
+def candidates(cfg: Any, backend: str) -> list[tuple[str, KnnParams | MlpParams]]:
+    """(tag, params) of every candidate the validate stage tries for `backend`: `cfg.knn` with each k of
+    `k_candidates`, `cfg.mlp` with each hidden width of `width_candidates`."""
     if backend == "knn":
-        return [(f"k{k}", {"n_neighbors": k, "scale_inputs": cfg.knn_scale_inputs}) for k in cfg.k_candidates]
-    return [(f"h{w or 'auto'}", {**cfg.mlp, "hidden_layer_size": w}) for w in cfg.width_candidates]
+        return [(f"k{k}", replace(cfg.knn, n_neighbors=k)) for k in cfg.k_candidates]
+    return [(f"h{w or 'auto'}", replace(cfg.mlp, hidden_layer_size=w)) for w in cfg.width_candidates]
 
 
 def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str]) -> dict[str, Any]:
@@ -419,7 +422,7 @@ def _report(run: Run, cfg: Config, arms: list[A.ArmData], sessions: dict[str, li
                  "history 0 — a final configuration gives one hand position whatever the start (thesis Fig. 4.8).",
                  "k-NN (k chosen by the validate stage): "
                  + ("plain Euclidean distance of the inputs (one unit each: m for the inverse, rad for "
-                             "the forward model), as the thesis' knowledge base" if not cfg.knn_scale_inputs else
+                             "the forward model), as the thesis' knowledge base" if not cfg.knn.scale_inputs else
                              "standardised inputs")
                  + ". MLP hidden layer: chosen by the validate stage (the thesis gives no topology for this "
                  "experiment): "

@@ -21,7 +21,7 @@ the same frames for A, B and C (those with four seen frames before them), and te
 from __future__ import annotations
 
 import warnings
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_
                                                         NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
                                                         THESIS_TABLES, THESIS_TOPOLOGY, TITLE, TRAIN_BLOCK, Config,
                                                         config)
+from sensorimotor.training.backends import KnnParams, MlpParams
 
 __all__ = ["NAME", "TITLE", "THESIS", "TARGET", "Config", "config", "run", "A_SETS", "A_JOINT_SETS", "B_SETS",
            "CONFIGS", "FULL_WINDOW", "MOVERS", "THESIS_A", "THESIS_B_SAMPLES", "THESIS_TABLES", "THESIS_TOPOLOGY"]
@@ -223,17 +224,17 @@ def _train(item: tuple[Any, ...]) -> dict[str, Any]:
                     topology_forward=f"{nf}-{hf}-{pair.forward.n_outputs_}",
                     topology_inverse=f"{ni}-{hi}-{pair.inverse.n_outputs_}")
     else:
-        info["k"] = int(params["n_neighbors"])
+        info["k"] = int(params.n_neighbors)
     return info
 
 
-def a_models(cfg: Config, seed: int) -> dict[str, tuple[str, dict[str, Any], int, tuple[str, str]]]:
+def a_models(cfg: Config, seed: int) -> dict[str, tuple[str, KnnParams | MlpParams, int, tuple[str, str]]]:
     """(a)'s pairs: name -> (backend, params, seed, (state, motor)). The first is the thesis' MLP; the others were
     tried beside it (more seeds, k-NN, and M = joint displacement as in the thesis' 4.3.3)."""
-    mlp = {**cfg.mlp, "hidden_layer_size": cfg.a_hidden}
+    mlp = replace(cfg.mlp, hidden_layer_size=cfg.a_hidden)
     out = {"a-mlp": ("mlp", mlp, seed, A_SETS)}
     out.update({f"a-mlp-seed{seed + i}": ("mlp", mlp, seed + i, A_SETS) for i in range(1, cfg.a_extra_seeds + 1)})
-    out[f"a-knn{cfg.a_knn_k}"] = ("knn", {"n_neighbors": cfg.a_knn_k, "scale_inputs": False}, seed, A_SETS)
+    out[f"a-knn{cfg.a_knn.n_neighbors}"] = ("knn", cfg.a_knn, seed, A_SETS)
     out["a-mlp-joint"] = ("mlp", mlp, seed, A_JOINT_SETS)
     return out
 

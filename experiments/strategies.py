@@ -57,7 +57,7 @@ def validate(run: Run, cfg: Config, files: dict[str, list[str]]) -> dict[str, An
             errs = []
             for f in train:
                 tr = ds.transitions("hand_xyz", "arm_joints", 0, where=f"session = '{ids[f]}'")
-                model = ForwardModel(n_neighbors=k, scale_inputs=cfg.knn_scale_inputs).fit(tr.motor_prev,
+                model = ForwardModel(n_neighbors=k, scale_inputs=cfg.knn.scale_inputs).fit(tr.motor_prev,
                                                                                           tr.state_next)
                 errs.append(float(np.linalg.norm(model.predict(q) - hand, axis=1).mean() * 1000))
             rows.append({"k": k, "forward_mean_mm": float(np.mean(errs))})
@@ -65,7 +65,7 @@ def validate(run: Run, cfg: Config, files: dict[str, list[str]]) -> dict[str, An
         return {"seeds": [sp.seed for sp in vspecs], "n_samples": int(len(q)), "rows": rows, "k": best["k"],
                 "rule": "lowest mean forward error on the validation sessions' detected samples"}
 
-    params = {"specs": vspecs, "k_candidates": cfg.k_candidates, "scale": cfg.knn_scale_inputs, "files": files}
+    params = {"specs": vspecs, "k_candidates": cfg.k_candidates, "knn": cfg.knn, "files": files}
     return run.stage("validate", params, fn, deps=["record"])
 
 
@@ -94,7 +94,7 @@ def run(run: Run, cfg: Config) -> Outcome:
                               lambda folder: record_sessions(run, test_specs, folder, "held-out babbling"),
                               deps=["validate"])
     sessions = train_sessions + test_sessions
-    cfg = replace(cfg, k=int(val["k"]))
+    cfg = replace(cfg, knn=replace(cfg.knn, n_neighbors=int(val["k"])))
     all_files = [sp.file for sp in specs + test_specs]
     paths = [run.folder / "record" / sp.file for sp in specs] + [run.folder / "record-test" / sp.file
                                                                   for sp in test_specs]
@@ -129,7 +129,7 @@ def run(run: Run, cfg: Config) -> Outcome:
         return {"coverage": {f: coverage(ds, ids[f], cfg.voxel_m) for f in train},
                 "errors": goal_curves(cfg, ds, ids, goal_files, ev["curves"]["sizes"], ev["test"])}
 
-    gl = run.stage("goal", {"voxel_m": cfg.voxel_m, "k": cfg.k, "files": goal_files}, goal,
+    gl = run.stage("goal", {"voxel_m": cfg.voxel_m, "k": cfg.knn.n_neighbors, "files": goal_files}, goal,
                    deps=["dataset", "evaluate"])
     errors = {**{f: v for f, v in ev["curves"]["sessions"].items()}, **gl["errors"]}
     g = summarise_goal(cfg, {**files, GOAL: goal_files}, gl["coverage"], errors, ev["curves"]["sizes"])

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sensorimotor.training.backends import KnnParams
+
 NAME = "strategies"
 TITLE = "Random babbling strategies: PR, RW, IRW"
 THESIS = "App. A (Tables A.1, A.2, Fig. A.1), 3.2"
@@ -34,8 +36,8 @@ class Config:
     seeds: int = 4
     duration_s: float = 480.0
     first_seed: int = 4000
-    k: int = 5
-    knn_scale_inputs: bool = False
+    #: The forward model's k-NN, on the inputs' own units (plain Euclidean), as the thesis' knowledge base.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
     n_test: int = 1500
     test_seed: int = 4999
     curve_points: int = 8

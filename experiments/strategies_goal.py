@@ -34,13 +34,13 @@ def goal_curves(cfg: Config, ds: Any, ids: dict[str, str], goal_files: list[str]
         order = np.random.default_rng([cfg.test_seed, 1000 + i]).permutation(len(tr))
 
         def error(sel: np.ndarray) -> float:
-            model = ForwardModel(n_neighbors=cfg.k, scale_inputs=cfg.knn_scale_inputs)
+            model = ForwardModel(n_neighbors=cfg.knn.n_neighbors, scale_inputs=cfg.knn.scale_inputs)
             model.fit(tr.motor_prev[sel], tr.state_next[sel])
             return float(np.linalg.norm(model.predict(test["q"]) - test["hand"], axis=1).mean() * 1000)
 
-        by_n = [error(np.sort(order[:n])) if cfg.k <= n <= len(tr) else None for n in sizes]
+        by_n = [error(np.sort(order[:n])) if cfg.knn.n_neighbors <= n <= len(tr) else None for n in sizes]
         out[f] = {"samples": len(tr), "error_by_samples_mm": by_n,
-                  "error_mean_mm": error(np.arange(len(tr))) if len(tr) >= cfg.k else None}
+                  "error_mean_mm": error(np.arange(len(tr))) if len(tr) >= cfg.knn.n_neighbors else None}
     return out
 
 
@@ -86,7 +86,7 @@ def report_lines(cfg: Config, g: dict[str, Any], goal_seeds: list[int]) -> list[
     return ["## Goal babbling against PR, RW, IRW", "",
             f"Goal babbling (`strategy = \"goal\"`), the same arm, {cfg.seeds} sessions of {cfg.duration_s:g} s "
             f"(seeds {', '.join(map(str, goal_seeds))}), against the PR/RW/IRW training sessions above; the same "
-            f"held-out test set and {cfg.k}-NN. Coverage = occupied {cfg.voxel_m * 100:g} cm voxels of the hand "
+            f"held-out test set and {cfg.knn.n_neighbors}-NN. Coverage = occupied {cfg.voxel_m * 100:g} cm voxels of the hand "
             "marker's detected positions. Mean ± std over seeds.", "",
             R.table(["", *[s.upper() for s in sts]], [
                 ["coverage (voxels)", *[ms(ps[s]["voxels"], 4) for s in sts]],

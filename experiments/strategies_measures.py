@@ -106,7 +106,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
         order = rng.permutation(len(tr))
 
         def error(sel: np.ndarray) -> np.ndarray:
-            model = ForwardModel(n_neighbors=cfg.k, scale_inputs=cfg.knn_scale_inputs)
+            model = ForwardModel(n_neighbors=cfg.knn.n_neighbors, scale_inputs=cfg.knn.scale_inputs)
             model.fit(tr.motor_prev[sel], tr.state_next[sel])
             return np.linalg.norm(model.predict(test["q"]) - test["hand"], axis=1)
 
@@ -114,7 +114,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
         by_t = []
         for t in cfg.time_checkpoints_s:
             sel = np.flatnonzero(tr.frame < t * 25)
-            by_t.append(float(error(sel).mean() * 1000) if len(sel) >= cfg.k else None)
+            by_t.append(float(error(sel).mean() * 1000) if len(sel) >= cfg.knn.n_neighbors else None)
         full = error(np.arange(len(tr)))
         out["sessions"][f] = {"samples": len(tr), "error_by_samples_mm": by_n, "error_by_time_mm": by_t,
                               "test_errors_mm": full * 1000, "error_mean_mm": float(full.mean() * 1000)}
@@ -122,7 +122,7 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
     # One pair per strategy (its first seed) for the replay's overlays.
     for s in cfg.strategies:
         f = files[s][0]
-        knn = {"n_neighbors": cfg.k, "scale_inputs": cfg.knn_scale_inputs}
+        knn = cfg.knn
         pair = ModelPair.fit(data[f], backend="knn", params=knn, name=f"{s.upper()} body map")
         pair.info.update(dataset=ds.fingerprint, sessions=[ids[f]])
         save_pair(pair, folder / f"body-map-{s}")

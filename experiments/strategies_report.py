@@ -142,7 +142,7 @@ def _report(run: Run, cfg: Config, s: dict[str, Any], measures: dict[str, Any], 
                  f"detected samples of one more session per strategy (seeds "
                  f"{', '.join(str(t.seed) for t in test_specs)}), executed in the simulator: the true hand position "
                  "is the ground truth (thesis Fig. 3.9).",
-                 f"Forward model: {cfg.k}-NN, arm joints (measured) → hand position (detected estimate); learning "
+                 f"Forward model: {cfg.knn.n_neighbors}-NN, arm joints (measured) → hand position (detected estimate); learning "
                  f"curve sizes {cv['sizes']} (random seeded subsets) and babbling-time prefixes "
                  f"{list(cv['times_s'])} s.",
                  "Energy: distance = sum over the 4 arm and 2 neck joints of |Δq| per frame (deg); torque = mean over "

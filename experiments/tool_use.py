@@ -11,7 +11,7 @@ against both commands executed in the simulator.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,7 @@ from sensorimotor.experiments.action_selection import (GRID_Y, GRID_Z, HELDOUT_O
                                                        train_and_select, validate, validate_section)
 from sensorimotor.experiments.replays import write_replay
 from sensorimotor.experiments.runner import Outcome, Run
+from sensorimotor.training.backends import KnnParams, MlpParams
 
 NAME = "tool-use"
 TITLE = "Action selection and tool use"
@@ -61,10 +62,11 @@ class Config:
     n_validate: int = 300
     #: The validate stage's babbling: one session per arm of this length (only `n_validate` of it is executed).
     validate_s: float = 300.0
-    knn_scale_inputs: bool = False
-    mlp: dict[str, Any] = field(default_factory=lambda: {"hidden_layer_size": None, "max_iter": 500, "tol": 1e-4,
-                                                         "batch_size": 128, "learning_rate_init": 3e-3,
-                                                         "alpha": 1e-4})
+    #: k-NN on the inputs' own units (plain Euclidean), as the thesis' knowledge base; the validate stage replaces
+    #: its k (n_neighbors) by each of `k_candidates`, and the MLP's hidden_layer_size by each of `width_candidates`.
+    knn: KnnParams = KnnParams(5, scale_inputs=False)
+    mlp: MlpParams = MlpParams(hidden_layer_size=None, max_iter=500, tol=1e-4, batch_size=128, learning_rate_init=3e-3,
+                               alpha=1e-4)
     grid_x: tuple[float, ...] = TOOL_GRID_X
     grid_y: tuple[float, ...] = GRID_Y
     grid_z: tuple[float, ...] = GRID_Z
@@ -96,7 +98,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     if quick:
         return Config(samples_tool=QUICK["tool"], samples_left=QUICK["left"], samples_right=QUICK["right"],
                       session_s=300.0, heldout_s=120.0, validate_s=120.0,
-                      mlp={**Config().mlp, "max_iter": QUICK_MLP_EPOCHS}, **seeds)
+                      mlp=replace(Config().mlp, max_iter=QUICK_MLP_EPOCHS), **seeds)
     return Config(**seeds)
 
 
