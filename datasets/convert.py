@@ -114,9 +114,15 @@ def _work(job: _Job) -> _Result:
         return _Result(job.path, error=f"{job.path}: cannot be read ({exc.strerror or exc})")
     if sha in job.known:
         return _Result(job.path, sha)
+    return _stage(job, sha, lambda: ingest_file(job.path, sha, job.staging, recover=job.recover,
+                                                batch_frames=job.batch_frames))
+
+
+def _stage(job: _Job, sha: str, ingest: Callable[[], Any]) -> _Result:
+    """Run `ingest` into a new staging folder; any failure removes the folder and names the file in one line."""
     job.staging.mkdir(parents=True)
     try:
-        staged = ingest_file(job.path, sha, job.staging, recover=job.recover, batch_frames=job.batch_frames)
+        staged = ingest()
     except SensorimotorError as exc:
         shutil.rmtree(job.staging, ignore_errors=True)
         return _Result(job.path, sha, error=str(exc))
@@ -138,17 +144,8 @@ def _work_foreign(job: _Job) -> _Result:
         return _Result(job.path, error=f"{job.path}: cannot be read ({exc.strerror or exc})")
     if sha in job.known:
         return _Result(job.path, sha)
-    job.staging.mkdir(parents=True)
-    try:
-        staged = ingest_foreign(job.path, sha, job.staging, job.mapping, recover=job.recover,
-                                batch_frames=job.batch_frames, fps=job.fps)
-    except SensorimotorError as exc:
-        shutil.rmtree(job.staging, ignore_errors=True)
-        return _Result(job.path, sha, error=str(exc))
-    except Exception as exc:  # an unexpected reader error still names the file, never a traceback
-        shutil.rmtree(job.staging, ignore_errors=True)
-        return _Result(job.path, sha, error=f"{job.path}: cannot be converted ({type(exc).__name__}: {exc})")
-    return _Result(job.path, sha, staged)
+    return _stage(job, sha, lambda: ingest_foreign(job.path, sha, job.staging, job.mapping, recover=job.recover,
+                                                   batch_frames=job.batch_frames, fps=job.fps))
 
 
 def expand_inputs(inputs: Sequence[Path], *, bags: bool = False) -> list[Path]:
