@@ -178,9 +178,11 @@ def test_train_job_grid_on_ray_equals_local(engine, tmp_path):
 
     for s in out["ray"]:
         a, b = (json.loads((tmp_path / d / s["name"] / "pair.json").read_text()) for d in ("local", "ray"))
-        # the .skops files' bytes differ between processes (measured), so their hashes are not compared: the
-        # models' predictions are
-        assert {k: v for k, v in a.items() if k != "files"} == {k: v for k, v in b.items() if k != "files"}
+        # the same fitted models give the same bytes on both engines (training/_skops_bytes.py: skops names its
+        # members after object addresses; we renumber them), so pair.json's sha256 agree too
+        assert a == b
+        for f in ("forward.skops", "inverse.skops"):
+            assert (tmp_path / "local" / s["name"] / f).read_bytes() == (tmp_path / "ray" / s["name"] / f).read_bytes()
         pa, pb = (load_pair(tmp_path / d / s["name"]) for d in ("local", "ray"))
         rng = np.random.default_rng(0)
         spec = pa.spec

@@ -36,6 +36,7 @@ from sensorimotor.training._artifact_checks import check_estimator, check_metada
 from sensorimotor.training._estimators import BACKENDS, ForwardModel, InverseModel
 from sensorimotor.training.backends import trusted_types
 from sensorimotor.training._pair import ERRORS, ModelPair, PairSpec
+from sensorimotor.training._skops_bytes import canonical
 
 #: pair.json's format: ``"sensorimotor-pair/<FORMAT_VERSION>"`` (artifacts written before the one version style
 #: hold the bare integer 1, read as the same version).
@@ -175,7 +176,9 @@ def save_pair(pair: ModelPair, directory: str | Path, *, overwrite: bool = False
     try:
         files = {}
         for role, fname in FILES.items():
-            sio.dump(getattr(pair, role), tmp / fname)
+            # canonical: the same fitted model gives the same bytes (and sha256) in every process and engine
+            with open(tmp / fname, "xb") as f:
+                f.write(canonical(sio.dumps(getattr(pair, role))))
             files[fname] = {"sha256": file_sha256(tmp / fname)}
         with open(tmp / PAIR_JSON, "x") as f:
             f.write(json.dumps(_pair_info(pair, files).encode(), indent=2, sort_keys=False) + "\n")
