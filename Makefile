@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 OUT    ?= out/demo
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test venv bench screenshot clean
+.PHONY: demo test test-fast venv bench screenshot clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ demo: $(STAMP)
 ## The whole test suite (2 workers).
 test: $(STAMP)
 	$(BIN)/pytest -n 2 -q -p no:cacheprovider $(PYTEST_ARGS)
+
+## The same without the checks marked slow (a developer's quick loop; `make test` still runs them all).
+test-fast: $(STAMP)
+	$(BIN)/pytest -n 2 -q -p no:cacheprovider -m "not slow" $(PYTEST_ARGS)
 
 ## Benchmarks: each prints ratios against a baseline measured in the same run.
 bench: $(STAMP)

@@ -205,3 +205,135 @@ def test_experiment_run_quick_on_ray_equals_local(engine, tmp_path):
     assert a["verdicts"] == b["verdicts"] and a["verdicts"]
     drop = {"wall_s", "timing", "engine", "created", "run"}
     assert {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
+
+
+# -- RAY_ADDRESS: a cluster of the user's own ----------------------------------------------------------------------
+
+
+def _free_ports(n: int) -> list[int]:
+    """`n` distinct free TCP ports (all held open until all are picked, so none is handed out twice)."""
+    import socket
+
+    socks = [socket.socket() for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+@pytest.fixture
+def ray_head():
+    """A Ray head started here as a user would (`ray start --head`): loopback node address, its temp dir and token
+    in a short private folder (Ray's socket paths must stay under 108 bytes), every port free-picked (other
+    runtimes may share the machine), HOME pointed inside it so nothing reaches `~/.ray`. Stopped by its process
+    group: never `ray stop`, which stops every Ray runtime of the user."""
+    import secrets
+    import shutil
+    import subprocess
+    import tempfile
+    import types
+
+    import psutil
+
+    exe = Path(sys.executable).parent / "ray"
+    if not exe.is_file():
+        pytest.skip(f"no ray command beside {sys.executable}")
+    root = Path(tempfile.mkdtemp(prefix="smhead-"))
+    (root / "home").mkdir()
+    (root / "tmp").mkdir()
+    token = root / "token"
+    token.write_text(secrets.token_hex(32))
+    token.chmod(0o600)
+    env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token), "HOME": str(root / "home"),
+           "RAY_USAGE_STATS_ENABLED": "0"}
+    env.pop("RAY_ADDRESS", None)
+    flags = ("dashboard-agent-listen-port", "dashboard-agent-grpc-port", "runtime-env-agent-port",
+             "metrics-export-port", "node-manager-port", "object-manager-port")
+    port, *others = _free_ports(1 + len(flags))
+    ports = dict(zip(flags, others))
+    cmd = [str(exe), "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}",
+           f"--temp-dir={root / 'ray'}", "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats",
+           *(f"--{flag}={p}" for flag, p in ports.items())]
+    log = open(root / "head.log", "wb")
+    head = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    session = root / "ray" / "session_latest"
+    kids: list = []
+    try:
+        deadline = time.monotonic() + 180
+        while not (session / "sockets" / "raylet").exists():
+            assert head.poll() is None, (root / "head.log").read_text()[-2000:]
+            assert time.monotonic() < deadline, "the Ray head did not come up in 180 s"
+            time.sleep(0.3)
+        kids = psutil.Process(head.pid).children(recursive=True)
+        env["TMPDIR"] = str(root / "tmp")  # the drivers' temp dir: a runtime of their own would land here
+        yield types.SimpleNamespace(address=f"127.0.0.1:{port}", env=env, logs=session / "logs", root=root)
+    finally:
+        kids += [k for k in psutil.Process(head.pid).children(recursive=True) if k not in kids] \
+            if psutil.pid_exists(head.pid) else []
+        try:
+            os.killpg(head.pid, signal.SIGTERM)  # `ray start --block` stops what it started
+            head.wait(90)
+        except ProcessLookupError:  # it ended already (the assertion above says why)
+            pass
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+            head.wait(10)
+        for k in kids:  # anything that left the group
+            try:
+                k.kill()
+            except psutil.Error:
+                pass
+        log.close()
+        shutil.rmtree(root, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_ray_address_runs_a_campaign_on_that_cluster(ray_head, tmp_path, monkeypatch):
+    """`record campaign --engine ray --convert-into DS` with RAY_ADDRESS set: the driver joins that cluster (its log
+    is in the head's session; no runtime of its own in its temp dir), the tasks run on the head's workers, and the
+    files and dataset equal `--engine local`'s."""
+    import json
+    import subprocess
+
+    import pyarrow.parquet as pq
+
+    from sensorimotor.campaign import plan
+    from sensorimotor.campaign_run import run
+    from sensorimotor.datasets import ConvertConfig, convert
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    toml = tmp_path / "c.toml"
+    toml.write_text('[grid]\nstrategy = ["pr", "rw"]\nseed = [3]\nduration = [1.0]\n')
+    env = {**ray_head.env, "RAY_ADDRESS": ray_head.address, "SOURCE_DATE_EPOCH": "1700000000"}
+    before = {p.name for p in ray_head.logs.iterdir()}
+    cli = [str(Path(sys.executable).parent / "sensorimotor"), "record", "campaign", str(toml), "-o",
+           str(tmp_path / "ray"), "--engine", "ray", "--jobs", "2", "--convert-into", str(tmp_path / "ds-ray"),
+           "--quiet"]
+    proc = subprocess.Popen(cli, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, (out, err)
+    new = {p.name for p in ray_head.logs.iterdir()} - before
+    assert any(n.startswith("python-core-driver-") and n.endswith(f"_{proc.pid}.log") for n in new), sorted(new)
+    assert any(n.startswith("worker-") for n in new), sorted(new)  # the head's workers ran the tasks
+    assert not list((ray_head.root / "tmp").glob("sensorimotor-ray-*"))  # no runtime of its own
+    assert "listens beyond 127.0.0.1" not in err  # the note of a local runtime we start
+    assert not any((ray_head.root / "home").iterdir())  # nothing in ~/.ray (HOME is the head's folder)
+
+    specs = plan({"grid": {"strategy": ["pr", "rw"], "seed": [3], "duration": [1.0]}}, tmp_path)
+    local = run(specs, tmp_path / "local", engine=LocalEngine(1))
+    assert [o.status for o in local.outcomes] == ["recorded"] * 2
+    for s in specs:
+        a, b = (tmp_path / "local" / s.file).read_bytes(), (tmp_path / "ray" / s.file).read_bytes()
+        assert a == b and len(a) > 1000, s.name
+    convert(ConvertConfig(tuple(tmp_path / "local" / s.file for s in specs), tmp_path / "ds-local"))
+    a, b = (pq.read_table(tmp_path / d / "sessions.parquet").sort_by("session") for d in ("ds-ray", "ds-local"))
+    assert a.num_rows == 2 and a.equals(b)
+    files = sorted(p.relative_to(tmp_path / "ds-ray") for p in (tmp_path / "ds-ray" / "frames").rglob("*.parquet"))
+    assert files and files == sorted(p.relative_to(tmp_path / "ds-local")
+                                     for p in (tmp_path / "ds-local" / "frames").rglob("*.parquet"))
+    for rel in files:  # as JSON text: NaN equals NaN there
+        assert json.dumps(pq.read_table(tmp_path / "ds-ray" / rel).to_pylist()) == \
+            json.dumps(pq.read_table(tmp_path / "ds-local" / rel).to_pylist())
