@@ -93,6 +93,10 @@ def start(ray: Any, cpus: int) -> list[Listener]:
     with os.fdopen(fd, "w") as f:
         f.write(secrets.token_hex(32))
     os.environ["RAY_AUTH_MODE"] = "token"  # the runtime's processes inherit these
+    # Ray starts its workers at nice +15 (raylet `worker_niceness`), meant to keep a cluster node's own services
+    # responsive; here the workers are the work, and at +15 a busy machine starves them (the local engine's
+    # workers run at the caller's priority). A value the user set stays.
+    os.environ.setdefault("RAY_worker_niceness", "0")
     os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
     # Ray read its config when it was imported: make this process see token mode and our token too (what Ray's
     # own `authentication_token_setup._enable_token_auth` does).

@@ -66,6 +66,18 @@ def test_results_come_back_in_order(engine):
     assert all(pid != os.getpid() for _, pid in out)  # run by workers, not here
 
 
+def _niceness(_):
+    return os.nice(0)
+
+
+def test_workers_run_at_the_callers_priority(engine):
+    """Ray's default puts workers at nice +15, which starves them on a busy machine (seen: workers at nice 19 and
+    `test_experiment_run_quick_on_ray_equals_local` at 274 s under load 20); the runtime we start keeps the
+    caller's."""
+    eng, _ = engine
+    assert set(eng.map(_niceness, range(3))) == {os.nice(0)}
+
+
 def test_a_killed_worker_is_retried(engine, tmp_path):
     eng, _ = engine
     (first_pid, retry_pid), = eng.map(_die_once, [str(tmp_path / "marker")])
@@ -191,16 +203,19 @@ def test_train_job_grid_on_ray_equals_local(engine, tmp_path):
         np.testing.assert_array_equal(pa.predict_forward(hist, motor), pb.predict_forward(hist, motor))
 
 
-def test_experiment_run_quick_on_ray_equals_local(engine, tmp_path):
-    """`experiment run pointing --quick --engine ray`: the results and verdicts `--engine local` gives."""
+def test_experiment_run_quick_on_ray_equals_local(engine, tmp_path, quick_run):
+    """`experiment run pointing --quick --engine ray`: the results and verdicts `--engine local` gives (the local
+    run is the test run's shared one, `quick_run`: seed 0, --jobs 2, the local engine)."""
     import json
 
-    out = {}
-    for name in ("local", "ray"):
-        res = _cli("experiment", "run", "pointing", "--quick", "-o", tmp_path / name, "--jobs", 2,
-                   "--engine", name, "--quiet")
-        assert res.exit_code == 0, res.output
-        out[name] = json.loads((tmp_path / name / "results.json").read_text())
+    res = _cli("experiment", "run", "pointing", "--quick", "-o", tmp_path / "ray", "--jobs", 2, "--engine", "ray",
+               "--quiet")
+    assert res.exit_code == 0, res.output
+    out = {name: json.loads((folder / "results.json").read_text())
+           for name, folder in (("local", quick_run("pointing")), ("ray", tmp_path / "ray"))}
+    engines = [json.loads((f / "run.json").read_text())["runs"][-1]["engine"]
+               for f in (quick_run("pointing"), tmp_path / "ray")]
+    assert engines == ["local", "ray"]
     a, b = out["local"], out["ray"]
     assert a["verdicts"] == b["verdicts"] and a["verdicts"]
     drop = {"wall_s", "timing", "engine", "created", "run"}
