@@ -9,6 +9,33 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+#: The slowest checks, marked `slow`: `make test` runs them, `make test-fast` (`-m "not slow"`) skips them. Each
+#: entry is a file (its tests share one expensive fixture) or a test (all its parameters); the times are from
+#: `--durations` of a whole `pytest -n 2` run on 2 cores under load ~20 (docs/getting-started.md). A test can also
+#: carry `@pytest.mark.slow` itself.
+SLOW = (
+    "tests/experiments/test_tool_use.py",  # its quick run: 559 s
+    "tests/experiments/test_self_other.py",  # 520 s
+    "tests/experiments/test_action_selection.py",  # 392 s
+    "tests/experiments/test_strategies.py",  # 118 s
+    "tests/experiments/test_recognition_self.py",  # 115 s
+    "tests/experiments/test_recognition_demo.py",  # 78 s, and 68 s to run it again
+    "tests/experiments/test_pointing.py::test_same_seed_same_results",  # a second quick run: 38 s
+    "tests/recorder/test_object_sessions.py",  # 107 s of demo/explore sessions
+    "tests/recorder/test_objects.py::test_exploration_starts_beside_an_object_clear_of_it_over_100_seeds",  # 51 s
+    "tests/test_fuzz_files.py::test_mutated_datasets_give_success_or_one_line",  # 153 + 51 + 17 s
+    "tests/test_ray.py::test_experiment_run_quick_on_ray_equals_local",  # 274 s
+    "tests/test_ray.py::test_train_job_grid_on_ray_equals_local",  # 232 s
+    "tests/test_ray.py::test_the_same_campaign_gives_byte_identical_files_on_local_and_ray",  # 59 s
+)
+
+
+@pytest.hookimpl(tryfirst=True)  # before pytest's own hook deselects by marker
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.nodeid.startswith(SLOW):
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture(scope="session")
 def record(tmp_path_factory):

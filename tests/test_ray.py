@@ -162,17 +162,16 @@ def _cli(*args):
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
-def test_train_job_grid_on_ray_equals_local(engine, tmp_path):
+def test_train_job_grid_on_ray_equals_local(engine, tmp_path, record):
     """`train JOB.toml --engine ray`: the same models and metrics as `--engine local` (a 2-job k-NN grid)."""
     import json
 
     from sensorimotor.datasets import ConvertConfig, convert
-    from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
-    paths = [tmp_path / f"left-{s}.mcap" for s in (0, 1)]
-    for s, p in enumerate(paths):
-        record_session(BabbleConfig(arm="left", strategy="rw", duration=4.0, seed=s), p)
-    convert(ConvertConfig(tuple(paths), tmp_path / "ds"))
+    # the shared recordings (tests/conftest.py `record`; the replay tests' two sessions)
+    paths = (record(arm="left", strategy="rw", duration=4.0, seed=0), record(arm="left", strategy="irw",
+                                                                             duration=4.0, seed=1))
+    convert(ConvertConfig(paths, tmp_path / "ds"))
     job = tmp_path / "jobs.toml"
     job.write_text(f'dataset = "{tmp_path / "ds"}"\nstate = "hand_xyz"\nmotor = "arm_targets"\n'
                    'test_fraction = 0.5\n[grid]\nk = [1, 3]\n')
