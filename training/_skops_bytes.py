@@ -18,8 +18,6 @@ from pathlib import PurePosixPath
 from typing import Any
 
 SCHEMA = "schema.json"
-#: skops loaders whose node names a zip member in its "file" field.
-FILE_NODES = frozenset({"NdArrayNode", "BytesNode", "SparseMatrixNode"})
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # the earliest time a zip member can hold
 
 
@@ -57,7 +55,7 @@ def _renumber(node: Any, ids: dict[int, int], names: dict[str, str]) -> None:
     for key, value in node.items():
         if is_node and key == "__id__" and isinstance(value, int):
             node[key] = ids.setdefault(value, len(ids))
-        elif is_node and key == "file" and node["__loader__"] in FILE_NODES and isinstance(value, str):
+        elif is_node and key == "file" and isinstance(value, str):  # NdArray, Bytes, Bytearray, SparseMatrix
             node[key] = names.setdefault(value, f"{len(names)}{PurePosixPath(value).suffix}")
         else:
             _renumber(value, ids, names)
