@@ -288,11 +288,11 @@ def ray_head():
         kids += [k for k in psutil.Process(head.pid).children(recursive=True) if k not in kids] \
             if psutil.pid_exists(head.pid) else []
         try:
-            os.killpg(head.pid, signal.SIGTERM)  # `ray start --block` stops what it started
-            head.wait(90)
+            os.killpg(head.pid, signal.SIGTERM)  # `ray start --block` stops what it started, given time
+            head.wait(10)
         except ProcessLookupError:  # it ended already (the assertion above says why)
             pass
-        except subprocess.TimeoutExpired:
+        except subprocess.TimeoutExpired:  # under load it takes 30 s and more (measured): the folder goes anyway
             os.killpg(head.pid, signal.SIGKILL)
             head.wait(10)
         for k in kids:  # anything that left the group
