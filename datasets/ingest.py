@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from sensorimotor.datasets import fast_decode as fd
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.camera import CameraWriter
 from sensorimotor.errors import DatasetError, InputFileError
@@ -171,7 +172,7 @@ class _FrameWriter:
             return out, mask
         msg_width, perm = self.layouts.get(key, (width, None))
         present = [r for r in rows if r is not None]
-        flat = np.array([getattr(j, attr) for r in present for j in r], np.float64).reshape(len(present), msg_width)
+        flat = fd.joint_values(present, attr, msg_width)
         out[~mask] = flat[:, perm] if perm is not None else flat[:, :width]
         return out, mask
 
@@ -228,23 +229,18 @@ class _FrameWriter:
             table = pa.Table.from_arrays([columns[name] for name in self.schema.names], schema=self.schema)
             frames.write_table(table)
             self.n_frames += n
-            counts = np.fromiter((len(m) if m else 0 for m in f["markers"]), np.int64, n)
-            obs = [o for m in f["markers"] if m for o in m]
-            if obs:
-                def col(name: str) -> np.ndarray:
-                    return np.array([getattr(o, name) for o in obs], np.float64)
-
-                xyz = np.column_stack([col("x"), col("y"), col("z")])
-                xyz_true = np.column_stack([col("x_true"), col("y_true"), col("z_true")])
+            mc = fd.marker_columns(f["markers"])
+            if mc.ids:
                 table = pa.Table.from_arrays([
-                    pa.array(np.repeat(np.asarray(f["t"], np.int64), counts)),
-                    pa.array(np.repeat(np.asarray(f["frame"], np.int64), counts)),
-                    pa.array([o.id for o in obs], pa.string()),
-                    pa.array([o.detected for o in obs], pa.bool_()), pa.array([o.in_image for o in obs], pa.bool_()),
-                    pa.array(col("u")), pa.array(col("v")), self._fsl(xyz, None), self._fsl(xyz_true, None),
+                    pa.array(np.repeat(np.asarray(f["t"], np.int64), mc.counts)),
+                    pa.array(np.repeat(np.asarray(f["frame"], np.int64), mc.counts)),
+                    pa.array(mc.ids, pa.string()), pa.array(mc.detected, pa.bool_()),
+                    pa.array(mc.in_image, pa.bool_()), pa.array(np.ascontiguousarray(mc.uv[:, 0])),
+                    pa.array(np.ascontiguousarray(mc.uv[:, 1])), self._fsl(mc.xyz, None),
+                    self._fsl(mc.xyz_true, None),
                 ], schema=fmt.MARKERS_SCHEMA)
                 self.markers.write_table(table)
-                self.n_markers += len(obs)
+                self.n_markers += len(mc.ids)
         self._reset()
 
     def close(self) -> None:
@@ -254,7 +250,7 @@ class _FrameWriter:
 
 
 def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False,
-                batch_frames: int = 4096) -> StagedSession:
+                batch_frames: int = 4096, fast: bool = True) -> StagedSession:
     """Convert one session log into `staging` (dataset layout), streaming.
 
     Args:
@@ -263,13 +259,16 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         staging: an empty folder on the dataset's file system.
         recover: salvage the readable part of a damaged file instead of failing.
         batch_frames: frames per Parquet row group.
+        fast: decode our per-frame messages in bulk (`fast_decode`); False: each with the protobuf decoder
+            (the same dataset, slower: the oracle of the tests).
 
     Raises:
         InputFileError: the file cannot be converted (reason in the message).
     """
     path = Path(path)
     stream = open_session(path, decode=DECODED_TOPICS, recover=recover,
-                          hint="; pass --recover to convert the readable part")
+                          hint="; pass --recover to convert the readable part",
+                          bulk=fd.bulk_decoder if fast else None)
     tmp = staging / "tmp"
     tmp.mkdir(parents=True)
     writer = _FrameWriter(tmp, batch_frames)
@@ -289,18 +288,34 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         if not cur:
             return
         markers = cur.get("markers")
-        frame = int(markers.frame) if markers is not None else frame_counter
-        obs = list(markers.markers) if markers is not None else None
-        if obs and effector is not None:
-            effector_hits += any(o.id == effector and o.detected for o in obs)
-        if obs and not marker_ids:
-            marker_ids.extend(o.id for o in obs)
+        obs: Any
+        if isinstance(markers, fd.Row):  # bulk-decoded (fast_decode.MarkerBatch)
+            b, i = markers.batch, markers.index
+            frame, obs = int(b.frame[i]), markers
+            if effector is not None and effector in b.ids:
+                effector_hits += bool(b.detected[i, b.ids.index(effector)])
+            if not marker_ids:
+                marker_ids.extend(b.ids)
+        else:
+            frame = int(markers.frame) if markers is not None else frame_counter
+            obs = list(markers.markers) if markers is not None else None
+            if obs and effector is not None:
+                effector_hits += any(o.id == effector and o.detected for o in obs)
+            if obs and not marker_ids:
+                marker_ids.extend(o.id for o in obs)
         writer.add(cur_t or 0, frame, cur.get("js"), cur.get("cmd"), obs, tracker.label, cur.get("tf"))
         frame_counter = frame + 1
         cur.clear()
 
     def joints_of(msg: Any, key: str) -> Any:
-        """The message's joints container (None when empty), after checking its names/layout."""
+        """The message's joints container or bulk row (None when empty), after checking its names/layout."""
+        if isinstance(msg, fd.Row):  # bulk-decoded (fast_decode.JointBatch): the names are the batch's
+            bnames = msg.batch.names
+            if not bnames:
+                return None
+            if checked.get(key) is not bnames:
+                layout(key, bnames)
+            return msg
         joints = msg.joints
         if not joints:
             return None
@@ -308,17 +323,20 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         # Full name check on the first message and whenever the layout changes (cheap ends check otherwise).
         if names_checked is None or len(joints) != len(names_checked) \
                 or joints[0].name != names_checked[0] or joints[-1].name != names_checked[-1]:
-            if not checked:
-                set_robots()
-            names = tuple(j.name for j in joints)
-            wanted = tuple(j for js in writer.robots.values() for j in js)
-            missing = [n for n in wanted if n not in names]
-            if missing:
-                raise InputFileError(f"{path}: joint message lacks joint(s) {', '.join(missing)}")
-            perm = None if names[:len(wanted)] == wanted else np.array([names.index(n) for n in wanted])
-            writer.set_layout(key, (len(names), perm))
-            checked[key] = names
+            layout(key, tuple(j.name for j in joints))
         return joints
+
+    def layout(key: str, names: tuple[str, ...]) -> None:
+        """Check a joints message's names against the session's robots and set the writer's layout."""
+        if not checked:
+            set_robots()
+        wanted = tuple(j for js in writer.robots.values() for j in js)
+        missing = [n for n in wanted if n not in names]
+        if missing:
+            raise InputFileError(f"{path}: joint message lacks joint(s) {', '.join(missing)}")
+        perm = None if names[:len(wanted)] == wanted else np.array([names.index(n) for n in wanted])
+        writer.set_layout(key, (len(names), perm))
+        checked[key] = names
 
     def set_robots() -> None:
         """The session's robots and their joints, from its own metadata, before the first joints: the dataset
@@ -372,7 +390,11 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
                 camera.calibration(m.msg)
             elif m.topic == log.TOPIC_CAMERA_IMAGE:  # logged after its frame's messages, at the same time
                 markers = cur.get("markers")
-                camera.image(m.log_time, int(markers.frame) if markers is not None else frame_counter, m.msg)
+                if isinstance(markers, fd.Row):
+                    frame = int(markers.batch.frame[markers.index])
+                else:
+                    frame = int(markers.frame) if markers is not None else frame_counter
+                camera.image(m.log_time, frame, m.msg)
         set_robots()  # a session without joint messages still names its robots
         emit()
     finally:

@@ -61,6 +61,10 @@ _HEADER_BYTES = 4096
 
 LIMITS = ReadLimits()
 
+#: (topic, session record) -> an object whose `decode(buf, starts, ends)` decodes a chunk's messages of that topic
+#: at once (uint8 buffer, intp payload bounds), one result or None (decode it the general way) per message
+BulkFactory = Callable[[str, SessionMeta], Any]
+
 
 class _Damage(Exception):
     """Where the readable part of a file ends: `kind` is "truncated", "crc", "limit" or "corrupt"."""
@@ -178,7 +182,7 @@ class SessionReader:
 
     def __init__(self, path: Path | str, *, decode: Iterable[str] = (), recover: bool = False,
                  require_finished: bool = False, unfinished_hint: str = "", limits: ReadLimits = LIMITS,
-                 foreign: bool = False):
+                 foreign: bool = False, bulk: BulkFactory | None = None):
         #: a file not written by us (a ROS 2 bag, a Foxglove MCAP): our topics' schemas are not enforced and ROS 2
         #: CDR and JSON channels are decoded too (with the file's own embedded message definitions)
         self.foreign = foreign
@@ -209,6 +213,9 @@ class SessionReader:
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._per_channel: dict[int, list[int]] = {}  # channel id -> [count, first, last]
+        #: (topic, session) -> a decoder of a chunk's messages of that topic at once, or None (see `_walk_bulk`)
+        self._bulk_factory = bulk
+        self._bulk: dict[int, Any] = {}  # channel id -> its bulk decoder (None: none for this channel)
         if require_finished:
             topics = read_summary_topics(self.path, limits)
             if topics is None:
@@ -290,7 +297,10 @@ class SessionReader:
         for op, body, offset in self._top_level(f):
             if op == _OP_CHUNK:
                 inner = self._inflate(body, offset)
-                yield from self._walk_chunk(inner)
+                if self._bulk_factory is not None and self.session is not None and not self.foreign:
+                    yield from self._walk_bulk(inner)
+                else:
+                    yield from self._walk_chunk(inner)
             elif op == _OP_MESSAGE:
                 msg = self._message(body, 0, len(body))
                 if msg is not None:
@@ -396,6 +406,82 @@ class SessionReader:
             elif op in _RECORD_TYPES:
                 self._record(op, view[body:pos])
 
+    def _walk_bulk(self, buf: bytes) -> Iterator[LogMessage]:
+        """`_walk_chunk` with the messages of the topics that have a bulk decoder decoded together.
+
+        A first pass reads the records (counting, registering channels) and notes each message to decode; the
+        messages of a bulk channel within the size bound are decoded at once (`BulkDecoder.decode`); a second
+        pass yields every message in file order, those the bulk decoder left (None) decoded one by one by the
+        general decoder, so refusals come at the same message as in `_walk_chunk`. Damage found by the first
+        pass is raised after the messages before it have been yielded.
+        """
+        import numpy as np
+
+        pos, end = 0, len(buf)
+        head, per_channel, decoders = _U8_U64.unpack_from, self._per_channel, self._decoders
+        msg_head = _MSG_HEAD.unpack_from
+        todo: list[tuple[int, int, int, int]] = []  # channel, log time, payload start, payload end
+        damage: _Damage | None = None
+        try:
+            while pos < end:
+                if pos + 9 > end:
+                    raise _Damage("corrupt", "damaged MCAP (a record header runs past the end of its chunk)")
+                op, length = head(buf, pos)
+                body = pos + 9
+                pos = body + length
+                if pos > end:
+                    raise _Damage("corrupt", "damaged MCAP (a record runs past the end of its chunk)")
+                if op == _OP_MESSAGE:
+                    if length < 22:
+                        raise _Damage("corrupt", "damaged MCAP (a message record is too short)")
+                    self.messages_read += 1
+                    channel_id, _, log_time = msg_head(buf, body)
+                    c = per_channel.get(channel_id)
+                    if c is None:
+                        per_channel[channel_id] = [1, log_time, log_time]
+                    else:
+                        c[0] += 1
+                        if log_time > c[2]:
+                            c[2] = log_time
+                        elif log_time < c[1]:
+                            c[1] = log_time
+                    if channel_id in decoders:
+                        todo.append((channel_id, log_time, body + 22, pos))
+                elif op in _RECORD_TYPES:
+                    self._record(op, memoryview(buf)[body:pos])
+        except _Damage as d:
+            damage = d
+        rows: list[Any] = [None] * len(todo)
+        by_channel: dict[int, list[int]] = {}
+        bound: dict[int, int] = {}  # channel -> its messages' size bound (-1: no bulk decoder)
+        for i, (cid, _, start, stop) in enumerate(todo):
+            b = bound.get(cid)
+            if b is None:
+                b = bound[cid] = self._limit(self._topic[cid])[0] if self._bulk_for(cid) is not None else -1
+            if stop - start <= b:
+                by_channel.setdefault(cid, []).append(i)
+        if by_channel:
+            arr = np.frombuffer(buf, np.uint8)
+            for cid, idx in by_channel.items():
+                bounds = np.array([todo[i][2:] for i in idx], np.intp).reshape(-1, 2)
+                for i, row in zip(idx, self._bulk[cid].decode(arr, bounds[:, 0], bounds[:, 1])):
+                    rows[i] = row
+        view = memoryview(buf)
+        for (cid, log_time, start, stop), row in zip(todo, rows):
+            if row is not None:
+                yield LogMessage(self._topic[cid], log_time, row)
+            else:
+                yield self._decode(cid, log_time, view[start:stop])
+        if damage is not None:
+            raise damage
+
+    def _bulk_for(self, channel_id: int) -> Any:
+        """The channel's bulk decoder (made once the session record is known), or None."""
+        if channel_id not in self._bulk:
+            assert self._bulk_factory is not None and self.session is not None
+            self._bulk[channel_id] = self._bulk_factory(self._topic[channel_id], self.session)
+        return self._bulk[channel_id]
+
     def _message(self, body: bytes, start: int, end: int) -> LogMessage | None:
         """A top-level (unchunked) message."""
         if end - start < 22:
@@ -420,14 +506,19 @@ class SessionReader:
             return (n, "joints") if n else (self.limits.entries_without_metadata, "entries")
         return None
 
-    def _decode(self, channel_id: int, log_time: int, data: bytes | memoryview) -> LogMessage:
-        """Decode one message, its size bounded first: protobuf builds an object per entry of a repeated field,
-        and an empty entry costs 2 bytes on disk, so a small file could otherwise cost gigabytes (DESIGN §11)."""
-        topic = self._topic[channel_id]
+    def _limit(self, topic: str) -> tuple[int, tuple[int, str] | None]:
+        """The size bound of a message of `topic` (bytes) and its per-frame entries (see `_entries`)."""
         entries = self._entries(topic)
         limit = self.limits.message_bytes
         if entries is not None:
             limit = min(limit, _HEADER_BYTES + _ENTRY_BYTES * entries[0])
+        return limit, entries
+
+    def _decode(self, channel_id: int, log_time: int, data: bytes | memoryview) -> LogMessage:
+        """Decode one message, its size bounded first: protobuf builds an object per entry of a repeated field,
+        and an empty entry costs 2 bytes on disk, so a small file could otherwise cost gigabytes (DESIGN §11)."""
+        topic = self._topic[channel_id]
+        limit, entries = self._limit(topic)
         if len(data) > limit:
             what = f" (a frame holds at most {entries[0]} {entries[1]})" if entries is not None else ""
             raise _Damage("limit", f"message on {topic} at {log_time} ns is {len(data):,} bytes, over the limit of "
@@ -497,9 +588,10 @@ def _read_bounded(reader: Any, n: int) -> bytes:
 
 
 def open_session(path: Path | str, *, decode: Iterable[str] = (), recover: bool = False,
-                 hint: str = "") -> SessionReader:
+                 hint: str = "", bulk: BulkFactory | None = None) -> SessionReader:
     """A reader of a session file; unless `recover`, an unfinished or foreign file is refused first."""
-    return SessionReader(path, decode=decode, recover=recover, require_finished=not recover, unfinished_hint=hint)
+    return SessionReader(path, decode=decode, recover=recover, require_finished=not recover, unfinished_hint=hint,
+                         bulk=bulk)
 
 
 # -- segments -------------------------------------------------------------------------------------------

@@ -1,0 +1,311 @@
+"""Bulk decoding of our own per-frame messages: a chunk's messages of one topic at once, with numpy.
+
+Our writer lays out `/robot/joint_states`, `/robot/joint_command` and `/vision/markers` the same way in every
+frame of a session (`recorder.log.pb_encode`): only the doubles, the flags and a few varints (the time stamp,
+the frame number) change. So for a session's joints and markers we compile that layout once per message length
+(the varints take 1 to 9 bytes each): which bytes are constant (field tags, lengths, names) and where each number
+sits. A chunk's messages of one length are gathered into one (n, length) byte matrix; a message matches when
+every constant byte is the template's, every flag byte is 0 or 1 and every varint is well formed, and its
+numbers are then read with one `view` per array. A message that does not match (an older writer, the protobuf
+library's serializer, a damaged byte) is left to the general protobuf decoder (`None` in `BulkDecoder.decode`),
+so the output is the same either way: a matching message is, byte for byte, one the template encoder writes,
+which the protobuf decoder reads to the same values (tests/datasets/test_fast_decode.py checks both paths).
+
+The time stamp is checked for form (two varints under tags 1 and 2) but not decoded: the converter uses the
+record's log time. `SessionReader` (the one read path) still checks CRCs, record and message sizes first.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.metadata import SessionMeta
+from sensorimotor.recorder.log.pb_encode import JointStatesEncoder, MarkerObservationsEncoder, _Piece
+
+#: varint lengths the templates cover: a time stamp is tag + seconds + tag + nanos (2 to 10 bytes each varint
+#: would be legal; ours take 1-5 for seconds and 1-5 for nanos), a frame number 1 to 9 bytes (< 2**63).
+_TS_LENGTHS = range(4, 13)
+_FRAME_LENGTHS = range(1, 10)
+
+
+@dataclass
+class _Layout:
+    """One message length's template: constant bytes, and the byte columns of each slot group."""
+
+    length: int
+    const_at: np.ndarray            # intp, columns whose byte is fixed
+    const: np.ndarray               # uint8, their bytes
+    doubles: dict[str, np.ndarray]  # group -> intp columns, 8 per value, values in slot order
+    flags: dict[str, np.ndarray]    # group -> intp columns, 1 per value
+    stamps: list[tuple[int, int]] = field(default_factory=list)  # (start, length) of each time stamp
+    frame: tuple[int, int] | None = None  # (start, length) of the frame number varint
+
+
+def _layout(piece: _Piece, widths: dict[str, int]) -> _Layout:
+    data = np.frombuffer(piece.data, np.uint8)
+    variable = np.zeros(len(data), bool)
+    doubles: dict[str, np.ndarray] = {}
+    flags: dict[str, np.ndarray] = {}
+    stamps: list[tuple[int, int]] = []
+    frame = None
+    for group, offsets in piece.slots.items():
+        w = widths[group]
+        cols = (np.asarray(offsets, np.intp)[:, None] + np.arange(w)).reshape(-1)
+        variable[cols] = True
+        if group == "ts":
+            stamps.extend((o, w) for o in offsets)
+        elif group == "frame":
+            (o,) = offsets
+            frame = (o, w)
+        elif w == 1:
+            flags[group] = cols
+        else:
+            doubles[group] = cols
+    const_at = np.flatnonzero(~variable)
+    return _Layout(len(data), const_at, data[const_at].copy(), doubles, flags, stamps, frame)
+
+
+def _varint_ok(r: np.ndarray) -> np.ndarray:
+    """(n,) whether each row of (n, w) bytes is exactly one varint (continuation bit on all but the last)."""
+    hb = (r & 0x80) != 0
+    return hb[:, :-1].all(axis=1) & ~hb[:, -1]
+
+
+def _varint_value(r: np.ndarray) -> np.ndarray:
+    """(n,) int64 values of (n, w <= 9) well-formed varints."""
+    v = np.zeros(len(r), np.int64)
+    for i in range(r.shape[1]):
+        v |= (r[:, i] & 0x7F).astype(np.int64) << (7 * i)
+    return v
+
+
+def _stamp_ok(r: np.ndarray) -> np.ndarray:
+    """(n,) whether each row of (n, w) bytes is `08 <varint> 10 <varint>` (a Timestamp's seconds and nanos)."""
+    n, w = r.shape
+    hb = (r & 0x80) != 0
+    # The bytes without continuation bit after the first: the seconds' last byte, the 0x10 tag, the nanos' last.
+    ends = ~hb[:, 1:]
+    e = np.argmax(ends, axis=1) + 1  # the seconds' last byte
+    tag_at = np.minimum(e + 1, w - 1)
+    return ((r[:, 0] == 0x08) & (ends.sum(axis=1) == 3) & ~hb[:, -1] & (e + 1 < w - 1)
+            & (r[np.arange(n), tag_at] == 0x10))
+
+
+@dataclass
+class JointBatch:
+    """Joint messages decoded in bulk: (n, J) rad, rad/s, N·m in `names` order (J = 0: no joints)."""
+
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray | None = None
+    effort: np.ndarray | None = None
+
+    def values(self, attr: str) -> np.ndarray:
+        """(n, J) of "position", "velocity" or "effort" (zeros for a command, which has positions only)."""
+        v = getattr(self, attr)
+        return np.zeros_like(self.position) if v is None else v
+
+
+@dataclass
+class MarkerBatch:
+    """Marker messages decoded in bulk: frame (n,); detected, in_image (n, m); uv (n, m, 2); xyz, xyz_true (n, m, 3)."""
+
+    ids: tuple[str, ...]
+    frame: np.ndarray
+    detected: np.ndarray
+    in_image: np.ndarray
+    uv: np.ndarray
+    xyz: np.ndarray
+    xyz_true: np.ndarray
+
+
+class Row:
+    """Message `index` of a bulk-decoded `batch` (what the reader yields in place of a protobuf message)."""
+
+    __slots__ = ("batch", "index")
+
+    def __init__(self, batch: JointBatch | MarkerBatch, index: int):
+        self.batch, self.index = batch, index
+
+
+class BulkDecoder:
+    """Decodes one topic's messages of a chunk together, for one session's layout.
+
+    Args:
+        topic: `/robot/joint_states`, `/robot/joint_command` or `/vision/markers`.
+        joints: the session's joint names in message order; markers: its marker ids; frame_id: the markers' frame.
+    """
+
+    def __init__(self, topic: str, joints: Sequence[str], markers: Sequence[str], frame_id: str = S.FRAME_TORSO):
+        self.topic = topic
+        self.joints, self.markers = tuple(joints), tuple(markers)
+        self.layouts: dict[int, list[tuple[str, _Layout]]] = {}  # length -> (kind, layout)
+        if topic == S.TOPIC_MARKERS:
+            enc = MarkerObservationsEncoder(self.markers, frame_id)
+            widths = {"det": 1, "img": 1, "uv": 8, "xyz": 8, "true": 8}
+            for ts in _TS_LENGTHS:
+                for fl in _FRAME_LENGTHS:
+                    self._add("markers", _layout(enc.piece(ts, fl), {**widths, "ts": ts, "frame": fl}))
+        else:
+            position_only = topic == S.TOPIC_JOINT_COMMAND
+            enc_js = JointStatesEncoder(self.joints, position_only=position_only)
+            for ts in _TS_LENGTHS:
+                self._add("joints", _layout(enc_js.piece(ts), {"p": 8, "v": 8, "e": 8, "ts": ts}))
+                if position_only:  # nothing commanded this frame
+                    self._add("empty", _layout(JointStatesEncoder.empty_piece(ts), {"ts": ts}))
+
+    def _add(self, kind: str, lay: _Layout) -> None:
+        self.layouts.setdefault(lay.length, []).append((kind, lay))
+
+    def decode(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> list[Row | None]:
+        """The messages `buf[starts[i]:ends[i]]` (uint8 buffer, intp bounds), each a `Row` or None (not of the
+        layout: decode it the general way)."""
+        out: list[Row | None] = [None] * len(starts)
+        lengths = ends - starts
+        for length in np.unique(lengths):
+            candidates = self.layouts.get(int(length))
+            if not candidates:
+                continue
+            which = np.flatnonzero(lengths == length)
+            mat = buf[starts[which][:, None] + np.arange(length)]
+            for kind, lay in candidates:
+                ok = self._match(mat, lay)
+                if not ok.any():
+                    continue
+                hit = which[ok]
+                batch = self._batch(kind, mat[ok], lay)
+                for i, k in enumerate(hit.tolist()):
+                    if out[k] is None:
+                        out[k] = Row(batch, i)
+        return out
+
+    @staticmethod
+    def _match(mat: np.ndarray, lay: _Layout) -> np.ndarray:
+        ok = (mat[:, lay.const_at] == lay.const).all(axis=1)
+        for cols in lay.flags.values():
+            ok &= (mat[:, cols] <= 1).all(axis=1)
+        for start, w in lay.stamps:
+            ok &= _stamp_ok(mat[:, start:start + w])
+        if lay.frame is not None:
+            start, w = lay.frame
+            ok &= _varint_ok(mat[:, start:start + w])
+        return ok
+
+    def _batch(self, kind: str, mat: np.ndarray, lay: _Layout) -> JointBatch | MarkerBatch:
+        n = len(mat)
+
+        def doubles(group: str, *shape: int) -> np.ndarray:
+            return np.ascontiguousarray(mat[:, lay.doubles[group]]).view("<f8").reshape(n, *shape)
+
+        if kind == "empty":
+            return JointBatch((), np.zeros((n, 0)))
+        if kind == "joints":
+            j = len(self.joints)
+            if "v" not in lay.doubles:
+                return JointBatch(self.joints, doubles("p", j))
+            return JointBatch(self.joints, doubles("p", j), doubles("v", j), doubles("e", j))
+        m = len(self.markers)
+        assert lay.frame is not None
+        start, w = lay.frame
+        return MarkerBatch(self.markers, _varint_value(mat[:, start:start + w]), mat[:, lay.flags["det"]] == 1,
+                           mat[:, lay.flags["img"]] == 1, doubles("uv", m, 2), doubles("xyz", m, 3),
+                           doubles("true", m, 3))
+
+
+#: the topics `bulk_decoder` handles
+BULK_TOPICS = (S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS)
+
+
+def bulk_decoder(topic: str, session: SessionMeta) -> BulkDecoder | None:
+    """The session's bulk decoder of `topic`, or None (not one of ours, or nothing to lay out)."""
+    if topic not in BULK_TOPICS:
+        return None
+    if topic == S.TOPIC_MARKERS and not session.markers:
+        return None
+    if topic != S.TOPIC_MARKERS and not session.joints:
+        return None
+    return BulkDecoder(topic, session.joints, session.markers)
+
+
+# -- gathering rows (the converter's row groups mix bulk rows and protobuf messages) ---------------------------
+def _runs(rows: Sequence[object]) -> list[tuple[int, int]]:
+    """[start, stop) of each run of consecutive rows: a run of `Row`s of one batch, or a single other row."""
+    out, i, n = [], 0, len(rows)
+    while i < n:
+        r = rows[i]
+        j = i + 1
+        if isinstance(r, Row):
+            b = r.batch
+            while j < n and isinstance(rows[j], Row) and rows[j].batch is b:  # type: ignore[attr-defined]
+                j += 1
+        out.append((i, j))
+        i = j
+    return out
+
+
+def joint_values(rows: Sequence[object], attr: str, width: int) -> np.ndarray:
+    """(len(rows), width) float64: `attr` ("position", "velocity", "effort") of each joints message, a `Row` of
+    a `JointBatch` or a decoded protobuf joints container (`width` joints each)."""
+    parts = []
+    for i, j in _runs(rows):
+        r = rows[i]
+        if isinstance(r, Row):
+            batch = r.batch
+            assert isinstance(batch, JointBatch)
+            parts.append(batch.values(attr)[[rows[k].index for k in range(i, j)]])  # type: ignore[attr-defined]
+        else:
+            parts.append(np.array([getattr(x, attr) for x in r], np.float64).reshape(1, width))  # type: ignore
+    return np.concatenate(parts) if parts else np.zeros((0, width))
+
+
+@dataclass
+class MarkerColumns:
+    """The marker table's columns of a row group: counts (frames,) entries per frame; the rest (entries, ...)."""
+
+    counts: np.ndarray
+    ids: list[str]
+    detected: np.ndarray
+    in_image: np.ndarray
+    uv: np.ndarray
+    xyz: np.ndarray
+    xyz_true: np.ndarray
+
+
+def marker_columns(rows: Sequence[object]) -> MarkerColumns:
+    """Each frame's markers (a `Row` of a `MarkerBatch`, a list of protobuf observations, or None) as columns."""
+    counts = np.zeros(len(rows), np.int64)
+    ids: list[str] = []
+    det, img, uv, xyz, true = [], [], [], [], []
+    for i, j in _runs(rows):
+        r = rows[i]
+        if isinstance(r, Row):
+            b = r.batch
+            assert isinstance(b, MarkerBatch)
+            idx = [rows[k].index for k in range(i, j)]  # type: ignore[attr-defined]
+            m = len(b.ids)
+            counts[i:j] = m
+            ids.extend(b.ids * (j - i))
+            det.append(b.detected[idx].reshape(-1))
+            img.append(b.in_image[idx].reshape(-1))
+            uv.append(b.uv[idx].reshape(-1, 2))
+            xyz.append(b.xyz[idx].reshape(-1, 3))
+            true.append(b.xyz_true[idx].reshape(-1, 3))
+        elif r:
+            obs = list(r)  # type: ignore[call-overload]
+            counts[i] = len(obs)
+            ids.extend(o.id for o in obs)
+            det.append(np.array([o.detected for o in obs], bool))
+            img.append(np.array([o.in_image for o in obs], bool))
+            uv.append(np.array([(o.u, o.v) for o in obs], np.float64).reshape(-1, 2))
+            xyz.append(np.array([(o.x, o.y, o.z) for o in obs], np.float64).reshape(-1, 3))
+            true.append(np.array([(o.x_true, o.y_true, o.z_true) for o in obs], np.float64).reshape(-1, 3))
+
+    def cat(parts: list[np.ndarray], shape: tuple[int, ...], dtype: type) -> np.ndarray:
+        return np.concatenate(parts) if parts else np.zeros(shape, dtype)
+
+    return MarkerColumns(counts, ids, cat(det, (0,), bool), cat(img, (0,), bool), cat(uv, (0, 2), float),
+                         cat(xyz, (0, 3), float), cat(true, (0, 3), float))
