@@ -37,8 +37,10 @@ class _Layout:
     """One message length's template: constant bytes, and the byte columns of each slot group."""
 
     length: int
-    const_at: np.ndarray            # intp, columns whose byte is fixed
-    const: np.ndarray               # uint8, their bytes
+    word_mask: np.ndarray           # uint64 per 8 bytes: 0xFF in the bytes that are fixed
+    word_const: np.ndarray          # uint64, those bytes (0 elsewhere)
+    tail_at: np.ndarray             # intp, the fixed bytes after the last whole word
+    tail: np.ndarray                # uint8, their bytes
     doubles: dict[str, np.ndarray]  # group -> intp columns, 8 per value, values in slot order
     flags: dict[str, np.ndarray]    # group -> intp columns, 1 per value
     stamps: list[tuple[int, int]] = field(default_factory=list)  # (start, length) of each time stamp
@@ -65,8 +67,12 @@ def _layout(piece: _Piece, widths: dict[str, int]) -> _Layout:
             flags[group] = cols
         else:
             doubles[group] = cols
-    const_at = np.flatnonzero(~variable)
-    return _Layout(len(data), const_at, data[const_at].copy(), doubles, flags, stamps, frame)
+    words = len(data) // 8
+    mask = np.where(variable, 0, 0xFF).astype(np.uint8)
+    word_mask = mask[:8 * words].view("<u8").copy()
+    tail_at = 8 * words + np.flatnonzero(~variable[8 * words:])
+    return _Layout(len(data), word_mask, word_mask & data[:8 * words].view("<u8"), tail_at, data[tail_at].copy(),
+                   doubles, flags, stamps, frame)
 
 
 def _varint_ok(r: np.ndarray) -> np.ndarray:
@@ -143,49 +149,68 @@ class BulkDecoder:
     def __init__(self, topic: str, joints: Sequence[str], markers: Sequence[str], frame_id: str = S.FRAME_TORSO):
         self.topic = topic
         self.joints, self.markers = tuple(joints), tuple(markers)
-        self.layouts: dict[int, list[tuple[str, _Layout]]] = {}  # length -> (kind, layout)
-        if topic == S.TOPIC_MARKERS:
-            enc = MarkerObservationsEncoder(self.markers, frame_id)
-            widths = {"det": 1, "img": 1, "uv": 8, "xyz": 8, "true": 8}
-            for ts in _TS_LENGTHS:
-                for fl in _FRAME_LENGTHS:
-                    self._add("markers", _layout(enc.piece(ts, fl), {**widths, "ts": ts, "frame": fl}))
-        else:
-            position_only = topic == S.TOPIC_JOINT_COMMAND
-            enc_js = JointStatesEncoder(self.joints, position_only=position_only)
-            for ts in _TS_LENGTHS:
-                self._add("joints", _layout(enc_js.piece(ts), {"p": 8, "v": 8, "e": 8, "ts": ts}))
-                if position_only:  # nothing commanded this frame
-                    self._add("empty", _layout(JointStatesEncoder.empty_piece(ts), {"ts": ts}))
+        self.layouts: dict[int, list[tuple[str, _Layout]]] = {}  # length -> (kind, layout), made when first seen
+        self._enc_mk = MarkerObservationsEncoder(self.markers, frame_id)
+        self._enc_js = JointStatesEncoder(self.joints, position_only=topic == S.TOPIC_JOINT_COMMAND)
+        #: (kind, fixed bytes: the message's length less its varints') of each layout family
+        self._fixed = ([("markers", len(self._enc_mk.piece(0, 0).data))] if topic == S.TOPIC_MARKERS else
+                       [("joints", len(self._enc_js.piece(0).data))]
+                       + ([("empty", len(JointStatesEncoder.empty_piece(0).data))]
+                          if topic == S.TOPIC_JOINT_COMMAND else []))
 
-    def _add(self, kind: str, lay: _Layout) -> None:
-        self.layouts.setdefault(lay.length, []).append((kind, lay))
+    def _candidates(self, length: int) -> list[tuple[str, _Layout]]:
+        """The layouts of messages of `length` bytes (for markers, one per split between the varints)."""
+        out = self.layouts.get(length)
+        if out is not None:
+            return out
+        out = self.layouts[length] = []
+        for kind, fixed in self._fixed:
+            var = length - fixed
+            if kind == "markers":
+                for ts in _TS_LENGTHS:
+                    if var - ts in _FRAME_LENGTHS:
+                        out.append((kind, _layout(self._enc_mk.piece(ts, var - ts), {
+                            "det": 1, "img": 1, "uv": 8, "xyz": 8, "true": 8, "ts": ts, "frame": var - ts})))
+            elif var in _TS_LENGTHS:
+                piece = self._enc_js.piece(var) if kind == "joints" else JointStatesEncoder.empty_piece(var)
+                out.append((kind, _layout(piece, {"p": 8, "v": 8, "e": 8, "ts": var})))
+        return out
 
     def decode(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> list[Row | None]:
         """The messages `buf[starts[i]:ends[i]]` (uint8 buffer, intp bounds), each a `Row` or None (not of the
         layout: decode it the general way)."""
         out: list[Row | None] = [None] * len(starts)
         lengths = ends - starts
-        for length in np.unique(lengths):
-            candidates = self.layouts.get(int(length))
+
+        def windows(n: int) -> np.ndarray:  # every n-byte window of buf (a view)
+            return np.lib.stride_tricks.sliding_window_view(buf, n)
+
+        for length in np.unique(lengths).tolist():
+            candidates = self._candidates(length)
             if not candidates:
                 continue
             which = np.flatnonzero(lengths == length)
-            mat = buf[starts[which][:, None] + np.arange(length)]
-            for kind, lay in candidates:
+            mat = windows(length)[starts[which]]  # (n, length) copy
+            for c, (kind, lay) in enumerate(candidates):
                 ok = self._match(mat, lay)
                 if not ok.any():
                     continue
-                hit = which[ok]
+                if c:  # the layout of the last hit first (lengths of several layouts: time stamp vs frame number)
+                    candidates.insert(0, candidates.pop(c))
                 batch = self._batch(kind, mat[ok], lay)
-                for i, k in enumerate(hit.tolist()):
-                    if out[k] is None:
-                        out[k] = Row(batch, i)
+                for i, k in enumerate(which[ok].tolist()):
+                    out[k] = Row(batch, i)
+                if ok.all():
+                    break
+                which, mat = which[~ok], mat[~ok]
         return out
 
     @staticmethod
     def _match(mat: np.ndarray, lay: _Layout) -> np.ndarray:
-        ok = (mat[:, lay.const_at] == lay.const).all(axis=1)
+        # The fixed bytes, 8 at a time (masked 64-bit words), then the tail's one by one.
+        words = lay.length // 8
+        ok = ((mat[:, :8 * words].view("<u8") & lay.word_mask) == lay.word_const).all(axis=1)
+        ok &= (mat[:, lay.tail_at] == lay.tail).all(axis=1)
         for cols in lay.flags.values():
             ok &= (mat[:, cols] <= 1).all(axis=1)
         for start, w in lay.stamps:
@@ -234,17 +259,15 @@ def bulk_decoder(topic: str, session: SessionMeta) -> BulkDecoder | None:
 # -- gathering rows (the converter's row groups mix bulk rows and protobuf messages) ---------------------------
 def _runs(rows: Sequence[object]) -> list[tuple[int, int]]:
     """[start, stop) of each run of consecutive rows: a run of `Row`s of one batch, or a single other row."""
-    out, i, n = [], 0, len(rows)
-    while i < n:
-        r = rows[i]
-        j = i + 1
-        if isinstance(r, Row):
-            b = r.batch
-            while j < n and isinstance(rows[j], Row) and rows[j].batch is b:  # type: ignore[attr-defined]
-                j += 1
-        out.append((i, j))
-        i = j
-    return out
+    # One key per row (its batch's id, or a unique negative number), runs where the key changes: in numpy,
+    # since a row group holds thousands of rows.
+    keys = np.array([id(r.batch) if r.__class__ is Row else -1 - i  # type: ignore[attr-defined]
+                     for i, r in enumerate(rows)], np.int64)
+    if not len(keys):
+        return []
+    cuts = np.flatnonzero(keys[1:] != keys[:-1]) + 1
+    bounds = [0, *cuts.tolist(), len(keys)]
+    return list(zip(bounds[:-1], bounds[1:]))
 
 
 def joint_values(rows: Sequence[object], attr: str, width: int) -> np.ndarray:
@@ -256,7 +279,11 @@ def joint_values(rows: Sequence[object], attr: str, width: int) -> np.ndarray:
         if isinstance(r, Row):
             batch = r.batch
             assert isinstance(batch, JointBatch)
-            parts.append(batch.values(attr)[[rows[k].index for k in range(i, j)]])  # type: ignore[attr-defined]
+            first = r.index
+            if rows[j - 1].index - first == j - 1 - i:  # type: ignore[attr-defined]  # consecutive: a slice
+                parts.append(batch.values(attr)[first:first + j - i])
+            else:
+                parts.append(batch.values(attr)[[rows[k].index for k in range(i, j)]])  # type: ignore[attr-defined]
         else:
             parts.append(np.array([getattr(x, attr) for x in r], np.float64).reshape(1, width))  # type: ignore
     return np.concatenate(parts) if parts else np.zeros((0, width))
