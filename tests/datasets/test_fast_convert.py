@@ -1,0 +1,122 @@
+"""Conversion with the bulk decoder of our messages (`datasets.fast_decode`) against the protobuf decoder and against
+the converter before it existed, on a recording of every session kind (tests/data/sessions, 37-87 KB each,
+recorded with `sensorimotor record <kind>` at seed 3).
+
+`hashes.json` holds each table's content hash (`table_hash`) as converted by commit 7013f59, before the bulk
+decoder: the same rows must come out now. Damaged payloads (a byte changed inside a message of a file whose
+chunks and CRCs are valid) must give the same dataset or the same one-line refusal both ways."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+from table_hash import staged_hashes
+
+from sensorimotor.datasets import fast_decode as fd
+from sensorimotor.datasets.ingest import ingest_file
+from sensorimotor.errors import InputFileError
+from sensorimotor.paths import file_sha256
+from sensorimotor.recorder.log import schemas as S
+
+DATA = Path(__file__).parent.parent / "data" / "sessions"
+KINDS = ("babble", "teach", "trajectory", "demo", "explore")
+BEFORE = json.loads((DATA / "hashes.json").read_text())
+
+
+def convert(path: Path, staging: Path, fast: bool, recover: bool = False) -> dict[str, str] | str:
+    """The staged session's hashes, or the refusal's one line."""
+    try:
+        return staged_hashes(ingest_file(path, file_sha256(path), staging, fast=fast, recover=recover))
+    except InputFileError as exc:
+        return f"refused: {exc}"
+
+
+@pytest.fixture()
+def bulk_rows(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Counts the messages the bulk decoder takes (so a test sees the fast path was used)."""
+    taken = [0]
+    decode = fd.BulkDecoder.decode
+
+    def counting(self, buf, starts, ends):
+        rows = decode(self, buf, starts, ends)
+        taken[0] += sum(r is not None for r in rows)
+        return rows
+
+    monkeypatch.setattr(fd.BulkDecoder, "decode", counting)
+    return taken
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_session_kind_converts_to_the_rows_it_did_before_the_bulk_decoder(kind, tmp_path, bulk_rows):
+    src = DATA / f"{kind}.mcap"
+    got = convert(src, tmp_path / "fast", fast=True)
+    assert bulk_rows[0] > 0
+    assert got == BEFORE[kind]
+    assert convert(src, tmp_path / "general", fast=False) == BEFORE[kind]
+
+
+def rewrite(src: Path, dst: Path, mutate) -> None:
+    """`src` written again (zstd chunks, valid CRCs) with each message's payload passed through
+    `mutate(topic, index on its topic, payload) -> payload`."""
+    with open(src, "rb") as f, open(dst, "wb") as out:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        w = Writer(out, chunk_size=16 << 10, compression=CompressionType.ZSTD)
+        w.start("", "test")
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        w.add_metadata(S.METADATA_SESSION, metadata.pop(S.METADATA_SESSION))
+        for a in reader.iter_attachments():
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        schemas = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        channels = {cid: w.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
+                    for cid, c in summary.channels.items()}
+        seen: dict[str, int] = {}
+        for _, channel, message in reader.iter_messages(log_time_order=False):
+            k = seen[channel.topic] = seen.get(channel.topic, -1) + 1
+            w.add_message(channels[channel.id], message.log_time, mutate(channel.topic, k, message.data),
+                          message.publish_time, message.sequence)
+        for name, data in metadata.items():
+            w.add_metadata(name, data)
+        w.finish()
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_damaged_payloads_convert_alike_both_ways(seed, tmp_path, bulk_rows):
+    """A few bytes changed in a few messages of the bulk topics: the same dataset, or the same refusal (with and
+    without --recover)."""
+    rng = np.random.default_rng(seed)
+    kind = KINDS[seed % len(KINDS)]
+    topics = fd.BULK_TOPICS
+    hits = {(topics[int(rng.integers(len(topics)))], int(rng.integers(1, 30))) for _ in range(3)}
+
+    def mutate(topic: str, k: int, data: bytes) -> bytes:
+        if (topic, k) not in hits or not data:
+            return data
+        b = bytearray(data)
+        for _ in range(int(rng.integers(1, 3))):
+            b[int(rng.integers(len(b)))] = int(rng.integers(256))
+        return bytes(b)
+
+    src = tmp_path / "damaged.mcap"
+    rewrite(DATA / f"{kind}.mcap", src, mutate)
+    for recover in (False, True):
+        fast = convert(src, tmp_path / f"fast-{recover}", fast=True, recover=recover)
+        general = convert(src, tmp_path / f"general-{recover}", fast=False, recover=recover)
+        assert fast == general
+    assert bulk_rows[0] > 0
+
+
+def test_an_undamaged_rewrite_is_the_same_dataset(tmp_path):
+    """The rewrite itself changes nothing the converter sees (so the damaged cases test the damage only)."""
+    src = tmp_path / "same.mcap"
+    rewrite(DATA / "demo.mcap", src, lambda topic, k, data: data)
+    got = convert(src, tmp_path / "s", fast=True)
+    assert isinstance(got, dict)
+    # (the segments and the session row name the session, whose id is the file's hash)
+    assert (got["frames"], got["markers"]) == (BEFORE["demo"]["frames"], BEFORE["demo"]["markers"])
