@@ -1,10 +1,14 @@
 """Benchmark: our MCAP -> Parquet converter vs a naive baseline, and peak memory vs session length.
 
-Run: ``.venv/bin/python bench/convert.py [--minutes 30] [--short 10] [--long 60]``
+Run: ``.venv/bin/python bench/convert.py [--minutes 30] [--short 10] [--long 60] [--source F] [--no-memory]``
 
-1. Records a 30-minute RW babbling session (simulated time), converts it with `sensorimotor convert` and
-   with a naive baseline (mcap `iter_decoded_messages` of every topic, one Python dict per message via
-   protobuf's `MessageToDict`, a pandas DataFrame per topic, Parquet), each in its own subprocess, and prints ``ratio=X.XX`` (baseline time / ours; target >= 5).
+1. Records a 30-minute RW babbling session (simulated time; or takes `--source`), converts it with
+   `sensorimotor convert`, with a naive baseline (mcap `iter_decoded_messages` of every topic, one Python dict
+   per message, a pandas DataFrame per topic, Parquet) and with a hand-tuned Python reader, each in its own
+   subprocess, and prints ``ratio=X.XX`` (naive / ours; target >= 15) and ``ratio_handwritten`` (target >= 3),
+   wall and CPU time (the CPU time is steadier on a shared machine). Then ours by stage (read, decompress,
+   decode, compute, write) and the machine's floor: a plain zstd decompression of the same chunks and a pyarrow
+   write of the same rows, and ``floor_ratio`` (ours / floor).
 2. Records a 10- and a 60-minute session and converts each in a fresh subprocess, printing the peak RSS
    of each (``ru_maxrss``) and their ratio ``memory_ratio=X.XX`` (target < 1.5: streaming).
 
@@ -17,6 +21,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import os
 import resource
 import shutil
 import subprocess
@@ -26,12 +31,100 @@ import time
 from pathlib import Path
 
 
+def _clock() -> tuple[float, float]:
+    """(wall, CPU of this process's threads) seconds: on a loaded machine the CPU time is the steadier one."""
+    return time.perf_counter(), time.process_time()
+
+
+def _since(t0: tuple[float, float]) -> tuple[float, float]:
+    t1 = _clock()
+    return t1[0] - t0[0], t1[1] - t0[1]
+
+
 def _child_ours(src: str, out: str) -> dict:
+    """Our convert, with the time spent inside pyarrow's Parquet writer (the write stage) measured apart."""
+    import pyarrow.parquet as pq
+
     from sensorimotor.datasets import ConvertConfig, convert
 
-    t = time.perf_counter()
+    spent = [0.0, 0.0]
+    write_table, close = pq.ParquetWriter.write_table, pq.ParquetWriter.close
+
+    def timed(fn):
+        def wrapper(*args, **kwargs):
+            t0 = _clock()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                w, c = _since(t0)
+                spent[0] += w
+                spent[1] += c
+        return wrapper
+
+    pq.ParquetWriter.write_table, pq.ParquetWriter.close = timed(write_table), timed(close)
+    t0 = _clock()
     report = convert(ConvertConfig((Path(src),), Path(out)))
-    return {"seconds": time.perf_counter() - t, "frames": report.files[0].frames}
+    wall, cpu = _since(t0)
+    return {"seconds": wall, "cpu": cpu, "write": spent[0], "write_cpu": spent[1], "frames": report.files[0].frames}
+
+
+def _child_stages(src: str, out: str) -> dict:
+    """Cumulative passes over the file: read it; walk it (inflate + CRC, nothing decoded); walk and decode what the
+    converter decodes (the bulk decoder on). Each stage's time is its pass less the one before."""
+    from sensorimotor.datasets import fast_decode
+    from sensorimotor.datasets.ingest import DECODED_TOPICS
+    from sensorimotor.recorder.log.log_reader import SessionReader
+
+    times = {}
+    t0 = _clock()
+    with open(src, "rb") as f:
+        while f.read(1 << 20):
+            pass
+    times["read"] = _since(t0)
+    t0 = _clock()
+    SessionReader(src).read_all()
+    times["walk"] = _since(t0)
+    t0 = _clock()
+    n = sum(1 for _ in SessionReader(src, decode=DECODED_TOPICS, bulk=fast_decode.bulk_decoder).messages())
+    times["decode"] = _since(t0)
+    return {"stages": times, "messages": n}
+
+
+def _child_floor(src: str, out: str) -> dict:
+    """The machine's floor: zstd decompression of the file's chunks (nothing else) and a pyarrow write of the
+    tables our convert wrote (`out`, read back first), with the converter's Parquet options."""
+    import struct
+
+    import pyarrow.parquet as pq
+    import zstandard
+
+    from sensorimotor.datasets.ingest import PARQUET_OPTIONS
+
+    chunks = []
+    with open(src, "rb") as f:
+        data = f.read()
+    pos = 8
+    while pos + 9 <= len(data):
+        op, length = struct.unpack_from("<BQ", data, pos)
+        if op == 0x02:
+            break
+        if op == 0x06:  # chunk: start, end, uncompressed size, crc, compression, records
+            size, _, clen = struct.unpack_from("<QII", data, pos + 9 + 16)
+            at = pos + 9 + 32 + clen
+            (rlen,) = struct.unpack_from("<Q", data, at)
+            chunks.append((data[at + 8:at + 8 + rlen], size))
+        pos += 9 + length
+    dec = zstandard.ZstdDecompressor()
+    t0 = _clock()
+    inflated = sum(len(dec.decompress(c, max_output_size=n)) for c, n in chunks)
+    zstd = _since(t0)
+    tables = [pq.read_table(p) for p in sorted(Path(out).glob("*/session=*/*.parquet"))]
+    t0 = _clock()
+    for i, table in enumerate(tables):
+        pq.write_table(table, Path(out) / f"floor-{i}.parquet", **PARQUET_OPTIONS)
+    write = _since(t0)
+    return {"zstd": zstd, "write": write, "inflated_mib": inflated / 2**20, "chunks": len(chunks),
+            "rows": sum(t.num_rows for t in tables)}
 
 
 def _to_dict(msg: object) -> dict:
@@ -54,6 +147,7 @@ def _child_naive(src: str, out: str) -> dict:
     from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
     t = time.perf_counter()
+    c = time.process_time()
     rows: dict[str, list[dict]] = {}
     with open(src, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory(), Ros2DecoderFactory()])
@@ -67,7 +161,8 @@ def _child_naive(src: str, out: str) -> dict:
     Path(out).mkdir(parents=True)
     for i, (topic, items) in enumerate(sorted(rows.items())):
         pd.DataFrame(items).to_parquet(Path(out) / f"{i}.parquet")
-    return {"seconds": time.perf_counter() - t, "frames": len(rows.get("/robot/joint_states", []))}
+    return {"seconds": time.perf_counter() - t, "cpu": time.process_time() - c,
+            "frames": len(rows.get("/robot/joint_states", []))}
 
 
 def _child_handwritten(src: str, out: str) -> dict:
@@ -77,6 +172,7 @@ def _child_handwritten(src: str, out: str) -> dict:
     from mcap_protobuf.decoder import DecoderFactory
 
     t = time.perf_counter()
+    c = time.process_time()
     joints: list[dict] = []
     markers: list[dict] = []
     wanted = ["/robot/joint_states", "/robot/joint_command", "/vision/markers"]
@@ -96,7 +192,7 @@ def _child_handwritten(src: str, out: str) -> dict:
     pd.DataFrame(joints).to_parquet(Path(out) / "joints.parquet")
     pd.DataFrame(markers).to_parquet(Path(out) / "markers.parquet")
     frames = sum(1 for r in joints if r["topic"] == "/robot/joint_states")
-    return {"seconds": time.perf_counter() - t, "frames": frames}
+    return {"seconds": time.perf_counter() - t, "cpu": time.process_time() - c, "frames": frames}
 
 
 def _run_child(kind: str, src: Path, out: Path) -> dict:
@@ -115,16 +211,63 @@ def _record(path: Path, minutes: float, seed: int) -> None:
           f"{time.perf_counter() - t:.1f} s", flush=True)
 
 
+def _load() -> str:
+    return "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
+def _row(name: str, r: dict) -> str:
+    return f"  {name:<12} {r['seconds']:8.2f} {r['cpu']:8.2f}"
+
+
+def _speed(src: Path, tmp: Path, minutes: float) -> None:
+    """Ours, the naive and the hand-tuned baselines, ours by stage, and the machine's floor."""
+    print(f"before: {_load()}", flush=True)
+    ours = _run_child("ours", src, tmp / "ours")
+    naive = _run_child("naive", src, tmp / "naive")
+    hand = _run_child("handwritten", src, tmp / "handwritten")
+    stages = _run_child("stages", src, tmp / "unused")["stages"]
+    floor = _run_child("floor", src, tmp / "ours")
+    assert ours["frames"] == naive["frames"] == hand["frames"], (ours, naive, hand)
+    mib = src.stat().st_size / 2**20
+    print(f"{minutes:g}-minute session, {ours['frames']} frames, {mib:.1f} MiB of log "
+          f"({floor['chunks']} chunks, {floor['inflated_mib']:.0f} MiB inflated); after: {_load()}")
+    print(f"  {'':<12} {'wall s':>8} {'cpu s':>8}")
+    for name, r in (("ours", ours), ("naive", naive), ("hand-tuned", hand)):
+        print(_row(name, r))
+    print(f"ours: {ours['frames'] / ours['seconds']:.0f} frames/s, {mib / ours['seconds']:.1f} MiB/s of log (wall)")
+    print(f"ratio={naive['seconds'] / ours['seconds']:.2f} (naive / ours, wall; target >= 15), "
+          f"ratio_cpu={naive['cpu'] / ours['cpu']:.2f}")
+    print(f"ratio_handwritten={hand['seconds'] / ours['seconds']:.2f} (hand-tuned reader / ours, wall; target >= 3), "
+          f"ratio_handwritten_cpu={hand['cpu'] / ours['cpu']:.2f}")
+    read, walk, decode = stages["read"], stages["walk"], stages["decode"]
+    parts = {"read": read, "decompress": [walk[i] - read[i] for i in (0, 1)],
+             "decode": [decode[i] - walk[i] for i in (0, 1)],
+             "write": [ours["write"], ours["write_cpu"]]}
+    parts["compute"] = [(ours["seconds"], ours["cpu"])[i] - decode[i] - parts["write"][i] for i in (0, 1)]
+    print("ours by stage, wall / cpu s (decompress: inflate, CRC and the record walk; compute: frames, columns, "
+          "stats, hashing, commit):")
+    print("  " + ", ".join(f"{k} {v[0]:.2f} / {v[1]:.2f}" for k, v in parts.items()))
+    total = [floor["zstd"][i] + floor["write"][i] for i in (0, 1)]
+    print(f"floor of this machine, wall / cpu s: zstd decompression of the chunks {floor['zstd'][0]:.2f} / "
+          f"{floor['zstd'][1]:.2f}, pyarrow write of the same {floor['rows']} rows {floor['write'][0]:.2f} / "
+          f"{floor['write'][1]:.2f}; total {total[0]:.2f} / {total[1]:.2f}")
+    print(f"floor_ratio={ours['seconds'] / total[0]:.2f} (ours / floor, wall), "
+          f"floor_ratio_cpu={ours['cpu'] / total[1]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=30.0, help="session length for the speed ratio")
     parser.add_argument("--short", type=float, default=10.0, help="short session for the memory ratio")
     parser.add_argument("--long", type=float, default=60.0, help="long session for the memory ratio")
+    parser.add_argument("--source", type=Path, help="an existing recording for the speed ratio (not recorded)")
+    parser.add_argument("--no-memory", action="store_true", help="skip the memory ratio")
     parser.add_argument("--child", nargs=3, metavar=("KIND", "SRC", "OUT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         kind, src, out = args.child
-        result = {"ours": _child_ours, "naive": _child_naive, "handwritten": _child_handwritten}[kind](src, out)
+        result = {"ours": _child_ours, "naive": _child_naive, "handwritten": _child_handwritten,
+                  "stages": _child_stages, "floor": _child_floor}[kind](src, out)
         result["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
         print(json.dumps(result))
         return
@@ -135,18 +278,13 @@ def main() -> None:
 
     tmp = Path(tempfile.mkdtemp(prefix="sensorimotor-bench-"))
     try:
-        src = tmp / "speed.mcap"
-        _record(src, args.minutes, seed=0)
-        ours = _run_child("ours", src, tmp / "ours")
-        naive = _run_child("naive", src, tmp / "naive")
-        assert ours["frames"] == naive["frames"], (ours, naive)
-        print(f"{args.minutes:g}-minute session, {ours['frames']} frames: ours {ours['seconds']:.2f} s "
-              f"({ours['frames'] / ours['seconds']:.0f} frames/s), naive {naive['seconds']:.2f} s")
-        print(f"ratio={naive['seconds'] / ours['seconds']:.2f}")
-        hand = _run_child("handwritten", src, tmp / "handwritten")
-        print(f"for reference, a hand-tuned baseline (same mcap reader, topic filter, fields picked by hand): "
-              f"{hand['seconds']:.2f} s, ratio_handwritten={hand['seconds'] / ours['seconds']:.2f}")
-
+        src = args.source
+        if src is None:
+            src = tmp / "speed.mcap"
+            _record(src, args.minutes, seed=0)
+        _speed(src, tmp, args.minutes)
+        if args.no_memory:
+            return
         peaks = {}
         for minutes in (args.short, args.long):
             path = tmp / f"mem-{minutes:g}.mcap"
