@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -245,9 +246,11 @@ class BulkDecoder:
 BULK_TOPICS = (S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS)
 
 
-def bulk_decoder(topic: str, session: SessionMeta) -> BulkDecoder | None:
-    """The session's bulk decoder of `topic`, or None (not one of ours, or nothing to lay out)."""
-    if topic not in BULK_TOPICS:
+def bulk_decoder(channel: Any, schema: Any, session: SessionMeta | None, general: Any = None) -> BulkDecoder | None:
+    """The session's bulk decoder of a channel (a `SessionReader` bulk factory), or None (not one of ours, no
+    session record yet, or nothing to lay out)."""
+    topic = channel.topic
+    if session is None or topic not in BULK_TOPICS or channel.message_encoding != "protobuf":
         return None
     if topic == S.TOPIC_MARKERS and not session.markers:
         return None

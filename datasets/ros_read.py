@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from sensorimotor.datasets.cdr_bulk import CdrRow, JointStateBatch, TFBatch, cdr_bulk_decoder
 from sensorimotor.datasets.ros_mapping import Mapping
 from sensorimotor.errors import InputFileError
 
@@ -100,6 +101,8 @@ class Samples:
 
 def _stamp(msg: Any) -> int | None:
     """ns of a message's header stamp / foxglove timestamp, or None."""
+    if isinstance(msg, CdrRow) and isinstance(msg.batch, JointStateBatch):  # bulk-decoded JointState
+        return int(msg.batch.stamp[msg.index])
     h = getattr(msg, "header", None)
     st = getattr(h, "stamp", None) if h is not None else getattr(msg, "timestamp", None)
     if st is None:
@@ -115,6 +118,8 @@ def _stamp(msg: Any) -> int | None:
 
 def _joint_arrays(msg: Any) -> tuple[list[str], list[float]]:
     """(names, positions) of a JointState (ROS 2), foxglove.JointStates or a JSON object of either shape."""
+    if isinstance(msg, CdrRow) and isinstance(msg.batch, JointStateBatch):  # bulk-decoded: the batch's names
+        return msg.batch.names, msg.batch.position[msg.index]  # type: ignore[return-value]
     if isinstance(msg, dict):
         if "joints" in msg:
             return [str(j.get("name")) for j in msg["joints"]], [float(j.get("position")) for j in msg["joints"]]
@@ -142,6 +147,9 @@ def _command(msg: Any, joints: tuple[str, ...]) -> np.ndarray:
 
 def _transforms(msg: Any) -> list[tuple[str, str, int | None, list[float]]]:
     """(parent, child, stamp ns, [x y z qx qy qz qw]) of a TFMessage or foxglove.FrameTransforms."""
+    if isinstance(msg, CdrRow) and isinstance(msg.batch, TFBatch):  # bulk-decoded: an array per transform
+        b, i = msg.batch, msg.index
+        return [(p, c, int(b.stamp[i, k]), b.values[i, k]) for k, (p, c) in enumerate(b.edges)]  # type: ignore
     out = []
     for tr in msg.transforms:
         if hasattr(tr, "transform"):  # geometry_msgs/TransformStamped
@@ -167,12 +175,15 @@ def read_description(path: Path, mapping: Mapping, *, recover: bool = False) -> 
     return None
 
 
-def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: bool = False) -> Samples:
+def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: bool = False,
+             fast: bool = True) -> Samples:
     """The mapped streams of the bag at `path` (a file or rosbag2 folder).
 
     Args:
         joints: the joints to keep, in this order (from the URDF / mapping).
         recover: keep what precedes damage in a truncated or damaged file (reason in `Samples.damage`).
+        fast: decode JointState and TFMessage in bulk where their layout holds (`cdr_bulk`); False: every
+            message with the embedded definition's decoder (the same samples, slower).
 
     Raises:
         InputFileError: damage (unless `recover`), an undecodable mapped type, the mapped joint topic absent
@@ -186,7 +197,8 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
     index: list[int] | None = None
     last_names: list[str] | None = None
     for f in bag_files(path):
-        reader = SessionReader(f, decode=wanted, recover=recover, foreign=True)
+        reader = SessionReader(f, decode=wanted, recover=recover, foreign=True,
+                               bulk=cdr_bulk_decoder if fast else None)
         for m in reader.messages():
             t = m.log_time
             if m.topic == mapping.joint_states:

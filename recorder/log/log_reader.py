@@ -63,9 +63,10 @@ _BULK_BYTES = 4 << 20
 
 LIMITS = ReadLimits()
 
-#: (topic, session record) -> an object whose `decode(buf, starts, ends)` decodes a chunk's messages of that topic
-#: at once (uint8 buffer, intp payload bounds), one result or None (decode it the general way) per message
-BulkFactory = Callable[[str, SessionMeta], Any]
+#: (channel, its schema, the session record or None, the channel's general decoder) -> None or an object whose
+#: `decode(buf, starts, ends)` decodes a chunk's messages of that channel at once (uint8 buffer, intp payload
+#: bounds), one result or None (decode it the general way) per message
+BulkFactory = Callable[[Channel, Schema | None, SessionMeta | None, Callable[[bytes], Any] | None], Any]
 
 
 class _Damage(Exception):
@@ -451,7 +452,7 @@ class SessionReader:
         pass is raised after the messages before it have been yielded. Without the session record (the
         layout) every chunk is walked the general way.
         """
-        if self.session is None:
+        if self.session is None and not self.foreign:  # our layouts come from the session record
             for chunk in chunks:
                 yield from self._walk_chunk(chunk)
             return
@@ -538,8 +539,13 @@ class SessionReader:
     def _bulk_for(self, channel_id: int) -> Any:
         """The channel's bulk decoder (made once the session record is known), or None."""
         if channel_id not in self._bulk:
-            assert self._bulk_factory is not None and self.session is not None
-            self._bulk[channel_id] = self._bulk_factory(self._topic[channel_id], self.session)
+            assert self._bulk_factory is not None
+            ch = self._channels[channel_id]
+            bulk = self._bulk_factory(ch, self._schemas.get(ch.schema_id), self.session,
+                                      self._decoders.get(channel_id))
+            if bulk is None and self.session is None and not self.foreign:
+                return None  # asked again once the session record is known
+            self._bulk[channel_id] = bulk
         return self._bulk[channel_id]
 
     def _message(self, body: bytes, start: int, end: int) -> LogMessage | None:
