@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
-import os
 import resource
 import shutil
 import subprocess
@@ -30,41 +29,18 @@ import tempfile
 import time
 from pathlib import Path
 
-
-def _clock() -> tuple[float, float]:
-    """(wall, CPU of this process's threads) seconds: on a loaded machine the CPU time is the steadier one."""
-    return time.perf_counter(), time.process_time()
-
-
-def _since(t0: tuple[float, float]) -> tuple[float, float]:
-    t1 = _clock()
-    return t1[0] - t0[0], t1[1] - t0[1]
+import _stages as stages  # bench/_stages.py (this script's folder is on the path)
+from _stages import _clock, _since
 
 
 def _child_ours(src: str, out: str) -> dict:
     """Our convert, with the time spent inside pyarrow's Parquet writer (the write stage) measured apart."""
-    import pyarrow.parquet as pq
-
     from sensorimotor.datasets import ConvertConfig, convert
 
-    spent = [0.0, 0.0]
-    write_table, close = pq.ParquetWriter.write_table, pq.ParquetWriter.close
-
-    def timed(fn):
-        def wrapper(*args, **kwargs):
-            t0 = _clock()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                w, c = _since(t0)
-                spent[0] += w
-                spent[1] += c
-        return wrapper
-
-    pq.ParquetWriter.write_table, pq.ParquetWriter.close = timed(write_table), timed(close)
-    t0 = _clock()
-    report = convert(ConvertConfig((Path(src),), Path(out)))
-    wall, cpu = _since(t0)
+    with stages.parquet_write_timer() as spent:
+        t0 = _clock()
+        report = convert(ConvertConfig((Path(src),), Path(out)))
+        wall, cpu = _since(t0)
     return {"seconds": wall, "cpu": cpu, "write": spent[0], "write_cpu": spent[1], "frames": report.files[0].frames}
 
 
@@ -88,43 +64,6 @@ def _child_stages(src: str, out: str) -> dict:
     n = sum(1 for _ in SessionReader(src, decode=DECODED_TOPICS, bulk=fast_decode.bulk_decoder).messages())
     times["decode"] = _since(t0)
     return {"stages": times, "messages": n}
-
-
-def _child_floor(src: str, out: str) -> dict:
-    """The machine's floor: zstd decompression of the file's chunks (nothing else) and a pyarrow write of the
-    tables our convert wrote (`out`, read back first), with the converter's Parquet options."""
-    import struct
-
-    import pyarrow.parquet as pq
-    import zstandard
-
-    from sensorimotor.datasets.ingest import PARQUET_OPTIONS
-
-    chunks = []
-    with open(src, "rb") as f:
-        data = f.read()
-    pos = 8
-    while pos + 9 <= len(data):
-        op, length = struct.unpack_from("<BQ", data, pos)
-        if op == 0x02:
-            break
-        if op == 0x06:  # chunk: start, end, uncompressed size, crc, compression, records
-            size, _, clen = struct.unpack_from("<QII", data, pos + 9 + 16)
-            at = pos + 9 + 32 + clen
-            (rlen,) = struct.unpack_from("<Q", data, at)
-            chunks.append((data[at + 8:at + 8 + rlen], size))
-        pos += 9 + length
-    dec = zstandard.ZstdDecompressor()
-    t0 = _clock()
-    inflated = sum(len(dec.decompress(c, max_output_size=n)) for c, n in chunks)
-    zstd = _since(t0)
-    tables = [pq.read_table(p) for p in sorted(Path(out).glob("*/session=*/*.parquet"))]
-    t0 = _clock()
-    for i, table in enumerate(tables):
-        pq.write_table(table, Path(out) / f"floor-{i}.parquet", **PARQUET_OPTIONS)
-    write = _since(t0)
-    return {"zstd": zstd, "write": write, "inflated_mib": inflated / 2**20, "chunks": len(chunks),
-            "rows": sum(t.num_rows for t in tables)}
 
 
 def _to_dict(msg: object) -> dict:
@@ -211,26 +150,22 @@ def _record(path: Path, minutes: float, seed: int) -> None:
           f"{time.perf_counter() - t:.1f} s", flush=True)
 
 
-def _load() -> str:
-    return "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
-
-
 def _row(name: str, r: dict) -> str:
     return f"  {name:<12} {r['seconds']:8.2f} {r['cpu']:8.2f}"
 
 
 def _speed(src: Path, tmp: Path, minutes: float) -> None:
     """Ours, the naive and the hand-tuned baselines, ours by stage, and the machine's floor."""
-    print(f"before: {_load()}", flush=True)
+    print(f"before: {stages.load()}", flush=True)
     ours = _run_child("ours", src, tmp / "ours")
     naive = _run_child("naive", src, tmp / "naive")
     hand = _run_child("handwritten", src, tmp / "handwritten")
-    stages = _run_child("stages", src, tmp / "unused")["stages"]
+    passes = _run_child("stages", src, tmp / "unused")["stages"]
     floor = _run_child("floor", src, tmp / "ours")
     assert ours["frames"] == naive["frames"] == hand["frames"], (ours, naive, hand)
     mib = src.stat().st_size / 2**20
     print(f"{minutes:g}-minute session, {ours['frames']} frames, {mib:.1f} MiB of log "
-          f"({floor['chunks']} chunks, {floor['inflated_mib']:.0f} MiB inflated); after: {_load()}")
+          f"({floor['chunks']} chunks, {floor['inflated_mib']:.0f} MiB inflated); after: {stages.load()}")
     print(f"  {'':<12} {'wall s':>8} {'cpu s':>8}")
     for name, r in (("ours", ours), ("naive", naive), ("hand-tuned", hand)):
         print(_row(name, r))
@@ -239,7 +174,7 @@ def _speed(src: Path, tmp: Path, minutes: float) -> None:
           f"ratio_cpu={naive['cpu'] / ours['cpu']:.2f}")
     print(f"ratio_handwritten={hand['seconds'] / ours['seconds']:.2f} (hand-tuned reader / ours, wall; target >= 3), "
           f"ratio_handwritten_cpu={hand['cpu'] / ours['cpu']:.2f}")
-    read, walk, decode = stages["read"], stages["walk"], stages["decode"]
+    read, walk, decode = passes["read"], passes["walk"], passes["decode"]
     parts = {"read": read, "decompress": [walk[i] - read[i] for i in (0, 1)],
              "decode": [decode[i] - walk[i] for i in (0, 1)],
              "write": [ours["write"], ours["write_cpu"]]}
@@ -267,7 +202,7 @@ def main() -> None:
     if args.child:
         kind, src, out = args.child
         result = {"ours": _child_ours, "naive": _child_naive, "handwritten": _child_handwritten,
-                  "stages": _child_stages, "floor": _child_floor}[kind](src, out)
+                  "stages": _child_stages, "floor": stages.floor}[kind](src, out)
         result["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
         print(json.dumps(result))
         return
