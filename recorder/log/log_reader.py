@@ -35,6 +35,11 @@ from mcap_protobuf.decoder import DecoderFactory
 from sensorimotor.errors import InputFileError
 from sensorimotor.paths import file_sha256  # noqa: F401 - the one file hash, re-exported for older imports
 from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.bulk_walk import walk_batched
+from sensorimotor.recorder.log.mcap_records import (  # noqa: F401 - LogMessage re-exported
+    _CHUNK_HEAD, _FOOTER, _MSG_HEAD, _OP_CHUNK, _OP_FOOTER, _OP_MESSAGE, _RECORD_TYPES, _SKIPPED, _U8_U64, LogMessage,
+    _Damage,
+)
 from sensorimotor.recorder.log.metadata import SessionEnd, SessionMeta
 
 
@@ -57,8 +62,6 @@ class ReadLimits:
 #: rest of a message (timestamp, frame id, frame number) fits in the header allowance.
 _ENTRY_BYTES = 256
 _HEADER_BYTES = 4096
-#: Inflated chunk bytes walked together when messages are decoded in bulk (memory stays bounded by it).
-_BULK_BYTES = 4 << 20
 
 
 LIMITS = ReadLimits()
@@ -67,14 +70,6 @@ LIMITS = ReadLimits()
 #: `decode(buf, starts, ends)` decodes a chunk's messages of that channel at once (uint8 buffer, intp payload
 #: bounds), one result or None (decode it the general way) per message
 BulkFactory = Callable[[Channel, Schema | None, SessionMeta | None, Callable[[bytes], Any] | None], Any]
-
-
-class _Damage(Exception):
-    """Where the readable part of a file ends: `kind` is "truncated", "crc", "limit" or "corrupt"."""
-
-    def __init__(self, kind: str, reason: str):
-        super().__init__(reason)
-        self.kind, self.reason = kind, reason
 
 
 def is_mcap(path: Path) -> bool:
@@ -95,27 +90,6 @@ def check_topics(source: Path | str, topics: dict[str, str]) -> None:
         expected = S.TOPIC_SCHEMAS.get(topic)
         if expected is not None and schema != expected:
             raise InputFileError(f"{source}: topic {topic} has schema {schema!r}, expected {expected!r}")
-
-
-@dataclass
-class LogMessage:
-    """A decoded message of one of the topics a `SessionReader` was asked to decode."""
-
-    topic: str
-    log_time: int  # ns from the session start
-    msg: Any  # the protobuf message
-
-
-# -- record layout (MCAP spec) ------------------------------------------------------------------------
-_OP_FOOTER, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x05, 0x06
-_RECORD_TYPES = {0x03: Schema, 0x04: Channel, 0x0C: Metadata, 0x09: Attachment}
-#: Message index, chunk index, attachment/metadata index, statistics, summary offset, data end: not needed.
-_SKIPPED = {0x07, 0x08, 0x0A, 0x0D, 0x0B, 0x0E, 0x0F}
-_U8_U64 = struct.Struct("<BQ")
-_MSG_HEAD = struct.Struct("<HIQ")  # channel id, sequence, log time (then publish time, data)
-_REC_MESSAGE = struct.Struct("<BQHIQ")  # a message record's opcode, length, channel id, sequence, log time
-_CHUNK_HEAD = struct.Struct("<QQQII")  # start time, end time, uncompressed size, crc, compression length
-_FOOTER = struct.Struct("<BQQQI")  # opcode, length (20), summary start, summary offset start, summary crc
 
 
 def read_summary_topics(path: Path, limits: ReadLimits = LIMITS) -> dict[str, str] | None:
@@ -217,7 +191,7 @@ class SessionReader:
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._per_channel: dict[int, list[int]] = {}  # channel id -> [count, first, last]
-        #: (topic, session) -> a decoder of a chunk's messages of that topic at once, or None (see `_walk_bulk`)
+        #: (topic, session) -> a decoder of a chunk's messages of that topic at once, or None (see `bulk_walk`)
         self._bulk_factory = bulk
         self._bulk: dict[int, Any] = {}  # channel id -> its bulk decoder (None: none for this channel)
         if require_finished:
@@ -299,7 +273,7 @@ class SessionReader:
 
     def _walk(self, f: Any) -> Iterator[LogMessage]:
         if self._bulk_factory is not None:
-            yield from self._walk_batched(f)
+            yield from walk_batched(self, f)
             return
         for op, body, offset in self._top_level(f):
             if op == _OP_CHUNK:
@@ -409,144 +383,6 @@ class SessionReader:
                     yield self._decode(channel_id, log_time, view[body + 22:pos])
             elif op in _RECORD_TYPES:
                 self._record(op, view[body:pos])
-
-    def _walk_batched(self, f: Any) -> Iterator[LogMessage]:
-        """`_walk` with the inflated chunks gathered up to `_BULK_BYTES` and walked together (`_walk_bulk`): our
-        recorder flushes a chunk every simulated second, too few messages for numpy to pay. Any other record
-        first walks what is gathered, so records keep their order; damage is raised after the messages before it
-        have been yielded."""
-        pending: list[bytes] = []
-        size = 0
-        try:
-            for op, body, offset in self._top_level(f):
-                if op == _OP_CHUNK:
-                    pending.append(self._inflate(body, offset))
-                    size += len(pending[-1])
-                    if size < _BULK_BYTES:
-                        continue
-                batch, pending, size = pending, [], 0
-                if batch:
-                    yield from self._walk_bulk(batch)
-                if op == _OP_MESSAGE:
-                    msg = self._message(body, 0, len(body))
-                    if msg is not None:
-                        yield msg
-                elif op in _RECORD_TYPES:
-                    self._record(op, body)
-        except _Damage:
-            batch, pending = pending, []
-            if batch:
-                yield from self._walk_bulk(batch)
-            raise
-        if pending:
-            yield from self._walk_bulk(pending)
-
-    def _walk_bulk(self, chunks: list[bytes]) -> Iterator[LogMessage]:
-        """`_walk_chunk` of inflated chunks, with the messages of the topics that have a bulk decoder decoded
-        together.
-
-        A first pass reads the records (counting, registering channels) and notes each message to decode; the
-        messages of a bulk channel within the size bound are decoded at once (`BulkDecoder.decode`); a second
-        pass yields every message in file order, those the bulk decoder left (None) decoded one by one by the
-        general decoder, so refusals come at the same message as in `_walk_chunk`. Damage found by the first
-        pass is raised after the messages before it have been yielded. Without the session record (the
-        layout) every chunk is walked the general way.
-        """
-        if self.session is None and not self.foreign:  # our layouts come from the session record
-            for chunk in chunks:
-                yield from self._walk_chunk(chunk)
-            return
-        import numpy as np
-
-        buf = chunks[0] if len(chunks) == 1 else b"".join(chunks)
-        head, rec, decoders = _U8_U64.unpack_from, _REC_MESSAGE.unpack_from, self._decoders
-        seen_c: list[int] = []  # channel and log time of every message (counted in one go below)
-        seen_t: list[int] = []
-        todo_c: list[int] = []  # channel, log time, payload start and end of each message to decode
-        todo_t: list[int] = []
-        todo_a: list[int] = []
-        todo_b: list[int] = []
-        damage: _Damage | None = None
-        pos = end = 0
-        try:
-            for chunk in chunks:  # a record never runs from one chunk into the next
-                pos, end = end, end + len(chunk)
-                while pos < end:
-                    if pos + 23 <= end:  # opcode, length and (if a message) channel, sequence, log time at once
-                        op, length, channel_id, _, log_time = rec(buf, pos)
-                    elif pos + 9 <= end:
-                        op, length = head(buf, pos)
-                    else:
-                        raise _Damage("corrupt", "damaged MCAP (a record header runs past the end of its chunk)")
-                    body = pos + 9
-                    pos = body + length
-                    if pos > end:
-                        raise _Damage("corrupt", "damaged MCAP (a record runs past the end of its chunk)")
-                    if op == _OP_MESSAGE:
-                        if length < 22:
-                            raise _Damage("corrupt", "damaged MCAP (a message record is too short)")
-                        seen_c.append(channel_id)
-                        seen_t.append(log_time)
-                        if channel_id in decoders:
-                            todo_c.append(channel_id)
-                            todo_t.append(log_time)
-                            todo_a.append(body + 22)
-                            todo_b.append(pos)
-                    elif op in _RECORD_TYPES:
-                        self._record(op, memoryview(buf)[body:pos])
-        except _Damage as d:
-            damage = d
-        self._count(seen_c, seen_t)
-        rows: list[Any] = [None] * len(todo_c)
-        if todo_c:
-            cids = np.array(todo_c, np.int64)
-            starts, stops = np.array(todo_a, np.intp), np.array(todo_b, np.intp)
-            arr = np.frombuffer(buf, np.uint8)
-            for cid in np.unique(cids).tolist():
-                bulk = self._bulk_for(cid)
-                if bulk is None:
-                    continue
-                idx = np.flatnonzero((cids == cid) & (stops - starts <= self._limit(self._topic[cid])[0]))
-                for i, row in zip(idx.tolist(), bulk.decode(arr, starts[idx], stops[idx])):
-                    rows[i] = row
-        view, topic = memoryview(buf), self._topic
-        for cid, log_time, start, stop, row in zip(todo_c, todo_t, todo_a, todo_b, rows):
-            if row is not None:
-                yield LogMessage(topic[cid], log_time, row)
-            else:
-                yield self._decode(cid, log_time, view[start:stop])
-        if damage is not None:
-            raise damage
-
-    def _count(self, channels: list[int], times: list[int]) -> None:
-        """Add messages (channel ids, log times) to `messages_read` and the per-channel counts and time range."""
-        if not channels:
-            return
-        import numpy as np
-
-        self.messages_read += len(channels)
-        c, t = np.array(channels, np.int64), np.array(times, np.uint64)
-        for cid in np.unique(c).tolist():
-            tc = t[c == cid]
-            n, t0, t1 = len(tc), int(tc.min()), int(tc.max())
-            old = self._per_channel.get(cid)
-            if old is None:
-                self._per_channel[cid] = [n, t0, t1]
-            else:
-                old[0] += n
-                old[1], old[2] = min(old[1], t0), max(old[2], t1)
-
-    def _bulk_for(self, channel_id: int) -> Any:
-        """The channel's bulk decoder (made once the session record is known), or None."""
-        if channel_id not in self._bulk:
-            assert self._bulk_factory is not None
-            ch = self._channels[channel_id]
-            bulk = self._bulk_factory(ch, self._schemas.get(ch.schema_id), self.session,
-                                      self._decoders.get(channel_id))
-            if bulk is None and self.session is None and not self.foreign:
-                return None  # asked again once the session record is known
-            self._bulk[channel_id] = bulk
-        return self._bulk[channel_id]
 
     def _message(self, body: bytes, start: int, end: int) -> LogMessage | None:
         """A top-level (unchunked) message."""

@@ -1,0 +1,166 @@
+"""The bulk walk of `SessionReader` (`log_reader`): chunks walked together and the messages of channels that have
+a bulk decoder decoded at once (`SessionReader(bulk=...)`: `datasets.fast_decode` for our messages,
+`datasets.cdr_bulk` for ROS 2 bags).
+
+The same records are read, counted, bounded and refused as in `SessionReader._walk_chunk`, at the same message:
+a message the bulk decoder leaves (None) is decoded the general way in file order, and damage found while
+reading a batch is raised after the messages before it have been yielded. No MuJoCo, no Rerun here.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator
+from typing import Any
+
+from sensorimotor.recorder.log.mcap_records import _OP_CHUNK, _OP_MESSAGE, _RECORD_TYPES, _U8_U64, LogMessage, _Damage
+
+#: a `log_reader.SessionReader` (not imported: it imports this module)
+SessionReader = Any
+
+#: Inflated chunk bytes walked together (memory stays bounded by it): our recorder flushes a chunk every
+#: simulated second, too few messages for numpy to pay.
+_BULK_BYTES = 4 << 20
+_REC_MESSAGE = struct.Struct("<BQHIQ")  # a message record's opcode, length, channel id, sequence, log time
+
+
+def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
+    """`_walk` with the inflated chunks gathered up to `_BULK_BYTES` and walked together (`_walk_bulk`): our
+    recorder flushes a chunk every simulated second, too few messages for numpy to pay. Any other record
+    first walks what is gathered, so records keep their order; damage is raised after the messages before it
+    have been yielded."""
+    pending: list[bytes] = []
+    size = 0
+    try:
+        for op, body, offset in reader._top_level(f):
+            if op == _OP_CHUNK:
+                pending.append(reader._inflate(body, offset))
+                size += len(pending[-1])
+                if size < _BULK_BYTES:
+                    continue
+            batch, pending, size = pending, [], 0
+            if batch:
+                yield from _walk_bulk(reader, batch)
+            if op == _OP_MESSAGE:
+                msg = reader._message(body, 0, len(body))
+                if msg is not None:
+                    yield msg
+            elif op in _RECORD_TYPES:
+                reader._record(op, body)
+    except _Damage:
+        batch, pending = pending, []
+        if batch:
+            yield from _walk_bulk(reader, batch)
+        raise
+    if pending:
+        yield from _walk_bulk(reader, pending)
+
+
+def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessage]:
+    """`_walk_chunk` of inflated chunks, with the messages of the topics that have a bulk decoder decoded
+    together.
+
+    A first pass reads the records (counting, registering channels) and notes each message to decode; the
+    messages of a bulk channel within the size bound are decoded at once (`BulkDecoder.decode`); a second
+    pass yields every message in file order, those the bulk decoder left (None) decoded one by one by the
+    general decoder, so refusals come at the same message as in `_walk_chunk`. Damage found by the first
+    pass is raised after the messages before it have been yielded. Without the session record (the
+    layout) every chunk is walked the general way.
+    """
+    if reader.session is None and not reader.foreign:  # our layouts come from the session record
+        for chunk in chunks:
+            yield from reader._walk_chunk(chunk)
+        return
+    import numpy as np  # (not at import: the CLI imports the reader)
+
+    buf = chunks[0] if len(chunks) == 1 else b"".join(chunks)
+    head, rec, decoders = _U8_U64.unpack_from, _REC_MESSAGE.unpack_from, reader._decoders
+    seen_c: list[int] = []  # channel and log time of every message (counted in one go below)
+    seen_t: list[int] = []
+    todo_c: list[int] = []  # channel, log time, payload start and end of each message to decode
+    todo_t: list[int] = []
+    todo_a: list[int] = []
+    todo_b: list[int] = []
+    damage: _Damage | None = None
+    pos = end = 0
+    try:
+        for chunk in chunks:  # a record never runs from one chunk into the next
+            pos, end = end, end + len(chunk)
+            while pos < end:
+                if pos + 23 <= end:  # opcode, length and (if a message) channel, sequence, log time at once
+                    op, length, channel_id, _, log_time = rec(buf, pos)
+                elif pos + 9 <= end:
+                    op, length = head(buf, pos)
+                else:
+                    raise _Damage("corrupt", "damaged MCAP (a record header runs past the end of its chunk)")
+                body = pos + 9
+                pos = body + length
+                if pos > end:
+                    raise _Damage("corrupt", "damaged MCAP (a record runs past the end of its chunk)")
+                if op == _OP_MESSAGE:
+                    if length < 22:
+                        raise _Damage("corrupt", "damaged MCAP (a message record is too short)")
+                    seen_c.append(channel_id)
+                    seen_t.append(log_time)
+                    if channel_id in decoders:
+                        todo_c.append(channel_id)
+                        todo_t.append(log_time)
+                        todo_a.append(body + 22)
+                        todo_b.append(pos)
+                elif op in _RECORD_TYPES:
+                    reader._record(op, memoryview(buf)[body:pos])
+    except _Damage as d:
+        damage = d
+    _count(reader, seen_c, seen_t)
+    rows: list[Any] = [None] * len(todo_c)
+    if todo_c:
+        cids = np.array(todo_c, np.int64)
+        starts, stops = np.array(todo_a, np.intp), np.array(todo_b, np.intp)
+        arr = np.frombuffer(buf, np.uint8)
+        for cid in np.unique(cids).tolist():
+            bulk = _bulk_for(reader, cid)
+            if bulk is None:
+                continue
+            idx = np.flatnonzero((cids == cid) & (stops - starts <= reader._limit(reader._topic[cid])[0]))
+            for i, row in zip(idx.tolist(), bulk.decode(arr, starts[idx], stops[idx])):
+                rows[i] = row
+    view, topic = memoryview(buf), reader._topic
+    for cid, log_time, start, stop, row in zip(todo_c, todo_t, todo_a, todo_b, rows):
+        if row is not None:
+            yield LogMessage(topic[cid], log_time, row)
+        else:
+            yield reader._decode(cid, log_time, view[start:stop])
+    if damage is not None:
+        raise damage
+
+
+def _count(reader: SessionReader, channels: list[int], times: list[int]) -> None:
+    """Add messages (channel ids, log times) to `messages_read` and the per-channel counts and time range."""
+    if not channels:
+        return
+    import numpy as np
+
+    reader.messages_read += len(channels)
+    c, t = np.array(channels, np.int64), np.array(times, np.uint64)
+    for cid in np.unique(c).tolist():
+        tc = t[c == cid]
+        n, t0, t1 = len(tc), int(tc.min()), int(tc.max())
+        old = reader._per_channel.get(cid)
+        if old is None:
+            reader._per_channel[cid] = [n, t0, t1]
+        else:
+            old[0] += n
+            old[1], old[2] = min(old[1], t0), max(old[2], t1)
+
+
+def _bulk_for(reader: SessionReader, channel_id: int) -> Any:
+    """The channel's bulk decoder (made once the session record is known), or None."""
+    if channel_id not in reader._bulk:
+        assert reader._bulk_factory is not None
+        ch = reader._channels[channel_id]
+        bulk = reader._bulk_factory(ch, reader._schemas.get(ch.schema_id), reader.session,
+                                  reader._decoders.get(channel_id))
+        if bulk is None and reader.session is None and not reader.foreign:
+            return None  # asked again once the session record is known
+        reader._bulk[channel_id] = bulk
+    return reader._bulk[channel_id]
