@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.datasets.fast_decode import BulkDecoder as _Matcher
-from sensorimotor.datasets.fast_decode import _layout, _Layout
+from sensorimotor.datasets.fast_decode import _layout, _Layout, gather, read_doubles
 from sensorimotor.recorder.log.pb_encode import _Piece
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -205,7 +205,7 @@ class CdrBulkDecoder:
         lengths = ends - starts
         for length in np.unique(lengths).tolist():
             which = np.flatnonzero(lengths == length)
-            mat = np.lib.stride_tricks.sliding_window_view(buf, length)[starts[which]]
+            mat = gather(buf, starts[which], length)
             templates = self.templates.setdefault(length, [])
             k = 0
             while len(which):
@@ -235,7 +235,7 @@ class CdrBulkDecoder:
         def doubles(group: str, *shape: int) -> np.ndarray:
             if group not in lay.doubles:
                 return np.zeros((n, *shape))
-            return np.ascontiguousarray(mat[:, lay.doubles[group]]).view("<f8").reshape(n, *shape)
+            return read_doubles(mat, lay.doubles[group]).reshape(n, *shape)
 
         raw = np.ascontiguousarray(mat[:, lay.doubles["stamp"]]) if "stamp" in lay.doubles else np.zeros((n, 0),
                                                                                                           np.uint8)

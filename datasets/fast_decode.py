@@ -76,6 +76,26 @@ def _layout(piece: _Piece, widths: dict[str, int]) -> _Layout:
                    doubles, flags, stamps, frame)
 
 
+def gather(buf: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
+    """(n, length) uint8: the `length` bytes at each of `starts` in `buf` (one memcpy per message: numpy's fancy
+    indexing of a strided window view copies byte by byte, several times slower)."""
+    if length == 0:
+        return np.zeros((len(starts), 0), np.uint8)
+    view = memoryview(buf)
+    return np.frombuffer(b"".join([view[a:a + length] for a in starts.tolist()]), np.uint8).reshape(-1, length)
+
+
+def read_doubles(mat: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """(n, k) float64 of the little-endian doubles of each row of `mat` (n, L) uint8 whose bytes are `cols`
+    (8 per value): read through an unaligned float64 view at byte strides, one element per value."""
+    n, length = mat.shape
+    if length < 8 or not len(cols):
+        return np.zeros((n, 0))
+    mat = np.ascontiguousarray(mat)
+    every = np.ndarray((n, length - 7), np.dtype("<f8"), mat, 0, (length, 1))  # the double at every byte offset
+    return every[:, cols[::8]]
+
+
 def _varint_ok(r: np.ndarray) -> np.ndarray:
     """(n,) whether each row of (n, w) bytes is exactly one varint (continuation bit on all but the last)."""
     hb = (r & 0x80) != 0
@@ -183,15 +203,12 @@ class BulkDecoder:
         out: list[Row | None] = [None] * len(starts)
         lengths = ends - starts
 
-        def windows(n: int) -> np.ndarray:  # every n-byte window of buf (a view)
-            return np.lib.stride_tricks.sliding_window_view(buf, n)
-
         for length in np.unique(lengths).tolist():
             candidates = self._candidates(length)
             if not candidates:
                 continue
             which = np.flatnonzero(lengths == length)
-            mat = windows(length)[starts[which]]  # (n, length) copy
+            mat = gather(buf, starts[which], length)
             for c, (kind, lay) in enumerate(candidates):
                 ok = self._match(mat, lay)
                 if not ok.any():
@@ -225,7 +242,7 @@ class BulkDecoder:
         n = len(mat)
 
         def doubles(group: str, *shape: int) -> np.ndarray:
-            return np.ascontiguousarray(mat[:, lay.doubles[group]]).view("<f8").reshape(n, *shape)
+            return read_doubles(mat, lay.doubles[group]).reshape(n, *shape)
 
         if kind == "empty":
             return JointBatch((), np.zeros((n, 0)))
