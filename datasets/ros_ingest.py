@@ -20,7 +20,9 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.ingest import PARQUET_OPTIONS, StagedSession
 from sensorimotor.datasets.ros_mapping import Mapping
 from sensorimotor.datasets.ros_read import Samples, bag_files, read_bag, read_description, topic_stats
+from sensorimotor.datasets import ros_labels as lb
 from sensorimotor.datasets import ros_resample as rs
+from sensorimotor.datasets.ros_model import urdf_to_mjcf
 from sensorimotor.errors import InputFileError
 
 MAX_URDF_BYTES = 8 << 20
@@ -103,14 +105,15 @@ def _robot_joints(mapping: Mapping, description: str | None, source: str) -> tup
     return tuple(urdf)
 
 
-def _tf_path(samples: Samples, base: str, frame: str, source: str) -> list[tuple[str, str]]:
+def _tf_path(samples: Samples, base: str, frame: str, source: str, what: str = "effector"
+             ) -> list[tuple[str, str]]:
     """The tf edges from `base` down to `frame` (raises when the chain is never complete)."""
     parent = {c: p for p, c in samples.tf}
     path, cur = [], frame
     while cur != base:
         if cur not in parent or len(path) > 256:
             known = ", ".join(sorted({f for e in samples.tf for f in e})[:30]) or "none"
-            raise InputFileError(f"{source}: the tf chain from {base!r} to the effector {frame!r} is never complete "
+            raise InputFileError(f"{source}: the tf chain from {base!r} to the {what} {frame!r} is never complete "
                                  f"(no parent of {cur!r}); frames: {known}")
         path.append((parent[cur], cur))
         cur = parent[cur]
@@ -148,6 +151,10 @@ def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str,
     elif mapping.effector_frame is None and mapping.effector_pose_topic is not None:
         if not samples.pose_t:
             raise InputFileError(f"{source}: no {mapping.effector_pose_topic} message (the mapping's effector pose)")
+        other = sorted(f for f in samples.pose_frames if f and f != (mapping.effector_base or "").lstrip("/"))
+        if mapping.effector_base is not None and other:
+            raise InputFileError(f"{source}: {mapping.effector_pose_topic} poses are in frame {other[0]!r}, not the "
+                                 f"mapping's effector.base {mapping.effector_base!r} (set effector.base to it)")
         hand, hgap = rs.linear(np.asarray(samples.pose_t, np.int64), np.vstack(samples.pose_v), at, gap_ns)
     elif mapping.effector_frame is not None:
         edges = _tf_path(samples, mapping.effector_base, mapping.effector_frame, source)
@@ -158,7 +165,17 @@ def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str,
             raise InputFileError(f"{source}: the tf chain from {mapping.effector_base!r} to the effector "
                                  f"{mapping.effector_frame!r} is never complete at any frame")
     cmd = rs.hold(np.asarray(samples.cmd_t), np.vstack(samples.cmd_q), at) if samples.cmd_t else None
-    return {"t": at, "fps": rate, "q": q, "qd": qd, "qgap": qgap, "hand": hand, "hgap": hgap, "cmd": cmd}
+    objects = {}
+    for name in mapping.objects:  # each object frame: its position in objects.base, like the effector's
+        edges = _tf_path(samples, mapping.objects_base, name, source, "object")
+        xyz = rs.chain([rs.poses(np.asarray(samples.tf[e][0]), np.vstack(samples.tf[e][1]), at, gap_ns)
+                        for e in edges])
+        objects[name] = (xyz, ~np.isfinite(xyz).all(axis=1))
+        if objects[name][1].all():
+            raise InputFileError(f"{source}: the tf chain from {mapping.objects_base!r} to the object {name!r} is "
+                                 "never complete at any frame")
+    return {"t": at, "fps": rate, "q": q, "qd": qd, "qgap": qgap, "hand": hand, "hgap": hgap, "cmd": cmd,
+            "objects": objects}
 
 
 def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, recover: bool = False,
@@ -182,6 +199,18 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     urdf = Path(mapping.urdf).read_bytes() if mapping.urdf is not None else description
     r = resample(samples, mapping, fps, source, urdf)
     n = len(r["t"])
+    segments: list[lb.Segment] = []
+    if mapping.segments_topic is not None:
+        segments = lb.from_topic(samples.labels, r["t"])
+    elif mapping.segments_csv is not None:
+        segments = lb.from_csv(mapping.segments_csv, r["t"])
+    per_frame = lb.frame_columns(segments, n)
+    # The robot as replay draws it: the URDF's tree as a self-contained MJCF, named by its hash like our models.
+    mjcf = urdf_to_mjcf(urdf, source).encode() if urdf is not None else None
+    mjcf_sha = hashlib.sha256(mjcf).hexdigest() if mjcf is not None else None
+    if mjcf is not None:
+        (staging / fmt.MODELS_DIR).mkdir(exist_ok=True)
+        fmt.model_file(staging, mjcf_sha).write_bytes(mjcf)
     robot = mapping.robot
     entries = {robot: fmt.robot_entry(robot, joints)}
     sid = fmt.session_id(mapping.kind, sha256)
@@ -213,16 +242,20 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
                       fsl(np.nan_to_num(r["cmd"][sl]), ~np.isfinite(r["cmd"][sl]).all(axis=1))}
             columns = {"t": pa.array(r["t"][sl], pa.int64()), "frame": pa.array(np.arange(sl.start, sl.stop)),
                        "sim_qpos": nulls, "mocap_pos": nulls, "mocap_quat": nulls, "object_pos": nulls,
-                       "segment": pa.nulls(k, pa.int64()), "action": pa.nulls(k, pa.string()),
-                       "target": pa.nulls(k, pa.string()), "episode": pa.nulls(k, pa.int64())}
+                       "segment": pa.array(per_frame["segment"][sl], pa.int64()),
+                       "action": pa.array(per_frame["action"][sl], pa.string()),
+                       "target": pa.array(per_frame["target"][sl], pa.string()),
+                       "episode": pa.array(per_frame["episode"][sl], pa.int64())}
             columns.update({cols[qn]: arr for qn, arr in values.items()})
             fw.write_table(pa.Table.from_arrays([columns[c] for c in schema.names], schema=schema))
-            if effector is not None:
-                xyz = r["hand"][sl]
-                det = ~r["hgap"][sl]
+            tracks = ([(effector, r["hand"], r["hgap"])] if effector is not None else []) + \
+                [(name, xyz, gap) for name, (xyz, gap) in r["objects"].items()]
+            for name, xyz_all, gap_all in tracks:  # one row per frame and marker: the effector, then objects
+                xyz = xyz_all[sl]
+                det = ~gap_all[sl]
                 mw.write_table(pa.Table.from_arrays([
                     pa.array(r["t"][sl], pa.int64()), pa.array(np.arange(sl.start, sl.stop)),
-                    pa.array([effector] * k, pa.string()), pa.array(det), pa.array(np.zeros(k, bool)),
+                    pa.array([name] * k, pa.string()), pa.array(det), pa.array(np.zeros(k, bool)),
                     pa.nulls(k, pa.float64()), pa.nulls(k, pa.float64()), fsl(xyz, None), fsl(xyz, None),
                 ], schema=fmt.MARKERS_SCHEMA))
     finally:
@@ -242,9 +275,11 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
         "effector": effector, "tool": False, "seed": None, "fps": float(r["fps"]), "timestep": None,
         "duration": n / r["fps"], "duration_requested": None, "frames": n,
         "detections": int((~r["hgap"]).sum()) if r["hgap"] is not None else 0,
-        "markers": [effector] if effector else [], "sim_joints": list(joints), "mjcf_sha256": None,
+        "markers": ([effector] if effector else []) + list(r["objects"]), "sim_joints": list(joints),
+        "mjcf_sha256": mjcf_sha,
         "package_version": None, "wall_clock_start": None, "vision": None,
         "source_file": path.name, "source_sha256": sha256, "source_bytes": src_bytes,
         "interrupted": None, "recovered": recovered, "frames_salvaged": n if recovered else None,
     }
-    return StagedSession(sid, staging, row, [], None, n, n if effector else 0, entries)
+    markers_rows = n * ((1 if effector else 0) + len(r["objects"]))
+    return StagedSession(sid, staging, row, lb.rows(segments, sid), mjcf_sha, n, markers_rows, entries)

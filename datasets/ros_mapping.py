@@ -13,6 +13,11 @@ and the valid keys. Example::
     [robot]
     name = "arm"
     urdf = "arm.urdf"                # relative to the mapping file, or description_topic = "/robot_description"
+    [objects]                        # optional
+    frames = ["cup"]                 # tf frames: each a marker (position in `base`, default effector.base)
+    [segments]                       # optional, one of:
+    topic = "/label"                 # std_msgs/msg/String: "action" or "action:target" in force until the next
+    # csv = "labels.csv"             # start,end,action[,target][,episode]; s from the session's first frame
     [time]
     source = "header"                # "header" (message stamps) or "log" (log time)
     [resample]
@@ -34,6 +39,8 @@ SECTIONS: dict[str, tuple[str, ...]] = {
     "joint_commands": ("topic",),
     "transforms": ("topics",),
     "effector": ("frame", "base", "pose_topic", "link"),
+    "objects": ("frames", "base"),
+    "segments": ("topic", "csv"),
     "robot": ("name", "urdf", "description_topic"),
     "time": ("source",),
     "resample": ("fps", "gap"),
@@ -56,6 +63,10 @@ class Mapping:
     effector_base: str | None = None
     effector_pose_topic: str | None = None
     effector_link: str | None = None  # a URDF link: its position in `effector_base` by forward kinematics
+    objects: tuple[str, ...] = ()  # tf frames of objects: each a marker of the session, placed in `objects_base`
+    objects_base: str | None = None
+    segments_topic: str | None = None  # std_msgs/msg/String: the label in force from each message on
+    segments_csv: Path | None = None  # start,end,action[,target][,episode]: s from the session's first frame
     robot: str = "robot"
     urdf: Path | None = None
     description_topic: str | None = None
@@ -71,7 +82,8 @@ class Mapping:
     def topics(self) -> tuple[str, ...]:
         """Every topic the mapping reads."""
         out = [self.joint_states, *self.transforms]
-        out += [t for t in (self.joint_commands, self.effector_pose_topic, self.description_topic) if t]
+        out += [t for t in (self.joint_commands, self.effector_pose_topic, self.description_topic,
+                            self.segments_topic) if t]
         return tuple(dict.fromkeys(out))
 
 
@@ -134,9 +146,28 @@ def parse_mapping(text: str, folder: Path = Path(".")) -> Mapping:
             kw[f"effector_{key}"] = _str(f"effector.{key}", get("effector", key))
     if kw.get("effector_link") is not None and kw.get("effector_base") is None:
         raise ConfigError("mapping key effector.link needs effector.base (the URDF link its position is taken in)")
-    if kw.get("effector_link") is None and (kw.get("effector_frame") is None) != (kw.get("effector_base") is None):
+    if kw.get("effector_link") is None and kw.get("effector_pose_topic") is None and \
+            (kw.get("effector_frame") is None) != (kw.get("effector_base") is None):
         raise ConfigError("mapping keys effector.frame and effector.base go together (the hand frame and the base "
                           "frame its position is taken in)")
+    if get("objects", "frames") is not None:
+        kw["objects"] = _strs("objects.frames", get("objects", "frames"))
+        base = get("objects", "base")
+        kw["objects_base"] = _str("objects.base", base) if base is not None else kw.get("effector_base")
+        if kw["objects_base"] is None:
+            raise ConfigError("mapping key objects.frames needs objects.base (or effector.base): the frame the "
+                              "objects' positions are taken in")
+        clash = [o for o in kw["objects"] if o in (kw.get("effector_frame"), kw.get("effector_link"), "effector")]
+        if clash or len(set(kw["objects"])) != len(kw["objects"]):
+            raise ConfigError(f"mapping key objects.frames names {(clash or kw['objects'])[0]!r} twice (or as the "
+                              "effector): each object is one marker")
+    if get("segments", "topic") is not None and get("segments", "csv") is not None:
+        raise ConfigError("mapping keys segments.topic and segments.csv exclude each other: the labels come from "
+                          "one of them")
+    if get("segments", "topic") is not None:
+        kw["segments_topic"] = _str("segments.topic", get("segments", "topic"))
+    if get("segments", "csv") is not None:
+        kw["segments_csv"] = Path(folder) / _str("segments.csv", get("segments", "csv"))
     if get("robot", "name") is not None:
         name = _str("robot.name", get("robot", "name"))
         if len(name) > 32 or any(c not in _NAME_OK for c in name):

@@ -92,6 +92,9 @@ class Samples:
     #: the effector's pose topic (PoseStamped): times and positions (its frame is the message's)
     pose_t: list[int] = field(default_factory=list)
     pose_v: list[np.ndarray] = field(default_factory=list)
+    pose_frames: set[str] = field(default_factory=set)  # the poses' header frame_ids (checked against the base)
+    #: segment labels of the mapping's string topic: (time, text) per message
+    labels: list[tuple[int, str]] = field(default_factory=list)
     topics: dict[str, str] = field(default_factory=dict)
     stats: dict[str, TopicStats] = field(default_factory=dict)
     times: dict[str, list[int]] = field(default_factory=dict)
@@ -154,6 +157,7 @@ def _transforms(msg: Any) -> list[tuple[str, str, int | None, list[float]]]:
 
 
 MAX_TF_EDGES = 10_000
+MAX_LABELS = 100_000
 
 
 def read_description(path: Path, mapping: Mapping, *, recover: bool = False) -> str | None:
@@ -233,6 +237,16 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                 stamp = _stamp(m.msg) if header and not isinstance(m.msg, dict) else None
                 out.pose_t.append(int(stamp if stamp is not None else m.log_time))
                 out.pose_v.append(np.array([float(get(p, "x")), float(get(p, "y")), float(get(p, "z"))]))
+                h = m.msg.get("header") if isinstance(m.msg, dict) else getattr(m.msg, "header", None)
+                fid = (h.get("frame_id") if isinstance(h, dict) else getattr(h, "frame_id", None)) if h else None
+                if fid is not None and len(out.pose_frames) < 16:
+                    out.pose_frames.add(str(fid).lstrip("/"))
+                out.times.setdefault(m.topic, []).append(int(m.log_time))
+            elif m.topic == mapping.segments_topic:  # std_msgs/msg/String: a label in force from here on
+                if len(out.labels) >= MAX_LABELS:
+                    raise InputFileError(f"{f}: more than {MAX_LABELS:,} messages on {m.topic} (segment labels)")
+                text = m.msg.get("data") if isinstance(m.msg, dict) else getattr(m.msg, "data", None)
+                out.labels.append((int(m.log_time), str(text if text is not None else "")[:256]))
                 out.times.setdefault(m.topic, []).append(int(m.log_time))
             elif m.topic == mapping.description_topic and out.description is None:
                 msg = m.msg

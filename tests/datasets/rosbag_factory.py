@@ -62,6 +62,14 @@ def hand_true(t: np.ndarray) -> np.ndarray:
                             np.full(len(t), H)])
 
 
+SHELF = (0.5, -0.2, 0.3)  # m, the static object's position in base_link
+
+
+def cup_true(t: np.ndarray) -> np.ndarray:
+    """(n, 3) the moving object's position in base_link (m): a straight line at 0.1 m/s."""
+    return np.column_stack([np.full(len(t), 0.4), 0.1 * t - 0.1, np.full(len(t), 0.05)])
+
+
 def _stamp(ns: int) -> dict:
     return {"sec": int(ns // 1_000_000_000), "nanosec": int(ns % 1_000_000_000)}
 
@@ -89,9 +97,13 @@ def joint_times(duration: float, seed: int, gap: tuple[float, float] | None = (2
 
 def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[float, float] | None = (2.0, 2.2),
               description: bool = True, log_offset_ns: int = 4_000_000, pose: bool = False,
-              command: bool = False) -> Path:
+              command: bool = False, objects: bool = False, labels: tuple[tuple[float, str], ...] = ()) -> Path:
     """One MCAP file: /joint_states (~100 Hz), /tf (30 Hz), /tf_static, /robot_description; log times
-    `log_offset_ns` (plus up to 1 ms) after the header stamps."""
+    `log_offset_ns` (plus up to 1 ms) after the header stamps.
+
+    objects: also a moving frame "cup" (`cup_true`, in /tf) and a static "shelf" (`SHELF`, in /tf_static).
+    labels: (s from the start, text) messages on /label (std_msgs/msg/String), at log time T0 + s.
+    """
     from mcap_ros2.writer import Writer
 
     rng = np.random.default_rng(seed + 1)
@@ -107,8 +119,12 @@ def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[fl
         ps = w.register_msgdef("geometry_msgs/msg/PoseStamped", POSE_STAMPED)
         if description:
             w.write_message("/robot_description", st, {"data": URDF}, log_time=T0)
-        w.write_message("/tf_static", tf, {"transforms": [_tf(T0, "link2", "tool0", (L2, 0, 0), 0.0)]},
-                        log_time=T0)
+        static = [_tf(T0, "link2", "tool0", (L2, 0, 0), 0.0)]
+        if objects:
+            static.append(_tf(T0, "base_link", "shelf", SHELF, 0.5))
+        w.write_message("/tf_static", tf, {"transforms": static}, log_time=T0)
+        for at, text in labels:
+            w.write_message("/label", st, {"data": text}, log_time=T0 + int(round(at * 1e9)))
         for t, kind in events:
             ns = T0 + int(round(t * 1e9))
             log = ns + log_offset_ns + int(rng.integers(0, 1_000_000))
@@ -119,9 +135,10 @@ def write_bag(path: Path, duration: float = 4.0, seed: int = 0, *, gap: tuple[fl
                     "position": [float(q[1]), float(q[0])], "velocity": [0.0, 0.0], "effort": [0.0, 0.0]},
                     log_time=log)
             else:
-                w.write_message("/tf", tf, {"transforms": [_tf(ns, "base_link", "link1", (0, 0, H), q[0]),
-                                                           _tf(ns, "link1", "link2", (L1, 0, 0), q[1])]},
-                                log_time=log)
+                trs = [_tf(ns, "base_link", "link1", (0, 0, H), q[0]), _tf(ns, "link1", "link2", (L1, 0, 0), q[1])]
+                if objects:
+                    trs.append(_tf(ns, "base_link", "cup", cup_true(np.array([t]))[0], 0.0))
+                w.write_message("/tf", tf, {"transforms": trs}, log_time=log)
                 if command:  # the target in force: the trajectory 20 ms ahead, at the tf's rate
                     c = q_true(np.array([t + 0.02]))[0]
                     w.write_message("/joint_command", js, {
@@ -151,3 +168,60 @@ description_topic = "/robot_description"
 [time]
 source = "header"
 """
+
+
+def write_rosbags(folder: Path, duration: float = 1.0, *, commands: bool = False,
+                  pose_frame: str | None = None) -> Path:
+    """A rosbag2 folder written by `rosbags` (pure Python, its own CDR serializer and definitions): /joint_states
+    and /tf at 100 Hz from `q_true`, header stamps = log times; `commands`: /cmd_traj (JointTrajectory, joints in
+    reverse order) and /cmd_array (Float64MultiArray, joints in URDF order), both the trajectory 20 ms ahead;
+    `pose_frame`: /hand_pose (PoseStamped of `hand_true`) with that header frame_id."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    with Writer(folder, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+        js = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        tf = w.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=ts)
+        if commands:
+            traj = w.add_connection("/cmd_traj", "trajectory_msgs/msg/JointTrajectory", typestore=ts)
+            arr = w.add_connection("/cmd_array", "std_msgs/msg/Float64MultiArray", typestore=ts)
+        if pose_frame is not None:
+            ps = w.add_connection("/hand_pose", "geometry_msgs/msg/PoseStamped", typestore=ts)
+        for t in np.arange(0, duration, 0.01):
+            ns = T0 + int(round(t * 1e9))
+            q = q_true(np.array([t]))[0]
+            stamp = T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+            head = T["std_msgs/msg/Header"](stamp=stamp, frame_id="")
+            msg = T["sensor_msgs/msg/JointState"](header=head, name=["joint1", "joint2"], position=q,
+                                                  velocity=np.zeros(2), effort=np.zeros(2))
+            w.write(js, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+            trs = []
+            for parent, child, xyz, yaw in (("base_link", "link1", (0, 0, H), q[0]),
+                                            ("link1", "tool0", (L1, 0, 0), q[1])):
+                h = T["std_msgs/msg/Header"](stamp=stamp, frame_id=parent)
+                tr = T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2]),
+                    rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=np.sin(yaw / 2), w=np.cos(yaw / 2)))
+                trs.append(T["geometry_msgs/msg/TransformStamped"](header=h, child_frame_id=child, transform=tr))
+            w.write(tf, ns, ts.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=trs), "tf2_msgs/msg/TFMessage"))
+            if commands:
+                c = q_true(np.array([t + 0.02]))[0]
+                pt = T["trajectory_msgs/msg/JointTrajectoryPoint"](
+                    positions=c[::-1].copy(), velocities=np.zeros(0), accelerations=np.zeros(0),
+                    effort=np.zeros(0), time_from_start=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=20_000_000))
+                m = T["trajectory_msgs/msg/JointTrajectory"](header=head, joint_names=["joint2", "joint1"], points=[pt])
+                w.write(traj, ns, ts.serialize_cdr(m, "trajectory_msgs/msg/JointTrajectory"))
+                lay = T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
+                m = T["std_msgs/msg/Float64MultiArray"](layout=lay, data=c.copy())
+                w.write(arr, ns, ts.serialize_cdr(m, "std_msgs/msg/Float64MultiArray"))
+            if pose_frame is not None:
+                x = hand_true(np.array([t]))[0]
+                pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=x[0], y=x[1], z=x[2]),
+                                                   orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0,
+                                                                                                 w=1.0))
+                h = T["std_msgs/msg/Header"](stamp=stamp, frame_id=pose_frame)
+                w.write(ps, ns, ts.serialize_cdr(T["geometry_msgs/msg/PoseStamped"](header=h, pose=pose),
+                                                 "geometry_msgs/msg/PoseStamped"))
+    return folder

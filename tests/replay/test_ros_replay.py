@@ -1,0 +1,71 @@
+"""Replay of an imported ROS 2 bag (issue 19, item 4): the robot is drawn from the URDF, its links posed by the
+imported joint positions; read back from the .rrd."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "datasets"))
+import rosbag_factory as rf  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def imported(tmp_path_factory):
+    from sensorimotor.datasets import ConvertConfig, convert, open_dataset
+
+    root = tmp_path_factory.mktemp("ros-replay")
+    bag = rf.write_bag(root / "arm.mcap", duration=2.0, gap=(1.0, 1.2))
+    (root / "map.toml").write_text(rf.MAPPING)
+    rep = convert(ConvertConfig((bag,), root / "ds", mapping=root / "map.toml"))
+    assert rep.files[0].status == "added", rep.files[0].reason
+    return root / "ds", open_dataset(root / "ds")
+
+
+def test_the_model_is_the_urdfs_tree_and_compiles(imported):
+    import mujoco
+
+    from sensorimotor.replay.geometry import load_model
+
+    ds_dir, ds = imported
+    sid = ds.session_ids[0]
+    model = load_model(ds.model_file(sid).read_text())  # the replay's own checks (no file named) and compile
+    names = [model.body(i).name for i in range(model.nbody)]
+    assert names == ["world", "base_link", "link1", "link2", "tool0"]
+    assert [model.joint(i).name for i in range(model.njnt)] == ["joint1", "joint2"]
+    np.testing.assert_allclose(model.jnt_range, [[-1.5, 1.5], [-2, 2]])
+    # oracle: the arm's closed-form kinematics at one pose against MuJoCo's of the stored model
+    data = mujoco.MjData(model)
+    data.qpos[:] = [0.3, -0.7]
+    mujoco.mj_kinematics(model, data)
+    x = rf.L1 * np.cos(0.3) + rf.L2 * np.cos(-0.4), rf.L1 * np.sin(0.3) + rf.L2 * np.sin(-0.4), rf.H
+    np.testing.assert_allclose(data.xpos[names.index("tool0")], x, atol=1e-9)
+
+
+def test_replay_draws_the_imported_robot(imported, rrd, tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    from sensorimotor.replay.recording import ReplayConfig, replay
+
+    ds_dir, ds = imported
+    out = tmp_path / "ros.rrd"
+    replay(ReplayConfig(ds_dir, out=out))
+    paths = rrd.entity_paths(out)
+    assert {"/world/base_link", "/world/base_link/link1", "/world/base_link/link1/link2",
+            "/world/base_link/link1/link2/tool0", "/world/base_link/link1/geom_capsules"} <= paths
+    frames = ds.frames(ds.session_ids[0], ["frame", "twolink_joint_position"]).to_pydict()
+    q = np.array([v if v is not None else [np.nan, np.nan] for v in frames["twolink_joint_position"]])
+    for entity, joint, offset in (("/world/base_link/link1", 0, (0, 0, rf.H)),
+                                  ("/world/base_link/link1/link2", 1, (rf.L1, 0, 0))):
+        frame, quat = rrd.column(out, entity, "Transform3D:quaternion")
+        _, trans = rrd.column(out, entity, "Transform3D:translation")
+        assert list(frame) == frames["frame"]
+        yaw = Rotation.from_quat(np.array([v[0] for v in quat])).as_rotvec()[:, 2]
+        ok = np.isfinite(q[:, joint])
+        assert (~ok).sum() >= 15  # the gap frames keep the last pose
+        np.testing.assert_allclose(yaw[ok], q[ok, joint], atol=1e-6)  # each link turned by its joint's angle
+        np.testing.assert_allclose(np.array([v[0] for v in trans]), np.tile(offset, (len(frame), 1)), atol=1e-9)
+    assert rrd.verify(out).returncode == 0
