@@ -23,6 +23,24 @@ URDF = """<?xml version="1.0"?>
 </robot>
 """
 
+#: The same arm with the masses, inertias and box visuals our simulator needs (`record babble --robot-file`).
+URDF_SIM = """<?xml version="1.0"?>
+<robot name="twolink">
+  <link name="base_link"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0"
+    iyz="0"/></inertial><visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual></link>
+  <link name="link1"><inertial><origin xyz="0.15 0 0"/><mass value="0.5"/><inertia ixx="0.001" iyy="0.004"
+    izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0.15 0 0"/><geometry><box size="0.3 0.04 0.04"/></geometry></visual></link>
+  <link name="link2"><inertial><origin xyz="0.125 0 0"/><mass value="0.3"/><inertia ixx="0.001" iyy="0.002"
+    izz="0.002" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0.125 0 0"/><geometry><box size="0.25 0.03 0.03"/></geometry></visual></link>
+  <joint name="joint1" type="revolute"><parent link="base_link"/><child link="link1"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-1.5" upper="1.5" effort="1" velocity="2"/></joint>
+  <joint name="joint2" type="revolute"><parent link="link1"/><child link="link2"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="2"/></joint>
+</robot>
+"""
+
 _TIME = "================================================================================\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
 _HEADER = ("================================================================================\nMSG: std_msgs/Header\n"
            "builtin_interfaces/Time stamp\nstring frame_id\n" + _TIME)
