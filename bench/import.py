@@ -1,6 +1,6 @@
 """Benchmark: importing a ROS 2 bag (`convert --mapping`) vs a plain `mcap` read of the same file, and memory.
 
-Run: ``.venv/bin/python bench/import.py [--seconds 60] [--long 240]``
+Run: ``.venv/bin/python bench/import.py [--seconds 60] [--long 240]`` or ``bench/import.py --size-mb 300``
 
 1. Writes a bag of the test arm (tests/datasets/rosbag_factory.py: ~100 Hz joint states, 30 Hz tf) of
    `--seconds` s, converts it through the mapping, and times a plain read of the same file
@@ -8,6 +8,13 @@ Run: ``.venv/bin/python bench/import.py [--seconds 60] [--long 240]``
    ``ratio=X.XX`` (ours / plain read: the cost of resampling and writing on top of the decode).
 2. Converts a bag of `--long` s too, each convert in a fresh subprocess, and prints both peak RSS values
    and ``memory_ratio=X.XX`` (long / short).
+
+3. ``--size-mb N`` (large mode, instead of 1 and 2): writes one bag of about N MB in the temp folder (the same
+   streams, by patching the stamps and values into pre-serialised messages: writing 1 GB takes ~1 min, not an
+   hour), converts it and reads it plainly, each in a fresh subprocess, and prints MB/s and peak RSS of both and
+   ``memory_ratio=X.XX`` (ours / plain read). ``--filler-kb K`` adds an unmapped ``/camera/image`` topic of
+   K KB messages at 10 Hz (a real bag's bulk, which the importer never decodes); default 0: only mapped streams.
+   Check ``df -h /tmp`` first.
 
 Everything is written to a temp folder that is deleted at the end.
 """
@@ -51,6 +58,100 @@ def _child(kind: str, bag: str, out: str) -> dict:
             "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
+def write_large_bag(path: Path, size_mb: float, filler_kb: int = 0) -> tuple[Path, float]:
+    """A bag of about `size_mb` MB: /joint_states (100 Hz, 2 joints), /tf (30 Hz, 2 edges), /tf_static,
+    /robot_description, and `filler_kb` KB /camera/image messages at 10 Hz. Each message type is serialised once
+    by `mcap_ros2` with sentinel values whose byte offsets are then patched (stamps, positions): the bytes are what
+    `mcap_ros2` itself writes. Returns (path, simulated seconds)."""
+    import struct
+
+    import numpy as np
+    from mcap.writer import CompressionType, Writer
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    sys.path.insert(0, str(ROOT / "tests" / "datasets"))
+    import rosbag_factory as rf
+
+    def encoder(name: str, text: str):
+        return serialize_dynamic(name, text)[name]
+
+    js_enc, tf_enc, st_enc = (encoder("sensor_msgs/msg/JointState", rf.JOINT_STATE),
+                              encoder("tf2_msgs/msg/TFMessage", rf.TF_MESSAGE), encoder("std_msgs/msg/String", rf.STRING))
+    S = [1.2345678e-300 * (i + 1) for i in range(8)]  # float sentinels
+    sec_s, ns_s = 0x5EC0_0001, 0x0ABC_0001
+
+    def offsets(data: bytes, values: list, fmt: str) -> list[int]:
+        out = []
+        for v in values:
+            k = data.find(struct.pack(fmt, v))
+            assert k >= 0 and data.find(struct.pack(fmt, v), k + 1) < 0
+            out.append(k)
+        return out
+
+    stamp = {"sec": sec_s, "nanosec": ns_s}
+    js_t = bytes(js_enc({"header": {"stamp": stamp, "frame_id": ""}, "name": ["joint1", "joint2"],
+                         "position": S[:2], "velocity": [0.0, 0.0], "effort": [0.0, 0.0]}))
+    js_sec, js_ns = offsets(js_t, [sec_s], "<i")[0], offsets(js_t, [ns_s], "<I")[0]
+    js_q = offsets(js_t, S[:2], "<d")
+
+    def tf(parent, child, xyz, k):
+        return {"header": {"stamp": {"sec": sec_s + k, "nanosec": ns_s + k}, "frame_id": parent},
+                "child_frame_id": child, "transform": {"translation": dict(zip("xyz", xyz)),
+                                                       "rotation": {"x": 0.0, "y": 0.0, "z": S[2 + 2 * k],
+                                                                    "w": S[3 + 2 * k]}}}
+    tf_t = bytes(tf_enc({"transforms": [tf("base_link", "link1", (0.0, 0.0, rf.H), 0),
+                                        tf("link1", "link2", (rf.L1, 0.0, 0.0), 1)]}))
+    tf_sec = offsets(tf_t, [sec_s, sec_s + 1], "<i")
+    tf_ns = offsets(tf_t, [ns_s, ns_s + 1], "<I")
+    tf_q = offsets(tf_t, S[2:6], "<d")
+    filler = bytes(st_enc({"data": "x" * (filler_kb * 1024)})) if filler_kb else b""
+    target = size_mb * 1e6
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.NONE)
+        w.start("ros2", "bench")
+        ids = {}
+        for topic, name, text in (("/joint_states", "sensor_msgs/msg/JointState", rf.JOINT_STATE),
+                                  ("/tf", "tf2_msgs/msg/TFMessage", rf.TF_MESSAGE),
+                                  ("/tf_static", "tf2_msgs/msg/TFMessage", rf.TF_MESSAGE),
+                                  ("/robot_description", "std_msgs/msg/String", rf.STRING),
+                                  ("/camera/image", "std_msgs/msg/String", rf.STRING)):
+            sid = w.register_schema(name, "ros2msg", text.encode())
+            ids[topic] = w.register_channel(topic, "cdr", sid)
+        w.add_message(ids["/robot_description"], rf.T0, bytes(st_enc({"data": rf.URDF})), rf.T0)
+        w.add_message(ids["/tf_static"], rf.T0, bytes(tf_enc({"transforms": [
+            {"header": {"stamp": rf._stamp(rf.T0), "frame_id": "link2"}, "child_frame_id": "tool0",
+             "transform": {"translation": {"x": rf.L2, "y": 0.0, "z": 0.0},
+                           "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}]})), rf.T0)
+        js_b, tf_b = bytearray(js_t), bytearray(tf_t)
+        written, i, block = 0, 0, 3000  # 30 s per block: 3000 joint states, 900 tf, 300 images
+        while written < target:
+            t = (i + np.arange(block)) / 100.0
+            q = rf.q_true(t)
+            for k in range(block):
+                ns = rf.T0 + (i + k) * 10_000_000
+                sec, nsec = divmod(ns, 1_000_000_000)
+                struct.pack_into("<i", js_b, js_sec, sec)
+                struct.pack_into("<I", js_b, js_ns, nsec)
+                struct.pack_into("<d", js_b, js_q[0], q[k, 0])
+                struct.pack_into("<d", js_b, js_q[1], q[k, 1])
+                w.add_message(ids["/joint_states"], ns + 4_000_000, bytes(js_b), ns + 4_000_000)
+                written += len(js_b)
+                if (i + k) % 10 == 0 and filler:
+                    w.add_message(ids["/camera/image"], ns + 1_000_000, filler, ns + 1_000_000)
+                    written += len(filler)
+                if (i + k) % 10 in (0, 3, 7):  # ~30 Hz
+                    for e in range(2):
+                        struct.pack_into("<i", tf_b, tf_sec[e], sec)
+                        struct.pack_into("<I", tf_b, tf_ns[e], nsec)
+                        struct.pack_into("<d", tf_b, tf_q[2 * e], float(np.sin(q[k, e] / 2)))
+                        struct.pack_into("<d", tf_b, tf_q[2 * e + 1], float(np.cos(q[k, e] / 2)))
+                    w.add_message(ids["/tf"], ns + 4_000_000, bytes(tf_b), ns + 4_000_000)
+                    written += len(tf_b)
+            i += block
+        w.finish()
+    return path, i / 100.0
+
+
 def _run(kind: str, bag: Path, out: Path) -> dict:
     res = subprocess.run([sys.executable, __file__, "--child", kind, str(bag), str(out)], check=True,
                          capture_output=True, text=True)
@@ -61,6 +162,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--long", type=float, default=240.0)
+    ap.add_argument("--size-mb", type=float, default=0.0, help="large mode: one bag of about this many MB")
+    ap.add_argument("--filler-kb", type=int, default=0, help="large mode: unmapped 10 Hz messages of this size")
     ap.add_argument("--child", nargs=3)
     args = ap.parse_args()
     if args.child:
@@ -70,6 +173,23 @@ def main() -> None:
     import rosbag_factory as rf
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-import-"))
+    if args.size_mb:
+        try:
+            t = time.perf_counter()
+            bag, seconds = write_large_bag(tmp / "large.mcap", args.size_mb, args.filler_kb)
+            mb = bag.stat().st_size / 1e6
+            print(f"wrote {mb:.0f} MB ({seconds:g} s of data, filler {args.filler_kb} KB) in "
+                  f"{time.perf_counter() - t:.0f} s", flush=True)
+            plain = _run("plain", bag, tmp / "unused")
+            print(f"plain mcap read: {plain['seconds']:.1f} s, {mb / plain['seconds']:.1f} MB/s, peak RSS "
+                  f"{plain['rss_mb']:.0f} MB ({plain['frames']} messages)", flush=True)
+            ours = _run("ours", bag, tmp / "ds")
+            print(f"import: {ours['seconds']:.1f} s, {mb / ours['seconds']:.1f} MB/s, peak RSS {ours['rss_mb']:.0f} MB "
+                  f"({ours['frames']} frames)")
+            print(f"ratio={ours['seconds'] / plain['seconds']:.2f} memory_ratio={ours['rss_mb'] / plain['rss_mb']:.2f}")
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        return
     try:
         short = rf.write_bag(tmp / "short.mcap", args.seconds, gap=None)
         plain = _run("plain", short, tmp / "unused")

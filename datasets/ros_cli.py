@@ -43,7 +43,8 @@ def import_mapping_cmd(
 
 def foreign_inspect(bag: Path, mapping_path: Path, as_json: bool) -> None:
     """`inspect BAG --mapping MAP`: per mapped topic the rate, jitter and gaps, and the resampled frames."""
-    from sensorimotor.datasets.ros_ingest import _robot_joints, resample
+    from sensorimotor.datasets import ros_grid as gr
+    from sensorimotor.datasets.ros_ingest import _robot_joints, never_complete, plan
     from sensorimotor.datasets.ros_mapping import load_mapping
     from sensorimotor.datasets.ros_read import read_bag, read_description, topic_stats
 
@@ -54,9 +55,18 @@ def foreign_inspect(bag: Path, mapping_path: Path, as_json: bool) -> None:
     joints = _robot_joints(mapping, description, str(bag))
     samples = read_bag(bag, mapping, joints=joints)
     stats = topic_stats(samples, mapping.gap)
-    r = resample(samples, mapping, None, str(bag))
-    report = {"bag": str(bag), "fps": r["fps"], "frames": len(r["t"]), "gap_frames": int(r["qgap"].sum()),
-              "effector_gap_frames": int(r["hgap"].sum()) if r["hgap"] is not None else None,
+    urdf = Path(mapping.urdf).read_bytes() if mapping.urdf is not None else description
+    p = plan(samples, mapping, None, str(bag), urdf)
+    gaps, hand_gaps, seen = 0, 0, {name: 0 for name in p.objects}
+    for _, w in gr.windows(p, 4096):  # counted window by window: flat memory
+        gaps += int(w["qgap"].sum())
+        hand_gaps += int(w["hgap"].sum()) if w["hgap"] is not None else 0
+        for name, (_, g) in w["objects"].items():
+            seen[name] += int((~g).sum())
+    never_complete(p, mapping, p.n - hand_gaps, seen, str(bag))
+    r = {"fps": p.fps}
+    report = {"bag": str(bag), "fps": p.fps, "frames": p.n, "gap_frames": gaps,
+              "effector_gap_frames": hand_gaps if p.hand is not None else None,
               "joints": list(joints),
               "topics": {t: {"schema": s.schema, "messages": s.messages, "rate_hz": s.rate, "jitter_s": s.jitter,
                              "gaps": s.gaps} for t, s in stats.items()}}

@@ -20,13 +20,13 @@ from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets.ingest import PARQUET_OPTIONS, StagedSession
 from sensorimotor.datasets.ros_mapping import Mapping
 from sensorimotor.datasets.ros_read import Samples, bag_files, read_bag, read_description, topic_stats
+from sensorimotor.datasets import ros_grid as gr
 from sensorimotor.datasets import ros_labels as lb
 from sensorimotor.datasets import ros_resample as rs
 from sensorimotor.datasets.ros_model import urdf_to_mjcf
 from sensorimotor.errors import InputFileError
 
 MAX_URDF_BYTES = 8 << 20
-MAX_FRAMES = 50_000_000  # 5.8 days at 100 Hz: a grid beyond it is a bad stamp, not a session
 
 
 def bag_sha256(path: Path, mapping: Mapping, fps: float | None = None) -> str:
@@ -120,34 +120,30 @@ def _tf_path(samples: Samples, base: str, frame: str, source: str, what: str = "
     return path[::-1]
 
 
-def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str,
-             urdf: str | bytes | None = None) -> dict[str, Any]:
-    """Frame times, joint positions/velocities, effector xyz and gap masks on the fixed-rate grid."""
+def plan(samples: Samples, mapping: Mapping, fps: float | None, source: str,
+         urdf: str | bytes | None = None) -> gr.Plan:
+    """The grid and the sorted streams of the mapped parts (checked: times, rate, effector, objects)."""
     if not samples.js_t:
         raise InputFileError(f"{source}: no {mapping.joint_states} message could be read")
-    ts = np.asarray(samples.js_t, np.int64)
-    qs = np.vstack(samples.js_q)
-    if len(ts) > 1 and ts.min() == ts.max():
+    js = gr.Stream.of(samples.js_t, samples.js_q)
+    ts = js.ts
+    if len(samples.js_t) > 1 and len(ts) == 1:
         raise InputFileError(f"{source}: every {mapping.joint_states} message has the same time {int(ts[0])} ns "
                              f"(time.source = {mapping.time_source!r}; unset header stamps? try time.source = \"log\")")
     rate = fps or mapping.fps or rs.median_rate(ts)
     if not rate or not np.isfinite(rate):
         raise InputFileError(f"{source}: one {mapping.joint_states} message only: pass --fps")
-    n = int((ts.max() - ts.min()) * rate / 1e9) + 1
-    if n > MAX_FRAMES:
-        raise InputFileError(f"{source}: {n:,} frames at {rate:g} Hz, over the limit of {MAX_FRAMES:,} (bad stamps?)")
-    at = rs.grid(int(ts.min()), int(ts.max()), rate)
-    gap_ns = int(mapping.gap * 1e9)
-    q, qgap = rs.linear(ts, qs, at, gap_ns)
-    qd = np.gradient(q, at / 1e9, axis=0) if len(at) > 1 else np.zeros_like(q)
-    hand = hgap = None
+    n = gr.grid_size(int(ts[0]), int(ts[-1]), rate)
+    gr.check_frames(n, rate, source)
+    p = gr.Plan(int(ts[0]), n, float(rate), int(mapping.gap * 1e9), js, samples.joints)
     if mapping.effector_link is not None and mapping.effector_frame is None:
-        from sensorimotor.datasets.ros_fk import fk_positions
-
         if urdf is None:
             raise InputFileError(f"{source}: effector.link needs the URDF (robot.urdf or robot.description_topic)")
-        hand = fk_positions(urdf, mapping.effector_base, mapping.effector_link, samples.joints, q, source)
-        hgap = ~np.isfinite(hand).all(axis=1)
+        p.hand, p.fk = "fk", (urdf, mapping.effector_base, mapping.effector_link, source)
+        from sensorimotor.datasets.ros_fk import fk_positions
+
+        fk_positions(urdf, mapping.effector_base, mapping.effector_link, samples.joints, np.zeros((1, len(
+            samples.joints))), source)  # the chain is checked before anything is written
     elif mapping.effector_frame is None and mapping.effector_pose_topic is not None:
         if not samples.pose_t:
             raise InputFileError(f"{source}: no {mapping.effector_pose_topic} message (the mapping's effector pose)")
@@ -155,27 +151,40 @@ def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str,
         if mapping.effector_base is not None and other:
             raise InputFileError(f"{source}: {mapping.effector_pose_topic} poses are in frame {other[0]!r}, not the "
                                  f"mapping's effector.base {mapping.effector_base!r} (set effector.base to it)")
-        hand, hgap = rs.linear(np.asarray(samples.pose_t, np.int64), np.vstack(samples.pose_v), at, gap_ns)
+        p.hand, p.pose = "pose", gr.Stream.of(samples.pose_t, samples.pose_v)
     elif mapping.effector_frame is not None:
-        edges = _tf_path(samples, mapping.effector_base, mapping.effector_frame, source)
-        poses = [rs.poses(np.asarray(samples.tf[e][0]), np.vstack(samples.tf[e][1]), at, gap_ns) for e in edges]
-        hand = rs.chain(poses)
-        hgap = ~np.isfinite(hand).all(axis=1)
-        if hgap.all():
-            raise InputFileError(f"{source}: the tf chain from {mapping.effector_base!r} to the effector "
-                                 f"{mapping.effector_frame!r} is never complete at any frame")
-    cmd = rs.hold(np.asarray(samples.cmd_t), np.vstack(samples.cmd_q), at) if samples.cmd_t else None
-    objects = {}
+        p.hand = "tf"
+        p.edges = [gr.Stream.of(*samples.tf[e])
+                   for e in _tf_path(samples, mapping.effector_base, mapping.effector_frame, source)]
+    if samples.cmd_t:
+        p.cmd = gr.Stream.of(samples.cmd_t, samples.cmd_q)
     for name in mapping.objects:  # each object frame: its position in objects.base, like the effector's
-        edges = _tf_path(samples, mapping.objects_base, name, source, "object")
-        xyz = rs.chain([rs.poses(np.asarray(samples.tf[e][0]), np.vstack(samples.tf[e][1]), at, gap_ns)
-                        for e in edges])
-        objects[name] = (xyz, ~np.isfinite(xyz).all(axis=1))
-        if objects[name][1].all():
+        p.objects[name] = [gr.Stream.of(*samples.tf[e])
+                           for e in _tf_path(samples, mapping.objects_base, name, source, "object")]
+    return p
+
+
+def never_complete(p: gr.Plan, mapping: Mapping, hand_frames: int, object_frames: dict[str, int],
+                   source: str) -> None:
+    """Refuse a tf chain (effector or object) complete at no frame (counts of the frames where it is)."""
+    if p.hand == "tf" and hand_frames == 0:
+        raise InputFileError(f"{source}: the tf chain from {mapping.effector_base!r} to the effector "
+                             f"{mapping.effector_frame!r} is never complete at any frame")
+    for name, k in object_frames.items():
+        if k == 0:
             raise InputFileError(f"{source}: the tf chain from {mapping.objects_base!r} to the object {name!r} is "
                                  "never complete at any frame")
-    return {"t": at, "fps": rate, "q": q, "qd": qd, "qgap": qgap, "hand": hand, "hgap": hgap, "cmd": cmd,
-            "objects": objects}
+
+
+def resample(samples: Samples, mapping: Mapping, fps: float | None, source: str,
+             urdf: str | bytes | None = None) -> dict[str, Any]:
+    """The whole grid at once (`ros_grid.window` of every frame; for small logs and tests): frame times, joint
+    positions/velocities, effector xyz, objects and gap masks, and `fps`."""
+    p = plan(samples, mapping, fps, source, urdf)
+    r = gr.window(p, 0, p.n)
+    never_complete(p, mapping, int((~r["hgap"]).sum()) if r["hgap"] is not None else 1,
+                   {k: int((~g).sum()) for k, (_, g) in r["objects"].items()}, source)
+    return r | {"fps": p.fps}
 
 
 def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, recover: bool = False,
@@ -197,14 +206,16 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     joints = _robot_joints(mapping, description, source)
     samples = read_bag(path, mapping, joints=joints, recover=recover)
     urdf = Path(mapping.urdf).read_bytes() if mapping.urdf is not None else description
-    r = resample(samples, mapping, fps, source, urdf)
-    n = len(r["t"])
+    p = plan(samples, mapping, fps, source, urdf)
+    n = p.n
     segments: list[lb.Segment] = []
     if mapping.segments_topic is not None:
-        segments = lb.from_topic(samples.labels, r["t"])
+        segments = lb.from_topic(samples.labels, p.first_at, n)
     elif mapping.segments_csv is not None:
-        segments = lb.from_csv(mapping.segments_csv, r["t"])
-    per_frame = lb.frame_columns(segments, n)
+        segments = lb.from_csv(mapping.segments_csv, p.first_at, p.t0)
+    stats = topic_stats(samples, mapping.gap)
+    recovered = samples.damage is not None
+    del samples  # the plan holds the sorted streams; the read buffers can go
     # The robot as replay draws it: the URDF's tree as a self-contained MJCF, named by its hash like our models.
     mjcf = urdf_to_mjcf(urdf, source).encode() if urdf is not None else None
     mjcf_sha = hashlib.sha256(mjcf).hexdigest() if mjcf is not None else None
@@ -228,58 +239,61 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     def fsl(v: np.ndarray, mask: np.ndarray | None) -> pa.Array:
         return pa.FixedSizeListArray.from_arrays(pa.array(np.ascontiguousarray(v).reshape(-1)), v.shape[1],
                                                  mask=pa.array(mask) if mask is not None and mask.any() else None)
+    gap_frames = hand_gaps = 0
+    seen = {name: 0 for name in p.objects}
     try:
-        for s in range(0, n, batch_frames):
-            sl = slice(s, min(n, s + batch_frames))
-            k = sl.stop - sl.start
-            gap = r["qgap"][sl]
-            q = np.nan_to_num(r["q"][sl])
-            qd = np.nan_to_num(r["qd"][sl])
+        for start, r in gr.windows(p, batch_frames):  # one window of frames at a time: flat memory
+            k = len(r["t"])
+            frame = np.arange(start, start + k)
+            gap = r["qgap"]
+            gap_frames += int(gap.sum())
             nulls = pa.nulls(k, pa.list_(pa.float64()))
-            values = {"joint_position": fsl(q, gap), "joint_velocity": fsl(qd, gap),
+            values = {"joint_position": fsl(np.nan_to_num(r["q"]), gap),
+                      "joint_velocity": fsl(np.nan_to_num(r["qd"]), gap),
                       "joint_effort": fsl(np.zeros((k, width)), np.ones(k, bool)),
                       "joint_command": fsl(np.zeros((k, width)), np.ones(k, bool)) if r["cmd"] is None else
-                      fsl(np.nan_to_num(r["cmd"][sl]), ~np.isfinite(r["cmd"][sl]).all(axis=1))}
-            columns = {"t": pa.array(r["t"][sl], pa.int64()), "frame": pa.array(np.arange(sl.start, sl.stop)),
+                      fsl(np.nan_to_num(r["cmd"]), ~np.isfinite(r["cmd"]).all(axis=1))}
+            per_frame = lb.frame_columns(segments, start, start + k)
+            columns = {"t": pa.array(r["t"], pa.int64()), "frame": pa.array(frame),
                        "sim_qpos": nulls, "mocap_pos": nulls, "mocap_quat": nulls, "object_pos": nulls,
-                       "segment": pa.array(per_frame["segment"][sl], pa.int64()),
-                       "action": pa.array(per_frame["action"][sl], pa.string()),
-                       "target": pa.array(per_frame["target"][sl], pa.string()),
-                       "episode": pa.array(per_frame["episode"][sl], pa.int64())}
+                       "segment": pa.array(per_frame["segment"], pa.int64()),
+                       "action": pa.array(per_frame["action"], pa.string()),
+                       "target": pa.array(per_frame["target"], pa.string()),
+                       "episode": pa.array(per_frame["episode"], pa.int64())}
             columns.update({cols[qn]: arr for qn, arr in values.items()})
             fw.write_table(pa.Table.from_arrays([columns[c] for c in schema.names], schema=schema))
+            if r["hgap"] is not None:
+                hand_gaps += int(r["hgap"].sum())
+            for name, (_, g) in r["objects"].items():
+                seen[name] += int((~g).sum())
             tracks = ([(effector, r["hand"], r["hgap"])] if effector is not None else []) + \
-                [(name, xyz, gap) for name, (xyz, gap) in r["objects"].items()]
-            for name, xyz_all, gap_all in tracks:  # one row per frame and marker: the effector, then objects
-                xyz = xyz_all[sl]
-                det = ~gap_all[sl]
+                [(name, xyz, g) for name, (xyz, g) in r["objects"].items()]
+            for name, xyz, g in tracks:  # one row per frame and marker: the effector, then the objects
                 mw.write_table(pa.Table.from_arrays([
-                    pa.array(r["t"][sl], pa.int64()), pa.array(np.arange(sl.start, sl.stop)),
-                    pa.array([name] * k, pa.string()), pa.array(det), pa.array(np.zeros(k, bool)),
+                    pa.array(r["t"], pa.int64()), pa.array(frame),
+                    pa.array([name] * k, pa.string()), pa.array(~g), pa.array(np.zeros(k, bool)),
                     pa.nulls(k, pa.float64()), pa.nulls(k, pa.float64()), fsl(xyz, None), fsl(xyz, None),
                 ], schema=fmt.MARKERS_SCHEMA))
     finally:
         fw.close()
         mw.close()
-    stats = topic_stats(samples, mapping.gap)
+    never_complete(p, mapping, n - hand_gaps, seen, source)
     params = {"source": "foreign", "mapping_sha256": hashlib.sha256(mapping.text.encode()).hexdigest(),
-              "gap_frames": int(r["qgap"].sum()),
-              "effector_gap_frames": int(r["hgap"].sum()) if r["hgap"] is not None else None,
+              "gap_frames": gap_frames, "effector_gap_frames": hand_gaps if p.hand is not None else None,
               "topics": {t: {"schema": s.schema, "messages": s.messages, "rate_hz": round(s.rate, 3),
                              "jitter_s": round(s.jitter, 6), "gaps": s.gaps} for t, s in stats.items()}}
-    recovered = samples.damage is not None
     src_bytes = sum(f.stat().st_size for f in bag_files(path))
     row = {
         "session": sid, "kind": mapping.kind, "behaviour": mapping.behaviour, "strategy": None,
         "params": json.dumps(params, sort_keys=True), "arm": mapping.arm, "robot": robot, "robots": [robot],
-        "effector": effector, "tool": False, "seed": None, "fps": float(r["fps"]), "timestep": None,
-        "duration": n / r["fps"], "duration_requested": None, "frames": n,
-        "detections": int((~r["hgap"]).sum()) if r["hgap"] is not None else 0,
-        "markers": ([effector] if effector else []) + list(r["objects"]), "sim_joints": list(joints),
+        "effector": effector, "tool": False, "seed": None, "fps": p.fps, "timestep": None,
+        "duration": n / p.fps, "duration_requested": None, "frames": n,
+        "detections": n - hand_gaps if p.hand is not None else 0,
+        "markers": ([effector] if effector else []) + list(p.objects), "sim_joints": list(joints),
         "mjcf_sha256": mjcf_sha,
         "package_version": None, "wall_clock_start": None, "vision": None,
         "source_file": path.name, "source_sha256": sha256, "source_bytes": src_bytes,
         "interrupted": None, "recovered": recovered, "frames_salvaged": n if recovered else None,
     }
-    markers_rows = n * ((1 if effector else 0) + len(r["objects"]))
+    markers_rows = n * ((1 if effector else 0) + len(p.objects))
     return StagedSession(sid, staging, row, lb.rows(segments, sid), mjcf_sha, n, markers_rows, entries)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -32,8 +33,8 @@ def _label(text: str) -> tuple[str, str | None]:
     return action.strip(), (target.strip() or None)
 
 
-def from_topic(labels: list[tuple[int, str]], t: np.ndarray) -> list[Segment]:
-    """Segments of (time ns, text) messages over the frame times `t` (n,) int64 ns."""
+def from_topic(labels: list[tuple[int, str]], first_at: Callable[[int], int], n: int) -> list[Segment]:
+    """Segments of (time ns, text) messages over n frames (`first_at(t)`: the first frame at or after t ns)."""
     out: list[Segment] = []
     labels = sorted(labels, key=lambda x: x[0])
     for k, (t0, text) in enumerate(labels):
@@ -41,15 +42,16 @@ def from_topic(labels: list[tuple[int, str]], t: np.ndarray) -> list[Segment]:
         if not action:
             continue
         t1 = labels[k + 1][0] if k + 1 < len(labels) else None
-        start = int(np.searchsorted(t, t0, side="left"))
-        end = int(np.searchsorted(t, t1, side="left")) if t1 is not None else len(t)
+        start = first_at(t0)
+        end = first_at(t1) if t1 is not None else n
         if end > start:
             out.append((start, end, action, target, None))
     return out
 
 
-def from_csv(path: Path, t: np.ndarray) -> list[Segment]:
-    """Segments of a CSV of time ranges (s from the first frame) over the frame times `t` (n,) int64 ns.
+def from_csv(path: Path, first_at: Callable[[int], int], t0: int) -> list[Segment]:
+    """Segments of a CSV of time ranges (s from the first frame, at `t0` ns); `first_at(t)`: the first frame at
+    or after t ns.
 
     Raises:
         InputFileError: not a file, too large, no/unknown header columns, a bad number, overlapping ranges.
@@ -72,7 +74,6 @@ def from_csv(path: Path, t: np.ndarray) -> list[Segment]:
     col = {h: i for i, h in enumerate(header)}
     out: list[Segment] = []
     ranges = []
-    t0 = int(t[0]) if len(t) else 0
     for line, row in enumerate(rows, start=2):
         if not any(c.strip() for c in row):
             continue
@@ -93,8 +94,8 @@ def from_csv(path: Path, t: np.ndarray) -> list[Segment]:
         if not action:
             raise InputFileError(f"{path}: line {line}: the action is empty")
         ranges.append((a, b, line))
-        start = int(np.searchsorted(t, t0 + round(a * 1e9), side="left"))
-        end = int(np.searchsorted(t, t0 + round(b * 1e9), side="left"))
+        start = first_at(t0 + round(a * 1e9))
+        end = first_at(t0 + round(b * 1e9))
         if end > start:
             out.append((start, end, action, target, episode))
     ranges.sort()
@@ -104,17 +105,20 @@ def from_csv(path: Path, t: np.ndarray) -> list[Segment]:
     return sorted(out)
 
 
-def frame_columns(segments: list[Segment], n: int) -> dict[str, list]:
-    """Per-frame `segment` (index into `segments`), `action`, `target`, `episode` (None outside segments)."""
-    seg: list[int | None] = [None] * n
-    act: list[str | None] = [None] * n
-    tgt: list[str | None] = [None] * n
-    epi: list[int | None] = [None] * n
+def frame_columns(segments: list[Segment], lo: int, hi: int) -> dict[str, list]:
+    """Frames lo..hi-1's `segment` (index into `segments`), `action`, `target`, `episode` (None outside)."""
+    k = hi - lo
+    seg: list[int | None] = [None] * k
+    act: list[str | None] = [None] * k
+    tgt: list[str | None] = [None] * k
+    epi: list[int | None] = [None] * k
     for i, (a, b, action, target, episode) in enumerate(segments):
-        seg[a:b] = [i] * (b - a)
-        act[a:b] = [action] * (b - a)
-        tgt[a:b] = [target] * (b - a)
-        epi[a:b] = [episode] * (b - a)
+        a, b = max(a, lo) - lo, min(b, hi) - lo
+        if b > a:
+            seg[a:b] = [i] * (b - a)
+            act[a:b] = [action] * (b - a)
+            tgt[a:b] = [target] * (b - a)
+            epi[a:b] = [episode] * (b - a)
     return {"segment": seg, "action": act, "target": tgt, "episode": epi}
 
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from sensorimotor.datasets.ros_columns import Column
 from sensorimotor.datasets.ros_mapping import Mapping
 from sensorimotor.errors import InputFileError
 
@@ -77,28 +78,36 @@ class TopicStats:
 
 @dataclass
 class Samples:
-    """What a bag holds for the mapping. Times are int64 ns (the mapping's time source)."""
+    """What a bag holds for the mapping. Times are int64 ns (the mapping's time source); numbers are kept in
+    compact `Column`s (8 bytes each), never as per-message objects."""
 
     joints: tuple[str, ...] = ()
-    js_t: list[int] = field(default_factory=list)
-    js_q: list[np.ndarray] = field(default_factory=list)
-    #: (parent, child) -> [times], [xyz + quat xyzw]; static edges hold one sample at t = -1
-    tf: dict[tuple[str, str], tuple[list[int], list[np.ndarray]]] = field(default_factory=dict)
+    js_t: Column = field(default_factory=lambda: Column(np.int64))
+    js_q: Column = field(default_factory=Column)
+    #: (parent, child) -> times, (m, 7) xyz + quat xyzw; static edges hold one sample at t = -1
+    tf: dict[tuple[str, str], tuple[Column, Column]] = field(default_factory=dict)
     static: set[tuple[str, str]] = field(default_factory=set)
     description: str | None = None
     #: joint commands (targets in force from each message on), in `joints` order; NaN for a joint not commanded
-    cmd_t: list[int] = field(default_factory=list)
-    cmd_q: list[np.ndarray] = field(default_factory=list)
+    cmd_t: Column = field(default_factory=lambda: Column(np.int64))
+    cmd_q: Column = field(default_factory=Column)
     #: the effector's pose topic (PoseStamped): times and positions (its frame is the message's)
-    pose_t: list[int] = field(default_factory=list)
-    pose_v: list[np.ndarray] = field(default_factory=list)
+    pose_t: Column = field(default_factory=lambda: Column(np.int64))
+    pose_v: Column = field(default_factory=Column)
     pose_frames: set[str] = field(default_factory=set)  # the poses' header frame_ids (checked against the base)
     #: segment labels of the mapping's string topic: (time, text) per message
     labels: list[tuple[int, str]] = field(default_factory=list)
     topics: dict[str, str] = field(default_factory=dict)
     stats: dict[str, TopicStats] = field(default_factory=dict)
-    times: dict[str, list[int]] = field(default_factory=dict)
+    times: dict[str, Column] = field(default_factory=dict)
     damage: str | None = None
+
+    def time(self, topic: str, t: int) -> None:
+        """Count a message of `topic` at `t` ns (for its rate, jitter and gaps)."""
+        col = self.times.get(topic)
+        if col is None:
+            col = self.times[topic] = Column(np.int64)
+        col.append(int(t))
 
 
 def _stamp(msg: Any) -> int | None:
@@ -208,27 +217,28 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                                          f"but {len(pos)} positions")
                 out.js_t.append(int(t))
                 out.js_q.append(np.asarray(pos, np.float64)[index])
-                out.times.setdefault(m.topic, []).append(int(t))
+                out.time(m.topic, t)
             elif m.topic in mapping.transforms:
                 static = m.topic.endswith("_static")
                 for parent, child, stamp, v in _transforms(m.msg):
                     key = (parent.lstrip("/"), child.lstrip("/"))
                     if key not in out.tf and len(out.tf) >= MAX_TF_EDGES:
                         raise InputFileError(f"{f}: more than {MAX_TF_EDGES:,} distinct tf edges (refused)")
-                    ts, vs = out.tf.setdefault(key, ([], []))
+                    ts, vs = out.tf.setdefault(key, (Column(np.int64), Column(np.float64, 7)))
                     if static:
                         out.static.add(key)
-                        ts[:], vs[:] = [-1], [np.asarray(v)]
+                        ts.clear(), vs.clear()
+                        ts.append(-1), vs.append(v)
                         continue
                     tt = stamp if header and stamp is not None else m.log_time
                     ts.append(int(tt))
-                    vs.append(np.asarray(v, np.float64))
-                out.times.setdefault(m.topic, []).append(int(m.log_time))
+                    vs.append(v)
+                out.time(m.topic, m.log_time)
             elif m.topic == mapping.joint_commands:
                 stamp = _stamp(m.msg) if header and not isinstance(m.msg, dict) else None
                 out.cmd_t.append(int(stamp if stamp else m.log_time))
                 out.cmd_q.append(_command(m.msg, joints))
-                out.times.setdefault(m.topic, []).append(int(m.log_time))
+                out.time(m.topic, m.log_time)
             elif m.topic == mapping.effector_pose_topic:  # geometry_msgs/msg/PoseStamped: the hand's pose
                 pose = m.msg["pose"] if isinstance(m.msg, dict) else m.msg.pose
                 p, o = (pose["position"], pose["orientation"]) if isinstance(pose, dict) else \
@@ -241,13 +251,13 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                 fid = (h.get("frame_id") if isinstance(h, dict) else getattr(h, "frame_id", None)) if h else None
                 if fid is not None and len(out.pose_frames) < 16:
                     out.pose_frames.add(str(fid).lstrip("/"))
-                out.times.setdefault(m.topic, []).append(int(m.log_time))
+                out.time(m.topic, m.log_time)
             elif m.topic == mapping.segments_topic:  # std_msgs/msg/String: a label in force from here on
                 if len(out.labels) >= MAX_LABELS:
                     raise InputFileError(f"{f}: more than {MAX_LABELS:,} messages on {m.topic} (segment labels)")
                 text = m.msg.get("data") if isinstance(m.msg, dict) else getattr(m.msg, "data", None)
                 out.labels.append((int(m.log_time), str(text if text is not None else "")[:256]))
-                out.times.setdefault(m.topic, []).append(int(m.log_time))
+                out.time(m.topic, m.log_time)
             elif m.topic == mapping.description_topic and out.description is None:
                 msg = m.msg
                 out.description = msg.get("data") if isinstance(msg, dict) else msg.data
@@ -274,7 +284,7 @@ def topic_stats(samples: Samples, gap_s: float) -> dict[str, TopicStats]:
     for topic, ts in samples.times.items():
         s = TopicStats(topic, samples.topics.get(topic, ""), len(ts))
         if len(ts) > 1:
-            dt = np.diff(np.sort(np.asarray(ts, np.int64))) / 1e9
+            dt = np.diff(np.sort(ts.array())) / 1e9
             dt = dt[dt > 0]
             if len(dt):
                 s.rate = float(1.0 / np.median(dt))

@@ -206,3 +206,27 @@ def test_bad_optional_parts_of_a_mapping(change, message):
 
     with pytest.raises(ConfigError, match=message):
         parse_mapping(rf.MAPPING.replace(*change))
+
+
+def test_windows_give_the_same_session_as_one_pass(bag, tmp_path):
+    """The grid is computed window by window (flat memory): windows of 7 frames (each cut between two samples, a
+    gap, a label change) write the same frames and markers as one window of the whole session."""
+    cmd = rf.write_bag(tmp_path / "all.mcap", duration=3.0, gap=(1.0, 1.3), objects=True, labels=LABELS,
+                       command=True, pose=True)
+    mapping = (rf.MAPPING + '[objects]\nframes = ["cup", "shelf"]\n[segments]\ntopic = "/label"\n'
+               '[joint_commands]\ntopic = "/joint_command"\n')
+    tables = []
+    for name, size in (("one", 1 << 20), ("sevens", 7)):
+        rep = _convert(cmd, tmp_path, mapping, name, batch_frames=size)
+        assert rep.files[0].status == "added", rep.files[0].reason
+        tables.append((_frames(tmp_path / name),
+                       pq.read_table(next((tmp_path / name / "markers").glob("*/*.parquet"))).to_pydict()))
+    (f1, m1), (f7, m7) = tables
+    assert f1.keys() == f7.keys() and m1.keys() == m7.keys()
+    for key in f1:
+        assert f1[key] == f7[key], key
+    # marker rows come window by window (each window: the effector's, then each object's): the same rows
+    rows = [sorted(zip(*(m[k] for k in m)), key=lambda r: (r[2], r[1])) for m in (m1, m7)]
+    assert rows[0] == rows[1] and len(rows[0]) == 3 * len(f1["t"])
+    assert sum(v is None for v in f1["twolink_joint_position"]) >= 20  # the gap is in there
+    assert {a for a in f1["action"]} == {None, "reach", "wave"}
