@@ -34,6 +34,8 @@ class Stream:
         vs = vs.array() if isinstance(vs, Column) else np.asarray(vs, np.float64)
         if len(ts) == 1 and ts[0] == -1:
             return cls(ts.copy(), vs.copy())
+        if len(ts) < 2 or bool((ts[1:] > ts[:-1]).all()):  # already sorted, no repeats (the usual case): no copy
+            return cls(ts, vs)
         return cls(*rs._sorted(ts, vs))
 
     def around(self, first: int, last: int) -> tuple[np.ndarray, np.ndarray]:

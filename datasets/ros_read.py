@@ -284,7 +284,8 @@ def topic_stats(samples: Samples, gap_s: float) -> dict[str, TopicStats]:
     for topic, ts in samples.times.items():
         s = TopicStats(topic, samples.topics.get(topic, ""), len(ts))
         if len(ts) > 1:
-            dt = np.diff(np.sort(ts.array())) / 1e9
+            t = ts.array()
+            dt = np.diff(t if bool((t[1:] >= t[:-1]).all()) else np.sort(t)) / 1e9
             dt = dt[dt > 0]
             if len(dt):
                 s.rate = float(1.0 / np.median(dt))

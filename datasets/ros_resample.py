@@ -17,8 +17,8 @@ def grid(t0: int, t1: int, fps: float) -> np.ndarray:
 
 
 def median_rate(ts: np.ndarray) -> float:
-    """Hz: 1 / the median interval of the sorted times `ts` (ns)."""
-    dt = np.diff(np.sort(ts))
+    """Hz: 1 / the median interval of the times `ts` (ns, sorted)."""
+    dt = np.diff(ts)
     dt = dt[dt > 0]
     if not len(dt):
         return 0.0
