@@ -230,3 +230,18 @@ def test_windows_give_the_same_session_as_one_pass(bag, tmp_path):
     assert rows[0] == rows[1] and len(rows[0]) == 3 * len(f1["t"])
     assert sum(v is None for v in f1["twolink_joint_position"]) >= 20  # the gap is in there
     assert {a for a in f1["action"]} == {None, "reach", "wave"}
+
+
+def test_many_bags_fan_out_over_jobs(tmp_path):
+    """`convert --jobs 2` with a mapping: three bags in two worker processes give the sessions one process does."""
+    bags = [rf.write_bag(tmp_path / f"b{i}.mcap", duration=1.0, seed=i, gap=None) for i in range(3)]
+    (tmp_path / "map.toml").write_text(rf.MAPPING)
+    reps = {jobs: convert(ConvertConfig(tuple(bags), tmp_path / f"ds{jobs}", mapping=tmp_path / "map.toml",
+                                        jobs=jobs)) for jobs in (1, 2)}
+    assert [o.status for o in reps[2].files] == ["added"] * 3, [o.reason for o in reps[2].files]
+    assert [(o.session, o.frames) for o in reps[2].files] == [(o.session, o.frames) for o in reps[1].files]
+    assert len({o.session for o in reps[2].files}) == 3
+    for o in reps[1].files:
+        a = pq.read_table(tmp_path / "ds1" / "frames" / f"session={o.session}").to_pydict()
+        b = pq.read_table(tmp_path / "ds2" / "frames" / f"session={o.session}").to_pydict()
+        assert a == b
