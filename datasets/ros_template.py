@@ -91,6 +91,20 @@ def starting_mapping(bags: list[Path]) -> str:
     else:
         lines += ["# [effector]  # no tf frames found: name the hand frame and its base", "# frame = \"tool0\"",
                   "# base = \"base_link\"", ""]
+    if parents:  # the frames off the effector's chain may be objects: offered, commented out
+        chain, cur = set(), leaf
+        while cur in parents and len(chain) < 256:
+            chain.add(cur)
+            cur = parents[cur]
+        others = sorted(set(parents) - chain - {cur})[:20]
+        if others:
+            lines += ["# [objects]  # optional: tf frames of objects, each a marker (position in effector.base)",
+                      "# frames = [" + ", ".join(_q(_c(o)) for o in others) + "]  # the other tf frames seen", ""]
+    strings = [t for t in _pick(topics, STRING_TYPES, "label") if "robot_description" not in t]
+    if strings:
+        lines += ["# [segments]  # optional: labels \"action\" or \"action:target\" in force until the next message",
+                  f"# topic = {_q(_c(strings[0]))}  # string topics seen: {_c(', '.join(strings))}",
+                  "# csv = \"labels.csv\"  # or: start,end,action[,target][,episode] (s from the first frame)", ""]
     desc = [t for t in _pick(topics, STRING_TYPES, "robot_description") if "robot_description" in t]
     lines += ["[robot]", "name = \"robot\"  # the dataset's name for it (a-z, 0-9, _)"]
     if desc:

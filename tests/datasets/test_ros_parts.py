@@ -245,3 +245,20 @@ def test_many_bags_fan_out_over_jobs(tmp_path):
         a = pq.read_table(tmp_path / "ds1" / "frames" / f"session={o.session}").to_pydict()
         b = pq.read_table(tmp_path / "ds2" / "frames" / f"session={o.session}").to_pydict()
         assert a == b
+
+
+def test_import_mapping_offers_the_objects_and_the_label_topic(bag, tmp_path):
+    from sensorimotor.datasets.ros_template import starting_mapping
+
+    text = starting_mapping([bag])
+    assert '# frames = ["cup", "shelf"]  # the other tf frames seen' in text
+    assert '# topic = "/label"  # string topics seen: /label' in text
+    edited = text.replace("# [objects]", "[objects]").replace("# frames =", "frames =") \
+        .replace("# [segments]", "[segments]").replace('# topic = "/label"', 'topic = "/label"')
+    rep = _convert(bag, tmp_path, edited)
+    assert rep.files[0].status == "added", rep.files[0].reason
+    from sensorimotor.datasets import open_dataset
+
+    ds = open_dataset(tmp_path / "ds")
+    assert ds.session_row(ds.session_ids[0])["markers"] == ["tool0", "cup", "shelf"]
+    assert [s["action"] for s in ds.segments.to_pylist()] == ["reach", "wave"]
