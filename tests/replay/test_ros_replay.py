@@ -68,4 +68,21 @@ def test_replay_draws_the_imported_robot(imported, rrd, tmp_path):
         assert (~ok).sum() >= 15  # the gap frames keep the last pose
         np.testing.assert_allclose(yaw[ok], q[ok, joint], atol=1e-6)  # each link turned by its joint's angle
         np.testing.assert_allclose(np.array([v[0] for v in trans]), np.tile(offset, (len(frame), 1)), atol=1e-9)
+    # the hand drawn (the imported tf's tool0) sits on the drawn robot's tool0 (URDF kinematics of the imported
+    # joint positions), composed from the .rrd's own transforms
+    poses = {}
+    for entity in ("/world/base_link", "/world/base_link/link1", "/world/base_link/link1/link2",
+                   "/world/base_link/link1/link2/tool0"):
+        _, tr = rrd.column(out, entity, "Transform3D:translation")
+        _, qu = rrd.column(out, entity, "Transform3D:quaternion")
+        poses[entity] = (np.array([v[0] for v in tr]), Rotation.from_quat(np.array([v[0] for v in qu])))
+    pos, rot = np.zeros((len(q), 3)), Rotation.identity(len(q))
+    for t, r in poses.values():
+        pos, rot = pos + rot.apply(t), rot * r
+    frame, points = rrd.column(out, "/world/markers", "Points3D:positions")
+    ok = np.isfinite(q).all(axis=1)
+    drawn = {int(f): np.array(p[0]) for f, p in zip(frame, points) if len(p) == 1}
+    hit = [f for f in range(len(q)) if ok[f] and f in drawn]
+    assert len(hit) > 0.8 * len(q)
+    np.testing.assert_allclose(np.array([drawn[f] for f in hit]), pos[hit], atol=2e-3)  # tf vs URDF: 30 Hz slerp
     assert rrd.verify(out).returncode == 0
