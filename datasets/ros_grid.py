@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.datasets import ros_resample as rs
-from sensorimotor.datasets.ros_columns import Column
+from sensorimotor.datasets.ros_columns import Column, release
 from sensorimotor.errors import InputFileError
 
 MAX_FRAMES = 50_000_000  # 5.8 days at 100 Hz: a grid beyond it is a bad stamp, not a session
@@ -30,13 +30,26 @@ class Stream:
 
     @classmethod
     def of(cls, ts: Column | np.ndarray, vs: Column | np.ndarray) -> Stream:
-        ts = ts.array() if isinstance(ts, Column) else np.asarray(ts, np.int64)
+        """The stream of sample times and values; used in place (a view, or the columns' file maps) when the
+        times already increase (the usual case), else sorted in memory (repeated stamps: the first counts)."""
+        if isinstance(ts, Column):
+            increasing, ts = ts.increasing, ts.array()
+        else:
+            ts = np.asarray(ts, np.int64)
+            increasing = len(ts) < 2 or bool((ts[1:] > ts[:-1]).all())
         vs = vs.array() if isinstance(vs, Column) else np.asarray(vs, np.float64)
         if len(ts) == 1 and ts[0] == -1:
-            return cls(ts.copy(), vs.copy())
-        if len(ts) < 2 or bool((ts[1:] > ts[:-1]).all()):  # already sorted, no repeats (the usual case): no copy
+            return cls(np.array(ts), np.array(vs))
+        if increasing:
             return cls(ts, vs)
-        return cls(*rs._sorted(ts, vs))
+        return cls(*rs._sorted(np.array(ts), np.array(vs)))
+
+    def release(self, before: int) -> None:
+        """Give back the memory of the samples well before `before` ns (windows go forward in time)."""
+        if len(self.ts) > 1 and isinstance(self.ts, np.memmap):
+            i = int(np.searchsorted(self.ts, before, side="left")) - 2
+            release(self.ts, i)
+            release(self.vs, i)
 
     def around(self, first: int, last: int) -> tuple[np.ndarray, np.ndarray]:
         """The samples in [first, last] ns and one more on each side (all of a static stream)."""
@@ -114,9 +127,14 @@ def window(p: Plan, a: int, b: int) -> dict[str, Any]:
 
 
 def windows(p: Plan, size: int):
-    """`window` of each run of `size` frames, in order."""
+    """`window` of each run of `size` frames, in order (the samples behind each window are given back)."""
+    streams = [p.js, *([p.pose] if p.pose else []), *p.edges, *([p.cmd] if p.cmd else []),
+               *(e for edges in p.objects.values() for e in edges)]
     for a in range(0, p.n, size):
         yield a, window(p, a, min(p.n, a + size))
+        first = int(p.times(a, a + 1)[0])
+        for s in streams:
+            s.release(first)
 
 
 def check_frames(n: int, fps: float, source: str) -> None:

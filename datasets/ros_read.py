@@ -284,12 +284,11 @@ def topic_stats(samples: Samples, gap_s: float) -> dict[str, TopicStats]:
     for topic, ts in samples.times.items():
         s = TopicStats(topic, samples.topics.get(topic, ""), len(ts))
         if len(ts) > 1:
-            t = ts.array()
-            dt = np.diff(t if bool((t[1:] >= t[:-1]).all()) else np.sort(t)) / 1e9
-            dt = dt[dt > 0]
-            if len(dt):
-                s.rate = float(1.0 / np.median(dt))
-                s.jitter = float(np.std(dt))
-                s.gaps = int((dt > gap_s).sum())
+            from sensorimotor.datasets.ros_resample import interval_stats
+
+            t = ts.array() if ts.ordered else np.sort(ts.array())
+            median, std, s.gaps = interval_stats(t, gap_s * 1e9)
+            if median:
+                s.rate, s.jitter = 1e9 / median, std / 1e9
         out[topic] = s
     return out

@@ -16,13 +16,36 @@ def grid(t0: int, t1: int, fps: float) -> np.ndarray:
     return t0 + np.round(np.arange(n) * (1e9 / fps)).astype(np.int64)
 
 
+MEDIAN_SAMPLE = 1 << 20  # intervals a median is taken over (evenly spread; all of them in a shorter stream)
+_BLOCK = 1 << 16
+
+
+def interval_stats(ts: np.ndarray, gap_ns: float = np.inf) -> tuple[float, float, int]:
+    """(median, std, count over `gap_ns`) of the positive intervals (ns) of the increasing times `ts`, block by
+    block (a file-mapped `ts` is read once, its pages given back): the median of up to `MEDIAN_SAMPLE` intervals
+    evenly spread, exact for shorter streams. (0, 0, 0) without an interval."""
+    from sensorimotor.datasets.ros_columns import release
+
+    n = len(ts)
+    step = (n - 2) // MEDIAN_SAMPLE + 1 if n > 1 else 1
+    picks, s1, s2, count, over = [], 0.0, 0.0, 0, 0
+    for a in range(0, max(n - 1, 0), _BLOCK):
+        dt = np.diff(np.asarray(ts[a:min(n, a + _BLOCK + 1)], np.int64)).astype(np.float64)
+        pos = dt > 0
+        picks.append(dt[pos & ((np.arange(a, a + len(dt)) % step) == 0)])
+        d = dt[pos]
+        s1, s2, count, over = s1 + d.sum(), s2 + (d * d).sum(), count + len(d), over + int((d > gap_ns).sum())
+        release(ts, a)
+    if not count:
+        return 0.0, 0.0, 0
+    mean = s1 / count
+    return float(np.median(np.concatenate(picks))), float(np.sqrt(max(s2 / count - mean * mean, 0.0))), over
+
+
 def median_rate(ts: np.ndarray) -> float:
-    """Hz: 1 / the median interval of the times `ts` (ns, sorted)."""
-    dt = np.diff(ts)
-    dt = dt[dt > 0]
-    if not len(dt):
-        return 0.0
-    return float(1e9 / np.median(dt))
+    """Hz: 1 / the median interval of the times `ts` (ns, increasing); 0 without an interval."""
+    median, _, _ = interval_stats(ts)
+    return float(1e9 / median) if median else 0.0
 
 
 def _sorted(ts: np.ndarray, vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -262,3 +262,24 @@ def test_import_mapping_offers_the_objects_and_the_label_topic(bag, tmp_path):
     ds = open_dataset(tmp_path / "ds")
     assert ds.session_row(ds.session_ids[0])["markers"] == ["tool0", "cup", "shelf"]
     assert [s["action"] for s in ds.segments.to_pylist()] == ["reach", "wave"]
+
+
+def test_samples_spilled_to_disk_give_the_same_session(bag, tmp_path, monkeypatch):
+    """Columns of more than `BLOCK` rows go to a temp file and are read back mapped (flat memory): with blocks
+    of 50 rows every stream spills, and the session is the one kept in memory."""
+    from sensorimotor.datasets import ros_columns
+
+    mapping = rf.MAPPING + '[objects]\nframes = ["cup", "shelf"]\n[segments]\ntopic = "/label"\n'
+    _convert(bag, tmp_path, mapping, "memory")
+    monkeypatch.setattr(ros_columns, "BLOCK", 50)
+    col = ros_columns.Column(np.int64)
+    for i in range(120):
+        col.append(i)
+    assert isinstance(col.array(), np.memmap) and list(col.array()) == list(range(120)) and col.increasing
+    ros_columns.release(col.array(), 100)  # pages given back are read again from the file
+    assert list(col.array()) == list(range(120))
+    rep = _convert(bag, tmp_path, mapping, "disk", batch_frames=64)
+    assert rep.files[0].status == "added", rep.files[0].reason
+    assert _frames(tmp_path / "memory") == _frames(tmp_path / "disk")
+    a, b = (pq.read_table(tmp_path / n / "sessions.parquet").to_pylist()[0] for n in ("memory", "disk"))
+    assert a["params"] == b["params"] and a["frames"] == b["frames"]  # rates, jitter, gaps: the same
