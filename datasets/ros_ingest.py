@@ -217,7 +217,8 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     recovered = samples.damage is not None
     del samples  # the plan holds the sorted streams; the read buffers can go
     # The robot as replay draws it: the URDF's tree as a self-contained MJCF, named by its hash like our models.
-    mjcf = urdf_to_mjcf(urdf, source).encode() if urdf is not None else None
+    base = mapping.effector_base or mapping.objects_base
+    mjcf = urdf_to_mjcf(urdf, source, base.lstrip("/") if base else None).encode() if urdf is not None else None
     mjcf_sha = hashlib.sha256(mjcf).hexdigest() if mjcf is not None else None
     if mjcf is not None:
         (staging / fmt.MODELS_DIR).mkdir(exist_ok=True)

@@ -79,8 +79,31 @@ def _visuals(body: ET.Element, link: ET.Element) -> None:
                 ET.SubElement(body, "geom", type="sphere", size=_fmt(np.array([r])), **at)
 
 
-def urdf_to_mjcf(urdf: str | bytes, source: str) -> str:
+def _mat(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
+    """(4, 4) the URDF origin's transform."""
+    w, x, y, z = _quat_wxyz(rpy)
+    m = np.eye(4)
+    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    m[:3, 3] = xyz
+    return m
+
+
+def _wxyz_of(m: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(m[:3, :3]).as_quat()
+    return np.array([w, x, y, z])
+
+
+def urdf_to_mjcf(urdf: str | bytes, source: str, base: str | None = None) -> str:
     """The MJCF text of a URDF's kinematic tree (already checked by `ros_ingest.urdf_joints`).
+
+    Args:
+        base: the link the session's positions are in (the mapping's effector.base): when only fixed joints lie
+            between the root link and it, the root is placed so that `base` is the world frame (replay draws
+            the markers in the world frame).
 
     Raises:
         InputFileError: no root link, more than one root, a cycle, or more than `MAX_LINKS` links.
@@ -101,6 +124,18 @@ def urdf_to_mjcf(urdf: str | bytes, source: str) -> str:
     if len(roots) != 1:
         raise InputFileError(f"{source}: the URDF's links form {len(roots)} trees (roots: "
                              f"{', '.join(roots[:10]) or 'none: a cycle'}); a robot has one root link")
+    world_of_root = np.eye(4)
+    if base is not None and base in links and base != roots[0]:
+        parent_joint = {j.find("child").get("link"): j for js in children.values() for j in js}
+        path, cur = [], base
+        while cur in parent_joint and len(path) <= MAX_LINKS:
+            path.append(parent_joint[cur])
+            cur = parent_joint[cur].find("parent").get("link")
+        if cur == roots[0] and all(j.get("type") == "fixed" for j in path):
+            root_to_base = np.eye(4)
+            for j in reversed(path):
+                root_to_base = root_to_base @ _mat(*_origin(j))
+            world_of_root = np.linalg.inv(root_to_base)
     mj = ET.Element("mujoco", model=(root.get("name") or "robot")[:64])
     ET.SubElement(mj, "compiler", angle="radian", autolimits="true")
     world = ET.SubElement(mj, "worldbody")
@@ -112,11 +147,14 @@ def urdf_to_mjcf(urdf: str | bytes, source: str) -> str:
             return
         seen.add(name)
         xyz, rpy = _origin(joint)
+        quat = _quat_wxyz(rpy)
+        if joint is None:  # the root: placed so that the base link is the world frame
+            xyz, quat = world_of_root[:3, 3], _wxyz_of(world_of_root)
         bname = body_name(name)
         while bname in names:  # two links that sanitise alike stay two bodies
             bname += "_"
         names.add(bname)
-        body = ET.SubElement(parent_el, "body", name=bname, pos=_fmt(xyz), quat=_fmt(_quat_wxyz(rpy)))
+        body = ET.SubElement(parent_el, "body", name=bname, pos=_fmt(xyz), quat=_fmt(quat))
         ET.SubElement(body, "inertial", pos="0 0 0", mass="0.01", diaginertia="1e-6 1e-6 1e-6")
         kind = joint.get("type") if joint is not None else "fixed"
         if kind in ("revolute", "continuous", "prismatic"):

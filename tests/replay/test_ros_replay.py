@@ -86,3 +86,29 @@ def test_replay_draws_the_imported_robot(imported, rrd, tmp_path):
     assert len(hit) > 0.8 * len(q)
     np.testing.assert_allclose(np.array([drawn[f] for f in hit]), pos[hit], atol=2e-3)  # tf vs URDF: 30 Hz slerp
     assert rrd.verify(out).returncode == 0
+
+
+def test_the_base_frame_is_the_models_world(tmp_path):
+    """A URDF whose root ("world") holds the base link by a fixed offset: the model puts the base link at the
+    world origin, where replay draws the session's positions (they are in effector.base)."""
+    import mujoco
+
+    from sensorimotor.datasets.ros_model import urdf_to_mjcf
+    from sensorimotor.replay.geometry import load_model
+
+    urdf = rf.URDF.replace('<link name="base_link"/>', '<link name="world"/><link name="base_link"/><joint '
+                           'name="fix" type="fixed"><parent link="world"/><child link="base_link"/><origin '
+                           'xyz="0.2 -0.1 0.7" rpy="0 0 1.0"/></joint>')
+    for base, expect in (("base_link", (0, 0, 0)), (None, (0.2, -0.1, 0.7))):
+        model = load_model(urdf_to_mjcf(urdf, "arm.urdf", base))
+        data = mujoco.MjData(model)
+        data.qpos[:] = [0.3, -0.7]
+        mujoco.mj_kinematics(model, data)
+        np.testing.assert_allclose(data.xpos[model.body("base_link").id], expect, atol=1e-9)
+    # with base_link at the origin, tool0 is where the closed-form kinematics put it in base_link
+    x = rf.L1 * np.cos(0.3) + rf.L2 * np.cos(-0.4), rf.L1 * np.sin(0.3) + rf.L2 * np.sin(-0.4), rf.H
+    model = load_model(urdf_to_mjcf(urdf, "arm.urdf", "base_link"))
+    data = mujoco.MjData(model)
+    data.qpos[:] = [0.3, -0.7]
+    mujoco.mj_kinematics(model, data)
+    np.testing.assert_allclose(data.xpos[model.body("tool0").id], x, atol=1e-9)
