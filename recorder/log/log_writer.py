@@ -36,6 +36,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from sensorimotor.errors import RecordingError
 from sensorimotor.recorder.log import schemas as S
 from sensorimotor.recorder.log.metadata import SessionEnd
+from sensorimotor.recorder.log.chunk_worker import ChunkWorker
 from sensorimotor.recorder.log.frame_records import FrameRecords
 
 _FRAME_TOPICS = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
@@ -83,6 +84,7 @@ class _ChunkAppender:
             raise AttributeError("unchunked writer")
         self._first: MessageIndex | None = None
         self._records: list[list[tuple[int, int]]] = []
+        self.before_finalize = lambda: None  # called before the records that may fill the chunk (`ChunkWorker.wait`)
 
     @classmethod
     def attach(cls, w: Writer) -> _ChunkAppender | None:
@@ -100,6 +102,8 @@ class _ChunkAppender:
 
     def add(self, t: int, items: Sequence[tuple[int, bytes | memoryview]]) -> None:
         """Whole message records (channel id, record bytes), all at log time = publish time `t` (ns), one by one."""
+        self.before_finalize()
+        self._cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
         stats, counts = self._stats, self._stats.channel_message_counts
         for channel, record in items:
             if stats.message_count == 0:
@@ -161,8 +165,9 @@ class SessionLog:
         markers: marker ids of `/vision/markers`, in a fixed order.
         flush_every: frames between chunk flushes (the frame rate: once per simulated second).
         images: register `/camera/image` and `/camera/calibration` (camera images are on).
-        fast: append the per-frame messages to the open chunk directly (False: through `add_message`; the
-            file is the same byte for byte).
+        fast: append the per-frame messages to the open chunk directly, and compress and write the chunks on a
+            worker thread (`chunk_worker`) (False: through `add_message` and `Writer.flush`; the file is the
+            same byte for byte).
     """
 
     def __init__(self, path: Path, *, metadata: dict[str, str], mjcf: str, urdf: str,
@@ -194,6 +199,8 @@ class SessionLog:
                                                schema_id=self._schema(cls))
         self._ch = ch
         self._seq = {topic: 0 for topic in ch}
+        self._chunk_size = chunk_size
+        self._worker: ChunkWorker | None = None  # attached once the session's header records are written
         w.add_metadata(S.METADATA_SESSION, metadata)
         w.add_attachment(create_time=0, log_time=0, name=S.ATTACHMENT_MJCF, media_type=S.MJCF_MEDIA_TYPE,
                          data=mjcf.encode())
@@ -204,12 +211,18 @@ class SessionLog:
         self._closed = False
         w.flush()
         self._append = _ChunkAppender.attach(w) if fast else None
+        self._worker = ChunkWorker.attach(w, self._stream, str(self.path)) if fast else None
+        if self._append is not None and self._worker is not None:
+            self._append.before_finalize = self._worker.wait
 
     def _schema(self, cls: Any) -> int:
         return self._w.register_schema(name=cls.DESCRIPTOR.full_name, encoding=SchemaEncoding.Protobuf,
                                        data=build_file_descriptor_set(cls).SerializeToString())
 
     def _add(self, topic: str, t_ns: int, data: bytes) -> None:
+        if self._worker is not None and \
+                self._w._Writer__chunk_builder.count + len(data) + 64 > self._chunk_size:  # type: ignore[attr-defined]
+            self._worker.wait()  # the writer may finalize the chunk itself: no chunk may be pending then
         seq = self._seq[topic]
         self._seq[topic] = seq + 1
         self._w.add_message(channel_id=self._ch[topic], log_time=t_ns, publish_time=t_ns, sequence=seq, data=data)
@@ -237,11 +250,19 @@ class SessionLog:
                                     data=data[a + _MESSAGE_HEAD:b].tobytes())
         self.frames_written += 1
         if self.frames_written % self.flush_every == 0:
-            self._w.flush()
+            self.flush()
 
     def flush(self) -> None:
-        """Close the open chunk and flush it to the file."""
-        self._w.flush()
+        """Close the open chunk and flush it to the file (on the worker thread: `wait` for it to be there)."""
+        if self._worker is not None:
+            self._worker.submit()
+        else:
+            self._w.flush()
+
+    def wait(self) -> None:
+        """Return when every flushed chunk is in the file."""
+        if self._worker is not None:
+            self._worker.wait()
 
     def event(self, t_ns: int, frame: int, event: str, action: str, target: str = "", episode: int = 0) -> None:
         """A segment start or end on `/session/events`."""
@@ -271,6 +292,8 @@ class SessionLog:
             return
         self._closed = True
         try:
+            if self._worker is not None:
+                self._worker.close()  # every chunk in the file before the metadata and the summary
             self._w.add_metadata(S.METADATA_SESSION_END, session_end.encode())
             self._w.finish()
         except OSError as exc:

@@ -1,0 +1,142 @@
+"""Compressing and writing a session's chunks on a worker thread, the file byte for byte the same.
+
+`mcap.writer.Writer.flush` compresses the open chunk (zstd), computes its CRC and writes the chunk and its
+message indices, on the recording's thread: about 0.5 ms per simulated second. zstd and zlib release the GIL,
+so here the flush takes the chunk's bytes and indices out of the writer's chunk builder, leaves the builder
+empty for the next second, and a single worker thread does the rest in order (what `Writer.__finalize_chunk`
+does, record for record). The frame loop goes on meanwhile.
+
+The writer must not write to the file itself while a chunk is pending: `wait` lets the worker finish first,
+and the log writer calls it before anything that can finalize a chunk or write outside one (a message that
+fills the chunk, the metadata and the summary at `close`). A failure of the worker (a full disk) is kept and
+raised by the next `submit` or `wait` as `RecordingError`.
+
+Like `_ChunkAppender`, this reaches into mcap 1.6.0's writer (pinned); `ChunkWorker.attach` gives `None`
+when those internals are not there, and the writer flushes synchronously.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import zlib
+from typing import Any
+
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.records import Chunk, ChunkIndex
+from mcap.writer import CompressionType, IndexType, Writer
+
+from sensorimotor.errors import RecordingError
+
+#: chunks queued at most (each ~60 KB for the Nao at 25 fps); `submit` blocks beyond, bounding memory.
+MAX_PENDING = 8
+
+
+class ChunkWorker:
+    """The chunk flushes of one `Writer` on one worker thread (started at the first chunk).
+
+    Args:
+        w: a chunked writer with zstd compression, started (header written) and with nothing buffered.
+        stream: the file `w` writes to.
+        path: the file's name, for error messages.
+    """
+
+    def __init__(self, w: Writer, stream: Any, path: str):
+        self._w, self._stream, self._path = w, stream, path
+        if w._Writer__chunk_builder is None or w._Writer__compression != CompressionType.ZSTD:  # type: ignore[attr-defined]
+            raise AttributeError("unchunked or not zstd")
+        self._stats = w._Writer__statistics  # type: ignore[attr-defined]
+        self._indices = w._Writer__chunk_indices  # type: ignore[attr-defined]
+        self._builder = w._Writer__record_builder  # type: ignore[attr-defined]
+        self._crcs = bool(w._Writer__enable_crcs)  # type: ignore[attr-defined]
+        self._data_crcs = bool(w._Writer__enable_data_crcs)  # type: ignore[attr-defined]
+        self._message_index = bool(w._Writer__index_types & IndexType.MESSAGE)  # type: ignore[attr-defined]
+        self._queue: queue.Queue = queue.Queue(MAX_PENDING)
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+
+    @classmethod
+    def attach(cls, w: Writer, stream: Any, path: str) -> ChunkWorker | None:
+        try:
+            return cls(w, stream, path)
+        except AttributeError:
+            return None
+
+    def submit(self) -> None:
+        """Take the open chunk out of the writer (its builder is left empty) and queue it for writing."""
+        self._raise()
+        cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
+        if cb.num_messages == 0:
+            return
+        if self._builder.count:  # bytes outside chunks waiting to be written before this one: not our case
+            self.wait()
+            self._w.flush()
+            return
+        self._stats.chunk_count += 1
+        job = (cb.record_writer.end(), cb.message_indices, cb.message_start_time, cb.message_end_time)
+        # A new dict: ChunkBuilder.reset would clear the one the job holds.
+        cb.message_indices = {}
+        cb.message_start_time = cb.message_end_time = 0
+        cb.num_messages = 0
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="mcap-chunks", daemon=True)
+            self._thread.start()
+        self._queue.put(job)
+
+    def wait(self) -> None:
+        """Return when every queued chunk is in the file (raises the worker's failure, if any)."""
+        if self._thread is not None:
+            self._queue.join()
+        self._raise()
+
+    def close(self) -> None:
+        """Write what is queued and end the thread (safe to call twice)."""
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+        self._raise()
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            exc = self._error
+            raise RecordingError(f"cannot write {self._path!r}: {getattr(exc, 'strerror', None) or exc}") from exc
+
+    def _run(self) -> None:
+        while True:
+            job = self._queue.get()
+            try:
+                if job is None:
+                    return
+                if self._error is None:
+                    self._write(*job)
+            except BaseException as exc:  # kept for the recording's thread, which reports it
+                self._error = exc
+            finally:
+                self._queue.task_done()
+
+    def _write(self, data: bytes, indices: dict, start: int, end: int) -> None:
+        """`Writer.__finalize_chunk` and `Writer.flush` for one chunk, after the chunk count."""
+        compressed = zstandard.compress(data)
+        chunk = Chunk(compression="zstd", data=compressed, message_start_time=start, message_end_time=end,
+                      uncompressed_crc=zlib.crc32(data) if self._crcs else 0, uncompressed_size=len(data))
+        stream = self._stream
+        rb = RecordBuilder()
+        chunk_start = stream.tell()
+        chunk.write(rb)
+        chunk_length = rb.count
+        index = ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
+                           chunk_length=chunk_length, message_index_offsets={}, message_index_length=0,
+                           compression="zstd", compressed_size=len(compressed), uncompressed_size=len(data))
+        if self._message_index:
+            for channel, message_index in indices.items():
+                index.message_index_offsets[channel] = chunk_start + rb.count
+                message_index.write(rb)
+        index.message_index_length = rb.count - chunk_length
+        out = rb.end()
+        if self._data_crcs:
+            self._w._Writer__data_section_crc = zlib.crc32(out, self._w._Writer__data_section_crc)  # type: ignore[attr-defined]
+        stream.write(out)
+        stream.flush()
+        self._indices.append(index)
