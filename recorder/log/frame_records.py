@@ -9,6 +9,10 @@ message holds one pose per detected marker). So one template is compiled per lay
 are copied into one float64 buffer, the flags and integers next to it, and the frame's bytes are gathered from
 that buffer and the template's constants with one `np.take`: a handful of numpy calls instead of one or more
 per message and per array.
+
+`FrameBatch` goes further: per frame it only copies the numbers into a row of its buffers, and `drain` encodes
+the frames held (a simulated second) together, one gather per layout over all of that layout's frames: the same
+bytes, a few numpy calls per second instead of per frame, and the templates stay in the cache while they work.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -87,6 +92,7 @@ class FrameRecords:
             at += 8 * n
         self._flags_at = at
         self._ints_at = at + 2 * nm
+        self._n_doubles = at // 8
         self._no_command = np.zeros(nj)
         self._records: dict[tuple, _Record] = {}
         self._cache: dict[tuple[int, int, bool, bytes], _Compiled] = {}
@@ -183,3 +189,77 @@ class FrameRecords:
         c.ints[:] = _SEQ_TIME.pack(seq, t_ns) + ts + fr
         c.pool.take(c.gather, out=c.out)
         return c.out, c.offsets
+
+
+class FrameBatch:
+    """Frames held until `drain` encodes them together (byte for byte `FrameRecords.encode` of each, in order).
+
+    Args:
+        records: the session's encoder.
+        capacity: frames held at most (the frames between two flushes).
+    """
+
+    def __init__(self, records: FrameRecords, capacity: int):
+        self._r = records
+        nm = records._nm
+        self._doubles = np.empty((capacity, records._n_doubles))
+        self._flags = np.empty((capacity, 2 * nm), np.bool_)
+        # Row views taken once (indexing a row builds a new array object every time).
+        self._double_rows = list(self._doubles)
+        self._flag_rows = list(self._flags)
+        self._frames: list[tuple[int, int, int, bool]] = []  # seq, time (ns), frame number, commanded
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    @property
+    def full(self) -> bool:
+        return len(self._frames) == len(self._double_rows)
+
+    def add(self, seq: int, t_ns: int, frame: int, trans: np.ndarray, quat: np.ndarray, q: np.ndarray,
+            qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None, detected: np.ndarray,
+            in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray, xyz_true: np.ndarray) -> None:
+        """Hold a frame (the arguments of `FrameRecords.encode`; the arrays are copied: the caller may reuse
+        them). Raises IndexError when `full`."""
+        i = len(self._frames)
+        r = self._r
+        np.concatenate((trans.ravel(), quat.ravel(), q, qd, effort, r._no_command if command is None else command,
+                        uv.ravel(), xyz.ravel(), xyz_true.ravel()), out=self._double_rows[i])
+        np.concatenate((detected, in_image), out=self._flag_rows[i], casting="unsafe")
+        self._frames.append((seq, t_ns, frame, command is not None))
+
+    def drain(self) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
+        """The held frames' records, one after the other, and per frame (time ns, its start in the bytes, its
+        records' offsets from that start as `FrameRecords.encode` gives them); the batch is then empty."""
+        frames, self._frames = self._frames, []
+        if not frames:
+            return b"", []
+        r, nm = self._r, self._r._nm
+        detected = self._flags[:len(frames), :nm].tobytes()
+        groups: dict[tuple, list[int]] = {}
+        ints: list[bytes] = []
+        for i, (seq, t_ns, frame, commanded) in enumerate(frames):
+            ts, fr = timestamp(t_ns), varint(int(frame))
+            groups.setdefault((len(ts), len(fr), commanded, detected[i * nm:(i + 1) * nm]), []).append(i)
+            ints.append(_SEQ_TIME.pack(seq, t_ns) + ts + fr)
+        rows: list[Any] = [None] * len(frames)
+        layout: list[_Compiled] = [None] * len(frames)  # type: ignore[list-item]
+        flags_at, ints_at = r._flags_at, r._ints_at
+        for key, members in groups.items():
+            c = r._cache.get(key) or r._compile(*key)
+            const_at = len(c.pool) - c.offsets[-1]
+            pool = np.empty((len(members), len(c.pool)), np.uint8)
+            pool[:, :flags_at] = self._doubles[members].view(np.uint8)
+            pool[:, flags_at:ints_at] = self._flags[members].view(np.uint8)
+            pool[:, ints_at:const_at] = np.frombuffer(b"".join([ints[i] for i in members]), np.uint8).reshape(
+                len(members), -1)
+            pool[:, const_at:] = c.pool[const_at:]
+            out = pool.take(c.gather, axis=1)
+            for i, row in zip(members, out):
+                rows[i], layout[i] = row, c
+        data = b"".join(rows)
+        placed, at = [], 0
+        for (_, t_ns, _, _), c in zip(frames, layout):
+            placed.append((t_ns, at, c.offsets))
+            at += c.offsets[-1]
+        return data, placed

@@ -37,7 +37,7 @@ from sensorimotor.errors import RecordingError
 from sensorimotor.recorder.log import schemas as S
 from sensorimotor.recorder.log.metadata import SessionEnd
 from sensorimotor.recorder.log.chunk_worker import ChunkWorker
-from sensorimotor.recorder.log.frame_records import FrameRecords
+from sensorimotor.recorder.log.frame_records import FrameBatch, FrameRecords
 
 _FRAME_TOPICS = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
 
@@ -151,6 +151,38 @@ class _ChunkAppender:
         cb.num_messages += len(channels)
         buf.write(data)
 
+    def add_frames(self, data: Any, frames: Sequence[tuple[int, int, Sequence[int]]],
+                   channels: Sequence[int]) -> None:
+        """Several frames' records (`FrameBatch.drain`): `data` holds frame k's records from frames[k][1], at
+        offsets frames[k][2] from there, at time frames[k][0]; what `add_frame` of each in turn does."""
+        cb = self._cb
+        buf = cb.record_writer._buffer
+        start = buf.tell()
+        if start + len(data) > self._chunk_size:  # the chunk fills up inside: frame by frame
+            view = memoryview(data)
+            for t, at, offsets in frames:
+                self.add_frame(t, view[at:at + offsets[-1]], offsets, channels)
+            return
+        first = cb.message_indices.get(channels[0])
+        if first is None or first is not self._first:
+            self._records = [self._index(ch).records for ch in channels]
+            self._first = cb.message_indices[channels[0]]
+        stats, counts = self._stats, self._stats.channel_message_counts
+        n = len(channels)
+        for t, at, offsets in frames:
+            stats.message_start_time = t if stats.message_count == 0 else min(t, stats.message_start_time)
+            stats.message_end_time = max(t, stats.message_end_time)
+            stats.message_count += n
+            cb.message_start_time = t if cb.num_messages == 0 else min(cb.message_start_time, t)
+            cb.message_end_time = max(cb.message_end_time, t)
+            cb.num_messages += n
+            base = start + at
+            for records, offset in zip(self._records, offsets):
+                records.append((t, base + offset))
+        for channel in channels:
+            counts[channel] += len(frames)
+        buf.write(data)
+
 
 class SessionLog:
     """Writes one session file.
@@ -201,6 +233,7 @@ class SessionLog:
         self._seq = {topic: 0 for topic in ch}
         self._chunk_size = chunk_size
         self._worker: ChunkWorker | None = None  # attached once the session's header records are written
+        self._batch: FrameBatch | None = None
         w.add_metadata(S.METADATA_SESSION, metadata)
         w.add_attachment(create_time=0, log_time=0, name=S.ATTACHMENT_MJCF, media_type=S.MJCF_MEDIA_TYPE,
                          data=mjcf.encode())
@@ -211,6 +244,8 @@ class SessionLog:
         self._closed = False
         w.flush()
         self._append = _ChunkAppender.attach(w) if fast else None
+        # The fast path holds a second of frames and encodes them together when it flushes (`FrameBatch`).
+        self._batch = FrameBatch(self._records, self.flush_every) if self._append is not None else None
         self._worker = ChunkWorker.attach(w, self._stream, str(self.path)) if fast else None
         if self._append is not None and self._worker is not None:
             self._append.before_finalize = self._worker.wait
@@ -220,6 +255,7 @@ class SessionLog:
                                        data=build_file_descriptor_set(cls).SerializeToString())
 
     def _add(self, topic: str, t_ns: int, data: bytes) -> None:
+        self._drain()  # the frames held go first: the file's records stay in the order they were logged
         if self._worker is not None and \
                 self._w._Writer__chunk_builder.count + len(data) + 64 > self._chunk_size:  # type: ignore[attr-defined]
             self._worker.wait()  # the writer may finalize the chunk itself: no chunk may be pending then
@@ -240,6 +276,15 @@ class SessionLog:
         """
         # Each per-frame topic has had one message per frame: its sequence number is the frame count.
         seq = self.frames_written
+        if self._batch is not None:
+            if self._batch.full:
+                self._drain()
+            self._batch.add(seq, t_ns, frame, trans, quat, q, qd, effort, command, detected, in_image, uv, xyz,
+                            xyz_true)
+            self.frames_written += 1
+            if self.frames_written % self.flush_every == 0:
+                self.flush()
+            return
         data, offsets = self._records.encode(seq, t_ns, frame, trans, quat, q, qd, effort, command, detected,
                                              in_image, uv, xyz, xyz_true)
         if self._append is not None:
@@ -252,8 +297,15 @@ class SessionLog:
         if self.frames_written % self.flush_every == 0:
             self.flush()
 
+    def _drain(self) -> None:
+        """Encode the frames held and append them to the open chunk."""
+        if self._batch is not None and len(self._batch):
+            data, frames = self._batch.drain()
+            self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
+
     def flush(self) -> None:
         """Close the open chunk and flush it to the file (on the worker thread: `wait` for it to be there)."""
+        self._drain()
         if self._worker is not None:
             self._worker.submit()
         else:
@@ -292,6 +344,7 @@ class SessionLog:
             return
         self._closed = True
         try:
+            self._drain()
             if self._worker is not None:
                 self._worker.close()  # every chunk in the file before the metadata and the summary
             self._w.add_metadata(S.METADATA_SESSION_END, session_end.encode())

@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 import struct
 
+import pytest
+
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
@@ -16,7 +18,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from sensorimotor.recorder.log import schemas as S
-from sensorimotor.recorder.log.frame_records import FrameRecords
+from sensorimotor.errors import RecordingError
+from sensorimotor.recorder.log.frame_records import FrameBatch, FrameRecords
 from sensorimotor.recorder.log.log_writer import SessionLog
 from sensorimotor.recorder.log.metadata import SessionEnd
 from sensorimotor.recorder.log.pb_encode import (
@@ -109,17 +112,48 @@ def test_frame_records_hold_the_encoders_payloads_in_mcap_message_records(seq, t
             assert data[a:b] == head + payload
 
 
+_frame = st.tuples(st.integers(0, 2**32 - 1), times, st.integers(0, 2**21),
+                   hnp.arrays(np.float64, (62,), elements=doubles), hnp.arrays(np.bool_, (2, 3)), st.booleans())
+
+
+@settings(max_examples=40, deadline=None)
+@given(frames=st.lists(_frame, min_size=1, max_size=9))
+def test_a_batch_of_frames_is_each_frame_encoded_alone_one_after_the_other(frames):
+    """`FrameBatch` (a second of frames encoded together, one gather per layout) against `FrameRecords.encode`
+    of each frame in turn: the same bytes and offsets, whatever mix of layouts (time stamp and frame number
+    varint lengths, command or none, detected markers) the batch holds."""
+    names, joints, ids = [("world", "torso"), ("torso", "LHand")], ["HeadYaw", "x", "PumaWaist"], ["a", "bb", "c"]
+    alone = FrameRecords(names, joints, ids, "torso", channels=(3, 4, 5, 6, 7))
+    batch = FrameBatch(FrameRecords(names, joints, ids, "torso", channels=(3, 4, 5, 6, 7)), capacity=9)
+    expected, layout = [], []
+    for seq, t, frame, values, flags, commanded in frames:
+        args = (seq, t, frame, values[:6].reshape(2, 3), values[6:14].reshape(2, 4), values[14:17], values[17:20],
+                values[20:23], values[23:26] if commanded else None, flags[0], flags[1], values[26:32].reshape(3, 2),
+                values[32:41].reshape(3, 3), values[41:50].reshape(3, 3))
+        data, offsets = alone.encode(*args)
+        expected.append(data.tobytes())
+        layout.append((t, offsets))
+        batch.add(*args)
+        values[:] = 0.0  # the batch holds copies: the caller may reuse its arrays
+    data, placed = batch.drain()
+    assert data == b"".join(expected)
+    assert [(t, offsets) for t, _, offsets in placed] == layout
+    assert [at for _, at, _ in placed] == list(np.cumsum([0] + [len(e) for e in expected[:-1]]))
+    assert len(batch) == 0 and batch.drain() == (b"", [])
+
+
 def test_varint_matches_protobuf():
     for n in (1, 127, 128, 300, 2**31, 2**63 - 1):  # (protobuf omits a 0)
         msg = S.MarkerObservations(frame=n)
         assert msg.SerializeToString() == b"\x18" + varint(n)
 
 
-def _write(path, fast: bool, n: int = 80) -> None:
+def _write(path, fast: bool, n: int = 80, chunk_size: int = 6000) -> None:
     rng = np.random.default_rng(5)
     frames = [("world", "torso"), ("torso", "LHand")]
     log = SessionLog(path, metadata={"kind": "x"}, mjcf="<mujoco/>", urdf="<robot/>", frames=frames,
-                     joints=("a", "b"), markers=("m1", "m2"), flush_every=25, chunk_size=6000, fast=fast)
+                     joints=("a", "b"), markers=("m1", "m2"), flush_every=25, chunk_size=chunk_size, fast=fast,
+                     images=True)
     for i in range(n):
         det = rng.random(2) < 0.5
         log.write_frame(i, i * 40_000_000, trans=rng.normal(size=(2, 3)), quat=rng.normal(size=(2, 4)),
@@ -128,11 +162,45 @@ def _write(path, fast: bool, n: int = 80) -> None:
                         uv=rng.normal(size=(2, 2)), xyz=rng.normal(size=(2, 3)), xyz_true=rng.normal(size=(2, 3)))
         if i == 30:
             log.event(i * 40_000_000, i, "start", "a")
+        if i % 10 == 3:  # between the frames a batch holds, and (chunk size 6000) filling chunks by themselves
+            log.image(i * 40_000_000, "cam", rng.bytes(int(rng.integers(10, 7000))), {"width": 4, "height": 3})
+        if i == 51:
+            log.log(i * 40_000_000, "a line")
     log.close(SessionEnd(False, n, n / 25, 3))
 
 
-def test_appending_frames_to_the_chunk_writes_the_same_file_as_add_message(tmp_path):
-    """A small chunk size makes chunks fill up inside frames too (the finaliser runs after every message)."""
-    _write(tmp_path / "fast.mcap", fast=True)
-    _write(tmp_path / "slow.mcap", fast=False)
+@pytest.mark.parametrize("chunk_size", [6000, 4 << 20])
+def test_appending_frames_to_the_chunk_writes_the_same_file_as_add_message(tmp_path, chunk_size):
+    """The fast path (frames batched a second at a time, appended straight into the chunk, chunks compressed
+    and written on a worker thread) against `Writer.add_message` and `Writer.flush` of each message. A small
+    chunk size makes chunks fill up inside frames and batches too (the finaliser runs after every message)."""
+    _write(tmp_path / "fast.mcap", fast=True, chunk_size=chunk_size)
+    _write(tmp_path / "slow.mcap", fast=False, chunk_size=chunk_size)
     assert (tmp_path / "fast.mcap").read_bytes() == (tmp_path / "slow.mcap").read_bytes()
+
+
+class _FullDisk:
+    def write(self, data):
+        raise OSError(28, "No space left on device")
+
+    def tell(self):
+        return 0
+
+    def flush(self):
+        pass
+
+
+def test_a_failure_of_the_chunk_worker_is_raised_on_the_recording_thread_as_one_line(tmp_path):
+    log = SessionLog(tmp_path / "full.mcap", metadata={"kind": "x"}, mjcf="<mujoco/>", urdf="<robot/>",
+                     frames=[("world", "torso")], joints=("a",), markers=("m",), flush_every=5)
+    assert log._worker is not None
+    log._worker._stream = _FullDisk()  # the worker's writes fail as on a full disk
+    for i in range(5):
+        log.write_frame(i, i * 40_000_000, trans=np.zeros((1, 3)), quat=np.zeros((1, 4)), q=np.zeros(1),
+                        qd=np.zeros(1), effort=np.zeros(1), command=None, detected=np.zeros(1, bool),
+                        in_image=np.zeros(1, bool), uv=np.zeros((1, 2)), xyz=np.zeros((1, 3)),
+                        xyz_true=np.zeros((1, 3)))
+    with pytest.raises(RecordingError, match="cannot write .*full.mcap.*No space left on device"):
+        log.wait()
+    with pytest.raises(RecordingError, match="No space left on device"):
+        log.close(SessionEnd(False, 5, 0.2, 0))
