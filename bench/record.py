@@ -15,6 +15,12 @@ RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63), f
 
 Then the same ratio for a robot from a file (`--robot-file`, default the third-party arm of the tests,
 `tests/data/low_cost_robot/low_cost_robot.urdf`: scene camera, no gaze), printed as `arm_ratio=X.XX`.
+
+Last, the Nao with geometric vision, with `--camera-rate 5` and with `--vision aruco` side by side: each one's
+wall-clock ratio to bare physics (one round each, `--perception-seconds`), and where the time goes: thread CPU
+µs per frame in each stage of the frame loop (physics, vision, gaze, behaviour, poses, encoding, writer,
+images, loop, and the chunk worker's thread), from one more recording of each with timers around the loop's
+calls (`record_stages.py`; the timers' own cost taken off).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -32,6 +39,8 @@ import numpy as np
 from sensorimotor.recorder.world.nao import build_mjcf
 from sensorimotor.recorder.world.world import World
 from sensorimotor.recorder.loop.session import BabbleConfig, record_session
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # record_stages.py, beside this file
 
 THESIS = {"pr": 1.04, "rw": 4.63, "irw": 2.63}
 
@@ -104,19 +113,25 @@ def arm_rounds(seconds: float, rounds: int, out: Path, robot_file: Path) -> dict
     return times
 
 
-def perception(seconds: float, out: Path) -> dict[str, float]:
-    """Wall seconds of recording `seconds` simulated: geometric vision, with `--camera-rate 5`, `--vision aruco`."""
+def perception(seconds: float, out: Path) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+    """Wall seconds of recording `seconds` simulated: geometric vision, with `--camera-rate 5`, `--vision aruco`;
+    and each one's thread CPU µs per frame per stage (`record_stages.STAGES`) from one more, timed, recording."""
+    from record_stages import stage_times
+
     from sensorimotor.recorder.perception.camera import ImageConfig
     from sensorimotor.recorder.loop.frame_loop import record
     from sensorimotor.recorder.perception.vision import VisionConfig
 
     modes = {"geometric": ({}, None), "camera-rate 5": ({}, ImageConfig(5)),
              "vision aruco": ({"vision": VisionConfig(mode="aruco")}, None)}
-    wall = {}
+    wall, stages = {}, {}
     for name, (kw, images) in modes.items():
-        s = record(BabbleConfig(arm="left", strategy="rw", duration=seconds, seed=0, **kw), out, images=images)
-        wall[name] = s.wall_time
-    return wall
+        cfg = BabbleConfig(arm="left", strategy="rw", duration=seconds, seed=0, **kw)
+        wall[name] = record(cfg, out, images=images).wall_time
+    for name, (kw, images) in modes.items():
+        cfg = BabbleConfig(arm="left", strategy="rw", duration=seconds, seed=0, **kw)
+        stages[name] = stage_times(lambda: record(cfg, out, images=images), round(seconds * cfg.fps))
+    return wall, stages
 
 
 def main() -> None:
@@ -142,8 +157,8 @@ def main() -> None:
         arm = arm_rounds(args.seconds, args.rounds, out, args.robot_file)
         if args.perception_seconds > 0:
             os.environ.setdefault("MUJOCO_GL", "egl")
-            seen = perception(args.perception_seconds, out)
-            bare = bare_physics(args.perception_seconds)[0]
+            seen, stages = perception(args.perception_seconds, out)
+            bare, bare_cpu = bare_physics(args.perception_seconds)
     wall = {k: statistics.median(w for w, _ in v) for k, v in times.items()}
     cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
     frames = args.seconds * 25
@@ -164,8 +179,14 @@ def main() -> None:
           f"{args.seconds / arm_wall['bare']:.1f} sim-s/s")
     print(f"arm_ratio={arm_wall['bare'] / arm_wall['record']:.2f}")
     if args.perception_seconds > 0:
+        from record_stages import format_stages
+
         print(f"perception, one round of {args.perception_seconds:g} simulated s (ratio to bare physics): " + ", ".join(
             f"{k} {args.perception_seconds / w:.1f} sim-s/s ({bare / w:.3f})" for k, w in seen.items()))
+        frames_p = args.perception_seconds * 25
+        print(f"where the time goes, thread CPU µs per frame (bare physics: {bare_cpu / frames_p * 1e6:.0f} µs CPU "
+              f"per frame, the same 20 steps):")
+        print(format_stages(stages))
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ bytes, a few numpy calls per second instead of per frame, and the templates stay
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -197,9 +197,14 @@ class FrameBatch:
     Args:
         records: the session's encoder.
         capacity: frames held at most (the frames between two flushes).
+        poses: the `/tf` poses of n frames from their pose states, (n, size) -> ((n, frames, 3) m,
+            (n, frames, 4) wxyz) (`World.local_poses_many`), for frames added with `pose_state` instead of
+            `trans` and `quat`: the poses of a second of frames are then computed together too.
+        state_size: the size of a pose state.
     """
 
-    def __init__(self, records: FrameRecords, capacity: int):
+    def __init__(self, records: FrameRecords, capacity: int,
+                 poses: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None, state_size: int = 0):
         self._r = records
         nm = records._nm
         self._doubles = np.empty((capacity, records._n_doubles))
@@ -208,6 +213,12 @@ class FrameBatch:
         self._double_rows = list(self._doubles)
         self._flag_rows = list(self._flags)
         self._frames: list[tuple[int, int, int, bool]] = []  # seq, time (ns), frame number, commanded
+        self._poses = poses
+        self._n_pose = records._double_at["js.p"] // 8  # the /tf doubles at the front of each row: 7 per frame
+        self._rest_rows = list(self._doubles[:, self._n_pose:])
+        self._states = np.empty((capacity, state_size))
+        self._state_rows = list(self._states)
+        self._stated: list[int] = []  # the frames added with a pose state
 
     def __len__(self) -> int:
         return len(self._frames)
@@ -216,17 +227,26 @@ class FrameBatch:
     def full(self) -> bool:
         return len(self._frames) == len(self._double_rows)
 
-    def add(self, seq: int, t_ns: int, frame: int, trans: np.ndarray, quat: np.ndarray, q: np.ndarray,
-            qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None, detected: np.ndarray,
-            in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray, xyz_true: np.ndarray) -> None:
-        """Hold a frame (the arguments of `FrameRecords.encode`; the arrays are copied: the caller may reuse
-        them). Raises IndexError when `full`."""
+    def add(self, seq: int, t_ns: int, frame: int, trans: np.ndarray | None, quat: np.ndarray | None,
+            q: np.ndarray, qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None, detected: np.ndarray,
+            in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray, xyz_true: np.ndarray,
+            pose_state: np.ndarray | None = None) -> None:
+        """Hold a frame (the arguments of `FrameRecords.encode`, or `pose_state` (size,) instead of `trans` and
+        `quat` when the batch has `poses`; the arrays are copied: the caller may reuse them). Raises IndexError
+        when `full`."""
         i = len(self._frames)
         r = self._r
-        np.concatenate((trans.ravel(), quat.ravel(), q, qd, effort, r._no_command if command is None else command,
-                        uv.ravel(), xyz.ravel(), xyz_true.ravel()), out=self._double_rows[i])
+        commanded = command is not None
+        command = r._no_command if command is None else command
+        if pose_state is None:
+            np.concatenate((trans.ravel(), quat.ravel(), q, qd, effort, command, uv.ravel(), xyz.ravel(),  # type: ignore[union-attr]
+                            xyz_true.ravel()), out=self._double_rows[i])
+        else:
+            np.concatenate((q, qd, effort, command, uv.ravel(), xyz.ravel(), xyz_true.ravel()), out=self._rest_rows[i])
+            np.copyto(self._state_rows[i], pose_state)
+            self._stated.append(i)
         np.concatenate((detected, in_image), out=self._flag_rows[i], casting="unsafe")
-        self._frames.append((seq, t_ns, frame, command is not None))
+        self._frames.append((seq, t_ns, frame, commanded))
 
     def drain(self) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
         """The held frames' records, one after the other, and per frame (time ns, its start in the bytes, its
@@ -234,6 +254,12 @@ class FrameBatch:
         frames, self._frames = self._frames, []
         if not frames:
             return b"", []
+        if self._stated:
+            stated, self._stated = self._stated, []
+            rows = stated if len(stated) < len(frames) else slice(0, len(frames))
+            trans, quat = self._poses(self._states[rows])  # type: ignore[misc]
+            n = len(stated)
+            self._doubles[rows, :self._n_pose] = np.concatenate((trans.reshape(n, -1), quat.reshape(n, -1)), axis=1)
         r, nm = self._r, self._r._nm
         detected = self._flags[:len(frames), :nm].tobytes()
         groups: dict[tuple, list[int]] = {}

@@ -13,7 +13,7 @@ each message without building a record object per message.
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from itertools import chain
 from pathlib import Path
 from typing import IO, Any
@@ -197,6 +197,9 @@ class SessionLog:
         markers: marker ids of `/vision/markers`, in a fixed order.
         flush_every: frames between chunk flushes (the frame rate: once per simulated second).
         images: register `/camera/image` and `/camera/calibration` (camera images are on).
+        poses: (n, pose_state_size) pose states -> the `/tf` translations (n, frames, 3) and quaternions
+            (n, frames, 4) (`World.local_poses_many`), for `write_frame(pose_state=...)`: the poses of a second
+            of frames are computed together when it is flushed.
         fast: append the per-frame messages to the open chunk directly, and compress and write the chunks on a
             worker thread (`chunk_worker`) (False: through `add_message` and `Writer.flush`; the file is the
             same byte for byte).
@@ -204,7 +207,9 @@ class SessionLog:
 
     def __init__(self, path: Path, *, metadata: dict[str, str], mjcf: str, urdf: str,
                  frames: Sequence[tuple[str, str]], joints: Sequence[str], markers: Sequence[str],
-                 flush_every: int, chunk_size: int = 4 << 20, fast: bool = True, images: bool = False):
+                 flush_every: int, chunk_size: int = 4 << 20, fast: bool = True, images: bool = False,
+                 poses: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
+                 pose_state_size: int = 0):
         self.path = Path(path)
         self.flush_every = max(1, int(flush_every))
         self.frames_written = 0
@@ -245,7 +250,9 @@ class SessionLog:
         w.flush()
         self._append = _ChunkAppender.attach(w) if fast else None
         # The fast path holds a second of frames and encodes them together when it flushes (`FrameBatch`).
-        self._batch = FrameBatch(self._records, self.flush_every) if self._append is not None else None
+        self._poses = poses
+        self._batch = FrameBatch(self._records, self.flush_every, poses, pose_state_size) \
+            if self._append is not None else None
         self._worker = ChunkWorker.attach(w, self._stream, str(self.path)) if fast else None
         if self._append is not None and self._worker is not None:
             self._append.before_finalize = self._worker.wait
@@ -263,13 +270,15 @@ class SessionLog:
         self._seq[topic] = seq + 1
         self._w.add_message(channel_id=self._ch[topic], log_time=t_ns, publish_time=t_ns, sequence=seq, data=data)
 
-    def write_frame(self, frame: int, t_ns: int, *, trans: np.ndarray, quat: np.ndarray, q: np.ndarray,
-                    qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None, detected: np.ndarray,
-                    in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray, xyz_true: np.ndarray) -> None:
+    def write_frame(self, frame: int, t_ns: int, *, trans: np.ndarray | None = None, quat: np.ndarray | None = None,
+                    q: np.ndarray, qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None,
+                    detected: np.ndarray, in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray,
+                    xyz_true: np.ndarray, pose_state: np.ndarray | None = None) -> None:
         """Write one frame on the five per-frame topics.
 
         Args:
-            trans, quat: (n_frames, 3) m and (n_frames, 4) wxyz, every body in its parent's frame.
+            trans, quat: (n_frames, 3) m and (n_frames, 4) wxyz, every body in its parent's frame; or
+            pose_state: what the `poses` given to the log compute them from (`World.local_pose_state`).
             q, qd, effort: (n_joints,) measured position (rad), velocity (rad/s), effort (N·m).
             command: (n_joints,) targets in force (rad), or None when no joint is commanded.
             detected, in_image: (n_markers,) bool; uv (n_markers, 2) px; xyz, xyz_true (n_markers, 3) m.
@@ -280,11 +289,14 @@ class SessionLog:
             if self._batch.full:
                 self._drain()
             self._batch.add(seq, t_ns, frame, trans, quat, q, qd, effort, command, detected, in_image, uv, xyz,
-                            xyz_true)
+                            xyz_true, pose_state)
             self.frames_written += 1
             if self.frames_written % self.flush_every == 0:
                 self.flush()
             return
+        if pose_state is not None:
+            many_trans, many_quat = self._poses(pose_state[None])  # type: ignore[misc]
+            trans, quat = many_trans[0], many_quat[0]
         data, offsets = self._records.encode(seq, t_ns, frame, trans, quat, q, qd, effort, command, detected,
                                              in_image, uv, xyz, xyz_true)
         if self._append is not None:

@@ -182,9 +182,13 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     shoot = _Shooter(world, camera, images, cfg.fps, n_frames) if images is not None else None
     meta = _metadata(cfg, setup, world, camera, images)
     robot_name = "+".join(r.name for r in world.robots)
+    # The /tf poses of a second of frames are computed together when the log flushes it, from each frame's joint
+    # and mocap state (where that is exact; else from the world poses, frame by frame).
+    batched_poses = world.local_poses_batched
     log = SessionLog(Path(path), metadata=meta.encode(), mjcf=world.mjcf, urdf=urdf_from_model(m, robot_name),
                      frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps,
-                     images=shoot is not None)
+                     images=shoot is not None, poses=world.local_poses_many if batched_poses else None,
+                     pose_state_size=len(world.local_pose_state()) if batched_poses else 0)
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
     # MjData's arrays as views taken once (each attribute access builds a new array object; the memory is the same)
     qpos, qvel, force, ctrl, xpos = d.qpos, d.qvel, d.actuator_force, d.ctrl, d.xpos
@@ -211,11 +215,16 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                 command[:] = action.targets
             if track:
                 command[head_idx] = gaze_to
-            trans, quat = world.local_poses()
+            if batched_poses:
+                trans = quat = None
+                pose_state = world.local_pose_state()
+            else:
+                trans, quat = world.local_poses()
+                pose_state = None
             log.write_frame(frame, t_ns, trans=trans, quat=quat, q=q, qd=qvel[dof_adr],
                             effort=force[actuator], command=command if action.targets is not None else None,
                             detected=obs.detected, in_image=obs.in_image, uv=obs.uv, xyz=obs.xyz,
-                            xyz_true=obs.xyz_true)
+                            xyz_true=obs.xyz_true, pose_state=pose_state)
             if shoot is not None and shoot.due(frame):
                 shoot.take(log, t_ns, q[head_idx] if track else None)
             # The servos move their setpoint toward the command no faster than their speed limit.

@@ -161,6 +161,29 @@ class World:
             self._local = _LocalPoses(self.model)
         return self._local(self.data)
 
+    @property
+    def local_poses_batched(self) -> bool:
+        """Whether `local_pose_state` and `local_poses_many` can stand in for `local_poses` (the poses follow from
+        the joint positions and mocap poses alone: no free joint, no body with several joints)."""
+        if self._local is None:
+            self._local = _LocalPoses(self.model)
+        return self._local.exact
+
+    def local_pose_state(self) -> np.ndarray:
+        """What `local_poses` is computed from, as one flat float64 array (the hinge joints' positions, then the
+        mocap bodies' positions and quaternions): `local_poses_many` of such arrays gives `local_poses` of each
+        state, bit for bit. Only when `local_poses_batched`. A buffer reused by the next call: copy it to keep."""
+        if self._local is None:
+            self._local = _LocalPoses(self.model)
+        return self._local.state(self.data)
+
+    def local_poses_many(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`local_poses` of n states (n, size) from `local_pose_state`: (n, nbody-1, 3) m and (n, nbody-1, 4) wxyz,
+        computed in one vectorised pass (a second of frames at a time: `log_writer.SessionLog`'s `poses`)."""
+        if self._local is None:
+            self._local = _LocalPoses(self.model)
+        return self._local.many(states)
+
     def set_compliant(self, joints: Sequence[str]) -> None:
         """Switch the servos of `joints` off: their actuators exert no force (kinesthetic teaching)."""
         m = self.model
@@ -214,6 +237,9 @@ class _LocalPoses:
         self._qadr = _as_slice(self.qadr)
         self._hinge_runs = _runs(self.hinge)
         self._d: mujoco.MjData | None = None
+        self._state = np.empty(k + 7 * len(self.mocap))
+        self._state_parts = (self._state[:k], self._state[k:k + 3 * len(self.mocap)].reshape(-1, 3),
+                             self._state[k + 3 * len(self.mocap):].reshape(-1, 4))
 
     def __call__(self, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         if not self.exact:
@@ -235,4 +261,36 @@ class _LocalPoses:
             trans = trans.copy()
             trans[self.mocap] = d.mocap_pos[self.mocap_id]
             quat[self.mocap] = d.mocap_quat[self.mocap_id]
+        return trans, quat
+
+    def state(self, d: mujoco.MjData) -> np.ndarray:
+        """The hinge positions (k,), the mocap positions (m, 3) and quaternions (m, 4), flat in one buffer."""
+        if d is not self._d:
+            self._d, self._qpos = d, d.qpos
+        q, pos, quat = self._state_parts
+        np.copyto(q, self._qpos[self._qadr])
+        if len(self.mocap):
+            np.copyto(pos, d.mocap_pos[self.mocap_id])
+            np.copyto(quat, d.mocap_quat[self.mocap_id])
+        return self._state
+
+    def many(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`__call__` of each of n states (n, size) of `state`, the same operations on arrays with a frame axis in
+        front (elementwise, and the same matrix product per body): the same bits."""
+        states = np.asarray(states, float)
+        n, k, nm = len(states), len(self.hinge), len(self.mocap)
+        trans = np.repeat(self.trans[None], n, axis=0)
+        quat = np.repeat(self.quat[None], n, axis=0)
+        if k:
+            half = states[:, :k] - self.qpos0
+            half *= 0.5
+            r = np.empty((n, k, 4, 1))
+            r[:, :, 0, 0] = np.cos(half)
+            r[:, :, 1:, 0] = self.half_axes * np.sin(half)[:, :, None]
+            rotated = np.matmul(self.left, r)[:, :, :, 0]
+            for dst, src in self._hinge_runs:
+                quat[:, dst] = rotated[:, src]
+        if nm:
+            trans[:, self.mocap] = states[:, k:k + 3 * nm].reshape(n, nm, 3)
+            quat[:, self.mocap] = states[:, k + 3 * nm:].reshape(n, nm, 4)
         return trans, quat

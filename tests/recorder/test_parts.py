@@ -112,3 +112,30 @@ def test_local_poses_from_the_joints_equal_the_world_poses_undone(kind):
         t2, q2 = world.local_poses()
         np.testing.assert_allclose(t2, t1, atol=1e-12)
         np.testing.assert_allclose(q2 * np.sign(np.sum(q1 * q2, axis=1))[:, None], q1, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["nao", "tool+mocap", "puma"])
+def test_local_poses_of_many_states_at_once_are_those_of_each_state_bit_for_bit(kind):
+    """The recorder computes a second of frames' /tf poses together (`local_poses_many` of the states it kept)
+    where it wrote them frame by frame before: the same bits, or the log's payloads would change."""
+    puma = Puma()
+    parts, robots = {"nao": ([], [NAO]), "tool+mocap": ([ExtensionTool(0.2), MocapHand("t", pos=(0.1, 0.2, 0.3))],
+                                                        [NAO]), "puma": ([puma], [NAO, puma])}[kind]
+    world = World(compose(NAO, parts), robots)
+    m, d = world.model, world.data
+    assert world.local_poses_batched
+    rng = np.random.default_rng(2)
+    states, expected = [], []
+    for _ in range(7):
+        d.qpos[:] = rng.uniform(-3, 3, m.nq)
+        if m.nmocap:
+            d.mocap_pos[:] = rng.normal(size=(m.nmocap, 3))
+            d.mocap_quat[:] = rng.normal(size=(m.nmocap, 4))
+        states.append(world.local_pose_state().copy())
+        t, q = world.local_poses()
+        expected.append((t.copy(), q.copy()))
+    trans, quat = world.local_poses_many(np.array(states))
+    assert trans.shape == (7, m.nbody - 1, 3) and quat.shape == (7, m.nbody - 1, 4)
+    for (t, q), t2, q2 in zip(expected, trans, quat):
+        assert t.tobytes() == t2.tobytes() and q.tobytes() == q2.tobytes()
+    assert not np.array_equal(quat[0], quat[1])  # the states differ: the comparison compares something

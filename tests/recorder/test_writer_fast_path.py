@@ -121,10 +121,12 @@ _frame = st.tuples(st.integers(0, 2**32 - 1), times, st.integers(0, 2**21),
 def test_a_batch_of_frames_is_each_frame_encoded_alone_one_after_the_other(frames):
     """`FrameBatch` (a second of frames encoded together, one gather per layout) against `FrameRecords.encode`
     of each frame in turn: the same bytes and offsets, whatever mix of layouts (time stamp and frame number
-    varint lengths, command or none, detected markers) the batch holds."""
+    varint lengths, command or none, detected markers, poses given or computed from a state) the batch holds."""
     names, joints, ids = [("world", "torso"), ("torso", "LHand")], ["HeadYaw", "x", "PumaWaist"], ["a", "bb", "c"]
     alone = FrameRecords(names, joints, ids, "torso", channels=(3, 4, 5, 6, 7))
-    batch = FrameBatch(FrameRecords(names, joints, ids, "torso", channels=(3, 4, 5, 6, 7)), capacity=9)
+    # Frames of odd sequence number give their poses as a state that the batch turns into poses when it drains.
+    batch = FrameBatch(FrameRecords(names, joints, ids, "torso", channels=(3, 4, 5, 6, 7)), capacity=9,
+                       poses=lambda s: (s[:, :6].reshape(-1, 2, 3), s[:, 6:].reshape(-1, 2, 4)), state_size=14)
     expected, layout = [], []
     for seq, t, frame, values, flags, commanded in frames:
         args = (seq, t, frame, values[:6].reshape(2, 3), values[6:14].reshape(2, 4), values[14:17], values[17:20],
@@ -133,7 +135,10 @@ def test_a_batch_of_frames_is_each_frame_encoded_alone_one_after_the_other(frame
         data, offsets = alone.encode(*args)
         expected.append(data.tobytes())
         layout.append((t, offsets))
-        batch.add(*args)
+        if seq % 2:
+            batch.add(*args[:3], None, None, *args[5:], pose_state=values[:14])
+        else:
+            batch.add(*args)
         values[:] = 0.0  # the batch holds copies: the caller may reuse its arrays
     data, placed = batch.drain()
     assert data == b"".join(expected)
@@ -153,10 +158,13 @@ def _write(path, fast: bool, n: int = 80, chunk_size: int = 6000) -> None:
     frames = [("world", "torso"), ("torso", "LHand")]
     log = SessionLog(path, metadata={"kind": "x"}, mjcf="<mujoco/>", urdf="<robot/>", frames=frames,
                      joints=("a", "b"), markers=("m1", "m2"), flush_every=25, chunk_size=chunk_size, fast=fast,
-                     images=True)
+                     images=True, poses=lambda s: (s[:, :6].reshape(-1, 2, 3), s[:, 6:].reshape(-1, 2, 4)),
+                     pose_state_size=14)
     for i in range(n):
         det = rng.random(2) < 0.5
-        log.write_frame(i, i * 40_000_000, trans=rng.normal(size=(2, 3)), quat=rng.normal(size=(2, 4)),
+        state = rng.normal(size=14)
+        poses = {"pose_state": state} if i % 3 else {"trans": state[:6].reshape(2, 3), "quat": state[6:].reshape(2, 4)}
+        log.write_frame(i, i * 40_000_000, **poses,
                         q=rng.normal(size=2), qd=rng.normal(size=2), effort=rng.normal(size=2),
                         command=None if i % 7 == 0 else rng.normal(size=2), detected=det, in_image=det | True,
                         uv=rng.normal(size=(2, 2)), xyz=rng.normal(size=(2, 3)), xyz_true=rng.normal(size=(2, 3)))

@@ -1,0 +1,114 @@
+"""Where a recording's time goes: thread CPU time per stage of the frame loop, in µs per frame.
+
+The loop's calls are wrapped with timers for one recording (`time.thread_time`: CPU time of the recording's
+thread, which waiting for a core does not inflate; the chunk worker's thread is timed on its own). Each timer
+costs about as much as a small stage on some machines (2 µs per call on a VM), so the cost of timing a no-op
+the same way is measured first and taken off every call. `loop` is the remainder: the frame loop's own work
+(the servo setpoints, the arrays it hands on, the progress and stop checks).
+
+    from record_stages import stage_times   # bench/record.py prints them beside its ratios
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+
+import mujoco
+
+#: the stages, in the order printed
+STAGES = ("physics", "vision", "gaze", "behaviour", "poses", "encoding", "writer", "images", "loop",
+          "worker thread")
+
+
+def _timer_cost(clock: Callable[[], float]) -> float:
+    """Seconds that one timed call of a no-op adds, as `_timed` wraps it (the minimum of a few tries)."""
+    acc: dict[str, float] = defaultdict(float)
+    noop = _wrap(lambda: None, "x", acc, clock)
+    best = float("inf")
+    for _ in range(5):
+        acc.clear()
+        c = clock()
+        for _ in range(2000):
+            noop()
+        best = min(best, (clock() - c) / 2000)
+    return best
+
+
+def _wrap(f: Callable, stage: str, acc: dict[str, float], clock: Callable[[], float],
+          calls: dict[str, int] | None = None) -> Callable:
+    def timed(*args, **kwargs):
+        t = clock()
+        acc.setdefault("_first", t)  # the first frame's first timed call: the set-up ends here
+        try:
+            return f(*args, **kwargs)
+        finally:
+            acc[stage] += clock() - t
+            if calls is not None:
+                calls[stage] += 1
+    return timed
+
+
+@contextlib.contextmanager
+def _timed() -> Iterator[tuple[dict[str, float], dict[str, int]]]:
+    from sensorimotor.recorder.behaviours.babbling import BabblingBehaviour
+    from sensorimotor.recorder.log.chunk_worker import ChunkWorker
+    from sensorimotor.recorder.log.frame_records import FrameBatch
+    from sensorimotor.recorder.log.log_writer import SessionLog
+    from sensorimotor.recorder.loop import frame_loop
+    from sensorimotor.recorder.perception.aruco import ArucoCamera
+    from sensorimotor.recorder.perception.gaze import GazeController
+    from sensorimotor.recorder.perception.vision import Camera
+    from sensorimotor.recorder.world.world import World
+
+    acc: dict[str, float] = defaultdict(float)
+    calls: dict[str, int] = defaultdict(int)
+    # (owner, attribute, stage); "_write_frame" contains "encoding" (the batch's add and drain) and is
+    # counted as "writer" for the rest.
+    patches = [(mujoco, "mj_step", "physics"), (mujoco, "mj_kinematics", "physics"),
+               (Camera, "observe", "vision"), (ArucoCamera, "observe", "vision"), (Camera, "pixels", "gaze"),
+               (GazeController, "update", "gaze"), (BabblingBehaviour, "step", "behaviour"),
+               (World, "local_poses", "poses"), (FrameBatch, "add", "encoding"), (FrameBatch, "drain", "encoding"),
+               (SessionLog, "write_frame", "_write_frame"), (SessionLog, "close", "_close"),
+               (frame_loop._Shooter, "take", "images"), (ChunkWorker, "_write", "worker thread")]
+    saved = [(owner, name, owner.__dict__[name]) for owner, name, _ in patches]
+    for owner, name, stage in patches:
+        setattr(owner, name, _wrap(getattr(owner, name), stage, acc, time.thread_time, calls))
+    try:
+        yield acc, calls
+    finally:
+        for owner, name, f in saved:
+            setattr(owner, name, f)
+
+
+def stage_times(record: Callable[[], object], frames: int) -> dict[str, float]:
+    """µs of thread CPU per frame in each of `STAGES` while `record()` records `frames` frames."""
+    cost = _timer_cost(time.thread_time)
+    with _timed() as (acc, calls):
+        t0 = time.thread_time()
+        record()
+        total = time.thread_time() - t0
+    setup = acc.pop("_first", t0) - t0
+    net = {k: max(0.0, acc[k] - calls[k] * cost) for k in acc}
+    nested = 2 * calls["encoding"] * cost  # the batch's timers ran inside write_frame's
+    net["writer"] = max(0.0, net.pop("_write_frame", 0.0) - net.get("encoding", 0.0) - nested)
+    close = net.pop("_close", 0.0)
+    timers = sum(calls.values()) * cost
+    # The loop: what is left of the recording thread's time once the set-up (building the world, planning:
+    # until the first timed call) and the closing of the file are set aside.
+    inner = sum(v for k, v in net.items() if k != "worker thread")
+    net["loop"] = max(0.0, total - timers - inner - close - setup)
+    return {k: net.get(k, 0.0) / frames * 1e6 for k in STAGES}
+
+
+def format_stages(rows: dict[str, dict[str, float]]) -> str:
+    """A table: one column per stage, one row per mode, µs per frame."""
+    width = max(len(k) for k in rows) + 2
+    head = "µs/frame".ljust(width) + " ".join(f"{s:>9s}" for s in STAGES)
+    lines = [head] + [name.ljust(width) + " ".join(f"{v[s]:9.1f}" for s in STAGES) for name, v in rows.items()]
+    return "\n".join(lines)
+
+
+__all__ = ["STAGES", "format_stages", "stage_times"]
