@@ -66,11 +66,14 @@ def _timed() -> Iterator[tuple[dict[str, float], dict[str, int]]]:
     acc: dict[str, float] = defaultdict(float)
     calls: dict[str, int] = defaultdict(int)
     # (owner, attribute, stage); "_write_frame" contains "encoding" (the batch's add and drain) and is
-    # counted as "writer" for the rest.
+    # counted as "writer" for the rest; the drain computes the /tf poses of its frames ("_poses_many", counted
+    # as "poses").
     patches = [(mujoco, "mj_step", "physics"), (mujoco, "mj_kinematics", "physics"),
                (Camera, "observe", "vision"), (ArucoCamera, "observe", "vision"), (Camera, "pixels", "gaze"),
                (GazeController, "update", "gaze"), (BabblingBehaviour, "step", "behaviour"),
-               (World, "local_poses", "poses"), (FrameBatch, "add", "encoding"), (FrameBatch, "drain", "encoding"),
+               (World, "local_poses", "poses"), (World, "local_pose_state", "poses"),
+               (World, "local_poses_many", "_poses_many"), (FrameBatch, "add", "encoding"),
+               (FrameBatch, "drain", "encoding"),
                (SessionLog, "write_frame", "_write_frame"), (SessionLog, "close", "_close"),
                (frame_loop._Shooter, "take", "images"), (ChunkWorker, "_write", "worker thread")]
     saved = [(owner, name, owner.__dict__[name]) for owner, name, _ in patches]
@@ -92,8 +95,11 @@ def stage_times(record: Callable[[], object], frames: int) -> dict[str, float]:
         total = time.thread_time() - t0
     setup = acc.pop("_first", t0) - t0
     net = {k: max(0.0, acc[k] - calls[k] * cost) for k in acc}
-    nested = 2 * calls["encoding"] * cost  # the batch's timers ran inside write_frame's
-    net["writer"] = max(0.0, net.pop("_write_frame", 0.0) - net.get("encoding", 0.0) - nested)
+    many = net.pop("_poses_many", 0.0)
+    net["poses"] = net.get("poses", 0.0) + many
+    net["encoding"] = max(0.0, net.get("encoding", 0.0) - many - 2 * calls["_poses_many"] * cost)  # (nested timers)
+    nested = 2 * (calls["encoding"] + calls["_poses_many"]) * cost  # the batch's timers ran inside write_frame's
+    net["writer"] = max(0.0, net.pop("_write_frame", 0.0) - net.get("encoding", 0.0) - many - nested)
     close = net.pop("_close", 0.0)
     timers = sum(calls.values()) * cost
     # The loop: what is left of the recording thread's time once the set-up (building the world, planning:
