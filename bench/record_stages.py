@@ -1,10 +1,12 @@
 """Where a recording's time goes: thread CPU time per stage of the frame loop, in µs per frame.
 
 The loop's calls are wrapped with timers for one recording (`time.thread_time`: CPU time of the recording's
-thread, which waiting for a core does not inflate; the chunk worker's thread is timed on its own). Each timer
-costs about as much as a small stage on some machines (2 µs per call on a VM), so the cost of timing a no-op
-the same way is measured first and taken off every call. `loop` is the remainder: the frame loop's own work
-(the servo setpoints, the arrays it hands on, the progress and stop checks).
+thread, which waiting for a core does not inflate; the chunk worker's thread is timed on its own), each stage
+exclusive of the timed calls it makes (the frames a flush encodes count as encoding, not as the writer). Each
+timer costs about as much as a small stage on some machines (2 µs per call on a VM), so the cost of timing a
+no-op the same way is measured first and taken off every call. `loop` is the remainder: the frame loop's own
+work (the servo setpoints, the arrays it hands on, the progress and stop checks) and what the timers cost
+beyond that estimate (an uninstrumented recording takes ≈ 20 µs per frame less than the stages add up to).
 
     from record_stages import stage_times   # bench/record.py prints them beside its ratios
 """
@@ -12,6 +14,7 @@ the same way is measured first and taken off every call. `loop` is the remainder
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterator
@@ -37,22 +40,36 @@ def _timer_cost(clock: Callable[[], float]) -> float:
     return best
 
 
+_LOCAL = threading.local()  # per thread: the stack of timed calls under way, shared by every wrapper
+
+
 def _wrap(f: Callable, stage: str, acc: dict[str, float], clock: Callable[[], float],
-          calls: dict[str, int] | None = None) -> Callable:
+          calls: dict[str, int] | None = None, cost: list[float] | None = None) -> Callable:
+    """`f` timed into `acc[stage]`, exclusive of the timed calls it makes (a drain inside `write_frame` or inside
+    an image's logging counts as encoding, not as the writer or the images): each thread's open timed calls are
+    a stack, and a call's time (with its timers' `cost[0]`) is taken off its caller's."""
     def timed(*args, **kwargs):
+        stack = getattr(_LOCAL, "stack", None)
+        if stack is None:
+            stack = _LOCAL.stack = []
         t = clock()
         acc.setdefault("_first", t)  # the first frame's first timed call: the set-up ends here
+        stack.append(0.0)  # the time of the timed calls made inside this one
         try:
             return f(*args, **kwargs)
         finally:
-            acc[stage] += clock() - t
+            elapsed = clock() - t
+            inner = stack.pop()
+            acc[stage] += elapsed - inner
+            if stack:
+                stack[-1] += elapsed + (cost[0] if cost else 0.0)
             if calls is not None:
                 calls[stage] += 1
     return timed
 
 
 @contextlib.contextmanager
-def _timed() -> Iterator[tuple[dict[str, float], dict[str, int]]]:
+def _timed(cost: float) -> Iterator[tuple[dict[str, float], dict[str, int]]]:
     from sensorimotor.recorder.behaviours.babbling import BabblingBehaviour
     from sensorimotor.recorder.log.chunk_worker import ChunkWorker
     from sensorimotor.recorder.log.frame_records import FrameBatch
@@ -65,20 +82,18 @@ def _timed() -> Iterator[tuple[dict[str, float], dict[str, int]]]:
 
     acc: dict[str, float] = defaultdict(float)
     calls: dict[str, int] = defaultdict(int)
-    # (owner, attribute, stage); "_write_frame" contains "encoding" (the batch's add and drain) and is
-    # counted as "writer" for the rest; the drain computes the /tf poses of its frames ("_poses_many", counted
-    # as "poses").
+    # (owner, attribute, stage), each timed exclusive of the others it calls.
     patches = [(mujoco, "mj_step", "physics"), (mujoco, "mj_kinematics", "physics"),
                (Camera, "observe", "vision"), (ArucoCamera, "observe", "vision"), (Camera, "pixels", "gaze"),
                (GazeController, "update", "gaze"), (BabblingBehaviour, "step", "behaviour"),
                (World, "local_poses", "poses"), (World, "local_pose_state", "poses"),
-               (World, "local_poses_many", "_poses_many"), (FrameBatch, "add", "encoding"),
+               (World, "local_poses_many", "poses"), (FrameBatch, "add", "encoding"),
                (FrameBatch, "drain", "encoding"),
-               (SessionLog, "write_frame", "_write_frame"), (SessionLog, "close", "_close"),
+               (SessionLog, "write_frame", "writer"), (SessionLog, "close", "_close"),
                (frame_loop._Shooter, "take", "images"), (ChunkWorker, "_write", "worker thread")]
     saved = [(owner, name, owner.__dict__[name]) for owner, name, _ in patches]
     for owner, name, stage in patches:
-        setattr(owner, name, _wrap(getattr(owner, name), stage, acc, time.thread_time, calls))
+        setattr(owner, name, _wrap(getattr(owner, name), stage, acc, time.thread_time, calls, [cost]))
     try:
         yield acc, calls
     finally:
@@ -89,17 +104,12 @@ def _timed() -> Iterator[tuple[dict[str, float], dict[str, int]]]:
 def stage_times(record: Callable[[], object], frames: int) -> dict[str, float]:
     """µs of thread CPU per frame in each of `STAGES` while `record()` records `frames` frames."""
     cost = _timer_cost(time.thread_time)
-    with _timed() as (acc, calls):
+    with _timed(cost) as (acc, calls):
         t0 = time.thread_time()
         record()
         total = time.thread_time() - t0
     setup = acc.pop("_first", t0) - t0
     net = {k: max(0.0, acc[k] - calls[k] * cost) for k in acc}
-    many = net.pop("_poses_many", 0.0)
-    net["poses"] = net.get("poses", 0.0) + many
-    net["encoding"] = max(0.0, net.get("encoding", 0.0) - many - 2 * calls["_poses_many"] * cost)  # (nested timers)
-    nested = 2 * (calls["encoding"] + calls["_poses_many"]) * cost  # the batch's timers ran inside write_frame's
-    net["writer"] = max(0.0, net.pop("_write_frame", 0.0) - net.get("encoding", 0.0) - many - nested)
     close = net.pop("_close", 0.0)
     timers = sum(calls.values()) * cost
     # The loop: what is left of the recording thread's time once the set-up (building the world, planning:
