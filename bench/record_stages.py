@@ -71,14 +71,19 @@ def _wrap(f: Callable, stage: str, acc: dict[str, float], clock: Callable[[], fl
 @contextlib.contextmanager
 def _timed(cost: float) -> Iterator[tuple[dict[str, float], dict[str, int]]]:
     from sensorimotor.recorder.behaviours.babbling import BabblingBehaviour
-    from sensorimotor.recorder.log.chunk_worker import ChunkWorker
-    from sensorimotor.recorder.log.frame_records import FrameBatch
-    from sensorimotor.recorder.log.log_writer import SessionLog
+    from sensorimotor.recorder.log import frame_records, log_writer
     from sensorimotor.recorder.loop import frame_loop
     from sensorimotor.recorder.perception.aruco import ArucoCamera
     from sensorimotor.recorder.perception.gaze import GazeController
     from sensorimotor.recorder.perception.vision import Camera
     from sensorimotor.recorder.world.world import World
+
+    try:  # (absent before issue 20: the same table for the code before it)
+        from sensorimotor.recorder.log.chunk_worker import ChunkWorker
+    except ImportError:
+        ChunkWorker = None
+    FrameBatch = getattr(frame_records, "FrameBatch", None)
+    SessionLog = log_writer.SessionLog
 
     acc: dict[str, float] = defaultdict(float)
     calls: dict[str, int] = defaultdict(int)
@@ -91,6 +96,8 @@ def _timed(cost: float) -> Iterator[tuple[dict[str, float], dict[str, int]]]:
                (FrameBatch, "drain", "encoding"),
                (SessionLog, "write_frame", "writer"), (SessionLog, "close", "_close"),
                (frame_loop._Shooter, "take", "images"), (ChunkWorker, "_write", "worker thread")]
+    patches = [(o, n, st) for o, n, st in patches if o is not None and n in o.__dict__]
+    patches.append((frame_records.FrameRecords, "encode", "encoding"))  # the per-frame encoder (before the batch)
     saved = [(owner, name, owner.__dict__[name]) for owner, name, _ in patches]
     for owner, name, stage in patches:
         setattr(owner, name, _wrap(getattr(owner, name), stage, acc, time.thread_time, calls, [cost]))
