@@ -6,6 +6,10 @@ import os
 import sys
 from typing import Any
 
+from sensorimotor import interrupts
+
+interrupts.install()
+
 try:  # A Ctrl-C while the CLI itself loads (before any command routes signals) ends it in one line, exit 130.
     import typer
 

@@ -10,6 +10,8 @@ import contextlib
 import signal
 from collections.abc import Iterator
 
+from sensorimotor import interrupts
+
 
 class StopFlag:
     """Set by SIGINT/SIGTERM (see `stop_on_signals`); the frame loop ends cleanly when it is set."""
@@ -29,6 +31,8 @@ def stop_on_signals(flag: StopFlag) -> Iterator[StopFlag]:
         flag.signal = signum
 
     previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    if (early := interrupts.received()) is not None:  # a Ctrl-C whose KeyboardInterrupt a finaliser swallowed
+        flag.signal = early
     try:
         yield flag
     finally:

@@ -54,3 +54,25 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(tmp_path, delay_s):
     lines = [ln for ln in stderr.splitlines() if ln.strip()]
     assert len(lines) <= 1, stderr  # "interrupted", or the progress line of a file with no frames
     assert not lines or "interrupted" in lines[0]
+
+
+def test_a_ctrl_c_swallowed_by_a_finaliser_still_stops_the_recording(monkeypatch):
+    # Python ignores (prints) a KeyboardInterrupt raised inside __del__; CI once saw a 0.3 s Ctrl-C vanish so and
+    # `record babble --duration 5m` ran to its end with exit 0.
+    from sensorimotor import interrupts
+    from sensorimotor.recorder.loop.stopping import StopFlag, stop_on_signals
+
+    monkeypatch.setattr(interrupts, "_received", None)  # restored afterwards: later in-process recordings run on
+
+    class Finaliser:
+        def __del__(self) -> None:
+            interrupts.remember(signal.SIGINT, None)
+
+    Finaliser()
+    assert interrupts.received() == signal.SIGINT
+    flag = StopFlag()
+    with stop_on_signals(flag):
+        assert flag() and flag.signal == signal.SIGINT
+    monkeypatch.setattr(interrupts, "_received", None)
+    with stop_on_signals(StopFlag()) as fresh:
+        assert not fresh()
