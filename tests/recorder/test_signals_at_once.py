@@ -56,6 +56,7 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(tmp_path, delay_s):
     assert not lines or "interrupted" in lines[0]
 
 
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowing is the point
 def test_a_ctrl_c_swallowed_by_a_finaliser_still_stops_the_recording(monkeypatch):
     # Python ignores (prints) a KeyboardInterrupt raised inside __del__; CI once saw a 0.3 s Ctrl-C vanish so and
     # `record babble --duration 5m` ran to its end with exit 0.
