@@ -13,7 +13,7 @@ each message without building a record object per message.
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from itertools import chain
 from pathlib import Path
 from typing import IO, Any
@@ -36,7 +36,8 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from sensorimotor.errors import RecordingError
 from sensorimotor.recorder.log import schemas as S
 from sensorimotor.recorder.log.metadata import SessionEnd
-from sensorimotor.recorder.log.frame_records import FrameRecords
+from sensorimotor.recorder.log.chunk_worker import ChunkWorker
+from sensorimotor.recorder.log.frame_records import FrameBatch, FrameRecords
 
 _FRAME_TOPICS = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
 
@@ -83,6 +84,7 @@ class _ChunkAppender:
             raise AttributeError("unchunked writer")
         self._first: MessageIndex | None = None
         self._records: list[list[tuple[int, int]]] = []
+        self.before_finalize = lambda: None  # called before the records that may fill the chunk (`ChunkWorker.wait`)
 
     @classmethod
     def attach(cls, w: Writer) -> _ChunkAppender | None:
@@ -100,6 +102,8 @@ class _ChunkAppender:
 
     def add(self, t: int, items: Sequence[tuple[int, bytes | memoryview]]) -> None:
         """Whole message records (channel id, record bytes), all at log time = publish time `t` (ns), one by one."""
+        self.before_finalize()
+        self._cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
         stats, counts = self._stats, self._stats.channel_message_counts
         for channel, record in items:
             if stats.message_count == 0:
@@ -147,6 +151,38 @@ class _ChunkAppender:
         cb.num_messages += len(channels)
         buf.write(data)
 
+    def add_frames(self, data: Any, frames: Sequence[tuple[int, int, Sequence[int]]],
+                   channels: Sequence[int]) -> None:
+        """Several frames' records (`FrameBatch.drain`): `data` holds frame k's records from frames[k][1], at
+        offsets frames[k][2] from there, at time frames[k][0]; what `add_frame` of each in turn does."""
+        cb = self._cb
+        buf = cb.record_writer._buffer
+        start = buf.tell()
+        if start + len(data) > self._chunk_size:  # the chunk fills up inside: frame by frame
+            view = memoryview(data)
+            for t, at, offsets in frames:
+                self.add_frame(t, view[at:at + offsets[-1]], offsets, channels)
+            return
+        first = cb.message_indices.get(channels[0])
+        if first is None or first is not self._first:
+            self._records = [self._index(ch).records for ch in channels]
+            self._first = cb.message_indices[channels[0]]
+        stats, counts = self._stats, self._stats.channel_message_counts
+        n = len(channels)
+        for t, at, offsets in frames:
+            stats.message_start_time = t if stats.message_count == 0 else min(t, stats.message_start_time)
+            stats.message_end_time = max(t, stats.message_end_time)
+            stats.message_count += n
+            cb.message_start_time = t if cb.num_messages == 0 else min(cb.message_start_time, t)
+            cb.message_end_time = max(cb.message_end_time, t)
+            cb.num_messages += n
+            base = start + at
+            for records, offset in zip(self._records, offsets):
+                records.append((t, base + offset))
+        for channel in channels:
+            counts[channel] += len(frames)
+        buf.write(data)
+
 
 class SessionLog:
     """Writes one session file.
@@ -161,13 +197,19 @@ class SessionLog:
         markers: marker ids of `/vision/markers`, in a fixed order.
         flush_every: frames between chunk flushes (the frame rate: once per simulated second).
         images: register `/camera/image` and `/camera/calibration` (camera images are on).
-        fast: append the per-frame messages to the open chunk directly (False: through `add_message`; the
-            file is the same byte for byte).
+        poses: (n, pose_state_size) pose states -> the `/tf` translations (n, frames, 3) and quaternions
+            (n, frames, 4) (`World.local_poses_many`), for `write_frame(pose_state=...)`: the poses of a second
+            of frames are computed together when it is flushed.
+        fast: append the per-frame messages to the open chunk directly, and compress and write the chunks on a
+            worker thread (`chunk_worker`) (False: through `add_message` and `Writer.flush`; the file is the
+            same byte for byte).
     """
 
     def __init__(self, path: Path, *, metadata: dict[str, str], mjcf: str, urdf: str,
                  frames: Sequence[tuple[str, str]], joints: Sequence[str], markers: Sequence[str],
-                 flush_every: int, chunk_size: int = 4 << 20, fast: bool = True, images: bool = False):
+                 flush_every: int, chunk_size: int = 4 << 20, fast: bool = True, images: bool = False,
+                 poses: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
+                 pose_state_size: int = 0):
         self.path = Path(path)
         self.flush_every = max(1, int(flush_every))
         self.frames_written = 0
@@ -194,6 +236,9 @@ class SessionLog:
                                                schema_id=self._schema(cls))
         self._ch = ch
         self._seq = {topic: 0 for topic in ch}
+        self._chunk_size = chunk_size
+        self._worker: ChunkWorker | None = None  # attached once the session's header records are written
+        self._batch: FrameBatch | None = None
         w.add_metadata(S.METADATA_SESSION, metadata)
         w.add_attachment(create_time=0, log_time=0, name=S.ATTACHMENT_MJCF, media_type=S.MJCF_MEDIA_TYPE,
                          data=mjcf.encode())
@@ -204,29 +249,54 @@ class SessionLog:
         self._closed = False
         w.flush()
         self._append = _ChunkAppender.attach(w) if fast else None
+        # The fast path holds a second of frames and encodes them together when it flushes (`FrameBatch`).
+        self._poses = poses
+        self._batch = FrameBatch(self._records, self.flush_every, poses, pose_state_size) \
+            if self._append is not None else None
+        self._worker = ChunkWorker.attach(w, self._stream, str(self.path)) if fast else None
+        if self._append is not None and self._worker is not None:
+            self._append.before_finalize = self._worker.wait
 
     def _schema(self, cls: Any) -> int:
         return self._w.register_schema(name=cls.DESCRIPTOR.full_name, encoding=SchemaEncoding.Protobuf,
                                        data=build_file_descriptor_set(cls).SerializeToString())
 
     def _add(self, topic: str, t_ns: int, data: bytes) -> None:
+        self._drain()  # the frames held go first: the file's records stay in the order they were logged
+        if self._worker is not None and \
+                self._w._Writer__chunk_builder.count + len(data) + 64 > self._chunk_size:  # type: ignore[attr-defined]
+            self._worker.wait()  # the writer may finalize the chunk itself: no chunk may be pending then
         seq = self._seq[topic]
         self._seq[topic] = seq + 1
         self._w.add_message(channel_id=self._ch[topic], log_time=t_ns, publish_time=t_ns, sequence=seq, data=data)
 
-    def write_frame(self, frame: int, t_ns: int, *, trans: np.ndarray, quat: np.ndarray, q: np.ndarray,
-                    qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None, detected: np.ndarray,
-                    in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray, xyz_true: np.ndarray) -> None:
+    def write_frame(self, frame: int, t_ns: int, *, trans: np.ndarray | None = None, quat: np.ndarray | None = None,
+                    q: np.ndarray, qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None,
+                    detected: np.ndarray, in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray,
+                    xyz_true: np.ndarray, pose_state: np.ndarray | None = None) -> None:
         """Write one frame on the five per-frame topics.
 
         Args:
-            trans, quat: (n_frames, 3) m and (n_frames, 4) wxyz, every body in its parent's frame.
+            trans, quat: (n_frames, 3) m and (n_frames, 4) wxyz, every body in its parent's frame; or
+            pose_state: what the `poses` given to the log compute them from (`World.local_pose_state`).
             q, qd, effort: (n_joints,) measured position (rad), velocity (rad/s), effort (N·m).
             command: (n_joints,) targets in force (rad), or None when no joint is commanded.
             detected, in_image: (n_markers,) bool; uv (n_markers, 2) px; xyz, xyz_true (n_markers, 3) m.
         """
         # Each per-frame topic has had one message per frame: its sequence number is the frame count.
         seq = self.frames_written
+        if self._batch is not None:
+            if self._batch.full:
+                self._drain()
+            self._batch.add(seq, t_ns, frame, trans, quat, q, qd, effort, command, detected, in_image, uv, xyz,
+                            xyz_true, pose_state)
+            self.frames_written += 1
+            if self.frames_written % self.flush_every == 0:
+                self.flush()
+            return
+        if pose_state is not None:
+            many_trans, many_quat = self._poses(pose_state[None])  # type: ignore[misc]
+            trans, quat = many_trans[0], many_quat[0]
         data, offsets = self._records.encode(seq, t_ns, frame, trans, quat, q, qd, effort, command, detected,
                                              in_image, uv, xyz, xyz_true)
         if self._append is not None:
@@ -237,11 +307,26 @@ class SessionLog:
                                     data=data[a + _MESSAGE_HEAD:b].tobytes())
         self.frames_written += 1
         if self.frames_written % self.flush_every == 0:
-            self._w.flush()
+            self.flush()
+
+    def _drain(self) -> None:
+        """Encode the frames held and append them to the open chunk."""
+        if self._batch is not None and len(self._batch):
+            data, frames = self._batch.drain()
+            self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
 
     def flush(self) -> None:
-        """Close the open chunk and flush it to the file."""
-        self._w.flush()
+        """Close the open chunk and flush it to the file (on the worker thread: `wait` for it to be there)."""
+        self._drain()
+        if self._worker is not None:
+            self._worker.submit()
+        else:
+            self._w.flush()
+
+    def wait(self) -> None:
+        """Return when every flushed chunk is in the file."""
+        if self._worker is not None:
+            self._worker.wait()
 
     def event(self, t_ns: int, frame: int, event: str, action: str, target: str = "", episode: int = 0) -> None:
         """A segment start or end on `/session/events`."""
@@ -271,6 +356,9 @@ class SessionLog:
             return
         self._closed = True
         try:
+            self._drain()
+            if self._worker is not None:
+                self._worker.close()  # every chunk in the file before the metadata and the summary
             self._w.add_metadata(S.METADATA_SESSION_END, session_end.encode())
             self._w.finish()
         except OSError as exc:
