@@ -153,9 +153,12 @@ def test_a_bag_imports_to_the_same_samples_both_ways(tmp_path, monkeypatch):
     fast = read_bag(bag, mapping, joints=("joint1", "joint2"), fast=True)
     slow = read_bag(bag, mapping, joints=("joint1", "joint2"), fast=False)
     assert taken[0] > 250  # joint states and transforms took the bulk path
-    assert len(fast.js_t) > 250 and fast.js_t == slow.js_t
-    assert np.array_equal(np.array(fast.js_q), np.array(slow.js_q))
+    def arr(v):
+        return v.array() if hasattr(v, "array") else np.asarray(v)
+
+    assert len(arr(fast.js_t)) > 250 and np.array_equal(arr(fast.js_t), arr(slow.js_t))
+    assert np.array_equal(arr(fast.js_q), arr(slow.js_q))
     assert fast.tf.keys() == slow.tf.keys() and fast.static == slow.static
     for key in fast.tf:
-        assert fast.tf[key][0] == slow.tf[key][0]
-        assert np.array_equal(np.array(fast.tf[key][1]), np.array(slow.tf[key][1]))
+        assert np.array_equal(arr(fast.tf[key][0]), arr(slow.tf[key][0]))
+        assert np.array_equal(arr(fast.tf[key][1]), arr(slow.tf[key][1]))
