@@ -120,3 +120,21 @@ def test_an_undamaged_rewrite_is_the_same_dataset(tmp_path):
     assert isinstance(got, dict)
     # (the segments and the session row name the session, whose id is the file's hash)
     assert (got["frames"], got["markers"]) == (BEFORE["demo"]["frames"], BEFORE["demo"]["markers"])
+
+
+@pytest.mark.parametrize("cut", [0.3, 0.55, 0.8, 0.97])
+def test_a_cut_or_flipped_file_salvages_the_same_frames_both_ways(cut, tmp_path, bulk_rows):
+    """Damage at the chunk level (a file cut short, a byte flipped inside a compressed chunk): with --recover both
+    paths keep the same frames; without, the same one-line refusal."""
+    data = (DATA / "trajectory.mcap").read_bytes()
+    at = int(len(data) * cut)
+    cut_file, flipped = tmp_path / "cut.mcap", tmp_path / "flipped.mcap"
+    cut_file.write_bytes(data[:at])
+    flipped.write_bytes(data[:at] + bytes([data[at] ^ 0x5A]) + data[at + 1:])
+    for src in (cut_file, flipped):
+        for recover in (False, True):
+            fast = convert(src, tmp_path / f"fast-{src.stem}-{recover}", fast=True, recover=recover)
+            general = convert(src, tmp_path / f"general-{src.stem}-{recover}", fast=False, recover=recover)
+            assert fast == general, (src.name, recover)
+    if cut > 0.7:  # (the first half of the file is mostly the model attachment)
+        assert bulk_rows[0] > 0
