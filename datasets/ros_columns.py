@@ -56,6 +56,37 @@ class Column:
         self._n += 1
         self._mapped = None
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Many rows at once: the same column (contents, flags, spilled blocks) as `append` of each in turn."""
+        rows = np.asarray(rows, self.dtype)
+        n = len(rows)
+        if not n:
+            return
+        if self._blk is None or len(self._blk) - self._k < n:
+            for row in rows[:1]:  # the first row sizes (or grows) the block the one-row way
+                self.append(row.item() if not self.width and rows.ndim == 1 else row)
+            rows = rows[1:]
+        if not self.width and len(rows):
+            d = np.diff(rows, prepend=rows.dtype.type(self._last))
+            self.increasing = self.increasing and bool((d > 0).all())
+            self.ordered = self.ordered and bool((d >= 0).all())
+            self._last = rows[-1].item()
+        while len(rows):
+            if self._k == len(self._blk):
+                if len(self._blk) < BLOCK:
+                    new = np.empty((min(BLOCK, max(1024, 2 * self._k, self._k + len(rows))), *self._blk.shape[1:]),
+                                   self.dtype)
+                    new[:self._k] = self._blk[:self._k]
+                    self._blk = new
+                else:
+                    self._spill()
+            take = min(len(rows), len(self._blk) - self._k)
+            self._blk[self._k:self._k + take] = rows[:take]
+            self._k += take
+            self._n += take
+            rows = rows[take:]
+        self._mapped = None
+
     def _spill(self) -> None:
         if self._file is None:
             self._file = tempfile.TemporaryFile(prefix="sensorimotor-samples-")

@@ -10,6 +10,7 @@ decoded from the bag's embedded definitions (`recorder.log.foreign_decode`). Wha
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,8 @@ from sensorimotor.datasets.cdr_bulk import CdrRow, JointStateBatch, TFBatch, cdr
 from sensorimotor.datasets.ros_columns import Column
 from sensorimotor.datasets.ros_mapping import Mapping
 from sensorimotor.errors import InputFileError
+from sensorimotor.recorder.log.bulk_walk import BulkRun
+from sensorimotor.recorder.log.mcap_records import LogMessage
 
 MAX_METADATA_BYTES = 1 << 20
 _FILE_LINE = re.compile(r"^\s*-\s*['\"]?(.*?)['\"]?\s*$")
@@ -105,10 +108,14 @@ class Samples:
 
     def time(self, topic: str, t: int) -> None:
         """Count a message of `topic` at `t` ns (for its rate, jitter and gaps)."""
+        self.times_of(topic).append(int(t))
+
+    def times_of(self, topic: str) -> Column:
+        """The message times column of `topic` (made empty at its first message)."""
         col = self.times.get(topic)
         if col is None:
             col = self.times[topic] = Column(np.int64)
-        col.append(int(t))
+        return col
 
 
 def _stamp(msg: Any) -> int | None:
@@ -188,6 +195,52 @@ def read_description(path: Path, mapping: Mapping, *, recover: bool = False) -> 
     return None
 
 
+def _runs_or_rows(messages: Iterator[LogMessage], mapping: Mapping) -> Iterator[LogMessage]:
+    """The reader's messages with a `BulkRun` kept whole where `read_bag` takes it at once (joint states; tf
+    edges of a non-static topic) and split into its `CdrRow`s elsewhere."""
+    for m in messages:
+        run = m.msg
+        if not isinstance(run, BulkRun):
+            yield m
+        elif (m.topic == mapping.joint_states and isinstance(run.batch, JointStateBatch)) or \
+                (m.topic in mapping.transforms and not m.topic.endswith("_static") and isinstance(run.batch, TFBatch)):
+            yield m
+        else:
+            for t, i in zip(run.log_times.tolist(), run.index.tolist()):
+                yield LogMessage(m.topic, t, CdrRow(run.batch, i))
+
+
+def _joint_run(out: Samples, f: Path, mapping: Mapping, joints: tuple[str, ...], m: LogMessage, header: bool,
+               index: list[int] | None, last_names: list[str] | None) -> tuple[list[int] | None, list[str] | None]:
+    """`read_bag`'s joint-state step for a run of bulk rows (one name set: the template's)."""
+    b, rows = m.msg.batch, m.msg.index
+    names = b.names
+    if names != last_names:
+        missing = [j for j in joints if j not in names]
+        if missing:
+            raise InputFileError(f"{f}: {mapping.joint_states} lacks joint(s) {', '.join(missing)}; "
+                                 f"it has {', '.join(names[:20]) or 'none'}")
+        index, last_names = [names.index(j) for j in joints], names
+    t = b.stamp[rows] if header else m.msg.log_times
+    out.js_t.extend(t)
+    out.js_q.extend(b.position[rows][:, index])
+    out.times_of(m.topic).extend(t)
+    return index, last_names
+
+
+def _tf_run(out: Samples, f: Path, m: LogMessage, header: bool) -> None:
+    """`read_bag`'s step for a run of bulk TFMessage rows of a non-static topic (one edge list: the template's)."""
+    b, rows = m.msg.batch, m.msg.index
+    for k, (parent, child) in enumerate(b.edges):
+        key = (parent.lstrip("/"), child.lstrip("/"))
+        if key not in out.tf and len(out.tf) >= MAX_TF_EDGES:
+            raise InputFileError(f"{f}: more than {MAX_TF_EDGES:,} distinct tf edges (refused)")
+        ts, vs = out.tf.setdefault(key, (Column(np.int64), Column(np.float64, 7)))
+        ts.extend(b.stamp[rows, k] if header else m.msg.log_times)
+        vs.extend(b.values[rows, k])
+    out.times_of(m.topic).extend(m.msg.log_times)
+
+
 def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: bool = False,
              fast: bool = True) -> Samples:
     """The mapped streams of the bag at `path` (a file or rosbag2 folder).
@@ -212,8 +265,15 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
     for f in bag_files(path):
         reader = SessionReader(f, decode=wanted, recover=recover, foreign=True,
                                bulk=cdr_bulk_decoder if fast else None)
-        for m in reader.messages():
+        reader.bulk_runs = fast
+        for m in _runs_or_rows(reader.messages(), mapping):
             t = m.log_time
+            if isinstance(m.msg, BulkRun):  # many bulk-decoded messages of one topic at once (the same samples)
+                if m.topic == mapping.joint_states:
+                    index, last_names = _joint_run(out, f, mapping, joints, m, header, index, last_names)
+                else:
+                    _tf_run(out, f, m, header)
+                continue
             if m.topic == mapping.joint_states:
                 names, pos = _joint_arrays(m.msg)
                 if header:

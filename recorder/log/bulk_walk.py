@@ -125,13 +125,63 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
             for i, row in zip(idx.tolist(), bulk.decode(arr, starts[idx], stops[idx])):
                 rows[i] = row
     view, topic = memoryview(buf), reader._topic
-    for cid, log_time, start, stop, row in zip(todo_c, todo_t, todo_a, todo_b, rows):
-        if row is not None:
-            yield LogMessage(topic[cid], log_time, row)
-        else:
-            yield reader._decode(cid, log_time, view[start:stop])
+    if reader.bulk_runs and todo_c:
+        yield from _runs(reader, view, todo_c, todo_t, todo_a, todo_b, rows)
+    else:
+        for cid, log_time, start, stop, row in zip(todo_c, todo_t, todo_a, todo_b, rows):
+            if row is not None:
+                yield LogMessage(topic[cid], log_time, row)
+            else:
+                yield reader._decode(cid, log_time, view[start:stop])
     if damage is not None:
         raise damage
+
+
+class BulkRun:
+    """Consecutive messages of one topic decoded by one bulk batch (`SessionReader.bulk_runs`): rows `index`
+    (n,) of `batch` with their log times (n,) int64 ns, in file order."""
+
+    __slots__ = ("batch", "index", "log_times")
+
+    def __init__(self, batch: Any, index: Any, log_times: Any):
+        self.batch, self.index, self.log_times = batch, index, log_times
+
+
+def _runs(reader: SessionReader, view: memoryview, cids: list[int], times: list[int], starts: list[int],
+          stops: list[int], rows: list[Any]) -> Iterator[LogMessage]:
+    """The messages as `_walk_bulk` yields them, but each maximal run of a topic's messages taken from one bulk
+    batch (no other message of that topic, nor one left to the general decoder, between them) as one `LogMessage` holding a `BulkRun`, at the place
+    of the run's first message. Within a topic the order is the file's; a message left to the general decoder
+    is decoded at its own place (refusals at the same message)."""
+    import numpy as np
+
+    topic = reader._topic
+    items: list[tuple[int, Any]] = []  # (place, run [place, topic, batch, index, times] or message place)
+    open_runs: dict[str, list] = {}
+    for p, (cid, row) in enumerate(zip(cids, rows)):
+        tp = topic[cid]
+        run = open_runs.get(tp)
+        if row is not None and run is not None and run[2] is row.batch:
+            run[3].append(row.index)
+            run[4].append(times[p])
+            continue
+        if run is not None:
+            items.append((run[0], run))
+            del open_runs[tp]
+        if row is not None:
+            open_runs[tp] = [p, tp, row.batch, [row.index], [times[p]]]
+        else:  # every run ends here: if this message is refused, nothing after it has been yielded
+            items.extend((r[0], r) for r in open_runs.values())
+            open_runs.clear()
+            items.append((p, p))
+    items.extend((run[0], run) for run in open_runs.values())
+    items.sort(key=lambda it: it[0])
+    for _, it in items:
+        if isinstance(it, int):
+            yield reader._decode(cids[it], times[it], view[starts[it]:stops[it]])
+        else:
+            log_times = np.array(it[4], np.uint64).astype(np.int64)
+            yield LogMessage(it[1], int(log_times[0]), BulkRun(it[2], np.array(it[3], np.intp), log_times))
 
 
 def _count(reader: SessionReader, channels: list[int], times: list[int]) -> None:

@@ -194,6 +194,8 @@ class SessionReader:
         #: (topic, session) -> a decoder of a chunk's messages of that topic at once, or None (see `bulk_walk`)
         self._bulk_factory = bulk
         self._bulk: dict[int, Any] = {}  # channel id -> its bulk decoder (None: none for this channel)
+        #: with `bulk`: yield a topic's consecutive messages of one bulk batch as one `bulk_walk.BulkRun`
+        self.bulk_runs = False
         if require_finished:
             topics = read_summary_topics(self.path, limits)
             if topics is None:

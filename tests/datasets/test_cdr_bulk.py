@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
@@ -162,3 +163,39 @@ def test_a_bag_imports_to_the_same_samples_both_ways(tmp_path, monkeypatch):
     for key in fast.tf:
         assert np.array_equal(arr(fast.tf[key][0]), arr(slow.tf[key][0]))
         assert np.array_equal(arr(fast.tf[key][1]), arr(slow.tf[key][1]))
+    assert fast.times.keys() == slow.times.keys()
+    for topic in fast.times:  # message times per topic (rates, gaps) and the columns' order flags
+        a, b = fast.times[topic], slow.times[topic]
+        assert np.array_equal(arr(a), arr(b)) and (a.increasing, a.ordered) == (b.increasing, b.ordered)
+    assert (fast.js_t.increasing, fast.js_t.ordered) == (slow.js_t.increasing, slow.js_t.ordered)
+    assert np.array_equal(arr(fast.cmd_t), arr(slow.cmd_t)) and np.array_equal(arr(fast.cmd_q), arr(slow.cmd_q))
+    assert np.array_equal(arr(fast.pose_t), arr(slow.pose_t)) and np.array_equal(arr(fast.pose_v), arr(slow.pose_v))
+
+
+@pytest.mark.parametrize("block", [4, 1 << 16])
+@pytest.mark.parametrize("width", [0, 3])
+def test_column_extend_is_append_of_each_row(monkeypatch, block, width):
+    """`Column.extend` (the bulk runs) gives the column `append` of each row gives: contents, order flags,
+    spilled blocks (a tiny BLOCK spills many times)."""
+    from sensorimotor.datasets import ros_columns
+
+    monkeypatch.setattr(ros_columns, "BLOCK", block)
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        sizes = rng.integers(0, 9, size=rng.integers(1, 8))
+        if width:
+            rows = [rng.normal(size=(n, width)) for n in sizes]
+            one, many = ros_columns.Column(), ros_columns.Column()
+        else:  # times: increasing, with ties and steps back now and then
+            steps = rng.choice([-3, 0, 1, 5], size=int(sizes.sum()), p=[0.05, 0.05, 0.45, 0.45] if trial % 2 else
+                               [0, 0, 0.5, 0.5])
+            flat = np.cumsum(steps).astype(np.int64) + 10**18
+            rows = np.split(flat, np.cumsum(sizes)[:-1])
+            one, many = ros_columns.Column(np.int64), ros_columns.Column(np.int64)
+        for r in rows:
+            for x in r:
+                one.append(x if width else int(x))
+            many.extend(r)
+        assert len(one) == len(many)
+        assert np.array_equal(one.array(), many.array())
+        assert (one.increasing, one.ordered) == (many.increasing, many.ordered)
