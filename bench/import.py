@@ -4,8 +4,9 @@ Run: ``.venv/bin/python bench/import.py [--seconds 60] [--long 240]`` or ``bench
 
 1. Writes a bag of the test arm (tests/datasets/rosbag_factory.py: ~100 Hz joint states, 30 Hz tf) of
    `--seconds` s, converts it through the mapping, and times a plain read of the same file
-   (`mcap.reader.make_reader` + `mcap_ros2` `iter_decoded_messages`, every message decoded, nothing kept); prints
-   ``ratio=X.XX`` (ours / plain read: the cost of resampling and writing on top of the decode) and
+   (`mcap.reader.make_reader` + `mcap_ros2` `iter_decoded_messages`, every message decoded, nothing kept) and
+   `mcap`'s plain record iteration (`iter_messages`, no decoding: the floor of any Python MCAP reader); prints
+   ``ratio=X.XX`` (ours / plain decoded read), ``ratio_records`` (ours / record iteration) and
    ``throughput`` (MB of bag per second; target >= 50), then the import by stage (read, decompress, decode,
    collect, compute, write) and the machine's floor (a plain decompression of the same chunks and a pyarrow
    write of the same rows), wall and CPU time.
@@ -31,6 +32,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import _stages as stages  # bench/_stages.py (this script's folder is on the path)
@@ -86,6 +88,13 @@ def _child(kind: str, bag: str, out: str) -> dict:
         extra["collect"] = _since(t0)
     elif kind == "floor":
         return stages.floor(bag, out)
+    elif kind == "records":  # the floor of any MCAP reader in Python: mcap's own record iteration, no decoding
+        from mcap.reader import make_reader
+
+        frames = 0
+        with open(bag, "rb") as f:
+            for _ in make_reader(f).iter_messages():
+                frames += 1
     else:
         from mcap.reader import make_reader
         from mcap_ros2.decoder import DecoderFactory
@@ -221,13 +230,21 @@ def main() -> None:
             mb = bag.stat().st_size / 1e6
             print(f"wrote {mb:.0f} MB ({seconds:g} s of data, filler {args.filler_kb} KB) in "
                   f"{time.perf_counter() - t:.0f} s", flush=True)
+            print(f"before: {stages.load()}", flush=True)
+            records = _run("records", bag, tmp / "unused")
+            print(f"mcap record iteration (no decoding): {records['seconds']:.1f} s (cpu {records['cpu']:.1f}), "
+                  f"{mb / records['seconds']:.1f} MB/s, peak RSS {records['rss_mb']:.0f} MB", flush=True)
             plain = _run("plain", bag, tmp / "unused")
-            print(f"plain mcap read: {plain['seconds']:.1f} s, {mb / plain['seconds']:.1f} MB/s, peak RSS "
-                  f"{plain['rss_mb']:.0f} MB ({plain['frames']} messages)", flush=True)
+            print(f"plain mcap read (every message decoded): {plain['seconds']:.1f} s (cpu {plain['cpu']:.1f}), "
+                  f"{mb / plain['seconds']:.1f} MB/s, peak RSS {plain['rss_mb']:.0f} MB ({plain['frames']} messages)",
+                  flush=True)
             ours = _run("ours", bag, tmp / "ds")
-            print(f"import: {ours['seconds']:.1f} s, {mb / ours['seconds']:.1f} MB/s, peak RSS {ours['rss_mb']:.0f} MB "
-                  f"({ours['frames']} frames)")
-            print(f"ratio={ours['seconds'] / plain['seconds']:.2f} memory_ratio={ours['rss_mb'] / plain['rss_mb']:.2f}")
+            print(f"import: {ours['seconds']:.1f} s (cpu {ours['cpu']:.1f}), {mb / ours['seconds']:.1f} MB/s "
+                  f"({mb / ours['cpu']:.1f} MB per CPU s), peak RSS {ours['rss_mb']:.0f} MB ({ours['frames']} frames)")
+            print(f"ratio={ours['seconds'] / plain['seconds']:.2f} (ours / plain decoded read) "
+                  f"ratio_records={ours['seconds'] / records['seconds']:.2f} "
+                  f"ratio_records_cpu={ours['cpu'] / records['cpu']:.2f} (ours / record iteration) "
+                  f"memory_ratio={ours['rss_mb'] / plain['rss_mb']:.2f}; after: {stages.load()}")
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         return
@@ -235,6 +252,7 @@ def main() -> None:
         short = rf.write_bag(tmp / "short.mcap", args.seconds, gap=None)
         print(f"before: {stages.load()}", flush=True)
         plain = _run("plain", short, tmp / "unused")
+        records = _run("records", short, tmp / "unused")
         ours = _run("ours", short, tmp / "ds-short")
         passes = _run("stages", short, tmp / "unused")
         floor = _run("floor", short, tmp / "ds-short")
@@ -243,9 +261,11 @@ def main() -> None:
               f"{floor['inflated_mib']:.1f} MiB inflated); after: {stages.load()}")
         print(f"  {'':<24} {'wall s':>8} {'cpu s':>8}")
         print(f"  {'plain mcap read':<24} {plain['seconds']:8.2f} {plain['cpu']:8.2f}   ({plain['frames']} messages)")
+        print(f"  {'mcap record iteration':<24} {records['seconds']:8.2f} {records['cpu']:8.2f}   (no decoding)")
         print(f"  {'import (ours)':<24} {ours['seconds']:8.2f} {ours['cpu']:8.2f}   ({ours['frames']} frames)")
-        print(f"ratio={ours['seconds'] / plain['seconds']:.2f} (ours / plain read, wall), "
-              f"ratio_cpu={ours['cpu'] / plain['cpu']:.2f}")
+        print(f"ratio={ours['seconds'] / plain['seconds']:.2f} (ours / plain decoded read, wall), "
+              f"ratio_cpu={ours['cpu'] / plain['cpu']:.2f}; ratio_records={ours['seconds'] / records['seconds']:.2f} "
+              f"(ours / record iteration, wall), ratio_records_cpu={ours['cpu'] / records['cpu']:.2f}")
         print(f"throughput={mb / ours['seconds']:.1f} MB/s of bag (wall; target >= 50), "
               f"{mb / ours['cpu']:.1f} MB/s per CPU second")
         read, walk, decode, collect = (passes[k] for k in ("read", "walk", "decode", "collect"))
