@@ -201,7 +201,16 @@ class CdrBulkDecoder:
     # -- decoding ------------------------------------------------------------------------------------------
     def decode(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> list[CdrRow | None]:
         """The messages `buf[starts[i]:ends[i]]`, each a `CdrRow` or None (decode it the general way)."""
-        out: list[CdrRow | None] = [None] * len(starts)
+        batches, which, index = self.decode_indexed(buf, starts, ends)
+        return [CdrRow(batches[w], i) if w >= 0 else None for w, i in zip(which.tolist(), index.tolist())]
+
+    def decode_indexed(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray
+                       ) -> tuple[list[JointStateBatch | TFBatch], np.ndarray, np.ndarray]:
+        """`decode` as arrays: (batches, which (n,) batch of each message or -1 (the general way), index (n,)
+        its row in that batch)."""
+        batches: list[JointStateBatch | TFBatch] = []
+        which_b = np.full(len(starts), -1, np.intp)
+        index = np.zeros(len(starts), np.intp)
         lengths = ends - starts
         for length in np.unique(lengths).tolist():
             which = np.flatnonzero(lengths == length)
@@ -221,12 +230,12 @@ class CdrBulkDecoder:
                 t = templates[k]
                 ok = _Matcher._match(mat, t.layout)
                 if ok.any():
-                    batch = self._batch(t, mat[ok])
-                    for i, m in enumerate(which[ok].tolist()):
-                        out[m] = CdrRow(batch, i)
+                    which_b[which[ok]] = len(batches)
+                    index[which[ok]] = np.arange(int(ok.sum()))
+                    batches.append(self._batch(t, mat[ok]))
                     which, mat = which[~ok], mat[~ok]
                 k += 1
-        return out
+        return batches, which_b, index
 
     def _batch(self, t: _Template, mat: np.ndarray) -> JointStateBatch | TFBatch:
         n = len(mat)

@@ -113,6 +113,9 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
         damage = d
     _count(reader, seen_c, seen_t)
     rows: list[Any] = [None] * len(todo_c)
+    runs = reader.bulk_runs and bool(todo_c)
+    if runs:  # batch number and row of each message a run-capable bulk decoder takes (-1: none)
+        bid, bix, batches = np.full(len(todo_c), -1, np.intp), np.zeros(len(todo_c), np.intp), []
     if todo_c:
         cids = np.array(todo_c, np.int64)
         starts, stops = np.array(todo_a, np.intp), np.array(todo_b, np.intp)
@@ -122,11 +125,17 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
             if bulk is None:
                 continue
             idx = np.flatnonzero((cids == cid) & (stops - starts <= reader._limit(reader._topic[cid])[0]))
+            if runs and hasattr(bulk, "decode_indexed"):
+                got, which, index = bulk.decode_indexed(arr, starts[idx], stops[idx])
+                ok = which >= 0
+                bid[idx[ok]], bix[idx[ok]] = which[ok] + len(batches), index[ok]
+                batches.extend(got)
+                continue
             for i, row in zip(idx.tolist(), bulk.decode(arr, starts[idx], stops[idx])):
                 rows[i] = row
     view, topic = memoryview(buf), reader._topic
-    if reader.bulk_runs and todo_c:
-        yield from _runs(reader, view, todo_c, todo_t, todo_a, todo_b, rows)
+    if runs:
+        yield from _runs(reader, view, (todo_c, todo_t, todo_a, todo_b), rows, bid, bix, batches)
     else:
         for cid, log_time, start, stop, row in zip(todo_c, todo_t, todo_a, todo_b, rows):
             if row is not None:
@@ -147,41 +156,49 @@ class BulkRun:
         self.batch, self.index, self.log_times = batch, index, log_times
 
 
-def _runs(reader: SessionReader, view: memoryview, cids: list[int], times: list[int], starts: list[int],
-          stops: list[int], rows: list[Any]) -> Iterator[LogMessage]:
+def _runs(reader: SessionReader, view: memoryview, todo: tuple[list[int], ...], rows: list[Any], bid: Any,
+          bix: Any, batches: list[Any]) -> Iterator[LogMessage]:
     """The messages as `_walk_bulk` yields them, but each maximal run of a topic's messages taken from one bulk
-    batch (no other message of that topic, nor one left to the general decoder, between them) as one `LogMessage` holding a `BulkRun`, at the place
-    of the run's first message. Within a topic the order is the file's; a message left to the general decoder
-    is decoded at its own place (refusals at the same message)."""
+    batch (no other message of that topic, nor one left to the general decoder, between them) as one
+    `LogMessage` holding a `BulkRun`, at the place of the run's first message. Within a topic the order is the
+    file's; a message left to the general decoder is decoded at its own place (refusals at the same message,
+    nothing after it yielded before)."""
     import numpy as np
 
+    cids, times, starts, stops = todo
     topic = reader._topic
-    items: list[tuple[int, Any]] = []  # (place, run [place, topic, batch, index, times] or message place)
-    open_runs: dict[str, list] = {}
-    for p, (cid, row) in enumerate(zip(cids, rows)):
-        tp = topic[cid]
-        run = open_runs.get(tp)
-        if row is not None and run is not None and run[2] is row.batch:
-            run[3].append(row.index)
-            run[4].append(times[p])
-            continue
-        if run is not None:
-            items.append((run[0], run))
-            del open_runs[tp]
-        if row is not None:
-            open_runs[tp] = [p, tp, row.batch, [row.index], [times[p]]]
-        else:  # every run ends here: if this message is refused, nothing after it has been yielded
-            items.extend((r[0], r) for r in open_runs.values())
-            open_runs.clear()
-            items.append((p, p))
-    items.extend((run[0], run) for run in open_runs.values())
-    items.sort(key=lambda it: it[0])
-    for _, it in items:
-        if isinstance(it, int):
-            yield reader._decode(cids[it], times[it], view[starts[it]:stops[it]])
+    n = len(cids)
+    names = [topic[c] for c in dict.fromkeys(cids)]
+    tix = np.array([names.index(topic[c]) for c in cids], np.intp) if len(names) > 1 else np.zeros(n, np.intp)
+    general = np.array([r is None for r in rows]) & (bid < 0)  # decoded one by one: every run ends there
+    seg = np.cumsum(general)
+    taken = np.flatnonzero(bid >= 0)
+    order = taken[np.lexsort((taken, tix[taken], seg[taken]))]  # by segment, topic, place
+    new = np.ones(len(order), bool)
+    if len(order) > 1:
+        s, t, b = seg[order], tix[order], bid[order]
+        new[1:] = (s[1:] != s[:-1]) | (t[1:] != t[:-1]) | (b[1:] != b[:-1])
+    heads = np.flatnonzero(new)
+    bounds = np.append(heads, len(order)).tolist()
+    log_times = np.array(times, np.uint64).astype(np.int64)
+    # items: (place, kind, what): runs (kind 0, their number), single messages (kind 1, their place)
+    places = np.concatenate([order[heads], np.flatnonzero(bid < 0)])
+    kinds = np.concatenate([np.zeros(len(heads), np.intp), np.ones(n - len(taken), np.intp)])
+    what = np.concatenate([np.arange(len(heads)), np.flatnonzero(bid < 0)])
+    for k in np.argsort(places, kind="stable").tolist():
+        if kinds[k]:
+            p = int(what[k])
+            row = rows[p]
+            if row is not None:
+                yield LogMessage(topic[cids[p]], times[p], row)
+            else:
+                yield reader._decode(cids[p], times[p], view[starts[p]:stops[p]])
         else:
-            log_times = np.array(it[4], np.uint64).astype(np.int64)
-            yield LogMessage(it[1], int(log_times[0]), BulkRun(it[2], np.array(it[3], np.intp), log_times))
+            r = int(what[k])
+            members = order[bounds[r]:bounds[r + 1]]
+            p = int(members[0])
+            yield LogMessage(topic[cids[p]], times[p],
+                             BulkRun(batches[int(bid[p])], bix[members], log_times[members]))
 
 
 def _count(reader: SessionReader, channels: list[int], times: list[int]) -> None:

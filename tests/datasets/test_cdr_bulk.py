@@ -139,14 +139,14 @@ def test_a_bag_imports_to_the_same_samples_both_ways(tmp_path, monkeypatch):
     from sensorimotor.datasets.ros_read import read_bag
 
     taken = [0]
-    decode = cb.CdrBulkDecoder.decode
+    decode = cb.CdrBulkDecoder.decode_indexed
 
     def counting(self, buf, starts, ends):
-        rows = decode(self, buf, starts, ends)
-        taken[0] += sum(r is not None for r in rows)
-        return rows
+        batches, which, index = decode(self, buf, starts, ends)
+        taken[0] += int((which >= 0).sum())
+        return batches, which, index
 
-    monkeypatch.setattr(cb.CdrBulkDecoder, "decode", counting)
+    monkeypatch.setattr(cb.CdrBulkDecoder, "decode_indexed", counting)
 
     bag = rf.write_bag(tmp_path / "b.mcap", 3.0, command=True, pose=True)
     (tmp_path / "m.toml").write_text(rf.MAPPING)
