@@ -199,3 +199,47 @@ def test_column_extend_is_append_of_each_row(monkeypatch, block, width):
         assert len(one) == len(many)
         assert np.array_equal(one.array(), many.array())
         assert (one.increasing, one.ordered) == (many.increasing, many.ordered)
+
+
+def test_interleaved_layouts_give_the_same_samples_both_ways(tmp_path):
+    """Messages of one topic in several layouts in turn (name sets, edge sets: several bulk batches per chunk,
+    so a topic's runs alternate between batches): the same samples both ways."""
+    from mcap_ros2.writer import Writer
+
+    from sensorimotor.datasets.ros_mapping import load_mapping
+    from sensorimotor.datasets.ros_read import read_bag
+
+    rng = np.random.default_rng(3)
+    bag = tmp_path / "mixed.mcap"
+    with open(bag, "wb") as f:
+        w = Writer(f, chunk_size=1 << 20)
+        js = w.register_msgdef(cb.JOINT_STATE, rf.JOINT_STATE)
+        tf = w.register_msgdef(cb.TF_MESSAGE, rf.TF_MESSAGE)
+        edges = [("base_link", "link1"), ("link1", "link2")]
+        for k in range(400):
+            ns = rf.T0 + k * 10_000_000
+            stamp = {"sec": ns // 10**9, "nanosec": ns % 10**9}
+            names = [["joint1", "joint2"], ["joint2", "extra", "joint1"], ["joint2", "joint1"]][int(rng.integers(3))]
+            msg = {"header": {"stamp": stamp, "frame_id": ""}, "name": names,
+                   "position": rng.normal(size=len(names)).tolist(), "velocity": [], "effort": []}
+            w.write_message("/joint_states", js, msg, log_time=ns + 1000, publish_time=ns)
+            if k % 3 == 0:
+                use = edges if rng.random() < 0.5 else edges[int(rng.integers(2)):][:1]
+                w.write_message("/tf", tf, {"transforms": [
+                    {"header": {"stamp": stamp, "frame_id": p}, "child_frame_id": c,
+                     "transform": {"translation": dict(zip("xyz", rng.normal(size=3).tolist())),
+                                   "rotation": dict(zip("xyzw", rng.normal(size=4).tolist()))}} for p, c in use]},
+                    log_time=ns + 2000, publish_time=ns)
+        w.finish()
+    (tmp_path / "m.toml").write_text(rf.MAPPING)
+    mapping = load_mapping(tmp_path / "m.toml")
+    fast = read_bag(bag, mapping, joints=("joint1", "joint2"), fast=True)
+    slow = read_bag(bag, mapping, joints=("joint1", "joint2"), fast=False)
+    assert len(fast.js_t) == 400
+    for a, b in [(fast.js_t, slow.js_t), (fast.js_q, slow.js_q), *zip(fast.tf.values(), slow.tf.values()),
+                 *zip(fast.times.values(), slow.times.values())]:
+        if isinstance(a, tuple):
+            assert all(np.array_equal(x.array(), y.array()) for x, y in zip(a, b))
+        else:
+            assert np.array_equal(a.array(), b.array())
+    assert fast.tf.keys() == slow.tf.keys() and fast.times.keys() == slow.times.keys()
