@@ -80,8 +80,9 @@ def _child(kind: str, bag: str, out: str) -> dict:
         SessionReader(bag, foreign=True).read_all()
         extra["walk"] = _since(t0)
         t0 = _clock()
-        frames = sum(1 for _ in SessionReader(bag, decode=mapping.topics, foreign=True,
-                                              bulk=cdr_bulk_decoder).messages())
+        reader = SessionReader(bag, decode=mapping.topics, foreign=True, bulk=cdr_bulk_decoder)
+        reader.bulk_runs = True  # as read_bag reads: a topic's bulk rows of one batch at once
+        frames = sum(1 for _ in reader.messages())
         extra["decode"] = _since(t0)
         t0 = _clock()
         read_bag(Path(bag), mapping, joints=("joint1", "joint2"))
