@@ -549,3 +549,6 @@ def register(app: typer.Typer, foreign_inspect: Any = None) -> None:
     _FOREIGN_INSPECT = foreign_inspect
     app.add_typer(record_app, name="record")
     app.command("inspect")(inspect)
+
+
+from sensorimotor.recorder import attend_cli as _attend_cli  # noqa: E402,F401 - adds `record attend` to record_app

@@ -175,6 +175,8 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
     from sensorimotor.paths import check_replace, has_magic
     from sensorimotor.replay.annotations import log_annotations
     from sensorimotor.replay.blueprint import build_blueprint
+    from sensorimotor.replay.egosphere import log_egosphere
+    from sensorimotor.replay.image_overlays import log_image_overlays
     from sensorimotor.replay.overlays import compute_overlays, log_overlays
     from sensorimotor.replay.scene import log_scene
 
@@ -225,6 +227,8 @@ def replay(cfg: ReplayConfig, *, on_session: Callable[[str], None] | None = None
                 info = log_scene(rec, data, trail=cfg.trail)
                 log_annotations(rec, cfg.annotations)
                 roots = log_overlays(rec, ovs, comp)
+                log_image_overlays(rec, data, info.camera_path, ovs)
+                log_egosphere(rec, data)
                 rec.send_blueprint(build_blueprint(info.camera_path, overlay_paths=roots,
                                                    competition=comp is not None, joints=info.joints))
                 rec.flush()

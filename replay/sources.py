@@ -41,6 +41,8 @@ class SessionData:
         segments: (start_frame, end_frame excl., action, target, episode) per labelled segment.
         log: (t_ns, level name, text) per `/log` line.
         images: (t_ns (k,), payloads, media type) of `/camera/image`, or None.
+        saliency: an attention session's `/attention/saliency` (`replay.egosphere.Saliency`), or None (MCAP
+            input only: a dataset does not keep it).
     """
 
     session: str
@@ -64,6 +66,7 @@ class SessionData:
     segments: list[tuple[int, int, str, str, int]] = field(default_factory=list)
     log: list[tuple[int, str, str]] = field(default_factory=list)
     images: tuple[np.ndarray, list[bytes], str] | None = None
+    saliency: Any = None
 
     @property
     def n(self) -> int:
@@ -178,9 +181,11 @@ def load_mcap(path: Path | str) -> SessionData:
                 for sg in tracker.finish(int(frame[-1]) + 1)]
     images = (np.array(img_t, dtype=np.int64), img_data, f"image/{img_fmt}") if img_data else None
     sid = session_id(reader.session.kind, file_sha256(path))
+    from sensorimotor.replay.egosphere import load_saliency
+
     return SessionData(sid, meta, fps, frame, t_ns, joints, q, c, markers, rows[..., 0] > 0.5, rows[..., 1] > 0.5,
                        rows[..., 2:4], rows[..., 4:7], rows[..., 7:10], bodies, tq[..., :3], tq[..., 3:], mjcf,
-                       sorted(segments), logs, images)
+                       sorted(segments), logs, images, load_saliency(path, meta))
 
 
 def _ragged(column: Any, width: int) -> np.ndarray:

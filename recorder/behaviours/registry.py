@@ -10,6 +10,7 @@ from collections.abc import Callable
 from types import MappingProxyType
 from typing import Any
 
+from sensorimotor.recorder.behaviours.attention import AttentionBehaviour
 from sensorimotor.recorder.behaviours.babbling import BabblingBehaviour
 from sensorimotor.recorder.behaviours.behaviour import Behaviour
 from sensorimotor.recorder.behaviours.demonstration import DemonstrationBehaviour
@@ -23,4 +24,5 @@ BEHAVIOURS: MappingProxyType[str, Callable[[Any], Behaviour]] = MappingProxyType
     "trajectory": TrajectoryBehaviour,
     "demo": DemonstrationBehaviour,
     "explore": ExplorationBehaviour,
+    "attend": AttentionBehaviour,
 })

@@ -259,6 +259,22 @@ class SessionLog:
         _set_stamp(img.timestamp, t_ns)
         self._add(S.TOPIC_CAMERA_IMAGE, t_ns, img.SerializeToString())
 
+    def add_json_topic(self, topic: str, schema_name: str, json_schema: str) -> None:
+        """Register a JSON-encoded topic of a behaviour's own (e.g. `/attention/saliency`); write with `json`."""
+        if topic in self._ch:
+            raise ValueError(f"topic {topic} is registered already")
+        schema = self._w.register_schema(name=schema_name, encoding=SchemaEncoding.JSONSchema,
+                                         data=json_schema.encode())
+        self._ch[topic] = self._w.register_channel(topic=topic, message_encoding=MessageEncoding.JSON,
+                                                   schema_id=schema)
+        self._seq[topic] = 0
+
+    def json(self, t_ns: int, topic: str, message: dict) -> None:
+        """One message (a JSON object) on a topic registered with `add_json_topic`."""
+        import json
+
+        self._add(topic, t_ns, json.dumps(message, separators=(",", ":")).encode())
+
     def log(self, t_ns: int, message: str, level: int = Log.INFO) -> None:
         """A line on `/log`."""
         msg = Log(level=level, message=message, name="sensorimotor")

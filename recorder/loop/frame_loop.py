@@ -185,6 +185,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     log = SessionLog(Path(path), metadata=meta.encode(), mjcf=world.mjcf, urdf=urdf_from_model(m, robot_name),
                      frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps,
                      images=shoot is not None)
+    if hasattr(behaviour, "attach_log"):  # a behaviour with topics of its own (attention: /attention/saliency)
+        behaviour.attach_log(log)
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
     # MjData's arrays as views taken once (each attribute access builds a new array object; the memory is the same)
     qpos, qvel, force, ctrl, xpos = d.qpos, d.qvel, d.actuator_force, d.ctrl, d.xpos
@@ -248,6 +250,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             shoot.close()
         if aruco:
             camera.close()
+        if hasattr(behaviour, "close"):
+            behaviour.close()
         recorded = log.frames_written
         log.log(recorded * frame_ns, "session interrupted" if interrupted else "session complete")
         log.close(SessionEnd(interrupted, recorded, recorded / cfg.fps, detections))

@@ -7,7 +7,9 @@ product). The projection error is the angle between `v` and that node; `projecti
 
 Saliency rules (one `update` per iteration; the thesis' names and its motion weights as defaults):
 
-- forgetting: every node's stored saliency decays, s ← (1 − d)·s; a new event sets s ← max(s, value);
+- forgetting: every node's stored saliency decays, s ← (1 − d)·s, and is forgotten (0) once below
+  `forget_below` (ours, not in the thesis: without it a memory decays forever and attention keeps visiting
+  stale ones); a new event sets s ← max(s, value);
 - habituation (3.1): h ← h + w_h·(a − h), with a = 1 for the attended node and 0 for the others;
 - inhibition (3.2): when the attended node's h exceeds the threshold its inhibition drops to 0 (and its h to 0);
   every node recovers, i ← i + w_i·(1 − i);
@@ -74,18 +76,20 @@ def projection_error(nodes: np.ndarray, directions: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class AttentionConfig:
     """The ego-sphere's parameters (thesis 3.4: motion weights w_h = 0.7, w_i = 0.15, decay d = 0.2, depth 4;
-    the habituation threshold is not given there: 0.9 is ours). All recorded in the session metadata."""
+    the habituation threshold and the forgetting floor are not given there: 0.9 and 0.05 are ours). All recorded
+    in the session metadata."""
 
     depth: int = 4
     habituation_weight: float = 0.7
     inhibition_weight: float = 0.15
     habituation_threshold: float = 0.9
     decay: float = 0.2
+    forget_below: float = 0.05
 
     def validate(self) -> AttentionConfig:
         if not 0 <= self.depth <= MAX_DEPTH:
             raise UsageError(f"invalid ego-sphere depth {self.depth}: use 0 to {MAX_DEPTH}")
-        for name in ("habituation_weight", "inhibition_weight", "habituation_threshold", "decay"):
+        for name in ("habituation_weight", "inhibition_weight", "habituation_threshold", "decay", "forget_below"):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0.0 <= v <= 1.0):
                 raise UsageError(f"invalid attention {name.replace('_', ' ')} {v}: use a number from 0 to 1")
@@ -121,6 +125,7 @@ class EgoSphere:
         saliency values (k,) ≥ 0. Returns the attended node (or -1)."""
         c = self.config
         self.saliency *= 1.0 - c.decay
+        self.saliency[self.saliency < c.forget_below] = 0.0
         directions = np.asarray(directions, float).reshape(-1, 3)
         if len(directions):
             idx = nearest(self.nodes, directions)
