@@ -291,7 +291,7 @@ class AttentionBehaviour:
             self.shifts += 1
             self.targets[self.head] = self.aim.angles(self.sphere.nodes[attended], q)
         if self._log is not None:
-            rep = self.sphere.reported()
+            rep = self.sphere.decided
             nodes = np.flatnonzero(rep > 1e-3)
             msg = {"frame": frame, "depth": self.cfg.attention.depth, "attended": attended, "blobs": len(blobs),
                    "nodes": nodes.tolist(), "saliency": np.round(rep[nodes], 4).tolist()}

@@ -104,7 +104,7 @@ class EgoSphere:
 
     Attributes:
         nodes: (N, 3) unit vectors, neck frame; saliency, habituation, inhibition: (N,) float.
-        attended: index of the attended node, or -1.
+        attended: index of the attended node, or -1; decided: (N,) the reported saliency it was chosen from.
     """
 
     def __init__(self, config: AttentionConfig | None = None):
@@ -115,6 +115,7 @@ class EgoSphere:
         self.habituation = np.zeros(n)
         self.inhibition = np.ones(n)
         self.attended = -1
+        self.decided = np.zeros(n)  # the reported saliency the last `update` chose the attended node from
 
     def reported(self) -> np.ndarray:
         """(N,) the saliency each node reports: inhibition × stored saliency."""
@@ -130,7 +131,7 @@ class EgoSphere:
         if len(directions):
             idx = nearest(self.nodes, directions)
             np.maximum.at(self.saliency, idx, np.asarray(values, float).reshape(-1))
-        reported = self.reported()
+        reported = self.decided = self.reported()
         best = int(np.argmax(reported))
         self.attended = best if reported[best] > 0 else -1
         attended = np.zeros(len(self.nodes))
