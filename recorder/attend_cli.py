@@ -8,7 +8,7 @@ from typing import Any
 import typer
 
 from sensorimotor.console import DURATION_HELP, QUIET_HELP, guarded, parse_duration
-from sensorimotor.recorder.cli import CAMERA_RATE, _session, record_app
+from sensorimotor.recorder.cli import CAMERA_RATE, VISION, _session, check_vision, record_app
 from sensorimotor.seeds import check_seed
 
 
@@ -27,6 +27,7 @@ def attend(
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     camera_rate: float | None = CAMERA_RATE,
+    vision: str = VISION,
 ) -> None:
     """Record attention: objects and a demonstrator's hand move around the robot, whose head attends the most
     salient direction of its ego-sphere (thesis 3.4).
@@ -45,14 +46,17 @@ def attend(
       sensorimotor record attend --duration 20s --camera-rate 5 -o a.mcap
     """
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
+    check_vision(vision)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.behaviours.attention import AttendConfig, AttendParams
         from sensorimotor.recorder.perception.egosphere import AttentionConfig
         from sensorimotor.recorder.perception.saliency import SaliencyConfig
+        from sensorimotor.recorder.perception.vision import VisionConfig
 
         cfg = AttendConfig(duration=seconds, seed=seed, fps=fps, attend=AttendParams(objects=objects),
-                           attention=AttentionConfig(depth=depth), saliency=SaliencyConfig(rate=rate)).validate()
+                           attention=AttentionConfig(depth=depth), saliency=SaliencyConfig(rate=rate),
+                           vision=VisionConfig(mode=vision)).validate()
         return cfg, f"attend {cfg.attend.objects} object(s)", round(cfg.duration * cfg.fps)
 
     _session(out, force, quiet, build, camera_rate, fps)

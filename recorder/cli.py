@@ -46,6 +46,18 @@ CAMERA_TARGET = typer.Option(None, "--camera-target", metavar="X,Y,Z", help="Wit
 CAMERA_RATE = typer.Option(None, "--camera-rate", metavar="HZ", help="Also log the camera's images (JPEG on "
                            "/camera/image, its calibration on /camera/calibration) at HZ per simulated second, "
                            "at most the frame rate, e.g. 5. Needs an OpenGL context: MUJOCO_GL=egl (or osmesa).")
+# Marker detection (every record command that records).
+VISION = typer.Option("geometric", "--vision", help="Marker detection: geometric (projected marker geometry) "
+                      "or aruco (rendered ArUco plates, OpenCV's detector and solvePnP; slower).")
+
+
+def check_vision(vision: str) -> str:
+    """`vision` if it is a vision mode (checked before any heavy import), else UsageError listing the modes."""
+    if vision not in ("geometric", "aruco"):  # perception.vision.VISION_MODES (which imports MuJoCo)
+        raise UsageError(f"unknown vision mode {vision!r}: choose one of geometric, aruco")
+    return vision
+
+
 CAMERA_FOV = typer.Option(None, "--camera-fov", metavar="DEG", help="With --robot-file: the scene camera's "
                           "vertical field of view (default: 47.64, the Nao camera's).")
 
@@ -84,8 +96,7 @@ def babble(
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     camera_rate: float | None = CAMERA_RATE,
-    vision: str = typer.Option("geometric", "--vision", help="Marker detection: geometric (projected marker "
-                               "geometry) or aruco (rendered ArUco plates, OpenCV's detector and solvePnP; slower)."),
+    vision: str = VISION,
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -113,8 +124,7 @@ def babble(
     """
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
-    if vision not in ("geometric", "aruco"):  # perception.vision.VISION_MODES (which imports MuJoCo)
-        raise UsageError(f"unknown vision mode {vision!r}: choose one of geometric, aruco")
+    check_vision(vision)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.loop.session import BabbleConfig
@@ -142,6 +152,7 @@ def teach(
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     camera_rate: float | None = CAMERA_RATE,
+    vision: str = VISION,
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -169,10 +180,14 @@ def teach(
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
+    check_vision(vision)
+
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.behaviours.teaching import TeachConfig, TeachParams
+        from sensorimotor.recorder.perception.vision import VisionConfig
 
         cfg = TeachConfig(arm=arm, duration=seconds, seed=seed, fps=fps, teach=TeachParams(curved_fraction=curved),
+                          vision=VisionConfig(mode=vision),
                           robot_file=str(robot_file) if robot_file else None, effector_link=effector,
                           camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
         return cfg, f"teach {robot_file.name if robot_file else cfg.arm}", round(cfg.duration * cfg.fps)
@@ -193,6 +208,7 @@ def trajectory(
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     camera_rate: float | None = CAMERA_RATE,
+    vision: str = VISION,
     robot_file: Path | None = ROBOT_FILE,
     effector: str | None = EFFECTOR,
     camera_pos: str | None = CAMERA_POS,
@@ -217,13 +233,15 @@ def trajectory(
     With --robot-file, that robot's own servos move its effector back and forth (the same amplitude and
     stroke) around a centre in its workspace where a fixed scene camera sees the marker.
     """
-    check_seed(seed)
+    check_seed(seed), check_vision(vision)
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig
+        from sensorimotor.recorder.perception.vision import VisionConfig
 
         cfg = TrajectoryConfig(robot=robot, pattern=pattern, cycles=cycles, arm=arm, seed=seed, fps=fps,
+                               vision=VisionConfig(mode=vision),
                                robot_file=str(robot_file) if robot_file else None, effector_link=effector,
                                camera_pos=pos, camera_target=target, camera_fov=camera_fov).validate()
         return cfg, f"trajectory {robot_file.name if robot_file else cfg.robot}", cfg.frames
@@ -244,6 +262,7 @@ def demo(
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     camera_rate: float | None = CAMERA_RATE,
+    vision: str = VISION,
 ) -> None:
     """Record human demonstrations on objects (thesis 4.3.5): a demonstrator's hand approaches, displaces or
     withdraws from small boxes on a table in front of the robot, which watches (its head tracks the hand).
@@ -262,11 +281,14 @@ def demo(
     from sensorimotor.recorder.behaviours.actions import check_action, check_episodes, check_objects
 
     check_action(action), check_objects(objects), check_episodes(episodes), check_seed(seed)  # before the output
+    check_vision(vision)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.behaviours.demonstration import DemoConfig
+        from sensorimotor.recorder.perception.vision import VisionConfig
 
-        cfg = DemoConfig(action=action, objects=objects, episodes=episodes, seed=seed, fps=fps).validate()
+        cfg = DemoConfig(action=action, objects=objects, episodes=episodes, seed=seed, fps=fps,
+                         vision=VisionConfig(mode=vision)).validate()
         return cfg, f"demo {cfg.action}", None
 
     _session(out, force, quiet, build, camera_rate, fps)
@@ -286,6 +308,7 @@ def explore(
     force: bool = typer.Option(False, "--force", help="Overwrite the output file."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     camera_rate: float | None = CAMERA_RATE,
+    vision: str = VISION,
 ) -> None:
     """Record the robot exploring objects itself (thesis 4.3.5): from a starting configuration with the hand
     close to an object, out to a random configuration and back with its own controller, the head gazing at
@@ -304,13 +327,14 @@ def explore(
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     from sensorimotor.recorder.behaviours.actions import check_action, check_objects
 
-    check_action(action), check_objects(objects)
+    check_action(action), check_objects(objects), check_vision(vision)
 
     def build() -> tuple[Any, str, int | None]:
         from sensorimotor.recorder.behaviours.exploration import ExploreConfig
+        from sensorimotor.recorder.perception.vision import VisionConfig
 
         cfg = ExploreConfig(action=action, duration=seconds, arm=arm, objects=objects, seed=seed,
-                            fps=fps).validate()
+                            fps=fps, vision=VisionConfig(mode=vision)).validate()
         return cfg, f"explore {cfg.action} {cfg.arm}", round(cfg.duration * cfg.fps)
 
     _session(out, force, quiet, build, camera_rate, fps)

@@ -176,8 +176,8 @@ def plan(rng: np.random.Generator, p: AttendParams, n: int, neck: np.ndarray, du
         sector = (lo + k * width + SECTOR_GAP / 2, lo + (k + 1) * width - SECTOR_GAP / 2)
         if sector[0] > sector[1]:
             sector = (lo + (k + 0.5) * width,) * 2
-        t, eps = _uniform(rng, (0.0, p.rest_s[1])), []  # stimuli start at different times
-        while t < duration:
+        t, eps = _uniform(rng, (0.0, min(p.rest_s[1], duration / 2))), []  # stimuli start at different times
+        while t < duration or not eps:
             az, el = math.radians(_uniform(rng, sector)), math.radians(_uniform(rng, p.elevation_deg))
             ray = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
             centre = neck + _uniform(rng, p.distance) * ray

@@ -96,21 +96,46 @@ def test_a_busy_port_is_one_line(session, one_line):
     one_line(res, 1, f"web port {busy} on 127.0.0.1 is in use", "--web-port")
 
 
+def _web_screenshot():
+    """scripts/web_screenshot.py (Chromium driven through its DevTools pipe), loaded by path."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "web_screenshot.py"
+    spec = importlib.util.spec_from_file_location("web_screenshot", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 @pytest.mark.skipif(shutil.which("chromium") is None and shutil.which("chromium-browser") is None,
                     reason="no chromium installed (scripts/chromium.sh installs Debian's chromium with apt)")
-@pytest.mark.xfail(reason="headless Chromium's --screenshot fires while Rerun's wasm bundle is still loading "
-                   "(seen: 'Loading Application Bundle… 100%'); a DevTools-driven wait is not built yet",
-                   strict=False)
 def test_headless_chromium_screenshot_is_not_blank(served, tmp_path):
+    """Screenshots every 2 s until the viewport shows the recording (bounded: 150 s; ~20-50 s here under load),
+    instead of Chromium's --screenshot, which fired while the wasm bundle was still loading."""
     import numpy as np
     from PIL import Image
 
+    web = _web_screenshot()
     _, url, _, _ = served
     shot = tmp_path / "web.png"
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    subprocess.run([exe, "--headless=new", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
-                    "--enable-unsafe-swiftshader", "--window-size=1280,800", "--virtual-time-budget=30000",
-                    f"--screenshot={shot}", url], check=True, capture_output=True, timeout=180)
+    ok, seconds, shots = web.screenshot(url, shot, web.view_drawn, timeout=150)
     img = np.asarray(Image.open(shot).convert("RGB"), float)
-    left = img[100:700, 50:700]  # the 3D view's part of the layout
-    assert left.std() > 8, "the 3D view is blank"
+    assert ok, f"the viewport is still blank after {seconds:.0f} s and {shots} screenshots"
+    assert img.shape == (800, 1280, 3)
+    view = img[web.VIEWPORT]
+    assert view.std() > 8  # the robot's grey shapes on the light background
+
+
+def test_the_blank_check_tells_a_blank_view():
+    """The check itself: a uniform page (as while loading) is not drawn, a page with shapes in the view is."""
+    import numpy as np
+
+    web = _web_screenshot()
+    page = np.full((800, 1280, 3), 245, np.uint8)
+    page[:, :200] = 30  # the side panel drawn before any data arrives
+    assert not web.view_drawn(page)
+    loading = np.full((800, 1280, 3), 15, np.uint8)
+    loading[300:312, 560:700] = 200  # a progress bar and text on the dark loading page
+    assert not web.view_drawn(loading)
+    page[200:400, 400:600] = 120  # shapes in the viewport
+    assert web.view_drawn(page)
