@@ -7,7 +7,7 @@ over a pipe (`--remote-debugging-pipe`: JSON messages ending in NUL on file desc
 websocket library): the page is opened, then screenshots are taken every `every` s until `ready(image)` says
 the viewer is drawn, or `timeout` s pass.
 
-    python scripts/web_screenshot.py URL out.png [--timeout 120]
+    python scripts/web_screenshot.py URL out.png [--timeout 120] [--settle 40]
 """
 
 from __future__ import annotations
@@ -99,9 +99,11 @@ class DevTools:
 
 
 def screenshot(url: str, out: Path, ready: Callable[[object], bool], *, timeout: float = 120.0, every: float = 2.0,
-               width: int = 1280, height: int = 800, exe: str | None = None) -> tuple[bool, float, int]:
+               width: int = 1280, height: int = 800, exe: str | None = None, settle: float = 0.0
+               ) -> tuple[bool, float, int]:
     """Open `url`, take screenshots until `ready(rgb array (H, W, 3) uint8)` holds or `timeout` s pass; the last
-    one is written to `out` (PNG). Returns (ready, seconds until then, screenshots taken)."""
+    one is written to `out` (PNG); with `settle` > 0, one more is taken `settle` s after the page got ready (the
+    recording may still be streaming in). Returns (ready, seconds until ready, screenshots taken)."""
     import tempfile
 
     import numpy as np
@@ -126,8 +128,13 @@ def screenshot(url: str, out: Path, ready: Callable[[object], bool], *, timeout:
             if ready(np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))):
                 ok = True
                 break
+        took = time.monotonic() - t0
+        if ok and settle > 0:
+            time.sleep(settle)
+            png = base64.b64decode(dt.call("Page.captureScreenshot", {"format": "png"}, session)["data"])
+            shots += 1
         Path(out).write_bytes(png)
-        return ok, time.monotonic() - t0, shots
+        return ok, took, shots
 
 
 #: The viewport's part of a 1280×800 page of Rerun's web viewer (between the side panels, above the timeline).
@@ -151,7 +158,8 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("url"), ap.add_argument("out", type=Path)
     ap.add_argument("--timeout", type=float, default=120.0)
+    ap.add_argument("--settle", type=float, default=0.0, help="seconds to wait after the view is drawn")
     a = ap.parse_args()
-    ok, secs, n = screenshot(a.url, a.out, view_drawn, timeout=a.timeout)
+    ok, secs, n = screenshot(a.url, a.out, view_drawn, timeout=a.timeout, settle=a.settle)
     print(f"{'drawn' if ok else 'NOT drawn'} after {secs:.1f} s, {n} screenshot(s): {a.out}")
     sys.exit(0 if ok else 1)

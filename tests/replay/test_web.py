@@ -66,9 +66,13 @@ def served(session):
             url = line.strip()
     assert url is not None, proc.stderr.read()
     yield proc, url, grpc, web
-    if proc.poll() is None:
-        proc.kill()
-        proc.wait()
+    if proc.poll() is None:  # SIGTERM first: replay stops its `rerun` server (a SIGKILL would orphan it)
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM])
