@@ -7,7 +7,8 @@ Entities (under the torso, centred at the neck: the ego-sphere does not turn wit
     /world/torso/egosphere/saliency     Points3D per iteration: the nodes of reported saliency > 0, coloured
                                         dark blue (low) to yellow (1), the attended node larger and red
 
-The file is data (DESIGN §11): each message is bounded in size before it is parsed, node indices are checked
+The file is data (DESIGN §11), read by the project's one MCAP reader (`log_reader`, which bounds every message):
+each message is bounded again by the sphere's node count before it is parsed, node indices are checked
 against the sphere's node count and values against [0, 1]; a bad message is one line (InputFileError).
 """
 
@@ -39,11 +40,12 @@ class Saliency:
     values: list[np.ndarray]
 
 
-def load_saliency(path: Path, meta: dict[str, str]) -> Saliency | None:
-    """The saliency topic of an attention session's MCAP file, or None when it has none."""
+def load_saliency(path: Path, meta: dict[str, str], messages: list[tuple[int, bytes]]) -> Saliency | None:
+    """The saliency of an attention session from its `/attention/saliency` messages (log time ns, JSON bytes; read
+    by the project's MCAP reader), or None when it is not an attention session or has none."""
     from sensorimotor.loads import parse_json
 
-    if meta.get("kind") != "attend":
+    if meta.get("kind") != "attend" or not messages:
         return None
     try:
         params = parse_json(meta.get("params") or "{}")
@@ -55,28 +57,22 @@ def load_saliency(path: Path, meta: dict[str, str]) -> Saliency | None:
                              f"{MAX_REPLAY_DEPTH})")
     n_nodes = 10 * 4**depth + 2
     limit = 256 + 32 * n_nodes  # bytes: every node with an index and a value, and the header
-    from mcap.reader import make_reader
-
     frames, attended, nodes, values = [], [], [], []
-    with open(path, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=[TOPIC]):
-            if channel.message_encoding != "json" or len(message.data) > limit:
-                raise InputFileError(f"{path}: a {TOPIC} message at {message.log_time} ns is not JSON of at most "
-                                     f"{limit:,} bytes")
-            try:
-                m = parse_json(message.data, max_depth=3)
-                idx = np.asarray(m["nodes"], dtype=np.int64).reshape(-1)
-                val = np.asarray(m["saliency"], dtype=np.float64).reshape(-1)
-                frame, att = int(m["frame"]), int(m["attended"])
-            except (ValueError, KeyError, TypeError):
-                raise InputFileError(f"{path}: a {TOPIC} message at {message.log_time} ns is malformed") from None
-            if (len(idx) != len(val) or (len(idx) and (idx.min() < 0 or idx.max() >= n_nodes))
-                    or not np.all((val >= 0) & (val <= 1)) or not -1 <= att < n_nodes):
-                raise InputFileError(f"{path}: a {TOPIC} message at {message.log_time} ns has nodes outside 0.."
-                                     f"{n_nodes - 1} or saliency outside [0, 1]")
-            frames.append(frame), attended.append(att), nodes.append(idx), values.append(val)
-    if not frames:
-        return None
+    for log_time, data in messages:
+        if not isinstance(data, bytes) or len(data) > limit:
+            raise InputFileError(f"{path}: a {TOPIC} message at {log_time} ns is not JSON of at most {limit:,} bytes")
+        try:
+            m = parse_json(data, max_depth=3)
+            idx = np.asarray(m["nodes"], dtype=np.int64).reshape(-1)
+            val = np.asarray(m["saliency"], dtype=np.float64).reshape(-1)
+            frame, att = int(m["frame"]), int(m["attended"])
+        except (ValueError, KeyError, TypeError):
+            raise InputFileError(f"{path}: a {TOPIC} message at {log_time} ns is malformed") from None
+        if (len(idx) != len(val) or (len(idx) and (idx.min() < 0 or idx.max() >= n_nodes))
+                or not np.all((val >= 0) & (val <= 1)) or not -1 <= att < n_nodes):
+            raise InputFileError(f"{path}: a {TOPIC} message at {log_time} ns has nodes outside 0..{n_nodes - 1} "
+                                 f"or saliency outside [0, 1]")
+        frames.append(frame), attended.append(att), nodes.append(idx), values.append(val)
     return Saliency(depth, np.array(frames, np.int64), np.array(attended, np.int64), nodes, values)
 
 

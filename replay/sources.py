@@ -119,6 +119,8 @@ def load_mcap(path: Path | str) -> SessionData:
     from sensorimotor.datasets.format import session_id  # the datasets' rule: a replayed MCAP and its dataset
     from sensorimotor.paths import file_sha256           # session share an id
     from sensorimotor.recorder.log.log_reader import SegmentTracker, open_session
+    from sensorimotor.replay.egosphere import TOPIC as TOPIC_SALIENCY
+    from sensorimotor.replay.egosphere import load_saliency
 
     path = Path(path)
     check_mcap(path)
@@ -130,9 +132,10 @@ def load_mcap(path: Path | str) -> SessionData:
     img_t: list[int] = []
     img_data: list[bytes] = []
     img_fmt = "jpeg"
+    saliency: list[tuple[int, bytes]] = []
     tracker = SegmentTracker()
     wanted = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_EVENTS,
-              S.TOPIC_LOG, S.TOPIC_CAMERA_IMAGE)
+              S.TOPIC_LOG, S.TOPIC_CAMERA_IMAGE, TOPIC_SALIENCY)
     reader = open_session(path, decode=wanted, hint="; `sensorimotor convert --recover` salvages the readable part "
                           "into a dataset, which replay reads")
     by_topic = {S.TOPIC_TF: tf, S.TOPIC_JOINT_STATES: js, S.TOPIC_JOINT_COMMAND: cmd, S.TOPIC_MARKERS: mk}
@@ -148,6 +151,8 @@ def load_mcap(path: Path | str) -> SessionData:
             img_t.append(m.log_time)
             img_data.append(bytes(m.msg.data))
             img_fmt = m.msg.format or img_fmt
+        elif t == TOPIC_SALIENCY:
+            saliency.append((m.log_time, m.msg))
     if reader.session is None:
         raise InputFileError(f"{path}: not a sensorimotor session log (no {S.METADATA_SESSION!r} metadata)")
     meta = reader.session.encode()
@@ -181,11 +186,9 @@ def load_mcap(path: Path | str) -> SessionData:
                 for sg in tracker.finish(int(frame[-1]) + 1)]
     images = (np.array(img_t, dtype=np.int64), img_data, f"image/{img_fmt}") if img_data else None
     sid = session_id(reader.session.kind, file_sha256(path))
-    from sensorimotor.replay.egosphere import load_saliency
-
     return SessionData(sid, meta, fps, frame, t_ns, joints, q, c, markers, rows[..., 0] > 0.5, rows[..., 1] > 0.5,
                        rows[..., 2:4], rows[..., 4:7], rows[..., 7:10], bodies, tq[..., :3], tq[..., 3:], mjcf,
-                       sorted(segments), logs, images, load_saliency(path, meta))
+                       sorted(segments), logs, images, load_saliency(path, meta, saliency))
 
 
 def _ragged(column: Any, width: int) -> np.ndarray:

@@ -261,6 +261,9 @@ class SessionReader:
             if decoder is not None:
                 self._decoders[rec.id] = decoder
             return
+        if rec.message_encoding == "json":  # a behaviour's own topic (`/attention/saliency`): the raw bytes, for
+            self._decoders[rec.id] = bytes  # its reader to parse (bounded by `limits.message_bytes` here)
+            return
         try:
             decoder = self._factory.decoder_for(rec.message_encoding, schema)
         except Exception as exc:  # a schema whose descriptor does not parse

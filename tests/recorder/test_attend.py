@@ -4,6 +4,7 @@ most salient node, the saliency topic and its replay; the pieces against indepen
 from __future__ import annotations
 
 import json
+import re
 import math
 import os
 
@@ -173,3 +174,24 @@ def test_bad_input_is_one_line(tmp_path, args, needle):
     lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
     assert result.exit_code != 0 and len(lines) == 1 and needle in lines[0], result.output
     assert "Traceback" not in result.output and not out.exists()
+
+
+@pytest.mark.parametrize(("message", "needle"), [
+    (b'{"frame": 0, "attended": 5, "nodes": [1, 700], "saliency": [0.5, 0.5]}', "nodes outside 0..641"),
+    (b'{"frame": 0, "attended": -1, "nodes": [1], "saliency": [1.5]}', "saliency outside [0, 1]"),
+    (b'{"frame": 0, "nodes": [1], "saliency": [0.5]}', "is malformed"),
+    (b'[[[[[[1]]]]]]', "is malformed"),
+    (b"x" * 30_000, "not JSON of at most 20,800 bytes"),
+])
+def test_a_bad_saliency_message_is_one_error(message, needle):
+    """The topic is data from a file: bounded before parsing, node indices and values checked (depth 3)."""
+    from sensorimotor.errors import InputFileError
+    from sensorimotor.replay.egosphere import load_saliency
+
+    meta = {"kind": "attend", "params": json.dumps({"attention": {"depth": 3}})}
+    with pytest.raises(InputFileError, match=re.escape(needle)):
+        load_saliency("a.mcap", meta, [(0, message)])
+    ok = load_saliency("a.mcap", meta, [(0, b'{"frame": 5, "attended": 1, "nodes": [1], "saliency": [0.5]}')])
+    assert ok.frame.tolist() == [5] and ok.attended.tolist() == [1]
+    with pytest.raises(InputFileError, match="depth 9 is beyond what replay draws"):
+        load_saliency("a.mcap", {"kind": "attend", "params": '{"attention": {"depth": 9}}'}, [(0, message)])
