@@ -4,11 +4,13 @@ busy port is one line; in headless Chromium (skipped where it is not installed) 
 from __future__ import annotations
 
 import os
+import queue
 import shutil
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -56,11 +58,24 @@ def served(session):
     proc = subprocess.Popen([SCRIPT, "replay", str(session), "--web", "--port", str(grpc), "--web-port", str(web),
                              "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "CI": "true"})
+    # The URL line, waited for at most 90 s (a reader thread: a blocking readline alone could wait forever for a
+    # server that never prints, as seen at load average ~25)
+    lines: queue.Queue = queue.Queue()
+    proc.lines = []  # everything it printed, for the tests
+
+    def read() -> None:
+        for ln in proc.stdout:
+            proc.lines.append(ln)
+            lines.put(ln)
+
+    proc.reader = threading.Thread(target=read, daemon=True)
+    proc.reader.start()
     url = None
     deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and url is None:
-        line = proc.stdout.readline()
-        if not line and proc.poll() is not None:
+    while url is None and (left := deadline - time.monotonic()) > 0:
+        try:
+            line = lines.get(timeout=left)
+        except queue.Empty:
             break
         if line.strip().startswith("http://"):
             url = line.strip()
@@ -85,7 +100,9 @@ def test_serves_on_loopback_only_and_stops_on_ctrl_c_or_sigterm(served, stop):
         addrs = _listening(port)
         assert addrs and all(a == "0100007F" for a in addrs), (port, addrs)  # 127.0.0.1 only, no IPv6/any
     proc.send_signal(stop)
-    out, _ = proc.communicate(timeout=30)
+    proc.wait(timeout=30)
+    proc.reader.join(timeout=10)
+    out = "".join(proc.lines)
     assert "stopped" in out
     time.sleep(0.5)
     assert _listening(grpc) == [] and _listening(web) == []
