@@ -35,6 +35,11 @@ from mcap_protobuf.decoder import DecoderFactory
 from sensorimotor.errors import InputFileError
 from sensorimotor.paths import file_sha256  # noqa: F401 - the one file hash, re-exported for older imports
 from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.bulk_walk import walk_batched
+from sensorimotor.recorder.log.mcap_records import (  # noqa: F401 - LogMessage re-exported
+    _CHUNK_HEAD, _FOOTER, _MSG_HEAD, _OP_CHUNK, _OP_FOOTER, _OP_MESSAGE, _RECORD_TYPES, _SKIPPED, _U8_U64, LogMessage,
+    _Damage,
+)
 from sensorimotor.recorder.log.metadata import SessionEnd, SessionMeta
 
 
@@ -61,13 +66,10 @@ _HEADER_BYTES = 4096
 
 LIMITS = ReadLimits()
 
-
-class _Damage(Exception):
-    """Where the readable part of a file ends: `kind` is "truncated", "crc", "limit" or "corrupt"."""
-
-    def __init__(self, kind: str, reason: str):
-        super().__init__(reason)
-        self.kind, self.reason = kind, reason
+#: (channel, its schema, the session record or None, the channel's general decoder) -> None or an object whose
+#: `decode(buf, starts, ends)` decodes a chunk's messages of that channel at once (uint8 buffer, intp payload
+#: bounds), one result or None (decode it the general way) per message
+BulkFactory = Callable[[Channel, Schema | None, SessionMeta | None, Callable[[bytes], Any] | None], Any]
 
 
 def is_mcap(path: Path) -> bool:
@@ -88,26 +90,6 @@ def check_topics(source: Path | str, topics: dict[str, str]) -> None:
         expected = S.TOPIC_SCHEMAS.get(topic)
         if expected is not None and schema != expected:
             raise InputFileError(f"{source}: topic {topic} has schema {schema!r}, expected {expected!r}")
-
-
-@dataclass
-class LogMessage:
-    """A decoded message of one of the topics a `SessionReader` was asked to decode."""
-
-    topic: str
-    log_time: int  # ns from the session start
-    msg: Any  # the protobuf message
-
-
-# -- record layout (MCAP spec) ------------------------------------------------------------------------
-_OP_FOOTER, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x05, 0x06
-_RECORD_TYPES = {0x03: Schema, 0x04: Channel, 0x0C: Metadata, 0x09: Attachment}
-#: Message index, chunk index, attachment/metadata index, statistics, summary offset, data end: not needed.
-_SKIPPED = {0x07, 0x08, 0x0A, 0x0D, 0x0B, 0x0E, 0x0F}
-_U8_U64 = struct.Struct("<BQ")
-_MSG_HEAD = struct.Struct("<HIQ")  # channel id, sequence, log time (then publish time, data)
-_CHUNK_HEAD = struct.Struct("<QQQII")  # start time, end time, uncompressed size, crc, compression length
-_FOOTER = struct.Struct("<BQQQI")  # opcode, length (20), summary start, summary offset start, summary crc
 
 
 def read_summary_topics(path: Path, limits: ReadLimits = LIMITS) -> dict[str, str] | None:
@@ -178,7 +160,7 @@ class SessionReader:
 
     def __init__(self, path: Path | str, *, decode: Iterable[str] = (), recover: bool = False,
                  require_finished: bool = False, unfinished_hint: str = "", limits: ReadLimits = LIMITS,
-                 foreign: bool = False):
+                 foreign: bool = False, bulk: BulkFactory | None = None):
         #: a file not written by us (a ROS 2 bag, a Foxglove MCAP): our topics' schemas are not enforced and ROS 2
         #: CDR and JSON channels are decoded too (with the file's own embedded message definitions)
         self.foreign = foreign
@@ -209,6 +191,9 @@ class SessionReader:
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._per_channel: dict[int, list[int]] = {}  # channel id -> [count, first, last]
+        #: (topic, session) -> a decoder of a chunk's messages of that topic at once, or None (see `bulk_walk`)
+        self._bulk_factory = bulk
+        self._bulk: dict[int, Any] = {}  # channel id -> its bulk decoder (None: none for this channel)
         if require_finished:
             topics = read_summary_topics(self.path, limits)
             if topics is None:
@@ -290,6 +275,9 @@ class SessionReader:
         self.counts, self.first_time, self.last_time = counts, first, last
 
     def _walk(self, f: Any) -> Iterator[LogMessage]:
+        if self._bulk_factory is not None:
+            yield from walk_batched(self, f)
+            return
         for op, body, offset in self._top_level(f):
             if op == _OP_CHUNK:
                 inner = self._inflate(body, offset)
@@ -423,14 +411,19 @@ class SessionReader:
             return (n, "joints") if n else (self.limits.entries_without_metadata, "entries")
         return None
 
-    def _decode(self, channel_id: int, log_time: int, data: bytes | memoryview) -> LogMessage:
-        """Decode one message, its size bounded first: protobuf builds an object per entry of a repeated field,
-        and an empty entry costs 2 bytes on disk, so a small file could otherwise cost gigabytes (DESIGN §11)."""
-        topic = self._topic[channel_id]
+    def _limit(self, topic: str) -> tuple[int, tuple[int, str] | None]:
+        """The size bound of a message of `topic` (bytes) and its per-frame entries (see `_entries`)."""
         entries = self._entries(topic)
         limit = self.limits.message_bytes
         if entries is not None:
             limit = min(limit, _HEADER_BYTES + _ENTRY_BYTES * entries[0])
+        return limit, entries
+
+    def _decode(self, channel_id: int, log_time: int, data: bytes | memoryview) -> LogMessage:
+        """Decode one message, its size bounded first: protobuf builds an object per entry of a repeated field,
+        and an empty entry costs 2 bytes on disk, so a small file could otherwise cost gigabytes (DESIGN §11)."""
+        topic = self._topic[channel_id]
+        limit, entries = self._limit(topic)
         if len(data) > limit:
             what = f" (a frame holds at most {entries[0]} {entries[1]})" if entries is not None else ""
             raise _Damage("limit", f"message on {topic} at {log_time} ns is {len(data):,} bytes, over the limit of "
@@ -500,9 +493,10 @@ def _read_bounded(reader: Any, n: int) -> bytes:
 
 
 def open_session(path: Path | str, *, decode: Iterable[str] = (), recover: bool = False,
-                 hint: str = "") -> SessionReader:
+                 hint: str = "", bulk: BulkFactory | None = None) -> SessionReader:
     """A reader of a session file; unless `recover`, an unfinished or foreign file is refused first."""
-    return SessionReader(path, decode=decode, recover=recover, require_finished=not recover, unfinished_hint=hint)
+    return SessionReader(path, decode=decode, recover=recover, require_finished=not recover, unfinished_hint=hint,
+                         bulk=bulk)
 
 
 # -- segments -------------------------------------------------------------------------------------------
