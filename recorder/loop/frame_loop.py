@@ -189,6 +189,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
                      frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps,
                      images=shoot is not None, poses=world.local_poses_many if batched_poses else None,
                      pose_state_size=len(world.local_pose_state()) if batched_poses else 0)
+    if hasattr(behaviour, "attach_log"):  # a behaviour with topics of its own (attention: /attention/saliency)
+        behaviour.attach_log(log)
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
     # MjData's arrays as views taken once (each attribute access builds a new array object; the memory is the same)
     qpos, qvel, force, ctrl, xpos = d.qpos, d.qvel, d.actuator_force, d.ctrl, d.xpos
@@ -257,6 +259,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             shoot.close()
         if aruco:
             camera.close()
+        if hasattr(behaviour, "close"):
+            behaviour.close()
         recorded = log.frames_written
         log.log(recorded * frame_ns, "session interrupted" if interrupted else "session complete")
         log.close(SessionEnd(interrupted, recorded, recorded / cfg.fps, detections))
