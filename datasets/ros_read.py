@@ -10,14 +10,19 @@ decoded from the bag's embedded definitions (`recorder.log.foreign_decode`). Wha
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from sensorimotor.datasets.cdr_bulk import CdrRow, JointStateBatch, TFBatch, cdr_bulk_decoder
+from sensorimotor.datasets.ros_columns import Column
 from sensorimotor.datasets.ros_mapping import Mapping
 from sensorimotor.errors import InputFileError
+from sensorimotor.recorder.log.bulk_walk import BulkRun
+from sensorimotor.recorder.log.mcap_records import LogMessage
 
 MAX_METADATA_BYTES = 1 << 20
 _FILE_LINE = re.compile(r"^\s*-\s*['\"]?(.*?)['\"]?\s*$")
@@ -77,29 +82,46 @@ class TopicStats:
 
 @dataclass
 class Samples:
-    """What a bag holds for the mapping. Times are int64 ns (the mapping's time source)."""
+    """What a bag holds for the mapping. Times are int64 ns (the mapping's time source); numbers are kept in
+    compact `Column`s (8 bytes each), never as per-message objects."""
 
     joints: tuple[str, ...] = ()
-    js_t: list[int] = field(default_factory=list)
-    js_q: list[np.ndarray] = field(default_factory=list)
-    #: (parent, child) -> [times], [xyz + quat xyzw]; static edges hold one sample at t = -1
-    tf: dict[tuple[str, str], tuple[list[int], list[np.ndarray]]] = field(default_factory=dict)
+    js_t: Column = field(default_factory=lambda: Column(np.int64))
+    js_q: Column = field(default_factory=Column)
+    #: (parent, child) -> times, (m, 7) xyz + quat xyzw; static edges hold one sample at t = -1
+    tf: dict[tuple[str, str], tuple[Column, Column]] = field(default_factory=dict)
     static: set[tuple[str, str]] = field(default_factory=set)
     description: str | None = None
     #: joint commands (targets in force from each message on), in `joints` order; NaN for a joint not commanded
-    cmd_t: list[int] = field(default_factory=list)
-    cmd_q: list[np.ndarray] = field(default_factory=list)
+    cmd_t: Column = field(default_factory=lambda: Column(np.int64))
+    cmd_q: Column = field(default_factory=Column)
     #: the effector's pose topic (PoseStamped): times and positions (its frame is the message's)
-    pose_t: list[int] = field(default_factory=list)
-    pose_v: list[np.ndarray] = field(default_factory=list)
+    pose_t: Column = field(default_factory=lambda: Column(np.int64))
+    pose_v: Column = field(default_factory=Column)
+    pose_frames: set[str] = field(default_factory=set)  # the poses' header frame_ids (checked against the base)
+    #: segment labels of the mapping's string topic: (time, text) per message
+    labels: list[tuple[int, str]] = field(default_factory=list)
     topics: dict[str, str] = field(default_factory=dict)
     stats: dict[str, TopicStats] = field(default_factory=dict)
-    times: dict[str, list[int]] = field(default_factory=dict)
+    times: dict[str, Column] = field(default_factory=dict)
     damage: str | None = None
+
+    def time(self, topic: str, t: int) -> None:
+        """Count a message of `topic` at `t` ns (for its rate, jitter and gaps)."""
+        self.times_of(topic).append(int(t))
+
+    def times_of(self, topic: str) -> Column:
+        """The message times column of `topic` (made empty at its first message)."""
+        col = self.times.get(topic)
+        if col is None:
+            col = self.times[topic] = Column(np.int64)
+        return col
 
 
 def _stamp(msg: Any) -> int | None:
     """ns of a message's header stamp / foxglove timestamp, or None."""
+    if isinstance(msg, CdrRow) and isinstance(msg.batch, JointStateBatch):  # bulk-decoded JointState
+        return int(msg.batch.stamp[msg.index])
     h = getattr(msg, "header", None)
     st = getattr(h, "stamp", None) if h is not None else getattr(msg, "timestamp", None)
     if st is None:
@@ -115,6 +137,8 @@ def _stamp(msg: Any) -> int | None:
 
 def _joint_arrays(msg: Any) -> tuple[list[str], list[float]]:
     """(names, positions) of a JointState (ROS 2), foxglove.JointStates or a JSON object of either shape."""
+    if isinstance(msg, CdrRow) and isinstance(msg.batch, JointStateBatch):  # bulk-decoded: the batch's names
+        return msg.batch.names, msg.batch.position[msg.index]  # type: ignore[return-value]
     if isinstance(msg, dict):
         if "joints" in msg:
             return [str(j.get("name")) for j in msg["joints"]], [float(j.get("position")) for j in msg["joints"]]
@@ -142,6 +166,9 @@ def _command(msg: Any, joints: tuple[str, ...]) -> np.ndarray:
 
 def _transforms(msg: Any) -> list[tuple[str, str, int | None, list[float]]]:
     """(parent, child, stamp ns, [x y z qx qy qz qw]) of a TFMessage or foxglove.FrameTransforms."""
+    if isinstance(msg, CdrRow) and isinstance(msg.batch, TFBatch):  # bulk-decoded: an array per transform
+        b, i = msg.batch, msg.index
+        return [(p, c, int(b.stamp[i, k]), b.values[i, k]) for k, (p, c) in enumerate(b.edges)]  # type: ignore
     out = []
     for tr in msg.transforms:
         if hasattr(tr, "transform"):  # geometry_msgs/TransformStamped
@@ -154,6 +181,7 @@ def _transforms(msg: Any) -> list[tuple[str, str, int | None, list[float]]]:
 
 
 MAX_TF_EDGES = 10_000
+MAX_LABELS = 100_000
 
 
 def read_description(path: Path, mapping: Mapping, *, recover: bool = False) -> str | None:
@@ -167,12 +195,61 @@ def read_description(path: Path, mapping: Mapping, *, recover: bool = False) -> 
     return None
 
 
-def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: bool = False) -> Samples:
+def _runs_or_rows(messages: Iterator[LogMessage], mapping: Mapping) -> Iterator[LogMessage]:
+    """The reader's messages with a `BulkRun` kept whole where `read_bag` takes it at once (joint states; tf
+    edges of a non-static topic) and split into its `CdrRow`s elsewhere."""
+    for m in messages:
+        run = m.msg
+        if not isinstance(run, BulkRun):
+            yield m
+        elif (m.topic == mapping.joint_states and isinstance(run.batch, JointStateBatch)) or \
+                (m.topic in mapping.transforms and not m.topic.endswith("_static") and isinstance(run.batch, TFBatch)):
+            yield m
+        else:
+            for t, i in zip(run.log_times.tolist(), run.index.tolist()):
+                yield LogMessage(m.topic, t, CdrRow(run.batch, i))
+
+
+def _joint_run(out: Samples, f: Path, mapping: Mapping, joints: tuple[str, ...], m: LogMessage, header: bool,
+               index: list[int] | None, last_names: list[str] | None) -> tuple[list[int] | None, list[str] | None]:
+    """`read_bag`'s joint-state step for a run of bulk rows (one name set: the template's)."""
+    b, rows = m.msg.batch, m.msg.index
+    names = b.names
+    if names != last_names:
+        missing = [j for j in joints if j not in names]
+        if missing:
+            raise InputFileError(f"{f}: {mapping.joint_states} lacks joint(s) {', '.join(missing)}; "
+                                 f"it has {', '.join(names[:20]) or 'none'}")
+        index, last_names = [names.index(j) for j in joints], names
+    t = b.stamp[rows] if header else m.msg.log_times
+    out.js_t.extend(t)
+    out.js_q.extend(b.position[rows][:, index])
+    out.times_of(m.topic).extend(t)
+    return index, last_names
+
+
+def _tf_run(out: Samples, f: Path, m: LogMessage, header: bool) -> None:
+    """`read_bag`'s step for a run of bulk TFMessage rows of a non-static topic (one edge list: the template's)."""
+    b, rows = m.msg.batch, m.msg.index
+    for k, (parent, child) in enumerate(b.edges):
+        key = (parent.lstrip("/"), child.lstrip("/"))
+        if key not in out.tf and len(out.tf) >= MAX_TF_EDGES:
+            raise InputFileError(f"{f}: more than {MAX_TF_EDGES:,} distinct tf edges (refused)")
+        ts, vs = out.tf.setdefault(key, (Column(np.int64), Column(np.float64, 7)))
+        ts.extend(b.stamp[rows, k] if header else m.msg.log_times)
+        vs.extend(b.values[rows, k])
+    out.times_of(m.topic).extend(m.msg.log_times)
+
+
+def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: bool = False,
+             fast: bool = True) -> Samples:
     """The mapped streams of the bag at `path` (a file or rosbag2 folder).
 
     Args:
         joints: the joints to keep, in this order (from the URDF / mapping).
         recover: keep what precedes damage in a truncated or damaged file (reason in `Samples.damage`).
+        fast: decode JointState and TFMessage in bulk where their layout holds (`cdr_bulk`); False: every
+            message with the embedded definition's decoder (the same samples, slower).
 
     Raises:
         InputFileError: damage (unless `recover`), an undecodable mapped type, the mapped joint topic absent
@@ -186,9 +263,17 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
     index: list[int] | None = None
     last_names: list[str] | None = None
     for f in bag_files(path):
-        reader = SessionReader(f, decode=wanted, recover=recover, foreign=True)
-        for m in reader.messages():
+        reader = SessionReader(f, decode=wanted, recover=recover, foreign=True,
+                               bulk=cdr_bulk_decoder if fast else None)
+        reader.bulk_runs = fast
+        for m in _runs_or_rows(reader.messages(), mapping):
             t = m.log_time
+            if isinstance(m.msg, BulkRun):  # many bulk-decoded messages of one topic at once (the same samples)
+                if m.topic == mapping.joint_states:
+                    index, last_names = _joint_run(out, f, mapping, joints, m, header, index, last_names)
+                else:
+                    _tf_run(out, f, m, header)
+                continue
             if m.topic == mapping.joint_states:
                 names, pos = _joint_arrays(m.msg)
                 if header:
@@ -204,27 +289,28 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                                          f"but {len(pos)} positions")
                 out.js_t.append(int(t))
                 out.js_q.append(np.asarray(pos, np.float64)[index])
-                out.times.setdefault(m.topic, []).append(int(t))
+                out.time(m.topic, t)
             elif m.topic in mapping.transforms:
                 static = m.topic.endswith("_static")
                 for parent, child, stamp, v in _transforms(m.msg):
                     key = (parent.lstrip("/"), child.lstrip("/"))
                     if key not in out.tf and len(out.tf) >= MAX_TF_EDGES:
                         raise InputFileError(f"{f}: more than {MAX_TF_EDGES:,} distinct tf edges (refused)")
-                    ts, vs = out.tf.setdefault(key, ([], []))
+                    ts, vs = out.tf.setdefault(key, (Column(np.int64), Column(np.float64, 7)))
                     if static:
                         out.static.add(key)
-                        ts[:], vs[:] = [-1], [np.asarray(v)]
+                        ts.clear(), vs.clear()
+                        ts.append(-1), vs.append(v)
                         continue
                     tt = stamp if header and stamp is not None else m.log_time
                     ts.append(int(tt))
-                    vs.append(np.asarray(v, np.float64))
-                out.times.setdefault(m.topic, []).append(int(m.log_time))
+                    vs.append(v)
+                out.time(m.topic, m.log_time)
             elif m.topic == mapping.joint_commands:
                 stamp = _stamp(m.msg) if header and not isinstance(m.msg, dict) else None
                 out.cmd_t.append(int(stamp if stamp else m.log_time))
                 out.cmd_q.append(_command(m.msg, joints))
-                out.times.setdefault(m.topic, []).append(int(m.log_time))
+                out.time(m.topic, m.log_time)
             elif m.topic == mapping.effector_pose_topic:  # geometry_msgs/msg/PoseStamped: the hand's pose
                 pose = m.msg["pose"] if isinstance(m.msg, dict) else m.msg.pose
                 p, o = (pose["position"], pose["orientation"]) if isinstance(pose, dict) else \
@@ -233,7 +319,17 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                 stamp = _stamp(m.msg) if header and not isinstance(m.msg, dict) else None
                 out.pose_t.append(int(stamp if stamp is not None else m.log_time))
                 out.pose_v.append(np.array([float(get(p, "x")), float(get(p, "y")), float(get(p, "z"))]))
-                out.times.setdefault(m.topic, []).append(int(m.log_time))
+                h = m.msg.get("header") if isinstance(m.msg, dict) else getattr(m.msg, "header", None)
+                fid = (h.get("frame_id") if isinstance(h, dict) else getattr(h, "frame_id", None)) if h else None
+                if fid is not None and len(out.pose_frames) < 16:
+                    out.pose_frames.add(str(fid).lstrip("/"))
+                out.time(m.topic, m.log_time)
+            elif m.topic == mapping.segments_topic:  # std_msgs/msg/String: a label in force from here on
+                if len(out.labels) >= MAX_LABELS:
+                    raise InputFileError(f"{f}: more than {MAX_LABELS:,} messages on {m.topic} (segment labels)")
+                text = m.msg.get("data") if isinstance(m.msg, dict) else getattr(m.msg, "data", None)
+                out.labels.append((int(m.log_time), str(text if text is not None else "")[:256]))
+                out.time(m.topic, m.log_time)
             elif m.topic == mapping.description_topic and out.description is None:
                 msg = m.msg
                 out.description = msg.get("data") if isinstance(msg, dict) else msg.data
@@ -260,11 +356,11 @@ def topic_stats(samples: Samples, gap_s: float) -> dict[str, TopicStats]:
     for topic, ts in samples.times.items():
         s = TopicStats(topic, samples.topics.get(topic, ""), len(ts))
         if len(ts) > 1:
-            dt = np.diff(np.sort(np.asarray(ts, np.int64))) / 1e9
-            dt = dt[dt > 0]
-            if len(dt):
-                s.rate = float(1.0 / np.median(dt))
-                s.jitter = float(np.std(dt))
-                s.gaps = int((dt > gap_s).sum())
+            from sensorimotor.datasets.ros_resample import interval_stats
+
+            t = ts.array() if ts.ordered else np.sort(ts.array())
+            median, std, s.gaps = interval_stats(t, gap_s * 1e9)
+            if median:
+                s.rate, s.jitter = 1e9 / median, std / 1e9
         out[topic] = s
     return out

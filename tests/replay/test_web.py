@@ -4,11 +4,13 @@ busy port is one line; in headless Chromium (skipped where it is not installed) 
 from __future__ import annotations
 
 import os
+import queue
 import shutil
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -56,19 +58,36 @@ def served(session):
     proc = subprocess.Popen([SCRIPT, "replay", str(session), "--web", "--port", str(grpc), "--web-port", str(web),
                              "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "CI": "true"})
+    # The URL line, waited for at most 90 s (a reader thread: a blocking readline alone could wait forever for a
+    # server that never prints, as seen at load average ~25)
+    lines: queue.Queue = queue.Queue()
+    proc.lines = []  # everything it printed, for the tests
+
+    def read() -> None:
+        for ln in proc.stdout:
+            proc.lines.append(ln)
+            lines.put(ln)
+
+    proc.reader = threading.Thread(target=read, daemon=True)
+    proc.reader.start()
     url = None
     deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and url is None:
-        line = proc.stdout.readline()
-        if not line and proc.poll() is not None:
+    while url is None and (left := deadline - time.monotonic()) > 0:
+        try:
+            line = lines.get(timeout=left)
+        except queue.Empty:
             break
         if line.strip().startswith("http://"):
             url = line.strip()
     assert url is not None, proc.stderr.read()
     yield proc, url, grpc, web
-    if proc.poll() is None:
-        proc.kill()
-        proc.wait()
+    if proc.poll() is None:  # SIGTERM first: replay stops its `rerun` server (a SIGKILL would orphan it)
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM])
@@ -81,7 +100,9 @@ def test_serves_on_loopback_only_and_stops_on_ctrl_c_or_sigterm(served, stop):
         addrs = _listening(port)
         assert addrs and all(a == "0100007F" for a in addrs), (port, addrs)  # 127.0.0.1 only, no IPv6/any
     proc.send_signal(stop)
-    out, _ = proc.communicate(timeout=30)
+    proc.wait(timeout=30)
+    proc.reader.join(timeout=10)
+    out = "".join(proc.lines)
     assert "stopped" in out
     time.sleep(0.5)
     assert _listening(grpc) == [] and _listening(web) == []
@@ -96,21 +117,46 @@ def test_a_busy_port_is_one_line(session, one_line):
     one_line(res, 1, f"web port {busy} on 127.0.0.1 is in use", "--web-port")
 
 
+def _web_screenshot():
+    """scripts/web_screenshot.py (Chromium driven through its DevTools pipe), loaded by path."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "web_screenshot.py"
+    spec = importlib.util.spec_from_file_location("web_screenshot", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 @pytest.mark.skipif(shutil.which("chromium") is None and shutil.which("chromium-browser") is None,
                     reason="no chromium installed (scripts/chromium.sh installs Debian's chromium with apt)")
-@pytest.mark.xfail(reason="headless Chromium's --screenshot fires while Rerun's wasm bundle is still loading "
-                   "(seen: 'Loading Application Bundle… 100%'); a DevTools-driven wait is not built yet",
-                   strict=False)
 def test_headless_chromium_screenshot_is_not_blank(served, tmp_path):
+    """Screenshots every 2 s until the viewport shows the recording (bounded: 150 s; ~20-50 s here under load),
+    instead of Chromium's --screenshot, which fired while the wasm bundle was still loading."""
     import numpy as np
     from PIL import Image
 
+    web = _web_screenshot()
     _, url, _, _ = served
     shot = tmp_path / "web.png"
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    subprocess.run([exe, "--headless=new", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
-                    "--enable-unsafe-swiftshader", "--window-size=1280,800", "--virtual-time-budget=30000",
-                    f"--screenshot={shot}", url], check=True, capture_output=True, timeout=180)
+    ok, seconds, shots = web.screenshot(url, shot, web.view_drawn, timeout=150)
     img = np.asarray(Image.open(shot).convert("RGB"), float)
-    left = img[100:700, 50:700]  # the 3D view's part of the layout
-    assert left.std() > 8, "the 3D view is blank"
+    assert ok, f"the viewport is still blank after {seconds:.0f} s and {shots} screenshots"
+    assert img.shape == (800, 1280, 3)
+    view = img[web.VIEWPORT]
+    assert view.std() > 8  # the robot's grey shapes on the light background
+
+
+def test_the_blank_check_tells_a_blank_view():
+    """The check itself: a uniform page (as while loading) is not drawn, a page with shapes in the view is."""
+    import numpy as np
+
+    web = _web_screenshot()
+    page = np.full((800, 1280, 3), 245, np.uint8)
+    page[:, :200] = 30  # the side panel drawn before any data arrives
+    assert not web.view_drawn(page)
+    loading = np.full((800, 1280, 3), 15, np.uint8)
+    loading[300:312, 560:700] = 200  # a progress bar and text on the dark loading page
+    assert not web.view_drawn(loading)
+    page[200:400, 400:600] = 120  # shapes in the viewport
+    assert web.view_drawn(page)
