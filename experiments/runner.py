@@ -268,7 +268,9 @@ class Run:
         folder.mkdir(parents=True)
         value = to_jsonable(fn(folder))
         files = {str(p.relative_to(folder)): file_sha256(p) for p in sorted(folder.rglob("*")) if p.is_file()}
-        self.manifest[name] = {"key": key, "value": value, "files": files}
+        # the parameters' own hash beside the key (which also holds the code version and the dependencies'
+        # files): what tests compare to prove a refactor left a stage's inputs unchanged
+        self.manifest[name] = {"key": key, "params": sha256_text(canonical(params)), "value": value, "files": files}
         write_json(self.folder / STAGES_FILE, self.manifest)
         self.records.append(StageRecord(name, key, False, round(time.perf_counter() - t0, 3)))
         return value
