@@ -29,7 +29,8 @@ import numpy as np
 
 from sensorimotor.experiments import self_other_report as SR
 from sensorimotor.experiments.runner import Outcome, Run
-from sensorimotor.experiments.self_other_a import MOVING_STEP_M, a_units, evaluate_a, speeds
+from sensorimotor.experiments.self_other_a import (MOVING_STEP_M, a_units, baseline_errors, efference, efference_units,
+                                                   evaluate_a, speeds)
 from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_SETS, CONFIGS, FULL_WINDOW, MOVERS,
                                                         NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
                                                         THESIS_TABLES, THESIS_TOPOLOGY, TITLE, TRAIN_BLOCK, Config,
@@ -53,10 +54,12 @@ def _teach(cfg: Config) -> Any:
     return lambda seed, duration: TeachConfig(arm=cfg.arm, duration=duration, seed=seed)
 
 
-def trajectory_configs(cfg: Config, puma_stroke_s: float | None = None, seed: int | None = None) -> dict[str, Any]:
-    """The (a) test trajectories: label -> TrajectoryConfig (Nao at the recorder's default speed, the PUMA, and
-    the Nao at its babbling's servo speed, tried beside); with `puma_stroke_s`, a PUMA whose strokes last that
-    long is added as "puma-matched" (its mean speed matched to the Nao's by the validate stage)."""
+def trajectory_configs(cfg: Config, matched: dict[str, float] | None = None,
+                       seed: int | None = None) -> dict[str, Any]:
+    """The (a) test trajectories: label -> TrajectoryConfig (Nao at the recorder's default speed, the PUMA in
+    constant-velocity strokes, and the Nao at its babbling's servo speed, tried beside); with `matched`
+    ({"puma_move", "puma_ramp"}), a PUMA whose strokes move for that share of the stroke with that trapezoidal
+    ramp is added as "puma-matched" (its mean and peak speed matched to the Nao's by the validate stage)."""
     from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig, TrajectoryParams
 
     def make(robot: str, **p: Any) -> Any:
@@ -65,53 +68,100 @@ def trajectory_configs(cfg: Config, puma_stroke_s: float | None = None, seed: in
 
     out = {"nao": make("nao"), "puma": make("puma"),
            f"nao-{cfg.nao_speed_tried:g}rad_s": make("nao", nao_max_speed=cfg.nao_speed_tried)}
-    if puma_stroke_s is not None:
-        out["puma-matched"] = make("puma", stroke=puma_stroke_s)
+    if matched is not None:
+        out["puma-matched"] = make("puma", puma_move=matched["puma_move"], puma_ramp=matched["puma_ramp"])
     return out
+
+
+def match_profile(nao: dict[str, float], got: dict[str, float] | None = None,
+                  prev: dict[str, float] | None = None, stroke_frames: int = 30,
+                  path_mm: float = 60.0) -> dict[str, float]:
+    """The PUMA's stroke profile ({"puma_move", "puma_ramp"}) whose mean and peak step (mm/frame, over moving
+    frames) are the Nao's `nao`: a trapezoid covering `path_mm` in move·`stroke_frames` frames has the mean
+    step path / (move·N) and the cruise step mean / (1 − ramp). With `got`, the speeds measured for the
+    profile `prev`, that profile corrected by the measured ratios (detection noise and the moving threshold
+    shift both)."""
+    if got is None or prev is None:
+        move = path_mm / (nao["mean_mm"] * stroke_frames)
+        keep = nao["mean_mm"] / nao["peak_mm"]  # 1 - ramp
+    else:
+        move = prev["puma_move"] * got["mean_mm"] / nao["mean_mm"]
+        keep = (1 - prev["puma_ramp"]) * (got["peak_mm"] / got["mean_mm"]) / (nao["peak_mm"] / nao["mean_mm"])
+    return {"puma_move": round(float(np.clip(move, 0.05, 1.0)), 4),
+            "puma_ramp": round(float(np.clip(1 - keep, 0.0, 0.5)), 4)}
+
+
+def mismatch(nao: dict[str, float], other: dict[str, float]) -> float:
+    """The larger relative difference of the mean and the peak step of `other` from the Nao's."""
+    return max(abs(other[k] / nao[k] - 1) for k in ("mean_mm", "peak_mm"))
 
 
 def validate(run: Run, cfg: Config) -> dict[str, Any]:
     """The `validate` stage of (a), on validation seeds only (`validation_seed`): a Nao and a PUMA back and forth
-    are recorded, their speeds measured, and the PUMA's stroke time that matches the Nao's mean speed chosen
-    (the PUMA's path is the same, so its speed scales with 1 / stroke). It also fixes, before any test
-    trajectory is recorded, the hypotheses and the criterion of (a) and (b)."""
+    are recorded and their speeds measured; the PUMA's stroke profile that matches the Nao's mean AND peak
+    speed is computed (`match_profile`), recorded, measured, corrected once by the measured ratios and recorded
+    again; of the two the one nearer the Nao's speeds (`mismatch`) is chosen, so only the profile differs.
+    It also fixes, before any test trajectory is recorded, the hypotheses and the criteria of (a) and (b)."""
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments.recording import config_dict, record_configs
     from sensorimotor.experiments.sessions import convert_sessions, session_ids
     from sensorimotor.recorder.behaviours.trajectory import TrajectoryParams
 
     trajs = {k: v for k, v in trajectory_configs(cfg, seed=cfg.validation_seed).items() if k in ("nao", "puma")}
+    p0 = TrajectoryParams()
+    shape = {"stroke_frames": max(1, round(p0.stroke * trajs["nao"].fps)), "path_mm": 2000 * p0.amplitude}
+
+    def measure(folder: Path, name: str, items: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+        paths = [(c, folder / f"validate-{label}-s{c.seed}.mcap") for label, c in items.items()]
+        rec = record_configs(run, paths, f"validation trajectories ({name})")
+        convert_sessions(run, [p for _, p in paths], folder / f"ds-{name}", f"converting validation ({name})")
+        ds = open_dataset(folder / f"ds-{name}")
+        ids = session_ids(ds)
+        return {label: speeds(ds, ids[r["file"]]) for label, r in zip(items, rec)}, [r["file"] for r in rec]
 
     def fn(folder: Path) -> dict[str, Any]:
-        items = [(c, folder / f"validate-{label}-s{c.seed}.mcap") for label, c in trajs.items()]
-        rec = record_configs(run, items, "validation trajectories")
-        convert_sessions(run, [p for _, p in items], folder / "ds", "converting validation")
-        ds = open_dataset(folder / "ds")
-        ids = session_ids(ds)
-        sp = {label: speeds(ds, ids[r["file"]]) for label, r in zip(trajs, rec)}
-        stroke0 = TrajectoryParams().stroke
-        stroke = round(stroke0 * sp["puma"]["mean_mm"] / sp["nao"]["mean_mm"], 3) if sp["nao"]["mean_mm"] else stroke0
-        return {"seeds": [c.seed for c in trajs.values()], "files": [r["file"] for r in rec], "speeds": sp,
-                "puma_stroke_s": stroke, "puma_stroke_default_s": stroke0,
+        sp, files = measure(folder, "round0", trajs)
+        tried = []
+        prof = match_profile(sp["nao"], **shape)
+        for i in (1, 2):
+            c = trajectory_configs(cfg, prof, seed=cfg.validation_seed)["puma-matched"]
+            got, f = measure(folder, f"round{i}", {f"puma-matched-{i}": c})
+            files += f
+            got = got[f"puma-matched-{i}"]
+            tried.append({"round": i, **prof, "speeds": got, "mismatch": mismatch(sp["nao"], got)})
+            prof = match_profile(sp["nao"], got, prof, **shape)
+        best = min(tried, key=lambda r: r["mismatch"])
+        chosen = {"puma_move": best["puma_move"], "puma_ramp": best["puma_ramp"]}
+        return {"seeds": [c.seed for c in trajs.values()], "files": files, "speeds": sp, "matching": tried,
+                "matched": chosen, "matched_speeds": best["speeds"], "matched_mismatch": best["mismatch"],
+                "rule": "the PUMA stroke profile (share of the stroke moving, trapezoid ramp) whose mean and peak "
+                        "(p99) step over moving frames are nearest the Nao's (largest relative difference), of an "
+                        "analytic match and its one correction by the measured ratios",
                 "hypotheses": {
                     "a": "H1 (a): the babbling pair's one-step-ahead prediction (inverse on S(t-2), S(t-1), forward "
                          "from S(t-1)) improves on the constant-velocity predictor more on the Nao's strokes than "
                          "on the speed-matched PUMA's (self-advantage). H0: no difference.",
+                    "a_efference": "H1 (a, efference copy): the robot's own command (the joint displacement its "
+                                   "servos produced) through its forward model (`a-mlp-joint`: S(t-1), M(t-1) -> "
+                                   "S(t)) predicts what it sees better on the Nao's strokes than on the "
+                                   "speed-matched PUMA's, whose motion it did not command. H0: no difference.",
                     "b": "H1 (b): in each of the 18 cells the pair trained on the trajectory's mover predicts it "
                          "better than the other pair, per 1 s block."},
                 "criterion": {
                     "a": "the 95 % bootstrap CI over strokes (2,000 resamples) of mean_Nao(pair − constant "
                          "velocity) − mean_PUMA-matched(pair − constant velocity) lies below 0",
+                    "a_efference": "the 95 % bootstrap CI over strokes (2,000 resamples) of mean_Nao(comparator "
+                                   "error) − mean_PUMA-matched(comparator error) lies below 0",
                     "b": "Holm-corrected (18 cells) paired t-test over 1 s blocks, p < 0.001, with the self pair "
                          "lower, and the 95 % bootstrap CI over blocks of other − own above 0"},
                 "unit": {"a": "stroke (reversal of the motion along x by > 5 mm)", "b": f"{cfg.window_s:g} s block"},
                 "config": {k: config_dict(c) for k, c in trajs.items()}}
 
     return run.stage("validate", {"trajectories": {k: config_dict(c) for k, c in trajs.items()},
-                                  "moving_step_m": MOVING_STEP_M}, fn)
+                                  "moving_step_m": MOVING_STEP_M, "matching": shape, "speeds_of": "xyz_true"}, fn)
 
 
-def collect(run: Run, cfg: Config, puma_stroke_s: float) -> tuple[Path, dict[str, Any]]:
+def collect(run: Run, cfg: Config, matched: dict[str, float]) -> tuple[Path, dict[str, Any]]:
     """Record the training pools, the test trajectories, and convert them all into one dataset (stages)."""
     from sensorimotor.experiments.recording import config_dict, record_configs, record_each, record_pool
     from sensorimotor.experiments.sessions import convert_sessions
@@ -132,7 +182,7 @@ def collect(run: Run, cfg: Config, puma_stroke_s: float) -> tuple[Path, dict[str
 
     tests = {"robot": (_babble(cfg), cfg.test_robot_s, cfg.test_seed_robot),
              "teacher": (_teach(cfg), cfg.test_teacher_s, cfg.test_seed_teacher)}
-    trajectories = trajectory_configs(cfg, puma_stroke_s)
+    trajectories = trajectory_configs(cfg, matched)
 
     def record_tests(folder: Path) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -147,7 +197,7 @@ def collect(run: Run, cfg: Config, puma_stroke_s: float) -> tuple[Path, dict[str
     params = {"tests": {m: config_dict(make(first, d)) for m, (make, d, first) in tests.items()},
               "n": cfg.test_trajectories, "need": cfg.test_frames,
               "trajectories": {k: config_dict(c) for k, c in trajectories.items()}}
-    # the test trajectories come after the validate stage, which chose the matched PUMA's stroke time
+    # the test trajectories come after the validate stage, which chose the matched PUMA's stroke profile
     sessions["tests"] = run.stage("record-tests", params, record_tests, deps=["validate"])
     files = {m: [r["file"] for r in sessions[m]] for m in MOVERS}
     test_files = {m: [r["file"] for r in sessions["tests"][m]] for m in MOVERS}
@@ -289,7 +339,9 @@ def evaluate_b(cfg: Config, ds: Any, models: Path, test_files: dict[str, list[st
             frames = test_frames(ds, ids[f], cfg.test_frames)
             window = round(cfg.window_s * float(ds.session_row(ids[f])["fps"] or 25))
             traj: dict[str, Any] = {"label": f"{mover} trajectory {i + 1}", "mover": mover, "file": f,
-                                    "frames": frames.tolist(), "errors": {}}
+                                    "frames": frames.tolist(), "errors": {},
+                                    "baselines": b_baselines(ds, ids[f], frames)}
+            base = {k: float(np.mean(v)) for k, v in traj["baselines"].items()}
             for c in CONFIGS:
                 errs = {}
                 for m in MOVERS:
@@ -302,7 +354,9 @@ def evaluate_b(cfg: Config, ds: Any, models: Path, test_files: dict[str, list[st
                 cells.append({"config": c, "trajectory": traj["label"], "mover": mover,
                               "mean_robot": tt["mean_a"], "mean_teacher": tt["mean_b"], "t": tt["t"], "df": tt["df"],
                               "p": tt["p"], "own_other": float(errs[mover].mean() / errs[other].mean()),
-                              "self_advantage": bool(errs[mover].mean() < errs[other].mean())})
+                              "self_advantage": bool(errs[mover].mean() < errs[other].mean()),
+                              "mean_no_motion": base["no_motion"], "mean_constant_velocity": base["constant_velocity"],
+                              "own_beats_baselines": bool(errs[mover].mean() < min(base.values()))})
                 ends, means = window_means(frames, np.column_stack([errs[m] for m in MOVERS]), window)
                 pred = [MOVERS[j] for j in np.argmin(means, axis=1)]
                 windows.setdefault(c, []).append({"trajectory": traj["label"], "mover": mover,
@@ -311,6 +365,19 @@ def evaluate_b(cfg: Config, ds: Any, models: Path, test_files: dict[str, list[st
     accuracy = {c: _window_accuracy(w) for c, w in windows.items()}
     return {"trajectories": trajectories, "cells": cells, "windows": windows, "window_accuracy": accuracy,
             "window_frames": window}
+
+
+def b_baselines(ds: Any, session: str, frames: np.ndarray) -> dict[str, list[float]]:
+    """(b)'s trivial predictors of S(t) (hand_xyz+arm_joints, Euclidean in m and rad, as the pairs' errors) on the
+    test `frames`: "no motion" S(t-1) and "constant velocity" 2 S(t-1) − S(t-2)."""
+    from sensorimotor.errors import ModelError
+
+    tr = ds.transitions(*B_SETS, 2, where=f"session = '{session}'")
+    tr = tr.select(np.isin(tr.frame, frames))
+    tr = tr.select(np.argsort(tr.frame))
+    if not np.array_equal(tr.frame, frames):
+        raise ModelError(f"the baselines of session {session} miss test frames (two seen frames before each)")
+    return {k: v.tolist() for k, v in baseline_errors(tr).items()}
 
 
 def b_units(cfg: Config, b: dict[str, Any], seed: int) -> dict[str, Any]:
@@ -366,7 +433,8 @@ def summarise(cfg: Config, a: dict[str, Any], b: dict[str, Any]) -> dict[str, An
         "b": {"cells_with_advantage": sum(c["self_advantage"] and c["p"] < cfg.target_p for c in cells),
               "cells": len(cells), "margin_misses": len(misses), "thesis_margin_misses": thesis_misses,
               "max_own_other": max(c["own_other"] for c in cells), "max_p": max(c["p"] for c in cells),
-              "window_accuracy": {c: v["overall"] for c, v in b["window_accuracy"].items()}},
+              "window_accuracy": {c: v["overall"] for c, v in b["window_accuracy"].items()},
+              "cells_beating_baselines": sum(c["own_beats_baselines"] for c in cells)},
     }
 
 
@@ -375,7 +443,7 @@ def run(run: Run, cfg: Config) -> Outcome:
     from sensorimotor.experiments.replays import write_replay
 
     val = validate(run, cfg)
-    dataset, rec = collect(run, cfg, val["puma_stroke_s"])
+    dataset, rec = collect(run, cfg, val["matched"])
     trained = train(run, cfg, dataset, rec["files"])
     ds = open_dataset(dataset)
     models = run.folder / "models"
@@ -391,10 +459,16 @@ def run(run: Run, cfg: Config) -> Outcome:
     crit = au["one-step a-mlp − constant velocity"]["diff"]
     s["a_one_step"] = {"criterion": crit, "self_advantage": crit["high"] is not None and crit["high"] < 0}
     s["b_units"] = {"cells_with_advantage": bu["cells_with_advantage"], "cells": bu["n_cells"]}
+    ec = efference(cfg, ds, models, rec["trajectory_files"])
+    eu = efference_units(ec, run.seed)
+    crit = eu["comparator"]["diff"]
+    s["a_efference"] = {"criterion": crit, "self_advantage": crit["high"] is not None and crit["high"] < 0}
     # (a)'s old posing (S* from S(t-1), S(t)) stays in the figures as the negative control, not as a verdict
     verdicts = {"a_one_step_self_advantage": s["a_one_step"]["self_advantage"],
                 "b_self_advantage_all_cells": s["b"]["cells_with_advantage"] == s["b"]["cells"],
                 "b_units_all_cells_holm": bu["cells_with_advantage"] == bu["n_cells"],
+                "a_efference_self_advantage": s["a_efference"]["self_advantage"],
+                "b_own_beats_baselines_all_cells": s["b"]["cells_beating_baselines"] == s["b"]["cells"],
                 "b_margin_beats_thesis": s["b"]["margin_misses"] < s["b"]["thesis_margin_misses"]}
     results = {
         "setup": {"sessions": rec["sessions"], "trained": trained,
@@ -406,8 +480,8 @@ def run(run: Run, cfg: Config) -> Outcome:
         "figures": s,
         "thesis": {"a": THESIS_A, "b_samples": THESIS_B_SAMPLES, "tables": THESIS_TABLES,
                    "topology": THESIS_TOPOLOGY},
-        "validate": val, "a": a, "b": b, "a_units": au, "b_units": bu,
+        "validate": val, "a": a, "b": b, "a_units": au, "b_units": bu, "a_efference": ec, "a_efference_units": eu,
         "files": {"figures": figures, "replay": rrd_b, "replay_a": rrd_a},
     }
-    report = SR.report(run, cfg, rec, trained, a, b, s, figures, (rrd_b, rrd_a), verdicts)
-    return Outcome(results, report + SR.units_section(cfg, val, au, bu, s), verdicts)
+    report = SR.report(run, cfg, rec, trained, a, b, s, figures, (rrd_b, rrd_a), verdicts, val)
+    return Outcome(results, report + SR.units_section(cfg, au, bu, s, eu, ec, b), verdicts)

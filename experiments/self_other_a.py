@@ -15,14 +15,24 @@ MOVING_STEP_M = 2e-4
 
 
 def speeds(ds: Any, session: str) -> dict[str, float]:
-    """Mean and peak (99th percentile) hand step (mm per frame) of a trajectory over its moving frames."""
-    tr = ds.transitions(*A_SETS, 1, where=f"session = '{session}'")
-    step = np.linalg.norm(tr.state_next - tr.state_hist[:, -1], axis=1)
+    """Mean and peak (99th percentile) step (mm per frame) of a trajectory's effector over its moving frames
+    (true step > `MOVING_STEP_M`), from its true positions (`xyz_true`: the motion itself — the estimate's
+    detection noise, the same for every mover, would swamp the holds), with the estimate's mean step beside."""
+    from sensorimotor.datasets.dataset import fsl_to_numpy
+
+    eff = ds.session_row(session)["effector"]
+    mk = ds.markers(session, eff).sort_by("frame")
+    frame = mk.column("frame").to_numpy()
+    true = fsl_to_numpy(mk.column("xyz_true"), 3)
+    ok = (np.diff(frame) == 1) & np.isfinite(true).all(axis=1)[1:] & np.isfinite(true).all(axis=1)[:-1]
+    step = np.linalg.norm(np.diff(true, axis=0), axis=1)[ok]
     moving = step[step > MOVING_STEP_M]
+    tr = ds.transitions(*A_SETS, 1, where=f"session = '{session}'")
+    est = np.linalg.norm(tr.state_next - tr.state_hist[:, -1], axis=1)
     if not len(moving):
-        return {"mean_mm": 0.0, "peak_mm": 0.0, "frames": 0}
+        return {"mean_mm": 0.0, "peak_mm": 0.0, "frames": 0, "estimate_mean_mm": 0.0}
     return {"mean_mm": float(1000 * moving.mean()), "peak_mm": float(1000 * np.percentile(moving, 99)),
-            "frames": int(len(moving))}
+            "frames": int(len(moving)), "estimate_mean_mm": float(1000 * est.mean()) if len(est) else 0.0}
 
 
 def one_step(pair: Any, tr2: Any) -> np.ndarray:
@@ -84,6 +94,68 @@ def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -
                               for nao in naos}
         out["one_step_tests"][name] = {nao: t_test(out["one_step_mm"][name][nao], out["one_step_mm"][name]["puma"])
                                        for nao in naos}
+    return out
+
+
+def own_command(ds: Any, session: str, arm: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(frames (n,), S(t-1) (n, 3) m, M(t-1) (n, 4) rad/frame, S(t) (n, 3) m) of a trajectory session: S the seen
+    effector (the Nao's hand, or the PUMA's marker), M the joint displacement of the Nao's own `arm` over the
+    same frame — its efference copy, whoever moved (in a PUMA session the Nao's arm is held still, so its
+    command is about zero). Rows with both frames seen and consecutive."""
+    from dataclasses import replace
+
+    from sensorimotor.datasets.features import get_feature_set, marker_ids_needed
+
+    row = ds.session_row(session)
+    arr = ds.session_arrays(session, marker_ids_needed(["hand_xyz"], row["effector"], None), detected_only=True)
+    arr = replace(arr, arm=arm)  # the Nao's own arm, also where the session's mover is the PUMA
+    x, vx = get_feature_set("hand_xyz").compute(arr, None)
+    m, vm = get_feature_set("joint_displacement").compute(arr, None)
+    t = np.flatnonzero(vm[1:] & vx[1:] & vx[:-1] & (np.diff(arr.frame) == 1)) + 1
+    return arr.frame[t].astype(np.int64), x[t - 1], m[t], x[t]
+
+
+def efference(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str], pair_name: str = "a-mlp-joint"
+              ) -> dict[str, Any]:
+    """The efference-copy comparator: per trajectory the forward model of `pair_name` (S = hand_xyz, M = joint
+    displacement) fed the robot's own command M(t-1) and S(t-1), its per-frame error (mm) against the seen S(t),
+    the "no motion" error on the same frames, the frames and the strokes along x."""
+    from sensorimotor.experiments.sessions import session_ids
+    from sensorimotor.experiments.stats import strokes
+    from sensorimotor.training import load_pair
+
+    ids = session_ids(ds)
+    pair = load_pair(models / pair_name)
+    out: dict[str, Any] = {"pair": pair_name, "frames": {}, "errors_mm": {}, "no_motion_mm": {}, "strokes": {},
+                           "command_rad": {}}
+    for label, f in traj_files.items():
+        frames, prev, motor, nxt = own_command(ds, ids[f], cfg.arm)
+        pred = pair.predict_forward(prev[:, None, :], motor)
+        out["frames"][label] = frames.tolist()
+        out["errors_mm"][label] = (1000 * np.linalg.norm(pred - nxt, axis=1)).tolist()
+        out["no_motion_mm"][label] = (1000 * np.linalg.norm(prev - nxt, axis=1)).tolist()
+        out["strokes"][label] = strokes(nxt[:, 0]).tolist()
+        out["command_rad"][label] = float(np.abs(motor).sum(axis=1).mean())
+    return out
+
+
+def efference_units(ec: dict[str, Any], seed: int, other: str = "puma-matched") -> dict[str, Any]:
+    """The comparator per stroke, Nao against `other`: its error, and its error − "no motion", Nao − other
+    difference of stroke means with a bootstrap CI (seeded) and Cohen's d; negative = the Nao predicted better."""
+    from sensorimotor.experiments.stats import bootstrap_diff
+
+    rng = np.random.default_rng([seed, 1818])
+    if other not in ec["strokes"]:
+        other = "puma"
+    sources = {"comparator": ec["errors_mm"], "no motion": ec["no_motion_mm"],
+               "comparator − no motion": {k: (np.asarray(v) - np.asarray(ec["no_motion_mm"][k])).tolist()
+                                          for k, v in ec["errors_mm"].items()}}
+    out = {}
+    for name, per in sources.items():
+        nao = stroke_means(per["nao"], ec["strokes"]["nao"])
+        oth = stroke_means(per[other], ec["strokes"][other])
+        out[name] = {"other": other, "nao_strokes_mm": nao.tolist(), "other_strokes_mm": oth.tolist(),
+                     "diff": bootstrap_diff(nao, oth, rng=rng)}
     return out
 
 

@@ -11,10 +11,11 @@ from sensorimotor.training.backends import KnnParams, MlpParams
 NAME = "self-other"
 TITLE = "Self–other distinction by internal simulation"
 THESIS = "4.3.3–4.3.4, Figs. 4.15–4.22, Tables 4.1–4.3"
-TARGET = "(a) re-posed: the pair's one-step-ahead gain over constant velocity is larger on the Nao's strokes " \
-         "than on a speed-matched PUMA's (95 % CI below 0); (b) the self-advantage in all 18 cells per 1 s block " \
-         "(Holm-corrected p < 0.001, CI above 0; the frame-wise t-tests beside); fewer than the thesis' 5 of 18 " \
-         "cells miss a 2× own/other margin"
+TARGET = "(a) re-posed: the pair's one-step-ahead gain over constant velocity, and the efference-copy " \
+         "comparator's error, each lower on the Nao's strokes than on a PUMA's matched to its mean and peak speed " \
+         "(95 % CI below 0); (b) the self-advantage in all 18 cells per 1 s block (Holm-corrected p < 0.001, CI " \
+         "above 0; the frame-wise t-tests beside), the own pair below \"no motion\" and constant velocity in every " \
+         "cell, and fewer than the thesis' 5 of 18 cells missing a 2× own/other margin"
 
 THESIS_A = {"samples": 41502, "hidden": 10, "epochs_forward": 18, "epochs_inverse": 154, "mean_nao_mm": 31.19,
             "mean_puma_mm": 35.74, "t": 4.55, "df": 563, "p": "< .001"}

@@ -166,7 +166,10 @@ def _a_section(cfg: Config, a: dict[str, Any], trained: list[dict[str, Any]], s:
     t = a["tests"]["a-mlp"]["nao"]
     info = next(x for x in trained if x["name"] == "a-mlp")
     n_nao, n_puma = len(a["frames"]["nao"]), len(a["frames"]["puma"])
-    lines = ["## (a) Nao vs PUMA (thesis 4.3.4, Figs. 4.15–4.18)", "",
+    lines = ["## (a) Nao vs PUMA, the thesis' posing: a negative control (thesis 4.3.4, Figs. 4.15–4.18)", "",
+             "Kept as documented: with M = hand displacement the pair's inputs hold the answer (S(t) = S(t-1) + "
+             "M(t-1)), so this measures how well an MLP approximates an identity, not who moved. The hypotheses are "
+             "tested below (one-step-ahead and efference copy).", "",
              R.table(["quantity", "thesis", "ours"], [
                  ["babbling training samples", THESIS_A["samples"], info["samples"]],
                  ["MLP inverse / forward", "6-10-3 / 6-10-3", f"{info['topology_inverse']} / "
@@ -231,7 +234,7 @@ def _b_tables(cfg: Config, b: dict[str, Any]) -> list[str]:
 
 def report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, Any]], a: dict[str, Any],
            b: dict[str, Any], s: dict[str, Any], figures: list[str], rrds: tuple[str, str],
-           verdicts: dict[str, bool]) -> str:
+           verdicts: dict[str, bool], val: dict[str, Any]) -> str:
     size = "quick" if run.quick else "full"
     ses = rec["sessions"]
     tests = ses["tests"]
@@ -281,6 +284,7 @@ def report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, A
     lines = [f"# {TITLE} ({size} run, seed {run.seed})", "",
              f"Thesis {THESIS}. Target: {TARGET}.", "",
              "## Setup", "", R.setup(cfg, notes), "",
+             *validate_section(val),
              *_a_section(cfg, a, trained, s),
              f"![Nao and PUMA]({figures[0]})", "",
              "## (b) Robot-trained vs teacher-trained pairs (thesis 4.3.4, Tables 4.1–4.3)", "",
@@ -344,20 +348,33 @@ def _ci(d: dict[str, Any], digits: int = 3) -> str:
     return f"{R.fmt(d['estimate'], digits)} [{R.fmt(d['low'], digits)}, {R.fmt(d['high'], digits)}]"
 
 
-def units_section(cfg: Config, val: dict[str, Any], au: dict[str, Any], bu: dict[str, Any], s: dict[str, Any]) -> str:
-    """The validate stage's table, (a) re-posed with its baselines per stroke, and (b) per block with Holm."""
+def validate_section(val: dict[str, Any]) -> list[str]:
+    """The validate stage's table (speeds, the PUMA profile matching) and the hypotheses and criteria it fixed."""
     sp = val["speeds"]
-    lines = ["", "## Validate stage (validation seeds only, before any test trajectory was recorded)", "",
-             R.table(["validation trajectory", "seed", "mean step (mm/frame)", "peak step, p99 (mm/frame)",
-                      "moving frames"],
-                     [[k, seed, v["mean_mm"], v["peak_mm"], v["frames"]]
-                      for (k, v), seed in zip(sp.items(), val["seeds"])]), "",
-             f"Chosen: the PUMA's stroke time {val['puma_stroke_s']:g} s (default {val['puma_stroke_default_s']:g} s) "
-             "so that its mean speed matches the Nao's; its profile (and so its peak) still differs. The test "
-             "trajectory `puma-matched` uses it.", "",
-             f"- Hypothesis (a): {val['hypotheses']['a']}", f"- Criterion (a): {val['criterion']['a']}.",
-             f"- Hypothesis (b): {val['hypotheses']['b']}", f"- Criterion (b): {val['criterion']['b']}.", "",
-             "## (a) re-posed: one-step-ahead prediction, per stroke", "",
+    rows = [[k, seed, "", "", v["mean_mm"], v["peak_mm"], v["frames"], "", ""]
+            for (k, v), seed in zip(sp.items(), val["seeds"])]
+    for r in val["matching"]:
+        chosen = r["puma_move"] == val["matched"]["puma_move"] and r["puma_ramp"] == val["matched"]["puma_ramp"]
+        rows.append([f"puma-matched, round {r['round']}", val["seeds"][-1], r["puma_move"], r["puma_ramp"],
+                     r["speeds"]["mean_mm"], r["speeds"]["peak_mm"], r["speeds"]["frames"],
+                     R.pct(r["mismatch"]), R.fmt(chosen)])
+    return ["## Validate stage (validation seeds only, before any test trajectory was recorded)", "",
+            R.table(["validation trajectory", "seed", "share of stroke moving", "ramp", "mean step (mm/frame)",
+                     "peak step, p99 (mm/frame)", "moving frames", "largest mismatch to the Nao", "chosen"], rows), "",
+            f"Rule: {val['rule']}. Chosen: move {val['matched']['puma_move']:g}, ramp "
+            f"{val['matched']['puma_ramp']:g}; the test trajectory `puma-matched` uses it, so the Nao and that PUMA "
+            "differ in their speed profile only (the Nao's servos accelerate and brake; the PUMA runs a trapezoid). "
+            "`puma` (constant velocity over the whole stroke) is kept beside, unmatched.", "",
+            "Fixed here, before the test trajectories exist:", "",
+            *[f"- Hypothesis ({k}): {v}" for k, v in val["hypotheses"].items()], "",
+            *[f"- Criterion ({k}): {v}." for k, v in val["criterion"].items()], ""]
+
+
+def units_section(cfg: Config, au: dict[str, Any], bu: dict[str, Any], s: dict[str, Any], eu: dict[str, Any],
+                  ec: dict[str, Any], b: dict[str, Any]) -> str:
+    """(a) re-posed and the efference copy with their baselines per stroke, (b) beside its baselines and per block
+    with Holm."""
+    lines = ["", "## (a) re-posed: one-step-ahead prediction, per stroke", "",
              "Nao − PUMA difference of the stroke-mean errors (mm; negative: the Nao predicted better), 95 % "
              "bootstrap CI over strokes, Cohen's d. The baselines predict S(t) without any model: \"no motion\" "
              "S(t-1), \"constant velocity\" 2 S(t-1) − S(t-2).", "",
@@ -372,6 +389,39 @@ def units_section(cfg: Config, val: dict[str, Any], au: dict[str, Any], bu: dict
                            "" if met else "A null: the interval does not lie below 0, so the one-step-ahead "
                                           "prediction of the self-trained pair gives no self-advantage over the "
                                           "speed-matched PUMA here."))
+    means = {k: float(np.mean(v)) for k, v in ec["errors_mm"].items()}
+    nm = {k: float(np.mean(v)) for k, v in ec["no_motion_mm"].items()}
+    lines += ["", "## (a) the efference-copy comparator, per stroke", "",
+              f"The robot's own command over each frame (the joint displacement of its {cfg.arm} arm, read from "
+              f"its proprioception, whoever moved) and S(t-1) through the forward model of `{ec['pair']}` "
+              "(S = hand_xyz, M = joint displacement), against the seen S(t). In the PUMA's sessions the Nao's arm "
+              "is held still: its command is about zero, and the comparator predicts about no motion.", "",
+              R.table(["trajectory", "frames", "mean own command (rad/frame, summed over joints)",
+                       "comparator error (mm)", "\"no motion\" error (mm)"],
+                      [[k, len(ec["frames"][k]), R.fmt(ec["command_rad"][k], 4), means[k], nm[k]] for k in means]), "",
+              R.table(["per stroke", "against", "Nao strokes", "other strokes", "Nao − other (mm) [95 % CI]",
+                       "Cohen's d"],
+                      [[k, v["other"], len(v["nao_strokes_mm"]), len(v["other_strokes_mm"]), _ci(v["diff"]),
+                        R.fmt(v["diff"]["d"])] for k, v in eu.items()]), ""]
+    crit = s["a_efference"]["criterion"]
+    met = s["a_efference"]["self_advantage"]
+    lines.append(R.verdict(met, "(a) efference copy: the comparator's error is lower on the Nao's strokes than on "
+                                "the speed-matched PUMA's (CI below 0)", _ci(crit) + " mm",
+                           "" if met else "A null: the interval does not lie below 0."))
+    cells = b["cells"]
+    rows = [[x["config"], x["trajectory"], f"{x['mean_' + x['mover']]:.3g}",
+             f"{x['mean_' + ('teacher' if x['mover'] == 'robot' else 'robot')]:.3g}", f"{x['mean_no_motion']:.3g}",
+             f"{x['mean_constant_velocity']:.3g}", R.fmt(x["own_beats_baselines"])] for x in cells]
+    won = sum(x["own_beats_baselines"] for x in cells)
+    lines += ["", "## (b) beside the trivial predictors", "",
+              "Mean errors (m and rad, Euclidean over the 7 state dimensions) on the same test frames: the mover's "
+              "own pair, the other pair, \"no motion\" S(t-1) and \"constant velocity\" 2 S(t-1) − S(t-2). The "
+              "pairs simulate S(t) from S(t-k..t) (the thesis' posing), so they see what they predict; a pair that "
+              "does not beat both baselines has learnt nothing a trivial rule lacks.", "",
+              R.table(["config", "trajectory", "own pair", "other pair", "no motion", "constant velocity",
+                       "own below both"], rows), "",
+              R.verdict(won == len(cells), "(b) the own pair's error below both baselines in every cell",
+                        f"{won} of {len(cells)}")]
     rows = [[x["config"], x["trajectory"], x["blocks"], _ci({"estimate": x["mean_diff"], "low": x["ci"][0],
                                                               "high": x["ci"][1]}, 3),
              R.fmt(x["d_z"]), p_text(x["p_blocks"]), p_text(x["p_blocks_holm"]), p_text(x["p_frames_holm"]),
@@ -388,4 +438,4 @@ def units_section(cfg: Config, val: dict[str, Any], au: dict[str, Any], bu: dict
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["NAME", "figures", "report", "units_section"]
+__all__ = ["NAME", "figures", "report", "units_section", "validate_section"]

@@ -23,8 +23,8 @@ from sensorimotor.experiments.runner import Outcome, Run
 from sensorimotor.experiments.strategies_config import (  # noqa: F401  (the registry reads these here)
     GOAL, NAME, STRATEGIES, TARGET, THESIS, THESIS_CURRENT, THESIS_DETECTIONS, THESIS_DISTANCE, THESIS_MAX_JUMP,
     THESIS_RANKING, TITLE, Config, config)
-from sensorimotor.experiments.strategies_measures import (curves, diagnostics, held_out_set, session_measures,
-                                                          summarise, trajectories)
+from sensorimotor.experiments.strategies_measures import (baseline_lines, curves, diagnostics, held_out_set,
+                                                          mean_predictor, session_measures, summarise, trajectories)
 from sensorimotor.experiments.strategies_goal import coverage, goal_curves, report_lines, summarise_goal
 from sensorimotor.experiments.strategies_report import _report, figures
 
@@ -144,6 +144,9 @@ def run(run: Run, cfg: Config) -> Outcome:
                        [run.folder / "evaluate" / f"body-map-{st}" for st in cfg.strategies], (),
                        deps=["dataset", "evaluate"])
     verdicts = {f"{k}_ranking_as_thesis": tuple(s["ranking"][k]) == THESIS_RANKING[k] for k in THESIS_RANKING}
+    base = mean_predictor(cfg, open_dataset(ds_path), files, ev["test"], cv)
+    verdicts["forward_beats_mean_predictor"] = all(b["model_mean_mm"] < b["baseline_mean_mm"]
+                                                   for b in base["per_strategy"].values())
     results = {
         "setup": {"sessions": sessions, "test_sessions": test_files,
                   "held_out": "test configurations come from separate sessions with held-out seeds "
@@ -157,6 +160,7 @@ def run(run: Run, cfg: Config) -> Outcome:
         "test_errors_mm": {f: cv["sessions"][f]["test_errors_mm"] for f in cv["sessions"]},
         "curves": {"sizes": cv["sizes"], "times_s": cv["times_s"]},
         "validate": val,
+        "baseline": base,
         "goal": {**g, "sessions": goal_sessions, "coverage": gl["coverage"], "errors": gl["errors"]},
         "files": {"figures": figs, "replay": rrd},
     }
@@ -167,5 +171,6 @@ def run(run: Run, cfg: Config) -> Outcome:
                          R.table(["k", "forward error, mean over training sessions (mm)", "chosen"],
                                  [[r["k"], r["forward_mean_mm"], R.fmt(r["k"] == val["k"])] for r in val["rows"]]),
                          ""])
+    report += "\n".join(["", *baseline_lines(base, verdicts["forward_beats_mean_predictor"])])
     report += "\n".join(["", *report_lines(cfg, g, [sp.seed for sp in goal_specs])])
     return Outcome(results, report, verdicts)

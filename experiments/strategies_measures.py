@@ -129,6 +129,42 @@ def curves(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str,
     return out
 
 
+def mean_predictor(cfg: Config, ds: Any, files: dict[str, list[str]], test: dict[str, np.ndarray],
+                   cv: dict[str, Any]) -> dict[str, Any]:
+    """The trivial reference beside the body map's forward error: "no model", every held-out configuration's hand
+    predicted at the mean detected hand position of the training session (what any learnt map must beat; it
+    scores a strategy's spread of hand positions, not its map). Per session and per strategy (mean over seeds),
+    in mm, with the k-NN's error of the same session beside."""
+    from sensorimotor.experiments.sessions import session_ids
+
+    ids = session_ids(ds)
+    hand = np.asarray(test["hand"], np.float64)
+    sessions, per = {}, {}
+    for st in cfg.strategies:
+        for f in files[st]:
+            tr = ds.transitions("hand_xyz", "arm_joints", 0, where=f"session = '{ids[f]}'")
+            err = np.linalg.norm(hand - tr.state_next.mean(axis=0), axis=1)
+            sessions[f] = {"baseline_mm": float(err.mean() * 1000), "model_mm": cv["sessions"][f]["error_mean_mm"]}
+        per[st] = {"baseline_mean_mm": float(np.mean([sessions[f]["baseline_mm"] for f in files[st]])),
+                   "model_mean_mm": float(np.mean([sessions[f]["model_mm"] for f in files[st]]))}
+    return {"rule": "predict the training session's mean detected hand position for every configuration",
+            "sessions": sessions, "per_strategy": per}
+
+
+def baseline_lines(base: dict[str, Any], met: bool) -> list[str]:
+    """The report's section: the body map's forward error beside the mean predictor's, per strategy."""
+    from sensorimotor.experiments import report as R
+
+    rows = [[f"{st.upper()} forward error", v["model_mean_mm"], v["baseline_mean_mm"],
+             R.fmt(v["model_mean_mm"] / v["baseline_mean_mm"]), R.fmt(v["model_mean_mm"] < v["baseline_mean_mm"])] for st, v in base["per_strategy"].items()]
+    return ["## Forward error beside a trivial predictor", "",
+            f"Baseline (\"no model\"): {base['rule']}. Mean over seeds, on the same held-out configurations.", "",
+            R.table(["strategy", "k-NN body map (mm)", "mean predictor (mm)", "model / baseline", "model lower"], rows),
+            "", R.verdict(met, "the body map's forward error below the mean predictor's for every strategy",
+                          "model / baseline " + ", ".join(f"{st.upper()} {r[3]}" for st, r in
+                                                          zip(base["per_strategy"], rows))), ""]
+
+
 def ranking(values: dict[str, float], lowest_first: bool) -> tuple[str, ...]:
     return tuple(sorted(values, key=lambda s: values[s] if lowest_first else -values[s]))
 

@@ -196,12 +196,13 @@ def _report(run: Run, cfg: Config, s: dict[str, Any], measures: dict[str, Any], 
              *[f"![{f}]({f})" for f in figs], "",
              f"Replay: `{rrd}` (the first session of each strategy, with each strategy's body map overlaid).", "",
              "## Verdict", "",
-             "- Every Table A.1 and A.2 figure is reported beside the thesis' for every strategy, with the spread "
-             "over seeds; the learning curves are in one figure (`learning_curves.png`)."]
+             R.verdict(True, "every Table A.1 and A.2 figure beside the thesis' for every strategy, with the spread "
+                             "over seeds, and the learning curves in one figure",
+                       f"{len(sts)} strategies × {cfg.seeds} seeds reported, `learning_curves.png`")]
     for kind in THESIS_RANKING:
         met = verdicts[f"{kind}_ranking_as_thesis"]
-        lines.append(f"- {kind} ranking: " + ("**as in the thesis** ("
-                                              + " > ".join(x.upper() for x in THESIS_RANKING[kind]) + ")."
-                                              if met else "**differs** — " + _why(kind, tuple(s["ranking"][kind]),
-                                                                                  s, cfg)))
+        ours = " > ".join(x.upper() for x in s["ranking"][kind])
+        lines.append(R.verdict(met, f"{kind} ranking as the thesis' ("
+                               + " > ".join(x.upper() for x in THESIS_RANKING[kind]) + "; not a target: reported)",
+                               ours, "" if met else _why(kind, tuple(s["ranking"][kind]), s, cfg)))
     return "\n".join(lines) + "\n"

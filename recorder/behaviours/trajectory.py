@@ -53,6 +53,10 @@ class TrajectoryParams:
         nao_max_speed: rad/s, the Nao servos' speed limit in its own back and forth.
         puma_base: (3,) m, the PUMA's shoulder (DH frame 0) in the torso frame, for the left arm (y mirrored).
         puma_scale: the PUMA's length scale (1 = published size: its path fits the Nao's at full size).
+        puma_move: the share of each stroke the PUMA moves (then it holds the end until the next stroke).
+        puma_ramp: the share of that motion it accelerates, and again decelerates (a trapezoidal speed profile;
+            0 = constant velocity, at most 0.5 = triangular). With `puma_move` it sets the mean and the peak
+            speed apart (`sensorimotor.experiments.self_other` matches both to the Nao's).
     """
 
     centre: tuple[float, float, float] = (0.15, 0.11, 0.0)
@@ -62,6 +66,8 @@ class TrajectoryParams:
     nao_max_speed: float = 1.0
     puma_base: tuple[float, float, float] = (0.75, 0.6, -0.1)
     puma_scale: float = 1.0
+    puma_move: float = 1.0
+    puma_ramp: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -108,6 +114,9 @@ class TrajectoryConfig:
         p = self.trajectory
         if not (0.005 <= p.amplitude <= 0.1 and p.stroke > 0 and p.settle >= 0):
             raise UsageError(f"invalid trajectory: amplitude {p.amplitude} m (use 0.005 to 0.1), stroke {p.stroke} s")
+        if not (0.05 <= p.puma_move <= 1.0 and 0.0 <= p.puma_ramp <= 0.5):
+            raise UsageError(f"invalid trajectory: puma_move {p.puma_move} (use 0.05 to 1), puma_ramp {p.puma_ramp} "
+                             "(use 0 to 0.5)")
         return self
 
     @property
@@ -115,6 +124,22 @@ class TrajectoryConfig:
         """Frames recorded: the settling, every stroke, and the last stroke's arrival."""
         p = self.trajectory
         return round(p.settle * self.fps) + 2 * self.cycles * max(1, round(p.stroke * self.fps)) + 1
+
+
+def stroke_profile(tau: float, move: float = 1.0, ramp: float = 0.0) -> float:
+    """The share (0..1) of a stroke's path covered at `tau` (0..1) of the stroke time: moving for the first
+    `move` of it with a trapezoidal speed profile (accelerating for `ramp` of the motion, cruising, decelerating
+    for `ramp`), then holding. The cruise (peak) speed is 1 / (move (1 - ramp)) path per stroke time, the mean
+    over the motion 1 / move."""
+    t = min(max(tau / move, 0.0), 1.0)
+    if ramp <= 0:
+        return t
+    vmax = 1.0 / (1.0 - ramp)
+    if t < ramp:
+        return vmax * t * t / (2 * ramp)
+    if t <= 1 - ramp:
+        return vmax * (t - ramp / 2)
+    return 1.0 - vmax * (1 - t) ** 2 / (2 * ramp)
 
 
 def _mirror(v: tuple[float, float, float], arm: str) -> np.ndarray:
@@ -189,7 +214,10 @@ class TrajectoryBehaviour:
             max_speed = None
             effector, moving, arm = PUMA_MARKER, None, None
             params["puma"] = {"base": list(self.puma.base), "yaw": self.puma.yaw, "scale": self.puma.scale,
-                              "speed": 2 * p.amplitude / (self.stroke_frames / cfg.fps)}
+                              # m/s while moving: the mean, and the cruise (peak) of the trapezoid
+                              "speed": 2 * p.amplitude / (p.puma_move * self.stroke_frames / cfg.fps),
+                              "peak_speed": 2 * p.amplitude / (p.puma_move * (1 - p.puma_ramp)
+                                                               * self.stroke_frames / cfg.fps)}
         self.targets = q0.copy()
         self.steps = round(1 / (cfg.fps * cfg.timestep))
         return Setup(label="back-and-forth", robot=cfg.robot, effector=effector, arm=arm, q0=q0,
@@ -317,7 +345,7 @@ class TrajectoryBehaviour:
                 positions[f] = self.back
                 continue
             k, r = s
-            u = r / self.stroke_frames
+            u = stroke_profile(r / self.stroke_frames, self.p.puma_move, self.p.puma_ramp)
             a, b = (self.back, self.front) if k % 2 == 0 else (self.front, self.back)
             positions[f] = a + (b - a) * u
         # the best of a few starts for the first point, then each point from the previous solution

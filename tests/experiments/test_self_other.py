@@ -305,3 +305,143 @@ def test_no_import_cycle_between_self_other_and_its_report():
     # self_other imports its report at module level only, never inside a function
     uses = [(m, top) for m, top in imports("self_other") if m.endswith("self_other_report")]
     assert uses and all(top for _, top in uses)
+
+
+def _raw_steps_mm(ds, sid):
+    """(n,) steps (mm per frame) of a session's effector between consecutive frames, from the markers table's true
+    positions themselves (not the feature sets, not the generator's parameters)."""
+    eff = ds.session_row(sid)["effector"]
+    mk = ds.markers(sid, eff).to_pandas().sort_values("frame")
+    xyz, frame = np.stack(mk.xyz_true.to_numpy()), mk.frame.to_numpy()
+    ok = np.diff(frame) == 1
+    return 1000 * np.linalg.norm(np.diff(xyz, axis=0), axis=1)[ok]
+
+
+def test_matched_puma_has_the_naos_mean_and_peak_speed(run, ds, exp):
+    """Oracle: the speeds of the test trajectories recomputed from the dataset's marker rows; the PUMA matched on
+    the validation seed moves at the Nao's mean and peak (p99) speed, while the unmatched PUMA does not."""
+    from sensorimotor.experiments.sessions import session_ids
+
+    res = exp.results(run)
+    ids = session_ids(ds)
+    trajs = res["setup"]["sessions"]["tests"]["trajectories"]
+    sp = {}
+    for label in ("nao", "puma", "puma-matched"):
+        step = _raw_steps_mm(ds, ids[trajs[label]["file"]])
+        moving = step[step > 0.2]
+        sp[label] = (moving.mean(), np.percentile(moving, 99))
+    for i in (0, 1):  # mean, peak
+        assert sp["puma-matched"][i] == pytest.approx(sp["nao"][i], rel=0.15), sp
+    # only the profile differs: the matched PUMA's peak/mean ratio is the Nao's, the constant-velocity PUMA's is ~1
+    assert sp["puma"][1] / sp["puma"][0] < 1.15 < sp["nao"][1] / sp["nao"][0]
+    val = res["validate"]
+    assert val["matched"] == {k: next(r for r in val["matching"] if r["mismatch"] == val["matched_mismatch"])[k]
+                              for k in ("puma_move", "puma_ramp")}
+    assert val["matched_mismatch"] == min(r["mismatch"] for r in val["matching"])
+
+
+def test_efference_copy_recomputed_from_the_frames_and_the_forward_model(run, ds, exp):
+    """Oracle: the robot's own command is its arm's joint displacement read from the frames table; the
+    comparator's errors are the forward model's prediction from it, against the seen effector."""
+    from sensorimotor.datasets.dataset import fsl_to_numpy
+    from sensorimotor.experiments.sessions import session_ids
+    from sensorimotor.recorder.log.schemas import NAO_JOINTS
+    from sensorimotor.training import load_pair
+
+    res = exp.results(run)
+    ec = res["a_efference"]
+    ids = session_ids(ds)
+    pair = load_pair(run / "models" / ec["pair"])
+    arm = [NAO_JOINTS.index("L" + j) for j in ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")]
+    for label in ("nao", "puma-matched"):
+        sid = ids[res["setup"]["sessions"]["tests"]["trajectories"][label]["file"]]
+        f = ds.frames(sid, ["frame", "joint_position"]).sort_by("frame")
+        q = fsl_to_numpy(f.column("joint_position"), len(NAO_JOINTS))[:, arm]
+        qframe = f.column("frame").to_numpy()
+        eff = ds.session_row(sid)["effector"]
+        mk = ds.markers(sid, eff).to_pandas().sort_values("frame")
+        mk = mk[mk.detected]
+        pos = dict(zip(mk.frame.tolist(), np.stack(mk.xyz.to_numpy())))
+        rows = [(t, pos[t - 1], q[i] - q[i - 1], pos[t]) for i, t in enumerate(qframe)
+                if i and t - 1 in pos and t in pos and qframe[i - 1] == t - 1]
+        assert [r[0] for r in rows] == ec["frames"][label]
+        prev, m, nxt = (np.array([r[k] for r in rows]) for k in (1, 2, 3))
+        pred = pair.forward.predict(np.hstack([prev, m]))
+        np.testing.assert_allclose(ec["errors_mm"][label], 1000 * np.linalg.norm(pred - nxt, axis=1), rtol=1e-6)
+        if label.startswith("puma"):  # the Nao sent no arm command while the PUMA moved
+            assert np.abs(m).sum(axis=1).mean() < 0.1 * ec["command_rad"]["nao"]
+    eu = res["a_efference_units"]["comparator"]
+    assert res["verdicts"]["a_efference_self_advantage"] == (eu["diff"]["high"] < 0)
+    assert res["validate"]["criterion"]["a_efference"] and res["validate"]["hypotheses"]["a_efference"]
+    # the hypotheses are in the report before any test number
+    text = (run / "report.md").read_text()
+    assert text.index("Hypothesis (a_efference)") < text.index("## (a) Nao vs PUMA") < text.index("efference copy:")
+
+
+def test_b_baselines_recomputed_from_the_states(run, ds, exp):
+    from sensorimotor.experiments.sessions import session_ids
+
+    res = exp.results(run)
+    b = res["b"]
+    ids = session_ids(ds)
+    cells = {(c["config"], c["trajectory"]): c for c in b["cells"]}
+    for traj in b["trajectories"]:
+        tr = ds.transitions("hand_xyz+arm_joints", "joint_velocity", 2, where=f"session = '{ids[traj['file']]}'")
+        tr = tr.select(np.isin(tr.frame, traj["frames"]))
+        tr = tr.select(np.argsort(tr.frame))
+        s2, s1, s0 = tr.state_hist[:, 0], tr.state_hist[:, 1], tr.state_next
+        nm, cv = np.linalg.norm(s0 - s1, axis=1).mean(), np.linalg.norm(s0 - 2 * s1 + s2, axis=1).mean()
+        for c in ("A", "B", "C"):
+            cell = cells[(c, traj["label"])]
+            assert cell["mean_no_motion"] == pytest.approx(nm, rel=1e-9)
+            assert cell["mean_constant_velocity"] == pytest.approx(cv, rel=1e-9)
+            own = np.mean(traj["errors"][c][traj["mover"]])
+            assert cell["own_beats_baselines"] == bool(own < min(nm, cv))
+    won = sum(c["own_beats_baselines"] for c in b["cells"])
+    assert res["verdicts"]["b_own_beats_baselines_all_cells"] == (won == 18)
+    assert f"{won} of 18" in (run / "report.md").read_text().split("own pair's error below both baselines")[1][:80]
+
+
+def test_test_trajectories_are_recorded_only_after_the_validate_stage(run, cli, tmp_path, monkeypatch):
+    """Resume a copy without the validate stage (the first) and what follows it: every recording and conversion
+    of a test-seed file must find the validate stage's key already in stages.json; a validation file before it."""
+    import shutil
+
+    from sensorimotor.experiments import recording, sessions
+
+    out = tmp_path / "again"
+    shutil.copytree(run, out)
+    stages = json.loads((out / "stages.json").read_text())
+    assert list(stages)[0] == "validate"
+    (out / "stages.json").write_text("{}")
+    events = []
+
+    def validated():
+        return "validate" in json.loads((out / "stages.json").read_text())
+
+    real = {"configs": recording.record_configs, "each": recording.record_each, "convert": sessions.convert_sessions}
+
+    def record(run_, items, *a, **k):
+        events.extend((p.name, validated()) for _, p in items)
+        return real["configs"](run_, items, *a, **k)
+
+    def each(run_, folder, make, *, label, seeds, **k):
+        events.extend((f"{label}-s{s}", validated()) for s in seeds)
+        return real["each"](run_, folder, make, label=label, seeds=seeds, **k)
+
+    def convert(run_, files, *a, **k):
+        events.extend((f"convert:{p.name}", validated()) for p in files)
+        return real["convert"](run_, files, *a, **k)
+
+    monkeypatch.setattr(recording, "record_configs", record)
+    monkeypatch.setattr(recording, "record_each", each)
+    monkeypatch.setattr(sessions, "convert_sessions", convert)
+    res = cli("run", NAME, "--quick", "-o", out, "--jobs", "1", "--quiet", "--resume")
+    assert res.exit_code == 0, res.output
+    tests = json.loads((run / "results.json").read_text())["setup"]["sessions"]["tests"]
+    test_seeds = {r["seed"] for m in ("robot", "teacher") for r in tests[m]} | \
+        {r["seed"] for r in tests["trajectories"].values()}
+    uses = [(name, ok) for name, ok in events if any(f"-s{s}" in name for s in test_seeds)]
+    assert len(uses) >= 2 * 7 and all(ok for _, ok in uses), uses
+    assert any(not ok for name, ok in events if "validate-" in name)
+    assert (out / "results.json").read_text() == (run / "results.json").read_text()

@@ -92,7 +92,8 @@ def test_ranking_verdicts_follow_the_figures(run, exp):
     det = sorted(STRATEGIES, key=lambda s: -ps[s]["detections_per_s"]["mean"])
     assert res["verdicts"]["detections_ranking_as_thesis"] == (det == ["rw", "irw", "pr"])
     text = (run / "report.md").read_text()
-    assert ("detections ranking: **as in the thesis**" in text) == (det == ["rw", "irw", "pr"])
+    word = "**met**" if det == ["rw", "irw", "pr"] else "**missed**"
+    assert f"- detections ranking as the thesis' (RW > IRW > PR; not a target: reported): {word}" in text
     for f in ("learning_curves.png", "tables_a1_a2.png", "trajectories.png", "replay/replay.rrd"):
         assert (run / f).is_file()
 
@@ -153,3 +154,27 @@ def test_goal_coverage_oracle_from_the_dataset(run, exp):
                         f"floor(xyz[3] / 0.01) FROM read_parquet('{files}') WHERE detected AND marker = ?)",
                         [eff]).fetchone()[0]
         assert n > 0 and res["goal"]["coverage"][f] == n
+
+
+def test_mean_predictor_baseline_recomputed(run, exp):
+    """Oracle: the "no model" forward error is the distance from each held-out hand to the training session's mean
+    detected hand, recomputed from the dataset; the verdict and the report's row follow it."""
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments.sessions import session_ids
+
+    res = exp.results(run)
+    ds = open_dataset(run / "dataset" / "ds")
+    ids = session_ids(ds)
+    hand = np.array(res["test_set"]["hand"])
+    base = res["baseline"]
+    for f, row in base["sessions"].items():
+        tr = ds.transitions("hand_xyz", "arm_joints", 0, where=f"session = '{ids[f]}'")
+        mine = 1000 * np.linalg.norm(hand - tr.state_next.mean(axis=0), axis=1).mean()
+        assert row["baseline_mm"] == pytest.approx(mine, rel=1e-9)
+        assert row["model_mm"] == pytest.approx(np.mean(res["test_errors_mm"][f]), rel=1e-9)
+    per = base["per_strategy"]
+    assert res["verdicts"]["forward_beats_mean_predictor"] == all(
+        v["model_mean_mm"] < v["baseline_mean_mm"] for v in per.values())
+    row = exp.report_row(run, "RW forward error")
+    assert exp.number(row[0]) == pytest.approx(per["rw"]["model_mean_mm"], rel=5e-3)
+    assert exp.number(row[1]) == pytest.approx(per["rw"]["baseline_mean_mm"], rel=5e-3)
