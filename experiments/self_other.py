@@ -29,7 +29,7 @@ import numpy as np
 
 from sensorimotor.experiments import self_other_report as SR
 from sensorimotor.experiments.runner import Outcome, Run
-from sensorimotor.experiments.self_other_a import (MOVING_STEP_M, a_units, baseline_errors, efference, efference_units,
+from sensorimotor.experiments.self_other_a import (EFFERENCE_PAIR, EFFERENCE_SETS, MOVING_STEP_M, a_units, baseline_errors, efference, efference_units,
                                                    evaluate_a, speeds)
 from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_SETS, CONFIGS, FULL_WINDOW, MOVERS,
                                                         NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
@@ -289,11 +289,18 @@ def a_models(cfg: Config, seed: int) -> dict[str, tuple[str, KnnParams | MlpPara
     return out
 
 
+def _efference_mlp(cfg: Config) -> MlpParams:
+    return replace(cfg.mlp, hidden_layer_size=cfg.efference_hidden)
+
+
 def train(run: Run, cfg: Config, dataset: Path, files: dict[str, list[str]]) -> list[dict[str, Any]]:
     """The `models` stage: (a)'s pairs and (b)'s robot and teacher pairs of configurations A, B, C."""
     def items(folder: Path) -> list[tuple[Any, ...]]:
         out = [(str(dataset), name, *sets, 1, files["robot"], cfg.a_samples, None, backend, params, "euclidean",
                 s, str(folder / name)) for name, (backend, params, s, sets) in a_models(cfg, run.seed).items()]
+        # the efference copy's body map: the robot's arm joints -> its hand, on the same babbling (history 0)
+        out.append((str(dataset), EFFERENCE_PAIR, *EFFERENCE_SETS, 0, files["robot"], cfg.a_samples, None, "mlp",
+                    _efference_mlp(cfg), "euclidean", run.seed, str(folder / EFFERENCE_PAIR)))
         samples = {"robot": cfg.robot_samples, "teacher": cfg.teacher_samples}
         for c, k in CONFIGS.items():
             for m in MOVERS:
@@ -302,6 +309,7 @@ def train(run: Run, cfg: Config, dataset: Path, files: dict[str, list[str]]) -> 
         return out
 
     params = {"a": {k: list(v) for k, v in a_models(cfg, run.seed).items()}, "mlp": cfg.mlp, "error": cfg.error,
+              "efference": [EFFERENCE_PAIR, EFFERENCE_SETS, _efference_mlp(cfg)],
               "samples": [cfg.a_samples, cfg.robot_samples, cfg.teacher_samples], "files": files}
     return run.stage("models", params, lambda folder: run.map(_train, items(folder), "training pairs",
                                                                  info=lambda r: r["name"]), deps=["dataset"])

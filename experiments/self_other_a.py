@@ -10,6 +10,9 @@ import numpy as np
 
 from sensorimotor.experiments.self_other_config import A_SETS, Config
 
+#: The efference copy's body map (a pair trained on the robot's babbling, history 0): its name and sets.
+EFFERENCE_PAIR = "efference-bodymap"
+EFFERENCE_SETS = ("hand_xyz", "arm_joints")
 #: Steps (m per frame) above this count as moving when the speeds of (a)'s trajectories are measured.
 MOVING_STEP_M = 2e-4
 
@@ -97,8 +100,9 @@ def evaluate_a(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -
     return out
 
 
-def own_command(ds: Any, session: str, arm: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(frames (n,), S(t-1) (n, 3) m, M(t-1) (n, 4) rad/frame, S(t) (n, 3) m) of a trajectory session: S the seen
+def own_command(ds: Any, session: str, arm: str) -> tuple[np.ndarray, ...]:
+    """(frames (n,), S(t-1) (n, 3) m, M(t-1) (n, 4) rad/frame, S(t) (n, 3) m, q(t-1) (n, 4) rad) of a trajectory
+    session: S the seen
     effector (the Nao's hand, or the PUMA's marker), M the joint displacement of the Nao's own `arm` over the
     same frame — its efference copy, whoever moved (in a PUMA session the Nao's arm is held still, so its
     command is about zero). Rows with both frames seen and consecutive."""
@@ -111,29 +115,34 @@ def own_command(ds: Any, session: str, arm: str) -> tuple[np.ndarray, np.ndarray
     arr = replace(arr, arm=arm)  # the Nao's own arm, also where the session's mover is the PUMA
     x, vx = get_feature_set("hand_xyz").compute(arr, None)
     m, vm = get_feature_set("joint_displacement").compute(arr, None)
+    q, _ = get_feature_set("arm_joints").compute(arr, None)
     t = np.flatnonzero(vm[1:] & vx[1:] & vx[:-1] & (np.diff(arr.frame) == 1)) + 1
-    return arr.frame[t].astype(np.int64), x[t - 1], m[t], x[t]
+    return arr.frame[t].astype(np.int64), x[t - 1], m[t], x[t], q[t - 1]
 
 
-def efference(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str], pair_name: str = "a-mlp-joint"
-              ) -> dict[str, Any]:
-    """The efference-copy comparator: per trajectory the forward model of `pair_name` (S = hand_xyz, M = joint
-    displacement) fed the robot's own command M(t-1) and S(t-1), its per-frame error (mm) against the seen S(t),
-    the "no motion" error on the same frames, the frames and the strokes along x."""
+def efference(cfg: Config, ds: Any, models: Path, traj_files: dict[str, str]) -> dict[str, Any]:
+    """The efference-copy comparator per trajectory: the robot's own command M(t-1) (its arm's joint
+    displacement) through its body map B (`EFFERENCE_PAIR`, arm joints -> hand) predicts the seen effector
+    S*(t) = S(t-1) + B(q(t-1) + M(t-1)) - B(q(t-1)) (the displacement its command causes; the map's own bias
+    cancels); its per-frame error (mm) against S(t), the "no motion" error on the same frames, the error of the
+    hand-only forward model `a-mlp-joint` fed the same command (S(t-1), M(t-1) -> S(t): without the arm
+    configuration), the frames and the strokes along x."""
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.experiments.stats import strokes
     from sensorimotor.training import load_pair
 
     ids = session_ids(ds)
-    pair = load_pair(models / pair_name)
-    out: dict[str, Any] = {"pair": pair_name, "frames": {}, "errors_mm": {}, "no_motion_mm": {}, "strokes": {},
-                           "command_rad": {}}
+    body, hand_only = load_pair(models / EFFERENCE_PAIR), load_pair(models / "a-mlp-joint")
+    out: dict[str, Any] = {"pair": EFFERENCE_PAIR, "frames": {}, "errors_mm": {}, "no_motion_mm": {},
+                           "hand_only_mm": {}, "strokes": {}, "command_rad": {}}
     for label, f in traj_files.items():
-        frames, prev, motor, nxt = own_command(ds, ids[f], cfg.arm)
-        pred = pair.predict_forward(prev[:, None, :], motor)
+        frames, prev, motor, nxt, q = own_command(ds, ids[f], cfg.arm)
+        pred = prev + np.asarray(body.forward.predict(q + motor)) - np.asarray(body.forward.predict(q))
         out["frames"][label] = frames.tolist()
         out["errors_mm"][label] = (1000 * np.linalg.norm(pred - nxt, axis=1)).tolist()
         out["no_motion_mm"][label] = (1000 * np.linalg.norm(prev - nxt, axis=1)).tolist()
+        ho = hand_only.predict_forward(prev[:, None, :], motor)
+        out["hand_only_mm"][label] = (1000 * np.linalg.norm(ho - nxt, axis=1)).tolist()
         out["strokes"][label] = strokes(nxt[:, 0]).tolist()
         out["command_rad"][label] = float(np.abs(motor).sum(axis=1).mean())
     return out
@@ -148,6 +157,7 @@ def efference_units(ec: dict[str, Any], seed: int, other: str = "puma-matched") 
     if other not in ec["strokes"]:
         other = "puma"
     sources = {"comparator": ec["errors_mm"], "no motion": ec["no_motion_mm"],
+               "hand-only forward model": ec["hand_only_mm"],
                "comparator − no motion": {k: (np.asarray(v) - np.asarray(ec["no_motion_mm"][k])).tolist()
                                           for k, v in ec["errors_mm"].items()}}
     out = {}

@@ -79,6 +79,8 @@ class Config:
     a_hidden: int = THESIS_A["hidden"]
     a_extra_seeds: int = 4
     a_knn: KnnParams = KnnParams(5, scale_inputs=False)
+    #: The efference copy's body map (arm joints -> hand, MLP 4-h-3): its hidden width.
+    efference_hidden: int = 16
     window_s: float = 1.0
     error: str = "euclidean"
     mlp: MlpParams = MlpParams(max_iter=1000, tol=1e-6, n_iter_no_change=20, batch_size=128, learning_rate_init=3e-3,

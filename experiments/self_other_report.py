@@ -391,14 +391,19 @@ def units_section(cfg: Config, au: dict[str, Any], bu: dict[str, Any], s: dict[s
                                           "speed-matched PUMA here."))
     means = {k: float(np.mean(v)) for k, v in ec["errors_mm"].items()}
     nm = {k: float(np.mean(v)) for k, v in ec["no_motion_mm"].items()}
+    ho = {k: float(np.mean(v)) for k, v in ec["hand_only_mm"].items()}
     lines += ["", "## (a) the efference-copy comparator, per stroke", "",
-              f"The robot's own command over each frame (the joint displacement of its {cfg.arm} arm, read from "
-              f"its proprioception, whoever moved) and S(t-1) through the forward model of `{ec['pair']}` "
-              "(S = hand_xyz, M = joint displacement), against the seen S(t). In the PUMA's sessions the Nao's arm "
-              "is held still: its command is about zero, and the comparator predicts about no motion.", "",
+              f"The robot's own command over each frame (the joint displacement M(t-1) of its {cfg.arm} arm, read "
+              "from its proprioception, whoever moved) through its body map B (`" + ec["pair"] + "`: arm joints → "
+              "hand, an MLP trained on the same babbling): S*(t) = S(t-1) + B(q(t-1) + M(t-1)) − B(q(t-1)), "
+              "against the seen S(t). In the PUMA's sessions the Nao's arm is held still: its command is about "
+              "zero, so the comparator predicts about no motion there. Beside: the hand-only forward model "
+              "`a-mlp-joint` (S(t-1), M(t-1) → S(t)) fed the same command — without the arm configuration it "
+              "cannot turn joint displacements into hand displacements.", "",
               R.table(["trajectory", "frames", "mean own command (rad/frame, summed over joints)",
-                       "comparator error (mm)", "\"no motion\" error (mm)"],
-                      [[k, len(ec["frames"][k]), R.fmt(ec["command_rad"][k], 4), means[k], nm[k]] for k in means]), "",
+                       "comparator error (mm)", "\"no motion\" error (mm)", "hand-only forward model (mm)"],
+                      [[k, len(ec["frames"][k]), R.fmt(ec["command_rad"][k], 4), means[k], nm[k], ho[k]]
+                       for k in means]), "",
               R.table(["per stroke", "against", "Nao strokes", "other strokes", "Nao − other (mm) [95 % CI]",
                        "Cohen's d"],
                       [[k, v["other"], len(v["nao_strokes_mm"]), len(v["other_strokes_mm"]), _ci(v["diff"]),

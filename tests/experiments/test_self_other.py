@@ -366,8 +366,11 @@ def test_efference_copy_recomputed_from_the_frames_and_the_forward_model(run, ds
                 if i and t - 1 in pos and t in pos and qframe[i - 1] == t - 1]
         assert [r[0] for r in rows] == ec["frames"][label]
         prev, m, nxt = (np.array([r[k] for r in rows]) for k in (1, 2, 3))
-        pred = pair.forward.predict(np.hstack([prev, m]))
+        q0 = np.array([q[i - 1] for i, t in enumerate(qframe) if t in set(ec["frames"][label])])
+        # the displacement the command causes through the body map, added to the last seen position
+        pred = prev + pair.forward.predict(q0 + m) - pair.forward.predict(q0)
         np.testing.assert_allclose(ec["errors_mm"][label], 1000 * np.linalg.norm(pred - nxt, axis=1), rtol=1e-6)
+        np.testing.assert_allclose(ec["no_motion_mm"][label], 1000 * np.linalg.norm(prev - nxt, axis=1), rtol=1e-9)
         if label.startswith("puma"):  # the Nao sent no arm command while the PUMA moved
             assert np.abs(m).sum(axis=1).mean() < 0.1 * ec["command_rad"]["nao"]
     eu = res["a_efference_units"]["comparator"]
