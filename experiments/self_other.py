@@ -29,8 +29,8 @@ import numpy as np
 
 from sensorimotor.experiments import self_other_report as SR
 from sensorimotor.experiments.runner import Outcome, Run
-from sensorimotor.experiments.self_other_a import (EFFERENCE_PAIR, EFFERENCE_SETS, MOVING_STEP_M, a_units, baseline_errors, efference, efference_units,
-                                                   evaluate_a, speeds)
+from sensorimotor.experiments.self_other_a import (EFFERENCE_PAIR, EFFERENCE_SETS, MOVING_STEP_M, a_units,
+                                                   baseline_errors, efference, efference_units, evaluate_a, speeds)
 from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_SETS, CONFIGS, FULL_WINDOW, MOVERS,
                                                         NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
                                                         THESIS_TABLES, THESIS_TOPOLOGY, TITLE, TRAIN_BLOCK, Config,
@@ -111,6 +111,26 @@ def validate(run: Run, cfg: Config) -> dict[str, Any]:
     p0 = TrajectoryParams()
     shape = {"stroke_frames": max(1, round(p0.stroke * trajs["nao"].fps)), "path_mm": 2000 * p0.amplitude}
 
+    # the stage's parameters hold them: the test recordings' key depends on this stage's, so they were fixed first
+    claims = {
+        "hypotheses": {
+            "a": "H1 (a): the babbling pair's one-step-ahead prediction (inverse on S(t-2), S(t-1), forward from "
+                 "S(t-1)) improves on the constant-velocity predictor more on the Nao's strokes than on the "
+                 "speed-matched PUMA's (self-advantage). H0: no difference.",
+            "a_efference": "H1 (a, efference copy): the robot's own command (the joint displacement of its arm) "
+                           "through its body map (arm joints -> hand: S*(t) = S(t-1) + B(q + M) - B(q)) predicts "
+                           "what it sees better on the Nao's strokes than on the speed-matched PUMA's, whose motion "
+                           "it did not command. H0: no difference.",
+            "b": "H1 (b): in each of the 18 cells the pair trained on the trajectory's mover predicts it better "
+                 "than the other pair, per 1 s block."},
+        "criterion": {
+            "a": "the 95 % bootstrap CI over strokes (2,000 resamples) of mean_Nao(pair − constant velocity) − "
+                 "mean_PUMA-matched(pair − constant velocity) lies below 0",
+            "a_efference": "the 95 % bootstrap CI over strokes (2,000 resamples) of mean_Nao(comparator error) − "
+                           "mean_PUMA-matched(comparator error) lies below 0",
+            "b": "Holm-corrected (18 cells) paired t-test over 1 s blocks, p < 0.001, with the self pair lower, "
+                 "and the 95 % bootstrap CI over blocks of other − own above 0"}}
+
     def measure(folder: Path, name: str, items: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         paths = [(c, folder / f"validate-{label}-s{c.seed}.mcap") for label, c in items.items()]
         rec = record_configs(run, paths, f"validation trajectories ({name})")
@@ -137,28 +157,13 @@ def validate(run: Run, cfg: Config) -> dict[str, Any]:
                 "rule": "the PUMA stroke profile (share of the stroke moving, trapezoid ramp) whose mean and peak "
                         "(p99) step over moving frames are nearest the Nao's (largest relative difference), of an "
                         "analytic match and its one correction by the measured ratios",
-                "hypotheses": {
-                    "a": "H1 (a): the babbling pair's one-step-ahead prediction (inverse on S(t-2), S(t-1), forward "
-                         "from S(t-1)) improves on the constant-velocity predictor more on the Nao's strokes than "
-                         "on the speed-matched PUMA's (self-advantage). H0: no difference.",
-                    "a_efference": "H1 (a, efference copy): the robot's own command (the joint displacement its "
-                                   "servos produced) through its forward model (`a-mlp-joint`: S(t-1), M(t-1) -> "
-                                   "S(t)) predicts what it sees better on the Nao's strokes than on the "
-                                   "speed-matched PUMA's, whose motion it did not command. H0: no difference.",
-                    "b": "H1 (b): in each of the 18 cells the pair trained on the trajectory's mover predicts it "
-                         "better than the other pair, per 1 s block."},
-                "criterion": {
-                    "a": "the 95 % bootstrap CI over strokes (2,000 resamples) of mean_Nao(pair − constant "
-                         "velocity) − mean_PUMA-matched(pair − constant velocity) lies below 0",
-                    "a_efference": "the 95 % bootstrap CI over strokes (2,000 resamples) of mean_Nao(comparator "
-                                   "error) − mean_PUMA-matched(comparator error) lies below 0",
-                    "b": "Holm-corrected (18 cells) paired t-test over 1 s blocks, p < 0.001, with the self pair "
-                         "lower, and the 95 % bootstrap CI over blocks of other − own above 0"},
+                **claims,
                 "unit": {"a": "stroke (reversal of the motion along x by > 5 mm)", "b": f"{cfg.window_s:g} s block"},
                 "config": {k: config_dict(c) for k, c in trajs.items()}}
 
     return run.stage("validate", {"trajectories": {k: config_dict(c) for k, c in trajs.items()},
-                                  "moving_step_m": MOVING_STEP_M, "matching": shape, "speeds_of": "xyz_true"}, fn)
+                                  "moving_step_m": MOVING_STEP_M, "matching": shape, "speeds_of": "xyz_true",
+                                  **claims}, fn)
 
 
 def collect(run: Run, cfg: Config, matched: dict[str, float]) -> tuple[Path, dict[str, Any]]:
