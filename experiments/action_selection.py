@@ -38,8 +38,9 @@ GRID_Z = (0.0, 0.10, 0.20)
 
 
 @dataclass(frozen=True)
-class Config:
-    """Every parameter of the experiment (written to experiment.json and the report)."""
+class SelectionConfig:
+    """The parameters `action-selection` and `tool-use` share: both arms' babbling, the validate stage's
+    candidates, the pairs, the target grid and the execution (each experiment's `Config` adds its own)."""
 
     strategy: str = "rw"
     samples_left: int = THESIS_SAMPLES["left"]
@@ -47,9 +48,6 @@ class Config:
     session_s: float = 600.0
     first_seed_left: int = 1000
     first_seed_right: int = 2000
-    state: str = "hand_xyz"
-    motor: str = "arm_targets"
-    history: int = 0
     backends: tuple[str, ...] = ("mlp", "knn")
     #: The validate stage chooses k and the MLPs' hidden width (None: twice the input width) from these.
     k_candidates: tuple[int, ...] = (3, 5, 10)
@@ -68,6 +66,21 @@ class Config:
     differ_m: float = 0.01
     settle_s: float = 1.0
     heldout_s: float = 600.0
+
+
+def quick_overrides() -> dict[str, Any]:
+    """What the quick runs of both experiments shorten (beside their sample counts)."""
+    return {"session_s": 300.0, "heldout_s": 120.0, "validate_s": 120.0,
+            "mlp": replace(SelectionConfig().mlp, max_iter=QUICK_MLP_EPOCHS)}
+
+
+@dataclass(frozen=True)
+class Config(SelectionConfig):
+    """Every parameter of the experiment (written to experiment.json and the report)."""
+
+    state: str = "hand_xyz"
+    motor: str = "arm_targets"
+    history: int = 0
     target_agreement: float = 0.95
 
     def arms(self) -> list[A.ArmData]:
@@ -83,10 +96,8 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     """The full run (thesis sizes) or the quick one; session seeds are offset by 10,000 × `seed`."""
     base = 10_000 * seed
     if quick:
-        return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"], session_s=300.0,
-                      heldout_s=120.0, validate_s=120.0,
-                      first_seed_left=base + 1000, first_seed_right=base + 2000,
-                      mlp=replace(Config().mlp, max_iter=QUICK_MLP_EPOCHS))
+        return Config(samples_left=QUICK_SAMPLES["left"], samples_right=QUICK_SAMPLES["right"],
+                      first_seed_left=base + 1000, first_seed_right=base + 2000, **quick_overrides())
     return Config(first_seed_left=base + 1000, first_seed_right=base + 2000)
 
 

@@ -412,7 +412,10 @@ def units_section(cfg: Config, au: dict[str, Any], bu: dict[str, Any], s: dict[s
     met = s["a_efference"]["self_advantage"]
     lines.append(R.verdict(met, "(a) efference copy: the comparator's error is lower on the Nao's strokes than on "
                                 "the speed-matched PUMA's (CI below 0)", _ci(crit) + " mm",
-                           "" if met else "A null: the interval does not lie below 0."))
+                           ("" if met else "A null: the interval does not lie below 0. ")
+                           + "The criterion (fixed by the validate stage) is the comparator's own error; its gain "
+                             "over \"no motion\" (the row `comparator − no motion`) is beside it, not a test: it "
+                             "was looked at after the quick run."))
     cells = b["cells"]
     rows = [[x["config"], x["trajectory"], f"{x['mean_' + x['mover']]:.3g}",
              f"{x['mean_' + ('teacher' if x['mover'] == 'robot' else 'robot')]:.3g}", f"{x['mean_no_motion']:.3g}",

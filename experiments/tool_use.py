@@ -11,21 +11,19 @@ against both commands executed in the simulator.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from sensorimotor.experiments import arms as A
 from sensorimotor.experiments import report as R
-from sensorimotor.experiments.action_selection import (GRID_Y, GRID_Z, HELDOUT_OFFSET, QUICK_MLP_EPOCHS,
-                                                       QUICK_SAMPLES, THESIS_SAMPLES, baseline_section, collect,
-                                                       map_figure,
-                                                       pair_quality, quality_table, replay_annotations,
+from sensorimotor.experiments.action_selection import (HELDOUT_OFFSET, QUICK_SAMPLES, THESIS_SAMPLES, SelectionConfig,
+                                                       baseline_section, collect, map_figure, pair_quality,
+                                                       quality_table, quick_overrides, replay_annotations,
                                                        train_and_select, validate, validate_section)
 from sensorimotor.experiments.replays import write_replay
 from sensorimotor.experiments.runner import Outcome, Run
-from sensorimotor.training.backends import KnnParams, MlpParams
 
 NAME = "tool-use"
 TITLE = "Action selection and tool use"
@@ -43,36 +41,13 @@ TOOL_GRID_X = tuple(round(0.05 * i, 2) for i in range(1, 9))
 
 
 @dataclass(frozen=True)
-class Config:
+class Config(SelectionConfig):
     """Every parameter of the experiment (the action-selection ones, plus the tool's and the target regions)."""
 
-    strategy: str = "rw"
-    samples_tool: int = THESIS_TOOL_SAMPLES
-    samples_left: int = THESIS_SAMPLES["left"]
-    samples_right: int = THESIS_SAMPLES["right"]
-    session_s: float = 600.0
-    first_seed_tool: int = 5000
-    first_seed_left: int = 1000
-    first_seed_right: int = 2000
-    tool_length_m: float = 0.20
-    backends: tuple[str, ...] = ("mlp", "knn")
-    #: The validate stage chooses k and the MLPs' hidden width (None: twice the input width) from these.
-    k_candidates: tuple[int, ...] = (3, 5, 10)
-    width_candidates: tuple[int | None, ...] = (None, 32)
-    n_validate: int = 300
-    #: The validate stage's babbling: one session per arm of this length (only `n_validate` of it is executed).
-    validate_s: float = 300.0
-    #: k-NN on the inputs' own units (plain Euclidean), as the thesis' knowledge base; the validate stage replaces
-    #: its k (n_neighbors) by each of `k_candidates`, and the MLP's hidden_layer_size by each of `width_candidates`.
-    knn: KnnParams = KnnParams(5, scale_inputs=False)
-    mlp: MlpParams = MlpParams(hidden_layer_size=None, max_iter=500, tol=1e-4, batch_size=128, learning_rate_init=3e-3,
-                               alpha=1e-4)
     grid_x: tuple[float, ...] = TOOL_GRID_X
-    grid_y: tuple[float, ...] = GRID_Y
-    grid_z: tuple[float, ...] = GRID_Z
-    differ_m: float = 0.01
-    settle_s: float = 1.0
-    heldout_s: float = 600.0
+    samples_tool: int = THESIS_TOOL_SAMPLES
+    first_seed_tool: int = 5000
+    tool_length_m: float = 0.20
     far_from_right_shoulder_m: float = 0.20
     near_chest_x_m: float = 0.10
     near_chest_y_m: float = 0.15
@@ -97,8 +72,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     seeds = {"first_seed_tool": base + 5000, "first_seed_left": base + 1000, "first_seed_right": base + 2000}
     if quick:
         return Config(samples_tool=QUICK["tool"], samples_left=QUICK["left"], samples_right=QUICK["right"],
-                      session_s=300.0, heldout_s=120.0, validate_s=120.0,
-                      mlp=replace(Config().mlp, max_iter=QUICK_MLP_EPOCHS), **seeds)
+                      **quick_overrides(), **seeds)
     return Config(**seeds)
 
 

@@ -162,3 +162,33 @@ def test_validate_stage_chooses_before_the_test_seeds_are_read(run, exp):
     # the pairs used are the chosen candidates
     chosen = {t["name"]: t["candidate"] for t in res["setup"]["trained"]}
     assert chosen["left arm (knn)"] == val["chosen"]["left-knn"]
+
+
+#: The quick run's stage parameters (sha256 of their canonical JSON, as `stages.json` keeps them), computed before
+#: `action_selection.Config` and `tool_use.Config` came to share `SelectionConfig` (issue 18, item 8): the
+#: stages whose parameters come from the config. A change here changes those stages' keys — bump on purpose.
+QUICK_STAGE_PARAMS = {
+    "record-left": "8c082d7eca712824bc5f1877ce09a6a3bf24536dbe27498db09f3d4bab699bc9",
+    "record-right": "7fc95f737b11204749e4ce179be3fe05c1c8320a9cf99341bac5728fd86fb5a3",
+    "record-validate": "0f4c219dd4efada9a7e66af1facf0318910db97c5fe4751e177ee4429e427060",
+    "validate": "9c3ae47a5abb761614bf4047b7ff022d2d1eb0fb84069fe55df11f3178a0e97f",
+    "select": "33992b405aad7ae64f8b297a978ae4f11d182e9c0cae966b64b199dd9a042b2f",
+    "record-heldout": "be6d84ce9b4da9a44bf2df4914a729dba666f1f66c262bddcf1f3617194d7aba",
+}
+
+
+def test_stage_keys_unchanged_by_the_shared_config(run):
+    import json
+
+    from sensorimotor.experiments.runner import canonical, sha256_text
+
+    stages = json.loads((run / "stages.json").read_text())
+    got = {k: stages[k]["params"] for k in QUICK_STAGE_PARAMS}
+    assert got == QUICK_STAGE_PARAMS
+    # the hash is of the stage's parameters alone: one recomputed by hand
+    from sensorimotor.experiments.action_selection import config
+
+    cfg = config(quick=True)
+    params = {"arm": "left", "tool": False, "strategy": cfg.strategy, "samples": cfg.samples_left,
+              "session_s": cfg.session_s, "first_seed": cfg.first_seed_left}
+    assert sha256_text(canonical(params)) == QUICK_STAGE_PARAMS["record-left"]

@@ -111,3 +111,32 @@ def test_validate_stage_before_the_test_seeds(run, exp):
     assert res["validate"]["seeds"] == [1800, 5800, 2800]
     assert set(res["validate"]["chosen"]) == {f"{a}-{b}" for a in ("left", "left-tool", "right")
                                               for b in ("mlp", "knn")}
+
+
+#: As `test_action_selection.QUICK_STAGE_PARAMS`: computed before the two configs came to share `SelectionConfig`.
+QUICK_STAGE_PARAMS = {
+    "record-left": "8c082d7eca712824bc5f1877ce09a6a3bf24536dbe27498db09f3d4bab699bc9",
+    "record-left-tool": "33e03eead4751fe31aa554d5a7c6d13c6ea6b01eea37a5d4121151bbbf1b196a",
+    "record-right": "7fc95f737b11204749e4ce179be3fe05c1c8320a9cf99341bac5728fd86fb5a3",
+    "record-validate": "8568ee2b569506d72896a778fbf9822cd40df87ba982600bd907bb3d6c1a549d",
+    "validate": "a6b0959266704ac726e48c8f1ae1c1df8f37d423bcfb2f648a896198e5f7404b",
+    "select": "b418c859bc581ab7d780e780a762ad3cc2dea407a4d2f0b46b771813e96085c7",
+    "select-tool": "b418c859bc581ab7d780e780a762ad3cc2dea407a4d2f0b46b771813e96085c7",
+    "record-heldout": "661a35e0f6c4307ebd46eb0b49451a4f0bd8ca615a159271e13d97ff4438ed0b",
+}
+
+
+def test_stage_keys_unchanged_by_the_shared_config(run):
+    import json
+    from dataclasses import fields
+
+    from sensorimotor.experiments import action_selection, tool_use
+
+    stages = json.loads((run / "stages.json").read_text())
+    assert {k: stages[k]["params"] for k in QUICK_STAGE_PARAMS} == QUICK_STAGE_PARAMS
+
+    # the shared fields are one declaration: the same defaults in both configs, tool-use's grid extended forward
+    a, t = action_selection.config(quick=True), tool_use.config(quick=True)
+    shared = [f.name for f in fields(action_selection.SelectionConfig)]
+    assert {k: getattr(a, k) for k in shared if k != "grid_x"} == {k: getattr(t, k) for k in shared if k != "grid_x"}
+    assert t.grid_x[:len(a.grid_x)] == a.grid_x and max(t.grid_x) == 0.40
