@@ -41,6 +41,8 @@ class SessionData:
         segments: (start_frame, end_frame excl., action, target, episode) per labelled segment.
         log: (t_ns, level name, text) per `/log` line.
         images: (t_ns (k,), payloads, media type) of `/camera/image`, or None.
+        saliency: an attention session's `/attention/saliency` (`replay.egosphere.Saliency`), or None (MCAP
+            input only: a dataset does not keep it).
     """
 
     session: str
@@ -64,6 +66,7 @@ class SessionData:
     segments: list[tuple[int, int, str, str, int]] = field(default_factory=list)
     log: list[tuple[int, str, str]] = field(default_factory=list)
     images: tuple[np.ndarray, list[bytes], str] | None = None
+    saliency: Any = None
 
     @property
     def n(self) -> int:
@@ -116,6 +119,8 @@ def load_mcap(path: Path | str) -> SessionData:
     from sensorimotor.datasets.format import session_id  # the datasets' rule: a replayed MCAP and its dataset
     from sensorimotor.paths import file_sha256           # session share an id
     from sensorimotor.recorder.log.log_reader import SegmentTracker, open_session
+    from sensorimotor.replay.egosphere import TOPIC as TOPIC_SALIENCY
+    from sensorimotor.replay.egosphere import load_saliency
 
     path = Path(path)
     check_mcap(path)
@@ -127,9 +132,10 @@ def load_mcap(path: Path | str) -> SessionData:
     img_t: list[int] = []
     img_data: list[bytes] = []
     img_fmt = "jpeg"
+    saliency: list[tuple[int, bytes]] = []
     tracker = SegmentTracker()
     wanted = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_EVENTS,
-              S.TOPIC_LOG, S.TOPIC_CAMERA_IMAGE)
+              S.TOPIC_LOG, S.TOPIC_CAMERA_IMAGE, TOPIC_SALIENCY)
     reader = open_session(path, decode=wanted, hint="; `sensorimotor convert --recover` salvages the readable part "
                           "into a dataset, which replay reads")
     by_topic = {S.TOPIC_TF: tf, S.TOPIC_JOINT_STATES: js, S.TOPIC_JOINT_COMMAND: cmd, S.TOPIC_MARKERS: mk}
@@ -145,6 +151,8 @@ def load_mcap(path: Path | str) -> SessionData:
             img_t.append(m.log_time)
             img_data.append(bytes(m.msg.data))
             img_fmt = m.msg.format or img_fmt
+        elif t == TOPIC_SALIENCY:
+            saliency.append((m.log_time, m.msg))
     if reader.session is None:
         raise InputFileError(f"{path}: not a sensorimotor session log (no {S.METADATA_SESSION!r} metadata)")
     meta = reader.session.encode()
@@ -180,7 +188,7 @@ def load_mcap(path: Path | str) -> SessionData:
     sid = session_id(reader.session.kind, file_sha256(path))
     return SessionData(sid, meta, fps, frame, t_ns, joints, q, c, markers, rows[..., 0] > 0.5, rows[..., 1] > 0.5,
                        rows[..., 2:4], rows[..., 4:7], rows[..., 7:10], bodies, tq[..., :3], tq[..., 3:], mjcf,
-                       sorted(segments), logs, images)
+                       sorted(segments), logs, images, load_saliency(path, meta, saliency))
 
 
 def _ragged(column: Any, width: int) -> np.ndarray:

@@ -9,13 +9,18 @@ message holds one pose per detected marker). So one template is compiled per lay
 are copied into one float64 buffer, the flags and integers next to it, and the frame's bytes are gathered from
 that buffer and the template's constants with one `np.take`: a handful of numpy calls instead of one or more
 per message and per array.
+
+`FrameBatch` goes further: per frame it only copies the numbers into a row of its buffers, and `drain` encodes
+the frames held (a simulated second) together, one gather per layout over all of that layout's frames: the same
+bytes, a few numpy calls per second instead of per frame, and the templates stay in the cache while they work.
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -87,6 +92,7 @@ class FrameRecords:
             at += 8 * n
         self._flags_at = at
         self._ints_at = at + 2 * nm
+        self._n_doubles = at // 8
         self._no_command = np.zeros(nj)
         self._records: dict[tuple, _Record] = {}
         self._cache: dict[tuple[int, int, bool, bytes], _Compiled] = {}
@@ -183,3 +189,103 @@ class FrameRecords:
         c.ints[:] = _SEQ_TIME.pack(seq, t_ns) + ts + fr
         c.pool.take(c.gather, out=c.out)
         return c.out, c.offsets
+
+
+class FrameBatch:
+    """Frames held until `drain` encodes them together (byte for byte `FrameRecords.encode` of each, in order).
+
+    Args:
+        records: the session's encoder.
+        capacity: frames held at most (the frames between two flushes).
+        poses: the `/tf` poses of n frames from their pose states, (n, size) -> ((n, frames, 3) m,
+            (n, frames, 4) wxyz) (`World.local_poses_many`), for frames added with `pose_state` instead of
+            `trans` and `quat`: the poses of a second of frames are then computed together too.
+        state_size: the size of a pose state.
+    """
+
+    def __init__(self, records: FrameRecords, capacity: int,
+                 poses: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None, state_size: int = 0):
+        self._r = records
+        nm = records._nm
+        self._doubles = np.empty((capacity, records._n_doubles))
+        self._flags = np.empty((capacity, 2 * nm), np.bool_)
+        # Row views taken once (indexing a row builds a new array object every time).
+        self._double_rows = list(self._doubles)
+        self._flag_rows = list(self._flags)
+        self._frames: list[tuple[int, int, int, bool]] = []  # seq, time (ns), frame number, commanded
+        self._poses = poses
+        self._n_pose = records._double_at["js.p"] // 8  # the /tf doubles at the front of each row: 7 per frame
+        self._rest_rows = list(self._doubles[:, self._n_pose:])
+        self._states = np.empty((capacity, state_size))
+        self._state_rows = list(self._states)
+        self._stated: list[int] = []  # the frames added with a pose state
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    @property
+    def full(self) -> bool:
+        return len(self._frames) == len(self._double_rows)
+
+    def add(self, seq: int, t_ns: int, frame: int, trans: np.ndarray | None, quat: np.ndarray | None,
+            q: np.ndarray, qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None, detected: np.ndarray,
+            in_image: np.ndarray, uv: np.ndarray, xyz: np.ndarray, xyz_true: np.ndarray,
+            pose_state: np.ndarray | None = None) -> None:
+        """Hold a frame (the arguments of `FrameRecords.encode`, or `pose_state` (size,) instead of `trans` and
+        `quat` when the batch has `poses`; the arrays are copied: the caller may reuse them). Raises IndexError
+        when `full`."""
+        i = len(self._frames)
+        r = self._r
+        commanded = command is not None
+        command = r._no_command if command is None else command
+        if pose_state is None:
+            np.concatenate((trans.ravel(), quat.ravel(), q, qd, effort, command, uv.ravel(), xyz.ravel(),  # type: ignore[union-attr]
+                            xyz_true.ravel()), out=self._double_rows[i])
+        else:
+            np.concatenate((q, qd, effort, command, uv.ravel(), xyz.ravel(), xyz_true.ravel()), out=self._rest_rows[i])
+            np.copyto(self._state_rows[i], pose_state)
+            self._stated.append(i)
+        np.concatenate((detected, in_image), out=self._flag_rows[i], casting="unsafe")
+        self._frames.append((seq, t_ns, frame, commanded))
+
+    def drain(self) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
+        """The held frames' records, one after the other, and per frame (time ns, its start in the bytes, its
+        records' offsets from that start as `FrameRecords.encode` gives them); the batch is then empty."""
+        frames, self._frames = self._frames, []
+        if not frames:
+            return b"", []
+        if self._stated:
+            stated, self._stated = self._stated, []
+            rows = stated if len(stated) < len(frames) else slice(0, len(frames))
+            trans, quat = self._poses(self._states[rows])  # type: ignore[misc]
+            n = len(stated)
+            self._doubles[rows, :self._n_pose] = np.concatenate((trans.reshape(n, -1), quat.reshape(n, -1)), axis=1)
+        r, nm = self._r, self._r._nm
+        detected = self._flags[:len(frames), :nm].tobytes()
+        groups: dict[tuple, list[int]] = {}
+        ints: list[bytes] = []
+        for i, (seq, t_ns, frame, commanded) in enumerate(frames):
+            ts, fr = timestamp(t_ns), varint(int(frame))
+            groups.setdefault((len(ts), len(fr), commanded, detected[i * nm:(i + 1) * nm]), []).append(i)
+            ints.append(_SEQ_TIME.pack(seq, t_ns) + ts + fr)
+        rows: list[Any] = [None] * len(frames)
+        layout: list[_Compiled] = [None] * len(frames)  # type: ignore[list-item]
+        flags_at, ints_at = r._flags_at, r._ints_at
+        for key, members in groups.items():
+            c = r._cache.get(key) or r._compile(*key)
+            const_at = len(c.pool) - c.offsets[-1]
+            pool = np.empty((len(members), len(c.pool)), np.uint8)
+            pool[:, :flags_at] = self._doubles[members].view(np.uint8)
+            pool[:, flags_at:ints_at] = self._flags[members].view(np.uint8)
+            pool[:, ints_at:const_at] = np.frombuffer(b"".join([ints[i] for i in members]), np.uint8).reshape(
+                len(members), -1)
+            pool[:, const_at:] = c.pool[const_at:]
+            out = pool.take(c.gather, axis=1)
+            for i, row in zip(members, out):
+                rows[i], layout[i] = row, c
+        data = b"".join(rows)
+        placed, at = [], 0
+        for (_, t_ns, _, _), c in zip(frames, layout):
+            placed.append((t_ns, at, c.offsets))
+            at += c.offsets[-1]
+        return data, placed
