@@ -10,7 +10,7 @@ from pathlib import Path
 RECORDER = Path(__file__).resolve().parents[2] / "recorder"
 PREFIX = "sensorimotor.recorder"
 #: layer of each top-level name below `recorder/` (a subpackage or a flat module), earliest first
-LAYERS = {"robots": 0, "log": 1, "world": 2, "perception": 3, "behaviours": 4, "loop": 5, "cli": 6}
+LAYERS = {"robots": 0, "log": 1, "world": 2, "perception": 3, "behaviours": 4, "loop": 5, "cli": 6, "attend_cli": 6}  # attend_cli: `record attend`, split from cli.py
 
 
 def _type_checking_nodes(tree: ast.AST) -> set[int]:
@@ -86,5 +86,5 @@ def test_a_backward_import_is_found():
     assert violations(sources) == [
         "log.schemas -> world.nao", "log.schemas -> world.nao.NAO",
         "perception.vision -> loop", "perception.vision -> loop.session",
-        "stray: in no layer of ['behaviours', 'cli', 'log', 'loop', 'perception', 'robots', 'world']",
+        f"stray: in no layer of {sorted(LAYERS)}",
     ]
