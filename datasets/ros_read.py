@@ -210,17 +210,22 @@ def _runs_or_rows(messages: Iterator[LogMessage], mapping: Mapping) -> Iterator[
                 yield LogMessage(m.topic, t, CdrRow(run.batch, i))
 
 
+def _joint_index(f: Path, mapping: Mapping, joints: tuple[str, ...], names: list[str]) -> list[int]:
+    """Where each mapped joint sits in a message's `names`; one line naming the missing ones."""
+    missing = [j for j in joints if j not in names]
+    if missing:
+        raise InputFileError(f"{f}: {mapping.joint_states} lacks joint(s) {', '.join(missing)}; "
+                             f"it has {', '.join(names[:20]) or 'none'}")
+    return [names.index(j) for j in joints]
+
+
 def _joint_run(out: Samples, f: Path, mapping: Mapping, joints: tuple[str, ...], m: LogMessage, header: bool,
                index: list[int] | None, last_names: list[str] | None) -> tuple[list[int] | None, list[str] | None]:
     """`read_bag`'s joint-state step for a run of bulk rows (one name set: the template's)."""
     b, rows = m.msg.batch, m.msg.index
     names = b.names
     if names != last_names:
-        missing = [j for j in joints if j not in names]
-        if missing:
-            raise InputFileError(f"{f}: {mapping.joint_states} lacks joint(s) {', '.join(missing)}; "
-                                 f"it has {', '.join(names[:20]) or 'none'}")
-        index, last_names = [names.index(j) for j in joints], names
+        index, last_names = _joint_index(f, mapping, joints, names), names
     t = b.stamp[rows] if header else m.msg.log_times
     out.js_t.extend(t)
     out.js_q.extend(b.position[rows][:, index])
@@ -279,11 +284,7 @@ def read_bag(path: Path, mapping: Mapping, *, joints: tuple[str, ...], recover: 
                 if header:
                     t = _stamp(m.msg) if not isinstance(m.msg, dict) else t
                 if names != last_names:
-                    missing = [j for j in joints if j not in names]
-                    if missing:
-                        raise InputFileError(f"{f}: {mapping.joint_states} lacks joint(s) {', '.join(missing)}; "
-                                             f"it has {', '.join(names[:20]) or 'none'}")
-                    index, last_names = [names.index(j) for j in joints], names
+                    index, last_names = _joint_index(f, mapping, joints, names), names
                 if len(pos) != len(names):
                     raise InputFileError(f"{f}: {mapping.joint_states} at {m.log_time} ns has {len(names)} names "
                                          f"but {len(pos)} positions")
