@@ -22,6 +22,7 @@ demo: $(STAMP)
 
 ## The whole test suite (2 workers).
 test: $(STAMP)
+	bash scripts/chromium.sh  # the replay --web browser test's Chromium (apt, where possible; never fails)
 	$(BIN)/pytest -n 2 -q -p no:cacheprovider $(PYTEST_ARGS)
 
 ## The same without the checks marked slow (a developer's quick loop; `make test` still runs them all).
