@@ -351,3 +351,26 @@ def test_ray_address_runs_a_campaign_on_that_cluster(ray_head, tmp_path, monkeyp
     for rel in files:  # as JSON text: NaN equals NaN there
         assert json.dumps(pq.read_table(tmp_path / "ds-ray" / rel).to_pylist()) == \
             json.dumps(pq.read_table(tmp_path / "ds-local" / rel).to_pylist())
+
+
+def test_ros_bags_convert_on_ray_as_on_local(engine, tmp_path):
+    """`convert BAG... --mapping MAP --engine ray` fans the bags out over Ray workers: the same sessions and frames
+    as `--engine local`."""
+    pytest.importorskip("rosbags")
+    import pyarrow.parquet as pq
+
+    sys.path.insert(0, str(Path(__file__).parent / "datasets"))
+    import rosbag_factory as rf
+
+    from sensorimotor.datasets import ConvertConfig, convert
+
+    bags = tuple(rf.write_bag(tmp_path / f"b{i}.mcap", duration=1.0, seed=i, gap=None) for i in range(3))
+    (tmp_path / "map.toml").write_text(rf.MAPPING)
+    reps = {e: convert(ConvertConfig(bags, tmp_path / f"ds-{e}", mapping=tmp_path / "map.toml", jobs=2, engine=e))
+            for e in ("ray", "local")}
+    assert [o.status for o in reps["ray"].files] == ["added"] * 3, [o.reason for o in reps["ray"].files]
+    assert [(o.session, o.frames) for o in reps["ray"].files] == [(o.session, o.frames) for o in reps["local"].files]
+    for o in reps["ray"].files:
+        a, b = (pq.read_table(tmp_path / f"ds-{e}" / "frames" / f"session={o.session}").to_pydict()
+                for e in ("ray", "local"))
+        assert a == b and len(a["t"]) > 20
