@@ -90,6 +90,8 @@ def run_command(name: str, out: Path | None, seed: int, quick: bool, resume: boo
         raise UsageError("give either --resume (continue the folder) or --force (start over), not both")
     if out is not None:
         check_parent(out)  # like every command: no missing parent folder is created
+        if name == "all" and not out.is_dir():  # `-o` is then the folder of the experiments' folders: made here,
+            out.mkdir()  # one level, as a single experiment's own folder is (a missing parent is still refused)
     summaries = []
     for exp in chosen:
         folder = (out or DEFAULT_OUT) / exp.name if (name == "all" or out is None) else out
