@@ -124,27 +124,78 @@ def _web_screenshot():
     path = Path(__file__).resolve().parents[2] / "scripts" / "web_screenshot.py"
     spec = importlib.util.spec_from_file_location("web_screenshot", path)
     mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    sys.modules.setdefault(spec.name, mod)  # its dataclasses look their module up there
+    spec.loader.exec_module(sys.modules[spec.name])
+    return sys.modules[spec.name]
+
+
+def _session_span(path: Path) -> tuple[int, int, int]:
+    """(frames, first and last frame time ns) of a session log, read with the `mcap` package's own reader (not
+    the project's): one `/robot/joint_states` message per frame, at its simulated time."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        times = [m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/robot/joint_states"])]
+    return len(times), times[0], times[-1]
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None and shutil.which("chromium-browser") is None,
                     reason="no chromium installed (scripts/chromium.sh installs Debian's chromium with apt)")
-def test_headless_chromium_screenshot_is_not_blank(served, tmp_path):
+def test_headless_chromium_screenshot_is_not_blank_and_the_timeline_spans_the_session(served, session, tmp_path):
     """Screenshots every 2 s until the viewport shows the recording (bounded: 150 s; ~20-50 s here under load),
-    instead of Chromium's --screenshot, which fired while the wasm bundle was still loading."""
+    instead of Chromium's --screenshot, which fired while the wasm bundle was still loading. Then the viewer's
+    own state (the page's `WebHandle.viewer_state()`: its open recordings, their timelines' ranges, the time
+    cursor) must hold the session's whole length: `frame` 0 .. n-1 and `sim_time` from the first to the last
+    frame's time, as the MCAP file itself says."""
     import numpy as np
     from PIL import Image
 
     web = _web_screenshot()
     _, url, _, _ = served
+    n, t0, t1 = _session_span(session)
+    assert n == 50 and (t0, t1) == (0, 1_960_000_000)  # 2 s at 25 fps
+
+    def loaded(st) -> bool:  # everything arrived: the span stops growing once the last frame is in
+        return st.loading == 0 and any(r.timelines.get("frame") and r.timelines["frame"].end == n - 1
+                                       for r in st.recordings)
+
     shot = tmp_path / "web.png"
-    ok, seconds, shots = web.screenshot(url, shot, web.view_drawn, timeout=150)
+    res = web.screenshot(url, shot, web.view_drawn, timeout=150, state_until=loaded)
     img = np.asarray(Image.open(shot).convert("RGB"), float)
-    assert ok, f"the viewport is still blank after {seconds:.0f} s and {shots} screenshots"
+    assert res.ok, f"the viewport is still blank after {res.seconds:.0f} s and {res.shots} screenshots"
     assert img.shape == (800, 1280, 3)
     view = img[web.VIEWPORT]
     assert view.std() > 8  # the robot's grey shapes on the light background
+    assert res.state is not None, "the page exposed no viewer state (window._handle)"
+    assert res.state.version == "0.41.0"  # the protobuf layout read is this version's
+    recs = [r for r in res.state.recordings if "sim_time" in r.timelines]
+    assert len(recs) == 1, res.state
+    rec = recs[0]
+    assert rec.store_id.startswith("Recording:")
+    frame, sim = rec.timelines["frame"], rec.timelines["sim_time"]
+    assert (frame.start, frame.end) == (0, n - 1)
+    assert (sim.start, sim.end) == (t0, t1)
+    assert rec.cursor is not None and rec.cursor[0] in ("frame", "sim_time")
+    lo, hi = (0, n - 1) if rec.cursor[0] == "frame" else (t0, t1)
+    assert lo <= rec.cursor[1] <= hi
+
+
+def test_the_viewer_state_reader_on_a_captured_state():
+    """The protobuf reader on a `viewer_state()` captured from Rerun 0.41's web viewer in Chromium
+    (tests/data/rerun041_viewer_state.bin, 325 bytes), of a recording `t`/`abc` holding 50 points logged at
+    `time` = 0, 0.1, ..., 4.9 s (and the SDK's own `log_time`): its range and cursor come back as logged."""
+    web = _web_screenshot()
+    raw = (Path(__file__).resolve().parents[1] / "data" / "rerun041_viewer_state.bin").read_bytes()
+    st = web.viewer_timelines(raw)
+    assert st.version == "0.41.0" and st.loading == 0
+    assert [r.store_id for r in st.recordings] == ["Recording:t:abc"]
+    tl = st.recordings[0].timelines
+    assert set(tl) == {"log_time", "time"}
+    assert (tl["time"].start, tl["time"].end) == (0, 4_900_000_000)
+    assert 0 < tl["log_time"].end - tl["log_time"].start < 10**9  # wall clock ns: logged within a second
+    assert st.recordings[0].cursor == ("time", 4_900_000_000)  # the viewer follows to the end
+    with pytest.raises(ValueError):
+        web.viewer_timelines(raw[:40])  # cut inside a field
 
 
 def test_the_blank_check_tells_a_blank_view():
