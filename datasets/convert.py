@@ -278,9 +278,9 @@ def _commit(root: Path, results: list[_Result], report: ConvertReport,
                 continue
             change.robots = robots
             known.add(s.row["source_sha256"])
-            for table in (fmt.FRAMES_DIR, fmt.MARKERS_DIR, fmt.CAMERA_DIR):
+            for table in fmt.PARTITION_DIRS:
                 part = fmt.partition_dir(s.staging, table, s.session)
-                if table != fmt.CAMERA_DIR or part.is_dir():  # camera: only sessions with images
+                if table not in fmt.OPTIONAL_DIRS or part.is_dir():  # camera, attention: only some sessions
                     change.add.append((part, f"{table}/{part.name}"))
             staged_model = fmt.model_file(s.staging, s.mjcf_sha256) if s.mjcf_sha256 else None
             if staged_model is not None and staged_model.is_file() \

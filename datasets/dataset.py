@@ -120,6 +120,19 @@ class Dataset:
 
         return read_camera(self.part_file(fmt.CAMERA_DIR, session))
 
+    def attention(self, session: str) -> pa.Table:
+        """An attention session's node saliencies (one row per iteration, `format.ATTENTION_SCHEMA`; empty for
+        other sessions and older datasets)."""
+        from sensorimotor.datasets.attention import read_attention
+
+        return read_attention(self.part_file(fmt.ATTENTION_DIR, session))
+
+    def egosphere(self, depth: int) -> np.ndarray | None:
+        """(N, 3) node directions of the depth-`depth` ego-sphere (torso axes, from dataset.json), or None when
+        the dataset holds no attention session of that depth."""
+        sphere = self.info.egospheres.get(str(depth))
+        return None if sphere is None else np.asarray(sphere["directions"], dtype=np.float64)
+
     def frame_files(self) -> list[Path]:
         return [self.part_file(fmt.FRAMES_DIR, s) for s in self.session_ids]
 

@@ -44,6 +44,11 @@ FRAMES_DIR = "frames"
 MARKERS_DIR = "markers"
 #: Camera images, only for sessions recorded with images (`camera` module).
 CAMERA_DIR = "camera"
+#: Node saliencies of attention sessions only (`attention` module).
+ATTENTION_DIR = "attention"
+#: The per-session partitioned tables, and those only some sessions have (a missing partition reads empty).
+PARTITION_DIRS = (FRAMES_DIR, MARKERS_DIR, CAMERA_DIR, ATTENTION_DIR)
+OPTIONAL_DIRS = (CAMERA_DIR, ATTENTION_DIR)
 MODELS_DIR = "models"
 PARTITION_TEMPLATE = "session={session}"
 PART_FILE = "part-0.parquet"
@@ -124,6 +129,18 @@ CAMERA_SCHEMA = pa.schema([
     pa.field("width", pa.int32()),
     pa.field("height", pa.int32()),
     pa.field("data", pa.binary(), nullable=False),
+])
+
+#: One row per attention iteration: `/attention/saliency` as logged (`attention` module): the attended node (-1:
+#: none), the blob count and the listed nodes' reported saliency (nodes index dataset.json's `egospheres`).
+ATTENTION_SCHEMA = pa.schema([
+    pa.field("t", pa.int64(), nullable=False),
+    pa.field("frame", pa.int64(), nullable=False),
+    pa.field("depth", pa.int32(), nullable=False),
+    pa.field("attended", pa.int32(), nullable=False),
+    pa.field("blobs", pa.int32(), nullable=False),
+    pa.field("nodes", pa.list_(pa.int32()), nullable=False),
+    pa.field("saliency", pa.list_(pa.float64()), nullable=False),
 ])
 
 SESSIONS_SCHEMA = pa.schema([
@@ -249,6 +266,8 @@ class DatasetInfo:
         robots: robot -> {"joints": names, "columns": joint-vector columns}: which columns hold which robot's
             joints (the Nao first, then by name); the frames columns come from here, not from the code.
         version: the format version number it was read as (datasets of earlier versions open read-only).
+        egospheres: depth (str) -> {"nodes": N, "frame", "directions": (N, 3) unit vectors} of the attention
+            sessions' ego-spheres (`attention` module; absent without attention sessions).
     """
 
     format_version: str = FORMAT_VERSION
@@ -260,6 +279,7 @@ class DatasetInfo:
     commit: str = ""
     robots: Robots = field(default_factory=dict)
     version: int = FORMAT_NUMBER
+    egospheres: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def create(cls, robots: Robots, **kwargs: Any) -> DatasetInfo:
@@ -279,10 +299,13 @@ class DatasetInfo:
         return joint_columns(self.robots)
 
     def to_json(self) -> dict[str, Any]:
-        return {"format_version": self.format_version,
-                "features": {k: v.to_json() for k, v in self.features.items()},
-                "robots": self.robots, "fps": self.fps, "counts": dict(self.counts),
-                "created_with": self.created_with, "commit": self.commit}
+        out = {"format_version": self.format_version,
+               "features": {k: v.to_json() for k, v in self.features.items()},
+               "robots": self.robots, "fps": self.fps, "counts": dict(self.counts),
+               "created_with": self.created_with, "commit": self.commit}
+        if self.egospheres:  # only with attention sessions: other datasets' dataset.json stays as it was
+            out["egospheres"] = self.egospheres
+        return out
 
     @classmethod
     def from_json(cls, d: dict[str, Any], version: int = FORMAT_NUMBER) -> DatasetInfo:
@@ -306,10 +329,15 @@ class DatasetInfo:
             robots = legacy_robots(1)  # format 1 named no robots: its frames hold the Nao's joints only
         else:
             robots = parse_robots(d.get("robots"))
+        egospheres: dict[str, Any] = {}
+        if d.get("egospheres") is not None:
+            from sensorimotor.datasets.attention import parse_egospheres
+
+            egospheres = parse_egospheres(d["egospheres"], INFO_FILE)
         return cls(format_version=d["format_version"],
                    features={str(k): Feature.from_json(v, str(k)) for k, v in features.items()},
                    fps=fps, counts=dict(counts), created_with=d.get("created_with", ""), commit=d.get("commit", ""),
-                   robots=robots, version=version)
+                   robots=robots, version=version, egospheres=egospheres)
 
 
 def _short(value: Any) -> str:

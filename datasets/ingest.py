@@ -19,6 +19,8 @@ import pyarrow.parquet as pq
 
 from sensorimotor.datasets import fast_decode as fd
 from sensorimotor.datasets import format as fmt
+from sensorimotor.datasets.attention import TOPIC as TOPIC_SALIENCY
+from sensorimotor.datasets.attention import AttentionWriter
 from sensorimotor.datasets.camera import CameraWriter
 from sensorimotor.errors import DatasetError, InputFileError
 from sensorimotor.paths import is_sha256
@@ -28,7 +30,7 @@ from sensorimotor.recorder.log.log_reader import SegmentTracker, check_topics, o
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3}
 #: The topics the converter decodes; the others (/tf, poses, images, logs) are skipped undecoded.
 DECODED_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS, log.TOPIC_EVENTS,
-                  log.TOPIC_CAMERA_IMAGE, log.TOPIC_CAMERA_CALIBRATION)
+                  log.TOPIC_CAMERA_IMAGE, log.TOPIC_CAMERA_CALIBRATION, TOPIC_SALIENCY)
 
 
 @dataclass
@@ -274,6 +276,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     writer = _FrameWriter(tmp, batch_frames)
     writer.source = str(path)
     camera = CameraWriter(tmp, str(path))
+    attention = AttentionWriter(tmp, str(path))
     checked: dict[str, tuple[str, ...]] = {}  # "js"/"cmd" -> joint names of the current layout
     cur_t: int | None = None
     cur: dict[str, Any] = {}
@@ -395,11 +398,14 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
                 else:
                     frame = int(markers.frame) if markers is not None else frame_counter
                 camera.image(m.log_time, frame, m.msg)
+            elif m.topic == TOPIC_SALIENCY:  # an attention session's (JSON: the raw bytes)
+                attention.message(m.log_time, m.msg)
         set_robots()  # a session without joint messages still names its robots
         emit()
     finally:
         writer.close()
         camera.close()
+        attention.close()
     segments = [_segment(seg) for seg in tracker.finish(frame_counter)]
 
     meta = stream.session
@@ -425,6 +431,10 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         camera_dir = fmt.partition_dir(staging, fmt.CAMERA_DIR, sid)
         camera_dir.mkdir(parents=True)
         camera.path.rename(camera_dir / fmt.PART_FILE)
+    if attention.n_rows:
+        attention_dir = fmt.partition_dir(staging, fmt.ATTENTION_DIR, sid)
+        attention_dir.mkdir(parents=True)
+        attention.path.rename(attention_dir / fmt.PART_FILE)
 
     mjcf = stream.attachments.get(log.ATTACHMENT_MJCF)
     mjcf_sha = meta.mjcf_sha256

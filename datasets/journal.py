@@ -26,7 +26,7 @@ TABLE_FILES = (fmt.SESSIONS_FILE, fmt.SEGMENTS_FILE, fmt.STATS_FILE, fmt.INFO_FI
 
 
 # The only paths a change adds or removes.
-PARTITION = re.compile(rf"^({fmt.FRAMES_DIR}|{fmt.MARKERS_DIR}|{fmt.CAMERA_DIR})/session=[a-z]{{1,32}}-[0-9a-f]{{12}}$")
+PARTITION = re.compile(rf"^({'|'.join(fmt.PARTITION_DIRS)})/session=[a-z]{{1,32}}-[0-9a-f]{{12}}$")
 MODEL = re.compile(rf"^{fmt.MODELS_DIR}/[0-9a-f]{{64}}\.xml$")
 _TRASH = re.compile(r"^trash/[0-9]{1,9}$")
 JOURNAL = "txn.json"

@@ -399,6 +399,14 @@ def write_tables(root: Path, sessions: pa.Table, segments: pa.Table, robots: fmt
         counts={"sessions": len(ids), "frames": int(pc.sum(sessions.column("frames")).as_py() or 0),
                 "markers": n_markers, "segments": segments.num_rows},
         created_with=f"sensorimotor {__version__}", commit=uuid.uuid4().hex)
+    # Attention sessions' saliency table: its features and the ego-spheres' node directions (`attention`).
+    from sensorimotor.datasets.attention import describe
+
+    att_features, info.egospheres, n_attention = describe(
+        [fmt.partition_dir(root, fmt.ATTENTION_DIR, s) / fmt.PART_FILE for s in ids])
+    info.features.update(att_features)
+    if n_attention:
+        info.counts["attention"] = n_attention
     _write_parquet_atomic(sessions, root / fmt.SESSIONS_FILE)
     _write_parquet_atomic(segments, root / fmt.SEGMENTS_FILE)
     fmt.write_json_atomic(root / fmt.STATS_FILE, stats)

@@ -47,7 +47,7 @@ def remove_sessions(path: str | Path, sessions: list[str], *,
                               store.dataset_robots(root))
         # Ids and hashes were checked when the table was read (store.read_table); apply checks every path again.
         for sid in drop.to_pylist():
-            for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR, fmt.CAMERA_DIR):  # a missing partition is skipped
+            for t in fmt.PARTITION_DIRS:  # a missing partition is skipped
                 change.remove.append(f"{t}/{fmt.partition_dir(root, t, sid).name}")
         still_used = set(kept.column("mjcf_sha256").to_pylist())
         for sha in sorted(set(table.column("mjcf_sha256").to_pylist()) - still_used - {None}):
@@ -97,9 +97,9 @@ def merge_datasets(a: str | Path, b: str | Path, out: str | Path, *, force: bool
                                                                                              pa.string())))
         for ds, ids in ((da, da.session_ids), (db, sorted(ids_b))):
             for sid in ids:
-                for t in (fmt.FRAMES_DIR, fmt.MARKERS_DIR, fmt.CAMERA_DIR):
+                for t in fmt.PARTITION_DIRS:
                     src = ds.part_file(t, sid)
-                    if t != fmt.CAMERA_DIR or (src.is_file() and not src.is_symlink()):
+                    if t not in fmt.OPTIONAL_DIRS or (src.is_file() and not src.is_symlink()):
                         _link_or_copy(src, fmt.partition_dir(tmp, t, sid) / fmt.PART_FILE)
                 # Only the models the sessions name, and only regular files inside the input dataset.
                 model = ds.model_file(sid)

@@ -1,5 +1,6 @@
 """The attention session's ego-sphere in the replay: `/attention/saliency` (JSON, `behaviours.attention`) read
-from the MCAP file, drawn as coloured points on a sphere around the neck.
+from the MCAP file, or a dataset's `attention` table with the node directions of its dataset.json
+(`datasets.attention`), drawn as coloured points on a sphere around the neck.
 
 Entities (under the torso, centred at the neck: the ego-sphere does not turn with the head)::
 
@@ -31,13 +32,54 @@ NECK_BODY = "HeadYawLink"
 
 @dataclass(frozen=True)
 class Saliency:
-    """Per attention iteration k: frame (k,), attended node (k,) (-1: none), and the (node, value) pairs."""
+    """Per attention iteration k: frame (k,), attended node (k,) (-1: none), and the (node, value) pairs; the
+    sphere's node directions (N, 3) when the source gives them (a dataset; else the tessellation of `depth`) and
+    the body it is centred at (`params.neck`)."""
 
     depth: int
     frame: np.ndarray
     attended: np.ndarray
     nodes: list[np.ndarray]
     values: list[np.ndarray]
+    directions: np.ndarray | None = None
+    centre: str = NECK_BODY
+
+
+def _params(meta: dict[str, str], where: str) -> tuple[int, str]:
+    """(depth, centre body) of an attention session's `params` metadata; one line when it has no depth."""
+    from sensorimotor.loads import parse_json
+
+    try:
+        params = parse_json(meta.get("params") or "{}")
+        depth = int(params["attention"]["depth"])
+        centre = params.get("neck", NECK_BODY)
+    except (ValueError, KeyError, TypeError, AttributeError):
+        raise InputFileError(f"{where}: an attention session without params.attention.depth in its metadata") from None
+    if not 0 <= depth <= MAX_REPLAY_DEPTH:
+        raise InputFileError(f"{where}: ego-sphere depth {depth} is beyond what replay draws (0 to "
+                             f"{MAX_REPLAY_DEPTH})")
+    return depth, centre if isinstance(centre, str) else NECK_BODY
+
+
+def saliency_from_dataset(dataset: Any, session: str, meta: dict[str, str]) -> Saliency | None:
+    """The saliency of a dataset's attention session (its `attention` table, the node directions of dataset.json),
+    or None when the session has none. The table was checked when it was converted; the directions when
+    dataset.json was read; node indices are checked again against them here."""
+    table = dataset.attention(session)
+    if table.num_rows == 0:
+        return None
+    where = f"dataset {str(dataset.root)!r} session {session}"
+    depth, centre = _params(meta, where)
+    dirs = dataset.egosphere(depth)
+    if dirs is None:
+        raise InputFileError(f"{where}: dataset.json has no egosphere of depth {depth} for its attention table")
+    table = table.sort_by("frame")
+    nodes = [np.asarray(v, np.int64) for v in table.column("nodes").to_pylist()]
+    values = [np.asarray(v, np.float64) for v in table.column("saliency").to_pylist()]
+    if any(len(i) and (i.min() < 0 or i.max() >= len(dirs)) for i in nodes):
+        raise InputFileError(f"{where}: the attention table names nodes outside 0..{len(dirs) - 1}")
+    return Saliency(depth, table.column("frame").to_numpy().astype(np.int64),
+                    table.column("attended").to_numpy().astype(np.int64), nodes, values, dirs, centre)
 
 
 def load_saliency(path: Path, meta: dict[str, str], messages: list[tuple[int, bytes]]) -> Saliency | None:
@@ -47,14 +89,7 @@ def load_saliency(path: Path, meta: dict[str, str], messages: list[tuple[int, by
 
     if meta.get("kind") != "attend" or not messages:
         return None
-    try:
-        params = parse_json(meta.get("params") or "{}")
-        depth = int(params["attention"]["depth"])
-    except (ValueError, KeyError, TypeError):
-        raise InputFileError(f"{path}: an attention session without params.attention.depth in its metadata") from None
-    if not 0 <= depth <= MAX_REPLAY_DEPTH:
-        raise InputFileError(f"{path}: ego-sphere depth {depth} is beyond what replay draws (0 to "
-                             f"{MAX_REPLAY_DEPTH})")
+    depth, centre = _params(meta, str(path))
     n_nodes = 10 * 4**depth + 2
     limit = 256 + 32 * n_nodes  # bytes: every node with an index and a value, and the header
     frames, attended, nodes, values = [], [], [], []
@@ -73,7 +108,7 @@ def load_saliency(path: Path, meta: dict[str, str], messages: list[tuple[int, by
             raise InputFileError(f"{path}: a {TOPIC} message at {log_time} ns has nodes outside 0..{n_nodes - 1} "
                                  f"or saliency outside [0, 1]")
         frames.append(frame), attended.append(att), nodes.append(idx), values.append(val)
-    return Saliency(depth, np.array(frames, np.int64), np.array(attended, np.int64), nodes, values)
+    return Saliency(depth, np.array(frames, np.int64), np.array(attended, np.int64), nodes, values, None, centre)
 
 
 def colours(values: np.ndarray) -> np.ndarray:
@@ -101,9 +136,10 @@ def log_egosphere(rec: Any, data: Any) -> str | None:
     d = mujoco.MjData(model)
     mujoco.mj_kinematics(model, d)
     torso = geo.names[1]  # the arena's root body: the Nao's torso
-    neck = d.xpos[model.body(NECK_BODY).id] - d.xpos[model.body(torso).id] if NECK_BODY in geo.names else np.zeros(3)
+    centre = sal.centre if sal.centre in geo.names else None
+    neck = d.xpos[model.body(centre).id] - d.xpos[model.body(torso).id] if centre else np.zeros(3)
     path = f"{geo.path_of(torso)}/egosphere"
-    nodes = icosphere(sal.depth)[0] * RADIUS
+    nodes = (icosphere(sal.depth)[0] if sal.directions is None else sal.directions) * RADIUS
     rec.log(path, rr.Transform3D(translation=neck), static=True)
     rec.log(f"{path}/nodes", rr.Points3D(nodes, colors=[[90, 90, 110]], radii=[0.002]), static=True)
     pos, col, rad, lengths = [], [], [], []

@@ -41,8 +41,8 @@ class SessionData:
         segments: (start_frame, end_frame excl., action, target, episode) per labelled segment.
         log: (t_ns, level name, text) per `/log` line.
         images: (t_ns (k,), payloads, media type) of `/camera/image`, or None.
-        saliency: an attention session's `/attention/saliency` (`replay.egosphere.Saliency`), or None (MCAP
-            input only: a dataset does not keep it).
+        saliency: an attention session's `/attention/saliency` (`replay.egosphere.Saliency`; from a dataset:
+            its `attention` table and dataset.json's node directions), or None.
     """
 
     session: str
@@ -287,5 +287,8 @@ def load_dataset_session(dataset: Any, session: str) -> SessionData:
     if cam.num_rows:
         images = (cam.column("t").to_numpy().astype(np.int64), cam.column("data").to_pylist(),
                   f"image/{cam.column('format')[0].as_py()}")
+    from sensorimotor.replay.egosphere import saliency_from_dataset
+
     return SessionData(session, meta, float(row.get("fps") or 25.0), frame, t_ns, joints, q, c, markers, det,
-                       inimg, uv, xyz, xyz_true, bodies, trans, quat, mjcf, sorted(segments), [], images)
+                       inimg, uv, xyz, xyz_true, bodies, trans, quat, mjcf, sorted(segments), [], images,
+                       saliency_from_dataset(dataset, session, meta))
