@@ -6,9 +6,9 @@ above 1e-3; a node not listed reports 0). Only attention sessions have a partiti
 sessions read as an empty table.
 
 `dataset.json` describes the table (features `attention.*`) and, under `egospheres`, each ego-sphere depth its
-sessions use: the node count and the node directions, (N, 3) unit vectors with the torso frame's axes, centred at
-the body the session names in `params.neck` (the sphere does not turn with the head). Node `i` of the table is row
-`i` of its depth's directions.
+sessions use: the node count and the node directions, (N, 3) unit vectors with the world's axes (the Nao's
+torso), centred at the session's `params.egosphere_centre` (the neck, `params.neck`, or a robot file's scene
+camera; the sphere does not turn with the head). Node `i` of the table is row `i` of its depth's directions.
 
 The messages are data (DESIGN §11): each is bounded by its sphere's node count before it is parsed, and every
 index, value and the depth are checked; a bad message is one line (InputFileError).
@@ -122,7 +122,8 @@ def egosphere_entry(depth: int) -> dict[str, Any]:
     from sensorimotor.recorder.perception.egosphere import icosphere
 
     nodes = icosphere(depth)[0]
-    return {"nodes": len(nodes), "frame": "torso axes, centred at the session's params.neck body",
+    return {"nodes": len(nodes),
+            "frame": "world axes (the Nao's torso), centred at the session's params.egosphere_centre",
             "directions": np.round(nodes, 7).tolist()}
 
 

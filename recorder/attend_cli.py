@@ -8,7 +8,8 @@ from typing import Any
 import typer
 
 from sensorimotor.console import DURATION_HELP, QUIET_HELP, guarded, parse_duration
-from sensorimotor.recorder.cli import CAMERA_RATE, VISION, _session, check_vision, record_app
+from sensorimotor.recorder.cli import (CAMERA_FOV, CAMERA_POS, CAMERA_RATE, CAMERA_TARGET, EFFECTOR, ROBOT_FILE, VISION,
+                                       _point, _session, check_vision, record_app)
 from sensorimotor.seeds import check_seed
 
 
@@ -28,6 +29,11 @@ def attend(
     quiet: bool = typer.Option(False, "--quiet", "-q", help=QUIET_HELP),
     camera_rate: float | None = CAMERA_RATE,
     vision: str = VISION,
+    robot_file: Path | None = ROBOT_FILE,
+    effector: str | None = EFFECTOR,
+    camera_pos: str | None = CAMERA_POS,
+    camera_target: str | None = CAMERA_TARGET,
+    camera_fov: float | None = CAMERA_FOV,
 ) -> None:
     """Record attention: objects and a demonstrator's hand move around the robot, whose head attends the most
     salient direction of its ego-sphere (thesis 3.4).
@@ -37,6 +43,9 @@ def attend(
     all in the metadata). /attention/saliency holds every iteration's node saliencies; `replay` draws them as
     coloured points. Needs an OpenGL context: MUJOCO_GL=egl (or osmesa).
 
+    With --robot-file (an arm without a head), the ego-sphere is centred at the fixed scene camera that watches
+    it, the stimuli move in that camera's view, and attention moves with no head to turn.
+
     Examples:
 
       sensorimotor record attend --duration 30s --seed 1 -o attend.mcap
@@ -44,8 +53,11 @@ def attend(
       sensorimotor record attend --duration 2m --objects 3 --depth 3 -o a.mcap
 
       sensorimotor record attend --duration 20s --camera-rate 5 -o a.mcap
+
+      sensorimotor record attend --robot-file arm.urdf --duration 30s -o arm-attend.mcap
     """
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
+    pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
     check_vision(vision)
 
     def build() -> tuple[Any, str, int | None]:
@@ -56,7 +68,10 @@ def attend(
 
         cfg = AttendConfig(duration=seconds, seed=seed, fps=fps, attend=AttendParams(objects=objects),
                            attention=AttentionConfig(depth=depth), saliency=SaliencyConfig(rate=rate),
-                           vision=VisionConfig(mode=vision)).validate()
-        return cfg, f"attend {cfg.attend.objects} object(s)", round(cfg.duration * cfg.fps)
+                           vision=VisionConfig(mode=vision), robot_file=str(robot_file) if robot_file else None,
+                           effector_link=effector, camera_pos=pos, camera_target=target,
+                           camera_fov=camera_fov).validate()
+        who = f" around {robot_file.name}" if robot_file else ""
+        return cfg, f"attend {cfg.attend.objects} object(s){who}", round(cfg.duration * cfg.fps)
 
     _session(out, force, quiet, build, camera_rate, fps)

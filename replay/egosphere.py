@@ -42,23 +42,29 @@ class Saliency:
     nodes: list[np.ndarray]
     values: list[np.ndarray]
     directions: np.ndarray | None = None
-    centre: str = NECK_BODY
+    centre: str | tuple[float, float, float] = NECK_BODY  # a body, or a point (world frame, m): a fixed camera
 
 
-def _params(meta: dict[str, str], where: str) -> tuple[int, str]:
-    """(depth, centre body) of an attention session's `params` metadata; one line when it has no depth."""
+def _params(meta: dict[str, str], where: str) -> tuple[int, str | tuple[float, float, float]]:
+    """(depth, centre) of an attention session's `params` metadata: the centre is the neck body (`neck`), else
+    the point `egosphere_centre` (a fixed scene camera's); one line when it has no depth."""
     from sensorimotor.loads import parse_json
 
     try:
         params = parse_json(meta.get("params") or "{}")
         depth = int(params["attention"]["depth"])
         centre = params.get("neck", NECK_BODY)
+        if centre is None:
+            xyz = tuple(float(x) for x in params["egosphere_centre"])
+            if len(xyz) != 3 or not all(np.isfinite(xyz)):
+                raise ValueError
+            centre = xyz
     except (ValueError, KeyError, TypeError, AttributeError):
         raise InputFileError(f"{where}: an attention session without params.attention.depth in its metadata") from None
     if not 0 <= depth <= MAX_REPLAY_DEPTH:
         raise InputFileError(f"{where}: ego-sphere depth {depth} is beyond what replay draws (0 to "
                              f"{MAX_REPLAY_DEPTH})")
-    return depth, centre if isinstance(centre, str) else NECK_BODY
+    return depth, centre if isinstance(centre, (str, tuple)) else NECK_BODY
 
 
 def saliency_from_dataset(dataset: Any, session: str, meta: dict[str, str]) -> Saliency | None:
@@ -136,8 +142,11 @@ def log_egosphere(rec: Any, data: Any) -> str | None:
     d = mujoco.MjData(model)
     mujoco.mj_kinematics(model, d)
     torso = geo.names[1]  # the arena's root body: the Nao's torso
-    centre = sal.centre if sal.centre in geo.names else None
-    neck = d.xpos[model.body(centre).id] - d.xpos[model.body(torso).id] if centre else np.zeros(3)
+    root = d.xpos[model.body(torso).id]
+    if isinstance(sal.centre, tuple):  # a point of the world (a fixed camera), relative to the root body
+        neck = np.asarray(sal.centre, float) - root
+    else:
+        neck = d.xpos[model.body(sal.centre).id] - root if sal.centre in geo.names else np.zeros(3)
     path = f"{geo.path_of(torso)}/egosphere"
     nodes = (icosphere(sal.depth)[0] if sal.directions is None else sal.directions) * RADIUS
     rec.log(path, rr.Transform3D(translation=neck), static=True)

@@ -36,7 +36,7 @@ CONFIRM_ABOVE = 100
 #: Sessions one campaign may plan at all (a bound on the work a file can ask for).
 MAX_SESSIONS = 100_000
 TOP_KEYS = ("grid", "session")
-KINDS = ("babble", "teach", "trajectory", "demo", "explore")
+KINDS = ("babble", "teach", "trajectory", "demo", "explore", "attend")
 
 _ROBOT = ("robot_file", "effector", "camera_pos", "camera_target", "camera_fov")
 #: The options of each session kind (the `record KIND` flags, with `_` for `-`).
@@ -46,11 +46,12 @@ OPTIONS: dict[str, tuple[str, ...]] = {
     "trajectory": ("robot", "pattern", "cycles", "arm", "seed", "fps", *_ROBOT),
     "demo": ("action", "objects", "episodes", "seed", "fps"),
     "explore": ("action", "duration", "arm", "objects", "seed", "fps"),
+    "attend": ("duration", "seed", "objects", "depth", "fps", *_ROBOT),
 }
 VALID_KEYS = ("kind",) + tuple(dict.fromkeys(k for keys in OPTIONS.values() for k in keys))
 _TYPES: dict[str, type | tuple[type, ...]] = {
     "arm": str, "strategy": str, "robot": str, "pattern": str, "action": str, "effector": str,
-    "robot_file": str, "seed": int, "fps": int, "cycles": int, "objects": int, "episodes": int,
+    "robot_file": str, "seed": int, "fps": int, "cycles": int, "objects": int, "episodes": int, "depth": int,
     "tool": bool, "curved": (int, float), "camera_fov": (int, float),
 }
 

@@ -80,6 +80,13 @@ def build_config(kind: str, options: dict[str, Any]) -> Any:
         from sensorimotor.recorder.behaviours.trajectory import TrajectoryConfig
 
         return TrajectoryConfig(**o, **robot).validate()
+    if kind == "attend":  # renders every attention iteration: needs an OpenGL context (MUJOCO_GL=egl)
+        from sensorimotor.recorder.behaviours.attention import AttendConfig, AttendParams
+        from sensorimotor.recorder.perception.egosphere import AttentionConfig
+
+        attend = AttendParams(objects=o.pop("objects")) if "objects" in o else AttendParams()
+        attention = AttentionConfig(depth=o.pop("depth")) if "depth" in o else AttentionConfig()
+        return AttendConfig(**o, attend=attend, attention=attention, **robot).validate()
     from sensorimotor.recorder.behaviours.actions import check_action, check_episodes, check_objects
 
     check_action(o.get("action", "mixed")), check_objects(o.get("objects", 1))

@@ -2,6 +2,12 @@
 the Nao; motion saliency from the camera's optical flow goes onto the tessellated ego-sphere at the neck, with
 habituation, inhibition of return and forgetting; the head attends the most salient node.
 
+A robot from a file (`--robot-file`, an arm without a head) is watched by its fixed scene camera: the ego-sphere
+is centred at that camera, the stimuli appear in its field of view (azimuth and elevation about its axis, 80% of
+the half field of view: `camera_params`), and attention moves over the nodes with no head to turn (the camera
+never moves, so every image pair gives flow). The metadata says which (`params.egosphere_centre`, `params.neck`:
+the Nao's neck body, or null for a scene camera; `params.scene_camera`).
+
 The scene: `objects` checker-textured boxes (Farnebäck flow needs texture) and a hand (palm and four fingers),
 all mocap bodies. Each stimulus has its own sector of azimuth around the robot (so two never overlap) and
 alternates, on a seeded schedule, between moving (a sinusoidal oscillation across the line of sight) and
@@ -23,7 +29,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import ClassVar
 
 import mujoco
@@ -38,6 +44,8 @@ from sensorimotor.recorder.perception.saliency import NECK_BODY, HeadAim, Salien
 from sensorimotor.recorder.perception.vision import Observation, VisionConfig
 from sensorimotor.recorder.world.nao import HEAD_JOINTS
 from sensorimotor.recorder.world.parts import Part
+from sensorimotor.recorder.world.robot_file import FileRobot, check_robot_options, watched_robot
+from sensorimotor.recorder.world.scene import SceneCamera
 from sensorimotor.recorder.world.world import World
 
 TOPIC_SALIENCY = "/attention/saliency"
@@ -103,8 +111,14 @@ class AttendConfig:
     motion: MotionConfig = field(default_factory=lambda: ATTEND_MOTION)
     vision: VisionConfig = field(default_factory=VisionConfig)
     gaze: GazeConfig = field(default_factory=GazeConfig)
+    robot_file: str | None = None
+    effector_link: str | None = None
+    camera_pos: tuple[float, float, float] | None = None
+    camera_target: tuple[float, float, float] | None = None
+    camera_fov: float | None = None
 
     def validate(self) -> AttendConfig:
+        check_robot_options(self)
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
             raise UsageError(f"invalid duration {self.duration!r}: it must be a positive number of seconds")
         if not isinstance(self.seed, int) or self.seed < 0:
@@ -167,8 +181,24 @@ def _uniform(rng: np.random.Generator, r: tuple[float, float]) -> float:
     return float(rng.uniform(r[0], r[1]))
 
 
-def plan(rng: np.random.Generator, p: AttendParams, n: int, neck: np.ndarray, duration: float) -> list[list[Episode]]:
-    """Each of `n` stimuli's episodes covering [0, duration] s, in its own azimuth sector (see the module)."""
+def camera_params(p: AttendParams, fov_h_deg: float, fov_v_deg: float) -> AttendParams:
+    """The stimuli's directions for a fixed camera: within 80% of its half fields of view about its axis."""
+    return replace(p, azimuth_deg=(-0.4 * fov_h_deg, 0.4 * fov_h_deg), elevation_deg=(-0.4 * fov_v_deg,
+                                                                                          0.4 * fov_v_deg))
+
+
+def view_frame(cam_xmat: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation whose columns are a camera's forward, left and up (world frame): the axes `plan` draws
+    azimuth (about up, left positive) and elevation in. MuJoCo cameras look along their -z, image up is +y."""
+    r = np.asarray(cam_xmat, float).reshape(3, 3)
+    forward, up = -r[:, 2], r[:, 1]
+    return np.column_stack([forward, np.cross(up, forward), up])
+
+
+def plan(rng: np.random.Generator, p: AttendParams, n: int, neck: np.ndarray, duration: float,
+         frame: np.ndarray | None = None) -> list[list[Episode]]:
+    """Each of `n` stimuli's episodes covering [0, duration] s, in its own azimuth sector (see the module);
+    azimuth and elevation in the axes of `frame` (3, 3) (columns forward, left, up; default the torso's)."""
     lo, hi = p.azimuth_deg
     width = (hi - lo) / n
     out = []
@@ -180,6 +210,8 @@ def plan(rng: np.random.Generator, p: AttendParams, n: int, neck: np.ndarray, du
         while t < duration or not eps:
             az, el = math.radians(_uniform(rng, sector)), math.radians(_uniform(rng, p.elevation_deg))
             ray = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+            if frame is not None:
+                ray = frame @ ray
             centre = neck + _uniform(rng, p.distance) * ray
             side = np.cross([0.0, 0.0, 1.0], ray)  # across the line of sight: horizontal, or up and down
             up = np.cross(ray, side)
@@ -216,9 +248,14 @@ class AttentionBehaviour:
         self.stimuli = [Stimulus(f"stimulus_{k + 1}", p.size, colours[k]) for k in range(p.objects)]
         self.stimuli.append(Stimulus(HAND, p.size, (0.75, 0.45, 0.3), hand=True))
         self._log = None
+        self.robot: FileRobot | None = None
+        self.camera: SceneCamera | None = None
+        if cfg.robot_file is not None:  # a robot from a file, watched by a scene camera
+            self.robot, self.camera = watched_robot(cfg)
 
     def parts(self) -> list[Part]:
-        return list(self.stimuli)
+        robot = [self.robot, self.camera] if self.robot is not None and self.camera is not None else []
+        return [*robot, *self.stimuli]
 
     def attach_log(self, log: object) -> None:
         """Called by the frame loop with the session's log: registers `/attention/saliency`."""
@@ -233,40 +270,60 @@ class AttentionBehaviour:
         cfg = self.cfg
         self.world = world
         q0 = world.rest_pose()
-        self.head = [world.index(j) for j in HEAD_JOINTS]
-        q0[self.head] = START_HEAD  # the camera 28° below the horizon: the middle of the stimuli's elevations
-        world.set_pose(q0)
-        neck = self.neck = world.data.xpos[world.body(NECK_BODY)].copy()
+        heads = next((r.spec.head for r in world.robots if r.spec.head), ())
+        if heads and tuple(heads) != tuple(HEAD_JOINTS):
+            raise UsageError(f"attention turns the Nao's head ({', '.join(HEAD_JOINTS)}); this world's head has "
+                             f"{', '.join(heads)}")
+        self.head = [world.index(j) for j in heads]
+        v = cfg.vision
+        attend, frame = cfg.attend, None
+        if self.head:
+            q0[self.head] = START_HEAD  # the camera 28° below the horizon: the middle of the stimuli's elevations
+            world.set_pose(q0)
+            neck = self.neck = world.data.xpos[world.body(NECK_BODY)].copy()
+        else:  # a fixed camera (a robot without a head): the sphere at the camera, the stimuli in its view
+            assert self.robot is not None and self.camera is not None, "a world without a head is a file robot's"
+            v = self.camera.vision(cfg.vision, self.robot.workspace)
+            world.set_pose(q0)
+            neck = self.neck = world.data.cam_xpos[world.camera].copy()
+            fov_h = math.degrees(2 * math.atan(math.tan(math.radians(v.fov_v_deg) / 2) * v.width / v.height))
+            attend = camera_params(cfg.attend, fov_h, v.fov_v_deg)
+            frame = view_frame(world.data.cam_xmat[world.camera])
+        self.vision = v
         self.duration = cfg.duration
         self.frames = round(cfg.duration * cfg.fps)
-        self.episodes = plan(rng, cfg.attend, len(self.stimuli), neck, cfg.duration)
+        self.episodes = plan(rng, attend, len(self.stimuli), neck, cfg.duration, frame)
         self.mocap = tuple(world.mocap[s.name] for s in self.stimuli)
         self.steps = round(1 / (cfg.fps * cfg.timestep))
         self.dt = cfg.timestep
         for k, m in enumerate(self.mocap):
             world.data.mocap_pos[m] = positions(self.episodes[k], np.zeros(1))[0]
         mujoco.mj_kinematics(world.model, world.data)
-        v = cfg.vision
         k = Intrinsics.from_fov(v.width, v.height, v.fov_v_deg)
         self.k = k
         self.imager = CameraImager(world, k.width, k.height, v.fov_v_deg)
         self.detector = MotionDetector((k.width, k.height), cfg.motion)
         self.scale = (k.width / cfg.motion.width, k.height / cfg.motion.height)
         self.sphere = EgoSphere(cfg.attention)
-        self.aim = HeadAim(world, k.fx, k.fy, k.cx, k.cy, self.head)
+        self.aim = HeadAim(world, k.fx, k.fy, k.cx, k.cy, self.head) if self.head else None
         self.every = max(1, round(cfg.fps / cfg.saliency.rate))
         self.targets = q0.copy()
         self._prev_head: np.ndarray | None = None
         self.iterations = 0
         self.shifts = 0
-        params = {"attend": asdict(cfg.attend), "attention": cfg.attention.to_dict(),
-                  "saliency": cfg.saliency.to_dict(), "motion": cfg.motion.to_dict(), "neck": NECK_BODY,
+        params = {"attend": asdict(attend), "attention": cfg.attention.to_dict(),
+                  "saliency": cfg.saliency.to_dict(), "motion": cfg.motion.to_dict(),
+                  "neck": NECK_BODY if self.head else None, "egosphere_centre": [round(float(x), 9) for x in neck],
                   "saliency_topic": TOPIC_SALIENCY,
                   "stimuli": {s.name: [asdict(e) for e in self.episodes[i]] for i, s in enumerate(self.stimuli)}}
+        if self.robot is not None and self.camera is not None:
+            params |= {"robot_file": self.robot.describe(), "scene_camera": self.camera.to_dict()}
+        where = "" if self.robot is None else f", robot {self.robot.name} watched by its scene camera"
         return Setup(label="motion", robot="human", effector=HAND, arm=None, q0=q0, frames=self.frames,
                      params=params, track_effector=False, moving_bodies=tuple(s.name for s in self.stimuli),
+                     max_speed=None if self.head else world.max_speed(), vision=None if self.head else v,
                      intro=f"attend: {cfg.attend.objects} object(s) and a hand, ego-sphere depth "
-                           f"{cfg.attention.depth}, seed {cfg.seed}")
+                           f"{cfg.attention.depth}, seed {cfg.seed}{where}")
 
     def _attend(self, frame: int) -> None:
         """One attention iteration on the current state (see the module docstring)."""
@@ -289,7 +346,8 @@ class AttentionBehaviour:
         self.iterations += 1
         if attended >= 0 and attended != before:
             self.shifts += 1
-            self.targets[self.head] = self.aim.angles(self.sphere.nodes[attended], q)
+            if self.aim is not None:  # a fixed camera has no head to turn
+                self.targets[self.head] = self.aim.angles(self.sphere.nodes[attended], q)
         if self._log is not None:
             rep = self.sphere.decided
             nodes = np.flatnonzero(rep > 1e-3)
