@@ -54,7 +54,7 @@ def attend(
 
       sensorimotor record attend --duration 20s --camera-rate 5 -o a.mcap
 
-      sensorimotor record attend --robot-file arm.urdf --duration 30s -o arm-attend.mcap
+      sensorimotor record attend --robot-file arm.urdf -o arm.mcap
     """
     seconds, _ = parse_duration(duration), check_seed(seed)  # before any output check or heavy import
     pos, target = _point("--camera-pos", camera_pos), _point("--camera-target", camera_target)
