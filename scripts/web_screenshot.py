@@ -137,12 +137,13 @@ class ViewerState:
 @dataclass
 class Shot:
     """The result of `screenshot`: drawn (the `ready` check held), seconds until then, screenshots taken, and the
-    last viewer state read (None unless asked for, or when the page exposed none)."""
+    last viewer state read (None unless asked for, or when the page exposed none) and seconds until it was read."""
 
     ok: bool
     seconds: float
     shots: int
     state: ViewerState | None = None
+    state_seconds: float | None = None
 
 
 def _varint(b: bytes, i: int) -> tuple[int, int]:
@@ -265,19 +266,20 @@ def screenshot(url: str, out: Path, ready: Callable[[object], bool], *, timeout:
                 ok = True
                 break
         took = time.monotonic() - t0
-        state = None
+        state, state_took = None, None
         if ok and state_until is not None:
             while True:
                 state = read_state(dt, session)
                 if (state is not None and state_until(state)) or time.monotonic() - t0 > timeout:
                     break
                 time.sleep(every)
+            state_took = time.monotonic() - t0
         if ok and settle > 0:
             time.sleep(settle)
             png = base64.b64decode(dt.call("Page.captureScreenshot", {"format": "png"}, session)["data"])
             shots += 1
         Path(out).write_bytes(png)
-        return Shot(ok, took, shots, state)
+        return Shot(ok, took, shots, state, state_took)
 
 
 #: The viewport's part of a 1280×800 page of Rerun's web viewer (between the side panels, above the timeline).
@@ -309,5 +311,6 @@ if __name__ == "__main__":
     print(f"{'drawn' if shot.ok else 'NOT drawn'} after {shot.seconds:.1f} s, {shot.shots} screenshot(s): {a.out}")
     for rec in shot.state.recordings if shot.state else []:
         spans = ", ".join(f"{t.name} {t.start}..{t.end}" for t in rec.timelines.values())
-        print(f"viewer {shot.state.version}: {rec.store_id}: {spans}; cursor {rec.cursor}")
+        print(f"viewer {shot.state.version} after {shot.state_seconds:.1f} s: {rec.store_id}: {spans}; "
+              f"cursor {rec.cursor}")
     sys.exit(0 if shot.ok else 1)
