@@ -173,8 +173,9 @@ def test_headless_chromium_screenshot_is_not_blank_and_the_timeline_spans_the_se
     rec = recs[0]
     assert rec.store_id.startswith("Recording:")
     frame, sim = rec.timelines["frame"], rec.timelines["sim_time"]
-    assert (frame.start, frame.end) == (0, n - 1)
-    assert (sim.start, sim.end) == (t0, t1)
+    why = f"viewer state read {res.state_seconds:.0f} s after the page was opened: {rec}"
+    assert (frame.start, frame.end) == (0, n - 1), why
+    assert (sim.start, sim.end) == (t0, t1), why
     assert rec.cursor is not None and rec.cursor[0] in ("frame", "sim_time")
     lo, hi = (0, n - 1) if rec.cursor[0] == "frame" else (t0, t1)
     assert lo <= rec.cursor[1] <= hi
