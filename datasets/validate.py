@@ -182,6 +182,36 @@ def _check_session_rows(root: Path, sessions: pa.Table) -> list[str]:
     return problems
 
 
+def _check_attention(root: Path, info: fmt.DatasetInfo, ids: list[str]) -> list[str]:
+    """The attention partitions: listed sessions, the format's schema, a depth dataset.json describes, nodes
+    inside that sphere."""
+    if (p := _escapes(root, fmt.ATTENTION_DIR)) is not None:
+        return [p]
+    problems = []
+    for sid in sorted(_partitions(root, fmt.ATTENTION_DIR)):
+        rel = f"{fmt.ATTENTION_DIR}/{fmt.PARTITION_TEMPLATE.format(session=sid)}"
+        if sid not in ids:
+            problems.append(f"{rel}: partition not listed in {fmt.SESSIONS_FILE}")
+            continue
+        if (p := _escapes(root, rel)) is not None or (p := _escapes(root, f"{rel}/{fmt.PART_FILE}")) is not None:
+            problems.append(p)
+            continue
+        file = root / rel / fmt.PART_FILE
+        if (p := _schema_problem(file, fmt.ATTENTION_SCHEMA)) is not None:
+            problems.append(p)
+            continue
+        t = pq.read_table(file, columns=["depth", "nodes"])
+        for depth in sorted(set(t.column("depth").to_pylist())):
+            sphere = info.egospheres.get(str(depth))
+            if sphere is None:
+                problems.append(f"{file}: ego-sphere depth {depth} is not described in {fmt.INFO_FILE} egospheres")
+                continue
+            nodes = pc.list_flatten(t.filter(pc.equal(t.column("depth"), depth)).column("nodes"))
+            if len(nodes) and (pc.min(nodes).as_py() < 0 or pc.max(nodes).as_py() >= sphere["nodes"]):
+                problems.append(f"{file}: nodes outside 0..{sphere['nodes'] - 1} of the depth-{depth} sphere")
+    return problems
+
+
 def validate_dataset(path: str | Path) -> list[str]:
     """Every problem of the dataset at `path`, one line each (an empty list when it is valid)."""
     root = Path(path)
@@ -249,6 +279,7 @@ def validate_dataset(path: str | Path) -> list[str]:
             else:
                 schema, finite = info.frames_schema, info.joint_columns
             problems += _check_file(file, table, frames_of.get(sid), schema, finite)
+    problems += _check_attention(root, info, ids)
     for row in segments.to_pylist():
         n = frames_of.get(row["session"])
         if n is None:

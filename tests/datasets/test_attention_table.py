@@ -183,3 +183,28 @@ def test_a_bad_egosphere_in_dataset_json_is_one_line(two, tmp_path):
     (copy / fmt.INFO_FILE).write_text(json.dumps(info))
     with pytest.raises(DatasetError, match="egosphere 3 must hold 642 unit directions"):
         open_dataset(copy)
+
+
+def test_validate_finds_a_broken_attention_partition(two, tmp_path):
+    """`validate`: nodes outside the sphere, a depth dataset.json does not describe, an unlisted partition."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from sensorimotor.datasets.validate import validate_dataset
+
+    root, _ = two
+    copy = tmp_path / "c"
+    shutil.copytree(root, copy)
+    sid = _sid(open_dataset(copy))
+    part = fmt.partition_dir(copy, fmt.ATTENTION_DIR, sid) / fmt.PART_FILE
+    t = pq.read_table(part)
+    bad = t.set_column(t.schema.get_field_index("nodes"), "nodes",
+                       pa.array([[642]] * t.num_rows, pa.list_(pa.int32())))
+    pq.write_table(bad.cast(fmt.ATTENTION_SCHEMA), part)
+    assert any("nodes outside 0..641 of the depth-3 sphere" in p for p in validate_dataset(copy))
+    deeper = t.set_column(t.schema.get_field_index("depth"), "depth", pa.array([4] * t.num_rows, pa.int32()))
+    pq.write_table(deeper.cast(fmt.ATTENTION_SCHEMA), part)
+    assert any("depth 4 is not described" in p for p in validate_dataset(copy))
+    stray = copy / fmt.ATTENTION_DIR / "session=babble-000000000000"
+    stray.mkdir()
+    assert any("session=babble-000000000000: partition not listed" in p for p in validate_dataset(copy))
