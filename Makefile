@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 OUT    ?= out/demo
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test test-fast venv bench screenshot clean
+.PHONY: demo test test-fast test-lerobot venv bench screenshot clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,24 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/pytest -n 2 -q -p no:cacheprovider -m "not slow" $(PYTEST_ARGS)
 
+## LeRobot's own reader (`LeRobotDataset`) on an export, in an environment of its own: not part of `make test`
+## (torch and lerobot: 1.5 GB with a CPU build of torch, ~6 GB with PyPI's CUDA build; docs/lerobot.md). lerobot
+## 0.4.4 pins rerun-sdk, opencv and datasets below ours, so its dataset reader's own dependencies are installed and
+## lerobot itself with --no-deps. PyTorch's CPU index first (no retries), else PyPI's build.
+LEROBOT_VENV := .venv-lerobot
+LEROBOT_TORCH := "torch==2.10.*" "torchvision==0.25.*"
+$(LEROBOT_VENV)/.installed:
+	$(PYTHON) -m venv $(LEROBOT_VENV)
+	$(LEROBOT_VENV)/bin/pip install --quiet --retries 0 --timeout 20 --index-url https://download.pytorch.org/whl/cpu \
+	  $(LEROBOT_TORCH) || $(LEROBOT_VENV)/bin/pip install --quiet $(LEROBOT_TORCH)
+	$(LEROBOT_VENV)/bin/pip install --quiet "datasets>=4,<5" "huggingface-hub>=0.34.2,<0.36" "av>=15,<16" \
+	  "accelerate>=1.10,<2" pillow "packaging<26" jsonlines
+	$(LEROBOT_VENV)/bin/pip install --quiet --no-deps "lerobot==0.4.4"
+	touch $@
+
+test-lerobot: $(STAMP) $(LEROBOT_VENV)/.installed
+	$(BIN)/pytest -q -p no:cacheprovider -rs tests/datasets/test_lerobot_reader.py
+
 ## Benchmarks: each prints ratios against a baseline measured in the same run.
 bench: $(STAMP)
 	for b in startup record convert import simulate replay; do [ -f bench/$$b.py ] && $(BIN)/python bench/$$b.py; done
@@ -39,4 +57,4 @@ screenshot: $(STAMP)
 	bash scripts/screenshot.sh $(OUT)/test.rrd docs/replay.png
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) $(LEROBOT_VENV) out

@@ -35,6 +35,9 @@ def main() -> None:
                "action": item["action"].tolist(), "task": item.get("task")}
         for key in ds.meta.camera_keys:
             img = item[key]
+            if img is None:  # a frame of a session without images (the export writes null)
+                row[key] = None
+                continue
             row[key] = {"shape": list(img.shape), "dtype": str(img.dtype), "mean": float(img.float().mean()),
                         "max": float(img.max())}
         rows[str(i)] = row
