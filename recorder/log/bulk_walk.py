@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from sensorimotor.recorder.log.mcap_records import _OP_CHUNK, _OP_MESSAGE, _RECORD_TYPES, _U8_U64, LogMessage, _Damage
+from sensorimotor.recorder.log.record_scan import OP_MESSAGE_INDEX, gather, index_offsets, scan_chunk, u64
 
 #: a `log_reader.SessionReader` (not imported: it imports this module)
 SessionReader = Any
@@ -26,46 +27,121 @@ _REC_MESSAGE = struct.Struct("<BQHIQ")  # a message record's opcode, length, cha
 
 def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
     """`_walk` with the inflated chunks gathered up to `_BULK_BYTES` and walked together (`_walk_bulk`): our
-    recorder flushes a chunk every simulated second, too few messages for numpy to pay. Any other record
-    first walks what is gathered, so records keep their order; damage is raised after the messages before it
-    have been yielded."""
+    recorder flushes a chunk every simulated second, too few messages for numpy to pay. Each chunk's message
+    indexes (the records after it) go with it (`record_scan`: where its records are). Any other record first
+    walks what is gathered, so records keep their order; damage is raised after the messages before it have
+    been yielded."""
     pending: list[bytes] = []
+    indexes: list[list[bytes]] = []
     size = 0
     try:
-        for op, body, offset in reader._top_level(f):
+        for op, body, offset in reader._top_level(f, keep=(OP_MESSAGE_INDEX,)):
+            if op == OP_MESSAGE_INDEX:
+                if pending:
+                    indexes[-1].append(body)
+                continue
+            if pending and (op != _OP_CHUNK or size >= _BULK_BYTES):  # after the last chunk's indexes
+                batch, idx, pending, indexes, size = pending, indexes, [], [], 0
+                yield from _walk_bulk(reader, batch, idx)
             if op == _OP_CHUNK:
                 pending.append(reader._inflate(body, offset))
+                indexes.append([])
                 size += len(pending[-1])
-                if size < _BULK_BYTES:
-                    continue
-            batch, pending, size = pending, [], 0
-            if batch:
-                yield from _walk_bulk(reader, batch)
-            if op == _OP_MESSAGE:
+            elif op == _OP_MESSAGE:
                 msg = reader._message(body, 0, len(body))
                 if msg is not None:
                     yield msg
             elif op in _RECORD_TYPES:
                 reader._record(op, body)
     except _Damage:
-        batch, pending = pending, []
+        batch, idx, pending = pending, indexes, []
         if batch:
-            yield from _walk_bulk(reader, batch)
+            yield from _walk_bulk(reader, batch, idx)
         raise
     if pending:
-        yield from _walk_bulk(reader, pending)
+        yield from _walk_bulk(reader, pending, indexes)
 
 
-def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessage]:
+def _walk_records(reader: SessionReader, buf: bytes, pos: int, end: int, seen: tuple[list[int], list[int]],
+                  todo: tuple[list[int], ...]) -> None:
+    """`_walk_chunk`'s record walk of `buf[pos:end]`, one Python step per record (a chunk whose message
+    indexes cannot be used): messages noted in `seen` (channel, log time) and, if decoded, in `todo`
+    (channel, log time, payload start, end); other records read. Raises `_Damage` where `_walk_chunk` does."""
+    head, rec, decoders = _U8_U64.unpack_from, _REC_MESSAGE.unpack_from, reader._decoders
+    seen_c, seen_t = seen
+    todo_c, todo_t, todo_a, todo_b = todo
+    while pos < end:
+        if pos + 23 <= end:  # opcode, length and (if a message) channel, sequence, log time at once
+            op, length, channel_id, _, log_time = rec(buf, pos)
+        elif pos + 9 <= end:
+            op, length = head(buf, pos)
+        else:
+            raise _Damage("corrupt", "damaged MCAP (a record header runs past the end of its chunk)")
+        body = pos + 9
+        pos = body + length
+        if pos > end:
+            raise _Damage("corrupt", "damaged MCAP (a record runs past the end of its chunk)")
+        if op == _OP_MESSAGE:
+            if length < 22:
+                raise _Damage("corrupt", "damaged MCAP (a message record is too short)")
+            seen_c.append(channel_id)
+            seen_t.append(log_time)
+            if channel_id in decoders:
+                todo_c.append(channel_id)
+                todo_t.append(log_time)
+                todo_a.append(body + 22)
+                todo_b.append(pos)
+        elif op in _RECORD_TYPES:
+            reader._record(op, memoryview(buf)[body:pos])
+
+
+def _scanned(reader: SessionReader, arr: Any, view: memoryview, offs: Any, others: list[tuple[int, int, int]]
+             ) -> tuple[tuple[Any, ...], _Damage | None]:
+    """What `_walk_records` notes for a chunk whose records `record_scan.scan_chunk` found (message record
+    offsets `offs`, the other records in order), with numpy: ((channel, log time) of every message, (channel,
+    log time, payload start, end) of those to decode), and the damage a record raised (the messages after it
+    left out, as `_walk_records` stops there). A message is decoded if its channel had a decoder when it came
+    (a channel record in the chunk may add one)."""
+    import numpy as np
+
+    hdr = gather(arr, offs, 23)  # opcode, length, channel id, sequence, log time
+    lens = u64(hdr[:, 1:9]).astype(np.int64)
+    cids = np.ascontiguousarray(hdr[:, 9:11]).view("<u2")[:, 0].astype(np.int64)
+    times = u64(hdr[:, 15:23])
+    take = np.zeros(len(offs), bool)
+    damage, done, cut = None, 0, len(offs)
+
+    def mark(upto: int) -> None:
+        if upto > done and reader._decoders:
+            take[done:upto] = np.isin(cids[done:upto], np.fromiter(reader._decoders, np.int64))
+
+    for op, body, stop in others:
+        k = int(np.searchsorted(offs, body - 9))  # the messages before this record
+        mark(k)
+        done = max(done, k)
+        try:
+            reader._record(op, view[body:stop])
+        except _Damage as d:
+            damage, cut = d, k
+            break
+    mark(cut)
+    cids, times, take = cids[:cut], times[:cut], take[:cut]
+    a = offs[:cut] + 31
+    return (cids, times), (cids[take], times[take], a[take], a[take] - 22 + lens[:cut][take]), damage
+
+
+def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[bytes]] | None = None
+               ) -> Iterator[LogMessage]:
     """`_walk_chunk` of inflated chunks, with the messages of the topics that have a bulk decoder decoded
     together.
 
-    A first pass reads the records (counting, registering channels) and notes each message to decode; the
-    messages of a bulk channel within the size bound are decoded at once (`BulkDecoder.decode`); a second
-    pass yields every message in file order, those the bulk decoder left (None) decoded one by one by the
-    general decoder, so refusals come at the same message as in `_walk_chunk`. Damage found by the first
-    pass is raised after the messages before it have been yielded. Without the session record (the
-    layout) every chunk is walked the general way.
+    A first pass finds the records (from the chunks' message `indexes` with numpy where they hold, record by
+    record elsewhere; counting, registering channels) and notes each message to decode; the messages of a
+    bulk channel within the size bound are decoded at once (`BulkDecoder.decode`); a second pass yields every
+    message in file order, those the bulk decoder left (None) decoded one by one by the general decoder, so
+    refusals come at the same message as in `_walk_chunk`. Damage found by the first pass is raised after the
+    messages before it have been yielded. Without the session record (the layout) every chunk is walked the
+    general way.
     """
     if reader.session is None and not reader.foreign:  # our layouts come from the session record
         for chunk in chunks:
@@ -74,70 +150,59 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
     import numpy as np  # (not at import: the CLI imports the reader)
 
     buf = chunks[0] if len(chunks) == 1 else b"".join(chunks)
-    head, rec, decoders = _U8_U64.unpack_from, _REC_MESSAGE.unpack_from, reader._decoders
-    seen_c: list[int] = []  # channel and log time of every message (counted in one go below)
-    seen_t: list[int] = []
-    todo_c: list[int] = []  # channel, log time, payload start and end of each message to decode
-    todo_t: list[int] = []
-    todo_a: list[int] = []
-    todo_b: list[int] = []
+    arr, view = np.frombuffer(buf, np.uint8), memoryview(buf)
+    seen: list[tuple[Any, ...]] = []  # per chunk: (channels, log times) of every message
+    todo: list[tuple[Any, ...]] = []  # per chunk: channels, log times, payload starts and ends of those to decode
     damage: _Damage | None = None
-    pos = end = 0
-    try:
-        for chunk in chunks:  # a record never runs from one chunk into the next
-            pos, end = end, end + len(chunk)
-            while pos < end:
-                if pos + 23 <= end:  # opcode, length and (if a message) channel, sequence, log time at once
-                    op, length, channel_id, _, log_time = rec(buf, pos)
-                elif pos + 9 <= end:
-                    op, length = head(buf, pos)
-                else:
-                    raise _Damage("corrupt", "damaged MCAP (a record header runs past the end of its chunk)")
-                body = pos + 9
-                pos = body + length
-                if pos > end:
-                    raise _Damage("corrupt", "damaged MCAP (a record runs past the end of its chunk)")
-                if op == _OP_MESSAGE:
-                    if length < 22:
-                        raise _Damage("corrupt", "damaged MCAP (a message record is too short)")
-                    seen_c.append(channel_id)
-                    seen_t.append(log_time)
-                    if channel_id in decoders:
-                        todo_c.append(channel_id)
-                        todo_t.append(log_time)
-                        todo_a.append(body + 22)
-                        todo_b.append(pos)
-                elif op in _RECORD_TYPES:
-                    reader._record(op, memoryview(buf)[body:pos])
-    except _Damage as d:
-        damage = d
-    _count(reader, seen_c, seen_t)
-    rows: list[Any] = [None] * len(todo_c)
-    runs = reader.bulk_runs and bool(todo_c)
-    if runs:  # batch number and row of each message a run-capable bulk decoder takes (-1: none)
-        bid, bix, batches = np.full(len(todo_c), -1, np.intp), np.zeros(len(todo_c), np.intp), []
-    if todo_c:
-        cids = np.array(todo_c, np.int64)
-        starts, stops = np.array(todo_a, np.intp), np.array(todo_b, np.intp)
-        arr = np.frombuffer(buf, np.uint8)
-        for cid in np.unique(cids).tolist():
-            bulk = _bulk_for(reader, cid)
-            if bulk is None:
-                continue
-            idx = np.flatnonzero((cids == cid) & (stops - starts <= reader._limit(reader._topic[cid])[0]))
-            if runs and hasattr(bulk, "decode_indexed"):
-                got, which, index = bulk.decode_indexed(arr, starts[idx], stops[idx])
-                ok = which >= 0
-                bid[idx[ok]], bix[idx[ok]] = which[ok] + len(batches), index[ok]
-                batches.extend(got)
-                continue
-            for i, row in zip(idx.tolist(), bulk.decode(arr, starts[idx], stops[idx])):
-                rows[i] = row
-    view, topic = memoryview(buf), reader._topic
+    end = 0
+    for j, chunk in enumerate(chunks):  # a record never runs from one chunk into the next
+        pos, end = end, end + len(chunk)
+        hints = index_offsets(indexes[j], len(chunk)) if indexes else None
+        found = scan_chunk(arr, pos, end, hints)
+        if found is not None:
+            s, t, damage = _scanned(reader, arr, view, *found)
+            seen.append(s)
+            todo.append(t)
+        else:
+            s_l: tuple[list[int], list[int]] = ([], [])
+            t_l: tuple[list[int], ...] = ([], [], [], [])
+            try:
+                _walk_records(reader, buf, pos, end, s_l, t_l)
+            except _Damage as d:
+                damage = d
+            seen.append((np.array(s_l[0], np.int64), np.array(s_l[1], np.uint64)))
+            todo.append((np.array(t_l[0], np.int64), np.array(t_l[1], np.uint64), np.array(t_l[2], np.intp),
+                         np.array(t_l[3], np.intp)))
+        if damage is not None:
+            break
+    _count(reader, np.concatenate([s[0] for s in seen]), np.concatenate([s[1] for s in seen]))
+    cids, times, starts, stops = (np.concatenate([t[i] for t in todo]) for i in range(4))
+    starts, stops = starts.astype(np.intp), stops.astype(np.intp)
+    n = len(cids)
+    rows: list[Any] = [None] * n if n else []
+    has_row = np.zeros(n, bool)
+    runs = reader.bulk_runs and n > 0
+    bid, bix, batches = np.full(n, -1, np.intp), np.zeros(n, np.intp), []
+    for cid in np.unique(cids).tolist():
+        bulk = _bulk_for(reader, cid)
+        if bulk is None:
+            continue
+        idx = np.flatnonzero((cids == cid) & (stops - starts <= reader._limit(reader._topic[cid])[0]))
+        if runs and hasattr(bulk, "decode_indexed"):
+            got, which, index = bulk.decode_indexed(arr, starts[idx], stops[idx])
+            ok = which >= 0
+            bid[idx[ok]], bix[idx[ok]] = which[ok] + len(batches), index[ok]
+            batches.extend(got)
+            continue
+        for i, row in zip(idx.tolist(), bulk.decode(arr, starts[idx], stops[idx])):
+            rows[i] = row
+            has_row[i] = row is not None
+    topic = reader._topic
     if runs:
-        yield from _runs(reader, view, (todo_c, todo_t, todo_a, todo_b), rows, bid, bix, batches)
+        yield from _runs(reader, view, (cids, times, starts, stops), rows, has_row, bid, bix, batches)
     else:
-        for cid, log_time, start, stop, row in zip(todo_c, todo_t, todo_a, todo_b, rows):
+        for cid, log_time, start, stop, row in zip(cids.tolist(), times.tolist(), starts.tolist(), stops.tolist(),
+                                                   rows):
             if row is not None:
                 yield LogMessage(topic[cid], log_time, row)
             else:
@@ -156,21 +221,22 @@ class BulkRun:
         self.batch, self.index, self.log_times = batch, index, log_times
 
 
-def _runs(reader: SessionReader, view: memoryview, todo: tuple[list[int], ...], rows: list[Any], bid: Any,
-          bix: Any, batches: list[Any]) -> Iterator[LogMessage]:
+def _runs(reader: SessionReader, view: memoryview, todo: tuple[Any, ...], rows: list[Any], has_row: Any,
+          bid: Any, bix: Any, batches: list[Any]) -> Iterator[LogMessage]:
     """The messages as `_walk_bulk` yields them, but each maximal run of a topic's messages taken from one bulk
     batch (no other message of that topic, nor one left to the general decoder, between them) as one
     `LogMessage` holding a `BulkRun`, at the place of the run's first message. Within a topic the order is the
     file's; a message left to the general decoder is decoded at its own place (refusals at the same message,
-    nothing after it yielded before)."""
+    nothing after it yielded before). `todo`: channels, log times, payload starts and ends, (n,) arrays."""
     import numpy as np
 
     cids, times, starts, stops = todo
     topic = reader._topic
     n = len(cids)
-    names = [topic[c] for c in dict.fromkeys(cids)]
-    tix = np.array([names.index(topic[c]) for c in cids], np.intp) if len(names) > 1 else np.zeros(n, np.intp)
-    general = np.array([r is None for r in rows]) & (bid < 0)  # decoded one by one: every run ends there
+    channels, inv = np.unique(cids, return_inverse=True)
+    names = sorted({topic[c] for c in channels.tolist()})
+    tix = np.array([names.index(topic[c]) for c in channels.tolist()], np.intp)[inv.reshape(-1)]
+    general = ~has_row & (bid < 0)  # decoded one by one: every run ends there
     seg = np.cumsum(general)
     taken = np.flatnonzero(bid >= 0)
     order = taken[np.lexsort((taken, tix[taken], seg[taken]))]  # by segment, topic, place
@@ -180,7 +246,7 @@ def _runs(reader: SessionReader, view: memoryview, todo: tuple[list[int], ...], 
         new[1:] = (s[1:] != s[:-1]) | (t[1:] != t[:-1]) | (b[1:] != b[:-1])
     heads = np.flatnonzero(new)
     bounds = np.append(heads, len(order)).tolist()
-    log_times = np.array(times, np.uint64).astype(np.int64)
+    log_times = times.astype(np.int64)
     # items: (place, kind, what): runs (kind 0, their number), single messages (kind 1, their place)
     places = np.concatenate([order[heads], np.flatnonzero(bid < 0)])
     kinds = np.concatenate([np.zeros(len(heads), np.intp), np.ones(n - len(taken), np.intp)])
@@ -188,22 +254,22 @@ def _runs(reader: SessionReader, view: memoryview, todo: tuple[list[int], ...], 
     for k in np.argsort(places, kind="stable").tolist():
         if kinds[k]:
             p = int(what[k])
-            row = rows[p]
+            row, cid, log_time = rows[p], int(cids[p]), int(times[p])
             if row is not None:
-                yield LogMessage(topic[cids[p]], times[p], row)
+                yield LogMessage(topic[cid], log_time, row)
             else:
-                yield reader._decode(cids[p], times[p], view[starts[p]:stops[p]])
+                yield reader._decode(cid, log_time, view[int(starts[p]):int(stops[p])])
         else:
             r = int(what[k])
             members = order[bounds[r]:bounds[r + 1]]
             p = int(members[0])
-            yield LogMessage(topic[cids[p]], times[p],
+            yield LogMessage(topic[int(cids[p])], int(times[p]),
                              BulkRun(batches[int(bid[p])], bix[members], log_times[members]))
 
 
-def _count(reader: SessionReader, channels: list[int], times: list[int]) -> None:
+def _count(reader: SessionReader, channels: Any, times: Any) -> None:
     """Add messages (channel ids, log times) to `messages_read` and the per-channel counts and time range."""
-    if not channels:
+    if not len(channels):
         return
     import numpy as np
 
