@@ -1,6 +1,6 @@
 """Resampling of asynchronous, gappy streams onto one fixed rate (DESIGN §5 "Foreign logs").
 
-Positions are interpolated linearly, rotations by slerp (scipy `Slerp`); a grid time is a gap when the two
+Positions are interpolated linearly, rotations by slerp (`ros_quat.slerp`: scipy's `Slerp`, with numpy); a grid time is a gap when the two
 samples around it are further apart than the gap bound (or it lies outside the samples): interpolation never
 spans a gap, and gap frames are marked (their values null, transitions never span them).
 """
@@ -83,7 +83,7 @@ def linear(ts: np.ndarray, vs: np.ndarray, at: np.ndarray, gap_ns: int) -> tuple
 def poses(ts: np.ndarray, vs: np.ndarray, at: np.ndarray, gap_ns: int) -> tuple[np.ndarray, np.ndarray]:
     """(n, 7) poses [x y z qx qy qz qw] of the (m, 7) samples at `at`: translation linear, rotation slerp;
     and the gap mask (gap rows NaN). One sample stands for all times (a static transform: pass it with ts=[-1])."""
-    from scipy.spatial.transform import Rotation, Slerp
+    from sensorimotor.datasets.ros_quat import slerp
 
     vs = np.asarray(vs, np.float64)
     if len(ts) == 1 and ts[0] == -1:
@@ -96,17 +96,16 @@ def poses(ts: np.ndarray, vs: np.ndarray, at: np.ndarray, gap_ns: int) -> tuple[
         return out, ~hit
     xyz, gap = linear(ts, vs[:, :3], at, gap_ns)
     ok = ~gap
-    rot = Slerp((ts - ts[0]).astype(np.float64), Rotation.from_quat(vs[:, 3:]))
     out[:, :3] = xyz
     if ok.any():
-        out[ok, 3:] = rot((at[ok] - ts[0]).astype(np.float64)).as_quat()
+        out[ok, 3:] = slerp((ts - ts[0]).astype(np.float64), vs[:, 3:], (at[ok] - ts[0]).astype(np.float64))
     return out, gap
 
 
 def chain(edges: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """(n, 3) position of the last frame's origin in the first frame of a chain of (n, 7) edge poses
     (each edge: the child's pose in its parent, ordered from the base down); NaN where any edge is."""
-    from scipy.spatial.transform import Rotation
+    from sensorimotor.datasets.ros_quat import rotate
 
     n = len(edges[0][0])
     p = np.zeros((n, 3))
@@ -114,7 +113,7 @@ def chain(edges: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     for pose, gap in reversed(edges):
         bad |= gap | ~np.isfinite(pose).all(axis=1)
         q = np.where(bad[:, None], [0, 0, 0, 1], pose[:, 3:])
-        p = Rotation.from_quat(q).apply(p) + np.where(bad[:, None], 0, pose[:, :3])
+        p = rotate(q, p) + np.where(bad[:, None], 0, pose[:, :3])
     p[bad] = np.nan
     return p
 
