@@ -20,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from sensorimotor.datasets.fast_decode import BulkDecoder as _Matcher
-from sensorimotor.datasets.fast_decode import _layout, _Layout, gather, read_doubles
+from sensorimotor.datasets.fast_decode import _layout, _Layout, read_doubles
 from sensorimotor.recorder.log.pb_encode import _Piece
+from sensorimotor.recorder.log.record_scan import gather
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"

@@ -27,6 +27,8 @@ from sensorimotor.datasets.ros_model import urdf_to_mjcf
 from sensorimotor.errors import InputFileError
 
 MAX_URDF_BYTES = 8 << 20
+#: frames resampled at once (a few MB of arrays): per-window numpy calls cost as much as 4,096 frames' numbers
+COMPUTE_FRAMES = 1 << 16
 
 
 def bag_sha256(path: Path, mapping: Mapping, fps: float | None = None) -> str:
@@ -243,7 +245,9 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     gap_frames = hand_gaps = 0
     seen = {name: 0 for name in p.objects}
     try:
-        for start, r in gr.windows(p, batch_frames):  # one window of frames at a time: flat memory
+        # One window of frames at a time (flat memory), computed COMPUTE_FRAMES at once (numpy pays per call) and
+        # written in row groups of `batch_frames` as before.
+        for start, r in gr.windows(p, max(batch_frames, COMPUTE_FRAMES)):
             k = len(r["t"])
             frame = np.arange(start, start + k)
             gap = r["qgap"]
@@ -262,19 +266,22 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
                        "target": pa.array(per_frame["target"], pa.string()),
                        "episode": pa.array(per_frame["episode"], pa.int64())}
             columns.update({cols[qn]: arr for qn, arr in values.items()})
-            fw.write_table(pa.Table.from_arrays([columns[c] for c in schema.names], schema=schema))
+            fw.write_table(pa.Table.from_arrays([columns[c] for c in schema.names], schema=schema),
+                           row_group_size=batch_frames)
             if r["hgap"] is not None:
                 hand_gaps += int(r["hgap"].sum())
             for name, (_, g) in r["objects"].items():
                 seen[name] += int((~g).sum())
             tracks = ([(effector, r["hand"], r["hgap"])] if effector is not None else []) + \
                 [(name, xyz, g) for name, (xyz, g) in r["objects"].items()]
-            for name, xyz, g in tracks:  # one row per frame and marker: the effector, then the objects
-                mw.write_table(pa.Table.from_arrays([
-                    pa.array(r["t"], pa.int64()), pa.array(frame),
-                    pa.array([name] * k, pa.string()), pa.array(~g), pa.array(np.zeros(k, bool)),
-                    pa.nulls(k, pa.float64()), pa.nulls(k, pa.float64()), fsl(xyz, None), fsl(xyz, None),
-                ], schema=fmt.MARKERS_SCHEMA))
+            for a in range(0, k, batch_frames):  # rows in the order of before: per `batch_frames`, each track
+                s, m = slice(a, a + batch_frames), min(batch_frames, k - a)
+                for name, xyz, g in tracks:  # one row per frame and marker: the effector, then the objects
+                    mw.write_table(pa.Table.from_arrays([
+                        pa.array(r["t"][s], pa.int64()), pa.array(frame[s]),
+                        pa.array([name] * m, pa.string()), pa.array(~g[s]), pa.array(np.zeros(m, bool)),
+                        pa.nulls(m, pa.float64()), pa.nulls(m, pa.float64()), fsl(xyz[s], None), fsl(xyz[s], None),
+                    ], schema=fmt.MARKERS_SCHEMA))
     finally:
         fw.close()
         mw.close()

@@ -52,8 +52,13 @@ def index_offsets(bodies: list[bytes], length: int) -> np.ndarray | None:
 
 
 def gather(buf: np.ndarray, at: np.ndarray, width: int) -> np.ndarray:
-    """(n, width) uint8: the `width` bytes of `buf` from each offset in `at` (all in bounds)."""
-    return buf[at[:, None] + np.arange(width)]
+    """(n, width) uint8: the `width` bytes of `buf` (uint8, 1-d) from each offset in `at` (an offset past
+    `len(buf) - width` raises IndexError). One memcpy per row: `buf` is viewed as overlapping `width`-byte
+    items, one at each byte, and indexed (≈ 10× a byte-wise fancy index or a join of slices)."""
+    if width == 0 or not len(at):
+        return np.zeros((len(at), width), np.uint8)
+    items = np.ndarray((max(len(buf) - width + 1, 0),), np.dtype((np.void, width)), buf, 0, (1,))
+    return items[at].view(np.uint8).reshape(-1, width)
 
 
 def u64(cols: np.ndarray) -> np.ndarray:

@@ -17,12 +17,12 @@ from table_hash import rows_hash, staged_hashes  # noqa: E402
 OBJECTS = rf.MAPPING + '[objects]\nframes = ["cup", "shelf"]\n[segments]\ntopic = "/label"\n'
 POSE = rf.MAPPING.replace('frame = "tool0"\nbase = "base_link"', 'pose_topic = "/hand_pose"')
 CASES = {
-    # name: (write_bag keywords, mapping, batch_frames)
-    "tf-gap": ({"duration": 4.0}, rf.MAPPING, 4096),
-    "tf-windows": ({"duration": 6.0, "seed": 3}, rf.MAPPING, 97),
+    # name: (write_bag keywords, mapping, batch_frames, frames computed at once (`ros_ingest.COMPUTE_FRAMES`))
+    "tf-gap": ({"duration": 4.0}, rf.MAPPING, 4096, 1 << 16),
+    "tf-windows": ({"duration": 6.0, "seed": 3}, rf.MAPPING, 97, 250),
     "objects-labels": ({"duration": 5.0, "seed": 1, "objects": True, "command": True,
-                        "labels": ((0.5, "reach:cup"), (2.5, "rest"))}, OBJECTS, 4096),
-    "pose": ({"duration": 3.0, "seed": 2, "pose": True, "gap": None}, POSE, 4096),
+                        "labels": ((0.5, "reach:cup"), (2.5, "rest"))}, OBJECTS, 64, 0),
+    "pose": ({"duration": 3.0, "seed": 2, "pose": True, "gap": None}, POSE, 4096, 1 << 16),
 }
 #: computed at 730da3f (before this work) by `hashes()` below
 EXPECTED = {
@@ -51,14 +51,18 @@ _FILE_FIELDS = ("session", "source_sha256", "source_bytes", "source_file")
 
 
 def hashes(name: str, tmp: Path) -> dict[str, str]:
-    from sensorimotor.datasets.ros_ingest import ingest_foreign
+    from sensorimotor.datasets import ros_ingest
     from sensorimotor.datasets.ros_mapping import parse_mapping
 
-    kw, text, batch = CASES[name]
+    kw, text, batch, at_once = CASES[name]
     bag = rf.write_bag(tmp / f"{name}.mcap", **kw)
     staging = tmp / f"stage-{name}"
     staging.mkdir()
-    staged = ingest_foreign(bag, "ab" * 32, staging, parse_mapping(text), batch_frames=batch)
+    before, ros_ingest.COMPUTE_FRAMES = getattr(ros_ingest, "COMPUTE_FRAMES", None), at_once
+    try:
+        staged = ros_ingest.ingest_foreign(bag, "ab" * 32, staging, parse_mapping(text), batch_frames=batch)
+    finally:
+        ros_ingest.COMPUTE_FRAMES = before
     out = staged_hashes(staged)
     out["session"] = rows_hash([{k: v for k, v in staged.row.items() if k not in _FILE_FIELDS}])
     return out
