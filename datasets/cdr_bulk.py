@@ -22,7 +22,7 @@ import numpy as np
 from sensorimotor.datasets.fast_decode import BulkDecoder as _Matcher
 from sensorimotor.datasets.fast_decode import _layout, _Layout, read_doubles
 from sensorimotor.recorder.log.pb_encode import _Piece
-from sensorimotor.recorder.log.record_scan import gather
+from sensorimotor.recorder.log.record_scan import distinct, gather
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
@@ -213,7 +213,7 @@ class CdrBulkDecoder:
         which_b = np.full(len(starts), -1, np.intp)
         index = np.zeros(len(starts), np.intp)
         lengths = ends - starts
-        for length in np.unique(lengths).tolist():
+        for length in distinct(lengths).tolist():
             which = np.flatnonzero(lengths == length)
             mat = gather(buf, starts[which], length)
             templates = self.templates.setdefault(length, [])

@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from sensorimotor.recorder.log.mcap_records import _OP_CHUNK, _OP_MESSAGE, _RECORD_TYPES, _U8_U64, LogMessage, _Damage
-from sensorimotor.recorder.log.record_scan import OP_MESSAGE_INDEX, gather, index_offsets, scan_chunk, u64
+from sensorimotor.recorder.log.record_scan import OP_MESSAGE_INDEX, distinct, gather, index_offsets, scan_chunk, u64
 
 #: a `log_reader.SessionReader` (not imported: it imports this module)
 SessionReader = Any
@@ -183,7 +183,7 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[by
     has_row = np.zeros(n, bool)
     runs = reader.bulk_runs and n > 0
     bid, bix, batches = np.full(n, -1, np.intp), np.zeros(n, np.intp), []
-    for cid in np.unique(cids).tolist():
+    for cid in distinct(cids).tolist():
         bulk = _bulk_for(reader, cid)
         if bulk is None:
             continue
@@ -233,9 +233,9 @@ def _runs(reader: SessionReader, view: memoryview, todo: tuple[Any, ...], rows: 
     cids, times, starts, stops = todo
     topic = reader._topic
     n = len(cids)
-    channels, inv = np.unique(cids, return_inverse=True)
+    channels = distinct(cids)
     names = sorted({topic[c] for c in channels.tolist()})
-    tix = np.array([names.index(topic[c]) for c in channels.tolist()], np.intp)[inv.reshape(-1)]
+    tix = np.array([names.index(topic[c]) for c in channels.tolist()], np.intp)[np.searchsorted(channels, cids)]
     general = ~has_row & (bid < 0)  # decoded one by one: every run ends there
     seg = np.cumsum(general)
     taken = np.flatnonzero(bid >= 0)
@@ -275,7 +275,7 @@ def _count(reader: SessionReader, channels: Any, times: Any) -> None:
 
     reader.messages_read += len(channels)
     c, t = np.array(channels, np.int64), np.array(times, np.uint64)
-    for cid in np.unique(c).tolist():
+    for cid in distinct(c).tolist():
         tc = t[c == cid]
         n, t0, t1 = len(tc), int(tc.min()), int(tc.max())
         old = reader._per_channel.get(cid)

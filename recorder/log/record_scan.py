@@ -45,10 +45,18 @@ def index_offsets(bodies: list[bytes], length: int) -> np.ndarray | None:
         parts.append(np.frombuffer(body, "<u8", count=n // 8, offset=_INDEX_HEAD.size)[1::2])
     if not total:
         return None
-    off = np.unique(np.concatenate(parts))
+    off = distinct(np.concatenate(parts))
     if int(off[-1]) > length - _MIN_MESSAGE:
         return None
     return off.astype(np.int64)
+
+
+def distinct(a: np.ndarray) -> np.ndarray:
+    """The sorted distinct values of `a` (as `np.unique`, whose hashing costs ~20x a sort on these arrays)."""
+    a = np.sort(a)
+    if len(a) > 1:
+        a = a[np.concatenate(([True], a[1:] != a[:-1]))]
+    return a
 
 
 def gather(buf: np.ndarray, at: np.ndarray, width: int) -> np.ndarray:
