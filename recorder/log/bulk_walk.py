@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from sensorimotor.recorder.log.mcap_records import _OP_CHUNK, _OP_MESSAGE, _RECORD_TYPES, _U8_U64, LogMessage, _Damage
+from sensorimotor.recorder.log.read_ahead import read_ahead
 from sensorimotor.recorder.log.record_scan import OP_MESSAGE_INDEX, distinct, gather, index_offsets, scan_chunk, u64
 
 #: a `log_reader.SessionReader` (not imported: it imports this module)
@@ -34,8 +35,12 @@ def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
     pending: list[bytes] = []
     indexes: list[list[bytes]] = []
     size = 0
+    # A foreign file's chunks (a bag: large chunks, many of them) are read and inflated on a worker thread
+    # while the ones before are decoded (`read_ahead`); ours, one a second, the plain way.
+    ahead = reader.foreign
+    records = read_ahead(reader, f, (OP_MESSAGE_INDEX,)) if ahead else reader._top_level(f, (OP_MESSAGE_INDEX,))
     try:
-        for op, body, offset in reader._top_level(f, keep=(OP_MESSAGE_INDEX,)):
+        for op, body, offset in records:
             if op == OP_MESSAGE_INDEX:
                 if pending:
                     indexes[-1].append(body)
@@ -44,7 +49,7 @@ def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
                 batch, idx, pending, indexes, size = pending, indexes, [], [], 0
                 yield from _walk_bulk(reader, batch, idx)
             if op == _OP_CHUNK:
-                pending.append(reader._inflate(body, offset))
+                pending.append(body if ahead else reader._inflate(body, offset))
                 indexes.append([])
                 size += len(pending[-1])
             elif op == _OP_MESSAGE:
@@ -58,6 +63,9 @@ def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
         if batch:
             yield from _walk_bulk(reader, batch, idx)
         raise
+    finally:
+        if ahead:
+            records.close()  # the worker stops before the file is closed
     if pending:
         yield from _walk_bulk(reader, pending, indexes)
 
