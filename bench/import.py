@@ -15,9 +15,11 @@ Run: ``.venv/bin/python bench/import.py [--seconds 60] [--long 240]`` or ``bench
 
 3. ``--size-mb N`` (large mode, instead of 1 and 2): writes one bag of about N MB in the temp folder (the same
    streams, by patching the stamps and values into pre-serialised messages: writing 1 GB takes ~1 min, not an
-   hour), converts it and reads it plainly, each in a fresh subprocess, and prints MB/s and peak RSS of both and
-   ``memory_ratio=X.XX`` (ours / plain read). ``--filler-kb K`` adds an unmapped ``/camera/image`` topic of
-   K KB messages at 10 Hz (a real bag's bulk, which the importer never decodes); default 0: only mapped streams.
+   hour; ``--zstd``: compressed chunks), converts it and reads it plainly (``--no-plain``: only `mcap`'s record
+   iteration), each in a fresh subprocess, and prints MB/s, wall and CPU, peak RSS, the import by stage;
+   ``--compare-mb M`` then imports a bag of M MB too and prints both peak RSS and ``memory_ratio``.
+   ``--filler-kb K`` adds an unmapped ``/camera/image`` topic of K KB messages at 10 Hz (a real bag's bulk,
+   which the importer never decodes); default 0: only mapped streams.
    Check ``df -h /tmp`` first.
 
 Everything is written to a temp folder that is deleted at the end.
@@ -61,8 +63,9 @@ def _child(kind: str, bag: str, out: str) -> dict:
             rep = convert(ConvertConfig((Path(bag),), Path(out), mapping=_mapping(out)))
         frames = rep.files[0].frames
         extra = {"write": spent[0], "write_cpu": spent[1]}
-    elif kind == "stages":  # cumulative passes: read; walk (inflate, CRC); decode the mapped topics; collect samples
+    elif kind == "stages":  # passes, each doing more of the import's read: see `_parts`
         from sensorimotor.datasets.cdr_bulk import cdr_bulk_decoder
+        from sensorimotor.datasets.ros_ingest import bag_sha256
         from sensorimotor.datasets.ros_mapping import load_mapping
         from sensorimotor.datasets.ros_read import read_bag
         from sensorimotor.recorder.log.log_reader import SessionReader
@@ -72,12 +75,19 @@ def _child(kind: str, bag: str, out: str) -> dict:
         import zstandard  # noqa: F401
 
         t0 = _clock()
-        with open(bag, "rb") as f:
+        with open(bag, "rb") as f:  # the file's bytes only
             while f.read(1 << 20):
                 pass
         extra["read"] = _since(t0)
         t0 = _clock()
-        SessionReader(bag, foreign=True).read_all()
+        reader = SessionReader(bag, foreign=True)
+        with open(bag, "rb") as f:  # + every chunk inflated and CRC-checked (one thread)
+            for op, body, offset in reader._top_level(f):
+                if op == 0x06:
+                    reader._inflate(body, offset)
+        extra["inflate"] = _since(t0)
+        t0 = _clock()  # + the record walk of the import (message indexes, read-ahead thread), nothing decoded
+        SessionReader(bag, foreign=True, bulk=cdr_bulk_decoder).read_all()
         extra["walk"] = _since(t0)
         t0 = _clock()
         reader = SessionReader(bag, decode=mapping.topics, foreign=True, bulk=cdr_bulk_decoder)
@@ -87,6 +97,9 @@ def _child(kind: str, bag: str, out: str) -> dict:
         t0 = _clock()
         read_bag(Path(bag), mapping, joints=("joint1", "joint2"))
         extra["collect"] = _since(t0)
+        t0 = _clock()
+        bag_sha256(Path(bag), mapping)
+        extra["hash"] = _since(t0)
     elif kind == "floor":
         return stages.floor(bag, out)
     elif kind == "records":  # the floor of any MCAP reader in Python: mcap's own record iteration, no decoding
@@ -109,7 +122,7 @@ def _child(kind: str, bag: str, out: str) -> dict:
             "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, **extra}
 
 
-def write_large_bag(path: Path, size_mb: float, filler_kb: int = 0) -> tuple[Path, float]:
+def write_large_bag(path: Path, size_mb: float, filler_kb: int = 0, zstd: bool = False) -> tuple[Path, float]:
     """A bag of about `size_mb` MB: /joint_states (100 Hz, 2 joints), /tf (30 Hz, 2 edges), /tf_static,
     /robot_description, and `filler_kb` KB /camera/image messages at 10 Hz. Each message type is serialised once
     by `mcap_ros2` with sentinel values whose byte offsets are then patched (stamps, positions): the bytes are what
@@ -158,7 +171,7 @@ def write_large_bag(path: Path, size_mb: float, filler_kb: int = 0) -> tuple[Pat
     filler = bytes(st_enc({"data": "x" * (filler_kb * 1024)})) if filler_kb else b""
     target = size_mb * 1e6
     with open(path, "wb") as f:
-        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.NONE)
+        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.ZSTD if zstd else CompressionType.NONE)
         w.start("ros2", "bench")
         ids = {}
         for topic, name, text in (("/joint_states", "sensor_msgs/msg/JointState", rf.JOINT_STATE),
@@ -203,6 +216,27 @@ def write_large_bag(path: Path, size_mb: float, filler_kb: int = 0) -> tuple[Pat
     return path, i / 100.0
 
 
+def _parts(ours: dict, passes: dict) -> dict[str, list[float]]:
+    """The import by stage, [wall, cpu] s, from the stage passes (each doing more than the one before) and the
+    import's own total and Parquet write time: read (the file's bytes), decompress (inflate + CRC), record walk,
+    decode (bulk CDR + runs), collect (samples into columns), hash (the bag's content sha256), write (pyarrow),
+    compute (the rest: resampling, kinematics, columns, stats, commit, imports)."""
+    read, inflate, walk, decode, collect, hashed = (passes[k] for k in ("read", "inflate", "walk", "decode",
+                                                                        "collect", "hash"))
+    parts = {"read": list(read), "decompress": [inflate[i] - read[i] for i in (0, 1)],
+             "record walk": [walk[i] - inflate[i] for i in (0, 1)],
+             "decode": [decode[i] - walk[i] for i in (0, 1)], "collect": [collect[i] - decode[i] for i in (0, 1)],
+             "hash": list(hashed), "write": [ours["write"], ours["write_cpu"]]}
+    parts["compute"] = [(ours["seconds"], ours["cpu"])[i] - collect[i] - hashed[i] - parts["write"][i]
+                        for i in (0, 1)]
+    return parts
+
+
+def _print_parts(parts: dict[str, list[float]]) -> None:
+    print("import by stage, wall / cpu s (the walk's read-ahead thread and DuckDB's threads make cpu > wall):")
+    print("  " + ", ".join(f"{k} {v[0]:.2f} / {v[1]:.2f}" for k, v in parts.items()))
+
+
 def _run(kind: str, bag: Path, out: Path) -> dict:
     res = subprocess.run([sys.executable, __file__, "--child", kind, str(bag), str(out)], check=True,
                          capture_output=True, text=True)
@@ -215,6 +249,10 @@ def main() -> None:
     ap.add_argument("--long", type=float, default=240.0)
     ap.add_argument("--size-mb", type=float, default=0.0, help="large mode: one bag of about this many MB")
     ap.add_argument("--filler-kb", type=int, default=0, help="large mode: unmapped 10 Hz messages of this size")
+    ap.add_argument("--no-plain", action="store_true", help="large mode: skip the plain decoded read (~4 min/GB)")
+    ap.add_argument("--compare-mb", type=float, default=0.0, help="large mode: also import a bag of this size "
+                    "(peak RSS of both: memory flat in the bag's length)")
+    ap.add_argument("--zstd", action="store_true", help="large mode: zstd-compressed chunks (default: none)")
     ap.add_argument("--child", nargs=3)
     args = ap.parse_args()
     if args.child:
@@ -227,7 +265,7 @@ def main() -> None:
     if args.size_mb:
         try:
             t = time.perf_counter()
-            bag, seconds = write_large_bag(tmp / "large.mcap", args.size_mb, args.filler_kb)
+            bag, seconds = write_large_bag(tmp / "large.mcap", args.size_mb, args.filler_kb, args.zstd)
             mb = bag.stat().st_size / 1e6
             print(f"wrote {mb:.0f} MB ({seconds:g} s of data, filler {args.filler_kb} KB) in "
                   f"{time.perf_counter() - t:.0f} s", flush=True)
@@ -235,17 +273,30 @@ def main() -> None:
             records = _run("records", bag, tmp / "unused")
             print(f"mcap record iteration (no decoding): {records['seconds']:.1f} s (cpu {records['cpu']:.1f}), "
                   f"{mb / records['seconds']:.1f} MB/s, peak RSS {records['rss_mb']:.0f} MB", flush=True)
-            plain = _run("plain", bag, tmp / "unused")
-            print(f"plain mcap read (every message decoded): {plain['seconds']:.1f} s (cpu {plain['cpu']:.1f}), "
-                  f"{mb / plain['seconds']:.1f} MB/s, peak RSS {plain['rss_mb']:.0f} MB ({plain['frames']} messages)",
-                  flush=True)
+            plain = None
+            if not args.no_plain:
+                plain = _run("plain", bag, tmp / "unused")
+                print(f"plain mcap read (every message decoded): {plain['seconds']:.1f} s (cpu {plain['cpu']:.1f}), "
+                      f"{mb / plain['seconds']:.1f} MB/s, peak RSS {plain['rss_mb']:.0f} MB "
+                      f"({plain['frames']} messages)", flush=True)
             ours = _run("ours", bag, tmp / "ds")
             print(f"import: {ours['seconds']:.1f} s (cpu {ours['cpu']:.1f}), {mb / ours['seconds']:.1f} MB/s "
                   f"({mb / ours['cpu']:.1f} MB per CPU s), peak RSS {ours['rss_mb']:.0f} MB ({ours['frames']} frames)")
-            print(f"ratio={ours['seconds'] / plain['seconds']:.2f} (ours / plain decoded read) "
-                  f"ratio_records={ours['seconds'] / records['seconds']:.2f} "
-                  f"ratio_records_cpu={ours['cpu'] / records['cpu']:.2f} (ours / record iteration) "
-                  f"memory_ratio={ours['rss_mb'] / plain['rss_mb']:.2f}; after: {stages.load()}")
+            print(f"throughput={mb / ours['seconds']:.1f} MB/s of bag (wall; target >= 50) "
+                  + (f"ratio={ours['seconds'] / plain['seconds']:.2f} (ours / plain decoded read) " if plain else "")
+                  + f"ratio_records={ours['seconds'] / records['seconds']:.2f} "
+                  f"ratio_records_cpu={ours['cpu'] / records['cpu']:.2f} (ours / record iteration); "
+                  f"after: {stages.load()}", flush=True)
+            _print_parts(_parts(ours, _run("stages", bag, tmp / "unused")))
+            if args.compare_mb:  # memory flat in the bag's length: a second bag of another size
+                shutil.rmtree(tmp / "ds", ignore_errors=True)
+                bag.unlink()
+                other, _ = write_large_bag(tmp / "other.mcap", args.compare_mb, args.filler_kb, args.zstd)
+                omb = other.stat().st_size / 1e6
+                o = _run("ours", other, tmp / "ds-other")
+                print(f"second bag {omb:.0f} MB: import {o['seconds']:.1f} s (cpu {o['cpu']:.1f}), "
+                      f"{omb / o['seconds']:.1f} MB/s, peak RSS {o['rss_mb']:.0f} MB vs {ours['rss_mb']:.0f} MB for "
+                      f"{mb:.0f} MB: memory_ratio={ours['rss_mb'] / o['rss_mb']:.2f}; after: {stages.load()}")
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         return
@@ -269,15 +320,7 @@ def main() -> None:
               f"(ours / record iteration, wall), ratio_records_cpu={ours['cpu'] / records['cpu']:.2f}")
         print(f"throughput={mb / ours['seconds']:.1f} MB/s of bag (wall; target >= 50), "
               f"{mb / ours['cpu']:.1f} MB/s per CPU second")
-        read, walk, decode, collect = (passes[k] for k in ("read", "walk", "decode", "collect"))
-        parts = {"read": read, "decompress": [walk[i] - read[i] for i in (0, 1)],
-                 "decode": [decode[i] - walk[i] for i in (0, 1)],
-                 "collect": [collect[i] - decode[i] for i in (0, 1)],
-                 "write": [ours["write"], ours["write_cpu"]]}
-        parts["compute"] = [(ours["seconds"], ours["cpu"])[i] - collect[i] - parts["write"][i] for i in (0, 1)]
-        print("import by stage, wall / cpu s (decompress: inflate, CRC, record walk; collect: samples from the decoded "
-              "messages; compute: description, resampling, kinematics, columns, stats, hashing, commit):")
-        print("  " + ", ".join(f"{k} {v[0]:.2f} / {v[1]:.2f}" for k, v in parts.items()))
+        _print_parts(_parts(ours, passes))
         total = [floor["zstd"][i] + floor["write"][i] for i in (0, 1)]
         print(f"floor of this machine, wall / cpu s: decompression of the chunks {floor['zstd'][0]:.2f} / "
               f"{floor['zstd'][1]:.2f}, pyarrow write of the same {floor['rows']} rows {floor['write'][0]:.2f} / "
