@@ -49,6 +49,8 @@ def median_rate(ts: np.ndarray) -> float:
 
 
 def _sorted(ts: np.ndarray, vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if len(ts) < 2 or bool((ts[1:] > ts[:-1]).all()):  # already increasing (the planned streams): as is
+        return ts, vs
     order = np.argsort(ts, kind="stable")
     ts, vs = ts[order], vs[order]
     keep = np.ones(len(ts), bool)
