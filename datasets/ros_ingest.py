@@ -28,7 +28,7 @@ from sensorimotor.errors import InputFileError
 
 MAX_URDF_BYTES = 8 << 20
 #: frames resampled at once (a few MB of arrays): per-window numpy calls cost as much as 4,096 frames' numbers
-COMPUTE_FRAMES = 1 << 16
+COMPUTE_FRAMES = 1 << 14
 
 
 def bag_sha256(path: Path, mapping: Mapping, fps: float | None = None) -> str:

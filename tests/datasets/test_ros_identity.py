@@ -18,11 +18,11 @@ OBJECTS = rf.MAPPING + '[objects]\nframes = ["cup", "shelf"]\n[segments]\ntopic 
 POSE = rf.MAPPING.replace('frame = "tool0"\nbase = "base_link"', 'pose_topic = "/hand_pose"')
 CASES = {
     # name: (write_bag keywords, mapping, batch_frames, frames computed at once (`ros_ingest.COMPUTE_FRAMES`))
-    "tf-gap": ({"duration": 4.0}, rf.MAPPING, 4096, 1 << 16),
+    "tf-gap": ({"duration": 4.0}, rf.MAPPING, 4096, 1 << 14),
     "tf-windows": ({"duration": 6.0, "seed": 3}, rf.MAPPING, 97, 250),
     "objects-labels": ({"duration": 5.0, "seed": 1, "objects": True, "command": True,
                         "labels": ((0.5, "reach:cup"), (2.5, "rest"))}, OBJECTS, 64, 0),
-    "pose": ({"duration": 3.0, "seed": 2, "pose": True, "gap": None}, POSE, 4096, 1 << 16),
+    "pose": ({"duration": 3.0, "seed": 2, "pose": True, "gap": None}, POSE, 4096, 1 << 14),
 }
 #: computed at 730da3f (before this work) by `hashes()` below
 EXPECTED = {
