@@ -27,6 +27,10 @@ from sensorimotor.datasets.ros_model import urdf_to_mjcf
 from sensorimotor.errors import InputFileError
 
 MAX_URDF_BYTES = 8 << 20
+#: Dictionary encoding for the string columns only: pyarrow's default tries it on every column, and on the doubles
+#: of small row groups it is used and costs a third of the write (204 MB bag: 1.5 -> 1.0-1.2 CPU s, files 49 -> 31
+#: MB, the same rows). The same choice as for our own logs on the conversion's side (issue 20).
+FOREIGN_PARQUET_OPTIONS = {**PARQUET_OPTIONS, "use_dictionary": ["action", "target", "marker"]}
 #: frames resampled at once (a few MB of arrays): per-window numpy calls cost as much as 4,096 frames' numbers
 COMPUTE_FRAMES = 1 << 14
 
@@ -236,8 +240,8 @@ def ingest_foreign(path: Path, sha256: str, staging: Path, mapping: Mapping, *, 
     markers_dir.mkdir(parents=True)
     width = len(joints)
     effector = mapping.effector_frame or mapping.effector_link or ("effector" if mapping.effector_pose_topic else None)
-    fw = pq.ParquetWriter(frames_dir / fmt.PART_FILE, schema, **PARQUET_OPTIONS)
-    mw = pq.ParquetWriter(markers_dir / fmt.PART_FILE, fmt.MARKERS_SCHEMA, **PARQUET_OPTIONS)
+    fw = pq.ParquetWriter(frames_dir / fmt.PART_FILE, schema, **FOREIGN_PARQUET_OPTIONS)
+    mw = pq.ParquetWriter(markers_dir / fmt.PART_FILE, fmt.MARKERS_SCHEMA, **FOREIGN_PARQUET_OPTIONS)
 
     def fsl(v: np.ndarray, mask: np.ndarray | None) -> pa.Array:
         return pa.FixedSizeListArray.from_arrays(pa.array(np.ascontiguousarray(v).reshape(-1)), v.shape[1],
