@@ -23,6 +23,8 @@ SessionReader = Any
 #: Inflated chunk bytes walked together (memory stays bounded by it): our recorder flushes a chunk every
 #: simulated second, too few messages for numpy to pay.
 _BULK_BYTES = 4 << 20
+#: message indexes kept per chunk (one per channel in it): a file's thousands of tiny index records cost no memory
+_INDEXES_PER_CHUNK = 4096
 _REC_MESSAGE = struct.Struct("<BQHIQ")  # a message record's opcode, length, channel id, sequence, log time
 
 
@@ -41,8 +43,8 @@ def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
     records = read_ahead(reader, f, (OP_MESSAGE_INDEX,)) if ahead else reader._top_level(f, (OP_MESSAGE_INDEX,))
     try:
         for op, body, offset in records:
-            if op == OP_MESSAGE_INDEX:
-                if pending:
+            if op == OP_MESSAGE_INDEX:  # one per channel of the chunk; past the bound, hints are partial (still exact)
+                if pending and len(indexes[-1]) < _INDEXES_PER_CHUNK:
                     indexes[-1].append(body)
                 continue
             if pending and (op != _OP_CHUNK or size >= _BULK_BYTES):  # after the last chunk's indexes
