@@ -1,8 +1,9 @@
 """Resampling of asynchronous, gappy streams onto one fixed rate (DESIGN §5 "Foreign logs").
 
-Positions are interpolated linearly, rotations by slerp (`ros_quat.slerp`: scipy's `Slerp`, with numpy); a grid time is a gap when the two
-samples around it are further apart than the gap bound (or it lies outside the samples): interpolation never
-spans a gap, and gap frames are marked (their values null, transitions never span them).
+Positions are interpolated linearly, rotations by slerp (`ros_quat.slerp`: scipy's `Slerp`, with numpy); a grid
+time is a gap when the two samples around it are further apart than the gap bound (or it lies outside the
+samples): interpolation never spans a gap, and gap frames are marked (their values null, transitions never span
+them).
 """
 
 from __future__ import annotations
