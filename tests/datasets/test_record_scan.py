@@ -200,3 +200,57 @@ def test_crafted_chunks_with_records_hidden_in_payloads(recs, data):
     found = record_scan.scan_chunk(arr, 0, len(buf), hints)
     if found is not None:
         assert found[0].tolist() == msgs and found[1] == others
+
+
+def test_a_damaged_record_inside_a_chunk_stops_both_walks_at_the_same_message(tmp_path, monkeypatch):
+    """A channel record registered mid-chunk and then damaged (its chunk's CRC zeroed, so the record itself is
+    what fails): the fast path keeps the messages before it and reports the same damage as the walk."""
+    from mcap.writer import CompressionType, Writer
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from sensorimotor.datasets.ros_mapping import parse_mapping
+    from sensorimotor.datasets.ros_read import read_bag
+
+    path = tmp_path / "mid.mcap"
+    enc = serialize_dynamic("sensor_msgs/msg/JointState", rf.JOINT_STATE)["sensor_msgs/msg/JointState"]
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.NONE)
+        w.start("ros2", "test")
+        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", rf.JOINT_STATE.encode())
+        js = w.register_channel("/joint_states", "cdr", sid)
+        for k in range(200):
+            ns = rf.T0 + k * 10_000_000
+            if k == 120:  # a channel in the middle of the chunk, its topic text to be damaged below
+                w.register_channel("/zzzz_marker_topic", "cdr", sid)
+            data = bytes(enc({"header": {"stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9}, "frame_id": ""},
+                              "name": ["joint1", "joint2"], "position": [k * 0.01, -k * 0.01],
+                              "velocity": [], "effort": []}))
+            w.add_message(js, ns, data, ns)
+        w.finish()
+    data = bytearray(path.read_bytes())
+    at = data.find(b"/zzzz_marker_topic")
+    data[at - 4:at] = struct.pack("<I", 10**6)  # the topic's length runs past the record: the channel cannot be read
+    chunk = data.find(b"\x06", 8)  # the first chunk record (after magic and header)
+    while data[chunk] != 0x06:
+        chunk = data.find(b"\x06", chunk + 1)
+    data[chunk + 9 + 24:chunk + 9 + 28] = b"\0\0\0\0"  # no CRC: the damaged record is what fails
+    path.write_bytes(bytes(data))
+    urdf = f'urdf = "{tmp_path}/a.urdf"'
+    mapping = parse_mapping(rf.MAPPING.replace('description_topic = "/robot_description"', urdf))
+    (tmp_path / "a.urdf").write_text(rf.URDF)
+    taken = [0]
+    scan = record_scan.scan_chunk
+
+    def counting(*args):
+        got = scan(*args)
+        taken[0] += got is not None
+        return got
+
+    monkeypatch.setattr(bulk_walk, "scan_chunk", counting)
+    fast = read_bag(path, mapping, joints=("joint1", "joint2"), recover=True)
+    assert taken[0] == 1
+    monkeypatch.setattr(bulk_walk, "index_offsets", lambda bodies, length: None)
+    slow = read_bag(path, mapping, joints=("joint1", "joint2"), recover=True)
+    assert fast.damage is not None and fast.damage == slow.damage
+    assert len(fast.js_t) == len(slow.js_t) == 120
+    assert np.array_equal(fast.js_q.array(), slow.js_q.array())
