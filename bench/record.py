@@ -1,8 +1,12 @@
 """Recording speed against bare physics of the same model, measured in one run.
 
-`record babble` (vision, gaze, MCAP logging) and a bare physics loop of the same model at the same 2 ms
-timestep (mj_step, one call of 20 steps per frame, the call the recorder makes) run in alternating rounds
-(record, physics, physics, record, ...), so a change in the machine's load hits both alike. Each round times
+`record babble` (vision, gaze, MCAP logging) and a bare physics loop run in alternating rounds (record, physics,
+physics, record, ...), so a change in the machine's load hits both alike. The bare loop runs the same physics step
+for step: one recording, untimed, keeps its state before the first step and the `ctrl` of every frame; the bare
+loop compiles the same world (inside its timer, as the recorder does), sets that state and replays those
+controls, one mj_step call of 20 steps per frame (the call the recorder makes), and checks that it ends in the
+recording's joint positions bit for bit (same model, same steps, same contacts: nothing but the control update
+around the physics). Each round times
 both the wall clock (`time.perf_counter`) and the process's CPU time (`time.process_time`, which time spent
 waiting for a core does not inflate). It prints, from the medians over the rounds: simulated seconds per wall
 second of each; `cpu_ratio=X.XX` (recording vs physics in CPU time); and on the last line `ratio=X.XX`, the
@@ -31,13 +35,12 @@ import statistics
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from sensorimotor.recorder.world.nao import build_mjcf
-from sensorimotor.recorder.world.world import World
 from sensorimotor.recorder.loop.session import BabbleConfig, record_session
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # record_stages.py, beside this file
@@ -48,32 +51,77 @@ THESIS = {"pr": 1.04, "rw": 4.63, "irw": 2.63}
 ARM = Path(__file__).resolve().parents[1] / "tests" / "data" / "low_cost_robot" / "low_cost_robot.urdf"
 
 
-def bare_physics(seconds: float, per_step: bool = False, robot_file: Path | None = None) -> tuple[float, float]:
-    """Wall and CPU seconds of mj_step alone for `seconds` simulated, the servos tracking a moving target.
+@dataclass
+class Controls:
+    """What a recording fed its physics: the config, the state before its first step and the `ctrl` of each
+    frame (frames, nu), and the joint positions it ended in (to check that a replay ran the same physics)."""
 
-    `per_step`: one Python call per 2 ms step instead of the recorder's one call of 20 steps per frame.
-    `robot_file`: the world of that robot (as the recorder builds it) instead of the Nao's.
+    cfg: BabbleConfig
+    state: np.ndarray
+    ctrl: np.ndarray
+    qpos: np.ndarray
+
+
+def controls(seconds: float, out: Path, strategy: str = "rw", seed: int = 0,
+             robot_file: Path | None = None) -> Controls:
+    """Record a session (untimed) and keep its physics inputs: the bare loop replays them."""
+    cfg = BabbleConfig(arm="left", strategy=strategy, duration=seconds, seed=seed,
+                       robot_file=str(robot_file) if robot_file else None)
+    states: list[np.ndarray] = []
+    ctrl: list[np.ndarray] = []
+    last: list = []
+    step = mujoco.mj_step
+
+    def capture(m, d, nstep=1):  # the frame loop calls mujoco.mj_step(m, d, nstep=20) once per frame
+        if nstep != 20:
+            raise RuntimeError(f"expected one mj_step call of 20 steps per frame, got nstep={nstep}")
+        if not states:
+            states.append(_state(m, d))
+        ctrl.append(np.array(d.ctrl))
+        step(m, d, nstep)
+        last[:] = [np.array(d.qpos)]
+
+    mujoco.mj_step = capture
+    try:
+        record_session(cfg, out)
+    finally:
+        mujoco.mj_step = step
+    return Controls(cfg, states[0], np.array(ctrl), last[0])
+
+
+def _state(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    return state
+
+
+def bare_physics(c: Controls, per_step: bool = False) -> tuple[float, float, bool]:
+    """Wall and CPU seconds of bare physics replaying recording `c`, and whether it ended in the same state.
+
+    The same model (the world the recorder builds for `c.cfg`, compiled inside the timer as the recorder does),
+    the same state at the first step, the same `ctrl` every frame, one `mj_step` call of 20 steps per frame:
+    the same physics step for step, with nothing but the control update around it. `per_step`: one Python call
+    per 2 ms step instead.
     """
-    if robot_file is None:
-        world = World(build_mjcf())
-    else:
-        from sensorimotor.recorder.behaviours.babbling import BabblingBehaviour
-        from sensorimotor.recorder.loop.frame_loop import build_world
+    from sensorimotor.recorder.behaviours.babbling import BabblingBehaviour
+    from sensorimotor.recorder.loop.frame_loop import build_world
 
-        world = build_world(BabblingBehaviour(BabbleConfig(robot_file=str(robot_file))))
-    m, d = world.model, world.data
-    rng = np.random.default_rng(0)
-    frames = int(seconds * 25)
-    targets = rng.uniform(world.lower, world.upper, size=(frames // 25 + 1, len(world.lower)))
     t0, c0 = time.perf_counter(), time.process_time()
-    for i in range(frames):
-        d.ctrl[world.actuator] = targets[i // 25]
+    world = build_world(BabblingBehaviour(c.cfg))
+    m, d = world.model, world.data
+    m.opt.timestep = c.cfg.timestep
+    mujoco.mj_setState(m, d, c.state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    ctrl = d.ctrl
+    for row in c.ctrl:
+        ctrl[:] = row
         if per_step:
             for _ in range(20):
                 mujoco.mj_step(m, d)
         else:
             mujoco.mj_step(m, d, nstep=20)
-    return time.perf_counter() - t0, time.process_time() - c0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return wall, cpu, bool(np.array_equal(d.qpos, c.qpos))
 
 
 def recording(seconds: float, out: Path, strategy: str = "rw", seed: int = 0,
@@ -85,14 +133,8 @@ def recording(seconds: float, out: Path, strategy: str = "rw", seed: int = 0,
     return s.wall_time, time.process_time() - c0, s.detections_per_s
 
 
-def speed_rounds(seconds: float, rounds: int, out: Path) -> dict[str, list[tuple[float, float]]]:
-    """(wall, cpu) seconds per round of each measurement, in alternating order."""
-    runs = {
-        "record": lambda: recording(seconds, out)[:2],
-        "bare": lambda: bare_physics(seconds),
-        "per_step": lambda: bare_physics(seconds, per_step=True),
-    }
-    recording(2.0, out), bare_physics(2.0)  # warm up: imports, caches, the first templates
+def _rounds(runs: dict, rounds: int) -> dict[str, list[tuple[float, float]]]:
+    """(wall, cpu) seconds per round of each of `runs`, in alternating order (forward, backward, ...)."""
     times: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
     order = list(runs)
     for r in range(rounds):
@@ -101,16 +143,27 @@ def speed_rounds(seconds: float, rounds: int, out: Path) -> dict[str, list[tuple
     return times
 
 
+def _replay(c: Controls, per_step: bool = False) -> tuple[float, float]:
+    wall, cpu, same = bare_physics(c, per_step)
+    if not same:  # the comparison would be of different physics
+        raise RuntimeError("the bare replay did not reproduce the recording's joint positions")
+    return wall, cpu
+
+
+def speed_rounds(seconds: float, rounds: int, out: Path) -> dict[str, list[tuple[float, float]]]:
+    """(wall, cpu) seconds per round of recording and of bare physics replaying its controls, alternating."""
+    recording(2.0, out)  # warm up: imports, caches
+    c = controls(seconds, out)
+    runs = {"record": lambda: recording(seconds, out)[:2], "bare": lambda: _replay(c),
+            "per_step": lambda: _replay(c, per_step=True)}
+    return _rounds(runs, rounds)
+
+
 def arm_rounds(seconds: float, rounds: int, out: Path, robot_file: Path) -> dict[str, list[tuple[float, float]]]:
     """(wall, cpu) seconds per round of recording `robot_file`'s robot and of its bare physics, alternating."""
-    runs = {"record": lambda: recording(seconds, out, robot_file=robot_file)[:2],
-            "bare": lambda: bare_physics(seconds, robot_file=robot_file)}
-    runs["record"](), runs["bare"]()  # warm up
-    times: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
-    for r in range(rounds):
-        for k in (list(runs) if r % 2 == 0 else list(runs)[::-1]):
-            times[k].append(runs[k]())
-    return times
+    c = controls(seconds, out, robot_file=robot_file)  # (also the warm-up)
+    runs = {"record": lambda: recording(seconds, out, robot_file=robot_file)[:2], "bare": lambda: _replay(c)}
+    return _rounds(runs, rounds)
 
 
 def perception(seconds: float, out: Path) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
@@ -158,7 +211,7 @@ def main() -> None:
         if args.perception_seconds > 0:
             os.environ.setdefault("MUJOCO_GL", "egl")
             seen, stages = perception(args.perception_seconds, out)
-            bare, bare_cpu = bare_physics(args.perception_seconds)
+            bare, bare_cpu = _replay(controls(args.perception_seconds, out))
     wall = {k: statistics.median(w for w, _ in v) for k, v in times.items()}
     cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
     frames = args.seconds * 25
