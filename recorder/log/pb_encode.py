@@ -137,17 +137,22 @@ class FrameTransformsEncoder:
     def __init__(self, frames: Sequence[tuple[str, str]]):
         self.frames = list(frames)
         self._cache: dict[int, _Template] = {}
+        self._bodies: list[_Piece] | None = None
+
+    def _transform_bodies(self) -> list[_Piece]:
+        """Each transform's fields after its time stamp (names, translation, rotation): the same for every
+        `ts_len`, so built once (a session compiles a template per time-stamp length and layout)."""
+        if self._bodies is None:
+            translation = _join([_double(f, "t") for f in (1, 2, 3)])
+            rotation = _join([_double(f, "q") for f in (4, 1, 2, 3)])  # w, x, y, z: the arrays' order
+            tail = _join([_sub(4, translation), _sub(5, rotation)])
+            self._bodies = [_join([_string(2, parent), _string(3, child), tail]) for parent, child in self.frames]
+        return self._bodies
 
     def piece(self, ts_len: int) -> _Piece:
         """The message with slot groups "t" (trans), "q" (quat) and "ts" (the time stamp, `ts_len` bytes)."""
-        pieces = []
-        for parent, child in self.frames:
-            translation = _join([_double(f, "t") for f in (1, 2, 3)])
-            rotation = _join([_double(f, "q") for f in (4, 1, 2, 3)])  # w, x, y, z: the arrays' order
-            inner = _join([_sub(1, _raw("ts", ts_len)), _string(2, parent), _string(3, child),
-                           _sub(4, translation), _sub(5, rotation)])
-            pieces.append(_sub(1, inner))
-        return _join(pieces)
+        stamp = _sub(1, _raw("ts", ts_len))
+        return _join([_sub(1, _join([stamp, body])) for body in self._transform_bodies()])
 
     def _template(self, ts_len: int) -> _Template:
         t = self._cache.get(ts_len)
@@ -168,12 +173,15 @@ class JointStatesEncoder:
         self.names = list(names)
         self.position_only = position_only
         self._cache: dict[int, _Template] = {}
+        self._joints: _Piece | None = None
 
     def piece(self, ts_len: int) -> _Piece:
         """The message with slot groups "p", "v", "e" (position, velocity, effort) and "ts"."""
-        fields = ((2, "p"),) if self.position_only else ((2, "p"), (3, "v"), (5, "e"))
-        joints = [_sub(2, _join([_string(1, n), *(_double(f, g) for f, g in fields)])) for n in self.names]
-        return _join([_sub(1, _raw("ts", ts_len)), *joints])
+        if self._joints is None:  # the joints' fields do not depend on the time stamp: built once
+            fields = ((2, "p"),) if self.position_only else ((2, "p"), (3, "v"), (5, "e"))
+            self._joints = _join([_sub(2, _join([_string(1, n), *(_double(f, g) for f, g in fields)]))
+                                  for n in self.names])
+        return _join([_sub(1, _raw("ts", ts_len)), self._joints])
 
     def _template(self, ts_len: int) -> _Template:
         t = self._cache.get(ts_len)
@@ -207,18 +215,21 @@ class MarkerObservationsEncoder:
         self.ids = list(ids)
         self.frame_id = frame_id
         self._cache: dict[tuple[int, int], _Template] = {}
+        self._markers: _Piece | None = None
 
     def piece(self, ts_len: int, frame_len: int) -> _Piece:
         """The message with slot groups "det", "img" (bools), "uv", "xyz", "true" (doubles), "ts" and "frame"."""
-        markers = []
-        for mid in self.ids:
-            inner = _join([_string(1, mid), _bool(2, "det"), _double(3, "uv"), _double(4, "uv"),
-                           *(_double(f, "xyz") for f in (5, 6, 7)), *(_double(f, "true") for f in (8, 9, 10)),
-                           _bool(11, "img")])
-            markers.append(_sub(4, inner))
+        if self._markers is None:  # the markers' fields do not depend on the time stamp: built once
+            markers = []
+            for mid in self.ids:
+                inner = _join([_string(1, mid), _bool(2, "det"), _double(3, "uv"), _double(4, "uv"),
+                               *(_double(f, "xyz") for f in (5, 6, 7)), *(_double(f, "true") for f in (8, 9, 10)),
+                               _bool(11, "img")])
+                markers.append(_sub(4, inner))
+            self._markers = _join(markers)
         head = _join([_sub(1, _raw("ts", ts_len)), _string(2, self.frame_id),
                       _Piece(_key(3, _WIRE_VARINT)) + _raw("frame", frame_len)])
-        return _join([head, *markers])
+        return _join([head, self._markers])
 
     def _template(self, ts_len: int, frame_len: int) -> _Template:
         key = (ts_len, frame_len)

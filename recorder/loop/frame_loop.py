@@ -166,7 +166,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     effector = world.marker_ids.index(setup.effector)
     moving = setup.moving_bodies if setup.moving_bodies is not None else \
         next(r.moving_bodies for r in world.robots if r.name == setup.robot)
-    parts = np.array([world.body(b) for b in moving], dtype=int)
+    parts = _as_slice(np.array([world.body(b) for b in moving], dtype=int))  # a slice: a view, not a copy
     max_step = (setup.max_speed if setup.max_speed is not None else world.max_speed()) / cfg.fps
     min_step = -max_step
     delta = np.empty_like(max_step)

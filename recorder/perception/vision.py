@@ -99,7 +99,11 @@ class Camera:
         self.intrinsics = Intrinsics.from_fov(c.width, c.height, c.fov_v_deg)
         self._cos_facing = math.cos(math.radians(c.max_facing_deg))
         self._sites = np.array([mk.site for mk in world.markers])
+        self._site_list = self._sites.tolist()
         self._bodies = [mk.body for mk in world.markers]
+        k = self.intrinsics
+        self._pinhole = (k.cx, k.cy, k.fx, k.fy, k.width, k.height)
+        self._direction = np.empty(3)  # mj_ray's direction, rewritten for each ray
         self._geomid = np.zeros(1, dtype=np.int32)
         # Rays test every geom group but the one of parts that are drawn and never hide anything.
         self._groups = np.ones(6, dtype=np.uint8)
@@ -131,20 +135,21 @@ class Camera:
     def pixels(self, points: np.ndarray) -> tuple[list[tuple[float, float] | None], list[bool]]:
         """Pixel positions of a few world points (n, 3): (u, v) or None behind the camera, and inside flags."""
         (cx, cy, cz), r = self._cam_pos.tolist(), self._cam_rot.tolist()
-        k = self.intrinsics
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
+        kcx, kcy, fx, fy, width, height = self._pinhole
         out: list[tuple[float, float] | None] = []
         inside = []
         for px, py, pz in np.asarray(points).tolist():
             dx, dy, dz = px - cx, py - cy, pz - cz
-            depth = -(dx * r[0][2] + dy * r[1][2] + dz * r[2][2])
+            depth = -(dx * r02 + dy * r12 + dz * r22)
             if depth <= 1e-9:
                 out.append(None)
                 inside.append(False)
                 continue
-            u = k.cx + k.fx * (dx * r[0][0] + dy * r[1][0] + dz * r[2][0]) / depth
-            v = k.cy - k.fy * (dx * r[0][1] + dy * r[1][1] + dz * r[2][1]) / depth
+            u = kcx + fx * (dx * r00 + dy * r10 + dz * r20) / depth
+            v = kcy - fy * (dx * r01 + dy * r11 + dz * r21) / depth
             out.append((u, v))
-            inside.append(0 <= u < k.width and 0 <= v < k.height)
+            inside.append(0 <= u < width and 0 <= v < height)
         return out, inside
 
     def inside(self, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
@@ -155,12 +160,14 @@ class Camera:
 
     def observe(self, rng: np.random.Generator) -> Observation:
         """Detect every marker in the current state. Draws the same amount of noise every frame."""
-        c, k = self.config, self.intrinsics
+        c = self.config
         d, m = self.world.data, self.world.model
         true = self._site_xpos[self._sites]
-        normals = self._site_xmat[self._sites, 2::3]  # third column of each rotation: the marker's normal
+        xmat = self._site_xmat.tolist()  # (a few sites: one list beats indexing the normals out as an array)
         cam_pos = self._cam_pos
         (cx, cy, cz), r = cam_pos.tolist(), self._cam_rot.tolist()
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
+        kcx, kcy, fx, fy, width, height = self._pinhole
         n = len(self._sites)
         if rng is not self._noise_rng or not self._noise:
             self._noise = rng.standard_normal((self._noise_block, n, 5)).tolist()[::-1]
@@ -171,30 +178,33 @@ class Camera:
                       np.full((64, n, 3), math.nan))
             self._blocks = list(zip(*blocks))[::-1]
         detected, in_image, uv, xyz = self._blocks.pop()
+        direction = self._direction
         # A handful of markers: plain floats are several times faster than numpy on arrays this small.
-        for i, ((px, py, pz), (nx, ny, nz)) in enumerate(zip(true.tolist(), normals.tolist())):
+        for i, ((px, py, pz), site) in enumerate(zip(true.tolist(), self._site_list)):
             dx, dy, dz = px - cx, py - cy, pz - cz
-            xc = dx * r[0][0] + dy * r[1][0] + dz * r[2][0]
-            yc = dx * r[0][1] + dy * r[1][1] + dz * r[2][1]
-            depth = -(dx * r[0][2] + dy * r[1][2] + dz * r[2][2])
+            xc = dx * r00 + dy * r10 + dz * r20
+            yc = dx * r01 + dy * r11 + dz * r21
+            depth = -(dx * r02 + dy * r12 + dz * r22)
             if depth <= 1e-9:
                 continue
-            u, v = k.cx + k.fx * xc / depth, k.cy - k.fy * yc / depth
-            if not (0 <= u < k.width and 0 <= v < k.height):
+            u, v = kcx + fx * xc / depth, kcy - fy * yc / depth
+            if not (0 <= u < width and 0 <= v < height):
                 continue
             in_image[i] = True
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-            # facing: angle between the normal and the ray to the camera (-d) below the threshold
+            # facing: angle between the normal (the rotation's third column) and the ray to the camera (-d) below
+            # the threshold
+            _, _, nx, _, _, ny, _, _, nz = xmat[site]
             if -(nx * dx + ny * dy + nz * dz) <= self._cos_facing * dist or not c.min_range <= dist <= c.max_range:
                 continue
             # A ray from the camera to the marker; the marker's own body is excluded (the marker sits on it).
-            direction = np.array([dx / dist, dy / dist, dz / dist])
+            direction[0], direction[1], direction[2] = dx / dist, dy / dist, dz / dist
             hit = mujoco.mj_ray(m, d, cam_pos, direction, self._groups, 1, self._bodies[i], self._geomid)
             if 0 <= hit < dist - 1e-4:
                 continue
             detected[i] = True
             e = noise[i]
-            uv[i] = [u + c.pixel_noise * e[0], v + c.pixel_noise * e[1]]
+            uv[i, 0], uv[i, 1] = u + c.pixel_noise * e[0], v + c.pixel_noise * e[1]
             s = c.position_noise * dist
-            xyz[i] = [px + s * e[2], py + s * e[3], pz + s * e[4]]
+            xyz[i, 0], xyz[i, 1], xyz[i, 2] = px + s * e[2], py + s * e[3], pz + s * e[4]
         return Observation(detected, in_image, uv, xyz, true)
