@@ -18,16 +18,22 @@ when those internals are not there, and the writer flushes synchronously.
 from __future__ import annotations
 
 import queue
+import struct
 import threading
 import zlib
+from itertools import chain
 from typing import Any
 
 import zstandard
-from mcap.data_stream import RecordBuilder
-from mcap.records import Chunk, ChunkIndex
+from mcap.opcode import Opcode
+from mcap.records import ChunkIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
 from sensorimotor.errors import RecordingError
+
+# A chunk record up to its data: opcode, record length, message start and end time, uncompressed size and CRC,
+# the compression's name (length-prefixed: always "zstd" here), the data's length.
+_CHUNK_HEAD = struct.Struct("<BQQQQII4sQ")
 
 #: chunks queued at most (each ~60 KB for the Nao at 25 fps); `submit` blocks beyond, bounding memory.
 MAX_PENDING = 8
@@ -55,6 +61,9 @@ class ChunkWorker:
         self._queue: queue.Queue = queue.Queue(MAX_PENDING)
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
+        # One compressor for every chunk (`zstandard.compress` makes one per call; the output is the same: level 3,
+        # the content size in the frame header). Used by the worker thread alone.
+        self._zstd = zstandard.ZstdCompressor(level=3)
 
     @classmethod
     def attach(cls, w: Writer, stream: Any, path: str) -> ChunkWorker | None:
@@ -117,26 +126,33 @@ class ChunkWorker:
                 self._queue.task_done()
 
     def _write(self, data: bytes, indices: dict, start: int, end: int) -> None:
-        """`Writer.__finalize_chunk` and `Writer.flush` for one chunk, after the chunk count."""
-        compressed = zstandard.compress(data)
-        chunk = Chunk(compression="zstd", data=compressed, message_start_time=start, message_end_time=end,
-                      uncompressed_crc=zlib.crc32(data) if self._crcs else 0, uncompressed_size=len(data))
-        stream = self._stream
-        rb = RecordBuilder()
-        chunk_start = stream.tell()
-        chunk.write(rb)
-        chunk_length = rb.count
+        """`Writer.__finalize_chunk` and `Writer.flush` for one chunk, after the chunk count: the chunk record
+        (`Chunk.write`'s bytes) and its message indices (`MessageIndex.write`'s) packed with `struct` and
+        written with one call."""
+        compressed = self._zstd.compress(data)
+        crc = zlib.crc32(data) if self._crcs else 0
+        head = _CHUNK_HEAD.pack(Opcode.CHUNK, _CHUNK_HEAD.size - 9 + len(compressed), start, end, len(data), crc,
+                                len(b"zstd"), b"zstd", len(compressed))
+        chunk_start = self._stream.tell()
+        chunk_length = len(head) + len(compressed)
         index = ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
                            chunk_length=chunk_length, message_index_offsets={}, message_index_length=0,
                            compression="zstd", compressed_size=len(compressed), uncompressed_size=len(data))
+        parts = [head, compressed]
+        at = chunk_start + chunk_length
         if self._message_index:
             for channel, message_index in indices.items():
-                index.message_index_offsets[channel] = chunk_start + rb.count
-                message_index.write(rb)
-        index.message_index_length = rb.count - chunk_length
-        out = rb.end()
+                n = len(message_index.records)
+                record = struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, message_index.channel_id,
+                                     16 * n, *chain.from_iterable(message_index.records))
+                index.message_index_offsets[channel] = at
+                parts.append(record)
+                at += len(record)
+        index.message_index_length = at - chunk_start - chunk_length
+        out = b"".join(parts)
         if self._data_crcs:
             self._w._Writer__data_section_crc = zlib.crc32(out, self._w._Writer__data_section_crc)  # type: ignore[attr-defined]
+        stream = self._stream
         stream.write(out)
         stream.flush()
         self._indices.append(index)
