@@ -22,6 +22,7 @@ import struct
 import threading
 import zlib
 from itertools import chain
+from collections.abc import Callable
 from typing import Any
 
 import zstandard
@@ -73,13 +74,25 @@ class ChunkWorker:
             return None
 
     def submit(self) -> None:
-        """Take the open chunk out of the writer (its builder is left empty) and queue it for writing."""
+        """Queue the open chunk's flush: on the worker, after the jobs queued before, the chunk is taken out of
+        the writer (its builder left empty) and written."""
+        self.run(self._flush)
+
+    def run(self, job: Callable[[], None]) -> None:
+        """Queue `job` for the worker thread, which runs the jobs in order (e.g. appending a second of frames to
+        the open chunk: the writer is then the worker's until `wait` returns)."""
         self._raise()
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="mcap-chunks", daemon=True)
+            self._thread.start()
+        self._queue.put(job)
+
+    def _flush(self) -> None:
+        """On the worker: take the open chunk out of the writer and write it."""
         cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
         if cb.num_messages == 0:
             return
         if self._builder.count:  # bytes outside chunks waiting to be written before this one: not our case
-            self.wait()
             self._w.flush()
             return
         self._stats.chunk_count += 1
@@ -88,10 +101,7 @@ class ChunkWorker:
         cb.message_indices = {}
         cb.message_start_time = cb.message_end_time = 0
         cb.num_messages = 0
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="mcap-chunks", daemon=True)
-            self._thread.start()
-        self._queue.put(job)
+        self._write(*job)
 
     def wait(self) -> None:
         """Return when every queued chunk is in the file (raises the worker's failure, if any)."""
@@ -119,7 +129,7 @@ class ChunkWorker:
                 if job is None:
                     return
                 if self._error is None:
-                    self._write(*job)
+                    job()
             except BaseException as exc:  # kept for the recording's thread, which reports it
                 self._error = exc
             finally:

@@ -191,8 +191,25 @@ class FrameRecords:
         return c.out, c.offsets
 
 
+@dataclass
+class _Held:
+    """One batch's buffers: a row per frame of the doubles, flags and pose states, and the frames' integers."""
+
+    doubles: np.ndarray                       # (capacity, doubles) float64
+    flags: np.ndarray                         # (capacity, 2 * markers) bool
+    states: np.ndarray                        # (capacity, state size) float64
+    rows: tuple[list, list, list, list]       # row views of doubles, doubles after /tf, flags, states (taken once)
+    frames: list[tuple[int, int, int, bool]]  # seq, time (ns), frame number, commanded
+    stated: list[int]                         # the frames added with a pose state
+
+
 class FrameBatch:
     """Frames held until `drain` encodes them together (byte for byte `FrameRecords.encode` of each, in order).
+
+    `take` hands the frames held over as they are (their buffers; the batch goes on with others) and `encode`
+    encodes them, which may happen on another thread (`log_writer.SessionLog` does it on the chunk worker's, while
+    the recording's thread steps the physics); `drain` is `encode(take())`. A taken batch's buffers come back for
+    reuse with `recycle`.
 
     Args:
         records: the session's encoder.
@@ -206,26 +223,32 @@ class FrameBatch:
     def __init__(self, records: FrameRecords, capacity: int,
                  poses: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None, state_size: int = 0):
         self._r = records
-        nm = records._nm
-        self._doubles = np.empty((capacity, records._n_doubles))
-        self._flags = np.empty((capacity, 2 * nm), np.bool_)
-        # Row views taken once (indexing a row builds a new array object every time).
-        self._double_rows = list(self._doubles)
-        self._flag_rows = list(self._flags)
-        self._frames: list[tuple[int, int, int, bool]] = []  # seq, time (ns), frame number, commanded
+        self._capacity = capacity
         self._poses = poses
+        self._state_size = state_size
         self._n_pose = records._double_at["js.p"] // 8  # the /tf doubles at the front of each row: 7 per frame
-        self._rest_rows = list(self._doubles[:, self._n_pose:])
-        self._states = np.empty((capacity, state_size))
-        self._state_rows = list(self._states)
-        self._stated: list[int] = []  # the frames added with a pose state
+        self._free: list[_Held] = []  # buffers given back by `recycle` (list.append and pop are atomic)
+        self._held = self._new()
+
+    def _new(self) -> _Held:
+        if self._free:
+            held = self._free.pop()
+            held.frames, held.stated = [], []
+            return held
+        r, n = self._r, self._capacity
+        doubles = np.empty((n, r._n_doubles))
+        flags = np.empty((n, 2 * r._nm), np.bool_)
+        states = np.empty((n, self._state_size))
+        # Row views taken once (indexing a row builds a new array object every time).
+        rows = (list(doubles), list(doubles[:, self._n_pose:]), list(flags), list(states))
+        return _Held(doubles, flags, states, rows, [], [])
 
     def __len__(self) -> int:
-        return len(self._frames)
+        return len(self._held.frames)
 
     @property
     def full(self) -> bool:
-        return len(self._frames) == len(self._double_rows)
+        return len(self._held.frames) == self._capacity
 
     def add(self, seq: int, t_ns: int, frame: int, trans: np.ndarray | None, quat: np.ndarray | None,
             q: np.ndarray, qd: np.ndarray, effort: np.ndarray, command: np.ndarray | None, detected: np.ndarray,
@@ -234,34 +257,53 @@ class FrameBatch:
         """Hold a frame (the arguments of `FrameRecords.encode`, or `pose_state` (size,) instead of `trans` and
         `quat` when the batch has `poses`; the arrays are copied: the caller may reuse them). Raises IndexError
         when `full`."""
-        i = len(self._frames)
-        r = self._r
+        held = self._held
+        i = len(held.frames)
+        double_rows, rest_rows, flag_rows, state_rows = held.rows
         commanded = command is not None
-        command = r._no_command if command is None else command
+        if not commanded:
+            command = self._r._no_command
         if pose_state is None:
             np.concatenate((trans.ravel(), quat.ravel(), q, qd, effort, command, uv.ravel(), xyz.ravel(),  # type: ignore[union-attr]
-                            xyz_true.ravel()), out=self._double_rows[i])
+                            xyz_true.ravel()), out=double_rows[i])
         else:
-            np.concatenate((q, qd, effort, command, uv.ravel(), xyz.ravel(), xyz_true.ravel()), out=self._rest_rows[i])
-            np.copyto(self._state_rows[i], pose_state)
-            self._stated.append(i)
-        np.concatenate((detected, in_image), out=self._flag_rows[i], casting="unsafe")
-        self._frames.append((seq, t_ns, frame, commanded))
+            np.concatenate((q, qd, effort, command, uv.ravel(), xyz.ravel(), xyz_true.ravel()), out=rest_rows[i])
+            np.copyto(state_rows[i], pose_state)
+            held.stated.append(i)
+        np.concatenate((detected, in_image), out=flag_rows[i], casting="unsafe")
+        held.frames.append((seq, t_ns, frame, commanded))
+
+    def take(self) -> _Held:
+        """The frames held, handed over (for `encode`); the batch is then empty, with other buffers."""
+        held, self._held = self._held, self._new()
+        return held
+
+    def recycle(self, held: _Held) -> None:
+        """Give a taken batch's buffers back once `encode` is done with them."""
+        self._free.append(held)
 
     def drain(self) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
         """The held frames' records, one after the other, and per frame (time ns, its start in the bytes, its
         records' offsets from that start as `FrameRecords.encode` gives them); the batch is then empty."""
-        frames, self._frames = self._frames, []
+        held = self.take()
+        try:
+            return self.encode(held)
+        finally:
+            self.recycle(held)
+
+    def encode(self, held: _Held) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
+        """`drain`'s result for taken frames (`take`)."""
+        frames = held.frames
         if not frames:
             return b"", []
-        if self._stated:
-            stated, self._stated = self._stated, []
+        if held.stated:
+            stated = held.stated
             rows = stated if len(stated) < len(frames) else slice(0, len(frames))
-            trans, quat = self._poses(self._states[rows])  # type: ignore[misc]
+            trans, quat = self._poses(held.states[rows])  # type: ignore[misc]
             n = len(stated)
-            self._doubles[rows, :self._n_pose] = np.concatenate((trans.reshape(n, -1), quat.reshape(n, -1)), axis=1)
+            held.doubles[rows, :self._n_pose] = np.concatenate((trans.reshape(n, -1), quat.reshape(n, -1)), axis=1)
         r, nm = self._r, self._r._nm
-        detected = self._flags[:len(frames), :nm].tobytes()
+        detected = held.flags[:len(frames), :nm].tobytes()
         groups: dict[tuple, list[int]] = {}
         ints: list[bytes] = []
         for i, (seq, t_ns, frame, commanded) in enumerate(frames):
@@ -275,8 +317,8 @@ class FrameBatch:
             c = r._cache.get(key) or r._compile(*key)
             const_at = len(c.pool) - c.offsets[-1]
             pool = np.empty((len(members), len(c.pool)), np.uint8)
-            pool[:, :flags_at] = self._doubles[members].view(np.uint8)
-            pool[:, flags_at:ints_at] = self._flags[members].view(np.uint8)
+            pool[:, :flags_at] = held.doubles[members].view(np.uint8)
+            pool[:, flags_at:ints_at] = held.flags[members].view(np.uint8)
             pool[:, ints_at:const_at] = np.frombuffer(b"".join([ints[i] for i in members]), np.uint8).reshape(
                 len(members), -1)
             pool[:, const_at:] = c.pool[const_at:]

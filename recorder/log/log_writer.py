@@ -7,7 +7,9 @@ frame up to the last flush.
 The per-frame path is the recording's hot loop: a frame's five message records (payloads and MCAP heads) are
 gathered from one byte template (`frame_records`, over `pb_encode`'s payload templates) and go straight into the
 writer's open chunk with one write (`_ChunkAppender`), which does what `mcap.writer.Writer.add_message` does for
-each message without building a record object per message.
+each message without building a record object per message. Per frame the recording's thread only copies the
+frame's numbers into a batch (`frame_records.FrameBatch`); each second of frames is encoded, appended to the
+chunk, compressed and written on the chunk worker's thread (`chunk_worker`), in order.
 """
 
 from __future__ import annotations
@@ -254,8 +256,8 @@ class SessionLog:
         self._batch = FrameBatch(self._records, self.flush_every, poses, pose_state_size) \
             if self._append is not None else None
         self._worker = ChunkWorker.attach(w, self._stream, str(self.path)) if fast else None
-        if self._append is not None and self._worker is not None:
-            self._append.before_finalize = self._worker.wait
+        # With a worker, the frames go into the chunk on the worker's thread, after every chunk queued before
+        # them: nothing is pending when one of them fills the chunk.
 
     def _schema(self, cls: Any) -> int:
         return self._w.register_schema(name=cls.DESCRIPTOR.full_name, encoding=SchemaEncoding.Protobuf,
@@ -263,9 +265,8 @@ class SessionLog:
 
     def _add(self, topic: str, t_ns: int, data: bytes) -> None:
         self._drain()  # the frames held go first: the file's records stay in the order they were logged
-        if self._worker is not None and \
-                self._w._Writer__chunk_builder.count + len(data) + 64 > self._chunk_size:  # type: ignore[attr-defined]
-            self._worker.wait()  # the writer may finalize the chunk itself: no chunk may be pending then
+        if self._worker is not None:
+            self._worker.wait()  # the writer is the worker's while it has jobs
         seq = self._seq[topic]
         self._seq[topic] = seq + 1
         self._w.add_message(channel_id=self._ch[topic], log_time=t_ns, publish_time=t_ns, sequence=seq, data=data)
@@ -310,10 +311,23 @@ class SessionLog:
             self.flush()
 
     def _drain(self) -> None:
-        """Encode the frames held and append them to the open chunk."""
-        if self._batch is not None and len(self._batch):
-            data, frames = self._batch.drain()
+        """Encode the frames held and append them to the open chunk: on the worker's thread when there is one
+        (queued after the chunks before them, the batch goes on with other buffers meanwhile)."""
+        batch = self._batch
+        if batch is None or not len(batch):
+            return
+        if self._worker is None:
+            data, frames = batch.drain()
             self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
+            return
+        held = batch.take()
+
+        def append() -> None:  # on the worker
+            data, frames = batch.encode(held)
+            batch.recycle(held)
+            self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
+
+        self._worker.run(append)
 
     def flush(self) -> None:
         """Close the open chunk and flush it to the file (on the worker thread: `wait` for it to be there)."""
@@ -348,6 +362,8 @@ class SessionLog:
         """Register a JSON-encoded topic of a behaviour's own (e.g. `/attention/saliency`); write with `json`."""
         if topic in self._ch:
             raise ValueError(f"topic {topic} is registered already")
+        self._drain()
+        self.wait()  # registering writes into the open chunk
         schema = self._w.register_schema(name=schema_name, encoding=SchemaEncoding.JSONSchema,
                                          data=json_schema.encode())
         self._ch[topic] = self._w.register_channel(topic=topic, message_encoding=MessageEncoding.JSON,
