@@ -21,7 +21,7 @@ from sensorimotor.recorder.world.robot_file import FileRobot, watched_robot
 from sensorimotor.recorder.world.scene import SceneCamera
 from sensorimotor.recorder.robots import NAO_RIGHT_BABBLE_DEG, nao_babble_deg
 from sensorimotor.recorder.perception.vision import Observation
-from sensorimotor.recorder.world.world import World
+from sensorimotor.recorder.world.world import World, _as_slice
 
 STRATEGIES = ("pr", "rw", "irw", "goal")  # goal: goal babbling in hand space (`goal.GoalBabbler`)
 #: Babbling ranges (deg) of the right arm, ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll (thesis App. A).
@@ -154,6 +154,7 @@ class BabblingBehaviour:
         resolved = self.params.resolved(cfg.arm, world.lower[arm_idx], world.upper[arm_idx])
         self.babbler = self._babbler(resolved, rng, world, cfg.effector)
         self.arm_idx = arm_idx
+        self._arm_slot = _as_slice(arm_idx)  # a slice when the joints are contiguous: a cheaper assignment per frame
         q0 = world.rest_pose()
         q0[arm_idx] = resolved.start
         self.targets = q0.copy()
@@ -177,6 +178,7 @@ class BabblingBehaviour:
         resolved = self.params.resolved(None, world.lower[idx], world.upper[idx], np.array(robot.spec.babble_ranges))
         self.babbler = self._babbler(resolved, rng, world, robot.spec.markers[0])
         self.arm_idx = idx
+        self._arm_slot = span
         q0 = world.rest_pose()
         q0[idx] = resolved.start
         self.targets = q0.copy()
@@ -210,5 +212,5 @@ class BabblingBehaviour:
             row = self.effector_row
             self.babbler.observe(obs.xyz[row] if obs.detected[row] else None)  # type: ignore[union-attr]
         # frame / fps, not t: the babbler's period grid is compared on the same floats as always.
-        self.targets[self.arm_idx] = self.babbler.update(frame / self.fps)
+        self.targets[self._arm_slot] = self.babbler.update(frame / self.fps)
         return Action(self.targets)

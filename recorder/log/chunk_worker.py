@@ -76,7 +76,7 @@ class ChunkWorker:
     def submit(self) -> None:
         """Queue the open chunk's flush: on the worker, after the jobs queued before, the chunk is taken out of
         the writer (its builder left empty) and written."""
-        self.run(self._flush)
+        self.run(self.flush_now)
 
     def run(self, job: Callable[[], None]) -> None:
         """Queue `job` for the worker thread, which runs the jobs in order (e.g. appending a second of frames to
@@ -87,8 +87,8 @@ class ChunkWorker:
             self._thread.start()
         self._queue.put(job)
 
-    def _flush(self) -> None:
-        """On the worker: take the open chunk out of the writer and write it."""
+    def flush_now(self) -> None:
+        """On the worker (within a job): take the open chunk out of the writer and write it."""
         cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
         if cb.num_messages == 0:
             return

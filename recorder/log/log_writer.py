@@ -310,32 +310,36 @@ class SessionLog:
         if self.frames_written % self.flush_every == 0:
             self.flush()
 
-    def _drain(self) -> None:
+    def _drain(self, then_flush: bool = False) -> None:
         """Encode the frames held and append them to the open chunk: on the worker's thread when there is one
-        (queued after the chunks before them, the batch goes on with other buffers meanwhile)."""
+        (queued after the chunks before them, the batch goes on with other buffers meanwhile); with `then_flush`,
+        the chunk's flush follows in the same job."""
         batch = self._batch
-        if batch is None or not len(batch):
-            return
-        if self._worker is None:
-            data, frames = batch.drain()
-            self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
+        if self._worker is None or batch is None or not len(batch):
+            if batch is not None and len(batch):
+                data, frames = batch.drain()
+                self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
+            if then_flush:
+                if self._worker is not None:
+                    self._worker.submit()
+                else:
+                    self._w.flush()
             return
         held = batch.take()
+        worker = self._worker
 
         def append() -> None:  # on the worker
             data, frames = batch.encode(held)
             batch.recycle(held)
             self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
+            if then_flush:
+                worker.flush_now()
 
-        self._worker.run(append)
+        worker.run(append)
 
     def flush(self) -> None:
         """Close the open chunk and flush it to the file (on the worker thread: `wait` for it to be there)."""
-        self._drain()
-        if self._worker is not None:
-            self._worker.submit()
-        else:
-            self._w.flush()
+        self._drain(then_flush=True)
 
     def wait(self) -> None:
         """Return when every flushed chunk is in the file."""

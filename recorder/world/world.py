@@ -172,7 +172,8 @@ class World:
     def local_pose_state(self) -> np.ndarray:
         """What `local_poses` is computed from, as one flat float64 array (the hinge joints' positions, then the
         mocap bodies' positions and quaternions): `local_poses_many` of such arrays gives `local_poses` of each
-        state, bit for bit. Only when `local_poses_batched`. A buffer reused by the next call: copy it to keep."""
+        state, bit for bit. Only when `local_poses_batched`. A buffer reused by the next call, or a view of
+        `qpos` when the state is a run of it: copy it to keep."""
         if self._local is None:
             self._local = _LocalPoses(self.model)
         return self._local.state(self.data)
@@ -267,6 +268,8 @@ class _LocalPoses:
         """The hinge positions (k,), the mocap positions (m, 3) and quaternions (m, 4), flat in one buffer."""
         if d is not self._d:
             self._d, self._qpos = d, d.qpos
+        if not len(self.mocap) and isinstance(self._qadr, slice):  # the state is a run of qpos: a view of it
+            return self._qpos[self._qadr]
         q, pos, quat = self._state_parts
         np.copyto(q, self._qpos[self._qadr])
         if len(self.mocap):
