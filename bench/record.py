@@ -9,7 +9,9 @@ recording's joint positions bit for bit (same model, same steps, same contacts: 
 around the physics). Each round times
 both the wall clock (`time.perf_counter`) and the process's CPU time (`time.process_time`, which time spent
 waiting for a core does not inflate). It prints, from the medians over the rounds: simulated seconds per wall
-second of each; `cpu_ratio=X.XX` (recording vs physics in CPU time); and on the last line `ratio=X.XX`, the
+second of each; `thread_ratio=X.XX` (physics vs the recording's own thread, in CPU time: what the wall ratio
+becomes when the chunk worker's thread has a core of its own, as on an idle 2-core machine); `cpu_ratio=X.XX`
+(recording, both its threads, vs physics in CPU time); and on the last line `ratio=X.XX`, the
 wall-clock ratio of the medians, the one the README quotes. Before that it prints detections per second for PR,
 RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63), for several seeds and their mean
 (a random walk's detection rate varies a lot with the seed: it can wander out of view for minutes).
@@ -125,17 +127,18 @@ def bare_physics(c: Controls, per_step: bool = False) -> tuple[float, float, boo
 
 
 def recording(seconds: float, out: Path, strategy: str = "rw", seed: int = 0,
-              robot_file: Path | None = None) -> tuple[float, float, float]:
-    """Wall and CPU seconds of recording `seconds` simulated, and detections per simulated second."""
-    c0 = time.process_time()
+              robot_file: Path | None = None) -> tuple[float, float, float, float]:
+    """Wall, CPU (the process's) and the recording thread's CPU seconds of recording `seconds` simulated, and
+    detections per simulated second."""
+    c0, t0 = time.process_time(), time.thread_time()
     s = record_session(BabbleConfig(arm="left", strategy=strategy, duration=seconds, seed=seed,
                                     robot_file=str(robot_file) if robot_file else None), out)
-    return s.wall_time, time.process_time() - c0, s.detections_per_s
+    return s.wall_time, time.process_time() - c0, time.thread_time() - t0, s.detections_per_s
 
 
-def _rounds(runs: dict, rounds: int) -> dict[str, list[tuple[float, float]]]:
-    """(wall, cpu) seconds per round of each of `runs`, in alternating order (forward, backward, ...)."""
-    times: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
+def _rounds(runs: dict, rounds: int) -> dict[str, list[tuple[float, float, float]]]:
+    """(wall, cpu, thread cpu) seconds per round of each of `runs`, in alternating order (forward, backward, ...)."""
+    times: dict[str, list[tuple[float, float, float]]] = {k: [] for k in runs}
     order = list(runs)
     for r in range(rounds):
         for k in (order if r % 2 == 0 else order[::-1]):
@@ -143,26 +146,26 @@ def _rounds(runs: dict, rounds: int) -> dict[str, list[tuple[float, float]]]:
     return times
 
 
-def _replay(c: Controls, per_step: bool = False) -> tuple[float, float]:
+def _replay(c: Controls, per_step: bool = False) -> tuple[float, float, float]:
     wall, cpu, same = bare_physics(c, per_step)
     if not same:  # the comparison would be of different physics
         raise RuntimeError("the bare replay did not reproduce the recording's joint positions")
-    return wall, cpu
+    return wall, cpu, cpu  # (one thread)
 
 
-def speed_rounds(seconds: float, rounds: int, out: Path) -> dict[str, list[tuple[float, float]]]:
+def speed_rounds(seconds: float, rounds: int, out: Path) -> dict[str, list[tuple[float, float, float]]]:
     """(wall, cpu) seconds per round of recording and of bare physics replaying its controls, alternating."""
     recording(2.0, out)  # warm up: imports, caches
     c = controls(seconds, out)
-    runs = {"record": lambda: recording(seconds, out)[:2], "bare": lambda: _replay(c),
+    runs = {"record": lambda: recording(seconds, out)[:3], "bare": lambda: _replay(c),
             "per_step": lambda: _replay(c, per_step=True)}
     return _rounds(runs, rounds)
 
 
-def arm_rounds(seconds: float, rounds: int, out: Path, robot_file: Path) -> dict[str, list[tuple[float, float]]]:
+def arm_rounds(seconds: float, rounds: int, out: Path, robot_file: Path) -> dict[str, list[tuple[float, float, float]]]:
     """(wall, cpu) seconds per round of recording `robot_file`'s robot and of its bare physics, alternating."""
     c = controls(seconds, out, robot_file=robot_file)  # (also the warm-up)
-    runs = {"record": lambda: recording(seconds, out, robot_file=robot_file)[:2], "bare": lambda: _replay(c)}
+    runs = {"record": lambda: recording(seconds, out, robot_file=robot_file)[:3], "bare": lambda: _replay(c)}
     return _rounds(runs, rounds)
 
 
@@ -202,7 +205,7 @@ def main() -> None:
         out = Path(tmp) / "bench.mcap"
         if args.minutes > 0:
             for strategy in ("pr", "rw", "irw"):
-                rates = [recording(args.minutes * 60, out, strategy, seed)[2] for seed in range(args.seeds)]
+                rates = [recording(args.minutes * 60, out, strategy, seed)[3] for seed in range(args.seeds)]
                 each = " ".join(f"{r:.2f}" for r in rates)
                 print(f"detections/s {strategy}: mean {np.mean(rates):.2f} (seeds 0-{args.seeds - 1}: {each}; "
                       f"thesis {THESIS[strategy]:.2f}) over {args.minutes:g} min")
@@ -211,9 +214,10 @@ def main() -> None:
         if args.perception_seconds > 0:
             os.environ.setdefault("MUJOCO_GL", "egl")
             seen, stages = perception(args.perception_seconds, out)
-            bare, bare_cpu = _replay(controls(args.perception_seconds, out))
-    wall = {k: statistics.median(w for w, _ in v) for k, v in times.items()}
-    cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
+            bare, bare_cpu, _ = _replay(controls(args.perception_seconds, out))
+    wall = {k: statistics.median(w for w, _, _ in v) for k, v in times.items()}
+    cpu = {k: statistics.median(c for _, c, _ in v) for k, v in times.items()}
+    thread = {k: statistics.median(t for _, _, t in v) for k, v in times.items()}
     frames = args.seconds * 25
     load = os.getloadavg()[0]
     print(f"median of {args.rounds} alternating rounds of {args.seconds:g} simulated s (load average {load:.1f}, "
@@ -225,9 +229,12 @@ def main() -> None:
           f"{cpu['per_step'] / cpu['record']:.2f} (CPU)")
     pairs = [b[0] / r[0] for r, b in zip(times["record"], times["bare"])]
     print(f"per-round wall ratios: {' '.join(f'{p:.2f}' for p in pairs)}")
+    print(f"recording thread alone: {thread['record'] / frames * 1e6:.0f} us CPU per frame (the chunk worker's "
+          f"thread: {(cpu['record'] - thread['record']) / frames * 1e6:.0f})")
+    print(f"thread_ratio={thread['bare'] / thread['record']:.2f}")
     print(f"cpu_ratio={cpu['bare'] / cpu['record']:.2f}")
     print(f"ratio={wall['bare'] / wall['record']:.2f}")
-    arm_wall = {k: statistics.median(w for w, _ in v) for k, v in arm.items()}
+    arm_wall = {k: statistics.median(w for w, _, _ in v) for k, v in arm.items()}
     print(f"{args.robot_file.name}: record babble {args.seconds / arm_wall['record']:.1f} sim-s/s, bare physics "
           f"{args.seconds / arm_wall['bare']:.1f} sim-s/s")
     print(f"arm_ratio={arm_wall['bare'] / arm_wall['record']:.2f}")
