@@ -193,12 +193,11 @@ class FrameRecords:
 
 @dataclass
 class _Held:
-    """One batch's buffers: a row per frame of the doubles, flags and pose states, and the frames' integers."""
+    """One batch's buffers: a float64 row per frame of [doubles | flags (0 or 1) | pose state], filled by one
+    `np.concatenate` per frame, and the frames' integers."""
 
-    doubles: np.ndarray                       # (capacity, doubles) float64
-    flags: np.ndarray                         # (capacity, 2 * markers) bool
-    states: np.ndarray                        # (capacity, state size) float64
-    rows: tuple[list, list, list, list]       # row views of doubles, doubles after /tf, flags, states (taken once)
+    buf: np.ndarray                           # (capacity, doubles + 2 * markers + state size) float64
+    rows: tuple[list, list]                   # row views up to the flags' end, and from the /tf doubles' end
     frames: list[tuple[int, int, int, bool]]  # seq, time (ns), frame number, commanded
     stated: list[int]                         # the frames added with a pose state
 
@@ -235,13 +234,11 @@ class FrameBatch:
             held = self._free.pop()
             held.frames, held.stated = [], []
             return held
-        r, n = self._r, self._capacity
-        doubles = np.empty((n, r._n_doubles))
-        flags = np.empty((n, 2 * r._nm), np.bool_)
-        states = np.empty((n, self._state_size))
+        r = self._r
+        buf = np.empty((self._capacity, r._n_doubles + 2 * r._nm + self._state_size))
         # Row views taken once (indexing a row builds a new array object every time).
-        rows = (list(doubles), list(doubles[:, self._n_pose:]), list(flags), list(states))
-        return _Held(doubles, flags, states, rows, [], [])
+        rows = (list(buf[:, :r._n_doubles + 2 * r._nm]), list(buf[:, self._n_pose:]))
+        return _Held(buf, rows, [], [])
 
     def __len__(self) -> int:
         return len(self._held.frames)
@@ -259,18 +256,16 @@ class FrameBatch:
         when `full`."""
         held = self._held
         i = len(held.frames)
-        double_rows, rest_rows, flag_rows, state_rows = held.rows
         commanded = command is not None
         if not commanded:
             command = self._r._no_command
         if pose_state is None:
             np.concatenate((trans.ravel(), quat.ravel(), q, qd, effort, command, uv.ravel(), xyz.ravel(),  # type: ignore[union-attr]
-                            xyz_true.ravel()), out=double_rows[i])
+                            xyz_true.ravel(), detected, in_image), out=held.rows[0][i])
         else:
-            np.concatenate((q, qd, effort, command, uv.ravel(), xyz.ravel(), xyz_true.ravel()), out=rest_rows[i])
-            np.copyto(state_rows[i], pose_state)
+            np.concatenate((q, qd, effort, command, uv.ravel(), xyz.ravel(), xyz_true.ravel(), detected, in_image,
+                            pose_state), out=held.rows[1][i])
             held.stated.append(i)
-        np.concatenate((detected, in_image), out=flag_rows[i], casting="unsafe")
         held.frames.append((seq, t_ns, frame, commanded))
 
     def take(self) -> _Held:
@@ -296,14 +291,15 @@ class FrameBatch:
         frames = held.frames
         if not frames:
             return b"", []
+        r, nm = self._r, self._r._nm
+        buf, nd = held.buf, r._n_doubles
         if held.stated:
             stated = held.stated
             rows = stated if len(stated) < len(frames) else slice(0, len(frames))
-            trans, quat = self._poses(held.states[rows])  # type: ignore[misc]
+            trans, quat = self._poses(buf[rows, nd + 2 * nm:])  # type: ignore[misc]
             n = len(stated)
-            held.doubles[rows, :self._n_pose] = np.concatenate((trans.reshape(n, -1), quat.reshape(n, -1)), axis=1)
-        r, nm = self._r, self._r._nm
-        detected = held.flags[:len(frames), :nm].tobytes()
+            buf[rows, :self._n_pose] = np.concatenate((trans.reshape(n, -1), quat.reshape(n, -1)), axis=1)
+        detected = (buf[:len(frames), nd:nd + nm] != 0).tobytes()
         groups: dict[tuple, list[int]] = {}
         ints: list[bytes] = []
         for i, (seq, t_ns, frame, commanded) in enumerate(frames):
@@ -317,8 +313,9 @@ class FrameBatch:
             c = r._cache.get(key) or r._compile(*key)
             const_at = len(c.pool) - c.offsets[-1]
             pool = np.empty((len(members), len(c.pool)), np.uint8)
-            pool[:, :flags_at] = held.doubles[members].view(np.uint8)
-            pool[:, flags_at:ints_at] = held.flags[members].view(np.uint8)
+            held_rows = buf[members]
+            pool[:, :flags_at] = held_rows[:, :nd].view(np.uint8)
+            pool[:, flags_at:ints_at] = held_rows[:, nd:nd + 2 * nm]  # 0.0 or 1.0: the bools' bytes
             pool[:, ints_at:const_at] = np.frombuffer(b"".join([ints[i] for i in members]), np.uint8).reshape(
                 len(members), -1)
             pool[:, const_at:] = c.pool[const_at:]
