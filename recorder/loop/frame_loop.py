@@ -194,6 +194,11 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator
     # MjData's arrays as views taken once (each attribute access builds a new array object; the memory is the same)
     qpos, qvel, force, ctrl, xpos = d.qpos, d.qvel, d.actuator_force, d.ctrl, d.xpos
+    # The setpoints live in ctrl itself when the actuators are a run of it (set_pose put them at q0): no copy
+    # per frame.
+    in_ctrl = isinstance(actuator, slice) and np.array_equal(ctrl[actuator], setpoint)
+    if in_ctrl:
+        setpoint = ctrl[actuator]
     track = setup.track_effector and gaze is not None
     try:
         log.log(0, setup.intro or f"{cfg.kind}: {setup.label}, seed {cfg.seed}, effector {setup.effector}")
@@ -234,7 +239,8 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
             np.minimum(delta, max_step, out=delta)
             np.maximum(delta, min_step, out=delta)
             setpoint += delta
-            ctrl[actuator] = setpoint
+            if not in_ctrl:
+                ctrl[actuator] = setpoint
             if action.drive is None:
                 mujoco.mj_step(m, d, nstep=steps)
             else:
