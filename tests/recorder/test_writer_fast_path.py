@@ -147,6 +147,46 @@ def test_a_batch_of_frames_is_each_frame_encoded_alone_one_after_the_other(frame
     assert len(batch) == 0 and batch.drain() == (b"", [])
 
 
+def test_a_taken_batch_encodes_elsewhere_while_the_batch_goes_on_and_its_buffers_come_back():
+    """The log writer takes each second of frames out of the batch and encodes it on the chunk worker's thread
+    while the recording fills the batch again: each taken second encodes to what `drain` gives for those frames
+    alone, whatever was added after it, and a recycled second's buffers are filled again."""
+    import threading
+
+    names, joints, ids = [("world", "torso")], ["a", "b"], ["m1", "m2"]
+    rng = np.random.default_rng(3)
+    frames = [(i, i * 40_000_000, i, rng.normal(size=(1, 3)), rng.normal(size=(1, 4)), rng.normal(size=2),
+               rng.normal(size=2), rng.normal(size=2), None if i % 4 == 0 else rng.normal(size=2),
+               rng.random(2) < 0.5, rng.random(2) < 0.8, rng.normal(size=(2, 2)), rng.normal(size=(2, 3)),
+               rng.normal(size=(2, 3))) for i in range(15)]
+
+    def batch():
+        return FrameBatch(FrameRecords(names, joints, ids, "torso", channels=(1, 2, 3, 4, 5)), capacity=5)
+
+    expected = []
+    alone = batch()
+    for k in range(3):
+        for f in frames[5 * k:5 * k + 5]:
+            alone.add(*f)
+        expected.append(alone.drain())
+    b = batch()
+    taken, got = [], {}
+    for k in range(3):
+        for f in frames[5 * k:5 * k + 5]:
+            b.add(*f)
+        taken.append(b.take())
+        if k == 0:  # the first second is encoded on another thread while the second one is added
+            worker = threading.Thread(target=lambda: got.setdefault(0, b.encode(taken[0])))
+            worker.start()
+        if k == 1:
+            worker.join()
+            b.recycle(taken[0])
+    got[1], got[2] = b.encode(taken[1]), b.encode(taken[2])
+    assert [got[k] for k in range(3)] == expected
+    b.add(*frames[0])
+    assert b.take() is taken[0]  # the next second is held in the first one's buffers, given back
+
+
 def test_varint_matches_protobuf():
     for n in (1, 127, 128, 300, 2**31, 2**63 - 1):  # (protobuf omits a 0)
         msg = S.MarkerObservations(frame=n)
