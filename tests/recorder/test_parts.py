@@ -140,4 +140,4 @@ def test_local_poses_of_many_states_at_once_are_those_of_each_state_bit_for_bit(
         assert t.tobytes() == t2.tobytes() and q.tobytes() == q2.tobytes()
     assert not np.array_equal(quat[0], quat[1])  # the states differ: the comparison compares something
     # Without mocap bodies the state is a run of qpos, handed out as a view of it (no copy per frame).
-    assert np.shares_memory(world.local_pose_state(), d.qpos) == (kind == "nao")
+    assert np.shares_memory(world.local_pose_state(), d.qpos) == (m.nmocap == 0)
