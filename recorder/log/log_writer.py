@@ -157,6 +157,8 @@ class _ChunkAppender:
                    channels: Sequence[int]) -> None:
         """Several frames' records (`FrameBatch.drain`): `data` holds frame k's records from frames[k][1], at
         offsets frames[k][2] from there, at time frames[k][0]; what `add_frame` of each in turn does."""
+        if not frames:
+            return
         cb = self._cb
         buf = cb.record_writer._buffer
         start = buf.tell()
@@ -170,17 +172,18 @@ class _ChunkAppender:
             self._records = [self._index(ch).records for ch in channels]
             self._first = cb.message_indices[channels[0]]
         stats, counts = self._stats, self._stats.channel_message_counts
-        n = len(channels)
-        for t, at, offsets in frames:
-            stats.message_start_time = t if stats.message_count == 0 else min(t, stats.message_start_time)
-            stats.message_end_time = max(t, stats.message_end_time)
-            stats.message_count += n
-            cb.message_start_time = t if cb.num_messages == 0 else min(cb.message_start_time, t)
-            cb.message_end_time = max(cb.message_end_time, t)
-            cb.num_messages += n
-            base = start + at
-            for records, offset in zip(self._records, offsets):
-                records.append((t, base + offset))
+        # What `add_frame` of each frame in turn leaves: the earliest and latest times, the counts, and per
+        # channel its (time, offset) index entries in frame order.
+        times = [t for t, _, _ in frames]
+        first_t, last_t = min(times), max(times)
+        stats.message_start_time = first_t if stats.message_count == 0 else min(first_t, stats.message_start_time)
+        stats.message_end_time = max(last_t, stats.message_end_time)
+        stats.message_count += len(channels) * len(frames)
+        cb.message_start_time = first_t if cb.num_messages == 0 else min(cb.message_start_time, first_t)
+        cb.message_end_time = max(cb.message_end_time, last_t)
+        cb.num_messages += len(channels) * len(frames)
+        for k, records in enumerate(self._records):
+            records.extend([(t, start + at + offsets[k]) for t, at, offsets in frames])
         for channel in channels:
             counts[channel] += len(frames)
         buf.write(data)
