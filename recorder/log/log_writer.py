@@ -7,7 +7,9 @@ frame up to the last flush.
 The per-frame path is the recording's hot loop: a frame's five message records (payloads and MCAP heads) are
 gathered from one byte template (`frame_records`, over `pb_encode`'s payload templates) and go straight into the
 writer's open chunk with one write (`_ChunkAppender`), which does what `mcap.writer.Writer.add_message` does for
-each message without building a record object per message.
+each message without building a record object per message. Per frame the recording's thread only copies the
+frame's numbers into a batch (`frame_records.FrameBatch`); each second of frames is encoded, appended to the
+chunk, compressed and written on the chunk worker's thread (`chunk_worker`), in order.
 """
 
 from __future__ import annotations
@@ -155,6 +157,8 @@ class _ChunkAppender:
                    channels: Sequence[int]) -> None:
         """Several frames' records (`FrameBatch.drain`): `data` holds frame k's records from frames[k][1], at
         offsets frames[k][2] from there, at time frames[k][0]; what `add_frame` of each in turn does."""
+        if not frames:
+            return
         cb = self._cb
         buf = cb.record_writer._buffer
         start = buf.tell()
@@ -168,17 +172,18 @@ class _ChunkAppender:
             self._records = [self._index(ch).records for ch in channels]
             self._first = cb.message_indices[channels[0]]
         stats, counts = self._stats, self._stats.channel_message_counts
-        n = len(channels)
-        for t, at, offsets in frames:
-            stats.message_start_time = t if stats.message_count == 0 else min(t, stats.message_start_time)
-            stats.message_end_time = max(t, stats.message_end_time)
-            stats.message_count += n
-            cb.message_start_time = t if cb.num_messages == 0 else min(cb.message_start_time, t)
-            cb.message_end_time = max(cb.message_end_time, t)
-            cb.num_messages += n
-            base = start + at
-            for records, offset in zip(self._records, offsets):
-                records.append((t, base + offset))
+        # What `add_frame` of each frame in turn leaves: the earliest and latest times, the counts, and per
+        # channel its (time, offset) index entries in frame order.
+        times = [t for t, _, _ in frames]
+        first_t, last_t = min(times), max(times)
+        stats.message_start_time = first_t if stats.message_count == 0 else min(first_t, stats.message_start_time)
+        stats.message_end_time = max(last_t, stats.message_end_time)
+        stats.message_count += len(channels) * len(frames)
+        cb.message_start_time = first_t if cb.num_messages == 0 else min(cb.message_start_time, first_t)
+        cb.message_end_time = max(cb.message_end_time, last_t)
+        cb.num_messages += len(channels) * len(frames)
+        for k, records in enumerate(self._records):
+            records.extend([(t, start + at + offsets[k]) for t, at, offsets in frames])
         for channel in channels:
             counts[channel] += len(frames)
         buf.write(data)
@@ -254,8 +259,8 @@ class SessionLog:
         self._batch = FrameBatch(self._records, self.flush_every, poses, pose_state_size) \
             if self._append is not None else None
         self._worker = ChunkWorker.attach(w, self._stream, str(self.path)) if fast else None
-        if self._append is not None and self._worker is not None:
-            self._append.before_finalize = self._worker.wait
+        # With a worker, the frames go into the chunk on the worker's thread, after every chunk queued before
+        # them: nothing is pending when one of them fills the chunk.
 
     def _schema(self, cls: Any) -> int:
         return self._w.register_schema(name=cls.DESCRIPTOR.full_name, encoding=SchemaEncoding.Protobuf,
@@ -263,9 +268,8 @@ class SessionLog:
 
     def _add(self, topic: str, t_ns: int, data: bytes) -> None:
         self._drain()  # the frames held go first: the file's records stay in the order they were logged
-        if self._worker is not None and \
-                self._w._Writer__chunk_builder.count + len(data) + 64 > self._chunk_size:  # type: ignore[attr-defined]
-            self._worker.wait()  # the writer may finalize the chunk itself: no chunk may be pending then
+        if self._worker is not None:
+            self._worker.wait()  # the writer is the worker's while it has jobs
         seq = self._seq[topic]
         self._seq[topic] = seq + 1
         self._w.add_message(channel_id=self._ch[topic], log_time=t_ns, publish_time=t_ns, sequence=seq, data=data)
@@ -309,19 +313,36 @@ class SessionLog:
         if self.frames_written % self.flush_every == 0:
             self.flush()
 
-    def _drain(self) -> None:
-        """Encode the frames held and append them to the open chunk."""
-        if self._batch is not None and len(self._batch):
-            data, frames = self._batch.drain()
+    def _drain(self, then_flush: bool = False) -> None:
+        """Encode the frames held and append them to the open chunk: on the worker's thread when there is one
+        (queued after the chunks before them, the batch goes on with other buffers meanwhile); with `then_flush`,
+        the chunk's flush follows in the same job."""
+        batch = self._batch
+        if self._worker is None or batch is None or not len(batch):
+            if batch is not None and len(batch):
+                data, frames = batch.drain()
+                self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
+            if then_flush:
+                if self._worker is not None:
+                    self._worker.submit()
+                else:
+                    self._w.flush()
+            return
+        held = batch.take()
+        worker = self._worker
+
+        def append() -> None:  # on the worker
+            data, frames = batch.encode(held)
+            batch.recycle(held)
             self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
+            if then_flush:
+                worker.flush_now()
+
+        worker.run(append)
 
     def flush(self) -> None:
         """Close the open chunk and flush it to the file (on the worker thread: `wait` for it to be there)."""
-        self._drain()
-        if self._worker is not None:
-            self._worker.submit()
-        else:
-            self._w.flush()
+        self._drain(then_flush=True)
 
     def wait(self) -> None:
         """Return when every flushed chunk is in the file."""
@@ -348,6 +369,8 @@ class SessionLog:
         """Register a JSON-encoded topic of a behaviour's own (e.g. `/attention/saliency`); write with `json`."""
         if topic in self._ch:
             raise ValueError(f"topic {topic} is registered already")
+        self._drain()
+        self.wait()  # registering writes into the open chunk
         schema = self._w.register_schema(name=schema_name, encoding=SchemaEncoding.JSONSchema,
                                          data=json_schema.encode())
         self._ch[topic] = self._w.register_channel(topic=topic, message_encoding=MessageEncoding.JSON,
