@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 import types
 from pathlib import Path
 
 import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))  # the _hmm_oracle helper beside this file
 
 
 # `cli` and `quick_run` (one quick run per experiment per test run) are in tests/conftest.py: tests/test_ray.py

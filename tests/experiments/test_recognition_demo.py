@@ -9,7 +9,7 @@ import json
 
 import numpy as np
 import pytest
-from scipy.special import logsumexp
+from _hmm_oracle import oracle_matrix, oracle_winners
 
 NAME = "recognition-demo"
 CLASSES4 = ("approach-object_1", "displace-object_1", "approach-object_2", "displace-object_2")
@@ -35,54 +35,6 @@ def ds_test(run):
     from sensorimotor.datasets import open_dataset
 
     return open_dataset(run / "dataset-test" / "ds")
-
-
-def oracle_matrix(ds, files, classes):
-    """The HMM's transitions by hand from the training segments (class = action-target)."""
-    from sensorimotor.experiments.sessions import session_ids
-
-    ids = session_ids(ds)
-    seg = ds.segments.to_pandas()
-    durations = {c: [] for c in classes}
-    succ = {(a, b): 0 for a in classes for b in classes}
-    for f in files:
-        rows = seg[seg.session == ids[f]].sort_values("start_frame")
-        labs = [f"{r.action}-{r.target}" for r in rows.itertuples() if f"{r.action}-{r.target}" in classes]
-        for r in rows.itertuples():
-            if f"{r.action}-{r.target}" in classes:
-                durations[f"{r.action}-{r.target}"].append(r.end_frame - r.start_frame)
-        for a, b in zip(labs, labs[1:]):
-            succ[a, b] += a != b
-    A = np.zeros((len(classes), len(classes)))
-    for i, a in enumerate(classes):
-        q = 1 / np.mean(durations[a])
-        w = np.array([0.0 if a == b else succ[a, b] + 1 for b in classes])
-        A[i] = q * w / w.sum()
-        A[i, i] = 1 - q
-    return A
-
-
-def oracle_winners(s, rule, A):
-    """Winners of `rule` on a stored session, by loops (and the HMM in log space with logsumexp)."""
-    names = s["candidates"]
-    e = np.column_stack([s["errors"][c] for c in names])
-    logdet = np.array([s["logdet"][c] for c in names])
-    name, p = rule
-    if name in ("mahalanobis", "loglik"):
-        v = e if name == "mahalanobis" else 0.5 * e ** 2 + 0.5 * logdet
-        return [names[int(np.argmin(v[max(0, i - p + 1): i + 1].mean(axis=0)))] for i in range(len(v))]
-    v = 0.5 * e ** 2 + (0.5 * logdet if "loglik" in name else 0.0)
-    if name.endswith("-moving"):
-        v[~np.asarray(s["moving"])] = 0.0
-    log_alpha = np.full(len(names), -np.log(len(names)))
-    out, prev = [], s["frames"][0] - 1
-    for t, f in enumerate(s["frames"]):
-        T = np.linalg.matrix_power(A, f - prev)
-        prev = f
-        log_alpha = logsumexp(log_alpha[:, None] + np.log(T), axis=0) - p * v[t]
-        log_alpha -= logsumexp(log_alpha)
-        out.append(names[int(np.argmax(log_alpha))])
-    return out
 
 
 def scored(sessions, labels, key="predicted"):
@@ -167,7 +119,7 @@ def test_winners_of_the_chosen_rules_and_the_mahalanobis_beside_recomputed(run, 
     val = res["validate"]
     files = [r["file"] for r in res["setup"]["sessions"]["train"]]
     for key, labels in (("4-class", CLASSES4), ("6-class", CLASSES6)):
-        A = oracle_matrix(ds, files, labels)
+        A = oracle_matrix(ds, files, labels, by_target=True)
         np.testing.assert_allclose(val["transitions"][key]["matrix"], A, rtol=1e-12)
         for name in ("mlp", "knn55"):
             sets, ch = res["runs"][name][key], val["chosen"][key][name]

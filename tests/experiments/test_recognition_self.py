@@ -10,7 +10,7 @@ import shutil
 
 import numpy as np
 import pytest
-from scipy.special import logsumexp
+from _hmm_oracle import oracle_matrix, oracle_winners
 from scipy.spatial.distance import mahalanobis
 
 NAME = "recognition-self"
@@ -44,54 +44,6 @@ def scored(res, labels, key="predicted"):
     return [a for a, k in zip(actual, keep) if k], [p for p, k in zip(pred, keep) if k]
 
 
-def oracle_matrix(ds, files, classes):
-    """The HMM's transitions by hand from the training segments: stay 1 - 1/mean duration, switch by successors."""
-    from sensorimotor.experiments.sessions import session_ids
-
-    ids = session_ids(ds)
-    seg = ds.segments.to_pandas()
-    durations = {c: [] for c in classes}
-    succ = {(a, b): 0 for a in classes for b in classes}
-    for f in files:
-        rows = seg[seg.session == ids[f]].sort_values("start_frame")
-        labs = [a for a in rows.action if a in classes]
-        for r in rows.itertuples():
-            if r.action in classes:
-                durations[r.action].append(r.end_frame - r.start_frame)
-        for a, b in zip(labs, labs[1:]):
-            succ[a, b] += a != b
-    A = np.zeros((len(classes), len(classes)))
-    for i, a in enumerate(classes):
-        q = 1 / np.mean(durations[a])
-        w = np.array([0.0 if a == b else succ[a, b] + 1 for b in classes])
-        A[i] = q * w / w.sum()
-        A[i, i] = 1 - q
-    return A
-
-
-def oracle_winners(s, rule, A):
-    """Winners of `rule` on a stored session, by loops (and the HMM in log space with logsumexp)."""
-    names = s["candidates"]
-    e = np.column_stack([s["errors"][c] for c in names])
-    logdet = np.array([s["logdet"][c] for c in names])
-    name, p = rule
-    if name in ("mahalanobis", "loglik"):
-        v = e if name == "mahalanobis" else 0.5 * e ** 2 + 0.5 * logdet
-        return [names[int(np.argmin(v[max(0, i - p + 1): i + 1].mean(axis=0)))] for i in range(len(v))]
-    v = 0.5 * e ** 2 + (0.5 * logdet if "loglik" in name else 0.0)
-    if name.endswith("-moving"):
-        v[~np.asarray(s["moving"])] = 0.0
-    log_alpha = np.full(len(names), -np.log(len(names)))
-    out, prev = [], s["frames"][0] - 1
-    for t, f in enumerate(s["frames"]):
-        T = np.linalg.matrix_power(A, f - prev)
-        prev = f
-        log_alpha = logsumexp(log_alpha[:, None] + np.log(T), axis=0) - p * v[t]
-        log_alpha -= logsumexp(log_alpha)
-        out.append(names[int(np.argmax(log_alpha))])
-    return out
-
-
 def test_accuracy_and_confusion_recomputed_from_the_per_frame_predictions(run, exp):
     res = exp.results(run)
     actual, pred = scored(res, ACTIONS)
@@ -115,7 +67,7 @@ def test_winners_of_the_chosen_rule_and_of_every_best_rule_recomputed(run, ds, e
     res = exp.results(run)
     val = res["validate"]
     files = [r["file"] for r in res["setup"]["sessions"]["train"]]
-    A = oracle_matrix(ds, files, ACTIONS)
+    A = oracle_matrix(ds, files, ACTIONS, by_target=False)
     np.testing.assert_allclose(val["transitions"]["matrix"], A, rtol=1e-12)
     rule = (val["chosen"]["rule"], val["chosen"]["param"])
     assert res["setup"]["rule"] == list(rule)
