@@ -133,14 +133,16 @@ def training_set(ds: Any, state: str, motor: str, action: str, objects: Sequence
 
 def train_pair(item: tuple[Any, ...]) -> dict[str, Any]:
     """Engine entry point (module level, picklable): fit one action's pair, give it the Mahalanobis error with its
-    residual covariance, save it once per object (the same estimators, `spec.object` set, for the replay).
+    residual covariance, save it once per object (the same estimators, `spec.object` set, for the replay). The
+    covariance of the inverse model's residuals M* − M(t−1) on the training set goes to the pair's info as
+    `motor_covariance` (the `+motor` rules' units).
 
     `item` = (dataset, action, state, motor, objects, by_target, files, samples, backend, params, seed, out dirs
     by object, pair name by object)."""
     from sklearn.exceptions import ConvergenceWarning
 
     from sensorimotor.datasets import open_dataset
-    from sensorimotor.training import ModelPair, residual_covariance, save_pair
+    from sensorimotor.training import ModelPair, residual_covariance, save_pair, state_covariance
 
     dataset, action, state, motor, objects, by_target, files, samples, backend, params, seed, outs, names = item
     ds = open_dataset(dataset)
@@ -149,6 +151,7 @@ def train_pair(item: tuple[Any, ...]) -> dict[str, Any]:
         warnings.simplefilter("ignore", ConvergenceWarning)
         pair = ModelPair.fit(tr, backend=backend, params=params, error="mahalanobis", random_state=seed)
     cov = residual_covariance(pair, tr)
+    cov_m = state_covariance(pair.simulate_transitions(tr).motor - np.asarray(tr.motor_prev, np.float64))
     info: dict[str, Any] = {"action": action, "backend": backend, "samples": samples, "seed": seed,
                             "sessions": len(set(tr.session.tolist())),
                             "residual_sd": np.sqrt(np.diag(cov)).tolist(), "state_names": list(tr.state_names)}
@@ -163,7 +166,8 @@ def train_pair(item: tuple[Any, ...]) -> dict[str, Any]:
         one = ModelPair(pair.forward, pair.inverse, replace(pair.spec, object=o), error="mahalanobis",
                         covariance=cov, name=names[o])
         one.info.update(dataset=ds.fingerprint, sessions=sorted(set(tr.session.tolist())), samples=samples,
-                        where=f"{where_sessions(ds, files)} AND action = '{action}'", covariance="residuals")
+                        where=f"{where_sessions(ds, files)} AND action = '{action}'", covariance="residuals",
+                        motor_covariance=cov_m.tolist())
         save_pair(one, outs[o])
     return info
 
@@ -203,11 +207,36 @@ def smoothed(errors: np.ndarray, window: int) -> np.ndarray:
     return moving_average(np.asarray(errors, np.float64).reshape(len(errors), -1), int(window))
 
 
+def motor_covariance(pair: Any) -> np.ndarray:
+    """(dm, dm) covariance of `pair`'s inverse-model residuals on its training set (saved by `train_pair`).
+
+    Raises:
+        ModelError: the pair was saved without it (trained before the `+motor` rules), or it is not dm × dm.
+    """
+    from sensorimotor.errors import ModelError
+
+    raw = pair.info.get("motor_covariance")
+    dm = int(pair.spec.motor_dim)
+    cov = np.asarray(raw if raw is not None else np.empty((0, 0)), np.float64)
+    if cov.shape != (dm, dm) or not np.isfinite(cov).all():
+        raise ModelError(f"pair {pair.name!r} has no {dm} × {dm} motor_covariance: train it again")
+    return cov
+
+
 def compete_stream(pairs: dict[str, Any], candidates: Sequence[tuple[str, str, str]], stream: dict[str, Any]
-                   ) -> np.ndarray:
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """(n, p) raw Mahalanobis errors of every candidate (name, action, object) simulated on its object's transitions
-    of `stream`."""
-    return np.column_stack([pairs[a].simulate_transitions(stream["transitions"][o]).error for _, a, o in candidates])
+    of `stream`, and (n, p) the Mahalanobis errors of its inverse model's command M* from the observed M(t−1), in
+    units of the inverse's training residuals (`motor_covariance`)."""
+    state, motor = [], []
+    for _, a, o in candidates:
+        tr = stream["transitions"][o]
+        sim = pairs[a].simulate_transitions(tr)
+        d = sim.motor - np.asarray(tr.motor_prev, np.float64)
+        vi = np.linalg.inv(motor_covariance(pairs[a]))
+        state.append(sim.error)
+        motor.append(np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", d, vi, d), 0.0)))
+    return np.column_stack(state), np.column_stack(motor)
 
 
 def score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float,
@@ -238,12 +267,13 @@ def score(sessions: Sequence[dict[str, Any]], labels: Sequence[str], fps: float,
             "motion": split}
 
 
-def session_result(label: str, file: str, stream: dict[str, Any], errors: np.ndarray,
+def session_result(label: str, file: str, stream: dict[str, Any], errors: tuple[np.ndarray, np.ndarray],
                    candidates: Sequence[tuple[str, str, str]], classes: str, pairs: dict[str, Any],
                    moving: np.ndarray) -> dict[str, Any]:
     """What results.json keeps of one session: frames, labels, segment index, whether the effector moves (per
-    frame), every candidate's raw errors and the log-determinant of each candidate's residual covariance (the
-    winners of a rule are added as `predicted`)."""
+    frame), every candidate's raw state and motor errors (`compete_stream`) and the log-determinants of each
+    candidate's residual covariances (the winners of a rule are added as `predicted`)."""
+    state, motor = errors
     if classes == "action":
         actual = [a for a in stream["action"]]
     else:
@@ -251,8 +281,10 @@ def session_result(label: str, file: str, stream: dict[str, Any], errors: np.nda
     return {"label": label, "file": file, "frames": stream["frames"].tolist(), "actual": actual,
             "since": stream["since"].tolist(), "segment": stream["segment"].tolist(),
             "moving": [bool(m) for m in moving], "candidates": [c[0] for c in candidates],
-            "errors": {c[0]: errors[:, j].tolist() for j, c in enumerate(candidates)},
-            "logdet": {c[0]: float(np.linalg.slogdet(pairs[c[1]].covariance)[1]) for c in candidates}}
+            "errors": {c[0]: state[:, j].tolist() for j, c in enumerate(candidates)},
+            "logdet": {c[0]: float(np.linalg.slogdet(pairs[c[1]].covariance)[1]) for c in candidates},
+            "errors_motor": {c[0]: motor[:, j].tolist() for j, c in enumerate(candidates)},
+            "logdet_motor": {c[0]: float(np.linalg.slogdet(motor_covariance(pairs[c[1]]))[1]) for c in candidates}}
 
 
 def transitions(ds: Any, files: Sequence[str], classes: Sequence[str], by_target: bool) -> dict[str, Any]:
@@ -282,11 +314,16 @@ def transitions(ds: Any, files: Sequence[str], classes: Sequence[str], by_target
 
 def rule_text(rule: Sequence[Any]) -> str:
     """A rule in words for the report."""
+    from sensorimotor.experiments.recognition_scoring import parse_rule
+
     name, p = rule
-    if name in ("mahalanobis", "loglik"):
-        return f"{'Mahalanobis error' if name == 'mahalanobis' else 'log-likelihood'}, {p}-frame mean"
-    what = "log-likelihood" if "loglik" in name else "Mahalanobis"
-    return f"HMM filter of the {what}{', moving frames only' if name.endswith('-moving') else ''}, β = {p:g}"
+    spec = parse_rule(name)
+    what = {"mahalanobis": "Mahalanobis error", "loglik": "log-likelihood"}[spec.evidence]
+    what += " + the inverse's command error" if spec.motor else ""
+    if spec.shape is None:
+        return f"{what}, {p}-frame mean"
+    dur = f", Erlang durations m = {spec.shape}" if spec.shape > 1 else ""
+    return f"HMM filter of the {what}{', moving frames only' if spec.moving else ''}{dur}, β = {p:g}"
 
 
 def validation_rows(sessions: Sequence[dict[str, Any]], labels: Sequence[str], grid: Sequence[Sequence[Any]],

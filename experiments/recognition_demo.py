@@ -73,7 +73,7 @@ class Config:
     train_sessions: int = 4
     train_episodes: int = 180
     first_seed_train: int = 3000
-    validate_sessions: int = 2
+    validate_sessions: int = 4
     validate_episodes: int = 120
     validate_seed: int = 8500
     test_sessions: int = 3
@@ -84,9 +84,11 @@ class Config:
                                alpha=1e-5)
     #: The thesis' k-NN settings (inputs standardised).
     knn: tuple[KnnParams, ...] = (KnnParams(5), KnnParams(11), KnnParams(55))
-    #: The rules tried on validation: windows (frames) of the smoothed rules, tempering β of the HMM's emissions.
+    #: The rules tried on validation: windows (frames) of the smoothed rules, tempering β of the HMM's emissions,
+    #: Erlang shapes of the HMM's segment durations (1: geometric).
     windows: tuple[int, ...] = (1, 3, 5, 10, 25)
-    betas: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0)
+    betas: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0)
+    shapes: tuple[int, ...] = (1, 4)
     target_accuracy: float = 0.92
     #: A frame is "at rest" when the demonstrator's hand moves slower than this (m/s; results.json's `moving`).
     rest_m_s: float = 0.02
@@ -156,13 +158,27 @@ def train(run: Run, cfg: Config, dataset: Path, files: list[str]) -> list[dict[s
         names = [n for n in backends(cfg) for _ in (*ACTIONS, EXTENSION)]
         return [{"name": n, **i} for n, i in zip(names, infos)]
 
-    params = {"samples": cfg.samples, "backends": backends(cfg), "files": files, "state": STATE, "motor": MOTOR}
+    params = {"samples": cfg.samples, "backends": backends(cfg), "files": files, "state": STATE, "motor": MOTOR,
+              "motor_covariance": True}
     return run.stage("models", params, make, deps=["dataset"])
 
 
 CLASS_SETS = {"4-class": CLASSES4, "6-class": CLASSES6}
-#: The primary rules (Gaussian log-likelihood, smoothed or HMM-filtered); Mahalanobis is reported beside.
-PRIMARY = ("loglik", "hmm-loglik", "hmm-loglik-moving")
+
+
+def rules(cfg: Config) -> list[list[Any]]:
+    """The validate stage's (rule, parameter) grid: every window rule and every HMM rule of `cfg.shapes`."""
+    from sensorimotor.experiments import recognition_scoring as S
+
+    return S.rule_grid(cfg.windows, cfg.betas, S.WINDOW_RULES + S.hmm_rules(cfg.shapes))
+
+
+def primary(rule: str) -> bool:
+    """Whether `rule` is a primary rule: its evidence is the Gaussian log-likelihood (smoothed or HMM-filtered,
+    with or without the inverse's command error); the thesis' Mahalanobis rule is reported beside."""
+    from sensorimotor.experiments.recognition_scoring import parse_rule
+
+    return parse_rule(rule).evidence == "loglik"
 
 
 def simulate(cfg: Config, ds: Any, models: Path, files: list[str], what: str) -> dict[str, dict[str, Any]]:
@@ -196,7 +212,8 @@ def validate(run: Run, cfg: Config, dataset: Path, rec: dict[str, Any]) -> dict[
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments import recognition_scoring as S
 
-    params = {"files": rec["files"], "windows": cfg.windows, "betas": cfg.betas, "backends": backends(cfg)}
+    params = {"files": rec["files"], "windows": cfg.windows, "betas": cfg.betas, "shapes": cfg.shapes,
+              "backends": backends(cfg), "rules": rules(cfg)}
 
     def make(folder: Path) -> dict[str, Any]:
         ds = open_dataset(dataset)
@@ -205,13 +222,13 @@ def validate(run: Run, cfg: Config, dataset: Path, rec: dict[str, Any]) -> dict[
         rows: list[dict[str, Any]] = []
         chosen: dict[str, dict[str, Any]] = {}
         for key, labels in CLASS_SETS.items():
-            grid = S.rule_grid(cfg.windows, cfg.betas)
+            grid = rules(cfg)
             for name in backends(cfg):
                 rows += G.validation_rows(ev[name][key]["sessions"], labels, grid, np.array(sw[key]["matrix"]),
                                           backend=name,
                                           classes=key)
             chosen[key] = {name: {"primary": S.choose(rows, lambda r, n=name, k=key: (r["backend"], r["classes"]) ==
-                                                      (n, k) and r["rule"] in PRIMARY),
+                                                      (n, k) and primary(r["rule"])),
                                   "mahalanobis": S.choose(rows, lambda r, n=name, k=key: (r["backend"],
                                                           r["classes"], r["rule"]) == (n, k, "mahalanobis"))}
                            for name in backends(cfg)}

@@ -15,6 +15,15 @@ Rules (a rule is ``(name, parameter)``; all causal, none knows where a segment b
   candidate of highest filtered probability.
 - the same with ``-moving`` (``"hmm-loglik-moving"``...): a frame where the effector is at rest (`moving` false) is
   no evidence (every pair predicts "no change" there); the chain carries the belief over it.
+- ``+motor`` after the evidence (``"loglik+motor"``, ``"hmm-loglik+motor-moving"``...): the evidence adds the
+  inverse model's part, the Mahalanobis error e_M of its command M* from the observed motor M(t−1) in units of
+  its own residuals on the training set (`errors_motor`, `logdet_motor`): ½ e_M² (+ ½ log det Σ_M), the two
+  residuals taken as independent. Without it a pair that reconstructs any relation from any M* (the approach pair
+  fed the other object's relation) is not caught out by the command it had to assume.
+- ``hmm<m>-`` instead of ``hmm-`` (``"hmm4-loglik-moving"``): the chain's segment durations are Erlang with shape m
+  (each candidate m stages in series with the same mean duration; m = 1 is the geometric duration above). The
+  training segments' durations are regular, so a segment that has lasted its usual time is likely to end: the
+  filter switches sooner at a new segment's start (`erlang_chain`).
 
 Every choice (rule, parameter, backend) is made by `choose` on validation sessions; ties go to the first row.
 """
@@ -22,13 +31,60 @@ Every choice (rule, parameter, backend) is made by `choose` on validation sessio
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-WINDOW_RULES = ("mahalanobis", "loglik")
+WINDOW_RULES = ("mahalanobis", "loglik", "loglik+motor")
+#: The HMM rules of the thesis-era grid (geometric durations, the pairs' state errors only).
 HMM_RULES = ("hmm-loglik", "hmm-mahalanobis", "hmm-loglik-moving", "hmm-mahalanobis-moving")
-RULES = WINDOW_RULES + HMM_RULES
+RULES = WINDOW_RULES[:2] + HMM_RULES
+
+
+class RuleSpec(NamedTuple):
+    """A rule's name read: `shape` None for a window rule, else the HMM's Erlang shape m."""
+
+    shape: int | None
+    evidence: str
+    motor: bool
+    moving: bool
+
+
+def parse_rule(name: str) -> RuleSpec:
+    """Read a rule name (``[hmm[<m>]-]{mahalanobis|loglik}[+motor][-moving]``).
+
+    Raises:
+        SensorimotorError: a name of no rule.
+    """
+    from sensorimotor.errors import SensorimotorError
+
+    rest, shape = name, None
+    if name.startswith("hmm"):
+        head, _, rest = name.partition("-")
+        digits = head[3:]
+        shape = int(digits) if digits.isdigit() and int(digits) > 0 else (1 if digits == "" else 0)
+    moving = rest.endswith("-moving")
+    rest = rest.removesuffix("-moving")
+    motor = rest.endswith("+motor")
+    evidence = rest.removesuffix("+motor")
+    if shape == 0 or evidence not in ("mahalanobis", "loglik") or (shape is None and (moving or (
+            motor and evidence == "mahalanobis"))):
+        raise SensorimotorError(f"no recognition rule {name!r}: choose one of "
+                                "[hmm[<m>]-]{mahalanobis|loglik}[+motor][-moving] (window rules: mahalanobis, "
+                                "loglik, loglik+motor)")
+    return RuleSpec(shape, evidence, motor, moving)
+
+
+def hmm_rules(shapes: Sequence[int] = (1,), motor: bool = True) -> tuple[str, ...]:
+    """Every HMM rule name for the Erlang `shapes`, with and without the motor evidence."""
+    out = []
+    for m in shapes:
+        head = "hmm" if m == 1 else f"hmm{m}"
+        for ev in ("loglik", "mahalanobis"):
+            for mot in (("", "+motor") if motor else ("",)):
+                for mov in ("", "-moving"):
+                    out.append(f"{head}-{ev}{mot}{mov}")
+    return tuple(out)
 
 
 def nll(errors: np.ndarray, logdet: np.ndarray) -> np.ndarray:
@@ -50,34 +106,67 @@ def transition_matrix(classes: Sequence[str], mean_frames: dict[str, float],
     return A
 
 
-def hmm_filter(nll_: np.ndarray, frames: np.ndarray, A: np.ndarray, beta: float) -> np.ndarray:
+def erlang_chain(A: np.ndarray, shape: int) -> np.ndarray:
+    """(p m, p m) chain whose candidate c has m stages in series (rows and columns c·m + j): each stage left at rate
+    m (1 − A_cc) (capped at 1), so that a segment's duration is Erlang(m) with the mean 1 / (1 − A_cc) of `A`; the
+    last stage moves to the first stage of candidate d ≠ c in proportion to A_cd. Shape 1 is `A` itself."""
+    A = np.asarray(A, np.float64)
+    p, m = len(A), int(shape)
+    if m == 1:
+        return A
+    B = np.zeros((p * m, p * m))
+    for c in range(p):
+        rate = min(m * (1.0 - A[c, c]), 1.0)
+        off = A[c].copy()
+        off[c] = 0.0
+        off = off / off.sum() if off.sum() > 0 else off
+        for j in range(m):
+            i = c * m + j
+            B[i, i] = 1.0 - rate
+            if j < m - 1:
+                B[i, i + 1] = rate
+            else:
+                B[i, np.arange(p) * m] += rate * off
+    return B
+
+
+def hmm_filter(nll_: np.ndarray, frames: np.ndarray, A: np.ndarray, beta: float, shape: int = 1) -> np.ndarray:
     """(n, p) filtered probabilities P(candidate at row t | rows ≤ t) of the chain `A` (p, p) with emissions
-    exp(−β nll), starting uniform; `frames` (n,) sorted frame numbers (a gap of g frames is A^g)."""
+    exp(−β nll), starting uniform; `frames` (n,) sorted frame numbers (a gap of g frames is A^g); with `shape` m > 1
+    the chain is `erlang_chain(A, m)` (start uniform over every stage), its stages summed per candidate."""
     n, p = nll_.shape
-    out = np.empty((n, p))
-    alpha = np.full(p, 1.0 / p)
+    m = int(shape)
+    B = erlang_chain(A, m)
+    out = np.empty((n, p * m))
+    alpha = np.full(p * m, 1.0 / (p * m))
     gaps = np.r_[1, np.diff(np.asarray(frames, np.int64))] if n else np.empty(0, np.int64)
     powers: dict[int, np.ndarray] = {}
-    loglik = -beta * np.asarray(nll_, np.float64)
+    loglik = -beta * np.repeat(np.asarray(nll_, np.float64), m, axis=1)
     for t in range(n):
         g = max(int(gaps[t]), 1)
         if g not in powers:
-            powers[g] = np.linalg.matrix_power(A, g)
+            powers[g] = np.linalg.matrix_power(B, g)
         a = np.log(np.maximum(alpha @ powers[g], 1e-300)) + loglik[t]
         a = np.exp(a - a.max())
         alpha = a / a.sum()
         out[t] = alpha
-    return out
+    return out.reshape(n, p, m).sum(axis=2)
 
 
 def _evidence(session: dict[str, Any], name: str) -> np.ndarray:
+    """(n, p) per-frame evidence of `session`'s candidates for the rule named `name` (lower: likelier)."""
+    spec = parse_rule(name)
     names = session["candidates"]
     e = np.column_stack([session["errors"][c] for c in names])
-    if "mahalanobis" in name and name != "loglik":
-        v = 0.5 * e ** 2 if name.startswith("hmm") else e
+    if spec.evidence == "mahalanobis":
+        v = 0.5 * e ** 2 if spec.shape else e
     else:
         v = nll(e, np.array([session["logdet"][c] for c in names]))
-    if name.endswith("-moving"):
+    if spec.motor:
+        em = np.column_stack([session["errors_motor"][c] for c in names])
+        v = v + (nll(em, np.array([session["logdet_motor"][c] for c in names])) if spec.evidence == "loglik"
+                 else 0.5 * em ** 2)
+    if spec.moving:
         v = np.where(np.asarray(session["moving"], bool)[:, None], v, 0.0)
     return v
 
@@ -89,14 +178,15 @@ def probabilities(session: dict[str, Any], rule: Sequence[Any], A: np.ndarray) -
     from sensorimotor.training._compete import probabilities_from_errors
 
     name, param = rule
+    spec = parse_rule(name)
     v = _evidence(session, name)
     if name == "mahalanobis":
         return probabilities_from_errors(smoothed(v, int(param)))
-    if name == "loglik":
+    if spec.shape is None:
         s = -smoothed(v, int(param))
         s = np.exp(s - s.max(axis=1, keepdims=True))
         return s / s.sum(axis=1, keepdims=True)
-    return hmm_filter(v, np.asarray(session["frames"]), A, float(param))
+    return hmm_filter(v, np.asarray(session["frames"]), A, float(param), spec.shape)
 
 
 def winners(session: dict[str, Any], rule: Sequence[Any], A: np.ndarray) -> list[str]:
@@ -105,7 +195,7 @@ def winners(session: dict[str, Any], rule: Sequence[Any], A: np.ndarray) -> list
     from sensorimotor.experiments.recognition import smoothed
 
     name, param = rule
-    if name in WINDOW_RULES:
+    if parse_rule(name).shape is None:
         score = smoothed(_evidence(session, name), int(param))
     else:
         score = -probabilities(session, rule, A)
@@ -125,10 +215,11 @@ def accuracy(sessions: Sequence[dict[str, Any]], labels: Sequence[str], predicte
 
 
 def rule_grid(windows: Sequence[int], betas: Sequence[float], rules: Sequence[str] = RULES) -> list[list[Any]]:
-    """Every (rule, parameter) tried on validation, in table order."""
+    """Every (rule, parameter) tried on validation, in table order (window rules take the windows, HMM rules the
+    tempering βs)."""
     grid: list[list[Any]] = []
     for r in rules:
-        grid += [[r, float(b)] for b in betas] if r in HMM_RULES else [[r, int(w)] for w in windows]
+        grid += [[r, int(w)] for w in windows] if parse_rule(r).shape is None else [[r, float(b)] for b in betas]
     return grid
 
 

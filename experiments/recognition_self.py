@@ -4,13 +4,14 @@ learning them by self-exploration.
 The robot explores one object with its left arm (`record explore --action mixed`: approach = the way back to the
 starting configuration, withdraw = the way out, displace = the object carried); one pair per action (S =
 hand_object_d+arm_joints = d, δd and four arm joints, M = joint_displacement; MLPs 10-14-6 / 12-14-4 as the
-thesis) learns the first 15,227 / 12,951 / 15,679 labelled transitions (the thesis' counts). New exploration
-sessions from seeds training never saw, ~150 s of labelled, alternating actions, are the test: every frame, the
-three pairs simulate it (Mahalanobis error in units of each pair's training residuals), and a rule chosen on a
-validation exploration decides the winner: the least smoothed error, the least smoothed negative log-likelihood, or
-an HMM forward filter over the actions with the pairs' log-likelihoods (or Mahalanobis errors) as emissions and the
-switching rates from the training segments' durations and order (see `recognition_scoring`). Baselines: the
-majority class and the per-action prior.
+thesis) learns the first 15,227 / 12,951 / 15,679 labelled transitions (the thesis' counts), with each hidden width of
+`Config.widths` (the thesis' 14 first). New exploration sessions from seeds training never saw, ~150 s of labelled,
+alternating actions, are the test: every frame, the three pairs simulate it (Mahalanobis error in units of each
+pair's training residuals, and the inverse's command error), and a rule and width chosen on validation
+explorations decide the winner: the least smoothed error, the least smoothed negative log-likelihood, or an HMM
+forward filter over the actions with the pairs' log-likelihoods (or Mahalanobis errors) as emissions and the
+switching rates (geometric or Erlang durations) from the training segments' durations and order (see
+`recognition_scoring`). Baselines: the majority class and the per-action prior.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ class Config:
     train_sessions: int = 4
     train_session_s: float = 720.0
     first_seed_train: int = 1000
-    validate_sessions: int = 1
+    validate_sessions: int = 3
     validate_session_s: float = 90.0
     validate_seed: int = 8000
     test_sessions: int = 2
@@ -64,9 +65,13 @@ class Config:
     test_seed: int = 5000
     mlp: MlpParams = MlpParams(hidden_layer_size=14, max_iter=1000, tol=1e-6, n_iter_no_change=20, batch_size=128,
                                learning_rate_init=3e-3, alpha=1e-5)
-    #: The rules tried on validation: windows (frames) of the smoothed rules, tempering β of the HMM's emissions.
+    #: The MLPs' hidden widths tried on validation (`mlp.hidden_layer_size` replaced; the thesis' 14 first).
+    widths: tuple[int, ...] = (14, 28)
+    #: The rules tried on validation: windows (frames) of the smoothed rules, tempering β of the HMM's emissions,
+    #: Erlang shapes of the HMM's segment durations (1: geometric).
     windows: tuple[int, ...] = (1, 3, 5, 10, 25)
-    betas: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0)
+    betas: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0)
+    shapes: tuple[int, ...] = (1, 4)
     target_accuracy: float = 0.90
     #: A frame is "at rest" when no joint moved by this much (rad/frame) since the previous one.
     rest_rad: float = 0.002
@@ -84,7 +89,7 @@ def config(quick: bool = False, seed: int = 0) -> Config:
     seeds = {"first_seed_train": b + 1000, "validate_seed": b + 8000, "test_seed": b + 5000}
     if quick:
         return Config(samples={a: 400 for a in ACTIONS}, train_sessions=2, train_session_s=150.0, test_sessions=1,
-                      test_session_s=40.0, validate_session_s=40.0,
+                      test_session_s=40.0, validate_sessions=1, validate_session_s=40.0,
                       mlp=replace(Config().mlp, max_iter=80, tol=1e-4, n_iter_no_change=10), **seeds)
     return Config(**seeds)
 
@@ -113,19 +118,38 @@ def collect_test(run: Run, cfg: Config) -> tuple[Path, dict[str, Any]]:
     return G.collect_sessions(run, plan, "explorations", dataset="dataset-test", deps=["validate"])
 
 
-def train(run: Run, cfg: Config, dataset: Path, files: list[str]) -> list[dict[str, Any]]:
-    """The `models` stage: one MLP pair per action, saved as ``models/<action>``."""
-    def items(folder: Path) -> list[tuple[Any, ...]]:
-        return [(str(dataset), a, STATE, MOTOR, [OBJECT], False, files, cfg.samples[a], "mlp", cfg.mlp, run.seed,
-                 {OBJECT: str(folder / a)}, {OBJECT: a}) for a in ACTIONS]
+def rules(cfg: Config) -> list[list[Any]]:
+    """The validate stage's (rule, parameter) grid: every window rule and every HMM rule of `cfg.shapes`."""
+    from sensorimotor.experiments import recognition_scoring as S
 
-    params = {"samples": cfg.samples, "mlp": cfg.mlp, "files": files, "state": STATE, "motor": MOTOR}
-    return run.stage("models", params, lambda folder: run.map(G.train_pair, items(folder), "training pairs",
-                                                                 info=lambda r: r["action"]), deps=["dataset"])
+    return S.rule_grid(cfg.windows, cfg.betas, S.WINDOW_RULES + S.hmm_rules(cfg.shapes))
+
+
+def width_name(width: int) -> str:
+    """The models folder of one hidden width: ``h<width>``."""
+    return f"h{int(width)}"
+
+
+def train(run: Run, cfg: Config, dataset: Path, files: list[str]) -> list[dict[str, Any]]:
+    """The `models` stage: one MLP pair per hidden width and action, saved as ``models/h<width>/<action>``."""
+    def items(folder: Path) -> list[tuple[Any, ...]]:
+        return [(str(dataset), a, STATE, MOTOR, [OBJECT], False, files, cfg.samples[a], "mlp",
+                 replace(cfg.mlp, hidden_layer_size=w), run.seed, {OBJECT: str(folder / width_name(w) / a)},
+                 {OBJECT: a}) for w in cfg.widths for a in ACTIONS]
+
+    def make(folder: Path) -> list[dict[str, Any]]:
+        infos = run.map(G.train_pair, items(folder), "training pairs",
+                        info=lambda r: f"{r['topology_forward']} {r['action']}")
+        return [{"width": w, **i} for w, i in zip([w for w in cfg.widths for _ in ACTIONS], infos)]
+
+    params = {"samples": cfg.samples, "mlp": cfg.mlp, "widths": cfg.widths, "files": files, "state": STATE,
+              "motor": MOTOR, "motor_covariance": True}
+    return run.stage("models", params, make, deps=["dataset"])
 
 
 def simulate(cfg: Config, ds: Any, models: Path, files: list[str], what: str) -> list[dict[str, Any]]:
-    """Per session of `files`: every frame's raw errors of the three pairs (no winner yet)."""
+    """Per session of `files`: every frame's raw errors of the three pairs in `models` (one width's folder; no
+    winner yet)."""
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.training import load_pair
 
@@ -143,21 +167,28 @@ def simulate(cfg: Config, ds: Any, models: Path, files: list[str], what: str) ->
 
 
 def validate(run: Run, cfg: Config, dataset: Path, rec: dict[str, Any]) -> dict[str, Any]:
-    """The `validate` stage: every rule of the grid scored on the validation explorations; the best is frozen
-    (and, beside it, the best of each rule), with the HMM's transitions from the training segments."""
+    """The `validate` stage: every rule of the grid, with every width's pairs, scored on the validation
+    explorations; the best (width, rule, parameter) is frozen (and, beside it, the best of each rule with that
+    width), with the HMM's transitions from the training segments."""
     from sensorimotor.datasets import open_dataset
     from sensorimotor.experiments import recognition_scoring as S
 
-    params = {"files": rec["files"], "windows": cfg.windows, "betas": cfg.betas}
+    params = {"files": rec["files"], "windows": cfg.windows, "betas": cfg.betas, "shapes": cfg.shapes,
+              "widths": cfg.widths, "rules": rules(cfg)}
 
     def make(folder: Path) -> dict[str, Any]:
         ds = open_dataset(dataset)
         sw = G.transitions(ds, rec["files"]["train"], ACTIONS, by_target=False)
-        sessions = simulate(cfg, ds, run.folder / "models", rec["files"]["validate"], "validation")
-        rows = G.validation_rows(sessions, ACTIONS, S.rule_grid(cfg.windows, cfg.betas), np.array(sw["matrix"]))
+        rows: list[dict[str, Any]] = []
+        frames = 0
+        for w in cfg.widths:
+            sessions = simulate(cfg, ds, run.folder / "models" / width_name(w), rec["files"]["validate"],
+                                "validation")
+            rows += G.validation_rows(sessions, ACTIONS, rules(cfg), np.array(sw["matrix"]), width=w)
+            frames = sum(sum(a in ACTIONS for a in s["actual"]) for s in sessions)
         chosen = S.choose(rows, lambda r: True)
-        best = {r: S.choose(rows, lambda x, r=r: x["rule"] == r) for r in S.RULES}
-        frames = sum(sum(a in ACTIONS for a in s["actual"]) for s in sessions)
+        names = list(dict.fromkeys(r["rule"] for r in rows))
+        best = {n: S.choose(rows, lambda x, n=n: (x["width"], x["rule"]) == (chosen["width"], n)) for n in names}
         return {"transitions": sw, "table": rows, "chosen": chosen, "best_of_rule": best, "frames": frames}
 
     return run.stage("validate", params, make, deps=["dataset", "models"])
@@ -175,7 +206,8 @@ def run(run: Run, cfg: Config) -> Outcome:
     rec["sessions"]["test"], rec["files"]["test"] = test_rec["sessions"]["test"], test_rec["files"]["test"]
     ds, ds_test = open_dataset(dataset), open_dataset(test_dataset)
     fps = float(ds.session_row(ds.sessions.column("session")[0].as_py())["fps"] or 25)
-    sessions = simulate(cfg, ds_test, run.folder / "models", rec["files"]["test"], "test")
+    models = run.folder / "models" / width_name(val["chosen"]["width"])
+    sessions = simulate(cfg, ds_test, models, rec["files"]["test"], "test")
     q = np.array(val["transitions"]["matrix"])
     rule = (val["chosen"]["rule"], val["chosen"]["param"])
     for s in sessions:
@@ -199,8 +231,8 @@ def run(run: Run, cfg: Config) -> Outcome:
         G.early_figure(run.folder / "early.png", [("MLP pairs", sc)],
                        "How early in a segment the winner is right (self-exploration)"),
     ]
-    rrd = write_replay(run, test_dataset, [rec["files"]["test"][0]], [run.folder / "models" / a for a in ACTIONS],
-                       (), deps=["dataset-test", "models"])
+    rrd = write_replay(run, test_dataset, [rec["files"]["test"][0]], [models / a for a in ACTIONS], (),
+                       deps=["dataset-test", "models", "validate"])
     best_base = max(base["majority"]["accuracy"] or 0.0, base["prior"]["accuracy"] or 0.0)
     verdicts = {"accuracy": acc is not None and acc >= cfg.target_accuracy,
                 "beats_baselines": acc is not None and acc > best_base}
@@ -223,7 +255,6 @@ def run(run: Run, cfg: Config) -> Outcome:
 
 
 def _rule_text(rule: tuple[str, Any] | list[Any]) -> str:
-    name, p = rule
     return G.rule_text(rule)
 
 
@@ -233,7 +264,8 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
     size = "quick" if run.quick else "full"
     conf = sc["confusion"]
     acc = conf["accuracy"]
-    by = {t["action"]: t for t in trained}
+    width = val["chosen"]["width"]
+    by = {t["action"]: t for t in trained if t["width"] == width}
     rule = (val["chosen"]["rule"], val["chosen"]["param"])
     test_s = sum(r["duration_recorded"] for r in rec["sessions"]["test"])
     train_s = sum(r["duration_recorded"] for r in rec["sessions"]["train"])
@@ -248,7 +280,8 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
                  "the first transitions of each action's labelled segments in seed and frame order.",
                  f"Validation: {cfg.validate_sessions} exploration(s) of {cfg.validate_session_s:g} s (seeds "
                  f"{[r['seed'] for r in rec['sessions']['validate']]}, {val['frames']:,} scored frames): every "
-                 "rule below is scored there and the best is frozen by the `validate` stage.",
+                 f"rule below, with the pairs of every hidden width ({', '.join(map(str, cfg.widths))}), is scored "
+                 f"there and the best is frozen by the `validate` stage: width {width}.",
                  f"Test: {held_out}; {test_s:g} simulated s recorded, {conf['n']:,} scored frames "
                  f"({conf['n'] / fps:.1f} s: labelled frames with a transition; thesis {THESIS_TEST_S} s).",
                  "S = (d, δd, shoulder pitch, shoulder roll, elbow yaw, elbow roll) of the hand and object_1's "
@@ -258,10 +291,12 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
                  "½ e² + ½ log det Σ. Rules: the least error (or negative log-likelihood) averaged over the last w "
                  "transitions, or an HMM forward filter over the three actions (emissions: exp(−β × the negative "
                  "log-likelihood or ½ e²), optionally no evidence where the arm is at rest; per action the chance "
-                 "to stay 1 − 1 / its mean training segment duration ("
+                 "to stay 1 − 1 / its mean training segment duration, or Erlang durations of the same mean ("
                  + ", ".join(f"{a} {val['transitions']['mean_frames'][a]:.1f}" for a in ACTIONS) + " frames, "
                  f"{val['transitions']['segments']} segments), a switch going to the others as often as they "
-                 "followed it in training). All causal: none knows where a segment begins.",
+                 "followed it in training). `+motor`: the evidence adds the inverse model's command error (its M* "
+                 "against the observed joint displacement, Mahalanobis in units of its training residuals, "
+                 "½ e_M² (+ ½ log det Σ_M)). All causal: none knows where a segment begins.",
              ]), "",
              "## Model vs baseline (test sessions)", "",
              R.table(["rule", "validation", "test accuracy", "per segment: mean [95 % CI]"], [
@@ -280,10 +315,8 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
              f"over the prior {_ci(eff.get('model_minus_prior'))} "
              f"(d_z {R.fmt(eff.get('model_minus_prior', {}).get('d_z'))}); percentile bootstrap, "
              f"{cfg.bootstrap} resamples of the segments, seeded by the run seed.", "",
-             "## Validate table (validation exploration; the test sessions were recorded after it)", "",
-             R.table(["rule", "parameter", "validation accuracy", ""],
-                     [[r["rule"], r["param"], R.pct(r["accuracy"], 2), "chosen" if r == val["chosen"] else ""]
-                      for r in val["table"]]), "",
+             "## Validate table (validation explorations; the test sessions were recorded after it)", "",
+             _validate_table(val, cfg.widths), "",
              "## Thesis | ours", "",
              R.table(["quantity", "thesis", "ours"], [
                  *[[f"{a} training samples", THESIS_SAMPLES[a], by[a]["samples"]] for a in ACTIONS],
@@ -311,6 +344,16 @@ def _report(run: Run, cfg: Config, rec: dict[str, Any], trained: list[dict[str, 
                        f"{R.pct(base['prior']['accuracy'], 2)}"),
              ]
     return "\n".join(lines) + "\n"
+
+
+def _validate_table(val: dict[str, Any], widths: tuple[int, ...]) -> str:
+    """Rows: rule and parameter; a column per hidden width with its validation accuracy (* = chosen)."""
+    cells: dict[tuple[str, Any], dict[int, str]] = {}
+    for r in val["table"]:
+        cells.setdefault((r["rule"], r["param"]), {})[r["width"]] = (R.pct(r["accuracy"], 2) +
+                                                                    (" *" if r == val["chosen"] else ""))
+    return R.table(["rule", "parameter", *[f"width {w}" for w in widths]],
+                   [[r, p, *[c.get(w, "–") for w in widths]] for (r, p), c in cells.items()])
 
 
 def _ci(e: dict[str, Any] | None) -> str:
