@@ -25,6 +25,9 @@ from sensorimotor.experiments.strategies_config import (  # noqa: F401  (the reg
     THESIS_RANKING, TITLE, Config, config)
 from sensorimotor.experiments.strategies_measures import (baseline_lines, curves, diagnostics, held_out_set,
                                                           mean_predictor, session_measures, summarise, trajectories)
+from sensorimotor.experiments.strategies_coverage import report_lines as coverage_lines
+from sensorimotor.experiments.strategies_coverage import summarise as summarise_coverage
+from sensorimotor.experiments.strategies_coverage import uniform_baseline
 from sensorimotor.experiments.strategies_goal import coverage, goal_curves, report_lines, summarise_goal
 from sensorimotor.experiments.strategies_report import _report, figures
 
@@ -131,6 +134,16 @@ def run(run: Run, cfg: Config) -> Outcome:
 
     gl = run.stage("goal", {"voxel_m": cfg.voxel_m, "k": cfg.knn.n_neighbors, "files": goal_files}, goal,
                    deps=["dataset", "evaluate"])
+    all_train = {**files, GOAL: goal_files}
+
+    def uniform(folder: Path) -> dict[str, Any]:
+        ds = open_dataset(ds_path)
+        return uniform_baseline(run, cfg, ds, session_ids(ds), all_train)
+
+    ub = run.stage("coverage-baseline", {"seed": cfg.coverage_seed, "voxel_m": cfg.voxel_m, "settle_s": cfg.settle_s,
+                                         "arm": cfg.arm,
+                                         "files": all_train}, uniform, deps=["dataset"])
+    cov_base = summarise_coverage(cfg, ub, gl["coverage"], all_train)
     errors = {**{f: v for f, v in ev["curves"]["sessions"].items()}, **gl["errors"]}
     g = summarise_goal(cfg, {**files, GOAL: goal_files}, gl["coverage"], errors, ev["curves"]["sizes"])
     diag = run.stage("diagnostics", {"margin_deg": cfg.limit_margin_deg}, diagnose, deps=["dataset"])
@@ -161,6 +174,9 @@ def run(run: Run, cfg: Config) -> Outcome:
         "curves": {"sizes": cv["sizes"], "times_s": cv["times_s"]},
         "validate": val,
         "baseline": base,
+        "coverage_baseline": {**cov_base, "seed": ub["seed"], "lower": ub["lower"], "upper": ub["upper"],
+                              "q": ub["q"], "hand": ub["hand"], "samples": ub["samples"],
+                              "baseline_voxels": ub["baseline_voxels"]},
         "goal": {**g, "sessions": goal_sessions, "coverage": gl["coverage"], "errors": gl["errors"]},
         "files": {"figures": figs, "replay": rrd},
     }
@@ -173,4 +189,5 @@ def run(run: Run, cfg: Config) -> Outcome:
                          ""])
     report += "\n".join(["", *baseline_lines(base, verdicts["forward_beats_mean_predictor"])])
     report += "\n".join(["", *report_lines(cfg, g, [sp.seed for sp in goal_specs])])
+    report += "\n".join(["", *coverage_lines(cfg, cov_base)])
     return Outcome(results, report, verdicts)

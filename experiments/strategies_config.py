@@ -52,6 +52,8 @@ class Config:
     k_candidates: tuple[int, ...] = (1, 3, 5)
     #: Reachable-space coverage: edge (m) of the voxels the detected hand positions occupy.
     voxel_m: float = 0.01
+    #: The uniform coverage baseline's draw (`strategies_coverage`): first_seed + 990 unless given.
+    coverage_seed: int = 4990
 
     def seed_of(self, strategy: int, i: int) -> int:
         """Training session seed: first_seed + 100 * strategy index + i."""
@@ -75,14 +77,14 @@ class Config:
         return {"train": frozenset(self.seed_of(j, i) for j in n for i in range(self.seeds))
                            | frozenset(self.goal_seed_of(i) for i in range(self.seeds)),
                 "validate": frozenset(self.validate_seed_of(j) for j in n),
-                "test": frozenset([*(self.test_seed_of(j) for j in n), self.test_seed])}
+                "test": frozenset([*(self.test_seed_of(j) for j in n), self.test_seed, self.coverage_seed])}
 
 
 def config(quick: bool = False, seed: int = 0) -> Config:
     base = 10_000 * seed
     if quick:
         return Config(seeds=2, duration_s=60.0, n_test=300, curve_points=5, time_checkpoints_s=(15.0, 30.0, 60.0),
-                      first_seed=base + 4000, test_seed=base + 4999, validate_s=30.0)
-    return Config(first_seed=base + 4000, test_seed=base + 4999)
+                      first_seed=base + 4000, test_seed=base + 4999, validate_s=30.0, coverage_seed=base + 4990)
+    return Config(first_seed=base + 4000, test_seed=base + 4999, coverage_seed=base + 4990)
 
 

@@ -178,3 +178,50 @@ def test_mean_predictor_baseline_recomputed(run, exp):
     row = exp.report_row(run, "RW forward error")
     assert exp.number(row[0]) == pytest.approx(per["rw"]["model_mean_mm"], rel=5e-3)
     assert exp.number(row[1]) == pytest.approx(per["rw"]["baseline_mean_mm"], rel=5e-3)
+
+
+def test_uniform_coverage_baseline_recomputed(run, exp):
+    """Oracle: the uniform draw reproduced from its seed inside the babbling ranges the sessions recorded, each
+    session's N counted again from the markers with DuckDB, the baseline's voxels of the first N executed hand
+    positions counted as distinct 1 cm cells, three draws executed again; the report's row follows."""
+    import json
+
+    import duckdb
+
+    from sensorimotor.recorder.world.execute import SimExecutor
+
+    res = exp.results(run)
+    cb = res["coverage_baseline"]
+    q, hand = np.array(cb["q"]), np.array(cb["hand"])
+    con = duckdb.connect()
+    sessions = f"read_parquet('{run}/dataset/ds/sessions.parquet')"
+    params = json.loads(con.execute(f"SELECT params FROM {sessions} WHERE source_file = 'right-pr-s4000.mcap'")
+                        .fetchone()[0])["babble"]
+    assert cb["lower"] == params["lower"] and cb["upper"] == params["upper"]
+    assert cb["seed"] == 4990
+    assert q.shape == (max(cb["samples"].values()), 4) and hand.shape == (len(q), 3)
+    np.testing.assert_array_equal(q, np.random.default_rng(4990).uniform(params["lower"], params["upper"],
+                                                                         size=q.shape))
+    np.testing.assert_allclose(SimExecutor("right", settle_s=1.0).execute(q[:3], motor_set="arm_joints"), hand[:3],
+                               atol=1e-9)
+    goal = [s["file"] for s in res["goal"]["sessions"]]
+    train = [f for f in res["sessions"] if f not in res["setup"]["test_sessions"]] + goal
+    assert set(cb["samples"]) == set(train)
+    for f in train:
+        sid, eff = con.execute(f"SELECT session, effector FROM {sessions} WHERE source_file = ?", [f]).fetchone()
+        n = con.execute(f"SELECT count(*) FROM read_parquet('{run}/dataset/ds/markers/session={sid}/*.parquet') "
+                        "WHERE detected AND marker = ?", [eff]).fetchone()[0]
+        assert cb["samples"][f] == n > 0
+        cells = {tuple(int(c) for c in np.floor(p / 0.01)) for p in hand[:n]}
+        assert cb["baseline_voxels"][f] == len(cells)
+    for st in (*STRATEGIES, "goal"):
+        fs = goal if st == "goal" else [f for f in train if f.split("-")[1] == st]
+        v = cb["per_strategy"][st]
+        assert v["baseline_mean_voxels"] == pytest.approx(np.mean([cb["baseline_voxels"][f] for f in fs]), rel=1e-12)
+        assert v["model_mean_voxels"] == pytest.approx(np.mean([res["goal"]["coverage"][f] for f in fs]), rel=1e-12)
+    row = exp.report_row(run, "RW")
+    assert row is not None
+    rw = [line for line in (run / "report.md").read_text().splitlines() if line.startswith("| RW |")][-1]
+    cells = [c.strip() for c in rw.strip("|").split("|")]
+    assert exp.number(cells[3]) == pytest.approx(cb["per_strategy"]["rw"]["baseline_mean_voxels"], rel=5e-3)
+    assert exp.number(cells[2]) == pytest.approx(cb["per_strategy"]["rw"]["model_mean_voxels"], rel=5e-3)
