@@ -85,16 +85,17 @@ def test_mlp_confusion_matrix_recomputed_rows_sum_to_100(run, exp):
     assert exp.report_row(run, "approach-obj2")[0:8:2] == ["24.45 %", "0.00 %", "73.33 %", "2.22 %"]
 
 
-def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds_test, exp):
+def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds, ds_test, exp):
+    from sensorimotor.experiments.recognition import training_set
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.training import load_pair
 
-    ds = ds_test
     res = exp.results(run)
+    train_files = [r["file"] for r in res["setup"]["sessions"]["train"]]
     s = res["runs"]["mlp"]["6-class"]["sessions"][0]
-    sid = session_ids(ds)[s["file"]]
+    sid = session_ids(ds_test)[s["file"]]
     for obj in ("object_1", "object_2"):
-        tr = ds.transitions("hand_object", "hand_velocity", 1, object=obj, where=f"session = '{sid}'")
+        tr = ds_test.transitions("hand_object", "hand_velocity", 1, object=obj, where=f"session = '{sid}'")
         tr = tr.select(np.argsort(tr.frame))
         tr = tr.select(np.isin(tr.frame, s["frames"]))
         assert tr.frame.tolist() == s["frames"]
@@ -106,8 +107,17 @@ def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds_test,
             d = pair.forward.predict(np.hstack([tr.state_hist[:, 0], m])) - tr.state_next
             e = np.sqrt(np.einsum("ni,ij,nj->n", d, np.linalg.inv(pair.covariance), d))
             np.testing.assert_allclose(s["errors"][f"{action}-{obj}"], e, rtol=1e-6)
+            # the motor evidence: M* against the observed hand velocity, in the inverse's residual units
+            dm = m - tr.motor_prev
+            train = training_set(ds, "hand_object", "hand_velocity", action, ["object_1", "object_2"], train_files,
+                                 {"displace": 250, "withdraw": 150}[action], by_target=True)
+            cm = np.cov(pair.inverse.predict(np.hstack([train.state_hist[:, 0], train.state_next])) - train.motor_prev,
+                        rowvar=False)
+            np.testing.assert_allclose(pair.info["motor_covariance"], cm, rtol=1e-9, atol=1e-15)
+            em = np.sqrt(np.einsum("ni,ij,nj->n", dm, np.linalg.inv(cm), dm))
+            np.testing.assert_allclose(s["errors_motor"][f"{action}-{obj}"], em, rtol=1e-6)
     # the labels are the segments' action and target
-    seg = ds.segments.to_pandas()
+    seg = ds_test.segments.to_pandas()
     seg = seg[seg.session == sid]
     for f, a in zip(s["frames"], s["actual"]):
         hit = seg[(seg.start_frame <= f) & (seg.end_frame > f)]
@@ -124,7 +134,7 @@ def test_winners_of_the_chosen_rules_and_the_mahalanobis_beside_recomputed(run, 
         for name in ("mlp", "knn55"):
             sets, ch = res["runs"][name][key], val["chosen"][key][name]
             rule = (ch["primary"]["rule"], ch["primary"]["param"])
-            assert sets["rule"] == list(rule) and rule[0] in ("loglik", "hmm-loglik", "hmm-loglik-moving")
+            assert sets["rule"] == list(rule) and "loglik" in rule[0]
             for s in sets["sessions"]:
                 assert oracle_winners(s, rule, A) == s["predicted"]
                 s["mine"] = oracle_winners(s, ("mahalanobis", ch["mahalanobis"]["param"]), A)
@@ -141,7 +151,8 @@ def test_the_validate_stage_choices_are_the_best_rows(run, exp):
         assert {r["backend"] for r in rows} == set(LABEL)
         for name in LABEL:
             mine = [r for r in rows if r["backend"] == name]
-            primary = [r for r in mine if r["rule"] in ("loglik", "hmm-loglik", "hmm-loglik-moving")]
+            primary = [r for r in mine if "loglik" in r["rule"]]
+            assert {"loglik", "loglik+motor", "hmm-loglik-moving", "hmm4-loglik+motor"} <= {r["rule"] for r in primary}
             top = max(r["accuracy"] for r in primary)
             assert val["chosen"][key][name]["primary"] == next(r for r in primary if r["accuracy"] == top)
             maha = [r for r in mine if r["rule"] == "mahalanobis"]

@@ -95,3 +95,58 @@ def test_choose_takes_the_first_of_the_best_and_refuses_nothing_scored():
 
     with pytest.raises(SensorimotorError, match="no validation frame"):
         S.choose([{"rule": "a", "accuracy": None}], lambda r: True)
+
+
+def test_erlang_chain_durations_are_negative_binomial_with_the_chains_mean():
+    """Oracle: a segment entered at its first stage ends after exactly t steps with probability
+    C(t−1, m−1) r^m (1−r)^(t−m), r = m / D (D = 1 / (1 − A_cc)), and goes where A sends it."""
+    from math import comb
+
+    A = S.transition_matrix(["a", "b", "c"], {"a": 12.0, "b": 30.0, "c": 8.0},
+                            {"a": {"b": 5, "c": 1}, "b": {"a": 2, "c": 0}, "c": {"a": 1, "b": 1}})
+    np.testing.assert_array_equal(S.erlang_chain(A, 1), A)
+    m = 4
+    B = S.erlang_chain(A, m)
+    np.testing.assert_allclose(B.sum(axis=1), 1.0)
+    for c, D in enumerate((12.0, 30.0, 8.0)):
+        r = m / D
+        inside = np.zeros(len(B))
+        inside[c * m] = 1.0
+        stay = np.zeros(len(B), bool)
+        stay[c * m:(c + 1) * m] = True
+        for t in range(1, 60):
+            nxt = inside @ B
+            left = nxt[~stay].sum()  # mass that left class c at this step
+            assert left == pytest.approx(comb(t - 1, m - 1) * r ** m * (1 - r) ** (t - m) if t >= m else 0.0,
+                                         abs=1e-12)
+            if t == m:  # where it goes: the other classes' first stages, in proportion to A's row
+                off = [d for d in range(3) if d != c]
+                np.testing.assert_allclose(nxt[[d * m for d in off]] / left, A[c, off] / A[c, off].sum())
+            inside = np.where(stay, nxt, 0.0)
+
+
+def test_rule_names_are_read_and_bad_ones_refused_in_one_line():
+    from sensorimotor.errors import SensorimotorError
+
+    assert S.parse_rule("hmm4-loglik+motor-moving") == (4, "loglik", True, True)
+    assert S.parse_rule("hmm-mahalanobis") == (1, "mahalanobis", False, False)
+    assert S.parse_rule("loglik+motor") == (None, "loglik", True, False)
+    for bad in ("hmm0-loglik", "hmmx-loglik", "loglik-moving", "mahalanobis+motor", "hmm-euclid"):
+        with pytest.raises(SensorimotorError, match=r"^no recognition rule .*: choose one of") as e:
+            S.parse_rule(bad)
+        assert "\n" not in str(e.value)
+    grid = S.rule_grid((1, 5), (0.1,), S.WINDOW_RULES + S.hmm_rules((1, 4)))
+    assert len(grid) == 3 * 2 + 16 and ["hmm4-mahalanobis+motor-moving", 0.1] in grid
+
+
+def test_motor_evidence_adds_the_inverses_command_error():
+    # "a" simulates the state better, but its inverse needed a far command: with +motor "b" wins
+    s = _session([[1.0, 1.2]] * 3, {"a": 0.0, "b": 0.0}, [True] * 3, ["b"] * 3)
+    s["errors_motor"] = {"a": [3.0] * 3, "b": [0.5] * 3}
+    s["logdet_motor"] = {"a": 0.0, "b": 1.0}
+    A = S.transition_matrix(["a", "b"], {"a": 50.0, "b": 50.0}, {})
+    assert S.winners(s, ("loglik", 1), A) == ["a"] * 3
+    assert S.winners(s, ("loglik+motor", 1), A) == ["b"] * 3
+    assert S.winners(s, ("hmm4-loglik+motor", 1.0), A)[-1] == "b"
+    # the evidence by hand: ½ e² + ½ log det Σ + ½ e_M² + ½ log det Σ_M
+    np.testing.assert_allclose(S._evidence(s, "loglik+motor")[0], [0.5 + 0 + 4.5 + 0, 0.72 + 0.125 + 0.5])

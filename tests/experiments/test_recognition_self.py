@@ -87,14 +87,22 @@ def test_the_choice_is_the_best_validation_row_recomputed_on_the_validation_sess
     res = exp.results(run)
     val = res["validate"]
     table = val["table"]
-    assert len({(r["rule"], r["param"]) for r in table}) == len(table) >= 20
+    assert len({(r["width"], r["rule"], r["param"]) for r in table}) == len(table) >= 2 * 100
+    assert {r["width"] for r in table} == {14, 28}
+    # every rule family is tried: window and HMM, with and without the motor evidence, both Erlang shapes
+    assert {"mahalanobis", "loglik", "loglik+motor", "hmm-mahalanobis-moving", "hmm4-loglik+motor-moving",
+            "hmm4-mahalanobis+motor"} <= {r["rule"] for r in table}
     best = max(r["accuracy"] for r in table)
     assert val["chosen"] == next(r for r in table if r["accuracy"] == best)
+    for rule, b in val["best_of_rule"].items():
+        mine = [r for r in table if (r["width"], r["rule"]) == (val["chosen"]["width"], rule)]
+        assert b == next(r for r in mine if r["accuracy"] == max(x["accuracy"] for x in mine))
     assert exp.report_row(run, val["chosen"]["rule"]) is not None
-    # the validation session simulated again, the chosen rule by the oracle: the table's accuracy
+    # the validation session simulated again with the chosen width, the chosen rule by the oracle: its accuracy
     files = [r["file"] for r in res["setup"]["sessions"]["validate"]]
     assert files == ["explore-validate-s8000.mcap"]
-    sessions = M.simulate(M.config(quick=True), ds, run / "models", files, "validation")
+    sessions = M.simulate(M.config(quick=True), ds, run / "models" / f"h{val['chosen']['width']}", files,
+                          "validation")
     A = np.array(val["transitions"]["matrix"])
     right = n = 0
     for s in sessions:
@@ -152,8 +160,10 @@ def test_errors_are_mahalanobis_in_units_of_the_training_residuals(run, ds, ds_t
     assert tr.frame.tolist() == s["frames"]
     moving = np.abs(tr.motor_prev).max(axis=1) >= 0.002
     assert s["moving"] == moving.tolist()
+    width = res["validate"]["chosen"]["width"]
     for a in ("approach", "withdraw"):
-        pair = load_pair(run / "models" / a)
+        pair = load_pair(run / "models" / f"h{width}" / a)
+        assert pair.forward.hidden_layer_size_ == width
         # oracle: the residual covariance from the pair's training transitions, S* by hand, scipy's distance
         train = training_set(ds, STATE, MOTOR, a, ["object_1"], files, 400, by_target=False)
 
@@ -167,6 +177,15 @@ def test_errors_are_mahalanobis_in_units_of_the_training_residuals(run, ds, ds_t
         VI = np.linalg.inv(cov)
         expected = [mahalanobis(p, t, VI) for p, t in zip(sim(tr), tr.state_next)]
         np.testing.assert_allclose(s["errors"][a], expected, rtol=1e-6)
+        # the motor evidence: the inverse's command against the observed joint displacement, in units of the
+        # inverse's own residuals on the training set
+        def command(t):
+            return pair.inverse.predict(np.hstack([t.state_hist[:, 0], t.state_next]))
+
+        cov_m = np.cov(command(train) - train.motor_prev, rowvar=False)
+        assert s["logdet_motor"][a] == pytest.approx(np.linalg.slogdet(cov_m)[1], rel=1e-9)
+        expected = [mahalanobis(m, o, np.linalg.inv(cov_m)) for m, o in zip(command(tr), tr.motor_prev)]
+        np.testing.assert_allclose(s["errors_motor"][a], expected, rtol=1e-6)
 
 
 def test_early_table_recomputed_from_the_frames_since_the_segment_began(run, exp):
@@ -207,9 +226,10 @@ def test_seed_sets_are_disjoint_and_the_test_sessions_held_out(run, ds, ds_test,
     assert set(test_ids) == {"explore-test-s5000.mcap"}
     assert ds_test.session_row(test_ids["explore-test-s5000.mcap"])["kind"] == "explore"
     train_ids = {ids[f"explore-train-s{s}.mcap"] for s in seeds["train"]}
-    for a in ACTIONS:
-        meta = json.loads((run / "models" / a / "pair.json").read_text())
-        assert meta["sessions"] and set(meta["sessions"]) <= train_ids
+    for w in (14, 28):
+        for a in ACTIONS:
+            meta = json.loads((run / "models" / f"h{w}" / a / "pair.json").read_text())
+            assert meta["sessions"] and set(meta["sessions"]) <= train_ids
 
 
 def test_bad_seed_sets_are_refused_in_one_line(cli, tmp_path):
@@ -275,7 +295,7 @@ def test_training_is_deterministic(run, tmp_path):
     files = [f"explore-train-s{s}.mcap" for s in (1000, 1001)]
     train_pair((str(run / "dataset" / "ds"), "displace", S.STATE, S.MOTOR, ["object_1"], False, files, 400, "mlp",
                 cfg.mlp, 0, {"object_1": str(tmp_path / "d")}, {"object_1": "displace"}))
-    again, stored = load_pair(tmp_path / "d"), load_pair(run / "models" / "displace")
+    again, stored = load_pair(tmp_path / "d"), load_pair(run / "models" / "h14" / "displace")
     assert again.forward.hidden_layer_size_ == 14
     tr = open_dataset(run / "dataset" / "ds").transitions(S.STATE, S.MOTOR, 1, object="object_1")
     np.testing.assert_array_equal(again.simulate_transitions(tr).error, stored.simulate_transitions(tr).error)
