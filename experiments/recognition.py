@@ -407,7 +407,8 @@ def probabilities_figure(path: Path, session: dict[str, Any], prob: np.ndarray, 
         y = prob[:, j].copy()
         y[gap] = np.nan
         ax1.plot(t, y, color=colors[c], lw=1, label=c)
-    ax1.set_ylabel(f"probability ({rule})")
+    ax1.set_ylabel("probability")
+    ax1.set_title(rule, fontsize=8)
     ax1.set_xlabel("time over the frames with the hand and both objects seen, gaps left out (s)" if compress
                    else "time in the test session (s)")
     ax1.set_ylim(0, 1)
