@@ -6,9 +6,10 @@ action (S = hand_object = d, δ, latitude, longitude of the target in a hand-cen
 the first 1,004 approach and 3,245 displace transitions (the thesis' counts), each segment with its own target's
 relation, as MLPs 7-12-4 / 8-16-3 and as k-NN knowledge bases (k = 5, 11, 55). On new demonstrations from seeds
 training never saw, each pair is fed each object's relation: 4 candidates action × target compete per frame. The
-primary rule scores each candidate by the Gaussian log-likelihood of its residual (smoothed over a window, or
-integrated by an HMM filter; `recognition_scoring`), the thesis' Mahalanobis error beside it; the window, β and
-the best model are chosen on validation demonstrations (the `validate` stage). Withdraw, a third pair, gives a
+primary rule scores each candidate by the Gaussian log-likelihood of its residual, optionally with its inverse
+model's command error (M* against the observed hand velocity), smoothed over a window or integrated by an HMM
+filter with geometric or Erlang segment durations (`recognition_scoring`), the thesis' Mahalanobis error beside
+it; the rule, window, β and the best model are chosen on validation demonstrations (the `validate` stage). Withdraw, a third pair, gives a
 6-class extension reported apart.
 """
 
