@@ -116,8 +116,10 @@ def run(run: Run, cfg: Config) -> Outcome:
         traj = {st: trajectories(ds, ids[files[st][0]], cfg.arm, cfg.trajectory_s) for st in cfg.strategies}
         return {"measures": measures, "test": test, "curves": cv, "trajectories": traj}
 
+    # the coverage baseline's fields are its own stage's: leaving them out keeps this stage's key as it was
     params = {k: v for k, v in vars(cfg).items() if k not in ("seeds", "duration_s", "first_seed",
-                                                              "limit_margin_deg")}
+                                                              "limit_margin_deg", "coverage_seed",
+                                                              "coverage_settle_s")}
     ev = run.stage("evaluate", params, evaluate, deps=["dataset"])
 
     def diagnose(folder: Path) -> dict[str, Any]:
@@ -140,9 +142,9 @@ def run(run: Run, cfg: Config) -> Outcome:
         ds = open_dataset(ds_path)
         return uniform_baseline(run, cfg, ds, session_ids(ds), all_train)
 
-    ub = run.stage("coverage-baseline", {"seed": cfg.coverage_seed, "voxel_m": cfg.voxel_m, "settle_s": cfg.settle_s,
-                                         "arm": cfg.arm,
-                                         "files": all_train}, uniform, deps=["dataset"])
+    ub = run.stage("coverage-baseline", {"seed": cfg.coverage_seed, "voxel_m": cfg.voxel_m,
+                                         "settle_s": cfg.coverage_settle_s, "arm": cfg.arm, "files": all_train},
+                   uniform, deps=["dataset"])
     cov_base = summarise_coverage(cfg, ub, gl["coverage"], all_train)
     errors = {**{f: v for f, v in ev["curves"]["sessions"].items()}, **gl["errors"]}
     g = summarise_goal(cfg, {**files, GOAL: goal_files}, gl["coverage"], errors, ev["curves"]["sizes"])

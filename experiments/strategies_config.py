@@ -52,8 +52,11 @@ class Config:
     k_candidates: tuple[int, ...] = (1, 3, 5)
     #: Reachable-space coverage: edge (m) of the voxels the detected hand positions occupy.
     voxel_m: float = 0.01
-    #: The uniform coverage baseline's draw (`strategies_coverage`): first_seed + 990 unless given.
+    #: The uniform coverage baseline's draw (`strategies_coverage`): first_seed + 990 unless given; the simulated
+    #: seconds each drawn configuration settles (0: the pose set and one physics step, no sag; measured on 1,000
+    #: draws: 3.6 mm mean from 1 s settled, 1 cm voxel counts within 0.5 %, about 2,000 times faster).
     coverage_seed: int = 4990
+    coverage_settle_s: float = 0.0
 
     def seed_of(self, strategy: int, i: int) -> int:
         """Training session seed: first_seed + 100 * strategy index + i."""

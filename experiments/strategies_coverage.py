@@ -2,8 +2,9 @@
 sampling.
 
 N arm configurations drawn uniformly (seeded) within the babbling ranges every random strategy shares (the box the
-strategies babble in), executed in the simulator (`SimExecutor`, settled as the held-out test set), and their hand
-positions counted with the same measure as a session's coverage (occupied voxels of edge `voxel_m`). Each session
+strategies babble in), posed in the simulator (`SimExecutor`; `Config.coverage_settle_s`, by default no settling:
+the hand where the configuration puts it), and their hand positions counted with the same measure as a session's
+coverage (occupied voxels of edge `voxel_m`). Each session
 is compared with the first N draws, N = its own number of detected hand positions: what the same sample budget
 covers with no strategy at all and no camera (every position counts, seen or not) — an upper reference for a
 memoryless sampler, not a floor. One draw of the largest N serves every session (prefixes), so that sessions with
@@ -48,26 +49,20 @@ def babbling_box(ds: Any, ids: dict[str, str], files: list[str]) -> tuple[list[f
     return [float(x) for x in first[0]], [float(x) for x in first[1]]
 
 
-def _execute(item: tuple[str, list[list[float]], float]) -> list[list[float]]:
-    from sensorimotor.recorder.world.execute import SimExecutor
-
-    arm, q, settle = item
-    return SimExecutor(arm, settle_s=settle).execute(np.asarray(q), motor_set="arm_joints").tolist()
-
-
 def uniform_baseline(run: Run, cfg: Config, ds: Any, ids: dict[str, str], files: dict[str, list[str]]
                      ) -> dict[str, Any]:
-    """The draw (q (n, 4) rad, hand (n, 3) m, torso frame) and, per session of `files` (strategy -> files, goal
+    """The draw (q (n, 4) rad, hand (n, 3) m, torso frame; n = the largest N) and, per session of `files` (strategy -> files, goal
     included), its detected samples N, its coverage and the first N draws' coverage (voxels)."""
     random = [f for st in cfg.strategies for f in files[st]]
     lower, upper = babbling_box(ds, ids, random)
     counts = {f: detected_count(ds, ids[f]) for fs in files.values() for f in fs}
     n = max(counts.values())
+    from sensorimotor.recorder.world.execute import SimExecutor
+
     q = np.random.default_rng(cfg.coverage_seed).uniform(lower, upper, size=(n, len(lower)))
-    chunks = np.array_split(np.arange(n), max(1, run.engine.jobs))
-    parts = run.map(_execute, [(cfg.arm, q[c].tolist(), cfg.settle_s) for c in chunks if len(c)],
-                    "executing uniform configurations")
-    hand = np.vstack([np.asarray(p).reshape(-1, 3) for p in parts])
+    advance = run.task("posing uniform configurations", 1)
+    hand = SimExecutor(cfg.arm, settle_s=cfg.coverage_settle_s).execute(q, motor_set="arm_joints")
+    advance(1, f"{n} configurations")
     return {"seed": cfg.coverage_seed, "lower": lower, "upper": upper, "q": q, "hand": hand,
             "samples": counts, "baseline_voxels": {f: voxels(hand[:counts[f]], cfg.voxel_m) for f in counts}}
 
@@ -81,8 +76,10 @@ def summarise(cfg: Config, base: dict[str, Any], coverage: dict[str, int], files
         ref = float(np.mean([base["baseline_voxels"][f] for f in files[st]]))
         per[st] = {"model_mean_voxels": model, "baseline_mean_voxels": ref, "ratio": model / ref if ref else None,
                    "samples_mean": float(np.mean([base["samples"][f] for f in files[st]]))}
+    settle = (f"settled {cfg.coverage_settle_s:g} s" if cfg.coverage_settle_s > 0 else
+              "the pose set, one physics step, no settling")
     return {"rule": "uniform random arm configurations in the babbling ranges, as many as the session's detected "
-                    "hand positions, executed in the simulator; the same voxel count", "per_strategy": per}
+                    f"hand positions, posed in the simulator ({settle}); the same voxel count", "per_strategy": per}
 
 
 def report_lines(cfg: Config, s: dict[str, Any]) -> list[str]:

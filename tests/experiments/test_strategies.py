@@ -202,7 +202,7 @@ def test_uniform_coverage_baseline_recomputed(run, exp):
     assert q.shape == (max(cb["samples"].values()), 4) and hand.shape == (len(q), 3)
     np.testing.assert_array_equal(q, np.random.default_rng(4990).uniform(params["lower"], params["upper"],
                                                                          size=q.shape))
-    np.testing.assert_allclose(SimExecutor("right", settle_s=1.0).execute(q[:3], motor_set="arm_joints"), hand[:3],
+    np.testing.assert_allclose(SimExecutor("right", settle_s=0.0).execute(q[:3], motor_set="arm_joints"), hand[:3],
                                atol=1e-9)
     goal = [s["file"] for s in res["goal"]["sessions"]]
     train = [f for f in res["sessions"] if f not in res["setup"]["test_sessions"]] + goal
