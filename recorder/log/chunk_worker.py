@@ -18,16 +18,23 @@ when those internals are not there, and the writer flushes synchronously.
 from __future__ import annotations
 
 import queue
+import struct
 import threading
 import zlib
+from itertools import chain
+from collections.abc import Callable
 from typing import Any
 
 import zstandard
-from mcap.data_stream import RecordBuilder
-from mcap.records import Chunk, ChunkIndex
+from mcap.opcode import Opcode
+from mcap.records import ChunkIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
 from sensorimotor.errors import RecordingError
+
+# A chunk record up to its data: opcode, record length, message start and end time, uncompressed size and CRC,
+# the compression's name (length-prefixed: always "zstd" here), the data's length.
+_CHUNK_HEAD = struct.Struct("<BQQQQII4sQ")
 
 #: chunks queued at most (each ~60 KB for the Nao at 25 fps); `submit` blocks beyond, bounding memory.
 MAX_PENDING = 8
@@ -55,6 +62,9 @@ class ChunkWorker:
         self._queue: queue.Queue = queue.Queue(MAX_PENDING)
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
+        # One compressor for every chunk (`zstandard.compress` makes one per call; the output is the same: level 3,
+        # the content size in the frame header). Used by the worker thread alone.
+        self._zstd = zstandard.ZstdCompressor(level=3)
 
     @classmethod
     def attach(cls, w: Writer, stream: Any, path: str) -> ChunkWorker | None:
@@ -64,13 +74,25 @@ class ChunkWorker:
             return None
 
     def submit(self) -> None:
-        """Take the open chunk out of the writer (its builder is left empty) and queue it for writing."""
+        """Queue the open chunk's flush: on the worker, after the jobs queued before, the chunk is taken out of
+        the writer (its builder left empty) and written."""
+        self.run(self.flush_now)
+
+    def run(self, job: Callable[[], None]) -> None:
+        """Queue `job` for the worker thread, which runs the jobs in order (e.g. appending a second of frames to
+        the open chunk: the writer is then the worker's until `wait` returns)."""
         self._raise()
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="mcap-chunks", daemon=True)
+            self._thread.start()
+        self._queue.put(job)
+
+    def flush_now(self) -> None:
+        """On the worker (within a job): take the open chunk out of the writer and write it."""
         cb = self._w._Writer__chunk_builder  # type: ignore[attr-defined]
         if cb.num_messages == 0:
             return
         if self._builder.count:  # bytes outside chunks waiting to be written before this one: not our case
-            self.wait()
             self._w.flush()
             return
         self._stats.chunk_count += 1
@@ -79,10 +101,7 @@ class ChunkWorker:
         cb.message_indices = {}
         cb.message_start_time = cb.message_end_time = 0
         cb.num_messages = 0
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="mcap-chunks", daemon=True)
-            self._thread.start()
-        self._queue.put(job)
+        self._write(*job)
 
     def wait(self) -> None:
         """Return when every queued chunk is in the file (raises the worker's failure, if any)."""
@@ -110,33 +129,40 @@ class ChunkWorker:
                 if job is None:
                     return
                 if self._error is None:
-                    self._write(*job)
+                    job()
             except BaseException as exc:  # kept for the recording's thread, which reports it
                 self._error = exc
             finally:
                 self._queue.task_done()
 
     def _write(self, data: bytes, indices: dict, start: int, end: int) -> None:
-        """`Writer.__finalize_chunk` and `Writer.flush` for one chunk, after the chunk count."""
-        compressed = zstandard.compress(data)
-        chunk = Chunk(compression="zstd", data=compressed, message_start_time=start, message_end_time=end,
-                      uncompressed_crc=zlib.crc32(data) if self._crcs else 0, uncompressed_size=len(data))
-        stream = self._stream
-        rb = RecordBuilder()
-        chunk_start = stream.tell()
-        chunk.write(rb)
-        chunk_length = rb.count
+        """`Writer.__finalize_chunk` and `Writer.flush` for one chunk, after the chunk count: the chunk record
+        (`Chunk.write`'s bytes) and its message indices (`MessageIndex.write`'s) packed with `struct` and
+        written with one call."""
+        compressed = self._zstd.compress(data)
+        crc = zlib.crc32(data) if self._crcs else 0
+        head = _CHUNK_HEAD.pack(Opcode.CHUNK, _CHUNK_HEAD.size - 9 + len(compressed), start, end, len(data), crc,
+                                len(b"zstd"), b"zstd", len(compressed))
+        chunk_start = self._stream.tell()
+        chunk_length = len(head) + len(compressed)
         index = ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
                            chunk_length=chunk_length, message_index_offsets={}, message_index_length=0,
                            compression="zstd", compressed_size=len(compressed), uncompressed_size=len(data))
+        parts = [head, compressed]
+        at = chunk_start + chunk_length
         if self._message_index:
             for channel, message_index in indices.items():
-                index.message_index_offsets[channel] = chunk_start + rb.count
-                message_index.write(rb)
-        index.message_index_length = rb.count - chunk_length
-        out = rb.end()
+                n = len(message_index.records)
+                record = struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, message_index.channel_id,
+                                     16 * n, *chain.from_iterable(message_index.records))
+                index.message_index_offsets[channel] = at
+                parts.append(record)
+                at += len(record)
+        index.message_index_length = at - chunk_start - chunk_length
+        out = b"".join(parts)
         if self._data_crcs:
             self._w._Writer__data_section_crc = zlib.crc32(out, self._w._Writer__data_section_crc)  # type: ignore[attr-defined]
+        stream = self._stream
         stream.write(out)
         stream.flush()
         self._indices.append(index)
