@@ -130,13 +130,15 @@ def _web_screenshot():
 
 
 def _session_span(path: Path) -> tuple[int, int, int]:
-    """(frames, first and last frame time ns) of a session log, read with the `mcap` package's own reader (not
-    the project's): one `/robot/joint_states` message per frame, at its simulated time."""
+    """(frames, first and last message time ns) of a session log, read with the `mcap` package's own reader (not
+    the project's): one `/robot/joint_states` message per frame, at its simulated time; the last message of the
+    file may come after the last frame (the `/log` line that ends the session, at the session's duration)."""
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
-        times = [m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/robot/joint_states"])]
-    return len(times), times[0], times[-1]
+        times = [(c.topic, m.log_time) for _, c, m in make_reader(f).iter_messages()]
+    frames = [t for topic, t in times if topic == "/robot/joint_states"]
+    return len(frames), min(t for _, t in times), max(t for _, t in times)
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None and shutil.which("chromium-browser") is None,
@@ -145,18 +147,19 @@ def test_headless_chromium_screenshot_is_not_blank_and_the_timeline_spans_the_se
     """Screenshots every 2 s until the viewport shows the recording (bounded: 150 s; ~20-50 s here under load),
     instead of Chromium's --screenshot, which fired while the wasm bundle was still loading. Then the viewer's
     own state (the page's `WebHandle.viewer_state()`: its open recordings, their timelines' ranges, the time
-    cursor) must hold the session's whole length: `frame` 0 .. n-1 and `sim_time` from the first to the last
-    frame's time, as the MCAP file itself says."""
+    cursor) must hold the session's whole length: `sim_time` from the first to the last message of the MCAP file
+    (as the file itself says: the session-end log line at 2.0 s) and `frame` 0 .. that time's frame."""
     import numpy as np
     from PIL import Image
 
     web = _web_screenshot()
     _, url, _, _ = served
     n, t0, t1 = _session_span(session)
-    assert n == 50 and (t0, t1) == (0, 1_960_000_000)  # 2 s at 25 fps
+    assert n == 50 and (t0, t1) == (0, 2_000_000_000)  # 2 s at 25 fps: frames at 0 .. 1.96 s, the end at 2 s
+    last = round(t1 * 25 / 1e9)  # the frame of the last message (the replay's frame of a log line)
 
     def loaded(st) -> bool:  # everything arrived: the span stops growing once the last frame is in
-        return st.loading == 0 and any(r.timelines.get("frame") and r.timelines["frame"].end == n - 1
+        return st.loading == 0 and any(r.timelines.get("sim_time") and r.timelines["sim_time"].end == t1
                                        for r in st.recordings)
 
     shot = tmp_path / "web.png"
@@ -174,10 +177,10 @@ def test_headless_chromium_screenshot_is_not_blank_and_the_timeline_spans_the_se
     assert rec.store_id.startswith("Recording:")
     frame, sim = rec.timelines["frame"], rec.timelines["sim_time"]
     why = f"viewer state read {res.state_seconds:.0f} s after the page was opened: {rec}"
-    assert (frame.start, frame.end) == (0, n - 1), why
+    assert (frame.start, frame.end) == (0, last), why
     assert (sim.start, sim.end) == (t0, t1), why
     assert rec.cursor is not None and rec.cursor[0] in ("frame", "sim_time")
-    lo, hi = (0, n - 1) if rec.cursor[0] == "frame" else (t0, t1)
+    lo, hi = (0, last) if rec.cursor[0] == "frame" else (t0, t1)
     assert lo <= rec.cursor[1] <= hi
 
 
