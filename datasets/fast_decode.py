@@ -200,9 +200,17 @@ class BulkDecoder:
     def decode(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> list[Row | None]:
         """The messages `buf[starts[i]:ends[i]]` (uint8 buffer, intp bounds), each a `Row` or None (not of the
         layout: decode it the general way)."""
-        out: list[Row | None] = [None] * len(starts)
-        lengths = ends - starts
+        batches, which, index = self.decode_indexed(buf, starts, ends)
+        return [Row(batches[w], i) if w >= 0 else None for w, i in zip(which.tolist(), index.tolist())]
 
+    def decode_indexed(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray
+                       ) -> tuple[list[JointBatch | MarkerBatch], np.ndarray, np.ndarray]:
+        """`decode` as arrays (no object per message): (batches, which (n,) intp batch of each message or -1
+        (the general way), index (n,) intp its row in that batch)."""
+        batches: list[JointBatch | MarkerBatch] = []
+        which_b = np.full(len(starts), -1, np.intp)
+        index = np.zeros(len(starts), np.intp)
+        lengths = ends - starts
         for length in np.unique(lengths).tolist():
             candidates = self._candidates(length)
             if not candidates:
@@ -215,13 +223,13 @@ class BulkDecoder:
                     continue
                 if c:  # the layout of the last hit first (lengths of several layouts: time stamp vs frame number)
                     candidates.insert(0, candidates.pop(c))
-                batch = self._batch(kind, mat[ok], lay)
-                for i, k in enumerate(which[ok].tolist()):
-                    out[k] = Row(batch, i)
+                which_b[which[ok]] = len(batches)
+                index[which[ok]] = np.arange(int(ok.sum()))
+                batches.append(self._batch(kind, mat[ok], lay))
                 if ok.all():
                     break
                 which, mat = which[~ok], mat[~ok]
-        return out
+        return batches, which_b, index
 
     @staticmethod
     def _match(mat: np.ndarray, lay: _Layout) -> np.ndarray:

@@ -14,22 +14,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from sensorimotor.datasets import fast_decode as fd
 from sensorimotor.datasets import format as fmt
+from sensorimotor.datasets import frame_blocks
 from sensorimotor.datasets.camera import CameraWriter
+from sensorimotor.datasets.frame_writer import PARQUET_OPTIONS, Block, FrameWriter, no_markers  # noqa: F401 - re-exported
 from sensorimotor.errors import DatasetError, InputFileError
 from sensorimotor.paths import is_sha256
 from sensorimotor.recorder.log import schemas as log
+from sensorimotor.recorder.log.bulk_walk import BulkSegment
 from sensorimotor.recorder.log.log_reader import SegmentTracker, check_topics, open_session
 
-#: Dictionary encoding only for the string columns (labels, marker ids; names absent from a table are ignored):
-#: pyarrow tries it on every column by default, and on our doubles it costs half of the write and makes the files
-#: larger (30-min session: write 0.35 -> 0.17 CPU s, 18.0 -> 13.3 MiB), the same rows either way.
-PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3,
-                                   "use_dictionary": ["action", "target", "marker"]}
+#: The topics whose messages come in bulk segments (`take_segment`), in the order of their codes
+_RUN_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS)
 #: The topics the converter decodes; the others (/tf, poses, images, logs) are skipped undecoded.
 DECODED_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS, log.TOPIC_EVENTS,
                   log.TOPIC_CAMERA_IMAGE, log.TOPIC_CAMERA_CALIBRATION)
@@ -75,184 +73,6 @@ def mjcf_joint_names(xml: bytes) -> list[str]:
     return [el.get("name", "") for el in body.iter() if el.tag in ("joint", "freejoint") and el.get("name")]
 
 
-class _FrameWriter:
-    """Accumulates frame and marker rows and writes them in row groups."""
-
-    def __init__(self, folder: Path, batch_frames: int) -> None:
-        self.folder = folder
-        self.batch = batch_frames
-        self.source = ""  # the file converted, for messages
-        #: the session's robots and their joints, in the order of the joint vector the writer builds
-        self.robots: dict[str, tuple[str, ...]] = {}
-        self.schema: pa.Schema | None = None
-        self._frames: pq.ParquetWriter | None = None  # opened at the first row group, once the robots are known
-        self.markers = pq.ParquetWriter(folder / "markers.parquet", fmt.MARKERS_SCHEMA, **PARQUET_OPTIONS)
-        self.n_frames = 0
-        self.n_markers = 0
-        self.sim_order: np.ndarray | None = None  # indices into the joint vector, MJCF order
-        self.mocap: list[str] = []  # mocap bodies whose poses go into mocap_pos / mocap_quat, mocap order
-        self._mocap_index: list[int] | None = None  # their positions in the /tf message
-        self.layouts: dict[str, tuple[int, np.ndarray | None]] = {}
-        self._reset()
-
-    def _reset(self) -> None:
-        # Rows keep the decoded protobuf containers; their fields are pulled out once per row group with
-        # list comprehensions at flush time (much cheaper than per-message Python tuples).
-        self.f: dict[str, list[Any]] = {k: [] for k in ("t", "frame", "js", "cmd", "markers", "tf", "segment",
-                                                          "action", "target", "episode")}
-
-    def set_layout(self, key: str, layout: tuple[int, np.ndarray | None]) -> None:
-        """The layout (joints per message, permutation) of the `key` ("js"/"cmd") messages of the rows that
-        follow; a change starts a new row group, so each group is decoded with one layout."""
-        old = self.layouts.get(key)
-        if old is not None and (layout[0] != old[0] or not _same(layout[1], old[1])):
-            self.flush()
-        self.layouts[key] = layout
-
-    def add(self, t: int, frame: int, js: Any, cmd: Any, markers: Any, seg: tuple, tf: Any = None) -> None:
-        f = self.f
-        f["t"].append(t)
-        f["frame"].append(frame)
-        f["js"].append(js)
-        f["cmd"].append(cmd)
-        f["markers"].append(markers)
-        f["tf"].append(tf)
-        f["segment"].append(seg[0])
-        f["action"].append(seg[1])
-        f["target"].append(seg[2])
-        f["episode"].append(seg[3])
-        if len(f["t"]) >= self.batch:
-            self.flush()
-
-    @staticmethod
-    def _fsl(values: np.ndarray, mask: np.ndarray | None) -> pa.Array:
-        n, width = values.shape
-        return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), width,
-                                                 mask=pa.array(mask) if mask is not None and mask.any() else None)
-
-    def _mocap(self, n: int) -> tuple[pa.Array, pa.Array]:
-        """mocap_pos (3 per body) and mocap_quat (4 per body, wxyz) of each row, from its /tf message."""
-        empty = pa.nulls(n, pa.list_(pa.float64()))
-        rows = self.f["tf"]
-        if not self.mocap or all(r is None for r in rows):
-            return empty, empty
-        pos: list[list[float] | None] = []
-        quat: list[list[float] | None] = []
-        for msg in rows:
-            trs = msg.transforms if msg is not None else None
-            if trs is None:
-                pos.append(None)
-                quat.append(None)
-                continue
-            idx = self._mocap_index
-            if idx is None or any(i >= len(trs) or trs[i].child_frame_id != b for i, b in zip(idx, self.mocap)):
-                names = [tr.child_frame_id for tr in trs]
-                if not all(b in names for b in self.mocap):
-                    lacking = ", ".join(b for b in self.mocap if b not in names)
-                    raise InputFileError(f"{self.source}: /tf lacks the mocap bod(ies) {lacking}")
-                idx = self._mocap_index = [names.index(b) for b in self.mocap]
-            p: list[float] = []
-            r: list[float] = []
-            for i in idx:
-                tr = trs[i]
-                p += [tr.translation.x, tr.translation.y, tr.translation.z]
-                r += [tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z]
-            pos.append(p)
-            quat.append(r)
-        return pa.array(pos, pa.list_(pa.float64())), pa.array(quat, pa.list_(pa.float64()))
-
-    @property
-    def width(self) -> int:
-        return sum(len(j) for j in self.robots.values())
-
-    def _joints(self, key: str, attr: str) -> tuple[np.ndarray, np.ndarray]:
-        """(n, width) values of `attr` ("position", ...) in the order of `robots`' joints and the (n,) null mask."""
-        rows = self.f[key]
-        n = len(rows)
-        width = self.width
-        mask = np.fromiter((r is None for r in rows), bool, n)
-        out = np.zeros((n, width))
-        if mask.all():
-            return out, mask
-        msg_width, perm = self.layouts.get(key, (width, None))
-        present = [r for r in rows if r is not None]
-        flat = fd.joint_values(present, attr, msg_width)
-        out[~mask] = flat[:, perm] if perm is not None else flat[:, :width]
-        return out, mask
-
-    @property
-    def robot_entries(self) -> fmt.Robots:
-        """The session's robots as dataset.json names them."""
-        return {r: fmt.robot_entry(r, js) for r, js in self.robots.items()}
-
-    def _robot_columns(self, values: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, pa.Array]:
-        """The joint-vector columns of the session's robots (a file holds only its own robots' columns)."""
-        out: dict[str, pa.Array] = {}
-        start = 0
-        for robot, entry in self.robot_entries.items():
-            span = slice(start, start + len(entry["joints"]))
-            start = span.stop
-            for quantity, col in fmt.robot_columns(self.robot_entries, robot).items():
-                v, mask = values[quantity]
-                out[col] = self._fsl(np.ascontiguousarray(v[:, span]), mask)
-        return out
-
-    @property
-    def frames(self) -> pq.ParquetWriter:
-        if self._frames is None:
-            self.schema = fmt.frames_schema(self.robot_entries)
-            self._frames = pq.ParquetWriter(self.folder / "frames.parquet", self.schema, **PARQUET_OPTIONS)
-        return self._frames
-
-    def flush(self) -> None:
-        f = self.f
-        n = len(f["t"])
-        if n:
-            q, qmask = self._joints("js", "position")
-            qd, _ = self._joints("js", "velocity")
-            eff, _ = self._joints("js", "effort")
-            cmd, cmask = self._joints("cmd", "position")
-            joints = self._robot_columns({"joint_position": (q, qmask), "joint_velocity": (qd, qmask),
-                                             "joint_effort": (eff, qmask), "joint_command": (cmd, cmask)})
-            if self.sim_order is not None:
-                # sim_qpos: the measured joint positions permuted into MJCF joint order.
-                sq = q[:, self.sim_order]
-                offsets = pa.array(np.arange(n + 1, dtype=np.int32) * sq.shape[1])
-                sim = pa.ListArray.from_arrays(offsets, pa.array(sq.reshape(-1)),
-                                               mask=pa.array(qmask) if qmask.any() else None)
-            else:
-                sim = pa.nulls(n, pa.list_(pa.float64()))
-            null_list = pa.nulls(n, pa.list_(pa.float64()))
-            mocap_pos, mocap_quat = self._mocap(n)
-            columns = {"t": pa.array(f["t"], pa.int64()), "frame": pa.array(f["frame"], pa.int64()), **joints,
-                       "sim_qpos": sim, "mocap_pos": mocap_pos, "mocap_quat": mocap_quat, "object_pos": null_list,
-                       "segment": pa.array(f["segment"], pa.int64()), "action": pa.array(f["action"], pa.string()),
-                       "target": pa.array(f["target"], pa.string()), "episode": pa.array(f["episode"], pa.int64())}
-            frames = self.frames
-            assert self.schema is not None
-            table = pa.Table.from_arrays([columns[name] for name in self.schema.names], schema=self.schema)
-            frames.write_table(table)
-            self.n_frames += n
-            mc = fd.marker_columns(f["markers"])
-            if mc.ids:
-                table = pa.Table.from_arrays([
-                    pa.array(np.repeat(np.asarray(f["t"], np.int64), mc.counts)),
-                    pa.array(np.repeat(np.asarray(f["frame"], np.int64), mc.counts)),
-                    pa.array(mc.ids, pa.string()), pa.array(mc.detected, pa.bool_()),
-                    pa.array(mc.in_image, pa.bool_()), pa.array(np.ascontiguousarray(mc.uv[:, 0])),
-                    pa.array(np.ascontiguousarray(mc.uv[:, 1])), self._fsl(mc.xyz, None),
-                    self._fsl(mc.xyz_true, None),
-                ], schema=fmt.MARKERS_SCHEMA)
-                self.markers.write_table(table)
-                self.n_markers += len(mc.ids)
-        self._reset()
-
-    def close(self) -> None:
-        self.flush()
-        self.frames.close()  # a session without frames still leaves a (valid, empty) file
-        self.markers.close()
-
-
 def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False,
                 batch_frames: int = 4096, fast: bool = True) -> StagedSession:
     """Convert one session log into `staging` (dataset layout), streaming.
@@ -275,7 +95,7 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
                           bulk=fd.bulk_decoder if fast else None)
     tmp = staging / "tmp"
     tmp.mkdir(parents=True)
-    writer = _FrameWriter(tmp, batch_frames)
+    writer = FrameWriter(tmp, batch_frames)
     writer.source = str(path)
     camera = CameraWriter(tmp, str(path))
     checked: dict[str, tuple[str, ...]] = {}  # "js"/"cmd" -> joint names of the current layout
@@ -368,37 +188,130 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         if writer.mocap:  # the teacher's or a demonstrator's hand: its poses are read from /tf
             stream.decode_also(log.TOPIC_TF)
 
+    def take(topic: str, log_time: int, msg: Any) -> None:
+        """One decoded message (a protobuf message or a bulk `fast_decode.Row`), in file order."""
+        nonlocal cur_t, effector
+        if effector is None and stream.session is not None:
+            effector = stream.session.effector
+        if cur_t is not None and log_time != cur_t:
+            if log_time < cur_t:
+                raise InputFileError(f"{path}: log times go backwards on {topic} ({log_time} ns after {cur_t} ns)")
+            emit()
+        cur_t = log_time
+        if topic == log.TOPIC_JOINT_STATES:
+            cur["js"] = joints_of(msg, "js")
+        elif topic == log.TOPIC_JOINT_COMMAND:
+            cur["cmd"] = joints_of(msg, "cmd")
+        elif topic == log.TOPIC_MARKERS:
+            cur["markers"] = msg
+        elif topic == log.TOPIC_TF:
+            cur["tf"] = msg
+        elif topic == log.TOPIC_EVENTS:
+            # Events are logged at their frame's time, before that frame is written.
+            tracker.event(msg)
+        elif topic == log.TOPIC_CAMERA_CALIBRATION:
+            camera.calibration(msg)
+        elif topic == log.TOPIC_CAMERA_IMAGE:  # logged after its frame's messages, at the same time
+            markers = cur.get("markers")
+            if isinstance(markers, fd.Row):
+                frame = int(markers.batch.frame[markers.index])
+            else:
+                frame = int(markers.frame) if markers is not None else frame_counter
+            camera.image(log_time, frame, msg)
+
+    def take_segment(seg: BulkSegment) -> None:
+        """Bulk-decoded messages: what `take` does with each in file order, the frames between the first and
+        the last grouped with numpy (`block`)."""
+        nonlocal effector
+        if effector is None and stream.session is not None:
+            effector = stream.session.effector
+        g = frame_blocks.group(seg, _RUN_TOPICS, cur_t)
+
+        def take_messages(lo: int, hi: int) -> None:  # messages lo..hi-1 (file order) the way `take` has them
+            for j in range(lo, hi):
+                take(_RUN_TOPICS[int(g.topic[j])], int(g.time[j]), fd.Row(seg.batches[int(g.run[j])],
+                                                                           int(g.row[j])))
+
+        n = len(g.group_time)
+        middle = range(1 if g.continues else 0, n - 1)
+        if g.backwards or (len(middle) and not _uniform(g, seg, middle)):
+            take_messages(0, len(g.time))  # one at a time (refused at the same message, the same frames)
+            return
+        if g.continues:
+            take_messages(0, int(g.start[1]))
+            if n == 1:
+                return
+        emit()
+        if len(middle):
+            writer.add_block(block(g, seg, middle))
+        take_messages(int(g.start[n - 1]), len(g.time))  # the last frame stays open (more may come at its time)
+
+    def block(g: frame_blocks.Grouping, seg: BulkSegment, frames: range) -> Block:
+        """Frames `frames` of `g` (complete, after the open frame was emitted) as a block, as `emit` would add
+        them one by one."""
+        nonlocal effector_hits, frame_counter
+        lo, hi = frames.start, frames.stop
+        m = hi - lo
+        picks = [g.last[k][lo:hi] for k in range(len(_RUN_TOPICS))]
+        parts = [_by_run(g, seg, p) for p in picks]
+        for k, key in ((0, "js"), (1, "cmd")):  # the layout checks `joints_of` makes
+            full = [b for b, _, _ in parts[k] if b.names]
+            if full and checked.get(key) is not full[0].names:
+                layout(key, full[0].names)
+        width = writer.width
+        values: dict[str, tuple[dict[str, np.ndarray], np.ndarray]] = {}
+        for k, key in ((0, "js"), (1, "cmd")):
+            attrs = ("position", "velocity", "effort") if key == "js" else ("position",)
+            out = {a: np.zeros((m, width)) for a in attrs}
+            null = np.ones(m, bool)
+            for b, rows, f in parts[k]:
+                if not b.names:  # an empty message: no joints (null)
+                    continue
+                perm = writer.layouts[key][1]
+                for a in attrs:
+                    v = b.values(a)[rows]
+                    out[a][f] = v[:, perm] if perm is not None else v[:, :width]
+                null[f] = False
+            values[key] = (out, null)
+        has = picks[2] >= 0
+        mframe = np.zeros(m, np.int64)
+        if parts[2]:
+            ids = parts[2][0][0].ids
+            k = int(has.sum())
+            det, img = np.zeros((k, len(ids)), bool), np.zeros((k, len(ids)), bool)
+            uv, xyz, true = np.zeros((k, len(ids), 2)), np.zeros((k, len(ids), 3)), np.zeros((k, len(ids), 3))
+            at = np.cumsum(has) - 1  # a frame's row among those with markers
+            for b, rows, f in parts[2]:
+                i = at[f]
+                det[i], img[i], uv[i], xyz[i], true[i] = (b.detected[rows], b.in_image[rows], b.uv[rows],
+                                                          b.xyz[rows], b.xyz_true[rows])
+                mframe[f] = b.frame[rows]
+            if effector is not None and effector in ids:
+                effector_hits += int(det[:, ids.index(effector)].sum())
+            if not marker_ids:
+                marker_ids.extend(ids)
+            markers = fd.MarkerColumns(np.where(has, len(ids), 0).astype(np.int64), list(ids) * k, det.reshape(-1),
+                                       img.reshape(-1), uv.reshape(-1, 2), xyz.reshape(-1, 3), true.reshape(-1, 3))
+        else:
+            markers = no_markers(m)
+        frames = frame_blocks.frame_numbers(mframe, has, frame_counter)
+        frame_counter = int(frames[-1]) + 1
+        label = tracker.label
+        (js, jnull), (cmd, cnull) = values["js"], values["cmd"]
+        bodies = len(writer.mocap)
+        return Block(g.group_time[lo:hi].copy(), frames, js["position"], js["velocity"], js["effort"], jnull,
+                     cmd["position"], cnull, markers, np.zeros((m, 3 * bodies)), np.zeros((m, 4 * bodies)),
+                     np.ones(m, bool), {"segment": [label[0]] * m, "action": [label[1]] * m,
+                                        "target": [label[2]] * m, "episode": [label[3]] * m})
+
     stream.on_attachment = on_attachment
+    stream.bulk_segments = fast  # a walk batch's bulk-decoded messages come as arrays (`take_segment`)
     try:
         for m in stream.messages():
-            if effector is None and stream.session is not None:
-                effector = stream.session.effector
-            if cur_t is not None and m.log_time != cur_t:
-                if m.log_time < cur_t:
-                    raise InputFileError(f"{path}: log times go backwards on {m.topic} "
-                                         f"({m.log_time} ns after {cur_t} ns)")
-                emit()
-            cur_t = m.log_time
-            if m.topic == log.TOPIC_JOINT_STATES:
-                cur["js"] = joints_of(m.msg, "js")
-            elif m.topic == log.TOPIC_JOINT_COMMAND:
-                cur["cmd"] = joints_of(m.msg, "cmd")
-            elif m.topic == log.TOPIC_MARKERS:
-                cur["markers"] = m.msg
-            elif m.topic == log.TOPIC_TF:
-                cur["tf"] = m.msg
-            elif m.topic == log.TOPIC_EVENTS:
-                # Events are logged at their frame's time, before that frame is written.
-                tracker.event(m.msg)
-            elif m.topic == log.TOPIC_CAMERA_CALIBRATION:
-                camera.calibration(m.msg)
-            elif m.topic == log.TOPIC_CAMERA_IMAGE:  # logged after its frame's messages, at the same time
-                markers = cur.get("markers")
-                if isinstance(markers, fd.Row):
-                    frame = int(markers.batch.frame[markers.index])
-                else:
-                    frame = int(markers.frame) if markers is not None else frame_counter
-                camera.image(m.log_time, frame, m.msg)
+            if isinstance(m.msg, BulkSegment):
+                take_segment(m.msg)
+            else:
+                take(m.topic, m.log_time, m.msg)
         set_robots()  # a session without joint messages still names its robots
         emit()
     finally:
@@ -469,8 +382,35 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
                          writer.robot_entries)
 
 
-def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
-    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+def _by_run(g: frame_blocks.Grouping, seg: BulkSegment, picks: np.ndarray
+            ) -> list[tuple[Any, np.ndarray, np.ndarray]]:
+    """(batch, rows in it, frames) of each batch among the frames' `picks` (a message per frame of one topic or -1)."""
+    f = np.flatnonzero(picks >= 0)
+    j = picks[f]
+    r = g.run[j]
+    out = []
+    for run in np.unique(r).tolist():
+        at = r == run
+        out.append((seg.batches[run], g.row[j[at]], f[at]))
+    return out
+
+
+def _uniform(g: frame_blocks.Grouping, seg: BulkSegment, frames: range) -> bool:
+    """Whether the messages of `frames` of `g` have one layout per topic (one tuple of joint names, of marker ids)
+    and frame numbers far from the int64 limit: then `ingest_file`'s block gives what one message at a time
+    gives."""
+    lo, hi = int(g.start[frames.start]), int(g.start[frames.stop])
+    pairs = np.unique(g.topic[lo:hi] * len(seg.batches) + g.run[lo:hi]).tolist()
+    names: dict[int, set[int]] = {}
+    for pair in pairs:
+        k, b = divmod(pair, len(seg.batches))
+        batch = seg.batches[b]
+        what = batch.ids if k == 2 else batch.names
+        if what:
+            names.setdefault(k, set()).add(id(what))
+        if k == 2 and len(batch.frame) and int(batch.frame.max()) > 1 << 62:
+            return False
+    return all(len(v) == 1 for v in names.values())
 
 
 def _segment(seg: Any) -> dict[str, Any]:

@@ -113,7 +113,7 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
         damage = d
     _count(reader, seen_c, seen_t)
     rows: list[Any] = [None] * len(todo_c)
-    runs = reader.bulk_runs and bool(todo_c)
+    runs = (reader.bulk_runs or reader.bulk_segments) and bool(todo_c)
     if runs:  # batch number and row of each message a run-capable bulk decoder takes (-1: none)
         bid, bix, batches = np.full(len(todo_c), -1, np.intp), np.zeros(len(todo_c), np.intp), []
     if todo_c:
@@ -134,7 +134,9 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
             for i, row in zip(idx.tolist(), bulk.decode(arr, starts[idx], stops[idx])):
                 rows[i] = row
     view, topic = memoryview(buf), reader._topic
-    if runs:
+    if runs and reader.bulk_segments:
+        yield from _segments(reader, view, (todo_c, todo_t, todo_a, todo_b), rows, bid, bix, batches)
+    elif runs:
         yield from _runs(reader, view, (todo_c, todo_t, todo_a, todo_b), rows, bid, bix, batches)
     else:
         for cid, log_time, start, stop, row in zip(todo_c, todo_t, todo_a, todo_b, rows):
@@ -199,6 +201,45 @@ def _runs(reader: SessionReader, view: memoryview, todo: tuple[list[int], ...], 
             p = int(members[0])
             yield LogMessage(topic[cids[p]], times[p],
                              BulkRun(batches[int(bid[p])], bix[members], log_times[members]))
+
+
+class BulkSegment:
+    """Consecutive bulk-decoded messages of several topics (`SessionReader.bulk_segments`), in file order: topic
+    (n,) intp codes into `topics`, log_times (n,) int64 ns, batch (n,) intp into `batches`, index (n,) intp the
+    message's row in its batch."""
+
+    __slots__ = ("topics", "batches", "topic", "log_times", "batch", "index")
+
+    def __init__(self, topics: list[str], batches: list[Any], topic: Any, log_times: Any, batch: Any, index: Any):
+        self.topics, self.batches = topics, batches
+        self.topic, self.log_times, self.batch, self.index = topic, log_times, batch, index
+
+
+def _segments(reader: SessionReader, view: memoryview, todo: tuple[list[int], ...], rows: list[Any], bid: Any,
+              bix: Any, batches: list[Any]) -> Iterator[LogMessage]:
+    """The messages as `_walk_bulk` yields them, but each maximal stretch of messages taken by bulk decoders (of
+    any topics) as one `LogMessage` holding a `BulkSegment` (topic "", the stretch's first log time): no object
+    per message. A message left to the general decoder is decoded at its own place (refusals at the same
+    message, nothing after it yielded before)."""
+    import numpy as np
+
+    cids, times, starts, stops = todo
+    topic = reader._topic
+    names = [topic[c] for c in dict.fromkeys(cids)]
+    code = {c: names.index(topic[c]) for c in dict.fromkeys(cids)}
+    tix = np.array([code[c] for c in cids], np.intp)
+    log_times = np.array(times, np.uint64).astype(np.int64)
+    singles = np.flatnonzero(bid < 0).tolist()
+    lo = 0
+    for p in [*singles, len(cids)]:
+        if p > lo:
+            yield LogMessage("", times[lo], BulkSegment(names, batches, tix[lo:p], log_times[lo:p], bid[lo:p],
+                                                        bix[lo:p]))
+        if p < len(cids):
+            row = rows[p]
+            yield (LogMessage(topic[cids[p]], times[p], row) if row is not None
+                   else reader._decode(cids[p], times[p], view[starts[p]:stops[p]]))
+        lo = p + 1
 
 
 def _count(reader: SessionReader, channels: list[int], times: list[int]) -> None:

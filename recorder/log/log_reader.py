@@ -196,6 +196,8 @@ class SessionReader:
         self._bulk: dict[int, Any] = {}  # channel id -> its bulk decoder (None: none for this channel)
         #: with `bulk`: yield a topic's consecutive messages of one bulk batch as one `bulk_walk.BulkRun`
         self.bulk_runs = False
+        #: with `bulk`: yield each stretch of bulk-decoded messages (any topics) as one `bulk_walk.BulkSegment`
+        self.bulk_segments = False
         if require_finished:
             topics = read_summary_topics(self.path, limits)
             if topics is None:

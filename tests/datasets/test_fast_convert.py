@@ -40,14 +40,14 @@ def convert(path: Path, staging: Path, fast: bool, recover: bool = False) -> dic
 def bulk_rows(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     """Counts the messages the bulk decoder takes (so a test sees the fast path was used)."""
     taken = [0]
-    decode = fd.BulkDecoder.decode
+    decode = fd.BulkDecoder.decode_indexed  # (`decode` is its list form)
 
     def counting(self, buf, starts, ends):
-        rows = decode(self, buf, starts, ends)
-        taken[0] += sum(r is not None for r in rows)
-        return rows
+        batches, which, index = decode(self, buf, starts, ends)
+        taken[0] += int((which >= 0).sum())
+        return batches, which, index
 
-    monkeypatch.setattr(fd.BulkDecoder, "decode", counting)
+    monkeypatch.setattr(fd.BulkDecoder, "decode_indexed", counting)
     return taken
 
 
