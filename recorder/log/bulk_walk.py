@@ -9,11 +9,14 @@ reading a batch is raised after the messages before it have been yielded. No MuJ
 
 from __future__ import annotations
 
+import itertools
 import struct
 from collections.abc import Iterator
 from typing import Any
 
 from sensorimotor.recorder.log.mcap_records import _OP_CHUNK, _OP_MESSAGE, _RECORD_TYPES, _U8_U64, LogMessage, _Damage
+
+_OP_MESSAGE_INDEX = 0x07
 
 #: a `log_reader.SessionReader` (not imported: it imports this module)
 SessionReader = Any
@@ -28,19 +31,27 @@ def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
     """`_walk` with the inflated chunks gathered up to `_BULK_BYTES` and walked together (`_walk_bulk`): our
     recorder flushes a chunk every simulated second, too few messages for numpy to pay. Any other record
     first walks what is gathered, so records keep their order; damage is raised after the messages before it
-    have been yielded."""
+    have been yielded. The message index records that follow a chunk are kept with it (`_indexed_walk`)."""
     pending: list[bytes] = []
+    indexes: list[list[bytes]] = []  # each pending chunk's message index records
     size = 0
     try:
-        for op, body, offset in reader._top_level(f):
+        for op, body, offset in reader._top_level(f, keep=frozenset({_OP_MESSAGE_INDEX})):
+            if op == _OP_MESSAGE_INDEX:
+                if pending:  # (one not right after a chunk indexes nothing we read)
+                    indexes[-1].append(body)
+                continue
             if op == _OP_CHUNK:
+                if size >= _BULK_BYTES:  # (walked once its message indexes are read)
+                    batch, index, pending, indexes, size = pending, indexes, [], [], 0
+                    yield from _walk_bulk(reader, batch, index)
                 pending.append(reader._inflate(body, offset))
+                indexes.append([])
                 size += len(pending[-1])
-                if size < _BULK_BYTES:
-                    continue
-            batch, pending, size = pending, [], 0
+                continue
+            batch, index, pending, indexes, size = pending, indexes, [], [], 0
             if batch:
-                yield from _walk_bulk(reader, batch)
+                yield from _walk_bulk(reader, batch, index)
             if op == _OP_MESSAGE:
                 msg = reader._message(body, 0, len(body))
                 if msg is not None:
@@ -48,15 +59,73 @@ def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
             elif op in _RECORD_TYPES:
                 reader._record(op, body)
     except _Damage:
-        batch, pending = pending, []
+        batch, index, pending, indexes = pending, indexes, [], []
         if batch:
-            yield from _walk_bulk(reader, batch)
+            yield from _walk_bulk(reader, batch, index)
         raise
     if pending:
-        yield from _walk_bulk(reader, pending)
+        yield from _walk_bulk(reader, pending, indexes)
 
 
-def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessage]:
+def _indexed(np: Any, arr: Any, sizes: list[int], indexes: list[list[bytes]]) -> tuple[Any, ...]:
+    """The message records of chunks (inflated one after the other in `arr`, `sizes` bytes each) located from
+    their message indexes, for each chunk whose indexes describe exactly what the record-by-record walk finds:
+    records that tile the chunk from its first byte to its last, every one a message of at least 22 bytes.
+    Nothing else is trusted from an index: the other chunks are walked record by record.
+
+    Returns (good (K,) bool per chunk, then for the messages of the good chunks in file order: chunk (n,) intp,
+    channel (n,) int64, log time (n,) uint64, payload start and end (n,) intp into `arr`)."""
+    k_all = len(sizes)
+    size = np.array(sizes, np.int64)
+    good = size >= 31  # (31: the smallest message record)
+    # each index record: channel id u16, entries' length u32, then (log time u64, offset u64) entries
+    owner = np.array([k for k, bodies in enumerate(indexes) for _ in bodies], np.intp)
+    bodies = [body for b in indexes for body in b]
+    blen = np.array([len(b) for b in bodies], np.int64)
+    joined = np.frombuffer(b"".join(bodies), np.uint8)
+    at0 = np.concatenate([[0], np.cumsum(blen)[:-1]]).astype(np.int64)
+    ok = (blen >= 6) & ((blen - 6) % 16 == 0)
+    declared = np.ndarray((max(len(joined) - 3, 0),), "<u4", joined, 0, (1,))[np.where(ok, at0 + 2, 0)] \
+        if len(joined) >= 4 else np.zeros(len(blen), np.uint32)
+    ok &= declared.astype(np.int64) == blen - 6
+    good[owner[~ok]] = False
+    n_ent = np.where(ok, (blen - 6) // 16, 0)
+    counts = np.bincount(owner, weights=n_ent, minlength=k_all).astype(np.intp)
+    good &= counts > 0
+    first_ent = np.repeat(at0 + 14 - 16 * np.concatenate([[0], np.cumsum(n_ent)[:-1]]), n_ent)
+    where = first_ent + 16 * np.arange(int(n_ent.sum()))  # each entry's offset
+    offs = np.ndarray((max(len(joined) - 7, 0),), "<u8", joined, 0, (1,))[where] if len(where) else \
+        np.zeros(0, np.uint64)
+    ck = np.repeat(owner, n_ent)
+    limit = np.where(good, size - 31, 0).astype(np.uint64)
+    good[ck[offs > limit[ck]]] = False
+    keep = good[ck]
+    ck, offs = ck[keep], offs[keep].astype(np.int64)
+    base = np.concatenate([[0], np.cumsum(size)[:-1]])
+    at = base[ck] + offs
+    order = np.argsort(at, kind="stable")
+    at, ck = at[order], ck[order]
+    # opcode u8, length u64, channel id u16, sequence u32, log time u64 at each record: read through unaligned
+    # views at byte strides (one element per number, not 23 bytes gathered one by one)
+    u64 = np.ndarray((max(len(arr) - 7, 0),), "<u8", arr, 0, (1,))
+    length = u64[at + 1]
+    good[ck[(arr[at] != _OP_MESSAGE) | (length < 22) | (length > size[ck].astype(np.uint64))]] = False
+    nxt = at + 9 + np.minimum(length, 1 << 62).astype(np.int64)
+    same = ck[1:] == ck[:-1]
+    good[ck[:-1][same & (nxt[:-1] != at[1:])]] = False  # a gap or an overlap between two records
+    first = np.append(True, ~same)
+    last = np.append(~same, True)
+    good[ck[first & (at != base[ck])]] = False  # the chunk's first byte
+    good[ck[last & (nxt != base[ck] + size[ck])]] = False  # its last
+    keep = good[ck]
+    at, ck, nxt = at[keep], ck[keep], nxt[keep]
+    channel = np.ndarray((max(len(arr) - 1, 0),), "<u2", arr, 0, (1,))[at + 9].astype(np.int64)
+    log_time = u64[at + 15]
+    return good, ck, channel, log_time, (at + 31).astype(np.intp), nxt.astype(np.intp)
+
+
+def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[bytes]] | None = None
+               ) -> Iterator[LogMessage]:
     """`_walk_chunk` of inflated chunks, with the messages of the topics that have a bulk decoder decoded
     together.
 
@@ -74,52 +143,43 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
     import numpy as np  # (not at import: the CLI imports the reader)
 
     buf = chunks[0] if len(chunks) == 1 else b"".join(chunks)
-    head, rec, decoders = _U8_U64.unpack_from, _REC_MESSAGE.unpack_from, reader._decoders
-    seen_c: list[int] = []  # channel and log time of every message (counted in one go below)
-    seen_t: list[int] = []
-    todo_c: list[int] = []  # channel, log time, payload start and end of each message to decode
-    todo_t: list[int] = []
-    todo_a: list[int] = []
-    todo_b: list[int] = []
+    arr = np.frombuffer(buf, np.uint8)
+    seen: list[tuple[Any, Any]] = []  # per chunk: channel and log time of every message (counted in one go below)
+    todo: list[tuple[Any, ...]] = []  # per chunk: channel, log time, payload start and end of each to decode
     damage: _Damage | None = None
-    pos = end = 0
+    sizes = [len(c) for c in chunks]
+    starts_at = [0, *itertools.accumulate(sizes)]
+    good, ck, *found = _indexed(np, arr, sizes, indexes) if indexes else (np.zeros(len(chunks), bool), None)
+    k = 0
     try:
-        for chunk in chunks:  # a record never runs from one chunk into the next
-            pos, end = end, end + len(chunk)
-            while pos < end:
-                if pos + 23 <= end:  # opcode, length and (if a message) channel, sequence, log time at once
-                    op, length, channel_id, _, log_time = rec(buf, pos)
-                elif pos + 9 <= end:
-                    op, length = head(buf, pos)
-                else:
-                    raise _Damage("corrupt", "damaged MCAP (a record header runs past the end of its chunk)")
-                body = pos + 9
-                pos = body + length
-                if pos > end:
-                    raise _Damage("corrupt", "damaged MCAP (a record runs past the end of its chunk)")
-                if op == _OP_MESSAGE:
-                    if length < 22:
-                        raise _Damage("corrupt", "damaged MCAP (a message record is too short)")
-                    seen_c.append(channel_id)
-                    seen_t.append(log_time)
-                    if channel_id in decoders:
-                        todo_c.append(channel_id)
-                        todo_t.append(log_time)
-                        todo_a.append(body + 22)
-                        todo_b.append(pos)
-                elif op in _RECORD_TYPES:
-                    reader._record(op, memoryview(buf)[body:pos])
+        while k < len(chunks):  # a record never runs from one chunk into the next
+            if not good[k]:
+                _walk_records(reader, np, buf, starts_at[k], starts_at[k + 1], seen, todo)
+                k += 1
+                continue
+            j = k + 1  # chunks k..j-1 located from their indexes (no record but messages: the decoders stay)
+            while j < len(chunks) and good[j]:
+                j += 1
+            lo, hi = np.searchsorted(ck, [k, j])
+            channel, log_time, a, b = (x[lo:hi] for x in found)
+            seen.append((channel, log_time))
+            take = np.isin(channel, np.fromiter(reader._decoders, np.int64, len(reader._decoders)))
+            todo.append((channel[take], log_time[take], a[take], b[take]))
+            k = j
     except _Damage as d:
         damage = d
-    _count(reader, seen_c, seen_t)
-    rows: list[Any] = [None] * len(todo_c)
-    runs = (reader.bulk_runs or reader.bulk_segments) and bool(todo_c)
+    _count(reader, np.concatenate([c for c, _ in seen]) if seen else [],
+           np.concatenate([t for _, t in seen]) if seen else [])
+    cids = np.concatenate([c for c, *_ in todo]) if todo else np.zeros(0, np.int64)
+    times = np.concatenate([t for _, t, *_ in todo]) if todo else np.zeros(0, np.uint64)
+    starts = np.concatenate([a for *_, a, _ in todo]) if todo else np.zeros(0, np.intp)
+    stops = np.concatenate([b for *_, b in todo]) if todo else np.zeros(0, np.intp)
+    n = len(cids)
+    rows: list[Any] = [None] * n
+    runs = (reader.bulk_runs or reader.bulk_segments) and n > 0
     if runs:  # batch number and row of each message a run-capable bulk decoder takes (-1: none)
-        bid, bix, batches = np.full(len(todo_c), -1, np.intp), np.zeros(len(todo_c), np.intp), []
-    if todo_c:
-        cids = np.array(todo_c, np.int64)
-        starts, stops = np.array(todo_a, np.intp), np.array(todo_b, np.intp)
-        arr = np.frombuffer(buf, np.uint8)
+        bid, bix, batches = np.full(n, -1, np.intp), np.zeros(n, np.intp), []
+    if n:
         for cid in np.unique(cids).tolist():
             bulk = _bulk_for(reader, cid)
             if bulk is None:
@@ -135,8 +195,12 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
                 rows[i] = row
     view, topic = memoryview(buf), reader._topic
     if runs and reader.bulk_segments:
-        yield from _segments(reader, view, (todo_c, todo_t, todo_a, todo_b), rows, bid, bix, batches)
-    elif runs:
+        yield from _segments(reader, view, (cids, times, starts, stops), rows, bid, bix, batches)
+        if damage is not None:
+            raise damage
+        return
+    todo_c, todo_t, todo_a, todo_b = cids.tolist(), times.tolist(), starts.tolist(), stops.tolist()
+    if runs:
         yield from _runs(reader, view, (todo_c, todo_t, todo_a, todo_b), rows, bid, bix, batches)
     else:
         for cid, log_time, start, stop, row in zip(todo_c, todo_t, todo_a, todo_b, rows):
@@ -146,6 +210,48 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes]) -> Iterator[LogMessag
                 yield reader._decode(cid, log_time, view[start:stop])
     if damage is not None:
         raise damage
+
+
+def _walk_records(reader: SessionReader, np: Any, buf: bytes, pos: int, end: int, seen: list[tuple[Any, Any]],
+                  todo: list[tuple[Any, ...]]) -> None:
+    """The records of the chunk at `buf[pos:end]` one by one, as `_walk_chunk` reads them: its messages' (channel,
+    log time) appended to `seen` and those of decoded channels' (channel, log time, payload start, end) to `todo`
+    (as arrays, also when damage is raised: those before it count)."""
+    head, rec, decoders = _U8_U64.unpack_from, _REC_MESSAGE.unpack_from, reader._decoders
+    seen_c: list[int] = []
+    seen_t: list[int] = []
+    todo_c: list[int] = []
+    todo_t: list[int] = []
+    todo_a: list[int] = []
+    todo_b: list[int] = []
+    try:
+        while pos < end:
+            if pos + 23 <= end:  # opcode, length and (if a message) channel, sequence, log time at once
+                op, length, channel_id, _, log_time = rec(buf, pos)
+            elif pos + 9 <= end:
+                op, length = head(buf, pos)
+            else:
+                raise _Damage("corrupt", "damaged MCAP (a record header runs past the end of its chunk)")
+            body = pos + 9
+            pos = body + length
+            if pos > end:
+                raise _Damage("corrupt", "damaged MCAP (a record runs past the end of its chunk)")
+            if op == _OP_MESSAGE:
+                if length < 22:
+                    raise _Damage("corrupt", "damaged MCAP (a message record is too short)")
+                seen_c.append(channel_id)
+                seen_t.append(log_time)
+                if channel_id in decoders:
+                    todo_c.append(channel_id)
+                    todo_t.append(log_time)
+                    todo_a.append(body + 22)
+                    todo_b.append(pos)
+            elif op in _RECORD_TYPES:
+                reader._record(op, memoryview(buf)[body:pos])
+    finally:
+        seen.append((np.array(seen_c, np.int64), np.array(seen_t, np.uint64)))
+        todo.append((np.array(todo_c, np.int64), np.array(todo_t, np.uint64), np.array(todo_a, np.intp),
+                     np.array(todo_b, np.intp)))
 
 
 class BulkRun:
@@ -225,26 +331,28 @@ def _segments(reader: SessionReader, view: memoryview, todo: tuple[list[int], ..
 
     cids, times, starts, stops = todo
     topic = reader._topic
-    names = [topic[c] for c in dict.fromkeys(cids)]
-    code = {c: names.index(topic[c]) for c in dict.fromkeys(cids)}
-    tix = np.array([code[c] for c in cids], np.intp)
-    log_times = np.array(times, np.uint64).astype(np.int64)
+    names = list(dict.fromkeys(topic[c] for c in np.unique(cids).tolist()))
+    code = np.zeros(int(cids.max()) + 1, np.intp)
+    for c in np.unique(cids).tolist():
+        code[c] = names.index(topic[c])
+    tix = code[cids]
+    log_times = times.astype(np.int64)
     singles = np.flatnonzero(bid < 0).tolist()
     lo = 0
     for p in [*singles, len(cids)]:
         if p > lo:
-            yield LogMessage("", times[lo], BulkSegment(names, batches, tix[lo:p], log_times[lo:p], bid[lo:p],
-                                                        bix[lo:p]))
+            yield LogMessage("", int(times[lo]), BulkSegment(names, batches, tix[lo:p], log_times[lo:p], bid[lo:p],
+                                                             bix[lo:p]))
         if p < len(cids):
-            row = rows[p]
-            yield (LogMessage(topic[cids[p]], times[p], row) if row is not None
-                   else reader._decode(cids[p], times[p], view[starts[p]:stops[p]]))
+            row, cid, t = rows[p], int(cids[p]), int(times[p])
+            yield (LogMessage(topic[cid], t, row) if row is not None
+                   else reader._decode(cid, t, view[int(starts[p]):int(stops[p])]))
         lo = p + 1
 
 
 def _count(reader: SessionReader, channels: list[int], times: list[int]) -> None:
     """Add messages (channel ids, log times) to `messages_read` and the per-channel counts and time range."""
-    if not channels:
+    if not len(channels):
         return
     import numpy as np
 

@@ -293,8 +293,8 @@ class SessionReader:
             elif op in _RECORD_TYPES:
                 self._record(op, body)
 
-    def _top_level(self, f: Any) -> Iterator[tuple[int, bytes, int]]:
-        """(opcode, body, offset) of each top-level record up to the footer."""
+    def _top_level(self, f: Any, keep: frozenset[int] = frozenset()) -> Iterator[tuple[int, bytes, int]]:
+        """(opcode, body, offset) of each top-level record up to the footer (of the skipped kinds, only `keep`'s)."""
         if f.read(len(S.MCAP_MAGIC)) != S.MCAP_MAGIC:
             raise _Damage("corrupt", "not an MCAP file (bad magic bytes)")
         limit = self.limits.record_bytes
@@ -314,7 +314,7 @@ class SessionReader:
             if length > self.size - offset - 9:
                 raise _Damage("truncated", f"truncated or unfinished MCAP (a record at offset {offset} runs past "
                                            "the end of the file)")
-            if op in _SKIPPED:
+            if op in _SKIPPED and op not in keep:
                 f.seek(length, 1)
                 continue
             yield op, f.read(length), offset
