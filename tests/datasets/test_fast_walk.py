@@ -1,0 +1,271 @@
+"""The converter's fast paths against the record-by-record walk and the general decoder (issue 20):
+
+- chunks located from their message indexes (`bulk_walk._indexed`) give exactly the records the record walk
+  finds, on intact files and on files whose message indexes were corrupted (they are data, not trusted);
+- frames grouped with numpy from bulk segments (`ingest.take_segment`) give the rows the message loop gives,
+  also with odd log times (a message at an earlier time, duplicated, missing or moved messages) and row groups
+  of a few frames.
+
+The oracle is the same file read the general way (`ingest_file(fast=False)`, no bulk walk) and, for intact
+files, the hashes of the converter before these paths (tests/data/sessions/hashes.json)."""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+from table_hash import staged_hashes
+
+from sensorimotor.datasets import fast_decode as fd
+from sensorimotor.datasets.ingest import DECODED_TOPICS, ingest_file
+from sensorimotor.errors import InputFileError
+from sensorimotor.paths import file_sha256
+from sensorimotor.recorder.log import bulk_walk as bw
+from sensorimotor.recorder.log import schemas as S
+from sensorimotor.recorder.log.log_reader import SessionReader
+
+DATA = Path(__file__).parent.parent / "data" / "sessions"
+KINDS = ("babble", "teach", "trajectory", "demo", "explore")
+BEFORE = json.loads((DATA / "hashes.json").read_text())
+
+
+def convert(path: Path, staging: Path, fast: bool, recover: bool = False, batch_frames: int = 4096
+            ) -> dict[str, str] | str:
+    """The staged session's hashes, or the refusal's one line."""
+    try:
+        return staged_hashes(ingest_file(path, file_sha256(path), staging, fast=fast, recover=recover,
+                                         batch_frames=batch_frames))
+    except InputFileError as exc:
+        return f"refused: {exc}"
+
+
+def rewrite(src: Path, dst: Path, messages) -> None:
+    """`src` written again (zstd chunks of 16 KB, message indexes, valid CRCs) with its messages replaced by
+    `messages(list of (topic, log_time, data)) -> list of (topic, log_time, data)` (file order)."""
+    with open(src, "rb") as f, open(dst, "wb") as out:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        w = Writer(out, chunk_size=16 << 10, compression=CompressionType.ZSTD)
+        w.start("", "test")
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        w.add_metadata(S.METADATA_SESSION, metadata.pop(S.METADATA_SESSION))
+        for a in reader.iter_attachments():
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        schemas = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        by_topic = {c.topic: w.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
+                    for c in summary.channels.values()}
+        old = [(channel.topic, message.log_time, message.data)
+               for _, channel, message in reader.iter_messages(log_time_order=False)]
+        for seq, (topic, t, data) in enumerate(messages(old)):
+            w.add_message(by_topic[topic], t, data, t, seq)
+        for name, data in metadata.items():
+            w.add_metadata(name, data)
+        w.finish()
+
+
+def batches_of(path: Path) -> list[tuple[list[bytes], list[list[bytes]]]]:
+    """The (inflated chunks, their message index records) of each walk batch of `path`."""
+    got = []
+
+    def grab(reader, chunks, indexes=None):
+        got.append((chunks, indexes))
+        return iter(())
+
+    reader = SessionReader(path, bulk=lambda *a: None)
+    walk = bw._walk_bulk
+    bw._walk_bulk = grab
+    try:
+        reader.read_all()
+    finally:
+        bw._walk_bulk = walk
+    return got
+
+
+def record_walk(chunks: list[bytes]) -> list[tuple[np.ndarray, ...]]:
+    """Each chunk's (channel, log time, payload start, payload end) of every message, walked record by record
+    (every channel taken as decoded)."""
+
+    class Everything(dict):
+        def __contains__(self, key):
+            return True
+
+    class Reader:
+        _decoders = Everything()
+
+        def _record(self, op, body):
+            pass
+
+    buf = b"".join(chunks)
+    out, start = [], 0
+    for c in chunks:
+        seen: list = []
+        todo: list = []
+        try:
+            bw._walk_records(Reader(), np, buf, start, start + len(c), seen, todo)
+        except bw._Damage:
+            pass
+        out.append(todo[0])
+        start += len(c)
+    return out
+
+
+def check_indexed_walk(path: Path) -> int:
+    """Assert that every chunk `_indexed` locates holds exactly the messages of the record walk; returns how many
+    chunks it located."""
+    located = 0
+    for chunks, indexes in batches_of(path):
+        arr = np.frombuffer(b"".join(chunks), np.uint8)
+        good, ck, *found = bw._indexed(np, arr, [len(c) for c in chunks], indexes)
+        assert np.all(np.diff(ck) >= 0)
+        walked = record_walk(chunks)
+        for k in np.flatnonzero(good).tolist():
+            mine = [x[ck == k] for x in found]
+            for a, b in zip(mine, walked[k]):
+                assert a.tolist() == b.tolist()
+            located += 1
+        assert set(np.unique(ck).tolist()) <= set(np.flatnonzero(good).tolist())
+    return located
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_message_indexes_locate_the_records_the_record_walk_finds(kind, tmp_path):
+    src = tmp_path / "small-chunks.mcap"
+    rewrite(DATA / f"{kind}.mcap", src, lambda msgs: msgs)
+    assert check_indexed_walk(DATA / f"{kind}.mcap") >= 1  # our recorder's files
+    assert check_indexed_walk(src) >= 3  # the mcap library's writer (schemas and channels inside chunks)
+
+
+def corrupt_indexes(data: bytes, rng: np.random.Generator, hits: int) -> bytes:
+    """`data` (an MCAP file) with `hits` random changes to its message index records (offsets moved, swapped,
+    duplicated or set at random, a declared length changed): the records stay where they are."""
+    out = bytearray(data)
+    spots = []
+    pos = 8
+    while pos + 9 <= len(out):
+        op, length = struct.unpack_from("<BQ", out, pos)
+        if op == 0x02:
+            break
+        if op == 0x07 and length > 6:
+            spots.append((pos + 9, length))
+        pos += 9 + length
+    assert spots
+    for _ in range(hits):
+        body, length = spots[int(rng.integers(len(spots)))]
+        n = (length - 6) // 16
+        what = int(rng.integers(6))
+        if what == 5 or not n:  # the entries' declared length
+            struct.pack_into("<I", out, body + 2, int(rng.integers(0, length + 16)))
+            continue
+        i = body + 6 + 16 * int(rng.integers(n)) + 8  # an entry's offset
+        (old,) = struct.unpack_from("<Q", out, i)
+        j = body + 6 + 16 * int(rng.integers(n)) + 8
+        new = [old + int(rng.integers(1, 40)), max(old - int(rng.integers(1, 40)), 0),
+               struct.unpack_from("<Q", out, j)[0], int(rng.integers(0, 1 << 16)), int(rng.integers(0, 1 << 64,
+                                                                                                    dtype=np.uint64))][what]
+        struct.pack_into("<Q", out, i, new)
+    return bytes(out)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_corrupted_message_indexes_change_nothing(seed, tmp_path):
+    """Message indexes are data: wrong ones are not trusted (the record walk takes the chunk), so the reader's
+    counts and the dataset are those of the intact file."""
+    rng = np.random.default_rng(seed)
+    kind = KINDS[seed % len(KINDS)]
+    src = tmp_path / "small.mcap"
+    rewrite(DATA / f"{kind}.mcap", src, lambda msgs: msgs)
+    bad = tmp_path / "bad-index.mcap"
+    bad.write_bytes(corrupt_indexes(src.read_bytes(), rng, hits=int(rng.integers(1, 6))))
+    check_indexed_walk(bad)
+    plain, fast = SessionReader(bad, decode=DECODED_TOPICS), SessionReader(bad, decode=DECODED_TOPICS,
+                                                                         bulk=fd.bulk_decoder)
+    plain.read_all()
+    fast.bulk_segments = True
+    fast.read_all()
+    assert (fast.counts, fast.messages_read, fast.first_time, fast.last_time) == \
+        (plain.counts, plain.messages_read, plain.first_time, plain.last_time)
+    got, want = convert(bad, tmp_path / "bad", fast=True), convert(src, tmp_path / "good", fast=False)
+    assert isinstance(got, dict) and isinstance(want, dict)
+    assert (got["frames"], got["markers"]) == (want["frames"], want["markers"]) == \
+        (BEFORE[kind]["frames"], BEFORE[kind]["markers"])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_row_groups_of_a_few_frames_give_the_same_rows(kind, tmp_path):
+    src = DATA / f"{kind}.mcap"
+    assert convert(src, tmp_path / "fast", fast=True, batch_frames=7) == BEFORE[kind]
+    assert convert(src, tmp_path / "general", fast=False, batch_frames=5) == BEFORE[kind]
+
+
+EDITS = ("earlier", "duplicate", "drop", "later", "same-time-after")
+
+
+def _edit(what: str, seed: int):
+    """An edit of a session's message list (`what` at a random message): one of the odd orders a foreign or
+    damaged file may hold."""
+    rng = np.random.default_rng(seed)
+    topic = [S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS][int(rng.integers(3))]
+
+    def edit(msgs):
+        msgs = list(msgs)
+        on_topic = [i for i, m in enumerate(msgs) if m[0] == topic]
+        i = on_topic[int(rng.integers(2, len(on_topic) - 2))]
+        t_topic, t, data = msgs[i]
+        if what == "earlier":  # a log time that goes backwards
+            msgs[i] = (t_topic, t - int(rng.integers(1, 3)) * 40_000_000, data)
+        elif what == "duplicate":  # the same topic twice in a frame (the last one counts)
+            other = next(m for m in msgs[i + 1:] if m[0] == t_topic)
+            msgs.insert(i + 1, (t_topic, t, other[2]))
+        elif what == "drop":  # a frame without this topic
+            del msgs[i]
+        else:
+            j = i  # the frame's last message
+            while j + 1 < len(msgs) and msgs[j + 1][1] == t:
+                j += 1
+            if what == "later":  # moved into the next frame, first there (two of its topic there, none here)
+                msgs.insert(j, (t_topic, msgs[j + 1][1], msgs.pop(i)[2]))
+            else:  # after the frame's other messages, at its time
+                msgs.insert(j, msgs.pop(i))
+        return msgs
+
+    return edit
+
+
+@pytest.fixture()
+def blocks(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Counts the frames the converter adds as numpy blocks (so a test sees that path was taken)."""
+    from sensorimotor.datasets.frame_writer import FrameWriter
+
+    added = [0]
+    add = FrameWriter.add_block
+
+    def counting(self, block):
+        added[0] += len(block)
+        return add(self, block)
+
+    monkeypatch.setattr(FrameWriter, "add_block", counting)
+    return added
+
+
+@pytest.mark.parametrize("what", EDITS)
+@pytest.mark.parametrize("kind", KINDS)
+def test_odd_message_orders_convert_alike_both_ways(kind, what, tmp_path, blocks):
+    src = tmp_path / "odd.mcap"
+    rewrite(DATA / f"{kind}.mcap", src, _edit(what, KINDS.index(kind) * 10 + EDITS.index(what)))
+    for recover in (False, True):
+        fast = convert(src, tmp_path / f"fast-{recover}", fast=True, recover=recover)
+        general = convert(src, tmp_path / f"general-{recover}", fast=False, recover=recover)
+        assert fast == general
+    if what == "earlier":
+        assert "log times go backwards" in str(fast)
+    elif kind in ("babble", "trajectory"):  # (the others have mocap bodies: their /tf, a frame at a time)
+        assert blocks[0] > 0
+        assert isinstance(fast, dict)
+        same = (fast["frames"], fast["markers"]) == (BEFORE[kind]["frames"], BEFORE[kind]["markers"])
+        assert same == (what == "same-time-after")  # (the edit changes the rows, but that one)
