@@ -45,8 +45,9 @@ def _child_ours(src: str, out: str) -> dict:
 
 
 def _child_stages(src: str, out: str) -> dict:
-    """Cumulative passes over the file: read it; walk it (inflate + CRC, nothing decoded); walk and decode what the
-    converter decodes (the bulk decoder on). Each stage's time is its pass less the one before."""
+    """Cumulative passes over the file: read it; walk it as the converter does (inflate + CRC + the records located
+    from the message indexes, nothing decoded); walk and decode what the converter decodes (the bulk decoder on,
+    bulk segments as `ingest` takes them). Each stage's time is its pass less the one before."""
     from sensorimotor.datasets import fast_decode
     from sensorimotor.datasets.ingest import DECODED_TOPICS
     from sensorimotor.recorder.log.log_reader import SessionReader
@@ -58,10 +59,12 @@ def _child_stages(src: str, out: str) -> dict:
             pass
     times["read"] = _since(t0)
     t0 = _clock()
-    SessionReader(src).read_all()
+    SessionReader(src, bulk=fast_decode.bulk_decoder).read_all()  # the converter's walk, nothing to decode
     times["walk"] = _since(t0)
     t0 = _clock()
-    n = sum(1 for _ in SessionReader(src, decode=DECODED_TOPICS, bulk=fast_decode.bulk_decoder).messages())
+    reader = SessionReader(src, decode=DECODED_TOPICS, bulk=fast_decode.bulk_decoder)
+    reader.bulk_segments = True  # as ingest reads
+    n = sum(1 for _ in reader.messages())
     times["decode"] = _since(t0)
     return {"stages": times, "messages": n}
 
