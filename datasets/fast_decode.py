@@ -25,7 +25,9 @@ import numpy as np
 
 from sensorimotor.recorder.log import schemas as S
 from sensorimotor.recorder.log.metadata import SessionMeta
-from sensorimotor.recorder.log.pb_encode import JointStatesEncoder, MarkerObservationsEncoder, _Piece
+from sensorimotor.recorder.log.pb_encode import (
+    FrameTransformsEncoder, JointStatesEncoder, MarkerObservationsEncoder, _Piece,
+)
 
 #: varint lengths the templates cover: a time stamp is tag + seconds + tag + nanos (2 to 10 bytes each varint
 #: would be legal; ours take 1-5 for seconds and 1-5 for nanos), a frame number 1 to 9 bytes (< 2**63).
@@ -155,7 +157,7 @@ class Row:
 
     __slots__ = ("batch", "index")
 
-    def __init__(self, batch: JointBatch | MarkerBatch, index: int):
+    def __init__(self, batch: Any, index: int):
         self.batch, self.index = batch, index
 
 
@@ -267,16 +269,108 @@ class BulkDecoder:
                            doubles("true", m, 3))
 
 
+@dataclass
+class TfBatch:
+    """/tf messages decoded in bulk: trans (n, F, 3) m and quat (n, F, 4) wxyz of the children (F,) in their
+    parents, in message order."""
+
+    children: tuple[str, ...]
+    trans: np.ndarray
+    quat: np.ndarray
+
+
+#: the frame lists a /tf decoder learns at most (a session's /tf has one)
+_TF_LAYOUTS = 4
+
+
+class TfBulkDecoder:
+    """Decodes a chunk's /tf messages together. Our writer sends the same (parent, child) transforms in every
+    frame of a session (`pb_encode.FrameTransformsEncoder`) but the session record does not list them: the
+    layout is learnt from the first message of a length no layout takes, decoded by the general decoder, and a
+    message is taken only when its bytes are that layout's (so the general decoder would read the same)."""
+
+    def __init__(self, general: Any):
+        self.general = general
+        self.encoders: list[FrameTransformsEncoder] = []
+        self.children: list[tuple[str, ...]] = []
+        self.layouts: dict[int, list[tuple[int, _Layout]]] = {}  # length -> (encoder, layout)
+        self.tried = 0
+
+    def _candidates(self, length: int) -> list[tuple[int, _Layout]]:
+        out = self.layouts.get(length)
+        if out is None:
+            out = self.layouts[length] = []
+            for e, enc in enumerate(self.encoders):
+                for ts in _TS_LENGTHS:
+                    piece = enc.piece(ts)
+                    if len(piece.data) == length:
+                        out.append((e, _layout(piece, {"t": 8, "q": 8, "ts": ts})))
+        return out
+
+    def _learn(self, message: bytes) -> bool:
+        """A new layout from a message (its transforms' frames), if the general decoder reads it."""
+        if self.tried >= _TF_LAYOUTS:
+            return False
+        self.tried += 1
+        try:
+            msg = self.general(message)
+            frames = [(tr.parent_frame_id, tr.child_frame_id) for tr in msg.transforms]
+        except Exception:  # (refused at its place by the general decoder)
+            return False
+        if not frames or any(enc.frames == frames for enc in self.encoders):
+            return False
+        self.encoders.append(FrameTransformsEncoder(frames))
+        self.children.append(tuple(c for _, c in frames))  # (one tuple per layout: batches of it share it)
+        self.layouts.clear()
+        return True
+
+    def decode(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> list[Row | None]:
+        batches, which, index = self.decode_indexed(buf, starts, ends)
+        return [Row(batches[w], i) if w >= 0 else None for w, i in zip(which.tolist(), index.tolist())]
+
+    def decode_indexed(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray
+                       ) -> tuple[list[TfBatch], np.ndarray, np.ndarray]:
+        """As `BulkDecoder.decode_indexed`."""
+        batches: list[TfBatch] = []
+        which_b = np.full(len(starts), -1, np.intp)
+        index = np.zeros(len(starts), np.intp)
+        lengths = ends - starts
+        for length in np.unique(lengths).tolist():
+            which = np.flatnonzero(lengths == length)
+            mat = gather(buf, starts[which], length)
+            learnt = False
+            while len(which):
+                for e, lay in self._candidates(length):
+                    ok = BulkDecoder._match(mat, lay)
+                    if ok.any():
+                        which_b[which[ok]] = len(batches)
+                        index[which[ok]] = np.arange(int(ok.sum()))
+                        batches.append(self._batch(e, mat[ok], lay))
+                        which, mat = which[~ok], mat[~ok]
+                if not len(which) or learnt or not self._learn(mat[0].tobytes()):
+                    break
+                learnt = True  # (one new layout per length and chunk batch)
+        return batches, which_b, index
+
+    def _batch(self, e: int, mat: np.ndarray, lay: _Layout) -> TfBatch:
+        n, f = len(mat), len(self.encoders[e].frames)
+        return TfBatch(self.children[e], read_doubles(mat, lay.doubles["t"]).reshape(n, f, 3),
+                       read_doubles(mat, lay.doubles["q"]).reshape(n, f, 4))
+
+
 #: the topics `bulk_decoder` handles
-BULK_TOPICS = (S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS)
+BULK_TOPICS = (S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_TF)
 
 
-def bulk_decoder(channel: Any, schema: Any, session: SessionMeta | None, general: Any = None) -> BulkDecoder | None:
+def bulk_decoder(channel: Any, schema: Any, session: SessionMeta | None, general: Any = None
+                 ) -> BulkDecoder | TfBulkDecoder | None:
     """The session's bulk decoder of a channel (a `SessionReader` bulk factory), or None (not one of ours, no
     session record yet, or nothing to lay out)."""
     topic = channel.topic
     if session is None or topic not in BULK_TOPICS or channel.message_encoding != "protobuf":
         return None
+    if topic == S.TOPIC_TF:
+        return TfBulkDecoder(general) if general is not None else None
     if topic == S.TOPIC_MARKERS and not session.markers:
         return None
     if topic != S.TOPIC_MARKERS and not session.joints:

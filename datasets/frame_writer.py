@@ -164,6 +164,11 @@ class FrameWriter:
         if not b:
             return pos, quat, null
         for k, msg in enumerate(rows):
+            if isinstance(msg, fd.Row):  # bulk-decoded (fast_decode.TfBatch)
+                b, i = msg.batch, msg.index
+                idx = self.mocap_index(b.children)
+                pos[k], quat[k], null[k] = b.trans[i, idx].reshape(-1), b.quat[i, idx].reshape(-1), False
+                continue
             trs = msg.transforms if msg is not None else None
             if trs is None:
                 continue
@@ -182,6 +187,13 @@ class FrameWriter:
                 r += [tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z]
             pos[k], quat[k], null[k] = p, r, False
         return pos, quat, null
+
+    def mocap_index(self, children: tuple[str, ...]) -> list[int]:
+        """Where the mocap bodies are among a /tf message's children (the first of each name)."""
+        if not all(c in children for c in self.mocap):
+            lacking = ", ".join(c for c in self.mocap if c not in children)
+            raise InputFileError(f"{self.source}: /tf lacks the mocap bod(ies) {lacking}")
+        return [children.index(c) for c in self.mocap]
 
     def _joints(self, key: str, attr: str) -> tuple[np.ndarray, np.ndarray]:
         """(n, width) values of `attr` ("position", ...) of the listed frames in the order of `robots`' joints

@@ -27,7 +27,7 @@ from sensorimotor.recorder.log.bulk_walk import BulkSegment
 from sensorimotor.recorder.log.log_reader import SegmentTracker, check_topics, open_session
 
 #: The topics whose messages come in bulk segments (`take_segment`), in the order of their codes
-_RUN_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS)
+_RUN_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS, log.TOPIC_TF)
 #: The topics the converter decodes; the others (/tf, poses, images, logs) are skipped undecoded.
 DECODED_TOPICS = (log.TOPIC_JOINT_STATES, log.TOPIC_JOINT_COMMAND, log.TOPIC_MARKERS, log.TOPIC_EVENTS,
                   log.TOPIC_CAMERA_IMAGE, log.TOPIC_CAMERA_CALIBRATION)
@@ -299,10 +299,16 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
         label = tracker.label
         (js, jnull), (cmd, cnull) = values["js"], values["cmd"]
         bodies = len(writer.mocap)
+        pos, quat, mnull = np.zeros((m, 3 * bodies)), np.zeros((m, 4 * bodies)), np.ones(m, bool)
+        for b, rows, f in parts[3] if bodies else ():  # the mocap bodies' poses from /tf (`FrameWriter._mocap_arrays`)
+            idx = writer.mocap_index(b.children)
+            pos[f] = b.trans[rows][:, idx].reshape(len(f), -1)
+            quat[f] = b.quat[rows][:, idx].reshape(len(f), -1)
+            mnull[f] = False
         return Block(g.group_time[lo:hi].copy(), frames, js["position"], js["velocity"], js["effort"], jnull,
-                     cmd["position"], cnull, markers, np.zeros((m, 3 * bodies)), np.zeros((m, 4 * bodies)),
-                     np.ones(m, bool), {"segment": [label[0]] * m, "action": [label[1]] * m,
-                                        "target": [label[2]] * m, "episode": [label[3]] * m})
+                     cmd["position"], cnull, markers, pos, quat, mnull,
+                     {"segment": [label[0]] * m, "action": [label[1]] * m, "target": [label[2]] * m,
+                      "episode": [label[3]] * m})
 
     stream.on_attachment = on_attachment
     stream.bulk_segments = fast  # a walk batch's bulk-decoded messages come as arrays (`take_segment`)
@@ -405,7 +411,7 @@ def _uniform(g: frame_blocks.Grouping, seg: BulkSegment, frames: range) -> bool:
     for pair in pairs:
         k, b = divmod(pair, len(seg.batches))
         batch = seg.batches[b]
-        what = batch.ids if k == 2 else batch.names
+        what = batch.ids if k == 2 else batch.children if k == 3 else batch.names
         if what:
             names.setdefault(k, set()).add(id(what))
         if k == 2 and len(batch.frame) and int(batch.frame.max()) > 1 << 62:

@@ -16,7 +16,7 @@ from hypothesis.extra import numpy as hnp
 
 from sensorimotor.datasets import fast_decode as fd
 from sensorimotor.recorder.log import schemas as S
-from sensorimotor.recorder.log.pb_encode import JointStatesEncoder, MarkerObservationsEncoder
+from sensorimotor.recorder.log.pb_encode import FrameTransformsEncoder, JointStatesEncoder, MarkerObservationsEncoder
 
 JOINTS = ("HeadYaw", "LShoulderPitch", "LElbowRoll")
 MARKERS = ("hand_left", "ball_1")
@@ -182,3 +182,72 @@ def test_runs_of_rows_and_protobuf_messages_gather_in_order():
     mixed = [rows[0], rows[1], JointStates.FromString(msgs[2]).joints, rows[3]]
     got = fd.joint_values(mixed, "velocity", 3)
     np.testing.assert_array_equal(got, values[:, 1])
+
+
+# -- /tf: the layout is learnt from the first message (the session record does not list the transforms) ---------
+FRAMES = (("torso", "LShoulder"), ("LShoulder", "l_wrist"), ("world", "teacher_hand"))
+
+
+def general_tf(data: bytes) -> object:
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+    try:
+        msg = FrameTransforms.FromString(data)
+    except DecodeError:
+        return "refused"
+    trs = list(msg.transforms)
+    return (tuple(t.child_frame_id for t in trs), bits([(t.translation.x, t.translation.y, t.translation.z)
+                                                         for t in trs]),
+            bits([(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z) for t in trs]))
+
+
+def bulk_tf(row: fd.Row) -> object:
+    b, i = row.batch, row.index
+    assert isinstance(b, fd.TfBatch)
+    return b.children, bits(b.trans[i]), bits(b.quat[i])
+
+
+def tf_message(t: int, v: np.ndarray) -> tuple[bytes, bytes]:
+    """(template-encoded, library-serialized) transforms of FRAMES (v: (F, 7) translation, wxyz)."""
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+    data = FrameTransformsEncoder(FRAMES).encode(t, v[:, :3], v[:, 3:])
+    lib = FrameTransforms()
+    for (parent, child), row in zip(FRAMES, v):
+        tr = lib.transforms.add(parent_frame_id=parent, child_frame_id=child)
+        tr.timestamp.seconds, tr.timestamp.nanos = divmod(t, 10**9)
+        tr.translation.x, tr.translation.y, tr.translation.z = row[:3]
+        tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z = row[3:]
+    return data, lib.SerializeToString()
+
+
+@settings(max_examples=150, deadline=None)
+@given(items=st.lists(st.tuples(times, hnp.arrays(np.float64, (len(FRAMES), 7), elements=doubles), mutations,
+                                st.integers(0, 9)), min_size=1, max_size=6),
+       first=st.sampled_from(["template", "library", "damaged"]))
+def test_tf_messages_decode_alike_both_ways(items, first):
+    """Whatever message the layout is learnt from (ours, the library's, a damaged one), a message is taken only
+    when the protobuf decoder reads the same numbers from it; ours are taken once a message of ours was seen."""
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+    decoder = fd.TfBulkDecoder(FrameTransforms.FromString)
+    t0, v0, _, _ = items[0]
+    lead = {"template": tf_message(t0, v0)[0], "library": tf_message(t0, v0)[1],
+            "damaged": tf_message(t0, v0)[0][:-3]}[first]
+    through_both(decoder, [lead], general_tf, bulk_tf, [0])
+    messages = [mutate(*tf_message(t, v), how) for t, v, how, _ in items]
+    rows = through_both(decoder, messages, general_tf, bulk_tf, [g for *_, g in items])
+    if first != "damaged":  # the frames were learnt: the recorder's own messages take the fast path
+        for (_, _, how, _), row in zip(items, rows):
+            if how[0] == "none":
+                assert row is not None
+
+
+@settings(max_examples=60, deadline=None)
+@given(raw=st.binary(min_size=0, max_size=300))
+def test_random_tf_bytes_are_never_taken_unless_they_decode_alike(raw):
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+    decoder = fd.TfBulkDecoder(FrameTransforms.FromString)
+    through_both(decoder, [tf_message(5, np.ones((len(FRAMES), 7)))[0]], general_tf, bulk_tf, [0])  # (learnt)
+    through_both(decoder, [raw], general_tf, bulk_tf, [0])

@@ -264,8 +264,8 @@ def test_odd_message_orders_convert_alike_both_ways(kind, what, tmp_path, blocks
         assert fast == general
     if what == "earlier":
         assert "log times go backwards" in str(fast)
-    elif kind in ("babble", "trajectory"):  # (the others have mocap bodies: their /tf, a frame at a time)
+    else:
         assert blocks[0] > 0
         assert isinstance(fast, dict)
-        same = (fast["frames"], fast["markers"]) == (BEFORE[kind]["frames"], BEFORE[kind]["markers"])
-        assert same == (what == "same-time-after")  # (the edit changes the rows, but that one)
+        if what == "same-time-after":  # (a frame's messages in another order: the same rows)
+            assert (fast["frames"], fast["markers"]) == (BEFORE[kind]["frames"], BEFORE[kind]["markers"])
