@@ -33,9 +33,10 @@ class Grouping:
     backwards: bool = False
 
 
-def group(seg: BulkSegment, topics: tuple[str, ...], open_time: int | None) -> Grouping:
+def group(seg: BulkSegment, topics: tuple[str, ...], open_time: int | None, is_open: bool = True) -> Grouping:
     """Group the messages of `seg` into frames (topic codes: indices into `topics`, which holds every topic of
-    `seg`); `open_time` is the log time of the last message before them (None: nothing read yet)."""
+    `seg`); `open_time` is the log time of the last message before them (None: nothing read yet), `is_open`
+    whether a frame is open at that time (messages of `seg` at that time continue it)."""
     code = np.array([topics.index(t) if t in topics else -1 for t in seg.topics], np.intp)  # (-1: none of its)
     time, run, row, topic = seg.log_times, seg.batch, seg.index, code[seg.topic]
     n = len(time)
@@ -45,7 +46,7 @@ def group(seg: BulkSegment, topics: tuple[str, ...], open_time: int | None) -> G
     if (time < before).any():
         return Grouping(time, run, row, topic, np.zeros(1, np.intp), time[:0], [], False, backwards=True)
     new = time != before
-    if open_time is None:
+    if open_time is None or not is_open:
         new[0] = True
     gid = np.cumsum(new) - int(new[0])
     groups = int(gid[-1]) + 1

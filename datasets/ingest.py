@@ -191,6 +191,8 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
     def take(topic: str, log_time: int, msg: Any) -> None:
         """One decoded message (a protobuf message or a bulk `fast_decode.Row`), in file order."""
         nonlocal cur_t, effector
+        if pending:
+            flush_pending(log_time)
         if effector is None and stream.session is not None:
             effector = stream.session.effector
         if cur_t is not None and log_time != cur_t:
@@ -219,32 +221,45 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
                 frame = int(markers.frame) if markers is not None else frame_counter
             camera.image(log_time, frame, msg)
 
+    def take_messages(g: frame_blocks.Grouping, seg: BulkSegment, lo: int, hi: int) -> None:
+        """Messages lo..hi-1 (file order) of a segment, the way `take` has them."""
+        for j in range(lo, hi):
+            take(_RUN_TOPICS[int(g.topic[j])], int(g.time[j]), fd.Row(seg.batches[int(g.run[j])], int(g.row[j])))
+
     def take_segment(seg: BulkSegment) -> None:
-        """Bulk-decoded messages: what `take` does with each in file order, the frames between the first and
-        the last grouped with numpy (`block`)."""
-        nonlocal effector
+        """Bulk-decoded messages: what `take` does with each in file order, its frames (but one the frame open
+        before it continues) grouped with numpy and held as `pending` until the next message shows whether
+        more comes at the last one's time."""
+        nonlocal effector, cur_t
+        if pending:
+            flush_pending(int(seg.log_times[0]))
         if effector is None and stream.session is not None:
             effector = stream.session.effector
-        g = frame_blocks.group(seg, _RUN_TOPICS, cur_t)
-
-        def take_messages(lo: int, hi: int) -> None:  # messages lo..hi-1 (file order) the way `take` has them
-            for j in range(lo, hi):
-                take(_RUN_TOPICS[int(g.topic[j])], int(g.time[j]), fd.Row(seg.batches[int(g.run[j])],
-                                                                           int(g.row[j])))
-
+        g = frame_blocks.group(seg, _RUN_TOPICS, cur_t, bool(cur))  # (after an event, no frame is open)
         n = len(g.group_time)
-        middle = range(1 if g.continues else 0, n - 1)
-        if g.backwards or (len(middle) and not _uniform(g, seg, middle)):
-            take_messages(0, len(g.time))  # one at a time (refused at the same message, the same frames)
+        frames = range(1 if g.continues else 0, n)
+        if g.backwards or (len(frames) and not _uniform(g, seg, frames)):
+            take_messages(g, seg, 0, len(g.time))  # one at a time (refused at the same message, the same frames)
             return
         if g.continues:
-            take_messages(0, int(g.start[1]))
+            take_messages(g, seg, 0, int(g.start[1]))
             if n == 1:
                 return
         emit()
-        if len(middle):
-            writer.add_block(block(g, seg, middle))
-        take_messages(int(g.start[n - 1]), len(g.time))  # the last frame stays open (more may come at its time)
+        pending.append((g, seg, frames))
+        cur_t = int(g.group_time[-1])
+
+    def flush_pending(t: int | None) -> None:
+        """Add the pending frames, the next message being at log time `t` (None: none): at (or before) the last
+        frame's time, that frame is opened again, as the message loop would have it open."""
+        g, seg, frames = pending.pop()
+        last = frames.stop - 1
+        if t is not None and t <= int(g.group_time[last]):
+            if frames.start < last:
+                writer.add_block(block(g, seg, range(frames.start, last)))
+            take_messages(g, seg, int(g.start[last]), int(g.start[last + 1]))
+        else:
+            writer.add_block(block(g, seg, frames))
 
     def block(g: frame_blocks.Grouping, seg: BulkSegment, frames: range) -> Block:
         """Frames `frames` of `g` (complete, after the open frame was emitted) as a block, as `emit` would add
@@ -312,12 +327,15 @@ def ingest_file(path: Path, sha256: str, staging: Path, *, recover: bool = False
 
     stream.on_attachment = on_attachment
     stream.bulk_segments = fast  # a walk batch's bulk-decoded messages come as arrays (`take_segment`)
+    pending: list[tuple[frame_blocks.Grouping, BulkSegment, range]] = []  # frames grouped, not added yet
     try:
         for m in stream.messages():
             if isinstance(m.msg, BulkSegment):
                 take_segment(m.msg)
             else:
                 take(m.topic, m.log_time, m.msg)
+        if pending:
+            flush_pending(None)
         set_robots()  # a session without joint messages still names its robots
         emit()
     finally:
