@@ -18,9 +18,9 @@ from sensorimotor.recorder.log.bulk_walk import BulkSegment
 @dataclass
 class Grouping:
     """The frames of a segment. Messages in file order: time (n,) int64 ns, run (n,) their batch in the segment's
-    batches, row (n,) in that batch, topic (n,) code. Frames: start (G + 1,) the first message of each (and n), time (G,);
-    last[k] (G,) the message of topic k each frame takes (-1: none); `continues`: the first frame is the one
-    open before these runs; `backwards`: a log time goes backwards (no frames then: G = 0)."""
+    batches, row (n,) in that batch, topic (n,) code. Frames: start (G + 1,) the first message of each (and n),
+    time (G,); last[k] (G,) the message of topic k each frame takes (-1: none); `continues`: the first frame is
+    the one open before the segment; `backwards`: a log time goes backwards (no frames then: G = 0)."""
 
     time: np.ndarray
     run: np.ndarray

@@ -19,7 +19,8 @@ from sensorimotor.datasets import fast_decode as fd
 from sensorimotor.datasets import format as fmt
 from sensorimotor.datasets import frame_blocks
 from sensorimotor.datasets.camera import CameraWriter
-from sensorimotor.datasets.frame_writer import PARQUET_OPTIONS, Block, FrameWriter, no_markers  # noqa: F401 - re-exported
+from sensorimotor.datasets.frame_writer import PARQUET_OPTIONS  # noqa: F401 - re-exported (ros_ingest, bench)
+from sensorimotor.datasets.frame_writer import Block, FrameWriter, no_markers
 from sensorimotor.errors import DatasetError, InputFileError
 from sensorimotor.paths import is_sha256
 from sensorimotor.recorder.log import schemas as log

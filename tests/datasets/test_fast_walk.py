@@ -165,9 +165,9 @@ def corrupt_indexes(data: bytes, rng: np.random.Generator, hits: int) -> bytes:
         i = body + 6 + 16 * int(rng.integers(n)) + 8  # an entry's offset
         (old,) = struct.unpack_from("<Q", out, i)
         j = body + 6 + 16 * int(rng.integers(n)) + 8
+        anything = int(rng.integers(0, 1 << 64, dtype=np.uint64))
         new = [old + int(rng.integers(1, 40)), max(old - int(rng.integers(1, 40)), 0),
-               struct.unpack_from("<Q", out, j)[0], int(rng.integers(0, 1 << 16)), int(rng.integers(0, 1 << 64,
-                                                                                                    dtype=np.uint64))][what]
+               struct.unpack_from("<Q", out, j)[0], int(rng.integers(0, 1 << 16)), anything][what]
         struct.pack_into("<Q", out, i, new)
     return bytes(out)
 
