@@ -1,8 +1,12 @@
 """`stats.json`: per feature and dimension min, max, mean, std, count and approximate quantiles.
 
-Computed by DuckDB straight from the Parquet files (streaming, bounded memory). Quantiles are DuckDB's
-`approx_quantile` (a t-digest): its rank error on our data is well under the 1% that DESIGN §5 allows,
-which `validate` checks against the data.
+A dataset of up to `IN_MEMORY_VALUES` numbers per column (about 40 hours of a Nao's arm at 25 fps) whose numbers
+are all finite and none null inside a vector gets its stats from numpy, one column at a time read from the Parquet
+files (memory bounded by that number, a dimension at a time): exact quantiles (linear interpolation), in about
+half DuckDB's CPU time (its t-digest is most of its time). Any other dataset is read by DuckDB straight from the
+files (streaming, bounded memory): quantiles are its `approx_quantile` (a t-digest), whose rank error on our
+data is well under the 1% that DESIGN §5 allows. `validate` accepts the stats of either way (a dataset written
+before the numpy way has DuckDB's).
 """
 
 from __future__ import annotations
@@ -11,11 +15,11 @@ import math
 from pathlib import Path
 from typing import Any
 
-import duckdb
-
 from sensorimotor.datasets import format as fmt
 
 STAT_KEYS = ("min", "max", "mean", "std", "count", *fmt.QUANTILE_KEYS)
+#: the most numbers of one column (rows x dimensions) whose stats are computed in memory (8 bytes each)
+IN_MEMORY_VALUES = 4 << 20
 
 
 def _clean(v: Any) -> Any:
@@ -30,26 +34,32 @@ def _aggregates(expr: str) -> list[str]:
             f"approx_quantile({expr}, [{q}])"]
 
 
-def compute_stats(frame_files: list[Path], marker_files: list[Path],
-                  info: fmt.DatasetInfo) -> dict[str, dict[str, list[Any]]]:
+def compute_stats(frame_files: list[Path], marker_files: list[Path], info: fmt.DatasetInfo, *,
+                  method: str = "auto") -> dict[str, dict[str, list[Any]]]:
     """Stats of the frames' joint vectors and of the detected markers' xyz.
 
     Args:
         frame_files: every frames Parquet file of the dataset.
         marker_files: every markers Parquet file.
         info: the dataset's info (its robots' columns; files without a robot's columns read them as nulls).
+        method: "auto" (numpy where the data is for it, else DuckDB) or "duckdb".
 
     Returns:
         {feature: {stat: list (one value per dimension)}}; values are None where a dimension has no data.
     """
+    import pyarrow.parquet as pq
+
+    # Only the columns some file holds (a robot whose sessions were all removed has none left).
+    present = {name for p in frame_files for name in pq.read_schema(p).names}
+    joint_columns = tuple(c for c in info.joint_columns if c in present)
+    fast = _in_memory(frame_files, marker_files, joint_columns, info) if method == "auto" else None
+    if fast is not None:
+        return fast
+    import duckdb
+
     out: dict[str, dict[str, list[Any]]] = {}
     con = duckdb.connect()
     try:
-        import pyarrow.parquet as pq
-
-        # Only the columns some file holds (a robot whose sessions were all removed has none left).
-        present = {name for p in frame_files for name in pq.read_schema(p).names}
-        joint_columns = tuple(c for c in info.joint_columns if c in present)
         jobs = [(joint_columns, frame_files, "TRUE"), (("xyz",), marker_files, "detected")]
         for columns, files, where in jobs:
             if not files:
@@ -79,4 +89,56 @@ def compute_stats(frame_files: list[Path], marker_files: list[Path],
                 out[name] = stats
     finally:
         con.close()
+    return out
+
+
+def _in_memory(frame_files: list[Path], marker_files: list[Path], joint_columns: tuple[str, ...],
+               info: fmt.DatasetInfo) -> dict[str, dict[str, list[Any]]] | None:
+    """`compute_stats` with numpy, or None when the data is not for it (too many numbers in a column, a null inside
+    a vector, a value that is not finite, a column of another type): DuckDB then."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    rows = sum(pq.ParquetFile(p).metadata.num_rows for p in frame_files)
+    marker_rows = sum(pq.ParquetFile(p).metadata.num_rows for p in marker_files)
+    jobs = [(col, frame_files, None, col) for col in joint_columns] + \
+        ([("xyz", marker_files, "detected", "markers.xyz")] if marker_files else [])
+    out: dict[str, dict[str, list[Any]]] = {}
+    for col, files, where, name in jobs:
+        n_dims = info.features[name].shape[0]
+        if (rows if where is None else marker_rows) * n_dims > IN_MEMORY_VALUES:
+            return None
+        parts = []
+        for p in files:
+            f = pq.ParquetFile(p)
+            if col not in f.schema_arrow.names:
+                continue  # a file written before a robot joined the dataset: nulls
+            table = f.read(columns=[col] if where is None else [col, where])
+            arr = table.column(col).combine_chunks()
+            if not pa.types.is_fixed_size_list(arr.type) or arr.type.list_size != n_dims \
+                    or not pa.types.is_float64(arr.type.value_type) or arr.offset:
+                return None
+            keep = arr.is_valid()
+            if where is not None:  # markers: the detected ones (a null flag is not detected)
+                keep = pc.and_(keep, pc.fill_null(table.column(where).combine_chunks(), False))
+            values = arr.values  # (the child array of the whole column, null rows included)
+            if values.null_count:
+                return None
+            vals = values.to_numpy(zero_copy_only=False).reshape(-1, n_dims)
+            parts.append(vals[keep.to_numpy(zero_copy_only=False)])
+        data = parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros((0, n_dims))
+        if not np.isfinite(data).all():
+            return None
+        count = len(data)
+        stats: dict[str, list[Any]] = {key: [None] * n_dims for key in STAT_KEYS}
+        for i in range(n_dims if count else 0):  # one dimension at a time: temporaries of one column's rows
+            x = np.ascontiguousarray(data[:, i])
+            mean = x.mean()
+            values = [x.min(), x.max(), mean, np.sqrt(np.square(x - mean).mean()), *np.quantile(x, fmt.QUANTILES)]
+            for key, v in zip(("min", "max", "mean", "std", *fmt.QUANTILE_KEYS), values):
+                stats[key][i] = float(v)
+        stats["count"] = [count] * n_dims
+        out[name] = stats
     return out

@@ -8,13 +8,14 @@ frames/markers partitions listed in sessions and vice versa; row counts; positiv
 durations; strictly increasing `t` and `frame` per session; no NaN/Inf in the joint vectors (nor in a
 detected marker's xyz, nor in xyz_true); segments inside their session; counts in dataset.json;
 stats.json consistent with the data (count/min/max exact, mean/std to rounding, quantiles within 1%
-of the value range of a fresh computation).
+of the value range of a fresh computation: numpy's exact ones, or DuckDB's t-digest for stats written that way).
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -129,6 +130,15 @@ def _check_stats(root: Path, frame_files: list[Path], marker_files: list[Path], 
     except (DatasetError, ValueError) as exc:
         return [f"{path}: cannot be read ({exc})"]
     fresh = compute_stats(frame_files, marker_files, info)
+    problems = _stats_problems(path, stored, fresh)
+    if problems:  # written by DuckDB's t-digest (before the numpy way)? Its quantiles are another approximation
+        other = _stats_problems(path, stored, compute_stats(frame_files, marker_files, info, method="duckdb"))
+        problems = other if len(other) < len(problems) else problems
+    return problems
+
+
+def _stats_problems(path: Path, stored: Any, fresh: dict[str, dict[str, list[Any]]]) -> list[str]:
+    """What of `stored` (stats.json) does not match `fresh` (computed from the data)."""
     problems = []
     for feature, stats in fresh.items():
         if feature not in stored:
