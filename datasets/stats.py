@@ -1,9 +1,9 @@
 """`stats.json`: per feature and dimension min, max, mean, std, count and approximate quantiles.
 
-A dataset of up to `IN_MEMORY_VALUES` numbers per column (about 40 hours of a Nao's arm at 25 fps) whose numbers
+A dataset of up to `IN_MEMORY_VALUES` numbers per column (2.3 hours of a 10-joint robot at 25 fps) whose numbers
 are all finite and none null inside a vector gets its stats from numpy, one column at a time read from the Parquet
-files (memory bounded by that number, a dimension at a time): exact quantiles (linear interpolation), in about
-half DuckDB's CPU time (its t-digest is most of its time). Any other dataset is read by DuckDB straight from the
+files in batches into one array (memory bounded by that number: 16 MiB), a dimension at a time: exact quantiles
+(linear interpolation), in about half DuckDB's CPU time (its t-digest is most of its time). Any other dataset is read by DuckDB straight from the
 files (streaming, bounded memory): quantiles are its `approx_quantile` (a t-digest), whose rank error on our
 data is well under the 1% that DESIGN §5 allows. `validate` accepts the stats of either way (a dataset written
 before the numpy way has DuckDB's).
@@ -18,8 +18,9 @@ from typing import Any
 from sensorimotor.datasets import format as fmt
 
 STAT_KEYS = ("min", "max", "mean", "std", "count", *fmt.QUANTILE_KEYS)
-#: the most numbers of one column (rows x dimensions) whose stats are computed in memory (8 bytes each)
-IN_MEMORY_VALUES = 4 << 20
+#: the most numbers of one column (rows x dimensions) whose stats are computed in memory (8 bytes each: 16 MiB,
+#: 2.3 hours of a 10-joint robot at 25 fps); a bigger dataset is streamed by DuckDB
+IN_MEMORY_VALUES = 2 << 20
 
 
 def _clean(v: Any) -> Any:
@@ -110,31 +111,37 @@ def _in_memory(frame_files: list[Path], marker_files: list[Path], joint_columns:
         n_dims = info.features[name].shape[0]
         if (rows if where is None else marker_rows) * n_dims > IN_MEMORY_VALUES:
             return None
-        parts = []
+        data = np.empty((rows if where is None else marker_rows, n_dims))  # filled a batch of rows at a time
+        count = 0
         for p in files:
             f = pq.ParquetFile(p)
             if col not in f.schema_arrow.names:
                 continue  # a file written before a robot joined the dataset: nulls
-            table = f.read(columns=[col] if where is None else [col, where])
-            arr = table.column(col).combine_chunks()
-            if not pa.types.is_fixed_size_list(arr.type) or arr.type.list_size != n_dims \
-                    or not pa.types.is_float64(arr.type.value_type) or arr.offset:
-                return None
-            keep = arr.is_valid()
-            if where is not None:  # markers: the detected ones (a null flag is not detected)
-                keep = pc.and_(keep, pc.fill_null(table.column(where).combine_chunks(), False))
-            values = arr.values  # (the child array of the whole column, null rows included)
-            if values.null_count:
-                return None
-            vals = values.to_numpy(zero_copy_only=False).reshape(-1, n_dims)
-            parts.append(vals[keep.to_numpy(zero_copy_only=False)])
-        data = parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros((0, n_dims))
-        if not np.isfinite(data).all():
-            return None
-        count = len(data)
+            for batch in f.iter_batches(batch_size=1 << 16, columns=[col] if where is None else [col, where]):
+                arr = batch.column(0)
+                if not pa.types.is_fixed_size_list(arr.type) or arr.type.list_size != n_dims \
+                        or not pa.types.is_float64(arr.type.value_type):
+                    return None
+                values = arr.values.slice(arr.offset * n_dims, len(arr) * n_dims)  # (null rows' values included)
+                if values.null_count:
+                    return None
+                keep = arr.is_valid()
+                if where is not None:  # markers: the detected ones (a null flag is not detected)
+                    keep = pc.and_(keep, pc.fill_null(batch.column(1), False))
+                v = values.to_numpy(zero_copy_only=False).reshape(-1, n_dims)
+                keep_np = keep.to_numpy(zero_copy_only=False)
+                if not keep_np.all():
+                    v = v[keep_np]
+                if count + len(v) > len(data):  # (more rows than the footers said)
+                    return None
+                data[count:count + len(v)] = v
+                count += len(v)
+        data = data[:count]
         stats: dict[str, list[Any]] = {key: [None] * n_dims for key in STAT_KEYS}
         for i in range(n_dims if count else 0):  # one dimension at a time: temporaries of one column's rows
             x = np.ascontiguousarray(data[:, i])
+            if not np.isfinite(x).all():
+                return None
             mean = x.mean()
             values = [x.min(), x.max(), mean, np.sqrt(np.square(x - mean).mean()), *np.quantile(x, fmt.QUANTILES)]
             for key, v in zip(("min", "max", "mean", "std", *fmt.QUANTILE_KEYS), values):
