@@ -3,6 +3,10 @@
 Messages are grouped into frames by `log_time` (every per-frame topic of a frame shares it) and written in
 row groups of `batch_frames` frames, so memory does not grow with session length. The staged folder has
 the dataset's layout and is moved into the dataset by `store.commit` under the lock.
+
+Two paths give the same rows: `take` handles one decoded message at a time (the general decoder's, and
+whatever is unusual); `take_segment` takes a stretch of bulk-decoded messages (`bulk_walk.BulkSegment`) and
+groups its frames with numpy (`frame_blocks`) into column blocks (`frame_writer.Block`).
 """
 
 from __future__ import annotations
