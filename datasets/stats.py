@@ -142,8 +142,12 @@ def _in_memory(frame_files: list[Path], marker_files: list[Path], joint_columns:
             x = np.ascontiguousarray(data[:, i])
             if not np.isfinite(x).all():
                 return None
-            mean = x.mean()
-            values = [x.min(), x.max(), mean, np.sqrt(np.square(x - mean).mean()), *np.quantile(x, fmt.QUANTILES)]
+            with np.errstate(over="ignore", invalid="ignore"):
+                mean = x.mean()
+                values = [x.min(), x.max(), mean, np.sqrt(np.square(x - mean).mean()),
+                          *np.quantile(x, fmt.QUANTILES)]
+            if not np.isfinite(values).all():  # (a sum that overflows: values near the float64 limit)
+                return None
             for key, v in zip(("min", "max", "mean", "std", *fmt.QUANTILE_KEYS), values):
                 stats[key][i] = float(v)
         stats["count"] = [count] * n_dims

@@ -77,6 +77,11 @@ def test_over_the_bound_or_not_finite_goes_to_duckdb(dataset: Path, tmp_path: Pa
     path = tmp_path / "nan.parquet"
     pq.write_table(t.set_column(t.column_names.index("joint_position"), "joint_position", bad), path)
     assert st._in_memory([path, *frames[1:]], markers, tuple(info.joint_columns), info) is None
+    flat[3] = 1.7e308  # finite, but the sums overflow: DuckDB's aggregates then
+    flat[4] = 1.7e308
+    bad = pa.FixedSizeListArray.from_arrays(pa.array(flat), values.type.list_size)
+    pq.write_table(t.set_column(t.column_names.index("joint_position"), "joint_position", bad), path)
+    assert st._in_memory([path, *frames[1:]], markers, tuple(info.joint_columns), info) is None
     assert st._in_memory(frames, markers, tuple(info.joint_columns), info) is not None
     monkeypatch.setattr(st, "IN_MEMORY_VALUES", 10)
     assert st._in_memory(frames, markers, tuple(info.joint_columns), info) is None
