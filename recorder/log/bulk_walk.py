@@ -17,6 +17,9 @@ from typing import Any
 from sensorimotor.recorder.log.mcap_records import _OP_CHUNK, _OP_MESSAGE, _RECORD_TYPES, _U8_U64, LogMessage, _Damage
 
 _OP_MESSAGE_INDEX = 0x07
+#: the largest message index record kept (bytes; a bigger one is skipped unread), and the slack over a chunk's
+#: size that its index records may take together
+_INDEX_BYTES = 1 << 20
 
 #: a `log_reader.SessionReader` (not imported: it imports this module)
 SessionReader = Any
@@ -33,13 +36,17 @@ def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
     first walks what is gathered, so records keep their order; damage is raised after the messages before it
     have been yielded. The message index records that follow a chunk are kept with it (`_indexed_walk`)."""
     pending: list[bytes] = []
-    indexes: list[list[bytes]] = []  # each pending chunk's message index records
+    indexes: list[list[bytes] | None] = []  # each pending chunk's message index records (None: dropped)
     size = 0
     try:
-        for op, body, offset in reader._top_level(f, keep=frozenset({_OP_MESSAGE_INDEX})):
+        for op, body, offset in reader._top_level(f, keep={_OP_MESSAGE_INDEX: _INDEX_BYTES}):
             if op == _OP_MESSAGE_INDEX:
-                if pending:  # (one not right after a chunk indexes nothing we read)
+                # (one not right after a chunk indexes nothing we read; a chunk's indexes are at most 16 bytes
+                # per message of at least 31 bytes: more, and they are dropped, and the chunk walked record by record)
+                if pending and indexes[-1] is not None:
                     indexes[-1].append(body)
+                    if sum(map(len, indexes[-1])) > len(pending[-1]) + _INDEX_BYTES:
+                        indexes[-1] = None
                 continue
             if op == _OP_CHUNK:
                 if size >= _BULK_BYTES:  # (walked once its message indexes are read)
@@ -67,7 +74,7 @@ def walk_batched(reader: SessionReader, f: Any) -> Iterator[LogMessage]:
         yield from _walk_bulk(reader, pending, indexes)
 
 
-def _indexed(np: Any, arr: Any, sizes: list[int], indexes: list[list[bytes]]) -> tuple[Any, ...]:
+def _indexed(np: Any, arr: Any, sizes: list[int], indexes: list[list[bytes] | None]) -> tuple[Any, ...]:
     """The message records of chunks (inflated one after the other in `arr`, `sizes` bytes each) located from
     their message indexes, for each chunk whose indexes describe exactly what the record-by-record walk finds:
     records that tile the chunk from its first byte to its last, every one a message of at least 22 bytes.
@@ -79,8 +86,12 @@ def _indexed(np: Any, arr: Any, sizes: list[int], indexes: list[list[bytes]]) ->
     size = np.array(sizes, np.int64)
     good = size >= 31  # (31: the smallest message record)
     # each index record: channel id u16, entries' length u32, then (log time u64, offset u64) entries
-    owner = np.array([k for k, bodies in enumerate(indexes) for _ in bodies], np.intp)
-    bodies = [body for b in indexes for body in b]
+    kept = [b if b is not None else [] for b in indexes]  # (None: dropped, walked record by record)
+    owner = np.array([k for k, bodies in enumerate(kept) for _ in bodies], np.intp)
+    bodies = [body for b in kept for body in b]
+    if not bodies:
+        e = np.zeros(0, np.intp)
+        return np.zeros(k_all, bool), e, e.astype(np.int64), e.astype(np.uint64), e, e
     blen = np.array([len(b) for b in bodies], np.int64)
     joined = np.frombuffer(b"".join(bodies), np.uint8)
     at0 = np.concatenate([[0], np.cumsum(blen)[:-1]]).astype(np.int64)
@@ -124,7 +135,7 @@ def _indexed(np: Any, arr: Any, sizes: list[int], indexes: list[list[bytes]]) ->
     return good, ck, channel, log_time, (at + 31).astype(np.intp), nxt.astype(np.intp)
 
 
-def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[bytes]] | None = None
+def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[bytes] | None] | None = None
                ) -> Iterator[LogMessage]:
     """`_walk_chunk` of inflated chunks, with the messages of the topics that have a bulk decoder decoded
     together.

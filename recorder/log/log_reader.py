@@ -293,8 +293,9 @@ class SessionReader:
             elif op in _RECORD_TYPES:
                 self._record(op, body)
 
-    def _top_level(self, f: Any, keep: frozenset[int] = frozenset()) -> Iterator[tuple[int, bytes, int]]:
-        """(opcode, body, offset) of each top-level record up to the footer (of the skipped kinds, only `keep`'s)."""
+    def _top_level(self, f: Any, keep: dict[int, int] | None = None) -> Iterator[tuple[int, bytes, int]]:
+        """(opcode, body, offset) of each top-level record up to the footer (of the kinds otherwise skipped, those
+        of `keep`'s opcodes up to its length in bytes)."""
         if f.read(len(S.MCAP_MAGIC)) != S.MCAP_MAGIC:
             raise _Damage("corrupt", "not an MCAP file (bad magic bytes)")
         limit = self.limits.record_bytes
@@ -314,7 +315,7 @@ class SessionReader:
             if length > self.size - offset - 9:
                 raise _Damage("truncated", f"truncated or unfinished MCAP (a record at offset {offset} runs past "
                                            "the end of the file)")
-            if op in _SKIPPED and op not in keep:
+            if op in _SKIPPED and (keep is None or length > keep.get(op, -1)):
                 f.seek(length, 1)
                 continue
             yield op, f.read(length), offset

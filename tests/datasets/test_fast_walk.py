@@ -196,6 +196,30 @@ def test_corrupted_message_indexes_change_nothing(seed, tmp_path):
         (BEFORE[kind]["frames"], BEFORE[kind]["markers"])
 
 
+@pytest.mark.parametrize("bound", [0, 40])
+def test_message_indexes_over_their_bound_are_not_read(bound, tmp_path, monkeypatch):
+    """A message index record longer than the bound is skipped unread, and a chunk whose index records add up to
+    more than the chunk's size (plus the bound) is walked record by record: the same counts and dataset."""
+    src = tmp_path / "small.mcap"
+    rewrite(DATA / "trajectory.mcap", src, lambda msgs: msgs)
+    monkeypatch.setattr(bw, "_INDEX_BYTES", bound)
+    located = []
+    indexed = bw._indexed
+    monkeypatch.setattr(bw, "_indexed", lambda *a: located.append(int(indexed(*a)[0].sum())) or indexed(*a))
+    plain, fast = SessionReader(src, decode=DECODED_TOPICS), SessionReader(src, decode=DECODED_TOPICS,
+                                                                         bulk=fd.bulk_decoder)
+    plain.read_all()
+    fast.bulk_segments = True
+    fast.read_all()
+    assert located
+    if bound == 0:  # no index record read: no chunk located from one
+        assert sum(located) == 0
+    assert (fast.counts, fast.messages_read) == (plain.counts, plain.messages_read)
+    got = convert(src, tmp_path / "s", fast=True)
+    assert isinstance(got, dict) and (got["frames"], got["markers"]) == (BEFORE["trajectory"]["frames"],
+                                                                         BEFORE["trajectory"]["markers"])
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_row_groups_of_a_few_frames_give_the_same_rows(kind, tmp_path):
     src = DATA / f"{kind}.mcap"
