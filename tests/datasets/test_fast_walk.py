@@ -1,7 +1,8 @@
 """The converter's fast paths against the record-by-record walk and the general decoder (issue 20):
 
-- chunks located from their message indexes (`bulk_walk._indexed`) give exactly the records the record walk
-  finds, on intact files and on files whose message indexes were corrupted (they are data, not trusted);
+- chunks located from their message indexes (`record_scan`, tested on its own in test_record_scan.py) give the
+  reader's counts and the dataset of the record walk, on our files and on files whose message indexes were
+  corrupted (they are data, not trusted);
 - frames grouped with numpy from bulk segments (`ingest.take_segment`) give the rows the message loop gives,
   also with odd log times (a message at an earlier time, duplicated, missing or moved messages) and row groups
   of a few frames.
@@ -69,76 +70,48 @@ def rewrite(src: Path, dst: Path, messages) -> None:
         w.finish()
 
 
-def batches_of(path: Path) -> list[tuple[list[bytes], list[list[bytes]]]]:
-    """The (inflated chunks, their message index records) of each walk batch of `path`."""
-    got = []
+@pytest.fixture()
+def located(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Counts the chunks whose records were found from their message indexes (`bulk_walk._tiled` for a walk
+    batch of our logs' chunks at once, `record_scan.scan_chunk` for one chunk)."""
+    found = [0]
+    scan, tiled = bw.scan_chunk, bw._tiled
 
-    def grab(reader, chunks, indexes=None):
-        got.append((chunks, indexes))
-        return iter(())
+    def counting(*args):
+        got = scan(*args)
+        found[0] += got is not None
+        return got
 
-    reader = SessionReader(path, bulk=lambda *a: None)
-    walk = bw._walk_bulk
-    bw._walk_bulk = grab
-    try:
-        reader.read_all()
-    finally:
-        bw._walk_bulk = walk
-    return got
+    def counting_tiled(*args):
+        got = tiled(*args)
+        found[0] += int(got[0].sum())
+        return got
 
-
-def record_walk(chunks: list[bytes]) -> list[tuple[np.ndarray, ...]]:
-    """Each chunk's (channel, log time, payload start, payload end) of every message, walked record by record
-    (every channel taken as decoded)."""
-
-    class Everything(dict):
-        def __contains__(self, key):
-            return True
-
-    class Reader:
-        _decoders = Everything()
-
-        def _record(self, op, body):
-            pass
-
-    buf = b"".join(chunks)
-    out, start = [], 0
-    for c in chunks:
-        seen: list = []
-        todo: list = []
-        try:
-            bw._walk_records(Reader(), np, buf, start, start + len(c), seen, todo)
-        except bw._Damage:
-            pass
-        out.append(todo[0])
-        start += len(c)
-    return out
+    monkeypatch.setattr(bw, "scan_chunk", counting)
+    monkeypatch.setattr(bw, "_tiled", counting_tiled)
+    return found
 
 
-def check_indexed_walk(path: Path) -> int:
-    """Assert that every chunk `_indexed` locates holds exactly the messages of the record walk; returns how many
-    chunks it located."""
-    located = 0
-    for chunks, indexes in batches_of(path):
-        arr = np.frombuffer(b"".join(chunks), np.uint8)
-        good, ck, *found = bw._indexed(np, arr, [len(c) for c in chunks], indexes)
-        assert np.all(np.diff(ck) >= 0)
-        walked = record_walk(chunks)
-        for k in np.flatnonzero(good).tolist():
-            mine = [x[ck == k] for x in found]
-            for a, b in zip(mine, walked[k]):
-                assert a.tolist() == b.tolist()
-            located += 1
-        assert set(np.unique(ck).tolist()) <= set(np.flatnonzero(good).tolist())
-    return located
+def read_both(path: Path) -> tuple[SessionReader, SessionReader]:
+    """`path` read record by record (no bulk decoder) and the way `ingest` reads it (bulk segments)."""
+    plain, fast = SessionReader(path, decode=DECODED_TOPICS), SessionReader(path, decode=DECODED_TOPICS,
+                                                                         bulk=fd.bulk_decoder)
+    plain.read_all()
+    fast.bulk_segments = True
+    fast.read_all()
+    return plain, fast
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_the_message_indexes_locate_the_records_the_record_walk_finds(kind, tmp_path):
+def test_the_message_indexes_locate_the_records_of_our_files(kind, tmp_path, located):
     src = tmp_path / "small-chunks.mcap"
     rewrite(DATA / f"{kind}.mcap", src, lambda msgs: msgs)
-    assert check_indexed_walk(DATA / f"{kind}.mcap") >= 1  # our recorder's files
-    assert check_indexed_walk(src) >= 3  # the mcap library's writer (schemas and channels inside chunks)
+    for path in (DATA / f"{kind}.mcap", src):  # our recorder's files, the mcap library writer's
+        before = located[0]
+        plain, fast = read_both(path)
+        assert (fast.counts, fast.messages_read, fast.first_time, fast.last_time) == \
+            (plain.counts, plain.messages_read, plain.first_time, plain.last_time)
+        assert located[0] > before
 
 
 def corrupt_indexes(data: bytes, rng: np.random.Generator, hits: int) -> bytes:
@@ -173,7 +146,7 @@ def corrupt_indexes(data: bytes, rng: np.random.Generator, hits: int) -> bytes:
 
 
 @pytest.mark.parametrize("seed", range(10))
-def test_corrupted_message_indexes_change_nothing(seed, tmp_path):
+def test_corrupted_message_indexes_change_nothing(seed, tmp_path, located):
     """Message indexes are data: wrong ones are not trusted (the record walk takes the chunk), so the reader's
     counts and the dataset are those of the intact file."""
     rng = np.random.default_rng(seed)
@@ -182,42 +155,14 @@ def test_corrupted_message_indexes_change_nothing(seed, tmp_path):
     rewrite(DATA / f"{kind}.mcap", src, lambda msgs: msgs)
     bad = tmp_path / "bad-index.mcap"
     bad.write_bytes(corrupt_indexes(src.read_bytes(), rng, hits=int(rng.integers(1, 6))))
-    check_indexed_walk(bad)
-    plain, fast = SessionReader(bad, decode=DECODED_TOPICS), SessionReader(bad, decode=DECODED_TOPICS,
-                                                                         bulk=fd.bulk_decoder)
-    plain.read_all()
-    fast.bulk_segments = True
-    fast.read_all()
+    plain, fast = read_both(bad)
     assert (fast.counts, fast.messages_read, fast.first_time, fast.last_time) == \
         (plain.counts, plain.messages_read, plain.first_time, plain.last_time)
+    assert located[0] > 0  # (the chunks whose indexes were left alone)
     got, want = convert(bad, tmp_path / "bad", fast=True), convert(src, tmp_path / "good", fast=False)
     assert isinstance(got, dict) and isinstance(want, dict)
     assert (got["frames"], got["markers"]) == (want["frames"], want["markers"]) == \
         (BEFORE[kind]["frames"], BEFORE[kind]["markers"])
-
-
-@pytest.mark.parametrize("bound", [0, 40])
-def test_message_indexes_over_their_bound_are_not_read(bound, tmp_path, monkeypatch):
-    """A message index record longer than the bound is skipped unread, and a chunk whose index records add up to
-    more than the chunk's size (plus the bound) is walked record by record: the same counts and dataset."""
-    src = tmp_path / "small.mcap"
-    rewrite(DATA / "trajectory.mcap", src, lambda msgs: msgs)
-    monkeypatch.setattr(bw, "_INDEX_BYTES", bound)
-    located = []
-    indexed = bw._indexed
-    monkeypatch.setattr(bw, "_indexed", lambda *a: located.append(int(indexed(*a)[0].sum())) or indexed(*a))
-    plain, fast = SessionReader(src, decode=DECODED_TOPICS), SessionReader(src, decode=DECODED_TOPICS,
-                                                                         bulk=fd.bulk_decoder)
-    plain.read_all()
-    fast.bulk_segments = True
-    fast.read_all()
-    assert located
-    if bound == 0:  # no index record read: no chunk located from one
-        assert sum(located) == 0
-    assert (fast.counts, fast.messages_read) == (plain.counts, plain.messages_read)
-    got = convert(src, tmp_path / "s", fast=True)
-    assert isinstance(got, dict) and (got["frames"], got["markers"]) == (BEFORE["trajectory"]["frames"],
-                                                                         BEFORE["trajectory"]["markers"])
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -9,7 +9,7 @@ import json
 
 import numpy as np
 import pytest
-from scipy.special import logsumexp
+from _hmm_oracle import oracle_matrix, oracle_winners
 
 NAME = "recognition-demo"
 CLASSES4 = ("approach-object_1", "displace-object_1", "approach-object_2", "displace-object_2")
@@ -35,54 +35,6 @@ def ds_test(run):
     from sensorimotor.datasets import open_dataset
 
     return open_dataset(run / "dataset-test" / "ds")
-
-
-def oracle_matrix(ds, files, classes):
-    """The HMM's transitions by hand from the training segments (class = action-target)."""
-    from sensorimotor.experiments.sessions import session_ids
-
-    ids = session_ids(ds)
-    seg = ds.segments.to_pandas()
-    durations = {c: [] for c in classes}
-    succ = {(a, b): 0 for a in classes for b in classes}
-    for f in files:
-        rows = seg[seg.session == ids[f]].sort_values("start_frame")
-        labs = [f"{r.action}-{r.target}" for r in rows.itertuples() if f"{r.action}-{r.target}" in classes]
-        for r in rows.itertuples():
-            if f"{r.action}-{r.target}" in classes:
-                durations[f"{r.action}-{r.target}"].append(r.end_frame - r.start_frame)
-        for a, b in zip(labs, labs[1:]):
-            succ[a, b] += a != b
-    A = np.zeros((len(classes), len(classes)))
-    for i, a in enumerate(classes):
-        q = 1 / np.mean(durations[a])
-        w = np.array([0.0 if a == b else succ[a, b] + 1 for b in classes])
-        A[i] = q * w / w.sum()
-        A[i, i] = 1 - q
-    return A
-
-
-def oracle_winners(s, rule, A):
-    """Winners of `rule` on a stored session, by loops (and the HMM in log space with logsumexp)."""
-    names = s["candidates"]
-    e = np.column_stack([s["errors"][c] for c in names])
-    logdet = np.array([s["logdet"][c] for c in names])
-    name, p = rule
-    if name in ("mahalanobis", "loglik"):
-        v = e if name == "mahalanobis" else 0.5 * e ** 2 + 0.5 * logdet
-        return [names[int(np.argmin(v[max(0, i - p + 1): i + 1].mean(axis=0)))] for i in range(len(v))]
-    v = 0.5 * e ** 2 + (0.5 * logdet if "loglik" in name else 0.0)
-    if name.endswith("-moving"):
-        v[~np.asarray(s["moving"])] = 0.0
-    log_alpha = np.full(len(names), -np.log(len(names)))
-    out, prev = [], s["frames"][0] - 1
-    for t, f in enumerate(s["frames"]):
-        T = np.linalg.matrix_power(A, f - prev)
-        prev = f
-        log_alpha = logsumexp(log_alpha[:, None] + np.log(T), axis=0) - p * v[t]
-        log_alpha -= logsumexp(log_alpha)
-        out.append(names[int(np.argmax(log_alpha))])
-    return out
 
 
 def scored(sessions, labels, key="predicted"):
@@ -133,16 +85,17 @@ def test_mlp_confusion_matrix_recomputed_rows_sum_to_100(run, exp):
     assert exp.report_row(run, "approach-obj2")[0:8:2] == ["24.45 %", "0.00 %", "73.33 %", "2.22 %"]
 
 
-def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds_test, exp):
+def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds, ds_test, exp):
+    from sensorimotor.experiments.recognition import training_set
     from sensorimotor.experiments.sessions import session_ids
     from sensorimotor.training import load_pair
 
-    ds = ds_test
     res = exp.results(run)
+    train_files = [r["file"] for r in res["setup"]["sessions"]["train"]]
     s = res["runs"]["mlp"]["6-class"]["sessions"][0]
-    sid = session_ids(ds)[s["file"]]
+    sid = session_ids(ds_test)[s["file"]]
     for obj in ("object_1", "object_2"):
-        tr = ds.transitions("hand_object", "hand_velocity", 1, object=obj, where=f"session = '{sid}'")
+        tr = ds_test.transitions("hand_object", "hand_velocity", 1, object=obj, where=f"session = '{sid}'")
         tr = tr.select(np.argsort(tr.frame))
         tr = tr.select(np.isin(tr.frame, s["frames"]))
         assert tr.frame.tolist() == s["frames"]
@@ -154,8 +107,17 @@ def test_candidates_are_each_action_pair_fed_each_objects_relation(run, ds_test,
             d = pair.forward.predict(np.hstack([tr.state_hist[:, 0], m])) - tr.state_next
             e = np.sqrt(np.einsum("ni,ij,nj->n", d, np.linalg.inv(pair.covariance), d))
             np.testing.assert_allclose(s["errors"][f"{action}-{obj}"], e, rtol=1e-6)
+            # the motor evidence: M* against the observed hand velocity, in the inverse's residual units
+            dm = m - tr.motor_prev
+            train = training_set(ds, "hand_object", "hand_velocity", action, ["object_1", "object_2"], train_files,
+                                 {"displace": 250, "withdraw": 150}[action], by_target=True)
+            cm = np.cov(pair.inverse.predict(np.hstack([train.state_hist[:, 0], train.state_next])) - train.motor_prev,
+                        rowvar=False)
+            np.testing.assert_allclose(pair.info["motor_covariance"], cm, rtol=1e-9, atol=1e-15)
+            em = np.sqrt(np.einsum("ni,ij,nj->n", dm, np.linalg.inv(cm), dm))
+            np.testing.assert_allclose(s["errors_motor"][f"{action}-{obj}"], em, rtol=1e-6)
     # the labels are the segments' action and target
-    seg = ds.segments.to_pandas()
+    seg = ds_test.segments.to_pandas()
     seg = seg[seg.session == sid]
     for f, a in zip(s["frames"], s["actual"]):
         hit = seg[(seg.start_frame <= f) & (seg.end_frame > f)]
@@ -167,12 +129,12 @@ def test_winners_of_the_chosen_rules_and_the_mahalanobis_beside_recomputed(run, 
     val = res["validate"]
     files = [r["file"] for r in res["setup"]["sessions"]["train"]]
     for key, labels in (("4-class", CLASSES4), ("6-class", CLASSES6)):
-        A = oracle_matrix(ds, files, labels)
+        A = oracle_matrix(ds, files, labels, by_target=True)
         np.testing.assert_allclose(val["transitions"][key]["matrix"], A, rtol=1e-12)
         for name in ("mlp", "knn55"):
             sets, ch = res["runs"][name][key], val["chosen"][key][name]
             rule = (ch["primary"]["rule"], ch["primary"]["param"])
-            assert sets["rule"] == list(rule) and rule[0] in ("loglik", "hmm-loglik", "hmm-loglik-moving")
+            assert sets["rule"] == list(rule) and "loglik" in rule[0]
             for s in sets["sessions"]:
                 assert oracle_winners(s, rule, A) == s["predicted"]
                 s["mine"] = oracle_winners(s, ("mahalanobis", ch["mahalanobis"]["param"]), A)
@@ -189,7 +151,8 @@ def test_the_validate_stage_choices_are_the_best_rows(run, exp):
         assert {r["backend"] for r in rows} == set(LABEL)
         for name in LABEL:
             mine = [r for r in rows if r["backend"] == name]
-            primary = [r for r in mine if r["rule"] in ("loglik", "hmm-loglik", "hmm-loglik-moving")]
+            primary = [r for r in mine if "loglik" in r["rule"]]
+            assert {"loglik", "loglik+motor", "hmm-loglik-moving", "hmm4-loglik+motor"} <= {r["rule"] for r in primary}
             top = max(r["accuracy"] for r in primary)
             assert val["chosen"][key][name]["primary"] == next(r for r in primary if r["accuracy"] == top)
             maha = [r for r in mine if r["rule"] == "mahalanobis"]

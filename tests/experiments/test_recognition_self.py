@@ -10,7 +10,7 @@ import shutil
 
 import numpy as np
 import pytest
-from scipy.special import logsumexp
+from _hmm_oracle import oracle_matrix, oracle_winners
 from scipy.spatial.distance import mahalanobis
 
 NAME = "recognition-self"
@@ -44,54 +44,6 @@ def scored(res, labels, key="predicted"):
     return [a for a, k in zip(actual, keep) if k], [p for p, k in zip(pred, keep) if k]
 
 
-def oracle_matrix(ds, files, classes):
-    """The HMM's transitions by hand from the training segments: stay 1 - 1/mean duration, switch by successors."""
-    from sensorimotor.experiments.sessions import session_ids
-
-    ids = session_ids(ds)
-    seg = ds.segments.to_pandas()
-    durations = {c: [] for c in classes}
-    succ = {(a, b): 0 for a in classes for b in classes}
-    for f in files:
-        rows = seg[seg.session == ids[f]].sort_values("start_frame")
-        labs = [a for a in rows.action if a in classes]
-        for r in rows.itertuples():
-            if r.action in classes:
-                durations[r.action].append(r.end_frame - r.start_frame)
-        for a, b in zip(labs, labs[1:]):
-            succ[a, b] += a != b
-    A = np.zeros((len(classes), len(classes)))
-    for i, a in enumerate(classes):
-        q = 1 / np.mean(durations[a])
-        w = np.array([0.0 if a == b else succ[a, b] + 1 for b in classes])
-        A[i] = q * w / w.sum()
-        A[i, i] = 1 - q
-    return A
-
-
-def oracle_winners(s, rule, A):
-    """Winners of `rule` on a stored session, by loops (and the HMM in log space with logsumexp)."""
-    names = s["candidates"]
-    e = np.column_stack([s["errors"][c] for c in names])
-    logdet = np.array([s["logdet"][c] for c in names])
-    name, p = rule
-    if name in ("mahalanobis", "loglik"):
-        v = e if name == "mahalanobis" else 0.5 * e ** 2 + 0.5 * logdet
-        return [names[int(np.argmin(v[max(0, i - p + 1): i + 1].mean(axis=0)))] for i in range(len(v))]
-    v = 0.5 * e ** 2 + (0.5 * logdet if "loglik" in name else 0.0)
-    if name.endswith("-moving"):
-        v[~np.asarray(s["moving"])] = 0.0
-    log_alpha = np.full(len(names), -np.log(len(names)))
-    out, prev = [], s["frames"][0] - 1
-    for t, f in enumerate(s["frames"]):
-        T = np.linalg.matrix_power(A, f - prev)
-        prev = f
-        log_alpha = logsumexp(log_alpha[:, None] + np.log(T), axis=0) - p * v[t]
-        log_alpha -= logsumexp(log_alpha)
-        out.append(names[int(np.argmax(log_alpha))])
-    return out
-
-
 def test_accuracy_and_confusion_recomputed_from_the_per_frame_predictions(run, exp):
     res = exp.results(run)
     actual, pred = scored(res, ACTIONS)
@@ -115,7 +67,7 @@ def test_winners_of_the_chosen_rule_and_of_every_best_rule_recomputed(run, ds, e
     res = exp.results(run)
     val = res["validate"]
     files = [r["file"] for r in res["setup"]["sessions"]["train"]]
-    A = oracle_matrix(ds, files, ACTIONS)
+    A = oracle_matrix(ds, files, ACTIONS, by_target=False)
     np.testing.assert_allclose(val["transitions"]["matrix"], A, rtol=1e-12)
     rule = (val["chosen"]["rule"], val["chosen"]["param"])
     assert res["setup"]["rule"] == list(rule)
@@ -135,14 +87,22 @@ def test_the_choice_is_the_best_validation_row_recomputed_on_the_validation_sess
     res = exp.results(run)
     val = res["validate"]
     table = val["table"]
-    assert len({(r["rule"], r["param"]) for r in table}) == len(table) >= 20
+    assert len({(r["width"], r["rule"], r["param"]) for r in table}) == len(table) >= 2 * 100
+    assert {r["width"] for r in table} == {14, 28}
+    # every rule family is tried: window and HMM, with and without the motor evidence, both Erlang shapes
+    assert {"mahalanobis", "loglik", "loglik+motor", "hmm-mahalanobis-moving", "hmm4-loglik+motor-moving",
+            "hmm4-mahalanobis+motor"} <= {r["rule"] for r in table}
     best = max(r["accuracy"] for r in table)
     assert val["chosen"] == next(r for r in table if r["accuracy"] == best)
+    for rule, b in val["best_of_rule"].items():
+        mine = [r for r in table if (r["width"], r["rule"]) == (val["chosen"]["width"], rule)]
+        assert b == next(r for r in mine if r["accuracy"] == max(x["accuracy"] for x in mine))
     assert exp.report_row(run, val["chosen"]["rule"]) is not None
-    # the validation session simulated again, the chosen rule by the oracle: the table's accuracy
+    # the validation session simulated again with the chosen width, the chosen rule by the oracle: its accuracy
     files = [r["file"] for r in res["setup"]["sessions"]["validate"]]
     assert files == ["explore-validate-s8000.mcap"]
-    sessions = M.simulate(M.config(quick=True), ds, run / "models", files, "validation")
+    sessions = M.simulate(M.config(quick=True), ds, run / "models" / f"h{val['chosen']['width']}", files,
+                          "validation")
     A = np.array(val["transitions"]["matrix"])
     right = n = 0
     for s in sessions:
@@ -200,8 +160,10 @@ def test_errors_are_mahalanobis_in_units_of_the_training_residuals(run, ds, ds_t
     assert tr.frame.tolist() == s["frames"]
     moving = np.abs(tr.motor_prev).max(axis=1) >= 0.002
     assert s["moving"] == moving.tolist()
+    width = res["validate"]["chosen"]["width"]
     for a in ("approach", "withdraw"):
-        pair = load_pair(run / "models" / a)
+        pair = load_pair(run / "models" / f"h{width}" / a)
+        assert pair.forward.hidden_layer_size_ == width
         # oracle: the residual covariance from the pair's training transitions, S* by hand, scipy's distance
         train = training_set(ds, STATE, MOTOR, a, ["object_1"], files, 400, by_target=False)
 
@@ -215,6 +177,15 @@ def test_errors_are_mahalanobis_in_units_of_the_training_residuals(run, ds, ds_t
         VI = np.linalg.inv(cov)
         expected = [mahalanobis(p, t, VI) for p, t in zip(sim(tr), tr.state_next)]
         np.testing.assert_allclose(s["errors"][a], expected, rtol=1e-6)
+        # the motor evidence: the inverse's command against the observed joint displacement, in units of the
+        # inverse's own residuals on the training set
+        def command(t):
+            return pair.inverse.predict(np.hstack([t.state_hist[:, 0], t.state_next]))
+
+        cov_m = np.cov(command(train) - train.motor_prev, rowvar=False)
+        assert s["logdet_motor"][a] == pytest.approx(np.linalg.slogdet(cov_m)[1], rel=1e-9)
+        expected = [mahalanobis(m, o, np.linalg.inv(cov_m)) for m, o in zip(command(tr), tr.motor_prev)]
+        np.testing.assert_allclose(s["errors_motor"][a], expected, rtol=1e-6)
 
 
 def test_early_table_recomputed_from_the_frames_since_the_segment_began(run, exp):
@@ -255,9 +226,10 @@ def test_seed_sets_are_disjoint_and_the_test_sessions_held_out(run, ds, ds_test,
     assert set(test_ids) == {"explore-test-s5000.mcap"}
     assert ds_test.session_row(test_ids["explore-test-s5000.mcap"])["kind"] == "explore"
     train_ids = {ids[f"explore-train-s{s}.mcap"] for s in seeds["train"]}
-    for a in ACTIONS:
-        meta = json.loads((run / "models" / a / "pair.json").read_text())
-        assert meta["sessions"] and set(meta["sessions"]) <= train_ids
+    for w in (14, 28):
+        for a in ACTIONS:
+            meta = json.loads((run / "models" / f"h{w}" / a / "pair.json").read_text())
+            assert meta["sessions"] and set(meta["sessions"]) <= train_ids
 
 
 def test_bad_seed_sets_are_refused_in_one_line(cli, tmp_path):
@@ -323,7 +295,7 @@ def test_training_is_deterministic(run, tmp_path):
     files = [f"explore-train-s{s}.mcap" for s in (1000, 1001)]
     train_pair((str(run / "dataset" / "ds"), "displace", S.STATE, S.MOTOR, ["object_1"], False, files, 400, "mlp",
                 cfg.mlp, 0, {"object_1": str(tmp_path / "d")}, {"object_1": "displace"}))
-    again, stored = load_pair(tmp_path / "d"), load_pair(run / "models" / "displace")
+    again, stored = load_pair(tmp_path / "d"), load_pair(run / "models" / "h14" / "displace")
     assert again.forward.hidden_layer_size_ == 14
     tr = open_dataset(run / "dataset" / "ds").transitions(S.STATE, S.MOTOR, 1, object="object_1")
     np.testing.assert_array_equal(again.simulate_transitions(tr).error, stored.simulate_transitions(tr).error)
