@@ -3,10 +3,10 @@
 A dataset of up to `IN_MEMORY_VALUES` numbers per column (2.3 hours of a 10-joint robot at 25 fps) whose numbers
 are all finite and none null inside a vector gets its stats from numpy, one column at a time read from the Parquet
 files in batches into one array (memory bounded by that number: 16 MiB), a dimension at a time: exact quantiles
-(linear interpolation), in about half DuckDB's CPU time (its t-digest is most of its time). Any other dataset is read by DuckDB straight from the
-files (streaming, bounded memory): quantiles are its `approx_quantile` (a t-digest), whose rank error on our
-data is well under the 1% that DESIGN §5 allows. `validate` accepts the stats of either way (a dataset written
-before the numpy way has DuckDB's).
+(linear interpolation), in about half DuckDB's CPU time (its t-digest is most of its time). Any other dataset is
+read by DuckDB straight from the files (streaming, bounded memory): quantiles are its `approx_quantile` (a
+t-digest), whose rank error on our data is well under the 1% that DESIGN §5 allows. `validate` accepts the stats
+of either way (a dataset written before the numpy way has DuckDB's).
 """
 
 from __future__ import annotations
