@@ -79,12 +79,13 @@ def _layout(piece: _Piece, widths: dict[str, int]) -> _Layout:
 
 
 def gather(buf: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
-    """(n, length) uint8: the `length` bytes at each of `starts` in `buf` (one memcpy per message: numpy's fancy
-    indexing of a strided window view copies byte by byte, several times slower)."""
-    if length == 0:
-        return np.zeros((len(starts), 0), np.uint8)
-    view = memoryview(buf)
-    return np.frombuffer(b"".join([view[a:a + length] for a in starts.tolist()]), np.uint8).reshape(-1, length)
+    """(n, length) uint8: the `length` bytes at each of `starts` in `buf` (each within it). One memcpy per message:
+    `buf` is viewed as overlapping `length`-byte items, one at each byte, and indexed (numpy's fancy indexing of
+    a strided window view copies byte by byte, and a join of slices costs a Python step per message)."""
+    if length == 0 or not len(starts):
+        return np.zeros((len(starts), length), np.uint8)
+    items = np.ndarray((max(len(buf) - length + 1, 0),), np.dtype((np.void, length)), buf, 0, (1,))
+    return items[starts].view(np.uint8).reshape(-1, length)
 
 
 def read_doubles(mat: np.ndarray, cols: np.ndarray) -> np.ndarray:
