@@ -140,6 +140,68 @@ def _scanned(reader: SessionReader, arr: Any, view: memoryview, offs: Any, other
     return (cids, times), (cids[take], times[take], a[take], a[take] - 22 + lens[:cut][take]), damage
 
 
+def _tiled(np: Any, arr: Any, sizes: list[int], indexes: list[list[bytes] | None]) -> tuple[Any, ...]:
+    """The message records of chunks (inflated one after the other in `arr`, `sizes` bytes each) located from
+    their message indexes at once, for each chunk whose indexes alone tile it from its first byte to its last
+    with message records of at least 22 bytes (the walk from its first byte then finds exactly those: what
+    `record_scan.scan_chunk` finds, without a numpy pass per chunk; our recorder's chunks, one a second, are
+    small). Nothing else is trusted from an index: the other chunks go to `scan_chunk` or the record walk.
+
+    Returns (good (K,) bool per chunk, then for the messages of the good chunks in file order: chunk (n,) intp,
+    channel (n,) int64, log time (n,) uint64, payload start and end (n,) intp into `arr`)."""
+    k_all = len(sizes)
+    size = np.array(sizes, np.int64)
+    good = size >= 31  # (31: the smallest message record)
+    # each index record: channel id u16, entries' length u32, then (log time u64, offset u64) entries
+    kept = [b if b is not None else [] for b in indexes]  # (None: dropped, walked record by record)
+    owner = np.array([k for k, bodies in enumerate(kept) for _ in bodies], np.intp)
+    bodies = [body for b in kept for body in b]
+    if not bodies:
+        e = np.zeros(0, np.intp)
+        return np.zeros(k_all, bool), e, e.astype(np.int64), e.astype(np.uint64), e, e
+    blen = np.array([len(b) for b in bodies], np.int64)
+    joined = np.frombuffer(b"".join(bodies), np.uint8)
+    at0 = np.concatenate([[0], np.cumsum(blen)[:-1]]).astype(np.int64)
+    ok = (blen >= 6) & ((blen - 6) % 16 == 0)
+    declared = np.ndarray((max(len(joined) - 3, 0),), "<u4", joined, 0, (1,))[np.where(ok, at0 + 2, 0)] \
+        if len(joined) >= 4 else np.zeros(len(blen), np.uint32)
+    ok &= declared.astype(np.int64) == blen - 6
+    good[owner[~ok]] = False
+    n_ent = np.where(ok, (blen - 6) // 16, 0)
+    counts = np.bincount(owner, weights=n_ent, minlength=k_all).astype(np.intp)
+    good &= counts > 0
+    first_ent = np.repeat(at0 + 14 - 16 * np.concatenate([[0], np.cumsum(n_ent)[:-1]]), n_ent)
+    where = first_ent + 16 * np.arange(int(n_ent.sum()))  # each entry's offset
+    offs = np.ndarray((max(len(joined) - 7, 0),), "<u8", joined, 0, (1,))[where] if len(where) else \
+        np.zeros(0, np.uint64)
+    ck = np.repeat(owner, n_ent)
+    limit = np.where(good, size - 31, 0).astype(np.uint64)
+    good[ck[offs > limit[ck]]] = False
+    keep = good[ck]
+    ck, offs = ck[keep], offs[keep].astype(np.int64)
+    base = np.concatenate([[0], np.cumsum(size)[:-1]])
+    at = base[ck] + offs
+    order = np.argsort(at, kind="stable")
+    at, ck = at[order], ck[order]
+    # opcode u8, length u64, channel id u16, sequence u32, log time u64 at each record: read through unaligned
+    # views at byte strides (one element per number, not 23 bytes gathered one by one)
+    u64 = np.ndarray((max(len(arr) - 7, 0),), "<u8", arr, 0, (1,))
+    length = u64[at + 1]
+    good[ck[(arr[at] != _OP_MESSAGE) | (length < 22) | (length > size[ck].astype(np.uint64))]] = False
+    nxt = at + 9 + np.minimum(length, 1 << 62).astype(np.int64)
+    same = ck[1:] == ck[:-1]
+    good[ck[:-1][same & (nxt[:-1] != at[1:])]] = False  # a gap or an overlap between two records
+    first = np.append(True, ~same)
+    last = np.append(~same, True)
+    good[ck[first & (at != base[ck])]] = False  # the chunk's first byte
+    good[ck[last & (nxt != base[ck] + size[ck])]] = False  # its last
+    keep = good[ck]
+    at, ck, nxt = at[keep], ck[keep], nxt[keep]
+    channel = np.ndarray((max(len(arr) - 1, 0),), "<u2", arr, 0, (1,))[at + 9].astype(np.int64)
+    log_time = u64[at + 15]
+    return good, ck, channel, log_time, (at + 31).astype(np.intp), nxt.astype(np.intp)
+
+
 def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[bytes]] | None = None
                ) -> Iterator[LogMessage]:
     """`_walk_chunk` of inflated chunks, with the messages of the topics that have a bulk decoder decoded
@@ -165,9 +227,27 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[by
     todo: list[tuple[Any, ...]] = []  # per chunk: channels, log times, payload starts and ends of those to decode
     damage: _Damage | None = None
     end = 0
-    for j, chunk in enumerate(chunks):  # a record never runs from one chunk into the next
+    # Our logs' many small chunks (one a second) located together; a bag's (large) ones one at a time below
+    tiled_ok = indexes and not reader.foreign
+    good, ck, *tiled = _tiled(np, arr, [len(c) for c in chunks], indexes) if tiled_ok else (None, None)
+    j = 0
+    while j < len(chunks):  # a record never runs from one chunk into the next
+        if good is not None and good[j]:  # chunks j..k-1 tiled by their indexes (messages only: the decoders stay)
+            k = j + 1
+            while k < len(chunks) and good[k]:
+                k += 1
+            lo, hi = np.searchsorted(ck, [j, k])
+            channel, log_time, a, b = (x[lo:hi] for x in tiled)
+            seen.append((channel, log_time))
+            take = np.isin(channel, np.fromiter(reader._decoders, np.int64, len(reader._decoders)))
+            todo.append((channel[take], log_time[take], a[take], b[take]))
+            end += sum(len(c) for c in chunks[j:k])
+            j = k
+            continue
+        chunk = chunks[j]
+        j += 1
         pos, end = end, end + len(chunk)
-        hints = index_offsets(indexes[j], len(chunk)) if indexes else None
+        hints = index_offsets(indexes[j - 1], len(chunk)) if indexes else None
         found = scan_chunk(arr, pos, end, hints)
         if found is not None:
             s, t, damage = _scanned(reader, arr, view, *found)
@@ -191,7 +271,7 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[by
     n = len(cids)
     rows: list[Any] = [None] * n if n else []
     has_row = np.zeros(n, bool)
-    runs = reader.bulk_runs and n > 0
+    runs = (reader.bulk_runs or reader.bulk_segments) and n > 0
     bid, bix, batches = np.full(n, -1, np.intp), np.zeros(n, np.intp), []
     for cid in distinct(cids).tolist():
         bulk = _bulk_for(reader, cid)
@@ -208,7 +288,9 @@ def _walk_bulk(reader: SessionReader, chunks: list[bytes], indexes: list[list[by
             rows[i] = row
             has_row[i] = row is not None
     topic = reader._topic
-    if runs:
+    if runs and reader.bulk_segments:
+        yield from _segments(reader, view, (cids, times, starts, stops), rows, bid, bix, batches)
+    elif runs:
         yield from _runs(reader, view, (cids, times, starts, stops), rows, has_row, bid, bix, batches)
     else:
         for cid, log_time, start, stop, row in zip(cids.tolist(), times.tolist(), starts.tolist(), stops.tolist(),
@@ -275,6 +357,47 @@ def _runs(reader: SessionReader, view: memoryview, todo: tuple[Any, ...], rows: 
             p = int(members[0])
             yield LogMessage(topic[int(cids[p])], int(times[p]),
                              BulkRun(batches[int(bid[p])], bix[members], log_times[members]))
+
+
+class BulkSegment:
+    """Consecutive bulk-decoded messages of several topics (`SessionReader.bulk_segments`), in file order: topic
+    (n,) intp codes into `topics`, log_times (n,) int64 ns, batch (n,) intp into `batches`, index (n,) intp the
+    message's row in its batch."""
+
+    __slots__ = ("topics", "batches", "topic", "log_times", "batch", "index")
+
+    def __init__(self, topics: list[str], batches: list[Any], topic: Any, log_times: Any, batch: Any, index: Any):
+        self.topics, self.batches = topics, batches
+        self.topic, self.log_times, self.batch, self.index = topic, log_times, batch, index
+
+
+def _segments(reader: SessionReader, view: memoryview, todo: tuple[Any, ...], rows: list[Any], bid: Any,
+              bix: Any, batches: list[Any]) -> Iterator[LogMessage]:
+    """The messages as `_walk_bulk` yields them, but each maximal stretch of messages taken by bulk decoders (of
+    any topics) as one `LogMessage` holding a `BulkSegment` (topic "", the stretch's first log time): no object
+    per message. A message left to the general decoder is decoded at its own place (refusals at the same
+    message, nothing after it yielded before). `todo`: channels, log times, payload starts and ends, (n,)."""
+    import numpy as np
+
+    cids, times, starts, stops = todo
+    topic = reader._topic
+    channels = distinct(cids).tolist()
+    names = list(dict.fromkeys(topic[c] for c in channels))
+    code = np.zeros(int(cids.max()) + 1, np.intp)
+    for c in channels:
+        code[c] = names.index(topic[c])
+    tix = code[cids]
+    log_times = times.astype(np.int64)
+    lo = 0
+    for p in [*np.flatnonzero(bid < 0).tolist(), len(cids)]:
+        if p > lo:
+            yield LogMessage("", int(times[lo]), BulkSegment(names, batches, tix[lo:p], log_times[lo:p], bid[lo:p],
+                                                             bix[lo:p]))
+        if p < len(cids):
+            row, cid, t = rows[p], int(cids[p]), int(times[p])
+            yield (LogMessage(topic[cid], t, row) if row is not None
+                   else reader._decode(cid, t, view[int(starts[p]):int(stops[p])]))
+        lo = p + 1
 
 
 def _count(reader: SessionReader, channels: Any, times: Any) -> None:
