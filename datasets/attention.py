@@ -24,6 +24,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sensorimotor.datasets.format import ATTENTION_DIR, ATTENTION_SCHEMA, Feature  # noqa: F401 - re-exported
+from sensorimotor.datasets.row_buffer import RowBuffer
 from sensorimotor.errors import DatasetError, InputFileError
 
 #: The recorder's topic (`recorder.behaviours.attention.TOPIC_SALIENCY`; not imported: that module loads MuJoCo).
@@ -55,13 +56,11 @@ class AttentionWriter:
     `batch` rows per row group."""
 
     def __init__(self, folder: Path, source: str, batch: int = 256):
-        self.path = Path(folder) / "attention.parquet"
+        self._rows = RowBuffer(Path(folder) / "attention.parquet", ATTENTION_SCHEMA, batch, compression="zstd")
+        self.path = self._rows.path
         self.source = source
-        self.batch = batch
         self.n_rows = 0
         self.depth: int | None = None
-        self._rows: dict[str, list[Any]] = {k: [] for k in ATTENTION_SCHEMA.names}
-        self._writer: pq.ParquetWriter | None = None
 
     def message(self, t: int, data: bytes) -> None:
         """One message (its JSON bytes, as the log reader gives a JSON topic) logged at `t` ns."""
@@ -90,24 +89,11 @@ class AttentionWriter:
             raise InputFileError(f"{where} has nodes outside 0..{n - 1}, saliency outside [0, 1] or a negative "
                                  "frame or blob count")
         self.depth = depth
-        for k, v in zip(ATTENTION_SCHEMA.names, (t, frame, depth, attended, blobs, idx.tolist(), val.tolist())):
-            self._rows[k].append(v)
+        self._rows.append((t, frame, depth, attended, blobs, idx.tolist(), val.tolist()))
         self.n_rows += 1
-        if len(self._rows["t"]) >= self.batch:
-            self.flush()
-
-    def flush(self) -> None:
-        if not self._rows["t"]:
-            return
-        if self._writer is None:
-            self._writer = pq.ParquetWriter(self.path, ATTENTION_SCHEMA, compression="zstd")
-        self._writer.write_table(pa.Table.from_pydict(self._rows, schema=ATTENTION_SCHEMA))
-        self._rows = {k: [] for k in ATTENTION_SCHEMA.names}
 
     def close(self) -> None:
-        self.flush()
-        if self._writer is not None:
-            self._writer.close()
+        self._rows.close()
 
 
 def read_attention(path: Path) -> pa.Table:

@@ -17,6 +17,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sensorimotor.datasets.format import CAMERA_DIR, CAMERA_SCHEMA  # noqa: F401 - re-exported
+from sensorimotor.datasets.row_buffer import RowBuffer
 from sensorimotor.errors import InputFileError
 
 #: Image formats of `foxglove.CompressedImage` the table keeps.
@@ -31,13 +32,12 @@ class CameraWriter:
     """Streams a session's images into `folder/camera.parquet` (created at the first image), `batch` per row group."""
 
     def __init__(self, folder: Path, source: str, batch: int = 64):
-        self.path = Path(folder) / "camera.parquet"
+        # JPEG is entropy-coded already: Parquet compression would spend time for nothing.
+        self._rows = RowBuffer(Path(folder) / "camera.parquet", CAMERA_SCHEMA, batch, compression="none")
+        self.path = self._rows.path
         self.source = source
-        self.batch = batch
         self.n_images = 0
         self.size: tuple[int, int] | None = None  # (width, height) of the latest calibration
-        self._rows: dict[str, list[Any]] = {k: [] for k in CAMERA_SCHEMA.names}
-        self._writer: pq.ParquetWriter | None = None
 
     def calibration(self, msg: Any) -> None:
         """A `foxglove.CameraCalibration`: the size of the images that follow."""
@@ -57,25 +57,11 @@ class CameraWriter:
             raise InputFileError(f"{self.source}: camera image of {len(data)} bytes at {t} ns (1 to "
                                  f"{MAX_IMAGE_BYTES} accepted)")
         w, h = self.size or (None, None)
-        for k, v in zip(CAMERA_SCHEMA.names, (t, frame, fmt_name, w, h, data)):
-            self._rows[k].append(v)
+        self._rows.append((t, frame, fmt_name, w, h, data))
         self.n_images += 1
-        if len(self._rows["t"]) >= self.batch:
-            self.flush()
-
-    def flush(self) -> None:
-        if not self._rows["t"]:
-            return
-        if self._writer is None:
-            # JPEG is entropy-coded already: Parquet compression would spend time for nothing.
-            self._writer = pq.ParquetWriter(self.path, CAMERA_SCHEMA, compression="none")
-        self._writer.write_table(pa.Table.from_pydict(self._rows, schema=CAMERA_SCHEMA))
-        self._rows = {k: [] for k in CAMERA_SCHEMA.names}
 
     def close(self) -> None:
-        self.flush()
-        if self._writer is not None:
-            self._writer.close()
+        self._rows.close()
 
 
 def read_camera(path: Path) -> pa.Table:
