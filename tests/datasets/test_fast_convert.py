@@ -13,15 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
+from session_rewrite import rewrite_session
 from table_hash import staged_hashes
 
 from sensorimotor.datasets import fast_decode as fd
 from sensorimotor.datasets.ingest import ingest_file
 from sensorimotor.errors import InputFileError
 from sensorimotor.paths import file_sha256
-from sensorimotor.recorder.log import schemas as S
 
 DATA = Path(__file__).parent.parent / "data" / "sessions"
 KINDS = ("babble", "teach", "trajectory", "demo", "explore")
@@ -61,29 +59,15 @@ def test_every_session_kind_converts_to_the_rows_it_did_before_the_bulk_decoder(
 
 
 def rewrite(src: Path, dst: Path, mutate) -> None:
-    """`src` written again (zstd chunks, valid CRCs) with each message's payload passed through
+    """`src` written again with each message's payload passed through
     `mutate(topic, index on its topic, payload) -> payload`."""
-    with open(src, "rb") as f, open(dst, "wb") as out:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        assert summary is not None
-        w = Writer(out, chunk_size=16 << 10, compression=CompressionType.ZSTD)
-        w.start("", "test")
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        w.add_metadata(S.METADATA_SESSION, metadata.pop(S.METADATA_SESSION))
-        for a in reader.iter_attachments():
-            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
-        schemas = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
-        channels = {cid: w.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
-                    for cid, c in summary.channels.items()}
+    def each(old):
         seen: dict[str, int] = {}
-        for _, channel, message in reader.iter_messages(log_time_order=False):
-            k = seen[channel.topic] = seen.get(channel.topic, -1) + 1
-            w.add_message(channels[channel.id], message.log_time, mutate(channel.topic, k, message.data),
-                          message.publish_time, message.sequence)
-        for name, data in metadata.items():
-            w.add_metadata(name, data)
-        w.finish()
+        for topic, t, data, publish, seq in old:
+            k = seen[topic] = seen.get(topic, -1) + 1
+            yield topic, t, mutate(topic, k, data), publish, seq
+
+    rewrite_session(src, dst, each)
 
 
 @pytest.mark.parametrize("seed", range(8))

@@ -18,8 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
+from session_rewrite import rewrite_session
 from table_hash import staged_hashes
 
 from sensorimotor.datasets import fast_decode as fd
@@ -46,28 +45,10 @@ def convert(path: Path, staging: Path, fast: bool, recover: bool = False, batch_
 
 
 def rewrite(src: Path, dst: Path, messages) -> None:
-    """`src` written again (zstd chunks of 16 KB, message indexes, valid CRCs) with its messages replaced by
-    `messages(list of (topic, log_time, data)) -> list of (topic, log_time, data)` (file order)."""
-    with open(src, "rb") as f, open(dst, "wb") as out:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        assert summary is not None
-        w = Writer(out, chunk_size=16 << 10, compression=CompressionType.ZSTD)
-        w.start("", "test")
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        w.add_metadata(S.METADATA_SESSION, metadata.pop(S.METADATA_SESSION))
-        for a in reader.iter_attachments():
-            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
-        schemas = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
-        by_topic = {c.topic: w.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
-                    for c in summary.channels.values()}
-        old = [(channel.topic, message.log_time, message.data)
-               for _, channel, message in reader.iter_messages(log_time_order=False)]
-        for seq, (topic, t, data) in enumerate(messages(old)):
-            w.add_message(by_topic[topic], t, data, t, seq)
-        for name, data in metadata.items():
-            w.add_metadata(name, data)
-        w.finish()
+    """`src` written again with its messages replaced by `messages(list of (topic, log_time, data)) -> list of
+    (topic, log_time, data)` (file order; publish time = log time, sequence = position)."""
+    rewrite_session(src, dst, lambda old: ((topic, t, data, t, seq) for seq, (topic, t, data)
+                                           in enumerate(messages([m[:3] for m in old]))))
 
 
 @pytest.fixture()
