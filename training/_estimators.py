@@ -21,6 +21,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from sensorimotor.errors import ConfigError
 from sensorimotor.training._knn import WEIGHTS, build_index, knn_predict
+from sensorimotor.training._mlp_batches import numpy_batches
 from sensorimotor.training.backends import BACKENDS as _REGISTRY
 
 BACKENDS = tuple(_REGISTRY)
@@ -117,7 +118,8 @@ class _InternalModel(RegressorMixin, BaseEstimator):
                 n_iter_no_change=self.n_iter_no_change, random_state=self.random_state,
             )
             ys = self.y_scaler_.transform(y2)
-            self.mlp_.fit(Xs, ys[:, 0] if ys.shape[1] == 1 else ys)
+            with numpy_batches():  # same weights, about half the time per epoch (_mlp_batches)
+                self.mlp_.fit(Xs, ys[:, 0] if ys.shape[1] == 1 else ys)
             self.n_iter_ = self.mlp_.n_iter_
         return self
 
