@@ -56,16 +56,26 @@ def test_the_fit_takes_the_numpy_path(monkeypatch: pytest.MonkeyPatch) -> None:
         calls.append(1)
         return original(*args, **kwargs)
 
+    dots = []
+    original_dot = mlp.safe_sparse_dot
+
+    def dot_spy(*args, **kwargs):
+        dots.append(1)
+        return original_dot(*args, **kwargs)
+
     monkeypatch.setattr(mlp, "_safe_indexing", spy)
+    monkeypatch.setattr(mlp, "safe_sparse_dot", dot_spy)
     X, y = _data(640)
     _fit(X, y)
     assert len(calls) == 6 * 10  # 6 epochs of 640 / 64 batches
+    assert len(dots) >= 6 * 10 * 4  # per batch: 2 layers forward, 1 delta back, 2 weight gradients
     calls.clear()
+    dots.clear()
     with numpy_batches():
         assert mlp._safe_indexing is not spy
         _fit(X, y)
-    assert calls == []
-    assert mlp._safe_indexing is spy  # restored
+    assert calls == [] and dots == []
+    assert mlp._safe_indexing is spy and mlp.safe_sparse_dot is dot_spy  # restored
 
 
 def test_our_estimator_uses_it_and_restores(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -96,11 +106,29 @@ def test_other_inputs_go_to_sklearn() -> None:
         assert np.array_equal(take(X, cols, axis=1), X[:, cols])  # columns: passed on with the keyword
 
 
-def test_reentrant() -> None:
-    original = mlp._safe_indexing
+def test_dense_products_are_matmul_others_go_to_sklearn() -> None:
+    from scipy import sparse
+
+    rng = np.random.default_rng(5)
+    a, b = rng.normal(size=(9, 4)), rng.normal(size=(4, 3))
     with numpy_batches():
-        inner = mlp._safe_indexing
+        dot = mlp.safe_sparse_dot
+        assert dot is not dot.__wrapped__
+        assert np.array_equal(dot(a, b), a @ b)
+        got = dot(sparse.csr_matrix(a), b)  # sparse: scikit-learn's own function
+        assert np.allclose(got, a @ b)
+        assert np.allclose(dot(a[None], b), np.tensordot(a[None], b, axes=[-1, -2]))  # 3-D: its own branch
+        s = sparse.csr_matrix(a)
+        dense = dot(s, sparse.csr_matrix(b), dense_output=True)  # keyword: passed on
+        assert isinstance(dense, np.ndarray) and np.allclose(dense, a @ b)
+
+
+def test_reentrant() -> None:
+    original = (mlp._safe_indexing, mlp.safe_sparse_dot)
+    with numpy_batches():
+        inner = (mlp._safe_indexing, mlp.safe_sparse_dot)
+        assert inner[0] is not original[0] and inner[1] is not original[1]
         with numpy_batches():
-            assert mlp._safe_indexing is inner
-        assert mlp._safe_indexing is inner  # the outer user is still inside
-    assert mlp._safe_indexing is original
+            assert (mlp._safe_indexing, mlp.safe_sparse_dot) == inner
+        assert (mlp._safe_indexing, mlp.safe_sparse_dot) == inner  # the outer user is still inside
+    assert (mlp._safe_indexing, mlp.safe_sparse_dot) == original
