@@ -20,8 +20,7 @@ the same frames for A, B and C (those with four seen frames before them), and te
 
 from __future__ import annotations
 
-import warnings
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -29,13 +28,13 @@ import numpy as np
 
 from sensorimotor.experiments import self_other_report as SR
 from sensorimotor.experiments.runner import Outcome, Run
-from sensorimotor.experiments.self_other_a import (EFFERENCE_PAIR, EFFERENCE_SETS, MOVING_STEP_M, a_units,
-                                                   baseline_errors, efference, efference_units, evaluate_a, speeds)
+from sensorimotor.experiments.self_other_a import (MOVING_STEP_M, a_units, baseline_errors, efference, efference_units,
+                                                   evaluate_a, speeds)
 from sensorimotor.experiments.self_other_config import (A_JOINT_SETS, A_SETS, B_SETS, CONFIGS, FULL_WINDOW, MOVERS,
                                                         NAME, TARGET, THESIS, THESIS_A, THESIS_B_SAMPLES,
                                                         THESIS_TABLES, THESIS_TOPOLOGY, TITLE, TRAIN_BLOCK, Config,
                                                         config)
-from sensorimotor.training.backends import KnnParams, MlpParams
+from sensorimotor.experiments.self_other_train import train
 
 __all__ = ["NAME", "TITLE", "THESIS", "TARGET", "Config", "config", "run", "A_SETS", "A_JOINT_SETS", "B_SETS",
            "CONFIGS", "FULL_WINDOW", "MOVERS", "THESIS_A", "THESIS_B_SAMPLES", "THESIS_TABLES", "THESIS_TOPOLOGY"]
@@ -219,105 +218,6 @@ def collect(run: Run, cfg: Config, matched: dict[str, float]) -> tuple[Path, dic
               deps=["record-robot", "record-teacher", "record-tests"])
     return run.folder / "dataset" / "ds", {"sessions": sessions, "files": files, "test_files": test_files,
                                            "trajectory_files": traj_files}
-
-
-# -- training ------------------------------------------------------------------------------------------------
-def _where(ds: Any, files: list[str]) -> str:
-    from sensorimotor.experiments.sessions import session_ids
-
-    ids = session_ids(ds)
-    return "session IN (" + ", ".join(f"'{ids[f]}'" for f in files) + ")"
-
-
-def _keys(tr: Any, order: dict[str, int]) -> np.ndarray:
-    """(n,) int64 keys of transitions: session rank * 2^32 + frame."""
-    return np.array([order[s] for s in tr.session], np.int64) * (1 << 32) + tr.frame.astype(np.int64)
-
-
-def training_set(ds: Any, state: str, motor: str, history: int, files: list[str], samples: int,
-                 align: int | None) -> Any:
-    """The first `samples` transitions of `files` (in file order, then frame); with `align`, the same frames
-    whatever `history`: those that are also valid with `align` past states."""
-    from sensorimotor.errors import ModelError
-    from sensorimotor.experiments.sessions import ordered_transitions
-
-    where = _where(ds, files)
-    tr = ordered_transitions(ds, state, motor, history, where=where, files=files)
-    if align is not None:
-        ref = ordered_transitions(ds, state, motor, align, where=where, files=files)
-        order = {s: i for i, s in enumerate(dict.fromkeys(ref.session.tolist() + tr.session.tolist()))}
-        keep = set(_keys(ref, order)[:samples].tolist())
-        tr = tr.select(np.isin(_keys(tr, order), list(keep)))
-    if len(tr) < samples:
-        raise ModelError(f"{len(tr)} transitions of {state} -> {motor} (history {history}) where {samples} were "
-                         "recorded for")
-    return tr.select(np.arange(samples))
-
-
-def _train(item: tuple[Any, ...]) -> dict[str, Any]:
-    """Engine entry point: fit one pair on its training set, save it; returns what the report says of it."""
-    from sklearn.exceptions import ConvergenceWarning
-
-    from sensorimotor.datasets import open_dataset
-    from sensorimotor.training import ModelPair, save_pair
-
-    dataset, name, state, motor, history, files, samples, align, backend, params, error, seed, out = item
-    ds = open_dataset(dataset)
-    tr = training_set(ds, state, motor, history, files, samples, align)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        pair = ModelPair.fit(tr, backend=backend, params=params, error=error, name=name, random_state=seed)
-    pair.info.update(dataset=ds.fingerprint, sessions=sorted(set(tr.session.tolist())), samples=samples,
-                     where=_where(ds, files))
-    save_pair(pair, out)
-    info = {"name": name, "backend": backend, "history": history, "samples": samples, "seed": seed,
-            "sessions": len(set(tr.session.tolist()))}
-    if backend == "mlp":
-        nf, ni = pair.forward.n_features_in_, pair.inverse.n_features_in_
-        hf, hi = int(pair.forward.hidden_layer_size_), int(pair.inverse.hidden_layer_size_)
-        info.update(epochs_forward=int(pair.forward.n_iter_), epochs_inverse=int(pair.inverse.n_iter_),
-                    topology_forward=f"{nf}-{hf}-{pair.forward.n_outputs_}",
-                    topology_inverse=f"{ni}-{hi}-{pair.inverse.n_outputs_}")
-    else:
-        info["k"] = int(params.n_neighbors)
-    return info
-
-
-def a_models(cfg: Config, seed: int) -> dict[str, tuple[str, KnnParams | MlpParams, int, tuple[str, str]]]:
-    """(a)'s pairs: name -> (backend, params, seed, (state, motor)). The first is the thesis' MLP; the others were
-    tried beside it (more seeds, k-NN, and M = joint displacement as in the thesis' 4.3.3)."""
-    mlp = replace(cfg.mlp, hidden_layer_size=cfg.a_hidden)
-    out = {"a-mlp": ("mlp", mlp, seed, A_SETS)}
-    out.update({f"a-mlp-seed{seed + i}": ("mlp", mlp, seed + i, A_SETS) for i in range(1, cfg.a_extra_seeds + 1)})
-    out[f"a-knn{cfg.a_knn.n_neighbors}"] = ("knn", cfg.a_knn, seed, A_SETS)
-    out["a-mlp-joint"] = ("mlp", mlp, seed, A_JOINT_SETS)
-    return out
-
-
-def _efference_mlp(cfg: Config) -> MlpParams:
-    return replace(cfg.mlp, hidden_layer_size=cfg.efference_hidden)
-
-
-def train(run: Run, cfg: Config, dataset: Path, files: dict[str, list[str]]) -> list[dict[str, Any]]:
-    """The `models` stage: (a)'s pairs and (b)'s robot and teacher pairs of configurations A, B, C."""
-    def items(folder: Path) -> list[tuple[Any, ...]]:
-        out = [(str(dataset), name, *sets, 1, files["robot"], cfg.a_samples, None, backend, params, "euclidean",
-                s, str(folder / name)) for name, (backend, params, s, sets) in a_models(cfg, run.seed).items()]
-        # the efference copy's body map: the robot's arm joints -> its hand, on the same babbling (history 0)
-        out.append((str(dataset), EFFERENCE_PAIR, *EFFERENCE_SETS, 0, files["robot"], cfg.a_samples, None, "mlp",
-                    _efference_mlp(cfg), "euclidean", run.seed, str(folder / EFFERENCE_PAIR)))
-        samples = {"robot": cfg.robot_samples, "teacher": cfg.teacher_samples}
-        for c, k in CONFIGS.items():
-            for m in MOVERS:
-                out.append((str(dataset), f"{m}-{c}", *B_SETS, k, files[m], samples[m], FULL_WINDOW.history, "mlp",
-                            cfg.mlp, cfg.error, run.seed, str(folder / f"{m}-{c}")))
-        return out
-
-    params = {"a": {k: list(v) for k, v in a_models(cfg, run.seed).items()}, "mlp": cfg.mlp, "error": cfg.error,
-              "efference": [EFFERENCE_PAIR, EFFERENCE_SETS, _efference_mlp(cfg)],
-              "samples": [cfg.a_samples, cfg.robot_samples, cfg.teacher_samples], "files": files}
-    return run.stage("models", params, lambda folder: run.map(_train, items(folder), "training pairs",
-                                                                 info=lambda r: r["name"]), deps=["dataset"])
 
 
 # -- evaluation ----------------------------------------------------------------------------------------------
