@@ -448,3 +448,51 @@ def test_test_trajectories_are_recorded_only_after_the_validate_stage(run, cli, 
     assert len(uses) >= 2 * 7 and all(ok for _, ok in uses), uses
     assert any(not ok for name, ok in events if "validate-" in name)
     assert (out / "results.json").read_text() == (run / "results.json").read_text()
+
+
+def test_models_stage_builds_each_training_set_once_and_saves_what_fit_saves(run, tmp_path):
+    """`self_other_train.fit_pairs` (shared training sets, largest pair first) against the plain way, each pair
+    built from its own training set by `ModelPair.fit` and `save_pair`: the same skops files byte for byte, the
+    infos in the pairs' order, one load per distinct training set."""
+    import warnings
+    from dataclasses import replace
+
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments import self_other_train as T
+    from sensorimotor.experiments.self_other_config import A_SETS, B_SETS, config
+    from sensorimotor.training import ModelPair, save_pair
+
+    cfg = config(quick=True)
+    ds_path = run / "dataset" / "ds"
+    robot = tuple(json.loads((run / "stages.json").read_text())["record-robot"]["value"][i]["file"]
+                  for i in range(2))
+    mlp = replace(cfg.mlp, hidden_layer_size=5, max_iter=8)
+    pairs = [(str(ds_path), "knn", *A_SETS, 1, robot, 300, None, "knn", cfg.a_knn, "euclidean", 0),
+             (str(ds_path), "b-mlp", *B_SETS, 2, robot, 300, 4, "mlp", mlp, "euclidean", 0),
+             (str(ds_path), "mlp-seed3", *A_SETS, 1, robot, 300, None, "mlp", mlp, "euclidean", 3)]
+    pairs = [(*p, str(tmp_path / "new" / p[1])) for p in pairs]
+
+    class SerialRun:
+        def __init__(self):
+            self.calls = []
+
+        def map(self, fn, items, description, info=None):
+            self.calls.append((fn.__name__, len(items)))
+            return [fn(i) for i in items]
+
+    r = SerialRun()
+    infos = T.fit_pairs(r, pairs)
+    assert r.calls == [("_load", 2), ("_train", 3)]  # knn and mlp-seed3 share one training set
+    assert [i["name"] for i in infos] == ["knn", "b-mlp", "mlp-seed3"]
+    assert [i.get("epochs_forward") for i in infos][1:] == [8, 8] and infos[0]["k"] == cfg.a_knn.n_neighbors
+    ds = open_dataset(ds_path)
+    for _, name, state, motor, history, files, samples, align, backend, params, error, seed, _ in pairs:
+        tr = T.training_set(ds, state, motor, history, list(files), samples, align)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # 8 epochs do not converge
+            pair = ModelPair.fit(tr, backend=backend, params=params, error=error, name=name, random_state=seed)
+        pair.info.update(dataset=ds.fingerprint, sessions=sorted(set(tr.session.tolist())), samples=samples,
+                         where=T._where(ds, list(files)))
+        save_pair(pair, tmp_path / "old" / name)
+        for f in ("forward.skops", "inverse.skops", "pair.json"):
+            assert (tmp_path / "old" / name / f).read_bytes() == (tmp_path / "new" / name / f).read_bytes(), f
