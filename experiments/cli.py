@@ -93,10 +93,14 @@ def run_command(name: str, out: Path | None, seed: int, quick: bool, resume: boo
         if name == "all" and not out.is_dir():  # `-o` is then the folder of the experiments' folders: made here,
             out.mkdir()  # one level, as a single experiment's own folder is (a missing parent is still refused)
     summaries = []
+    layout = name == "all" or out is None  # <parent>/<experiment>: the other experiments' folders are siblings
     for exp in chosen:
-        folder = (out or DEFAULT_OUT) / exp.name if (name == "all" or out is None) else out
+        folder = (out or DEFAULT_OUT) / exp.name if layout else out
+        # Stages another experiment of the same parent finished with the same key (action-selection's and
+        # tool-use's babbling) are brought in, not recomputed; whichever of the two runs first.
+        siblings = tuple((out or DEFAULT_OUT) / e for e in EXPERIMENTS if e != exp.name) if layout else ()
         options = RunOptions(out=folder, seed=seed, quick=quick, resume=resume, force=force, jobs=jobs,
-                             engine=engine, quiet=quiet)
+                             engine=engine, quiet=quiet, reuse_from=siblings)
         summary = run_experiment(exp, options)
         summaries.append(summary)
         # The result: printed with --quiet too (it hides progress only).

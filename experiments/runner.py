@@ -63,6 +63,8 @@ class RunOptions:
         jobs: parallel workers (0 = one per CPU).
         engine: "local" or "ray".
         quiet: no progress bars.
+        reuse_from: other experiment folders (e.g. the siblings of one `run all`) whose finished stages with the
+            same key and intact files are brought in instead of computed (`stage_reuse`).
     """
 
     out: Path
@@ -73,6 +75,7 @@ class RunOptions:
     jobs: int = 1
     engine: str = "local"
     quiet: bool = False
+    reuse_from: tuple[Path, ...] = ()
 
 
 def to_jsonable(value: Any) -> Any:
@@ -201,6 +204,7 @@ class StageRecord:
     key: str
     reused: bool
     wall_s: float
+    reused_from: str | None = None  # the sibling folder a reused stage came from, relative to ours
 
 
 @dataclass
@@ -266,6 +270,8 @@ class Run:
         elif folder.exists():
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
+        if (brought := self._from_sibling(name, key, sha256_text(canonical(params)), folder)) is not None:
+            return brought
         value = to_jsonable(fn(folder))
         files = {str(p.relative_to(folder)): file_sha256(p) for p in sorted(folder.rglob("*")) if p.is_file()}
         # the parameters' own hash beside the key (which also holds the code version and the dependencies'
@@ -274,6 +280,25 @@ class Run:
         write_json(self.folder / STAGES_FILE, self.manifest)
         self.records.append(StageRecord(name, key, False, round(time.perf_counter() - t0, 3)))
         return value
+
+    def _from_sibling(self, name: str, key: str, params_hash: str, folder: Path) -> Any:
+        """The value of stage `name` brought in from a sibling experiment folder (`RunOptions.reuse_from`) with the
+        same key and intact files, recorded as reused from there; None if no sibling has it."""
+        from sensorimotor.experiments.stage_reuse import reuse_stage
+
+        siblings = [Path(s) for s in self.options.reuse_from if Path(s).absolute() != self.folder.absolute()]
+        found = reuse_stage(siblings, name, key, folder) if siblings else None
+        if found is None:
+            return None
+        entry, sibling = found
+        origin = os.path.relpath(sibling, self.folder)
+        self.manifest[name] = {"key": key, "params": params_hash, "value": entry["value"],
+                               "files": dict(entry["files"]), "reused_from": origin}
+        write_json(self.folder / STAGES_FILE, self.manifest)
+        self.records.append(StageRecord(name, key, True, 0.0, origin))
+        task = self.progress.add_task(f"{self.name}: {name}", total=1, info=f"reused from {origin}")
+        self.progress.update(task, completed=1)
+        return entry["value"]
 
     @staticmethod
     def _files_intact(folder: Path, files: dict[str, str]) -> bool:

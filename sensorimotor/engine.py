@@ -39,13 +39,19 @@ def check_jobs(jobs: int | None) -> None:
 
 def _die_with_parent(parent: int) -> None:
     """Worker initialiser: on Linux, a worker gets SIGKILL when its parent dies (`PR_SET_PDEATHSIG`), so a
-    killed command leaves no orphans that go on writing its outputs."""
+    killed command leaves no orphans that go on writing its outputs.
+
+    A worker ignores SIGINT: a Ctrl-C at the terminal reaches the whole process group, and the parent, not each
+    worker, decides what it stops (`_stop`: SIGTERM, which a recording ends cleanly on); an interrupted idle
+    worker would otherwise print a traceback, and an MLP fit would swallow it."""
+    import signal
     import sys
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     if not sys.platform.startswith("linux"):
         return
     import ctypes
-    import signal
 
     try:
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
@@ -53,6 +59,31 @@ def _die_with_parent(parent: int) -> None:
         return
     if os.getppid() != parent:  # the parent died before the call: nothing would signal us
         os._exit(1)
+
+
+#: Seconds a terminated worker gets to end its item cleanly (a recording closes its log on SIGTERM) before it is
+#: killed.
+STOP_GRACE_S = 5.0
+
+
+def _stop(pool: ProcessPoolExecutor, grace_s: float = STOP_GRACE_S) -> None:
+    """Shut `pool` down now: queued items cancelled, workers sent SIGTERM, those still alive after `grace_s`
+    killed. A plain `shutdown(wait=True)` would run every item already handed to a worker to its end: minutes of
+    recording or MLP training after a Ctrl-C."""
+    import time
+
+    pool.shutdown(wait=False, cancel_futures=True)
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # private, but 3.11 has no terminate_workers
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+    for proc in procs:
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
 
 
 class LocalEngine:
@@ -75,10 +106,15 @@ class LocalEngine:
             for item in items:
                 yield fn(item)
             return
-        with ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), initializer=_die_with_parent,
-                                 initargs=(os.getpid(),)) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), initializer=_die_with_parent,
+                                   initargs=(os.getpid(),))
+        try:
             # Executor.map keeps the input order.
             yield from pool.map(fn, items)
+        except BaseException:  # Ctrl-C, a failed item, or a caller that stopped reading
+            _stop(pool)
+            raise
+        pool.shutdown(wait=True)
 
 
 class RayEngine:

@@ -11,6 +11,7 @@ The windowing lives in `Transitions.forward_xy()` / `inverse_xy()`, not in `fit`
 from __future__ import annotations
 
 import numbers
+import warnings
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,27 @@ from sensorimotor.training.backends import BACKENDS as _REGISTRY
 
 BACKENDS = tuple(_REGISTRY)
 MAX_JOBS = 1024  # threads of a k-NN query
+
+
+#: What scikit-learn's MLP warns when it catches a KeyboardInterrupt in `fit` (it then returns a half-trained model).
+_INTERRUPTED = "Training interrupted by user"
+
+
+def _fit_interruptible(mlp: MLPRegressor, X: np.ndarray, y: np.ndarray) -> None:
+    """`mlp.fit(X, y)`, but a Ctrl-C during it raises KeyboardInterrupt instead of returning a half-trained model.
+
+    scikit-learn catches the KeyboardInterrupt in its Adam loop and only warns, so a run would go on with an
+    unfinished network; the warning is turned into an error here (the filter is restored afterwards, other
+    warnings behave as before).
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=_INTERRUPTED, category=UserWarning)
+        try:
+            mlp.fit(X, y)
+        except UserWarning as exc:
+            if _INTERRUPTED not in str(exc):
+                raise
+            raise KeyboardInterrupt from None
 
 
 class _InternalModel(RegressorMixin, BaseEstimator):
@@ -117,7 +139,7 @@ class _InternalModel(RegressorMixin, BaseEstimator):
                 n_iter_no_change=self.n_iter_no_change, random_state=self.random_state,
             )
             ys = self.y_scaler_.transform(y2)
-            self.mlp_.fit(Xs, ys[:, 0] if ys.shape[1] == 1 else ys)
+            _fit_interruptible(self.mlp_, Xs, ys[:, 0] if ys.shape[1] == 1 else ys)
             self.n_iter_ = self.mlp_.n_iter_
         return self
 
