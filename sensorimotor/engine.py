@@ -72,8 +72,9 @@ def _stop(pool: ProcessPoolExecutor, grace_s: float = STOP_GRACE_S) -> None:
     recording or MLP training after a Ctrl-C."""
     import time
 
+    # private, but 3.11 has no terminate_workers; taken before shutdown, which forgets them
+    procs = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
-    procs = list((getattr(pool, "_processes", None) or {}).values())  # private, but 3.11 has no terminate_workers
     for proc in procs:
         if proc.is_alive():
             proc.terminate()

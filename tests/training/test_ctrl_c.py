@@ -17,10 +17,10 @@ import pytest
 HOOK = """
 import os, pathlib, sys
 import sklearn.neural_network as nn
-real = nn.MLPRegressor.fit
+real, marks = nn.MLPRegressor.fit, sys.argv[1]
 def fit(self, X, y):
     self.set_params(max_iter=10**7, n_iter_no_change=10**7, tol=0.0)
-    pathlib.Path(sys.argv[1], str(os.getpid())).write_text("fitting")
+    pathlib.Path(marks, str(os.getpid())).write_text("fitting")
     return real(self, X, y)
 nn.MLPRegressor.fit = fit
 from sensorimotor.cli import main
