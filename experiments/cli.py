@@ -39,6 +39,8 @@ replay/replay.rrd into its folder.
 -o is the experiment's folder (default out/experiments/NAME); with `all`, the folder that gets one subfolder per
 experiment (default out/experiments). --quick runs the reduced version (about a minute each); --resume reuses
 the finished stages of a folder of the same experiment, seed and size (by content hash); --force starts over.
+A stage another experiment of the same parent folder has finished with the same key (action-selection's and
+tool-use's babbling) is brought in from there (its files' sha256 checked), not recomputed.
 
 Examples:
 
