@@ -161,3 +161,43 @@ def test_run_all_looks_in_every_other_experiment_folder(tmp_path, monkeypatch):
     seen.clear()
     exp_cli.run_command("tool-use", tmp_path / "one", 0, True, False, False, 1, "local", True)
     assert seen == {"tool-use": ()}  # an explicit folder of one experiment has no siblings
+
+
+class _Stop(Exception):
+    pass
+
+
+def first_stage_keys(name: str, quick: bool, tmp_path: Path) -> dict[str, str]:
+    """The keys of the stages experiment `name` runs before its first stage that depends on another (those keys
+    are its parameters and the code version alone), computed by the runner's own `Run.key` without running them."""
+    from sensorimotor.experiments.registry import EXPERIMENTS
+    from sensorimotor.experiments.runner import Run
+
+    exp = EXPERIMENTS[name]
+    keys: dict[str, str] = {}
+
+    class KeyRun(Run):
+        def stage(self, stage, params, fn, deps=()):
+            if list(deps):
+                raise _Stop
+            keys[stage] = self.key(stage, params)
+            return []  # no sessions: what comes next is not run
+
+    run = KeyRun(name, RunOptions(out=tmp_path / name, quick=quick), tmp_path / name, None, None)
+    try:
+        exp.run(run, exp.config(quick=quick, seed=0))
+    except _Stop:
+        pass
+    return keys
+
+
+def test_action_selection_and_tool_use_record_the_same_babbling(tmp_path):
+    """The stages `run all` shares: equal keys for the babbling of both arms (quick and full), and not for the tool
+    arm's, which action-selection does not record."""
+    for quick in (True, False):
+        a = first_stage_keys("action-selection", quick, tmp_path)
+        t = first_stage_keys("tool-use", quick, tmp_path)
+        assert set(a) == {"record-left", "record-right"} and set(t) == {"record-left", "record-left-tool",
+                                                                         "record-right"}
+        assert a["record-left"] == t["record-left"] and a["record-right"] == t["record-right"]
+        assert t["record-left-tool"] not in a.values()
