@@ -42,7 +42,7 @@ def _die_with_parent(parent: int) -> None:
     killed command leaves no orphans that go on writing its outputs.
 
     A worker ignores SIGINT: a Ctrl-C at the terminal reaches the whole process group, and the parent, not each
-    worker, decides what it stops (`_stop`: SIGTERM, which a recording ends cleanly on); an interrupted idle
+    worker, decides what it stops (`_stop`: SIGTERM, then SIGKILL); an interrupted idle
     worker would otherwise print a traceback, and an MLP fit would swallow it."""
     import signal
     import sys
@@ -61,8 +61,7 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-#: Seconds a terminated worker gets to end its item cleanly (a recording closes its log on SIGTERM) before it is
-#: killed.
+#: Seconds a worker sent SIGTERM gets to exit (code that handles SIGTERM may close its files) before it is killed.
 STOP_GRACE_S = 5.0
 
 
