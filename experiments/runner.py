@@ -286,7 +286,7 @@ class Run:
         same key and intact files, recorded as reused from there; None if no sibling has it."""
         from sensorimotor.experiments.stage_reuse import reuse_stage
 
-        siblings = [Path(s) for s in self.options.reuse_from if Path(s).absolute() != self.folder.absolute()]
+        siblings = [Path(s) for s in self.options.reuse_from if Path(s).resolve() != self.folder.resolve()]
         found = reuse_stage(siblings, name, key, folder) if siblings else None
         if found is None:
             return None
