@@ -270,7 +270,7 @@ class Run:
         elif folder.exists():
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
-        if (brought := self._from_sibling(name, key, sha256_text(canonical(params)), folder)) is not None:
+        if (brought := self._from_sibling(name, key, sha256_text(canonical(params)), folder, t0)) is not None:
             return brought
         value = to_jsonable(fn(folder))
         files = {str(p.relative_to(folder)): file_sha256(p) for p in sorted(folder.rglob("*")) if p.is_file()}
@@ -281,7 +281,7 @@ class Run:
         self.records.append(StageRecord(name, key, False, round(time.perf_counter() - t0, 3)))
         return value
 
-    def _from_sibling(self, name: str, key: str, params_hash: str, folder: Path) -> Any:
+    def _from_sibling(self, name: str, key: str, params_hash: str, folder: Path, t0: float) -> Any:
         """The value of stage `name` brought in from a sibling experiment folder (`RunOptions.reuse_from`) with the
         same key and intact files, recorded as reused from there; None if no sibling has it."""
         from sensorimotor.experiments.stage_reuse import reuse_stage
@@ -295,7 +295,8 @@ class Run:
         self.manifest[name] = {"key": key, "params": params_hash, "value": entry["value"],
                                "files": dict(entry["files"]), "reused_from": origin}
         write_json(self.folder / STAGES_FILE, self.manifest)
-        self.records.append(StageRecord(name, key, True, 0.0, origin))
+        # the wall time of bringing the files in and hashing them
+        self.records.append(StageRecord(name, key, True, round(time.perf_counter() - t0, 3), origin))
         task = self.progress.add_task(f"{self.name}: {name}", total=1, info=f"reused from {origin}")
         self.progress.update(task, completed=1)
         return entry["value"]
