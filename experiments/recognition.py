@@ -331,9 +331,9 @@ def validation_rows(sessions: Sequence[dict[str, Any]], labels: Sequence[str], g
     """The validate table: every (rule, parameter) of `grid` with its accuracy on the validation sessions."""
     from sensorimotor.experiments import recognition_scoring as S
 
-    return [{**extra, "rule": r, "param": v,
-             "accuracy": S.accuracy(sessions, labels, [S.winners(s, (r, v), A) for s in sessions])}
-            for r, v in grid]
+    won = [S.winners_grid(s, grid, A) for s in sessions]
+    return [{**extra, "rule": r, "param": v, "accuracy": S.accuracy(sessions, labels, [w[i] for w in won])}
+            for i, (r, v) in enumerate(grid)]
 
 
 # -- report --------------------------------------------------------------------------------------------------

@@ -134,23 +134,34 @@ def hmm_filter(nll_: np.ndarray, frames: np.ndarray, A: np.ndarray, beta: float,
     """(n, p) filtered probabilities P(candidate at row t | rows ≤ t) of the chain `A` (p, p) with emissions
     exp(−β nll), starting uniform; `frames` (n,) sorted frame numbers (a gap of g frames is A^g); with `shape` m > 1
     the chain is `erlang_chain(A, m)` (start uniform over every stage), its stages summed per candidate."""
-    n, p = nll_.shape
+    return hmm_filter_batch(-float(beta) * np.asarray(nll_, np.float64)[None], frames, A, shape)[0]
+
+
+def hmm_filter_batch(loglik: np.ndarray, frames: np.ndarray, A: np.ndarray, shape: int = 1) -> np.ndarray:
+    """(s, n, p) filtered probabilities of `hmm_filter` for s settings at once that share the chain, the shape and
+    the frames: `loglik` (s, n, p) each setting's log emissions −β nll. One pass over the frames, numpy over
+    settings × states (the validate stage filters ~50 settings per session and shape)."""
+    ll = np.asarray(loglik, np.float64)
+    s, n, p = ll.shape
     m = int(shape)
     B = erlang_chain(A, m)
-    out = np.empty((n, p * m))
-    alpha = np.full(p * m, 1.0 / (p * m))
+    # Frame-major, so that each step reads one contiguous (s, p m) block.
+    ll = np.ascontiguousarray(np.repeat(ll, m, axis=2).transpose(1, 0, 2))
+    out = np.empty((n, s, p * m))
+    alpha = np.full((s, p * m), 1.0 / (p * m))
     gaps = np.r_[1, np.diff(np.asarray(frames, np.int64))] if n else np.empty(0, np.int64)
     powers: dict[int, np.ndarray] = {}
-    loglik = -beta * np.repeat(np.asarray(nll_, np.float64), m, axis=1)
     for t in range(n):
         g = max(int(gaps[t]), 1)
         if g not in powers:
             powers[g] = np.linalg.matrix_power(B, g)
-        a = np.log(np.maximum(alpha @ powers[g], 1e-300)) + loglik[t]
-        a = np.exp(a - a.max())
-        alpha = a / a.sum()
+        # A stack of s row-vector products (one gemv each, as the one-setting filter did), not one (s, k) @ (k, k)
+        # product: that sums in another order and would move the probabilities by an ulp.
+        a = np.log(np.maximum((alpha[:, None, :] @ powers[g])[:, 0, :], 1e-300)) + ll[t]
+        a = np.exp(a - a.max(axis=1, keepdims=True))
+        alpha = a / a.sum(axis=1, keepdims=True)
         out[t] = alpha
-    return out.reshape(n, p, m).sum(axis=2)
+    return out.reshape(n, s, p, m).sum(axis=3).transpose(1, 0, 2)
 
 
 def _evidence(session: dict[str, Any], name: str) -> np.ndarray:
@@ -200,6 +211,30 @@ def winners(session: dict[str, Any], rule: Sequence[Any], A: np.ndarray) -> list
     else:
         score = -probabilities(session, rule, A)
     return np.asarray(session["candidates"], dtype=object)[np.argmin(score, axis=1)].tolist()
+
+
+def winners_grid(session: dict[str, Any], grid: Sequence[Sequence[Any]], A: np.ndarray) -> list[list[str]]:
+    """`winners(session, rule, A)` for every rule of `grid`, in grid order: the HMM rules of one Erlang shape are
+    filtered together (`hmm_filter_batch`), each rule's evidence computed once."""
+    names = np.asarray(session["candidates"], dtype=object)
+    out: list[list[str]] = [[] for _ in grid]
+    evidence: dict[str, np.ndarray] = {}
+    by_shape: dict[int, list[int]] = {}
+    for i, (name, param) in enumerate(grid):
+        shape = parse_rule(name).shape
+        if shape is None:
+            out[i] = winners(session, (name, param), A)
+        else:
+            by_shape.setdefault(shape, []).append(i)
+            if name not in evidence:
+                evidence[name] = _evidence(session, name)
+    frames = np.asarray(session["frames"])
+    for shape, rows in by_shape.items():
+        ll = np.stack([-float(grid[i][1]) * evidence[grid[i][0]] for i in rows])
+        prob = hmm_filter_batch(ll, frames, A, shape)
+        for j, i in enumerate(rows):
+            out[i] = names[np.argmin(-prob[j], axis=1)].tolist()
+    return out
 
 
 def accuracy(sessions: Sequence[dict[str, Any]], labels: Sequence[str], predicted: Sequence[Sequence[str]]
