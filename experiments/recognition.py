@@ -223,19 +223,26 @@ def motor_covariance(pair: Any) -> np.ndarray:
     return cov
 
 
-def compete_stream(pairs: dict[str, Any], candidates: Sequence[tuple[str, str, str]], stream: dict[str, Any]
+def compete_stream(pairs: dict[str, Any], candidates: Sequence[tuple[str, str, str]], stream: dict[str, Any],
+                   cache: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] | None = None
                    ) -> tuple[np.ndarray, np.ndarray]:
     """(n, p) raw Mahalanobis errors of every candidate (name, action, object) simulated on its object's transitions
     of `stream`, and (n, p) the Mahalanobis errors of its inverse model's command M* from the observed M(t−1), in
-    units of the inverse's training residuals (`motor_covariance`)."""
+    units of the inverse's training residuals (`motor_covariance`).
+
+    `cache`: (action, object) -> the two (n,) error columns, filled and reused across calls on the same `pairs`
+    and `stream` (the 4- and 6-class candidates share four pairs × objects; a k-NN simulation is not cheap)."""
+    cache = {} if cache is None else cache
     state, motor = [], []
     for _, a, o in candidates:
-        tr = stream["transitions"][o]
-        sim = pairs[a].simulate_transitions(tr)
-        d = sim.motor - np.asarray(tr.motor_prev, np.float64)
-        vi = np.linalg.inv(motor_covariance(pairs[a]))
-        state.append(sim.error)
-        motor.append(np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", d, vi, d), 0.0)))
+        if (a, o) not in cache:
+            tr = stream["transitions"][o]
+            sim = pairs[a].simulate_transitions(tr)
+            d = sim.motor - np.asarray(tr.motor_prev, np.float64)
+            vi = np.linalg.inv(motor_covariance(pairs[a]))
+            cache[a, o] = (sim.error, np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", d, vi, d), 0.0)))
+        state.append(cache[a, o][0])
+        motor.append(cache[a, o][1])
     return np.column_stack(state), np.column_stack(motor)
 
 

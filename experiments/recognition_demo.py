@@ -194,11 +194,12 @@ def simulate(cfg: Config, ds: Any, models: Path, files: list[str], what: str) ->
     for name in backends(cfg):
         pairs = {a: load_pair(models / name / f"{a}-{OBJECTS[0]}") for a in (*ACTIONS, EXTENSION)}
         out[name] = {}
+        caches: list[dict[Any, Any]] = [{} for _ in files]  # per session: the class sets share pairs × objects
         for key, classes in CLASS_SETS.items():
             candidates = [(c, *c.split("-", 1)) for c in classes]
             sessions = []
             for i, (f, stream) in enumerate(zip(files, streams)):
-                errors = G.compete_stream(pairs, candidates, stream)
+                errors = G.compete_stream(pairs, candidates, stream, caches[i])
                 moving = np.linalg.norm(stream["transitions"][OBJECTS[0]].motor_prev, axis=1) >= cfg.rest_m_s
                 sessions.append(G.session_result(f"{what} session {i + 1}", f, stream, errors, candidates, "target",
                                                  pairs, moving))

@@ -214,9 +214,11 @@ def run(run: Run, cfg: Config) -> Outcome:
         s["predicted"] = S.winners(s, rule, q)
     sc = G.score(sessions, ACTIONS, fps)
     acc = sc["confusion"]["accuracy"]
+    grid = [(r, b["param"]) for r, b in val["best_of_rule"].items()]
+    won = [S.winners_grid(s, grid, q) for s in sessions]
     beside = {r: {"param": b["param"], "validation": b["accuracy"],
-                  "test": S.accuracy(sessions, ACTIONS, [S.winners(s, (r, b["param"]), q) for s in sessions])}
-              for r, b in val["best_of_rule"].items()}
+                  "test": S.accuracy(sessions, ACTIONS, [w[i] for w in won])}
+              for i, (r, b) in enumerate(val["best_of_rule"].items())}
     train_frames = S.class_frames(ds.segments.to_pandas(), [G.session_id(ds, f) for f in rec["files"]["train"]],
                                   ACTIONS, by_target=False)
     base = S.baselines(train_frames, sessions, ACTIONS)
