@@ -150,3 +150,90 @@ def test_motor_evidence_adds_the_inverses_command_error():
     assert S.winners(s, ("hmm4-loglik+motor", 1.0), A)[-1] == "b"
     # the evidence by hand: ½ e² + ½ log det Σ + ½ e_M² + ½ log det Σ_M
     np.testing.assert_allclose(S._evidence(s, "loglik+motor")[0], [0.5 + 0 + 4.5 + 0, 0.72 + 0.125 + 0.5])
+
+
+def _one_setting_filter(nll, frames, A, beta):
+    """The filter of one setting as it was written before the batch (geometric durations): one row-vector product
+    per frame."""
+    n, p = nll.shape
+    out = np.empty((n, p))
+    alpha = np.full(p, 1.0 / p)
+    gaps = np.r_[1, np.diff(frames)]
+    for t in range(n):
+        a = np.log(np.maximum(alpha @ np.linalg.matrix_power(A, int(gaps[t])), 1e-300)) - beta * nll[t]
+        a = np.exp(a - a.max())
+        alpha = a / a.sum()
+        out[t] = alpha
+    return out
+
+
+def test_batched_filter_is_bit_identical_to_one_filter_per_setting():
+    # Bit for bit, not approximately: the validate stage's winners (and results.json) must not move by a tie
+    # broken differently when the settings are filtered together.
+    rng = np.random.default_rng(11)
+    n, p = 400, 3
+    frames = np.cumsum(rng.integers(1, 4, n))
+    nll = rng.gamma(2.0, 3.0, (n, p)) + 6.0 * np.eye(p)[rng.integers(0, p, n)]
+    A = S.transition_matrix(["a", "b", "c"], {"a": 40.0, "b": 25.0, "c": 60.0},
+                            {"a": {"b": 3, "c": 1}, "b": {"a": 2}, "c": {"a": 1, "b": 4}})
+    betas = (0.01, 0.1, 1.0, 3.0)
+    got = S.hmm_filter_batch(np.stack([-b * nll for b in betas]), frames, A, 1)
+    assert got.shape == (len(betas), n, p)
+    for j, b in enumerate(betas):
+        want = _one_setting_filter(nll, frames, A, b)
+        assert np.array_equal(got[j], want)
+        assert np.array_equal(S.hmm_filter(nll, frames, A, b), want)
+    # Erlang stages: each row of the batch is the one-setting filter of that row
+    got4 = S.hmm_filter_batch(np.stack([-b * nll for b in betas]), frames, A, 4)
+    for j, b in enumerate(betas):
+        assert np.array_equal(got4[j], S.hmm_filter(nll, frames, A, b, 4))
+        np.testing.assert_allclose(got4[j].sum(axis=1), 1.0, rtol=1e-12)
+
+
+def test_winners_grid_equals_the_winners_rule_by_rule():
+    rng = np.random.default_rng(5)
+    n, names = 300, ["a", "b", "c"]
+    true = np.repeat(rng.integers(0, 3, n // 30), 30)
+    e = rng.gamma(2.0, 1.0, (n, 3)) + 2.0 * (np.arange(3)[None, :] != true[:, None])
+    em = rng.gamma(2.0, 1.0, (n, 3))
+    s = {"candidates": names, "errors": {c: e[:, j].tolist() for j, c in enumerate(names)},
+         "errors_motor": {c: em[:, j].tolist() for j, c in enumerate(names)},
+         "logdet": {"a": 0.5, "b": -0.3, "c": 0.1}, "logdet_motor": {"a": 0.0, "b": 0.2, "c": -0.4},
+         "moving": (rng.random(n) > 0.2).tolist(), "frames": np.cumsum(rng.integers(1, 3, n)).tolist()}
+    A = S.transition_matrix(names, {c: 30.0 for c in names}, {})
+    grid = S.rule_grid((1, 5), (0.1, 1.0), S.WINDOW_RULES + S.hmm_rules((1, 4)))
+    assert len(grid) == 3 * 2 + 16 * 2
+    got = S.winners_grid(s, grid, A)
+    assert got == [S.winners(s, tuple(r), A) for r in grid]
+    # not all alike: the grid's settings do disagree somewhere, so the comparison above says something
+    assert len({tuple(w) for w in got}) > 3
+
+
+def test_compete_stream_simulates_each_pair_and_object_once_with_a_cache():
+    from types import SimpleNamespace
+
+    from sensorimotor.experiments.recognition import compete_stream
+
+    rng = np.random.default_rng(2)
+    calls = []
+
+    def pair(name, shift):
+        def simulate(tr):
+            calls.append((name, tr.tag))
+            return SimpleNamespace(error=np.abs(tr.motor_prev[:, 0]) + shift, motor=tr.motor_prev + shift)
+        return SimpleNamespace(simulate_transitions=simulate, name=name, spec=SimpleNamespace(motor_dim=2),
+                               info={"motor_covariance": [[4.0, 0.0], [0.0, 1.0]]})
+
+    pairs = {"x": pair("x", 1.0), "y": pair("y", 2.0)}
+    stream = {"transitions": {o: SimpleNamespace(tag=o, motor_prev=rng.normal(size=(6, 2))) for o in ("o1", "o2")}}
+    four = [(f"{a}-{o}", a, o) for a in ("x", "y") for o in ("o1", "o2")]
+    cache: dict = {}
+    s4, m4 = compete_stream(pairs, four, stream, cache)
+    s2, m2 = compete_stream(pairs, four[::-1][:2], stream, cache)  # a subset, reversed: all from the cache
+    assert len(calls) == 4 and sorted(calls) == sorted((a, o) for _, a, o in four)
+    fresh = compete_stream(pairs, four, stream)
+    assert np.array_equal(s4, fresh[0]) and np.array_equal(m4, fresh[1])
+    assert np.array_equal(s2, s4[:, [3, 2]]) and np.array_equal(m2, m4[:, [3, 2]])
+    # the motor error: M* − M(t−1) = shift, in units of diag(4, 1)
+    np.testing.assert_allclose(m4[:, 0], np.sqrt(1.0 / 4 + 1.0))
+    np.testing.assert_allclose(m4[:, 2], np.sqrt(4.0 / 4 + 4.0))
