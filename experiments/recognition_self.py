@@ -138,9 +138,15 @@ def train(run: Run, cfg: Config, dataset: Path, files: list[str]) -> list[dict[s
                  {OBJECT: a}) for w in cfg.widths for a in ACTIONS]
 
     def make(folder: Path) -> list[dict[str, Any]]:
-        infos = run.map(G.train_pair, items(folder), "training pairs",
-                        info=lambda r: f"{r['topology_forward']} {r['action']}")
-        return [{"width": w, **i} for w, i in zip([w for w in cfg.widths for _ in ACTIONS], infos)]
+        # The widest pairs first (an epoch costs more the wider the layer): a slow fit left for last keeps one
+        # core busy alone. Each fit is seeded on its own, so the order changes no result; infos in config order.
+        widths = [w for w in cfg.widths for _ in ACTIONS]
+        order = sorted(range(len(widths)), key=lambda i: -widths[i])
+        todo = items(folder)
+        done = run.map(G.train_pair, [todo[i] for i in order], "training pairs",
+                       info=lambda r: f"{r['topology_forward']} {r['action']}")
+        infos = dict(zip(order, done))
+        return [{"width": widths[i], **infos[i]} for i in range(len(widths))]
 
     params = {"samples": cfg.samples, "mlp": cfg.mlp, "widths": cfg.widths, "files": files, "state": STATE,
               "motor": MOTOR, "motor_covariance": True}
