@@ -94,9 +94,11 @@ def _child(kind: str, bag: str, out: str) -> dict:
         reader.bulk_runs = True  # as read_bag reads: a topic's bulk rows of one batch at once
         frames = sum(1 for _ in reader.messages())
         extra["decode"] = _since(t0)
-        t0 = _clock()
+        # collect: read_bag's own work, timed directly in the same pass (the time outside the reader's message
+        # iterator, on this thread): the difference of two passes went negative with their noise.
+        outside = _outside_messages(SessionReader)
         read_bag(Path(bag), mapping, joints=("joint1", "joint2"))
-        extra["collect"] = _since(t0)
+        extra["collect"] = tuple(outside)
         t0 = _clock()
         bag_sha256(Path(bag), mapping)
         extra["hash"] = _since(t0)
@@ -120,6 +122,31 @@ def _child(kind: str, bag: str, out: str) -> dict:
     wall, cpu = _since(t0)
     return {"seconds": wall, "cpu": cpu, "frames": frames,
             "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, **extra}
+
+
+def _outside_messages(reader_cls: type) -> list[float]:
+    """[wall, thread CPU] seconds the calling thread spends outside `reader_cls.messages()`'s iterators, between
+    their first and last message (patches `messages` for the rest of this child process)."""
+    spent = [0.0, 0.0]
+    inner = reader_cls.messages
+
+    def messages(self):
+        it = inner(self)
+        last = None
+        while True:
+            t = (time.perf_counter(), time.thread_time())
+            if last is not None:  # the consumer's time since the message before
+                spent[0] += t[0] - last[0]
+                spent[1] += t[1] - last[1]
+            try:
+                m = next(it)
+            except StopIteration:
+                return
+            last = (time.perf_counter(), time.thread_time())
+            yield m
+
+    reader_cls.messages = messages
+    return spent
 
 
 def write_large_bag(path: Path, size_mb: float, filler_kb: int = 0, zstd: bool = False) -> tuple[Path, float]:
@@ -219,15 +246,16 @@ def write_large_bag(path: Path, size_mb: float, filler_kb: int = 0, zstd: bool =
 def _parts(ours: dict, passes: dict) -> dict[str, list[float]]:
     """The import by stage, [wall, cpu] s, from the stage passes (each doing more than the one before) and the
     import's own total and Parquet write time: read (the file's bytes), decompress (inflate + CRC), record walk,
-    decode (bulk CDR + runs), collect (samples into columns), hash (the bag's content sha256), write (pyarrow),
+    decode (bulk CDR + runs), collect (samples into columns: `read_bag`'s time outside the reader's iterator, measured
+    directly in its own pass, never negative), hash (the bag's content sha256), write (pyarrow),
     compute (the rest: resampling, kinematics, columns, stats, commit, imports)."""
     read, inflate, walk, decode, collect, hashed = (passes[k] for k in ("read", "inflate", "walk", "decode",
                                                                         "collect", "hash"))
     parts = {"read": list(read), "decompress": [inflate[i] - read[i] for i in (0, 1)],
              "record walk": [walk[i] - inflate[i] for i in (0, 1)],
-             "decode": [decode[i] - walk[i] for i in (0, 1)], "collect": [collect[i] - decode[i] for i in (0, 1)],
+             "decode": [decode[i] - walk[i] for i in (0, 1)], "collect": list(collect),
              "hash": list(hashed), "write": [ours["write"], ours["write_cpu"]]}
-    parts["compute"] = [(ours["seconds"], ours["cpu"])[i] - collect[i] - hashed[i] - parts["write"][i]
+    parts["compute"] = [(ours["seconds"], ours["cpu"])[i] - decode[i] - collect[i] - hashed[i] - parts["write"][i]
                         for i in (0, 1)]
     return parts
 

@@ -37,6 +37,17 @@ def check_jobs(jobs: int | None) -> None:
         raise UsageError(f"invalid --jobs {jobs}: use a positive number of workers, or 0 for one per CPU")
 
 
+#: set in each worker process to the number of workers: how many recordings may run at once (a recording
+#: then keeps its log's compression on its own thread when no core is free for a second one)
+WORKERS_ENV = "SENSORIMOTOR_WORKERS"
+
+
+def _worker_init(parent: int, workers: int) -> None:
+    """Worker initialiser: the workers' count in `SENSORIMOTOR_WORKERS`, and `_die_with_parent`."""
+    os.environ[WORKERS_ENV] = str(workers)
+    _die_with_parent(parent)
+
+
 def _die_with_parent(parent: int) -> None:
     """Worker initialiser: on Linux, a worker gets SIGKILL when its parent dies (`PR_SET_PDEATHSIG`), so a
     killed command leaves no orphans that go on writing its outputs."""
@@ -75,8 +86,9 @@ class LocalEngine:
             for item in items:
                 yield fn(item)
             return
-        with ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), initializer=_die_with_parent,
-                                 initargs=(os.getpid(),)) as pool:
+        workers = min(self.jobs, len(items))
+        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
+                                 initargs=(os.getpid(), workers)) as pool:
             # Executor.map keeps the input order.
             yield from pool.map(fn, items)
 

@@ -158,6 +158,7 @@ class BabblingBehaviour:
         q0 = world.rest_pose()
         q0[arm_idx] = resolved.start
         self.targets = q0.copy()
+        self._last, self._action = None, Action(self.targets)
         max_speed = np.full(len(world.joints), resolved.params.max_speed)
         max_speed[[world.index(j) for j in HEAD_JOINTS]] = HEAD_MAX_SPEED
         self.fps = cfg.fps
@@ -182,6 +183,7 @@ class BabblingBehaviour:
         q0 = world.rest_pose()
         q0[idx] = resolved.start
         self.targets = q0.copy()
+        self._last, self._action = None, Action(self.targets)
         self.fps = cfg.fps
         marker = robot.spec.markers[0]
         babble = resolved.to_dict() | {"max_speed": list(robot.spec.max_speed)}
@@ -212,5 +214,10 @@ class BabblingBehaviour:
             row = self.effector_row
             self.babbler.observe(obs.xyz[row] if obs.detected[row] else None)  # type: ignore[union-attr]
         # frame / fps, not t: the babbler's period grid is compared on the same floats as always.
-        self.targets[self._arm_slot] = self.babbler.update(frame / self.fps)
-        return Action(self.targets)
+        target = self.babbler.update(frame / self.fps)
+        # A plain babbler's target is a new array when it changes (about once a second): copied into the
+        # targets then, and the one Action (holding `targets` itself) returned every frame.
+        if target is not self._last or self.effector_row is not None:
+            self.targets[self._arm_slot] = target
+            self._last = target
+        return self._action

@@ -11,6 +11,11 @@ and the log writer calls it before anything that can finalize a chunk or write o
 fills the chunk, the metadata and the summary at `close`). A failure of the worker (a full disk) is kept and
 raised by the next `submit` or `wait` as `RecordingError`.
 
+A worker thread only pays when a core is free for it: it costs ≈ 8 % more CPU in all (caches, hand-overs), and
+when every core already runs a recording (`experiment run all --jobs 2` on 2 cores) it only adds that cost.
+`threaded=False` runs the same jobs inline, on the caller's thread, the bytes the same; `use_thread` is the rule
+(`SENSORIMOTOR_WORKERS`, set by the parallel engine in its workers: recordings running at once on this machine).
+
 Like `_ChunkAppender`, this reaches into mcap 1.6.0's writer (pinned); `ChunkWorker.attach` gives `None`
 when those internals are not there, and the writer flushes synchronously.
 """
@@ -30,27 +35,47 @@ from mcap.opcode import Opcode
 from mcap.records import ChunkIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
+from sensorimotor.engine import WORKERS_ENV  # recordings at once: set in the parallel engine's workers
 from sensorimotor.errors import RecordingError
 
 # A chunk record up to its data: opcode, record length, message start and end time, uncompressed size and CRC,
 # the compression's name (length-prefixed: always "zstd" here), the data's length.
 _CHUNK_HEAD = struct.Struct("<BQQQQII4sQ")
 
+def use_thread(cores: int | None = None, workers: int | None = None) -> bool:
+    """Whether a recording gets a chunk worker thread: only when a core is free beyond one per recording running
+    at once. `cores`: the CPUs this process may use (default: its affinity); `workers`: recordings at once
+    (default: `SENSORIMOTOR_WORKERS`, 1 when unset or not a positive integer)."""
+    import os
+
+    if cores is None:
+        try:
+            cores = len(os.sched_getaffinity(0))
+        except AttributeError:  # not on Linux
+            cores = os.cpu_count() or 1
+    if workers is None:
+        text = os.environ.get(WORKERS_ENV, "")
+        workers = int(text) if text.isdigit() and int(text) > 0 else 1
+    return cores > workers
+
+
 #: chunks queued at most (each ~60 KB for the Nao at 25 fps); `submit` blocks beyond, bounding memory.
 MAX_PENDING = 8
 
 
 class ChunkWorker:
-    """The chunk flushes of one `Writer` on one worker thread (started at the first chunk).
+    """The chunk flushes of one `Writer` on one worker thread (started at the first chunk), or inline.
 
     Args:
         w: a chunked writer with zstd compression, started (header written) and with nothing buffered.
         stream: the file `w` writes to.
         path: the file's name, for error messages.
+        threaded: run the jobs on a worker thread (False: inline, in `run`, on the caller's thread).
     """
 
-    def __init__(self, w: Writer, stream: Any, path: str):
+    def __init__(self, w: Writer, stream: Any, path: str, threaded: bool = True):
         self._w, self._stream, self._path = w, stream, path
+        self.threaded = threaded
         if w._Writer__chunk_builder is None or w._Writer__compression != CompressionType.ZSTD:  # type: ignore[attr-defined]
             raise AttributeError("unchunked or not zstd")
         self._stats = w._Writer__statistics  # type: ignore[attr-defined]
@@ -67,9 +92,9 @@ class ChunkWorker:
         self._zstd = zstandard.ZstdCompressor(level=3)
 
     @classmethod
-    def attach(cls, w: Writer, stream: Any, path: str) -> ChunkWorker | None:
+    def attach(cls, w: Writer, stream: Any, path: str, threaded: bool = True) -> ChunkWorker | None:
         try:
-            return cls(w, stream, path)
+            return cls(w, stream, path, threaded)
         except AttributeError:
             return None
 
@@ -82,6 +107,13 @@ class ChunkWorker:
         """Queue `job` for the worker thread, which runs the jobs in order (e.g. appending a second of frames to
         the open chunk: the writer is then the worker's until `wait` returns)."""
         self._raise()
+        if not self.threaded:
+            try:
+                job()
+            except Exception as exc:  # as the thread does: kept, and reported as one line
+                self._error = exc
+                self._raise()
+            return
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="mcap-chunks", daemon=True)
             self._thread.start()

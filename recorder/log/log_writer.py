@@ -38,7 +38,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from sensorimotor.errors import RecordingError
 from sensorimotor.recorder.log import schemas as S
 from sensorimotor.recorder.log.metadata import SessionEnd
-from sensorimotor.recorder.log.chunk_worker import ChunkWorker
+from sensorimotor.recorder.log.chunk_worker import ChunkWorker, use_thread
 from sensorimotor.recorder.log.frame_records import FrameBatch, FrameRecords
 
 _FRAME_TOPICS = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
@@ -208,13 +208,16 @@ class SessionLog:
         fast: append the per-frame messages to the open chunk directly, and compress and write the chunks on a
             worker thread (`chunk_worker`) (False: through `add_message` and `Writer.flush`; the file is the
             same byte for byte).
+        thread: encode, compress and write each second of frames on the chunk worker's thread (False: the same
+            work inline, on the recording's thread; None: `chunk_worker.use_thread`, a thread only when a core
+            is free for it). The file is the same byte for byte.
     """
 
     def __init__(self, path: Path, *, metadata: dict[str, str], mjcf: str, urdf: str,
                  frames: Sequence[tuple[str, str]], joints: Sequence[str], markers: Sequence[str],
                  flush_every: int, chunk_size: int = 4 << 20, fast: bool = True, images: bool = False,
                  poses: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
-                 pose_state_size: int = 0):
+                 pose_state_size: int = 0, thread: bool | None = None):
         self.path = Path(path)
         self.flush_every = max(1, int(flush_every))
         self.frames_written = 0
@@ -258,7 +261,9 @@ class SessionLog:
         self._poses = poses
         self._batch = FrameBatch(self._records, self.flush_every, poses, pose_state_size) \
             if self._append is not None else None
-        self._worker = ChunkWorker.attach(w, self._stream, str(self.path)) if fast else None
+        if thread is None:
+            thread = use_thread()
+        self._worker = ChunkWorker.attach(w, self._stream, str(self.path), thread) if fast else None
         # With a worker, the frames go into the chunk on the worker's thread, after every chunk queued before
         # them: nothing is pending when one of them fills the chunk.
 

@@ -122,13 +122,16 @@ def _metadata(cfg: SessionConfig, setup: Setup, world: World, camera: Camera,
 
 def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Callable[[Any], Behaviour]] | None = None,
            progress: Callable[[Progress], None] | None = None, stop: Callable[[], bool] | None = None,
-           progress_every: int = 25, images: ImageConfig | None = None) -> RecordSummary:
+           progress_every: int = 25, images: ImageConfig | None = None,
+           chunk_thread: bool | None = None) -> RecordSummary:
     """Record a session of kind `cfg.kind` to `path` (MCAP). Ends early, cleanly, when `stop()` returns True.
 
     Args:
         cfg: the session's config (its kind's dataclass: `BabbleConfig`, `TeachConfig`, `TrajectoryConfig`).
         registry: kind -> behaviour factory (default: `registry.BEHAVIOURS`, every kind the recorder knows).
         images: camera images on `/camera/image` at `images.rate` Hz (None: none; `camera` module).
+        chunk_thread: encode and compress the log on a second thread (None: only when a core is free for it,
+            `chunk_worker.use_thread`; the file is the same either way).
 
     Raises:
         UsageError: invalid config or an unknown kind (the message lists the kinds).
@@ -188,7 +191,7 @@ def record(cfg: SessionConfig, path: Path | str, *, registry: Mapping[str, Calla
     log = SessionLog(Path(path), metadata=meta.encode(), mjcf=world.mjcf, urdf=urdf_from_model(m, robot_name),
                      frames=frames, joints=world.joints, markers=world.marker_ids, flush_every=cfg.fps,
                      images=shoot is not None, poses=world.local_poses_many if batched_poses else None,
-                     pose_state_size=len(world.local_pose_state()) if batched_poses else 0)
+                     pose_state_size=len(world.local_pose_state()) if batched_poses else 0, thread=chunk_thread)
     if hasattr(behaviour, "attach_log"):  # a behaviour with topics of its own (attention: /attention/saliency)
         behaviour.attach_log(log)
     qpos_adr, dof_adr, actuator = world.joint_qpos, world.joint_dof, world.actuator

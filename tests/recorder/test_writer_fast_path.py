@@ -19,6 +19,8 @@ from hypothesis.extra import numpy as hnp
 
 from sensorimotor.recorder.log import schemas as S
 from sensorimotor.errors import RecordingError
+from sensorimotor.engine import WORKERS_ENV
+from sensorimotor.recorder.log.chunk_worker import use_thread
 from sensorimotor.recorder.log.frame_records import FrameBatch, FrameRecords
 from sensorimotor.recorder.log.log_writer import SessionLog
 from sensorimotor.recorder.log.metadata import SessionEnd
@@ -193,13 +195,15 @@ def test_varint_matches_protobuf():
         assert msg.SerializeToString() == b"\x18" + varint(n)
 
 
-def _write(path, fast: bool, n: int = 80, chunk_size: int = 6000) -> None:
+def _write(path, fast: bool, n: int = 80, chunk_size: int = 6000, thread: bool | None = None) -> None:
     rng = np.random.default_rng(5)
     frames = [("world", "torso"), ("torso", "LHand")]
     log = SessionLog(path, metadata={"kind": "x"}, mjcf="<mujoco/>", urdf="<robot/>", frames=frames,
                      joints=("a", "b"), markers=("m1", "m2"), flush_every=25, chunk_size=chunk_size, fast=fast,
                      images=True, poses=lambda s: (s[:, :6].reshape(-1, 2, 3), s[:, 6:].reshape(-1, 2, 4)),
-                     pose_state_size=14)
+                     pose_state_size=14, thread=thread)
+    if fast and thread is not None:
+        assert log._worker.threaded is thread
     for i in range(n):
         det = rng.random(2) < 0.5
         state = rng.normal(size=14)
@@ -222,9 +226,48 @@ def test_appending_frames_to_the_chunk_writes_the_same_file_as_add_message(tmp_p
     """The fast path (frames batched a second at a time, appended straight into the chunk, chunks compressed
     and written on a worker thread) against `Writer.add_message` and `Writer.flush` of each message. A small
     chunk size makes chunks fill up inside frames and batches too (the finaliser runs after every message)."""
-    _write(tmp_path / "fast.mcap", fast=True, chunk_size=chunk_size)
+    _write(tmp_path / "fast.mcap", fast=True, chunk_size=chunk_size, thread=True)
+    _write(tmp_path / "inline.mcap", fast=True, chunk_size=chunk_size, thread=False)
     _write(tmp_path / "slow.mcap", fast=False, chunk_size=chunk_size)
-    assert (tmp_path / "fast.mcap").read_bytes() == (tmp_path / "slow.mcap").read_bytes()
+    slow = (tmp_path / "slow.mcap").read_bytes()
+    assert (tmp_path / "fast.mcap").read_bytes() == slow
+    assert (tmp_path / "inline.mcap").read_bytes() == slow  # the worker's jobs on the recording's thread
+
+
+@pytest.mark.parametrize("cores, workers, env, thread", [
+    (2, None, None, True), (2, None, "1", True), (2, None, "2", False), (4, None, "2", True), (1, None, None, False),
+    (2, 2, "1", False), (2, None, "x", True), (2, None, "0", True)])
+def test_a_worker_thread_only_when_a_core_is_free_beyond_one_per_recording(monkeypatch, cores, workers, env, thread):
+    if env is None:
+        monkeypatch.delenv(WORKERS_ENV, raising=False)
+    else:
+        monkeypatch.setenv(WORKERS_ENV, env)
+    assert use_thread(cores, workers) is thread
+
+
+def _workers_env(_: int) -> str | None:
+    import os
+
+    return os.environ.get(WORKERS_ENV)
+
+
+def test_the_local_engine_tells_its_workers_how_many_run_at_once(monkeypatch):
+    from sensorimotor.engine import LocalEngine
+
+    monkeypatch.delenv(WORKERS_ENV, raising=False)
+    assert list(LocalEngine(2).map(_workers_env, [0, 1, 2])) == ["2", "2", "2"]
+    assert list(LocalEngine(4).map(_workers_env, [0, 1])) == ["2", "2"]  # two items: two workers
+    assert list(LocalEngine(1).map(_workers_env, [0, 1])) == [None, None]  # in this process, alone
+
+
+def test_with_two_recordings_per_two_cores_the_log_is_written_inline(tmp_path, monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0, 1})
+    log = SessionLog(tmp_path / "x.mcap", metadata={"kind": "x"}, mjcf="<mujoco/>", urdf="<robot/>",
+                     frames=[("world", "torso")], joints=("a",), markers=("m",), flush_every=5)
+    assert log._worker is not None and not log._worker.threaded
+    log.close(SessionEnd(False, 0, 0.0, 0))
+    assert log._worker._thread is None
 
 
 class _FullDisk:
@@ -238,17 +281,24 @@ class _FullDisk:
         pass
 
 
-def test_a_failure_of_the_chunk_worker_is_raised_on_the_recording_thread_as_one_line(tmp_path):
+@pytest.mark.parametrize("thread", [True, False])
+def test_a_failure_of_the_chunk_worker_is_raised_on_the_recording_thread_as_one_line(tmp_path, thread):
     log = SessionLog(tmp_path / "full.mcap", metadata={"kind": "x"}, mjcf="<mujoco/>", urdf="<robot/>",
-                     frames=[("world", "torso")], joints=("a",), markers=("m",), flush_every=5)
-    assert log._worker is not None
+                     frames=[("world", "torso")], joints=("a",), markers=("m",), flush_every=5, thread=thread)
+    assert log._worker is not None and log._worker.threaded is thread
     log._worker._stream = _FullDisk()  # the worker's writes fail as on a full disk
-    for i in range(5):
+    for i in range(5 if thread else 4):  # inline, the fifth frame's flush raises at once
         log.write_frame(i, i * 40_000_000, trans=np.zeros((1, 3)), quat=np.zeros((1, 4)), q=np.zeros(1),
                         qd=np.zeros(1), effort=np.zeros(1), command=None, detected=np.zeros(1, bool),
                         in_image=np.zeros(1, bool), uv=np.zeros((1, 2)), xyz=np.zeros((1, 3)),
                         xyz_true=np.zeros((1, 3)))
     with pytest.raises(RecordingError, match="cannot write .*full.mcap.*No space left on device"):
-        log.wait()
+        if thread:
+            log.wait()
+        else:
+            log.write_frame(4, 4 * 40_000_000, trans=np.zeros((1, 3)), quat=np.zeros((1, 4)), q=np.zeros(1),
+                            qd=np.zeros(1), effort=np.zeros(1), command=None, detected=np.zeros(1, bool),
+                            in_image=np.zeros(1, bool), uv=np.zeros((1, 2)), xyz=np.zeros((1, 3)),
+                            xyz_true=np.zeros((1, 3)))
     with pytest.raises(RecordingError, match="No space left on device"):
         log.close(SessionEnd(False, 5, 0.2, 0))
