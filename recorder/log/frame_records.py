@@ -191,6 +191,10 @@ class FrameRecords:
         return c.out, c.offsets
 
 
+def _nothing() -> None:
+    pass
+
+
 @dataclass
 class _Held:
     """One batch's buffers: a float64 row per frame of [doubles | flags (0 or 1) | pose state], filled by one
@@ -286,8 +290,13 @@ class FrameBatch:
         finally:
             self.recycle(held)
 
-    def encode(self, held: _Held) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
-        """`drain`'s result for taken frames (`take`)."""
+    def encode(self, held: _Held, pause: Callable[[], None] | None = None,
+               ) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
+        """`drain`'s result for taken frames (`take`). `pause` is called between the steps (on a worker thread:
+        `time.sleep(0)`, which lets a thread waiting for the GIL have it there rather than up to the interpreter's
+        switch interval later)."""
+        if pause is None:
+            pause = _nothing
         frames = held.frames
         if not frames:
             return b"", []
@@ -299,6 +308,7 @@ class FrameBatch:
             trans, quat = self._poses(buf[rows, nd + 2 * nm:])  # type: ignore[misc]
             n = len(stated)
             buf[rows, :self._n_pose] = np.concatenate((trans.reshape(n, -1), quat.reshape(n, -1)), axis=1)
+            pause()
         detected = (buf[:len(frames), nd:nd + nm] != 0).tobytes()
         groups: dict[tuple, list[int]] = {}
         ints: list[bytes] = []
@@ -306,6 +316,7 @@ class FrameBatch:
             ts, fr = timestamp(t_ns), varint(int(frame))
             groups.setdefault((len(ts), len(fr), commanded, detected[i * nm:(i + 1) * nm]), []).append(i)
             ints.append(_SEQ_TIME.pack(seq, t_ns) + ts + fr)
+        pause()
         rows: list[Any] = [None] * len(frames)
         layout: list[_Compiled] = [None] * len(frames)  # type: ignore[list-item]
         flags_at, ints_at = r._flags_at, r._ints_at
@@ -322,6 +333,7 @@ class FrameBatch:
             out = pool.take(c.gather, axis=1)
             for i, row in zip(members, out):
                 rows[i], layout[i] = row, c
+            pause()
         data = b"".join(rows)
         placed, at = [], 0
         for (_, t_ns, _, _), c in zip(frames, layout):

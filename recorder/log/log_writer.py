@@ -15,6 +15,7 @@ chunk, compressed and written on the chunk worker's thread (`chunk_worker`), in 
 from __future__ import annotations
 
 import struct
+import time
 from collections.abc import Callable, Sequence
 from itertools import chain
 from pathlib import Path
@@ -50,6 +51,10 @@ def ros2_string_cdr(text: str) -> bytes:
     """A ROS 2 `std_msgs/msg/String` in CDR (little-endian encapsulation, length including the NUL)."""
     data = text.encode()
     return b"\x00\x01\x00\x00" + struct.pack("<I", len(data) + 1) + data + b"\x00"
+
+
+def _pause() -> None:
+    time.sleep(0)  # releases the GIL: a thread waiting for it takes it now
 
 
 def _set_stamp(stamp: Any, t_ns: int) -> None:
@@ -335,12 +340,20 @@ class SessionLog:
             return
         held = batch.take()
         worker = self._worker
+        # On a thread of its own, the worker gives the GIL up between the steps of its job (`time.sleep(0)`):
+        # the recording's thread, back from the physics, would otherwise wait for it up to the switch interval
+        # (5 ms) while the worker runs a second of frames' Python.
+        pause = _pause if worker.threaded else None
 
         def append() -> None:  # on the worker
-            data, frames = batch.encode(held)
+            data, frames = batch.encode(held, pause)
             batch.recycle(held)
+            if pause is not None:
+                pause()
             self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
             if then_flush:
+                if pause is not None:
+                    pause()
                 worker.flush_now()
 
         worker.run(append)

@@ -75,7 +75,7 @@ class GazeController:
                 replace the parts' geometric stand-in when given (camera images on).
         """
         c = self.config
-        yaw, pitch = float(head[0]), float(head[1])
+        yaw, pitch = head.tolist() if isinstance(head, np.ndarray) else (float(head[0]), float(head[1]))
         ph = self._prev_head
         still = ph is not None and abs(yaw - ph[0]) < c.still_rad and abs(pitch - ph[1]) < c.still_rad
         self._prev_head = (yaw, pitch)

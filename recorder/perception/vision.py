@@ -17,7 +17,7 @@ import numpy as np
 
 from sensorimotor.recorder.world.nao import CAMERA_FOV_V_DEG, CAMERA_HEIGHT, CAMERA_WIDTH
 from sensorimotor.recorder.world.parts import INVISIBLE_GROUP
-from sensorimotor.recorder.world.world import World
+from sensorimotor.recorder.world.world import World, _as_slice
 
 
 #: geometric: projection of the marker geometry (the default); aruco: rendered ArUco plates and OpenCV (`aruco`).
@@ -97,9 +97,13 @@ class Camera:
         self.config = config or VisionConfig()
         c = self.config
         self.intrinsics = Intrinsics.from_fov(c.width, c.height, c.fov_v_deg)
-        self._cos_facing = math.cos(math.radians(c.max_facing_deg))
         self._sites = np.array([mk.site for mk in world.markers])
         self._site_list = self._sites.tolist()
+        # The markers' sites as a slice where they are a run (a view copied: cheaper than a fancy index)
+        self._site_run = _as_slice(self._sites)
+        # The detector's thresholds as plain floats, read once per frame
+        self._limits = (math.cos(math.radians(c.max_facing_deg)), c.min_range, c.max_range, c.pixel_noise,
+                        c.position_noise)
         self._bodies = [mk.body for mk in world.markers]
         k = self.intrinsics
         self._pinhole = (k.cx, k.cy, k.fx, k.fy, k.width, k.height)
@@ -139,7 +143,7 @@ class Camera:
         kcx, kcy, fx, fy, width, height = self._pinhole
         out: list[tuple[float, float] | None] = []
         inside = []
-        for px, py, pz in np.asarray(points).tolist():
+        for px, py, pz in (points.tolist() if isinstance(points, np.ndarray) else np.asarray(points).tolist()):
             dx, dy, dz = px - cx, py - cy, pz - cz
             depth = -(dx * r02 + dy * r12 + dz * r22)
             if depth <= 1e-9:
@@ -160,9 +164,10 @@ class Camera:
 
     def observe(self, rng: np.random.Generator) -> Observation:
         """Detect every marker in the current state. Draws the same amount of noise every frame."""
-        c = self.config
         d, m = self.world.data, self.world.model
-        true = self._site_xpos[self._sites]
+        true = self._site_xpos[self._site_run]
+        if isinstance(self._site_run, slice):
+            true = true.copy()  # kept in the observation: not a view of MjData
         xmat = self._site_xmat.tolist()  # (a few sites: one list beats indexing the normals out as an array)
         cam_pos = self._cam_pos
         (cx, cy, cz), r = cam_pos.tolist(), self._cam_rot.tolist()
@@ -179,6 +184,7 @@ class Camera:
             self._blocks = list(zip(*blocks))[::-1]
         detected, in_image, uv, xyz = self._blocks.pop()
         direction = self._direction
+        cos_facing, min_range, max_range, pixel_noise, position_noise = self._limits
         # A handful of markers: plain floats are several times faster than numpy on arrays this small.
         for i, ((px, py, pz), site) in enumerate(zip(true.tolist(), self._site_list)):
             dx, dy, dz = px - cx, py - cy, pz - cz
@@ -195,7 +201,7 @@ class Camera:
             # facing: angle between the normal (the rotation's third column) and the ray to the camera (-d) below
             # the threshold
             _, _, nx, _, _, ny, _, _, nz = xmat[site]
-            if -(nx * dx + ny * dy + nz * dz) <= self._cos_facing * dist or not c.min_range <= dist <= c.max_range:
+            if -(nx * dx + ny * dy + nz * dz) <= cos_facing * dist or not min_range <= dist <= max_range:
                 continue
             # A ray from the camera to the marker; the marker's own body is excluded (the marker sits on it).
             direction[0], direction[1], direction[2] = dx / dist, dy / dist, dz / dist
@@ -204,7 +210,7 @@ class Camera:
                 continue
             detected[i] = True
             e = noise[i]
-            uv[i, 0], uv[i, 1] = u + c.pixel_noise * e[0], v + c.pixel_noise * e[1]
-            s = c.position_noise * dist
+            uv[i, 0], uv[i, 1] = u + pixel_noise * e[0], v + pixel_noise * e[1]
+            s = position_noise * dist
             xyz[i, 0], xyz[i, 1], xyz[i, 2] = px + s * e[2], py + s * e[3], pz + s * e[4]
         return Observation(detected, in_image, uv, xyz, true)
