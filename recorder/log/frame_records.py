@@ -57,6 +57,11 @@ class _Record:
     source: np.ndarray    # intp, their positions in the pool
 
 
+#: the compiled records of each session layout seen in this process (frames, joints, markers, frame id, channels)
+_RECORDS: dict[tuple, dict[tuple, _Record]] = {}
+_MAX_SHARED = 16
+
+
 def _prefixed(piece: _Piece, prefix: str) -> _Piece:
     return _Piece(piece.data, {prefix + g: v for g, v in piece.slots.items()})
 
@@ -94,7 +99,12 @@ class FrameRecords:
         self._ints_at = at + 2 * nm
         self._n_doubles = at // 8
         self._no_command = np.zeros(nj)
-        self._records: dict[tuple, _Record] = {}
+        # A layout's records are the same for every session of the same topics and names: shared in the process
+        # (the sessions an experiment's worker records one after another compile them once).
+        key = (tuple(frames), tuple(joints), tuple(markers), frame_id, self.channels)
+        if key not in _RECORDS and len(_RECORDS) >= _MAX_SHARED:
+            _RECORDS.clear()
+        self._records: dict[tuple, _Record] = _RECORDS.setdefault(key, {})
         self._cache: dict[tuple[int, int, bool, bytes], _Compiled] = {}
 
     def _sources(self, group: str, n_slots: int, ts_len: int, frame_len: int, seen: Sequence[int]) -> list[int]:
