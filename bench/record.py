@@ -18,9 +18,15 @@ RW and IRW over 8 simulated minutes each (thesis Table A.1: 1.04, 4.63, 2.63), f
 
     .venv/bin/python bench/record.py [--seconds 60] [--rounds 7] [--minutes 8] [--seeds 4]
     .venv/bin/python bench/record.py --minutes 0   # the speed ratio alone
+    .venv/bin/python bench/record.py --pairs 3 --seconds 120   # two recordings at once, thread or not
 
 Then the same ratio for a robot from a file (`--robot-file`, default the third-party arm of the tests,
 `tests/data/low_cost_robot/low_cost_robot.urdf`: scene camera, no gaze), printed as `arm_ratio=X.XX`.
+
+`--pairs N` instead of all that: N rounds of two recordings at once in two processes (as `experiment run all --jobs 2` has
+them), with the chunk worker's thread and without it (`SENSORIMOTOR_WORKERS=2`, set by the parallel engine in its
+workers: the rule in `chunk_worker.use_thread`); prints the pair's wall and both processes' CPU per mode and
+``pair_wall_ratio`` / ``pair_cpu_ratio`` (with the thread / without it; the bytes are the same either way).
 
 Last, the Nao with geometric vision, with `--camera-rate 5` and with `--vision aruco` side by side: each one's
 wall-clock ratio to bare physics (one round each, `--perception-seconds`), and where the time goes: thread CPU
@@ -190,6 +196,38 @@ def perception(seconds: float, out: Path) -> tuple[dict[str, float], dict[str, d
     return wall, stages
 
 
+def _child_record(seconds: float, seed: int, out: str) -> None:
+    """One recording in this process (a `--pairs` child): prints its wall, CPU and recording thread's CPU."""
+    import json
+
+    recording(1.0, Path(out))  # warm up: imports, caches
+    wall, cpu, thread, _ = recording(seconds, Path(out), seed=seed)
+    print(json.dumps({"wall": wall, "cpu": cpu, "thread": thread}))
+
+
+def pair_rounds(seconds: float, rounds: int, tmp: Path) -> dict[str, list[tuple[float, float]]]:
+    """Two recordings at once, in two processes, with the chunk worker's thread (`SENSORIMOTOR_WORKERS` unset)
+    and without it (`SENSORIMOTOR_WORKERS=2`, as the parallel engine sets it in its 2 workers), alternating:
+    per round and mode, (wall of the slower one, CPU of both) seconds, the set-up left out."""
+    import json
+    import subprocess
+
+    out: dict[str, list[tuple[float, float]]] = {"thread": [], "inline": []}
+    for r in range(rounds):
+        for mode in (("thread", "inline") if r % 2 == 0 else ("inline", "thread")):
+            env = {k: v for k, v in os.environ.items() if k != "SENSORIMOTOR_WORKERS"}
+            if mode == "inline":
+                env["SENSORIMOTOR_WORKERS"] = "2"
+            procs = [subprocess.Popen([sys.executable, __file__, "--child-record", str(seconds), str(seed),
+                                       str(tmp / f"pair-{seed}.mcap")], stdout=subprocess.PIPE, text=True, env=env)
+                     for seed in (0, 1)]
+            res = [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
+            if any(p.returncode for p in procs):
+                raise RuntimeError("a --pairs child failed")
+            out[mode].append((max(x["wall"] for x in res), sum(x["cpu"] for x in res)))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per speed round")
@@ -200,9 +238,27 @@ def main() -> None:
     ap.add_argument("--robot-file", type=Path, default=ARM, help="a robot from a file, measured after the Nao")
     ap.add_argument("--perception-seconds", type=float, default=20.0,
                     help="simulated seconds of the geometric / --camera-rate 5 / --vision aruco comparison (0: skip)")
+    ap.add_argument("--pairs", type=int, default=0, help="rounds of two recordings at once (2 processes) with "
+                    "and without the chunk worker's thread (0: skip)")
+    ap.add_argument("--child-record", nargs=3, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child_record:
+        _child_record(float(args.child_record[0]), int(args.child_record[1]), args.child_record[2])
+        return
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.mcap"
+        if args.pairs:
+            load0 = os.getloadavg()[0]
+            pairs = pair_rounds(args.seconds, args.pairs, Path(tmp))
+            for mode, v in pairs.items():
+                print(f"two recordings at once, chunk worker {mode:6s} (load {load0:.1f} -> {os.getloadavg()[0]:.1f}): "
+                      f"wall of the pair {' '.join(f'{w:.2f}' for w, _ in v)} s (median "
+                      f"{statistics.median(w for w, _ in v):.2f}), CPU of both {' '.join(f'{c:.2f}' for _, c in v)} s "
+                      f"(median {statistics.median(c for _, c in v):.2f})")
+            t, i = ({k: statistics.median(x[j] for x in v) for k, v in pairs.items()} for j in (0, 1))
+            print(f"pair_wall_ratio={t['thread'] / t['inline']:.2f} pair_cpu_ratio={i['thread'] / i['inline']:.2f} "
+                  "(with the thread / without it)")
+            return
         if args.minutes > 0:
             for strategy in ("pr", "rw", "irw"):
                 rates = [recording(args.minutes * 60, out, strategy, seed)[3] for seed in range(args.seeds)]
