@@ -67,7 +67,9 @@ def _die_with_parent(parent: int) -> None:
 
 
 class LocalEngine:
-    """Local processes (`concurrent.futures.ProcessPoolExecutor`); `jobs=1` runs in this process.
+    """Local processes (`concurrent.futures.ProcessPoolExecutor`); `jobs=1` runs in this process. Each worker
+    process has `SENSORIMOTOR_WORKERS` set to the number of workers (a recording then leaves its log's
+    compression on its own thread when no core is free for a second one: `chunk_worker.use_thread`).
 
     Args:
         jobs: number of worker processes (>= 1); 0 or None means one per CPU.
