@@ -302,3 +302,53 @@ def test_a_failure_of_the_chunk_worker_is_raised_on_the_recording_thread_as_one_
                             xyz_true=np.zeros((1, 3)))
     with pytest.raises(RecordingError, match="No space left on device"):
         log.close(SessionEnd(False, 5, 0.2, 0))
+
+
+def test_sessions_of_the_same_layout_share_its_records_and_others_do_not(monkeypatch):
+    """The compiled records are shared by the FrameRecords of the same names and channels in a process: a second
+    session's frame is the first one's bytes (built once), and a session on other channels gets its own, whose
+    bytes differ from the first's in the channel ids alone; the shared table stays bounded."""
+    from sensorimotor.recorder.log import frame_records
+
+    monkeypatch.setattr(frame_records, "_RECORDS", {})
+    names, joints, ids = [("world", "torso")], ["a", "b"], ["m1", "m2"]
+    rng = np.random.default_rng(8)
+    args = (3, 120_000_000, 3, rng.normal(size=(1, 3)), rng.normal(size=(1, 4)), rng.normal(size=2),
+            rng.normal(size=2), rng.normal(size=2), rng.normal(size=2), np.array([True, False]),
+            np.array([True, True]), rng.normal(size=(2, 2)), rng.normal(size=(2, 3)), rng.normal(size=(2, 3)))
+    first = FrameRecords(names, joints, ids, "torso", channels=(1, 2, 3, 4, 5))
+    a, offsets = first.encode(*args)
+    a = a.tobytes()
+    built = dict(first._records)
+    second = FrameRecords(names, joints, ids, "torso", channels=(1, 2, 3, 4, 5))
+    assert second._records is first._records and second.encode(*args)[0].tobytes() == a
+    assert {k: v for k, v in second._records.items()} == built  # nothing built again
+    other = FrameRecords(names, joints, ids, "torso", channels=(6, 7, 8, 9, 10))
+    b, other_offsets = other.encode(*args)
+    b = b.tobytes()
+    assert other._records is not first._records and other_offsets == offsets
+    # record k: opcode (1), length (8), channel id (2, little-endian) then the rest, identical
+    for k, (start, end) in enumerate(zip(offsets, offsets[1:])):
+        assert a[start + 9:start + 11] == struct.pack("<H", k + 1)
+        assert b[start + 9:start + 11] == struct.pack("<H", k + 6)
+        assert a[start:start + 9] + a[start + 11:end] == b[start:start + 9] + b[start + 11:end]
+    for c in range(frame_records._MAX_SHARED + 5):
+        FrameRecords(names, joints, ids, "torso", channels=(c, 2, 3, 4, 5))
+    assert len(frame_records._RECORDS) <= frame_records._MAX_SHARED
+
+
+def test_a_batch_encoded_with_pauses_is_the_same_bytes():
+    """The worker's pauses (between the steps of a second's encoding) are called and change nothing."""
+    names, joints, ids = [("world", "torso")], ["a", "b"], ["m1", "m2"]
+    rng = np.random.default_rng(9)
+    frames = [(i, i * 40_000_000, i, rng.normal(size=(1, 3)), rng.normal(size=(1, 4)), rng.normal(size=2),
+               rng.normal(size=2), rng.normal(size=2), None if i % 3 == 0 else rng.normal(size=2),
+               rng.random(2) < 0.5, rng.random(2) < 0.8, rng.normal(size=(2, 2)), rng.normal(size=(2, 3)),
+               rng.normal(size=(2, 3))) for i in range(12)]
+    out, calls = [], []
+    for pause in (None, lambda: calls.append(1)):
+        b = FrameBatch(FrameRecords(names, joints, ids, "torso", channels=(1, 2, 3, 4, 5)), capacity=12)
+        for f in frames:
+            b.add(*f)
+        out.append(b.encode(b.take(), pause))
+    assert out[0] == out[1] and len(calls) >= 3  # after the time stamps, and after each layout's gather
