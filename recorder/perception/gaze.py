@@ -80,22 +80,25 @@ class GazeController:
         still = ph is not None and abs(yaw - ph[0]) < c.still_rad and abs(pitch - ph[1]) < c.still_rad
         self._prev_head = (yaw, pitch)
         prev = self._prev_parts
-        moving = []
-        if still and prev is not None:  # optical flow needs two frames from the same head pose
-            for p, vis, q in zip(parts_uv, parts_visible, prev):
-                if vis and p is not None and q is not None and math.hypot(p[0] - q[0], p[1] - q[1]) > c.motion_px:
-                    moving.append(p)
         self._prev_parts = [p if vis else None for p, vis in zip(parts_uv, parts_visible)]
-        if motion is not None:
-            moving = list(motion)
         if marker_uv is not None:
-            dyaw, dpitch = self._angles(float(marker_uv[0]), float(marker_uv[1]))
+            u, v = marker_uv.tolist() if isinstance(marker_uv, np.ndarray) else map(float, marker_uv)
+            dyaw, dpitch = self._angles(u, v)
             self.last_seen = (yaw + dyaw, pitch + dpitch)
             self.lost_for = 0.0
             target = (yaw + c.gain * dyaw, pitch + c.gain * dpitch)
             self._target = None
         else:
             self.lost_for += self.dt
+            # The moving parts matter only while the marker is lost: looked for then alone.
+            moving = []
+            if motion is not None:
+                moving = list(motion)
+            elif still and prev is not None:  # optical flow needs two frames from the same head pose
+                for p, vis, q in zip(parts_uv, parts_visible, prev):
+                    if vis and p is not None and q is not None and \
+                            math.hypot(p[0] - q[0], p[1] - q[1]) > c.motion_px:
+                        moving.append(p)
             if moving:  # a saccade toward the moving part of the arm
                 dyaw, dpitch = self._angles(sum(p[0] for p in moving) / len(moving),
                                             sum(p[1] for p in moving) / len(moving))
