@@ -212,7 +212,8 @@ def convert(config: ConvertConfig, *, on_file: Callable[[FileOutcome], None] | N
     try:
         store.clean_staging(root)  # what killed converts left behind
         with store.staging(root) as staging_root:
-            known = frozenset(_known_hashes(root))
+            with store.locked(root, on_wait=on_wait):  # not between another convert's table writes
+                known = frozenset(_known_hashes(root))
             jobs = [_Job(f, staging_root / str(i), known, config.recover, config.batch_frames, mapping,
                          config.fps) for i, f in enumerate(files)]
             results: list[_Result] = []

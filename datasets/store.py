@@ -149,7 +149,10 @@ def staging(root: Path) -> Iterator[Path]:
         raise DatasetError(f"{str(base)!r} is not a folder: refusing to stage files through it")
     for _ in range(100):  # a cleaner may remove .staging/ or our unlocked temp lock in between: start again
         name = uuid.uuid4().hex
-        base.mkdir(exist_ok=True)
+        try:
+            base.mkdir(exist_ok=True)
+        except FileExistsError:  # another convert's `rmdir` between mkdir's EEXIST and its is_dir check
+            continue
         try:
             fd = os.open(base / f"{name}.lock.tmp", os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
         except FileNotFoundError:
