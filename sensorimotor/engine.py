@@ -50,13 +50,19 @@ def _worker_init(parent: int, workers: int) -> None:
 
 def _die_with_parent(parent: int) -> None:
     """Worker initialiser: on Linux, a worker gets SIGKILL when its parent dies (`PR_SET_PDEATHSIG`), so a
-    killed command leaves no orphans that go on writing its outputs."""
+    killed command leaves no orphans that go on writing its outputs.
+
+    A worker ignores SIGINT: a Ctrl-C at the terminal reaches the whole process group, and the parent, not each
+    worker, decides what it stops (`_stop`: SIGTERM, then SIGKILL); an interrupted idle
+    worker would otherwise print a traceback, and an MLP fit would swallow it."""
+    import signal
     import sys
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     if not sys.platform.startswith("linux"):
         return
     import ctypes
-    import signal
 
     try:
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
@@ -64,6 +70,31 @@ def _die_with_parent(parent: int) -> None:
         return
     if os.getppid() != parent:  # the parent died before the call: nothing would signal us
         os._exit(1)
+
+
+#: Seconds a worker sent SIGTERM gets to exit (code that handles SIGTERM may close its files) before it is killed.
+STOP_GRACE_S = 5.0
+
+
+def _stop(pool: ProcessPoolExecutor, grace_s: float = STOP_GRACE_S) -> None:
+    """Shut `pool` down now: queued items cancelled, workers sent SIGTERM, those still alive after `grace_s`
+    killed. A plain `shutdown(wait=True)` would run every item already handed to a worker to its end: minutes of
+    recording or MLP training after a Ctrl-C."""
+    import time
+
+    # private, but 3.11 has no terminate_workers; taken before shutdown, which forgets them
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+    for proc in procs:
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
 
 
 class LocalEngine:
@@ -89,10 +120,14 @@ class LocalEngine:
                 yield fn(item)
             return
         workers = min(self.jobs, len(items))
-        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
-                                 initargs=(os.getpid(), workers)) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(), workers))
+        try:
             # Executor.map keeps the input order.
             yield from pool.map(fn, items)
+        except BaseException:  # Ctrl-C, a failed item, or a caller that stopped reading
+            _stop(pool)
+            raise
+        pool.shutdown(wait=True)
 
 
 class RayEngine:
