@@ -57,6 +57,11 @@ class _Record:
     source: np.ndarray    # intp, their positions in the pool
 
 
+#: the compiled records of each session layout seen in this process (frames, joints, markers, frame id, channels)
+_RECORDS: dict[tuple, dict[tuple, _Record]] = {}
+_MAX_SHARED = 16
+
+
 def _prefixed(piece: _Piece, prefix: str) -> _Piece:
     return _Piece(piece.data, {prefix + g: v for g, v in piece.slots.items()})
 
@@ -94,7 +99,12 @@ class FrameRecords:
         self._ints_at = at + 2 * nm
         self._n_doubles = at // 8
         self._no_command = np.zeros(nj)
-        self._records: dict[tuple, _Record] = {}
+        # A layout's records are the same for every session of the same topics and names: shared in the process
+        # (the sessions an experiment's worker records one after another compile them once).
+        key = (tuple(frames), tuple(joints), tuple(markers), frame_id, self.channels)
+        if key not in _RECORDS and len(_RECORDS) >= _MAX_SHARED:
+            _RECORDS.clear()
+        self._records: dict[tuple, _Record] = _RECORDS.setdefault(key, {})
         self._cache: dict[tuple[int, int, bool, bytes], _Compiled] = {}
 
     def _sources(self, group: str, n_slots: int, ts_len: int, frame_len: int, seen: Sequence[int]) -> list[int]:
@@ -189,6 +199,10 @@ class FrameRecords:
         c.ints[:] = _SEQ_TIME.pack(seq, t_ns) + ts + fr
         c.pool.take(c.gather, out=c.out)
         return c.out, c.offsets
+
+
+def _nothing() -> None:
+    pass
 
 
 @dataclass
@@ -286,8 +300,13 @@ class FrameBatch:
         finally:
             self.recycle(held)
 
-    def encode(self, held: _Held) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
-        """`drain`'s result for taken frames (`take`)."""
+    def encode(self, held: _Held, pause: Callable[[], None] | None = None,
+               ) -> tuple[bytes, list[tuple[int, int, tuple[int, ...]]]]:
+        """`drain`'s result for taken frames (`take`). `pause` is called between the steps (on a worker thread:
+        `time.sleep(0)`, which lets a thread waiting for the GIL have it there rather than up to the interpreter's
+        switch interval later)."""
+        if pause is None:
+            pause = _nothing
         frames = held.frames
         if not frames:
             return b"", []
@@ -299,6 +318,7 @@ class FrameBatch:
             trans, quat = self._poses(buf[rows, nd + 2 * nm:])  # type: ignore[misc]
             n = len(stated)
             buf[rows, :self._n_pose] = np.concatenate((trans.reshape(n, -1), quat.reshape(n, -1)), axis=1)
+            pause()
         detected = (buf[:len(frames), nd:nd + nm] != 0).tobytes()
         groups: dict[tuple, list[int]] = {}
         ints: list[bytes] = []
@@ -306,6 +326,7 @@ class FrameBatch:
             ts, fr = timestamp(t_ns), varint(int(frame))
             groups.setdefault((len(ts), len(fr), commanded, detected[i * nm:(i + 1) * nm]), []).append(i)
             ints.append(_SEQ_TIME.pack(seq, t_ns) + ts + fr)
+        pause()
         rows: list[Any] = [None] * len(frames)
         layout: list[_Compiled] = [None] * len(frames)  # type: ignore[list-item]
         flags_at, ints_at = r._flags_at, r._ints_at
@@ -322,6 +343,7 @@ class FrameBatch:
             out = pool.take(c.gather, axis=1)
             for i, row in zip(members, out):
                 rows[i], layout[i] = row, c
+            pause()
         data = b"".join(rows)
         placed, at = [], 0
         for (_, t_ns, _, _), c in zip(frames, layout):

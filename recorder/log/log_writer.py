@@ -15,6 +15,7 @@ chunk, compressed and written on the chunk worker's thread (`chunk_worker`), in 
 from __future__ import annotations
 
 import struct
+import time
 from collections.abc import Callable, Sequence
 from itertools import chain
 from pathlib import Path
@@ -38,7 +39,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from sensorimotor.errors import RecordingError
 from sensorimotor.recorder.log import schemas as S
 from sensorimotor.recorder.log.metadata import SessionEnd
-from sensorimotor.recorder.log.chunk_worker import ChunkWorker
+from sensorimotor.recorder.log.chunk_worker import ChunkWorker, use_thread
 from sensorimotor.recorder.log.frame_records import FrameBatch, FrameRecords
 
 _FRAME_TOPICS = (S.TOPIC_TF, S.TOPIC_JOINT_STATES, S.TOPIC_JOINT_COMMAND, S.TOPIC_MARKERS, S.TOPIC_MARKER_POSES)
@@ -50,6 +51,10 @@ def ros2_string_cdr(text: str) -> bytes:
     """A ROS 2 `std_msgs/msg/String` in CDR (little-endian encapsulation, length including the NUL)."""
     data = text.encode()
     return b"\x00\x01\x00\x00" + struct.pack("<I", len(data) + 1) + data + b"\x00"
+
+
+def _pause() -> None:
+    time.sleep(0)  # releases the GIL: a thread waiting for it takes it now
 
 
 def _set_stamp(stamp: Any, t_ns: int) -> None:
@@ -208,13 +213,16 @@ class SessionLog:
         fast: append the per-frame messages to the open chunk directly, and compress and write the chunks on a
             worker thread (`chunk_worker`) (False: through `add_message` and `Writer.flush`; the file is the
             same byte for byte).
+        thread: encode, compress and write each second of frames on the chunk worker's thread (False: the same
+            work inline, on the recording's thread; None: `chunk_worker.use_thread`, a thread only when a core
+            is free for it). The file is the same byte for byte.
     """
 
     def __init__(self, path: Path, *, metadata: dict[str, str], mjcf: str, urdf: str,
                  frames: Sequence[tuple[str, str]], joints: Sequence[str], markers: Sequence[str],
                  flush_every: int, chunk_size: int = 4 << 20, fast: bool = True, images: bool = False,
                  poses: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
-                 pose_state_size: int = 0):
+                 pose_state_size: int = 0, thread: bool | None = None):
         self.path = Path(path)
         self.flush_every = max(1, int(flush_every))
         self.frames_written = 0
@@ -258,7 +266,9 @@ class SessionLog:
         self._poses = poses
         self._batch = FrameBatch(self._records, self.flush_every, poses, pose_state_size) \
             if self._append is not None else None
-        self._worker = ChunkWorker.attach(w, self._stream, str(self.path)) if fast else None
+        if thread is None:
+            thread = use_thread()
+        self._worker = ChunkWorker.attach(w, self._stream, str(self.path), thread) if fast else None
         # With a worker, the frames go into the chunk on the worker's thread, after every chunk queued before
         # them: nothing is pending when one of them fills the chunk.
 
@@ -330,12 +340,20 @@ class SessionLog:
             return
         held = batch.take()
         worker = self._worker
+        # On a thread of its own, the worker gives the GIL up between the steps of its job (`time.sleep(0)`):
+        # the recording's thread, back from the physics, would otherwise wait for it up to the switch interval
+        # (5 ms) while the worker runs a second of frames' Python.
+        pause = _pause if worker.threaded else None
 
         def append() -> None:  # on the worker
-            data, frames = batch.encode(held)
+            data, frames = batch.encode(held, pause)
             batch.recycle(held)
+            if pause is not None:
+                pause()
             self._append.add_frames(data, frames, self._frame_channels)  # type: ignore[union-attr]
             if then_flush:
+                if pause is not None:
+                    pause()
                 worker.flush_now()
 
         worker.run(append)
