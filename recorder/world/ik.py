@@ -3,6 +3,7 @@ own data is never touched). Positions in m, angles in rad."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
@@ -48,29 +49,52 @@ class SiteIK:
         `axis`: (3,) unit vector the site's z axis should point along (weighted by `axis_weight` m/rad).
         `posture`: joint values preferred in the null space of the task, weighted by `posture_weight`.
         """
-        m, d = self.m, self.d
-        q = np.clip(np.asarray(q0, float).copy(), self.lower, self.upper)
+        # The teacher plans thousands of tiny solves: everything constant is hoisted out of the loop and the
+        # stacked system is filled in place. Each value is the same float operation as the straightforward
+        # vstack / np.cross / np.linalg.norm form (tests/recorder/test_ik.py compares them bit for bit).
+        m, d, site, qadr, dof = self.m, self.d, self.site, self.qadr, self.dof
+        lower, upper, jp, jr = self.lower, self.upper, self._jp, self._jr
+        n = len(dof)
+        q = np.asarray(q0, float).copy().clip(lower, upper)
         target = np.asarray(target, float)
+        with_axis = axis is not None
+        with_posture = posture is not None and posture_weight > 0
+        top = 6 if with_axis else 3
+        # rows: position, [axis_weight * rotation], [posture]; in the memory order vstack gave them (Fortran for
+        # Jacobian rows alone, C with the identity), since BLAS sums Jt.T @ Jt in an order that follows the layout
+        Jt = np.zeros((top + n * with_posture, n), order="C" if with_posture else "F")
+        et = np.empty(len(Jt))
+        e, er, ep = et[:3], et[3:top], et[top:]
+        if with_posture:
+            Jt[top:] = posture_weight * np.eye(n)
+        if with_axis:
+            a0, a1, a2 = (float(v) for v in axis)
+        reg = damping**2 * np.eye(n)
+        xpos, xmat = d.site_xpos[site], d.site_xmat[site]  # views into d, current after each mj_kinematics
+        converged = False
         for _ in range(iters):
-            d.qpos[self.qadr] = q
+            d.qpos[qadr] = q
             mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            e = target - d.site_xpos[self.site]
-            mujoco.mj_jacSite(m, d, self._jp, self._jr, self.site)
-            J = self._jp[:, self.dof]
-            rows, errs = [J], [e]
-            if axis is not None:
-                z = d.site_xmat[self.site].reshape(3, 3)[:, 2]
-                rows.append(axis_weight * self._jr[:, self.dof])
-                errs.append(axis_weight * np.cross(z, axis))
-            Jt, et = np.vstack(rows), np.concatenate(errs)
-            if posture is not None and posture_weight > 0:
-                Jt = np.vstack([Jt, posture_weight * np.eye(len(q))])
-                et = np.concatenate([et, posture_weight * (posture - q)])
-            if np.linalg.norm(et) < tol:
+            np.subtract(target, xpos, out=e)
+            if with_axis:  # z × axis, as np.cross computes it
+                z0, z1, z2 = xmat[2::3].tolist()  # the z column of the row-major 3x3
+                er[0] = axis_weight * (z1 * a2 - z2 * a1)
+                er[1] = axis_weight * (z2 * a0 - z0 * a2)
+                er[2] = axis_weight * (z0 * a1 - z1 * a0)
+            if with_posture:
+                ep[:] = posture_weight * (posture - q)
+            if math.sqrt(et.dot(et)) < tol:  # np.linalg.norm's own formula; before the Jacobian it does not need
+                converged = True
                 break
-            dq = np.linalg.solve(Jt.T @ Jt + damping**2 * np.eye(len(q)), Jt.T @ et)
-            q = np.clip(q + dq, self.lower, self.upper)
-        d.qpos[self.qadr] = q
-        mujoco.mj_kinematics(m, d)
-        return q, float(np.linalg.norm(np.asarray(target) - d.site_xpos[self.site]))
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_jacSite(m, d, jp, jr if with_axis else None, site)
+            Jt[:3] = jp[:, dof]
+            if with_axis:
+                np.multiply(jr[:, dof], axis_weight, out=Jt[3:6])
+            dq = np.linalg.solve(Jt.T @ Jt + reg, Jt.T @ et)
+            q = (q + dq).clip(lower, upper)
+        if not converged:  # d holds the kinematics of the q before the last step
+            d.qpos[qadr] = q
+            mujoco.mj_kinematics(m, d)
+        r = target - xpos
+        return q, math.sqrt(r.dot(r))
