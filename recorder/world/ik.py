@@ -9,6 +9,20 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+try:  # the LAPACK gesv gufunc np.linalg.solve calls, without its ~20 us of checks per call (same result)
+    from numpy.linalg import _umath_linalg
+
+    _solve1 = _umath_linalg.solve1
+except (ImportError, AttributeError):  # another numpy layout: the public function
+    _solve1 = None
+
+
+def _slice_or(idx: np.ndarray) -> slice | np.ndarray:
+    """`idx` as a slice when it is a run of consecutive indices (a view instead of a gather), else itself."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
 
 class SiteIK:
     """Solves for the joints `joints` of `model` that put site `site` at a position (and its z axis along a
@@ -34,10 +48,11 @@ class SiteIK:
         self.upper = model.jnt_range[ids, 1] - margin
         self._jp = np.zeros((3, model.nv))
         self._jr = np.zeros((3, model.nv))
+        self._qsel, self._dsel = _slice_or(self.qadr), _slice_or(self.dof)  # the same elements, cheaper to index
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Site position (3,) and rotation (3, 3) at joint values q."""
-        self.d.qpos[self.qadr] = q
+        self.d.qpos[self._qsel] = q
         mujoco.mj_kinematics(self.m, self.d)
         return self.d.site_xpos[self.site].copy(), self.d.site_xmat[self.site].reshape(3, 3).copy()
 
@@ -52,9 +67,9 @@ class SiteIK:
         # The teacher plans thousands of tiny solves: everything constant is hoisted out of the loop and the
         # stacked system is filled in place. Each value is the same float operation as the straightforward
         # vstack / np.cross / np.linalg.norm form (tests/recorder/test_ik.py compares them bit for bit).
-        m, d, site, qadr, dof = self.m, self.d, self.site, self.qadr, self.dof
+        m, d, site, qadr, dof = self.m, self.d, self.site, self._qsel, self._dsel
         lower, upper, jp, jr = self.lower, self.upper, self._jp, self._jr
-        n = len(dof)
+        n = len(self.dof)
         q = np.asarray(q0, float).copy().clip(lower, upper)
         target = np.asarray(target, float)
         with_axis = axis is not None
@@ -77,10 +92,9 @@ class SiteIK:
             mujoco.mj_kinematics(m, d)
             np.subtract(target, xpos, out=e)
             if with_axis:  # z × axis, as np.cross computes it
-                z0, z1, z2 = xmat[2::3].tolist()  # the z column of the row-major 3x3
-                er[0] = axis_weight * (z1 * a2 - z2 * a1)
-                er[1] = axis_weight * (z2 * a0 - z0 * a2)
-                er[2] = axis_weight * (z0 * a1 - z1 * a0)
+                z0, z1, z2 = xmat[2::3].tolist()  # the z column of the row-major 3x3, as Python floats (float64)
+                er[:] = (axis_weight * (z1 * a2 - z2 * a1), axis_weight * (z2 * a0 - z0 * a2),
+                         axis_weight * (z0 * a1 - z1 * a0))
             if with_posture:
                 ep[:] = posture_weight * (posture - q)
             if math.sqrt(et.dot(et)) < tol:  # np.linalg.norm's own formula; before the Jacobian it does not need
@@ -91,8 +105,11 @@ class SiteIK:
             Jt[:3] = jp[:, dof]
             if with_axis:
                 np.multiply(jr[:, dof], axis_weight, out=Jt[3:6])
-            dq = np.linalg.solve(Jt.T @ Jt + reg, Jt.T @ et)
-            q = (q + dq).clip(lower, upper)
+            A, b = Jt.T @ Jt + reg, Jt.T @ et
+            # damping > 0 makes A positive definite: never the singular case np.linalg.solve's wrapper reports
+            dq = _solve1(A, b, signature="dd->d") if _solve1 is not None and damping > 0 else np.linalg.solve(A, b)
+            np.add(q, dq, out=q)  # q is this call's own array
+            q.clip(lower, upper, out=q)
         if not converged:  # d holds the kinematics of the q before the last step
             d.qpos[qadr] = q
             mujoco.mj_kinematics(m, d)
