@@ -95,3 +95,18 @@ def test_solve_reaches_a_reachable_target(model):
     assert err < 1e-5
     assert np.allclose(ik.forward(q)[0], target, atol=1e-5)
     assert np.all(q >= ik.lower) and np.all(q <= ik.upper)
+
+
+def test_joints_out_of_order_index_by_gather_and_give_the_same_bits(model):
+    joints = arm_joints("right")[::-1]  # not a run of consecutive addresses: the gather path, not the slice
+    fast, slow = SiteIK(model, HAND_MARKERS["right"], joints), SiteIK(model, HAND_MARKERS["right"], joints)
+    assert not isinstance(fast._qsel, slice) and not isinstance(fast._dsel, slice)
+    assert isinstance(SiteIK(model, HAND_MARKERS["right"], arm_joints("right"))._qsel, slice)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        target = fast.forward(rng.uniform(fast.lower, fast.upper))[0]
+        q0, a = rng.uniform(fast.lower, fast.upper), rng.normal(size=3)
+        q1, err1 = fast.solve(target, q0, axis=a / np.linalg.norm(a), iters=40)
+        q2, err2 = reference_solve(slow, target, q0, axis=a / np.linalg.norm(a), iters=40)
+        assert np.array_equal(q1, q2) and err1 == err2
+        assert np.array_equal(fast.forward(q1)[0], slow.forward(q2)[0])
