@@ -149,19 +149,9 @@ def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: li
 
     def fn(folder: Path) -> dict[str, Any]:
         from sensorimotor.datasets import open_dataset
-        from sensorimotor.training import load_pair
 
         convert_sessions(run, [run.folder / "record-validate" / sp.file for sp in specs], folder / "ds",
                          "converting validation")
-        items, keys = [], []
-        for b in cfg.backends:
-            for tag, params in candidates(cfg, b):
-                for a in arms:
-                    out = folder / "candidates" / f"{a.label}-{b}-{tag}"
-                    items.append((str(dataset), "hand_xyz", "arm_targets", a.where(cfg.strategy), files, a.samples,
-                                  b, params, run.seed, f"{a.label} arm ({b}, {tag})", str(out)))
-                    keys.append((a, b, tag, out))
-        trained = run.map(A._train, items, "validation candidates", info=lambda r: r["name"])
         vds = open_dataset(folder / "ds")
         # the executed error on a seeded subsample of each arm's validation transitions (executing is the cost)
         val = {}
@@ -171,18 +161,27 @@ def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: li
             n = min(cfg.n_validate, len(tr))
             pick = np.sort(np.random.default_rng([run.seed, A.VALIDATE_OFFSET]).choice(len(tr), n, replace=False))
             val[a.label] = (tr, pick)
-        sims = [load_pair(out).simulate(val[a.label][0].state_hist, val[a.label][0].state_next)
-                for a, _, _, out in keys]
-        reached = run.map(A._execute, [(a.arm, a.tool, sim.motor[val[a.label][1]].tolist(), cfg.settle_s)
-                                       for (a, _, _, _), sim in zip(keys, sims)], "executing validation commands")
+        # one item per candidate: fit, simulate the validation transitions, execute the picked commands (one map:
+        # the executions of the quick k-NN candidates fill the time the other job spends on an MLP)
+        items, keys = [], []
+        for b in cfg.backends:
+            for tag, params in candidates(cfg, b):
+                for a in arms:
+                    out = folder / "candidates" / f"{a.label}-{b}-{tag}"
+                    tr, pick = val[a.label]
+                    items.append(((str(dataset), "hand_xyz", "arm_targets", a.where(cfg.strategy), files, a.samples,
+                                   b, params, run.seed, f"{a.label} arm ({b}, {tag})", str(out)),
+                                  a.arm, a.tool, tr.state_hist, tr.state_next, pick, cfg.settle_s))
+                    keys.append((a, b, tag))
+        done = run.map(A._candidate, items, "validation candidates", info=lambda r: r["info"]["name"])
         rows = []
-        for (a, b, tag, _), info, sim, r in zip(keys, trained, sims, reached):
+        for (a, b, tag), d in zip(keys, done):
             tr, pick = val[a.label]
-            executed = np.linalg.norm(np.asarray(r) - tr.state_next[pick], axis=1)
+            executed = np.linalg.norm(np.asarray(d["reached"]) - tr.state_next[pick], axis=1)
             rows.append({"arm": a.label, "backend": b, "candidate": tag, "n": int(len(tr)),
                          "n_executed": int(len(pick)),
                          "executed_median_mm": float(np.median(executed) * 1000),
-                         "simulation_median_mm": float(np.median(sim.error) * 1000), "info": info})
+                         "simulation_median_mm": d["simulation_median_mm"], "info": d["info"]})
         chosen = {}
         for a in arms:
             for b in cfg.backends:
@@ -208,9 +207,11 @@ def validate_table(val: dict[str, Any]) -> str:
 
 
 def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: list[str], targets: np.ndarray,
-                     val: dict[str, Any], suffix: str = "") -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
+                     val: dict[str, Any], suffix: str = "", executed: dict[bytes, np.ndarray] | None = None
+                     ) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
     """The `models` and `select` stages: the validate stage's chosen pairs (copied: they were fitted on the
-    training samples), then simulate, choose and execute every target."""
+    training samples), then simulate, choose and execute every target. `executed`: `arms.select_backends`'
+    reached positions of command lists executed before (in this process), shared between selections."""
     import shutil
 
     models = f"models{suffix}"
@@ -231,8 +232,8 @@ def train_and_select(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, f
     trained = run.stage(models, {"chosen": chosen}, copy, deps=["validate"])
 
     def select(folder: Path) -> dict[str, Any]:
-        return {b: A.select_arms(run, run.folder / models, arms, b, targets, settle_s=cfg.settle_s,
-                                 differ_m=cfg.differ_m) for b in cfg.backends}
+        return A.select_backends(run, run.folder / models, arms, tuple(cfg.backends), targets, settle_s=cfg.settle_s,
+                                 differ_m=cfg.differ_m, executed=executed)
 
     sel = run.stage(f"select{suffix}", {"targets": targets, "settle_s": cfg.settle_s, "differ_m": cfg.differ_m},
                     select, deps=[models])
@@ -258,19 +259,14 @@ def pair_quality(run: Run, cfg: Any, arms: list[A.ArmData], models: dict[str, st
         deps=["record-heldout"])
 
     def evaluate(folder: Path) -> dict[str, Any]:
-        from sensorimotor.recorder.world.execute import SimExecutor
-        from sensorimotor.training import evaluate_artifact
-
+        # one item per pair, spread over the jobs: each executes its ~2,000 commands (the cost) on its own
+        # fresh simulated Nao, so the numbers do not depend on the number of jobs
+        keys = [(a, f"{a.label}-{b}") for a in arms for b in cfg.backends]
+        items = [(str(run.folder / models[a.label] / name), str(run.folder / "heldout" / "ds"),
+                  a.where(cfg.strategy), a.arm, a.tool, cfg.settle_s) for a, name in keys]
         out = {}
-        advance = run.task("held-out errors", len(arms) * len(cfg.backends))
-        for a in arms:
-            for b in cfg.backends:
-                name = f"{a.label}-{b}"
-                out[name] = evaluate_artifact(run.folder / models[a.label] / name, run.folder / "heldout" / "ds",
-                                              where=a.where(cfg.strategy),
-                                              executor=SimExecutor(a.arm, tool=a.tool, settle_s=cfg.settle_s))
-                out[name]["session"] = next(sp.file for sp, x in zip(specs, arms) if x == a)
-                advance(1, name)
+        for (a, name), q in zip(keys, run.map(A._quality, items, "held-out errors")):
+            out[name] = {**q, "session": next(sp.file for sp, x in zip(specs, arms) if x == a)}
         return out
 
     return run.stage("quality", {"backends": cfg.backends}, evaluate, deps=["heldout", *sorted(set(models.values()))])

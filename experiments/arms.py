@@ -87,6 +87,23 @@ def _train(item: tuple[str, str, str, str, list[str], int, str, dict[str, Any], 
     return info
 
 
+def _candidate(item: tuple[tuple[Any, ...], str, bool, np.ndarray, np.ndarray, np.ndarray, float]) -> dict[str, Any]:
+    """Engine entry point of the validate stage: fit one candidate pair (`_train`'s item), simulate the validation
+    transitions with the saved pair, and execute the commands of the `pick` rows on a fresh simulated Nao.
+
+    Returns:
+        {"info": `_train`'s summary, "simulation_median_mm": median inverse→forward error over all validation
+        transitions, "reached": (len(pick), 3) reached effector positions, m}.
+    """
+    from sensorimotor.training import load_pair
+
+    train, arm, tool, state_hist, state_next, pick, settle = item
+    info = _train(train)
+    sim = load_pair(Path(train[-1])).simulate(state_hist, state_next)
+    reached = _execute((arm, tool, sim.motor[pick].tolist(), settle))
+    return {"info": info, "simulation_median_mm": float(np.median(sim.error) * 1000), "reached": reached}
+
+
 def train_pairs(run: Any, dataset: Path, out: Path, arms: list[ArmData], *, strategy: str, backends: tuple[str, ...],
                 knn: KnnParams, mlp: MlpParams, files: list[str]) -> list[dict[str, Any]]:
     """Fit one pair per arm and backend (in parallel) into ``out/<arm>-<backend>/``."""
@@ -108,23 +125,67 @@ def _execute(item: tuple[str, bool, list[list[float]], float]) -> list[list[floa
     return SimExecutor(arm, tool=tool, settle_s=settle).execute(np.asarray(motor), motor_set="arm_targets").tolist()
 
 
+def _quality(item: tuple[str, str, str, str, bool, float]) -> dict[str, Any]:
+    """Engine entry point: one pair's held-out errors (`training.evaluate_artifact`), its simulated commands
+    executed on a fresh simulated Nao (the same sequence on the same fresh robot as in one process)."""
+    from sensorimotor.recorder.world.execute import SimExecutor
+    from sensorimotor.training import evaluate_artifact
+
+    model, heldout, where, arm, tool, settle = item
+    return evaluate_artifact(Path(model), Path(heldout), where=where,
+                             executor=SimExecutor(arm, tool=tool, settle_s=settle))
+
+
 def select_arms(run: Any, models: Path, arms: list[ArmData], backend: str, targets: np.ndarray, *,
                 settle_s: float, differ_m: float) -> dict[str, Any]:
-    """Simulate every target with both arms' pairs, choose, execute both commands; per-target records.
+    """`select_backends` for one backend."""
+    return select_backends(run, models, arms, (backend,), targets, settle_s=settle_s, differ_m=differ_m)[backend]
+
+
+def select_backends(run: Any, models: Path, arms: list[ArmData], backends: tuple[str, ...], targets: np.ndarray, *,
+                    settle_s: float, differ_m: float, executed: dict[bytes, np.ndarray] | None = None
+                    ) -> dict[str, dict[str, Any]]:
+    """Per backend: simulate every target with both arms' pairs, choose, execute both commands; per-target records.
+
+    Every backend's and arm's commands are executed in one map (spread over the jobs). `executed`: reached
+    positions of earlier identical command lists (by arm, tool, settle time and the commands' bytes), reused
+    instead of executed again (a fresh simulated Nao reaches the same positions for the same commands) and
+    filled with the new ones.
 
     Returns:
-        {"targets": [per target: sim_error, p, choice, executed_error, best, differ, agree, motor, predicted,
-        reached (per arm)], "summary": agreement and counts}. Errors in m, positions in m (torso frame).
+        per backend {"targets": [per target: sim_error, p, choice, executed_error, best, differ, agree, motor,
+        predicted, reached (per arm)], "summary": agreement and counts}. Errors in m, positions in m (torso frame).
     """
     from sensorimotor.training import compete, load_pair
 
-    pairs = [load_pair(models / f"{a.label}-{backend}") for a in arms]
+    executed = {} if executed is None else executed
     hist = np.empty((len(targets), 0, 3))
-    sims = [p.simulate(hist, targets) for p in pairs]
-    comp = compete(pairs, [(hist, targets)] * len(pairs), names=[a.label for a in arms])
-    reached = run.map(_execute, [(a.arm, a.tool, s.motor.tolist(), settle_s) for a, s in zip(arms, sims)],
-                      f"executing {backend} commands")
-    reached = [np.asarray(r) for r in reached]
+    sims, comps, items = {}, {}, {}
+    for backend in backends:
+        pairs = [load_pair(models / f"{a.label}-{backend}") for a in arms]
+        sims[backend] = [p.simulate(hist, targets) for p in pairs]
+        comps[backend] = compete(pairs, [(hist, targets)] * len(pairs), names=[a.label for a in arms])
+        for a, s in zip(arms, sims[backend]):
+            items.setdefault(_command_key(a, s.motor, settle_s), (a.arm, a.tool, s.motor.tolist(), settle_s))
+    todo = [k for k in items if k not in executed]
+    for k, r in zip(todo, run.map(_execute, [items[k] for k in todo], f"executing {', '.join(backends)} commands")):
+        executed[k] = np.asarray(r)
+    out = {}
+    for backend in backends:
+        reached = [executed[_command_key(a, s.motor, settle_s)] for a, s in zip(arms, sims[backend])]
+        out[backend] = _selection(targets, arms, sims[backend], comps[backend], reached, differ_m)
+    return out
+
+
+def _command_key(a: ArmData, motor: np.ndarray, settle_s: float) -> bytes:
+    """What decides an execution's outcome: the arm, the tool, the settle time and the exact commands."""
+    return b"|".join([a.arm.encode(), str(a.tool).encode(), repr(float(settle_s)).encode(),
+                      np.ascontiguousarray(motor, dtype=np.float64).tobytes()])
+
+
+def _selection(targets: np.ndarray, arms: list[ArmData], sims: list[Any], comp: Any, reached: list[np.ndarray],
+               differ_m: float) -> dict[str, Any]:
+    """The per-target records and summary of one backend's selection, from its simulations and executions."""
     executed = np.stack([np.linalg.norm(r - targets, axis=1) for r in reached], axis=1)
     labels = [a.label for a in arms]
     rows = []

@@ -155,8 +155,11 @@ def run(run: Run, cfg: Config) -> Outcome:
     full = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, a.samples, run.seed) for a in tool_arms}
     masks = regions(targets, cfg, full["left-tool"], full["right"])
     val = validate(run, cfg, every, dataset, files)
-    trained_plain, sel_plain = train_and_select(run, cfg, plain_arms, dataset, files, targets, val)
-    trained_tool, sel_tool = train_and_select(run, cfg, tool_arms, dataset, files, targets, val, suffix="-tool")
+    # the right arm's pairs and targets are the same in both selections: its commands are executed once
+    executed: dict[bytes, np.ndarray] = {}
+    trained_plain, sel_plain = train_and_select(run, cfg, plain_arms, dataset, files, targets, val, executed=executed)
+    trained_tool, sel_tool = train_and_select(run, cfg, tool_arms, dataset, files, targets, val, suffix="-tool",
+                                              executed=executed)
     quality = pair_quality(run, cfg, every, {"left": "models", "left-tool": "models-tool", "right": "models"})
     clouds = {a.label: A.babbling_cloud(ds, a, cfg.strategy, files, 6000, run.seed) for a in every}
     figs = [reach_figure(run.folder / "reachable_spaces.png", clouds,
