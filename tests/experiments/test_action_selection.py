@@ -192,3 +192,64 @@ def test_stage_keys_unchanged_by_the_shared_config(run):
     params = {"arm": "left", "tool": False, "strategy": cfg.strategy, "samples": cfg.samples_left,
               "session_s": cfg.session_s, "first_seed": cfg.first_seed_left}
     assert sha256_text(canonical(params)) == QUICK_STAGE_PARAMS["record-left"]
+
+
+class _SerialRun:
+    """A stand-in for `runner.Run` whose `map` runs in this process and keeps every batch of items it was given."""
+
+    def __init__(self) -> None:
+        self.batches: list[list] = []
+
+    def map(self, fn, items, description, info=None):
+        self.batches.append(list(items))
+        return [fn(item) for item in items]
+
+
+def test_select_executes_each_command_list_once_and_reuses_identical_ones(run):
+    """One map executes every backend's and arm's commands; a second selection with the same pairs and targets
+    (tool-use's right arm, selected with and without the tool) reuses them — and the reused positions are the
+    simulator's (oracle: a fresh robot executing the stored commands)."""
+    from sensorimotor.experiments import arms as A
+    from sensorimotor.experiments.action_selection import config
+    from sensorimotor.recorder.world.execute import SimExecutor
+
+    cfg = config(quick=True)
+    arms = cfg.arms()
+    targets = A.grid(cfg.grid_x, cfg.grid_y, cfg.grid_z)[::25]
+    fake, executed = _SerialRun(), {}
+    first = A.select_backends(fake, run / "models", arms, ("mlp", "knn"), targets, settle_s=cfg.settle_s,
+                              differ_m=cfg.differ_m, executed=executed)
+    assert [len(b) for b in fake.batches] == [4] and len(executed) == 4  # (mlp, knn) × (left, right), one map
+    again = A.select_backends(fake, run / "models", arms, ("mlp", "knn"), targets, settle_s=cfg.settle_s,
+                              differ_m=cfg.differ_m, executed=executed)
+    assert [len(b) for b in fake.batches] == [4, 0]  # nothing executed twice
+    for b in ("mlp", "knn"):
+        assert again[b]["summary"] == first[b]["summary"]
+        for arm in ("left", "right"):
+            motor = np.array([r["motor"][arm] for r in first[b]["targets"]])
+            reached = SimExecutor(arm, settle_s=cfg.settle_s).execute(motor, motor_set="arm_targets")
+            np.testing.assert_array_equal([r["reached"][arm] for r in again[b]["targets"]], reached)
+    # a different settle time is another execution, never a reuse
+    A.select_backends(fake, run / "models", arms, ("knn",), targets, settle_s=0.5, differ_m=cfg.differ_m,
+                      executed=executed)
+    assert [len(b) for b in fake.batches] == [4, 0, 2]
+
+
+def test_validate_candidate_rows_recomputed_from_its_artifact(run, exp):
+    """Oracle for the validate stage's one-map path (fit, simulate, execute per candidate): one k-NN candidate's
+    simulation and executed medians again, from its saved artifact, the validation dataset and the simulator."""
+    from sensorimotor.datasets import open_dataset
+    from sensorimotor.experiments import arms as A
+    from sensorimotor.recorder.world.execute import SimExecutor
+    from sensorimotor.training import load_pair
+
+    res = exp.results(run)
+    row = next(r for r in res["validate"]["rows"] if (r["arm"], r["backend"], r["candidate"]) == ("right", "knn", "k5"))
+    tr = open_dataset(run / "validate" / "ds").transitions("hand_xyz", "arm_targets", 0, where="arm = 'right'")
+    tr = tr.select(np.lexsort((tr.frame, tr.session)))
+    pick = np.sort(np.random.default_rng([0, A.VALIDATE_OFFSET]).choice(len(tr), row["n_executed"], replace=False))
+    sim = load_pair(run / "validate" / "candidates" / "right-knn-k5").simulate(tr.state_hist, tr.state_next)
+    assert row["n"] == len(tr) and row["simulation_median_mm"] == pytest.approx(np.median(sim.error) * 1000, rel=1e-12)
+    reached = SimExecutor("right").execute(sim.motor[pick], motor_set="arm_targets")
+    executed = np.median(np.linalg.norm(reached - tr.state_next[pick], axis=1)) * 1000
+    assert row["executed_median_mm"] == pytest.approx(executed, rel=1e-12)
