@@ -173,7 +173,17 @@ def validate(run: Run, cfg: Any, arms: list[A.ArmData], dataset: Path, files: li
                                    b, params, run.seed, f"{a.label} arm ({b}, {tag})", str(out)),
                                   a.arm, a.tool, tr.state_hist, tr.state_next, pick, cfg.settle_s))
                     keys.append((a, b, tag))
-        done = run.map(A._candidate, items, "validation candidates", info=lambda r: r["info"]["name"])
+        # submitted longest first (the MLPs, the widest and largest sample count first), so that a slow fit is not
+        # left last with one core alone; the rows keep the candidates' order
+        def cost(i: int) -> tuple[int, int, int]:
+            a, b, tag = keys[i]
+            width = dict(candidates(cfg, b))[tag].hidden_layer_size if b == "mlp" else 0
+            return (b == "mlp", width or 0, a.samples)
+
+        order = sorted(range(len(items)), key=cost, reverse=True)
+        got = run.map(A._candidate, [items[i] for i in order], "validation candidates",
+                      info=lambda r: r["info"]["name"])
+        done = [d for _, d in sorted(zip(order, got))]
         rows = []
         for (a, b, tag), d in zip(keys, done):
             tr, pick = val[a.label]
