@@ -37,15 +37,32 @@ def check_jobs(jobs: int | None) -> None:
         raise UsageError(f"invalid --jobs {jobs}: use a positive number of workers, or 0 for one per CPU")
 
 
+#: set in each worker process to the number of workers: how many recordings may run at once (a recording
+#: then keeps its log's compression on its own thread when no core is free for a second one)
+WORKERS_ENV = "SENSORIMOTOR_WORKERS"
+
+
+def _worker_init(parent: int, workers: int) -> None:
+    """Worker initialiser: the workers' count in `SENSORIMOTOR_WORKERS`, and `_die_with_parent`."""
+    os.environ[WORKERS_ENV] = str(workers)
+    _die_with_parent(parent)
+
+
 def _die_with_parent(parent: int) -> None:
     """Worker initialiser: on Linux, a worker gets SIGKILL when its parent dies (`PR_SET_PDEATHSIG`), so a
-    killed command leaves no orphans that go on writing its outputs."""
+    killed command leaves no orphans that go on writing its outputs.
+
+    A worker ignores SIGINT: a Ctrl-C at the terminal reaches the whole process group, and the parent, not each
+    worker, decides what it stops (`_stop`: SIGTERM, then SIGKILL); an interrupted idle
+    worker would otherwise print a traceback, and an MLP fit would swallow it."""
+    import signal
     import sys
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     if not sys.platform.startswith("linux"):
         return
     import ctypes
-    import signal
 
     try:
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
@@ -55,8 +72,35 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
+#: Seconds a worker sent SIGTERM gets to exit (code that handles SIGTERM may close its files) before it is killed.
+STOP_GRACE_S = 5.0
+
+
+def _stop(pool: ProcessPoolExecutor, grace_s: float = STOP_GRACE_S) -> None:
+    """Shut `pool` down now: queued items cancelled, workers sent SIGTERM, those still alive after `grace_s`
+    killed. A plain `shutdown(wait=True)` would run every item already handed to a worker to its end: minutes of
+    recording or MLP training after a Ctrl-C."""
+    import time
+
+    # private, but 3.11 has no terminate_workers; taken before shutdown, which forgets them
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+    for proc in procs:
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+
+
 class LocalEngine:
-    """Local processes (`concurrent.futures.ProcessPoolExecutor`); `jobs=1` runs in this process.
+    """Local processes (`concurrent.futures.ProcessPoolExecutor`); `jobs=1` runs in this process. Each worker
+    process has `SENSORIMOTOR_WORKERS` set to the number of workers (a recording then leaves its log's
+    compression on its own thread when no core is free for a second one: `chunk_worker.use_thread`).
 
     Args:
         jobs: number of worker processes (>= 1); 0 or None means one per CPU.
@@ -75,10 +119,15 @@ class LocalEngine:
             for item in items:
                 yield fn(item)
             return
-        with ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), initializer=_die_with_parent,
-                                 initargs=(os.getpid(),)) as pool:
+        workers = min(self.jobs, len(items))
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(), workers))
+        try:
             # Executor.map keeps the input order.
             yield from pool.map(fn, items)
+        except BaseException:  # Ctrl-C, a failed item, or a caller that stopped reading
+            _stop(pool)
+            raise
+        pool.shutdown(wait=True)
 
 
 class RayEngine:
