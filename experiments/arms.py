@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from sensorimotor.training.backends import KnnParams, MlpParams
 
 ARMS = ("left", "right")
 
@@ -102,19 +101,6 @@ def _candidate(item: tuple[tuple[Any, ...], str, bool, np.ndarray, np.ndarray, n
     sim = load_pair(Path(train[-1])).simulate(state_hist, state_next)
     reached = _execute((arm, tool, sim.motor[pick].tolist(), settle))
     return {"info": info, "simulation_median_mm": float(np.median(sim.error) * 1000), "reached": reached}
-
-
-def train_pairs(run: Any, dataset: Path, out: Path, arms: list[ArmData], *, strategy: str, backends: tuple[str, ...],
-                knn: KnnParams, mlp: MlpParams, files: list[str]) -> list[dict[str, Any]]:
-    """Fit one pair per arm and backend (in parallel) into ``out/<arm>-<backend>/``."""
-    items = []
-    for backend in backends:
-        params = knn if backend == "knn" else mlp
-        for a in arms:
-            name = f"{a.label} arm ({backend})"
-            items.append((str(dataset), "hand_xyz", "arm_targets", a.where(strategy), files, a.samples, backend,
-                          params, run.seed, name, str(out / f"{a.label}-{backend}")))
-    return run.map(_train, items, "training pairs", info=lambda r: r["name"])
 
 
 def _execute(item: tuple[str, bool, list[list[float]], float]) -> list[list[float]]:
