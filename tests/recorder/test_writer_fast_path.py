@@ -149,6 +149,15 @@ def test_a_batch_of_frames_is_each_frame_encoded_alone_one_after_the_other(frame
     assert len(batch) == 0 and batch.drain() == (b"", [])
 
 
+def _random_frames(rng: np.random.Generator, n: int, *, no_command_every: int) -> list[tuple]:
+    """`n` frames of `FrameBatch.add` arguments for one link, two joints and two markers (random numbers; every
+    `no_command_every`-th frame without a command)."""
+    return [(i, i * 40_000_000, i, rng.normal(size=(1, 3)), rng.normal(size=(1, 4)), rng.normal(size=2),
+             rng.normal(size=2), rng.normal(size=2), None if i % no_command_every == 0 else rng.normal(size=2),
+             rng.random(2) < 0.5, rng.random(2) < 0.8, rng.normal(size=(2, 2)), rng.normal(size=(2, 3)),
+             rng.normal(size=(2, 3))) for i in range(n)]
+
+
 def test_a_taken_batch_encodes_elsewhere_while_the_batch_goes_on_and_its_buffers_come_back():
     """The log writer takes each second of frames out of the batch and encodes it on the chunk worker's thread
     while the recording fills the batch again: each taken second encodes to what `drain` gives for those frames
@@ -157,10 +166,7 @@ def test_a_taken_batch_encodes_elsewhere_while_the_batch_goes_on_and_its_buffers
 
     names, joints, ids = [("world", "torso")], ["a", "b"], ["m1", "m2"]
     rng = np.random.default_rng(3)
-    frames = [(i, i * 40_000_000, i, rng.normal(size=(1, 3)), rng.normal(size=(1, 4)), rng.normal(size=2),
-               rng.normal(size=2), rng.normal(size=2), None if i % 4 == 0 else rng.normal(size=2),
-               rng.random(2) < 0.5, rng.random(2) < 0.8, rng.normal(size=(2, 2)), rng.normal(size=(2, 3)),
-               rng.normal(size=(2, 3))) for i in range(15)]
+    frames = _random_frames(rng, 15, no_command_every=4)
 
     def batch():
         return FrameBatch(FrameRecords(names, joints, ids, "torso", channels=(1, 2, 3, 4, 5)), capacity=5)
@@ -341,10 +347,7 @@ def test_a_batch_encoded_with_pauses_is_the_same_bytes():
     """The worker's pauses (between the steps of a second's encoding) are called and change nothing."""
     names, joints, ids = [("world", "torso")], ["a", "b"], ["m1", "m2"]
     rng = np.random.default_rng(9)
-    frames = [(i, i * 40_000_000, i, rng.normal(size=(1, 3)), rng.normal(size=(1, 4)), rng.normal(size=2),
-               rng.normal(size=2), rng.normal(size=2), None if i % 3 == 0 else rng.normal(size=2),
-               rng.random(2) < 0.5, rng.random(2) < 0.8, rng.normal(size=(2, 2)), rng.normal(size=(2, 3)),
-               rng.normal(size=(2, 3))) for i in range(12)]
+    frames = _random_frames(rng, 12, no_command_every=3)
     out, calls = [], []
     for pause in (None, lambda: calls.append(1)):
         b = FrameBatch(FrameRecords(names, joints, ids, "torso", channels=(1, 2, 3, 4, 5)), capacity=12)
