@@ -95,6 +95,12 @@ def _stop(pool: ProcessPoolExecutor, grace_s: float = STOP_GRACE_S) -> None:
         if proc.is_alive():
             proc.kill()
             proc.join(1.0)
+    # Let the pool's manager thread see its workers gone and close its wake-up pipe: otherwise the interpreter's
+    # exit hook (`concurrent.futures.process._python_exit`) can write to that pipe while the thread closes it,
+    # and print "Exception ignored ... Bad file descriptor" after our one-line message.
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(grace_s)
 
 
 class LocalEngine:
