@@ -24,7 +24,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sensorimotor.datasets.format import ATTENTION_DIR, ATTENTION_SCHEMA, Feature  # noqa: F401 - re-exported
-from sensorimotor.datasets.row_buffer import RowBuffer
+from sensorimotor.datasets.row_buffer import RowBuffer, read_side_table
 from sensorimotor.errors import DatasetError, InputFileError
 
 #: The recorder's topic (`recorder.behaviours.attention.TOPIC_SALIENCY`; not imported: that module loads MuJoCo).
@@ -98,9 +98,7 @@ class AttentionWriter:
 
 def read_attention(path: Path) -> pa.Table:
     """An attention partition file (an empty table when `path` does not exist)."""
-    if not Path(path).is_file():
-        return ATTENTION_SCHEMA.empty_table()
-    return pq.read_table(path, schema=ATTENTION_SCHEMA)
+    return read_side_table(path, ATTENTION_SCHEMA)
 
 
 def egosphere_entry(depth: int) -> dict[str, Any]:

@@ -14,10 +14,9 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from sensorimotor.datasets.format import CAMERA_DIR, CAMERA_SCHEMA  # noqa: F401 - re-exported
-from sensorimotor.datasets.row_buffer import RowBuffer
+from sensorimotor.datasets.row_buffer import RowBuffer, read_side_table
 from sensorimotor.errors import InputFileError
 
 #: Image formats of `foxglove.CompressedImage` the table keeps.
@@ -66,6 +65,4 @@ class CameraWriter:
 
 def read_camera(path: Path) -> pa.Table:
     """A camera partition file (an empty table when `path` does not exist)."""
-    if not Path(path).is_file():
-        return CAMERA_SCHEMA.empty_table()
-    return pq.read_table(path, schema=CAMERA_SCHEMA)
+    return read_side_table(path, CAMERA_SCHEMA)

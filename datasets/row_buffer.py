@@ -1,4 +1,5 @@
-"""Rows gathered in memory and written to one Parquet file `batch` rows per row group (created at the first row)."""
+"""Rows gathered in memory and written to one Parquet file `batch` rows per row group (created at the first row);
+and a side table read back."""
 
 from __future__ import annotations
 
@@ -38,3 +39,10 @@ class RowBuffer:
         self.flush()
         if self._writer is not None:
             self._writer.close()
+
+
+def read_side_table(path: Path, schema: pa.Schema) -> pa.Table:
+    """A side table's partition file read with `schema` (an empty table when `path` does not exist)."""
+    if not Path(path).is_file():
+        return schema.empty_table()
+    return pq.read_table(path, schema=schema)
